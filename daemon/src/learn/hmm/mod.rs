@@ -1,0 +1,1 @@
+//! The discrete hidden Markov model: score, decode, fit (and, in the modified model, generate).

@@ -1,0 +1,1 @@
+//! The daemon's runtime: clock, control loop, shared memory, modes, storage.
