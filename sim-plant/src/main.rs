@@ -1,6 +1,37 @@
 //! `exoteach-plant`: the simulated exoskeleton's command line.
 
-fn main() -> std::process::ExitCode {
-    eprintln!("exoteach-plant: no subcommand is implemented yet");
-    std::process::ExitCode::FAILURE
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use sim_plant::{cli, process};
+
+/// exoteach-plant: a simulated exoskeleton (rigid-body dynamics from a URDF) for exoteach.
+#[derive(Debug, Parser)]
+#[command(name = "exoteach-plant", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Integrate the dynamics offline under a torque profile (CSV in, CSV out).
+    Simulate(cli::simulate::Args),
+    /// Run the 1 kHz plant process on the iceoryx2 services of an instance.
+    Run(process::Args),
+}
+
+fn main() -> ExitCode {
+    let parsed = Cli::parse();
+    let result = match parsed.command {
+        Command::Simulate(args) => cli::simulate::run(args),
+        Command::Run(args) => process::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("exoteach-plant: {message}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -1,1 +1,4 @@
 //! The daemon's runtime: clock, control loop, shared memory, modes, storage.
+
+pub mod modes;
+pub mod storage;

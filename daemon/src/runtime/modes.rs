@@ -1,0 +1,1 @@
+//! The daemon's modes (idle, hold, teach, play, fault) and the table of allowed transitions.

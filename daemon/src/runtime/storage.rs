@@ -1,0 +1,1 @@
+//! Storage of demonstrations and skills: atomic writes, loading, moving corrupt files aside.

@@ -1,0 +1,3 @@
+//! The offline subcommands of `exoteach-plant`.
+
+pub mod simulate;
