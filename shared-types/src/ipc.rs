@@ -1,0 +1,684 @@
+//! The ONE concrete iceoryx2 module of exoteach. Every iceoryx2 generic is instantiated here, once,
+//! for the concrete `ipc::Service` and the concrete messages; other crates call non-generic
+//! functions and port types, so they do not compile iceoryx2 again.
+//!
+//! - [`IpcSettings`]: instance and root path; [`IpcSettings::config`] builds the iceoryx2
+//!   `Config` explicitly (never `Config::global_config()`, which reads `./config/iceoryx2.toml`
+//!   relative to the current directory). The instance isolates everything: its service names are
+//!   `<instance>/...`, its files start with `<instance>.` in `/dev/shm` and under the root path.
+//! - [`Ipc`]: a node with iceoryx2's signal handling disabled (processes install their own).
+//!   `create_*` (the daemon creates every service with the QoS of [`crate::services`]) and
+//!   `open_*` (plant and clients: only the payload type is required, so any QoS the daemon
+//!   chose is accepted).
+//! - Ports copy each message out of shared memory and hand it out validated
+//!   ([`Checked`]): nothing read is trusted. Copying is sound for any bytes another process
+//!   wrote, because every message is made of integers, floats and byte arrays only.
+//! - Ports of `ipc::Service` are not `Send`: create them on the thread that uses them (a
+//!   `Node` is `Send`; one node per thread is simplest).
+//! - [`remove_instance_files`] deletes every file of an instance (for tests and `exoteach sim`).
+
+use std::path::{Path, PathBuf};
+
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::config::Config;
+use iceoryx2::node::{Node, NodeBuilder};
+use iceoryx2::pending_response::PendingResponse;
+use iceoryx2::port::client::Client;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{
+    FileName, NodeName, PortFactory, SemanticString, ServiceName, SignalHandlingMode,
+};
+use iceoryx2::service::port_factory::{publish_subscribe, request_response};
+
+use crate::services::{self, InstanceError, PubSubQos, ReqRespQos, ServiceNames};
+use crate::validate::{Validate, ValidationError};
+use crate::{
+    ControlRequest, ControlResponse, DaemonStatus, DemoAck, DemoChunk, InteractionTorque,
+    JointCommand, JointState, TrackingSample,
+};
+
+/// The iceoryx2 service type used by every exoteach process.
+pub type Service = iceoryx2::service::ipc::Service;
+
+/// A message as read: the copy if it passed `validate`, else the rule it broke.
+pub type Checked<T> = Result<T, ValidationError>;
+
+/// The iceoryx2 root path when none is configured.
+pub const DEFAULT_ROOT_PATH: &str = "/tmp/iceoryx2";
+/// Where iceoryx2 puts shared memory on Linux.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// An iceoryx2 operation failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum IpcError {
+    /// The instance name breaks its rule.
+    #[error(transparent)]
+    Instance(#[from] InstanceError),
+    /// The root path is not usable.
+    #[error("iceoryx2 root path {path:?}: {rule}")]
+    RootPath {
+        /// The path given.
+        path: PathBuf,
+        /// The rule broken.
+        rule: &'static str,
+    },
+    /// The service does not exist (yet): the daemon creates it.
+    #[error("service {service:?} does not exist (is exoteachd running on this instance?)")]
+    DoesNotExist {
+        /// The service name.
+        service: String,
+    },
+    /// The service exists already (another daemon runs on this instance, or a crashed one left it).
+    #[error("service {service:?} exists already (is another exoteachd running on this instance?)")]
+    AlreadyExists {
+        /// The service name.
+        service: String,
+    },
+    /// Any other iceoryx2 failure.
+    #[error("{operation} {subject:?} failed: {detail}")]
+    Failed {
+        /// What was attempted, for example "create publisher".
+        operation: &'static str,
+        /// On what (a service or node name).
+        subject: String,
+        /// iceoryx2's error.
+        detail: String,
+    },
+}
+
+fn failed(operation: &'static str, subject: &str, detail: impl core::fmt::Debug) -> IpcError {
+    IpcError::Failed {
+        operation,
+        subject: subject.to_owned(),
+        detail: format!("{detail:?}"),
+    }
+}
+
+/// Which iceoryx2 instance to join: the instance name and the root path of its files.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcSettings {
+    names: ServiceNames,
+    root_path: PathBuf,
+}
+
+impl IpcSettings {
+    /// Settings for `instance` (see [`services::check_instance`]) with files under `root_path`
+    /// (absolute, valid UTF-8, no more than 200 bytes).
+    pub fn new(instance: &str, root_path: impl Into<PathBuf>) -> Result<Self, IpcError> {
+        let names = ServiceNames::new(instance)?;
+        let root_path = root_path.into();
+        let bad = |rule| IpcError::RootPath {
+            path: root_path.clone(),
+            rule,
+        };
+        let text = root_path
+            .to_str()
+            .ok_or_else(|| bad("must be valid UTF-8"))?;
+        if !root_path.is_absolute() {
+            return Err(bad("must be absolute"));
+        }
+        if text.len() > 200 {
+            return Err(bad("must have at most 200 bytes"));
+        }
+        Ok(IpcSettings { names, root_path })
+    }
+
+    /// The default instance and root path.
+    pub fn default_instance() -> Self {
+        IpcSettings {
+            names: ServiceNames::new(services::DEFAULT_INSTANCE)
+                .expect("the default instance is valid"),
+            root_path: PathBuf::from(DEFAULT_ROOT_PATH),
+        }
+    }
+
+    /// The instance.
+    pub fn instance(&self) -> &str {
+        self.names.instance()
+    }
+
+    /// The service names of the instance.
+    pub fn names(&self) -> &ServiceNames {
+        &self.names
+    }
+
+    /// The root path of the instance's node and service files.
+    pub fn root_path(&self) -> &Path {
+        &self.root_path
+    }
+
+    /// The prefix of every file of the instance: `<instance>.`.
+    pub fn file_prefix(&self) -> String {
+        format!("{}.", self.names.instance())
+    }
+
+    /// The iceoryx2 configuration of the instance, built from defaults and these settings only.
+    pub fn config(&self) -> Result<Config, IpcError> {
+        let mut config = Config::default();
+        let prefix = self.file_prefix();
+        config.global.prefix =
+            FileName::new(prefix.as_bytes()).map_err(|e| failed("set prefix", &prefix, e))?;
+        let mut root = self.root_path.to_string_lossy().into_owned();
+        if !root.ends_with('/') {
+            root.push('/');
+        }
+        let path = iceoryx2::prelude::Path::new(root.as_bytes())
+            .map_err(|e| failed("set root path", &root, e))?;
+        config.global.set_root_path(&path);
+        Ok(config)
+    }
+}
+
+/// A node of an instance: the factory of its services.
+#[derive(Debug)]
+pub struct Ipc {
+    node: Node<Service>,
+    settings: IpcSettings,
+}
+
+/// What [`Ipc::cleanup_dead_nodes`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cleanup {
+    /// Dead nodes whose resources were removed.
+    pub cleaned: u64,
+    /// Dead nodes that could not be cleaned (permissions, or another process cleans them).
+    pub failed: u64,
+}
+
+impl Ipc {
+    /// Creates a node named `node_name` (for example "exoteachd", "exoteach-plant") in the instance,
+    /// with iceoryx2's signal handling disabled. Creating a node also removes the resources of
+    /// dead nodes of the instance (iceoryx2's default).
+    pub fn new(settings: &IpcSettings, node_name: &str) -> Result<Ipc, IpcError> {
+        let config = settings.config()?;
+        std::fs::create_dir_all(settings.root_path())
+            .map_err(|e| failed("create root path", node_name, e.kind()))?;
+        let name = NodeName::new(node_name).map_err(|e| failed("name node", node_name, e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Service>()
+            .map_err(|e| failed("create node", node_name, e))?;
+        Ok(Ipc {
+            node,
+            settings: settings.clone(),
+        })
+    }
+
+    /// The settings of the instance.
+    pub fn settings(&self) -> &IpcSettings {
+        &self.settings
+    }
+
+    /// Removes the stale resources of dead nodes (processes killed without cleaning up).
+    pub fn cleanup_dead_nodes(&self) -> Cleanup {
+        let state = self.node.try_cleanup_dead_nodes();
+        Cleanup {
+            cleaned: state.cleanups,
+            failed: state.failed_cleanups,
+        }
+    }
+
+    fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+        ServiceName::new(name).map_err(|e| failed("name service", name, e))
+    }
+}
+
+/// Declares the concrete service, publisher and subscriber types of a pub-sub service, and the
+/// `create_*`/`open_*` methods of [`Ipc`].
+macro_rules! pub_sub {
+    ($msg:ty, $qos:path, $names_fn:ident, $create:ident, $open:ident,
+     $service:ident, $publisher:ident, $subscriber:ident) => {
+        #[doc = concat!("The `", stringify!($names_fn), "` service (`", stringify!($msg), "`).")]
+        #[derive(Debug)]
+        pub struct $service {
+            factory: publish_subscribe::PortFactory<Service, $msg, ()>,
+            name: String,
+            qos: PubSubQos,
+        }
+
+        #[doc = concat!("Publishes `", stringify!($msg), "`.")]
+        #[derive(Debug)]
+        pub struct $publisher {
+            inner: Publisher<Service, $msg, ()>,
+            name: String,
+        }
+
+        #[doc = concat!("Receives `", stringify!($msg), "`, validated.")]
+        #[derive(Debug)]
+        pub struct $subscriber {
+            inner: Subscriber<Service, $msg, ()>,
+            name: String,
+        }
+
+        impl Ipc {
+            #[doc = concat!("Creates the `", stringify!($names_fn), "` service with its QoS (the daemon).")]
+            pub fn $create(&self) -> Result<$service, IpcError> {
+                let name = self.settings.names.$names_fn();
+                let qos = $qos;
+                let factory = self
+                    .node
+                    .service_builder(&Self::service_name(&name)?)
+                    .publish_subscribe::<$msg>()
+                    .history_size(qos.history)
+                    .subscriber_max_buffer_size(qos.subscriber_buffer)
+                    .max_publishers(qos.max_publishers)
+                    .max_subscribers(qos.max_subscribers)
+                    .max_nodes(qos.max_nodes)
+                    .enable_safe_overflow(qos.safe_overflow)
+                    .create()
+                    .map_err(|e| match e {
+                        iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError::AlreadyExists => {
+                            IpcError::AlreadyExists { service: name.clone() }
+                        }
+                        other => failed("create service", &name, other),
+                    })?;
+                Ok($service { factory, name, qos })
+            }
+
+            #[doc = concat!("Opens the `", stringify!($names_fn), "` service (plant and clients): only the payload type is required.")]
+            pub fn $open(&self) -> Result<$service, IpcError> {
+                let name = self.settings.names.$names_fn();
+                let factory = self
+                    .node
+                    .service_builder(&Self::service_name(&name)?)
+                    .publish_subscribe::<$msg>()
+                    .open()
+                    .map_err(|e| match e {
+                        iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError::DoesNotExist => {
+                            IpcError::DoesNotExist { service: name.clone() }
+                        }
+                        other => failed("open service", &name, other),
+                    })?;
+                let static_config = factory.static_config();
+                let qos = PubSubQos {
+                    history: static_config.history_size(),
+                    subscriber_buffer: static_config.subscriber_max_buffer_size(),
+                    max_publishers: static_config.max_publishers(),
+                    max_subscribers: static_config.max_subscribers(),
+                    max_nodes: static_config.max_nodes(),
+                    safe_overflow: static_config.has_safe_overflow(),
+                };
+                Ok($service { factory, name, qos })
+            }
+        }
+
+        impl $service {
+            /// The service's name.
+            pub fn name(&self) -> &str {
+                &self.name
+            }
+
+            /// The service's QoS (as created).
+            pub fn qos(&self) -> PubSubQos {
+                self.qos
+            }
+
+            /// A publisher.
+            pub fn publisher(&self) -> Result<$publisher, IpcError> {
+                let inner = self
+                    .factory
+                    .publisher_builder()
+                    .create()
+                    .map_err(|e| failed("create publisher", &self.name, e))?;
+                Ok($publisher { inner, name: self.name.clone() })
+            }
+
+            /// A subscriber with the service's full buffer.
+            pub fn subscriber(&self) -> Result<$subscriber, IpcError> {
+                let inner = self
+                    .factory
+                    .subscriber_builder()
+                    .buffer_size(self.qos.subscriber_buffer)
+                    .create()
+                    .map_err(|e| failed("create subscriber", &self.name, e))?;
+                Ok($subscriber { inner, name: self.name.clone() })
+            }
+        }
+
+        impl $publisher {
+            /// Sends a copy of `msg` to every connected subscriber; returns how many received it.
+            pub fn send(&self, msg: &$msg) -> Result<usize, IpcError> {
+                self.inner.send_copy(*msg).map_err(|e| failed("send", &self.name, e))
+            }
+
+            /// Connects subscribers that appeared since the last send (and delivers the history to
+            /// them); `send` does it too.
+            pub fn update_connections(&self) -> Result<(), IpcError> {
+                self.inner
+                    .update_connections()
+                    .map_err(|e| failed("update connections", &self.name, e))
+            }
+        }
+
+        impl $subscriber {
+            /// The oldest message not yet received, copied out and validated.
+            pub fn receive(&self) -> Result<Option<Checked<$msg>>, IpcError> {
+                match self.inner.receive() {
+                    Ok(Some(sample)) => {
+                        let msg: $msg = *sample.payload();
+                        Ok(Some(msg.validate().map(|()| msg)))
+                    }
+                    Ok(None) => Ok(None),
+                    Err(e) => Err(failed("receive", &self.name, e)),
+                }
+            }
+
+            /// Whether a message is waiting.
+            pub fn has_samples(&self) -> Result<bool, IpcError> {
+                self.inner.has_samples().map_err(|e| failed("poll", &self.name, e))
+            }
+        }
+    };
+}
+
+pub_sub!(
+    JointState,
+    services::PLANT_STATE_QOS,
+    plant_state,
+    create_plant_state,
+    open_plant_state,
+    PlantStateService,
+    StatePublisher,
+    StateSubscriber
+);
+pub_sub!(
+    JointCommand,
+    services::PLANT_COMMAND_QOS,
+    plant_command,
+    create_plant_command,
+    open_plant_command,
+    PlantCommandService,
+    CommandPublisher,
+    CommandSubscriber
+);
+pub_sub!(
+    InteractionTorque,
+    services::PLANT_INTERACTION_QOS,
+    plant_interaction,
+    create_plant_interaction,
+    open_plant_interaction,
+    PlantInteractionService,
+    InteractionPublisher,
+    InteractionSubscriber
+);
+pub_sub!(
+    DaemonStatus,
+    services::STATUS_QOS,
+    status,
+    create_status,
+    open_status,
+    StatusService,
+    StatusPublisher,
+    StatusSubscriber
+);
+pub_sub!(
+    TrackingSample,
+    services::TRACKING_QOS,
+    tracking,
+    create_tracking,
+    open_tracking,
+    TrackingService,
+    TrackingPublisher,
+    TrackingSubscriber
+);
+
+/// Declares the concrete service, client, pending-response, server and active-request types of a
+/// request-response service, and the `create_*`/`open_*` methods of [`Ipc`].
+macro_rules! req_resp {
+    ($req:ty, $resp:ty, $qos:path, $names_fn:ident, $create:ident, $open:ident,
+     $service:ident, $client:ident, $pending:ident, $server:ident, $active:ident) => {
+        #[doc = concat!("The `", stringify!($names_fn), "` service (`", stringify!($req), "` -> `", stringify!($resp), "`).")]
+        #[derive(Debug)]
+        pub struct $service {
+            factory: request_response::PortFactory<Service, $req, (), $resp, ()>,
+            name: String,
+        }
+
+        #[doc = concat!("Sends `", stringify!($req), "`.")]
+        #[derive(Debug)]
+        pub struct $client {
+            inner: Client<Service, $req, (), $resp, ()>,
+            name: String,
+        }
+
+        #[doc = concat!("A sent `", stringify!($req), "` awaiting its `", stringify!($resp), "`.")]
+        #[derive(Debug)]
+        pub struct $pending {
+            inner: PendingResponse<Service, $req, (), $resp, ()>,
+            name: String,
+        }
+
+        #[doc = concat!("Serves `", stringify!($req), "`.")]
+        #[derive(Debug)]
+        pub struct $server {
+            inner: Server<Service, $req, (), $resp, ()>,
+            name: String,
+        }
+
+        #[doc = concat!("A received `", stringify!($req), "` to answer.")]
+        #[derive(Debug)]
+        pub struct $active {
+            inner: ActiveRequest<Service, $req, (), $resp, ()>,
+            name: String,
+        }
+
+        impl Ipc {
+            #[doc = concat!("Creates the `", stringify!($names_fn), "` service with its QoS (the daemon).")]
+            pub fn $create(&self) -> Result<$service, IpcError> {
+                let name = self.settings.names.$names_fn();
+                let qos: ReqRespQos = $qos;
+                let factory = self
+                    .node
+                    .service_builder(&Self::service_name(&name)?)
+                    .request_response::<$req, $resp>()
+                    .max_clients(qos.max_clients)
+                    .max_servers(qos.max_servers)
+                    .max_active_requests_per_client(qos.max_active_requests_per_client)
+                    .max_response_buffer_size(qos.max_response_buffer)
+                    .max_nodes(qos.max_nodes)
+                    .create()
+                    .map_err(|e| match e {
+                        iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
+                            IpcError::AlreadyExists { service: name.clone() }
+                        }
+                        other => failed("create service", &name, other),
+                    })?;
+                Ok($service { factory, name })
+            }
+
+            #[doc = concat!("Opens the `", stringify!($names_fn), "` service (clients): only the payload types are required.")]
+            pub fn $open(&self) -> Result<$service, IpcError> {
+                let name = self.settings.names.$names_fn();
+                let factory = self
+                    .node
+                    .service_builder(&Self::service_name(&name)?)
+                    .request_response::<$req, $resp>()
+                    .open()
+                    .map_err(|e| match e {
+                        iceoryx2::service::builder::request_response::RequestResponseOpenError::DoesNotExist => {
+                            IpcError::DoesNotExist { service: name.clone() }
+                        }
+                        other => failed("open service", &name, other),
+                    })?;
+                Ok($service { factory, name })
+            }
+        }
+
+        impl $service {
+            /// The service's name.
+            pub fn name(&self) -> &str {
+                &self.name
+            }
+
+            /// A client.
+            pub fn client(&self) -> Result<$client, IpcError> {
+                let inner = self
+                    .factory
+                    .client_builder()
+                    .create()
+                    .map_err(|e| failed("create client", &self.name, e))?;
+                Ok($client { inner, name: self.name.clone() })
+            }
+
+            /// A server.
+            pub fn server(&self) -> Result<$server, IpcError> {
+                let inner = self
+                    .factory
+                    .server_builder()
+                    .create()
+                    .map_err(|e| failed("create server", &self.name, e))?;
+                Ok($server { inner, name: self.name.clone() })
+            }
+        }
+
+        impl $client {
+            /// Sends a copy of `request`; the answer arrives on the returned pending response.
+            pub fn send(&self, request: &$req) -> Result<$pending, IpcError> {
+                let inner = self.inner.send_copy(*request).map_err(|e| failed("send request", &self.name, e))?;
+                Ok($pending { inner, name: self.name.clone() })
+            }
+        }
+
+        impl $pending {
+            /// The next response, copied out and validated.
+            pub fn receive(&self) -> Result<Option<Checked<$resp>>, IpcError> {
+                match self.inner.receive() {
+                    Ok(Some(response)) => {
+                        let msg: $resp = *response.payload();
+                        Ok(Some(msg.validate().map(|()| msg)))
+                    }
+                    Ok(None) => Ok(None),
+                    Err(e) => Err(failed("receive response", &self.name, e)),
+                }
+            }
+
+            /// Whether a server is still connected to answer.
+            pub fn is_connected(&self) -> bool {
+                self.inner.is_connected()
+            }
+        }
+
+        impl $server {
+            /// The next request, if any.
+            pub fn receive(&self) -> Result<Option<$active>, IpcError> {
+                match self.inner.receive() {
+                    Ok(Some(inner)) => Ok(Some($active { inner, name: self.name.clone() })),
+                    Ok(None) => Ok(None),
+                    Err(e) => Err(failed("receive request", &self.name, e)),
+                }
+            }
+        }
+
+        impl $active {
+            /// The request, copied out and validated.
+            pub fn request(&self) -> Checked<$req> {
+                let msg: $req = *self.inner.payload();
+                msg.validate().map(|()| msg)
+            }
+
+            /// The request as received, not validated (to echo ids in an answer to an invalid one).
+            pub fn raw(&self) -> $req {
+                *self.inner.payload()
+            }
+
+            /// Answers the request (dropping the `ActiveRequest` ends it).
+            pub fn respond(&self, response: &$resp) -> Result<(), IpcError> {
+                self.inner.send_copy(*response).map_err(|e| failed("send response", &self.name, e))
+            }
+        }
+    };
+}
+
+req_resp!(
+    ControlRequest,
+    ControlResponse,
+    services::CONTROL_QOS,
+    control,
+    create_control,
+    open_control,
+    ControlService,
+    ControlClient,
+    ControlPending,
+    ControlServer,
+    ControlActiveRequest
+);
+req_resp!(
+    DemoChunk,
+    DemoAck,
+    services::DEMOS_QOS,
+    demos,
+    create_demos,
+    open_demos,
+    DemosService,
+    DemosClient,
+    DemosPending,
+    DemosServer,
+    DemosActiveRequest
+);
+
+/// Every file of an instance: in [`SHM_DIR`] and under its root path, the files whose name starts
+/// with the instance's prefix `<instance>.`.
+pub fn instance_files(settings: &IpcSettings) -> Vec<PathBuf> {
+    let prefix = settings.file_prefix();
+    let mut out = Vec::new();
+    collect(Path::new(SHM_DIR), &prefix, false, &mut out);
+    collect(settings.root_path(), &prefix, true, &mut out);
+    out.sort();
+    out
+}
+
+fn collect(dir: &Path, prefix: &str, recurse: bool, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let matches = entry.file_name().to_string_lossy().starts_with(prefix);
+        let is_dir = entry.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if matches {
+            out.push(path);
+        } else if recurse && is_dir {
+            collect(&path, prefix, true, out);
+        }
+    }
+}
+
+/// Removes every file of an instance ([`instance_files`]); returns how many were removed. Call it
+/// only when no process of the instance runs (tests' teardown, `exoteach sim` after its children
+/// exited): it does not ask iceoryx2. Folders under the root path that end up empty are removed.
+pub fn remove_instance_files(settings: &IpcSettings) -> std::io::Result<usize> {
+    let files = instance_files(settings);
+    let mut removed = 0;
+    for path in &files {
+        let result = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        match result {
+            Ok(()) => removed += 1,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e),
+        }
+    }
+    remove_empty_dirs(settings.root_path());
+    Ok(removed)
+}
+
+/// Removes the empty folders below and including `dir` (best effort: a folder another instance
+/// still uses is not empty and stays).
+fn remove_empty_dirs(dir: &Path) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for entry in entries.flatten() {
+            if entry.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                remove_empty_dirs(&entry.path());
+            }
+        }
+    }
+    let _ = std::fs::remove_dir(dir);
+}

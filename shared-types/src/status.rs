@@ -1,0 +1,278 @@
+//! The daemon's published state: its status (about 50 Hz, history 1) and a tracking sample every
+//! control cycle.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::codes::{ClockMode, FaultRule, ModeCode, SchedMode, TrainingState};
+use crate::text::{read_skill_name, read_text};
+use crate::validate::{Validate, ValidationError, finite, flag, in_range, joint_count};
+use crate::{MAX_JOINTS, REASON_CAP, SKILL_NAME_CAP};
+
+/// The daemon's status, on `status`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("exoteach::DaemonStatus")]
+pub struct DaemonStatus {
+    /// The status counter.
+    pub seq: u64,
+    /// `CLOCK_MONOTONIC` when written, ns.
+    pub stamp_ns: u64,
+    /// Simulated time of the newest joint state used, ns.
+    pub sim_time_ns: u64,
+    /// Control cycles run since start.
+    pub cycles: u64,
+    /// Control cycles that missed their deadline since start.
+    pub overruns: u64,
+    /// Median lateness of the control thread's wake-ups (recent window), ns.
+    pub lateness_median_ns: u64,
+    /// 99th percentile of the lateness (recent window), ns.
+    pub lateness_p99_ns: u64,
+    /// Largest lateness since start, ns.
+    pub lateness_max_ns: u64,
+    /// Age of the newest joint state when the last cycle ran, ns.
+    pub state_age_ns: u64,
+    /// The [`ModeCode`].
+    pub mode: u32,
+    /// The joint that caused the fault, or -1 (also -1 when the fault concerns no joint).
+    pub fault_joint: i32,
+    /// The [`FaultRule`] (`None` when not in fault).
+    pub fault_rule: u32,
+    /// The [`ClockMode`].
+    pub clock: u32,
+    /// The [`SchedMode`] the control thread obtained.
+    pub sched: u32,
+    /// 1 once the daemon has a valid joint state and accepts motion requests, else 0.
+    pub ready: u32,
+    /// The [`TrainingState`].
+    pub training: u32,
+    /// The number of skills (ask `SkillInfo` for each).
+    pub skill_count: u32,
+    /// The number of joints of the robot.
+    pub count: u32,
+    /// Padding (write 0).
+    pub pad0: u32,
+    /// Progress of the running training, 0..=1 (0 when none runs).
+    pub training_progress: f64,
+    /// The skill being played or taught, or empty.
+    pub active_skill: [u8; SKILL_NAME_CAP],
+    /// The skill being trained (or last trained), or empty.
+    pub training_skill: [u8; SKILL_NAME_CAP],
+    /// The fault's explanation (empty when not in fault): UTF-8, NUL-terminated.
+    pub fault_reason: [u8; REASON_CAP],
+}
+
+/// A skill name field that may be empty (all zero).
+fn optional_skill<'a>(bytes: &'a [u8], field: &'static str) -> Result<&'a str, ValidationError> {
+    if bytes.iter().all(|&b| b == 0) {
+        Ok("")
+    } else {
+        read_skill_name(bytes, field)
+    }
+}
+
+impl DaemonStatus {
+    /// The active skill, empty if none (after `validate`, never fails).
+    pub fn active_skill_name(&self) -> Result<&str, ValidationError> {
+        optional_skill(&self.active_skill, "active_skill")
+    }
+
+    /// The skill in training, empty if none (after `validate`, never fails).
+    pub fn training_skill_name(&self) -> Result<&str, ValidationError> {
+        optional_skill(&self.training_skill, "training_skill")
+    }
+
+    /// The fault's explanation (after `validate`, never fails).
+    pub fn fault_reason_text(&self) -> Result<&str, ValidationError> {
+        read_text(&self.fault_reason, "fault_reason", 0)
+    }
+}
+
+impl Validate for DaemonStatus {
+    fn validate(&self) -> Result<(), ValidationError> {
+        ModeCode::decode(self.mode, "mode")?;
+        FaultRule::decode(self.fault_rule, "fault_rule")?;
+        ClockMode::decode(self.clock, "clock")?;
+        SchedMode::decode(self.sched, "sched")?;
+        TrainingState::decode(self.training, "training")?;
+        flag(self.ready, "ready")?;
+        let n = joint_count(self.count, "count")?;
+        if self.fault_joint != -1 {
+            in_range(
+                u64::from(self.fault_joint.unsigned_abs()),
+                0,
+                n as u64 - 1,
+                "fault_joint",
+            )?;
+            if self.fault_joint < 0 {
+                return Err(ValidationError::OutOfRange {
+                    field: "fault_joint",
+                    value: u64::from(self.fault_joint.unsigned_abs()),
+                    min: 0,
+                    max: n as u64 - 1,
+                });
+            }
+        }
+        finite(&[self.training_progress], "training_progress")?;
+        if !(0.0..=1.0).contains(&self.training_progress) {
+            return Err(ValidationError::BadValue {
+                field: "training_progress",
+                index: 0,
+                rule: "must lie in 0..=1",
+            });
+        }
+        self.active_skill_name()?;
+        self.training_skill_name()?;
+        self.fault_reason_text()?;
+        Ok(())
+    }
+}
+
+impl Default for DaemonStatus {
+    fn default() -> Self {
+        DaemonStatus {
+            seq: 0,
+            stamp_ns: 0,
+            sim_time_ns: 0,
+            cycles: 0,
+            overruns: 0,
+            lateness_median_ns: 0,
+            lateness_p99_ns: 0,
+            lateness_max_ns: 0,
+            state_age_ns: 0,
+            mode: ModeCode::Idle.as_u32(),
+            fault_joint: -1,
+            fault_rule: FaultRule::None.as_u32(),
+            clock: ClockMode::Realtime.as_u32(),
+            sched: SchedMode::Other.as_u32(),
+            ready: 0,
+            training: TrainingState::Idle.as_u32(),
+            skill_count: 0,
+            count: 1,
+            pad0: 0,
+            training_progress: 0.0,
+            active_skill: [0; SKILL_NAME_CAP],
+            training_skill: [0; SKILL_NAME_CAP],
+            fault_reason: [0; REASON_CAP],
+        }
+    }
+}
+
+/// What the control loop did in one cycle, on `tracking`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("exoteach::TrackingSample")]
+pub struct TrackingSample {
+    /// The control cycle.
+    pub seq: u64,
+    /// `CLOCK_MONOTONIC` when written, ns.
+    pub stamp_ns: u64,
+    /// Simulated time of the joint state used, ns.
+    pub sim_time_ns: u64,
+    /// The `JointState::seq` used.
+    pub state_seq: u64,
+    /// The [`ModeCode`] during the cycle.
+    pub mode: u32,
+    /// Number of joints used.
+    pub count: u32,
+    /// Desired positions, rad.
+    pub q_des: [f64; MAX_JOINTS],
+    /// Desired velocities, rad/s.
+    pub dq_des: [f64; MAX_JOINTS],
+    /// Measured positions, rad.
+    pub q: [f64; MAX_JOINTS],
+    /// Measured velocities, rad/s.
+    pub dq: [f64; MAX_JOINTS],
+    /// Commanded torques, N m.
+    pub tau: [f64; MAX_JOINTS],
+}
+
+impl Validate for TrackingSample {
+    fn validate(&self) -> Result<(), ValidationError> {
+        ModeCode::decode(self.mode, "mode")?;
+        let n = joint_count(self.count, "count")?;
+        finite(&self.q_des[..n], "q_des")?;
+        finite(&self.dq_des[..n], "dq_des")?;
+        finite(&self.q[..n], "q")?;
+        finite(&self.dq[..n], "dq")?;
+        finite(&self.tau[..n], "tau")
+    }
+}
+
+impl Default for TrackingSample {
+    fn default() -> Self {
+        TrackingSample {
+            seq: 0,
+            stamp_ns: 0,
+            sim_time_ns: 0,
+            state_seq: 0,
+            mode: ModeCode::Idle.as_u32(),
+            count: 1,
+            q_des: [0.0; MAX_JOINTS],
+            dq_des: [0.0; MAX_JOINTS],
+            q: [0.0; MAX_JOINTS],
+            dq: [0.0; MAX_JOINTS],
+            tau: [0.0; MAX_JOINTS],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type Mutation = &'static dyn Fn(&mut DaemonStatus);
+
+    #[test]
+    fn status_checks_every_code_and_the_fault_joint() {
+        let good = DaemonStatus {
+            count: 4,
+            ..DaemonStatus::default()
+        };
+        assert!(good.validate().is_ok());
+        let cases: [(Mutation, &str); 10] = [
+            (&|s| s.mode = 0, "mode"),
+            (&|s| s.fault_rule = 0, "fault_rule"),
+            (&|s| s.clock = 3, "clock"),
+            (&|s| s.sched = 0, "sched"),
+            (&|s| s.training = 9, "training"),
+            (&|s| s.ready = 2, "ready"),
+            (&|s| s.fault_joint = 4, "fault_joint"),
+            (&|s| s.fault_joint = -2, "fault_joint"),
+            (&|s| s.training_progress = 1.5, "training_progress"),
+            (&|s| s.active_skill[0] = b' ', "active_skill"),
+        ];
+        for (mutate, field) in cases {
+            let mut s = good;
+            mutate(&mut s);
+            let err = s.validate().unwrap_err();
+            assert!(
+                err.to_string().contains(&format!("`{field}")),
+                "{field}: {err}"
+            );
+        }
+        let mut s = good;
+        s.fault_joint = 3;
+        assert!(s.validate().is_ok());
+    }
+
+    #[test]
+    fn tracking_checks_mode_count_and_values() {
+        let good = TrackingSample {
+            count: 2,
+            ..TrackingSample::default()
+        };
+        assert!(good.validate().is_ok());
+        let mut s = good;
+        s.tau[1] = f64::NAN;
+        assert_eq!(
+            s.validate(),
+            Err(ValidationError::NonFinite {
+                field: "tau",
+                index: 1
+            })
+        );
+        let mut s = good;
+        s.mode = 0;
+        assert!(s.validate().is_err());
+    }
+}
