@@ -1,5 +1,23 @@
 //! The simulated exoskeleton: URDF serial chains, rigid-body dynamics (Pinocchio-style: an immutable
-//! `Model`, a preallocated `Data`), friction, joint limits, integrators and the plant process.
+//! [`model::Model`], a preallocated [`data::Data`], one algorithm per module), friction, joint
+//! limits, integrators and the plant process.
+#![warn(missing_docs)]
+// Index loops over joints read like the algorithms they implement.
+#![allow(clippy::needless_range_loop)]
 
+pub mod aba;
+pub mod cholesky;
 pub mod cli;
+pub mod crba;
+pub mod data;
+pub mod energy;
+pub mod friction;
+pub mod integrator;
+pub mod kinematics;
+pub mod limits;
+pub mod model;
 pub mod process;
+pub mod rnea;
+pub mod simulator;
+pub mod spatial;
+pub mod urdf;

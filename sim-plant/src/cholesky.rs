@@ -1,0 +1,60 @@
+//! Forward dynamics by CRBA and a Cholesky solve: the O(n^3) alternative to [`crate::aba::aba`].
+
+use crate::data::{Data, check_len};
+use crate::model::Model;
+use crate::{crba, rnea};
+
+/// Forward dynamics (no friction, no limits) as `M(q)^-1 (tau - C(q, dq) dq - g(q))`, with the mass
+/// matrix from CRBA, the bias from RNEA and an in-place Cholesky factorisation; result in `data`.
+///
+/// # Panics
+/// If a slice's length is not `model.nv()`.
+pub fn forward_dynamics<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    dq: &[f64],
+    tau: &[f64],
+) -> &'d [f64] {
+    check_len(model, "tau", tau);
+    rnea::nonlinear_effects(model, data, q, dq);
+    crba::crba(model, data, q);
+    let n = model.nv();
+    for i in 0..n {
+        data.ddq[i] = tau[i] - data.tau[i];
+    }
+    // Cholesky M = L L^T in the lower triangle of data.chol.
+    let (m, l) = (&data.mass, &mut data.chol);
+    for j in 0..n {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..n {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    // Solve L y = b, then L^T x = y, in place.
+    let x = &mut data.ddq;
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[(i, k)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= l[(k, i)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    &data.ddq
+}

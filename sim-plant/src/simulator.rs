@@ -1,0 +1,227 @@
+//! The simulator: `M(q) ddq + C(q, dq) dq + g(q) = tau + tau_friction(dq) + tau_limits(q, dq)`,
+//! integrated with the torque held over each step.
+
+use crate::aba::aba;
+use crate::data::Data;
+use crate::energy;
+use crate::friction::{FrictionMode, add_friction};
+use crate::integrator::{self, Integrator, Workspace};
+use crate::limits::LimitContact;
+use crate::model::Model;
+
+/// How the simulator integrates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    /// Step (s), default 1 ms.
+    pub dt: f64,
+    /// Integration scheme, default RK4.
+    pub integrator: Integrator,
+    /// Which friction to apply, default full (viscous and Coulomb).
+    pub friction: FrictionMode,
+    /// Whether the joint limits push back (stiff one-sided contact), default true.
+    pub limits: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            integrator: Integrator::Rk4,
+            friction: FrictionMode::Full,
+            limits: true,
+        }
+    }
+}
+
+/// The joint positions (rad) and velocities (rad/s) of the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Joint positions (rad).
+    pub q: Vec<f64>,
+    /// Joint velocities (rad/s).
+    pub dq: Vec<f64>,
+}
+
+impl State {
+    /// At rest at posture `q`.
+    pub fn at_rest(q: Vec<f64>) -> Self {
+        let dq = vec![0.0; q.len()];
+        Self { q, dq }
+    }
+}
+
+/// Why a simulator could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The step is not a positive finite number.
+    #[error("dt must be a positive finite number of seconds, got {0}")]
+    BadStep(f64),
+}
+
+/// Why a step was refused; the state is left unchanged.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A vector does not have one entry per joint.
+    #[error("{what} has {got} entries, the robot has {expected} joints")]
+    Length {
+        /// Which vector (`tau`, `q`, `dq`).
+        what: &'static str,
+        /// The model's number of joints.
+        expected: usize,
+        /// The vector's length.
+        got: usize,
+    },
+    /// A value is NaN or infinite (an input, or the integration diverged).
+    #[error("{what}[{joint}] is not finite")]
+    NonFinite {
+        /// Which vector (`tau`, `q`, `dq`).
+        what: &'static str,
+        /// The joint index.
+        joint: usize,
+    },
+}
+
+/// Integrates one [`Model`] with preallocated buffers: [`Simulator::step`] allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    model: Model,
+    data: Data,
+    options: SimOptions,
+    contact: LimitContact,
+    workspace: Workspace,
+    tau_total: Vec<f64>,
+    backup_q: Vec<f64>,
+    backup_dq: Vec<f64>,
+}
+
+impl Simulator {
+    /// A simulator for `model`; fails if `options.dt` is not positive and finite.
+    pub fn new(model: Model, options: SimOptions) -> Result<Self, SimError> {
+        if !(options.dt.is_finite() && options.dt > 0.0) {
+            return Err(SimError::BadStep(options.dt));
+        }
+        let n = model.nv();
+        Ok(Self {
+            data: Data::new(&model),
+            contact: LimitContact::new(&model),
+            workspace: Workspace::new(n),
+            tau_total: vec![0.0; n],
+            backup_q: vec![0.0; n],
+            backup_dq: vec![0.0; n],
+            model,
+            options,
+        })
+    }
+
+    /// The robot.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+
+    /// The joint-limit contact (stiffness and damping per joint).
+    pub fn limit_contact(&self) -> &LimitContact {
+        &self.contact
+    }
+
+    /// Advances `state` by `dt` under `tau` (N m, held over the step), with friction and limit
+    /// torques added inside. On error `state` is unchanged.
+    pub fn step(&mut self, state: &mut State, tau: &[f64]) -> Result<(), StepError> {
+        let n = self.model.nv();
+        for (what, v) in [("tau", tau), ("q", &state.q[..]), ("dq", &state.dq[..])] {
+            if v.len() != n {
+                return Err(StepError::Length {
+                    what,
+                    expected: n,
+                    got: v.len(),
+                });
+            }
+            if let Some(joint) = v.iter().position(|x| !x.is_finite()) {
+                return Err(StepError::NonFinite { what, joint });
+            }
+        }
+        self.backup_q.copy_from_slice(&state.q);
+        self.backup_dq.copy_from_slice(&state.dq);
+        let Self {
+            model,
+            data,
+            options,
+            contact,
+            workspace,
+            tau_total,
+            ..
+        } = self;
+        let accel = |q: &[f64], dq: &[f64], ddq: &mut [f64]| {
+            accelerations(model, data, options, contact, tau, tau_total, q, dq, ddq);
+        };
+        integrator::step(
+            options.integrator,
+            workspace,
+            &mut state.q,
+            &mut state.dq,
+            options.dt,
+            accel,
+        );
+        let bad = [("q", &state.q), ("dq", &state.dq)]
+            .into_iter()
+            .find_map(|(what, v)| {
+                v.iter()
+                    .position(|x| !x.is_finite())
+                    .map(|joint| (what, joint))
+            });
+        if let Some((what, joint)) = bad {
+            state.q.copy_from_slice(&self.backup_q);
+            state.dq.copy_from_slice(&self.backup_dq);
+            return Err(StepError::NonFinite { what, joint });
+        }
+        Ok(())
+    }
+
+    /// The accelerations the simulator integrates at (`q`, `dq`) under `tau`, into `ddq`
+    /// (friction and limits as configured).
+    ///
+    /// # Panics
+    /// If a slice's length is not the model's number of joints.
+    pub fn accelerations(&mut self, q: &[f64], dq: &[f64], tau: &[f64], ddq: &mut [f64]) {
+        let Self {
+            model,
+            data,
+            options,
+            contact,
+            tau_total,
+            ..
+        } = self;
+        accelerations(model, data, options, contact, tau, tau_total, q, dq, ddq);
+    }
+
+    /// The total mechanical energy (kinetic plus gravitational potential, J) of `state`.
+    pub fn energy(&mut self, state: &State) -> f64 {
+        energy::kinetic(&self.model, &mut self.data, &state.q, &state.dq)
+            + energy::potential(&self.model, &mut self.data, &state.q)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn accelerations(
+    model: &Model,
+    data: &mut Data,
+    options: &SimOptions,
+    contact: &LimitContact,
+    tau: &[f64],
+    tau_total: &mut [f64],
+    q: &[f64],
+    dq: &[f64],
+    ddq: &mut [f64],
+) {
+    tau_total.copy_from_slice(tau);
+    add_friction(model, options.friction, dq, tau_total);
+    if options.limits {
+        contact.add_torques(model, q, dq, tau_total);
+    }
+    ddq.copy_from_slice(aba(model, data, q, dq, tau_total));
+}
