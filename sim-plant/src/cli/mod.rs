@@ -1,3 +1,5 @@
 //! The offline subcommands of `exoteach-plant`.
 
+pub mod atomic;
 pub mod simulate;
+pub mod torques;

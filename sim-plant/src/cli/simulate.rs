@@ -1,6 +1,38 @@
-//! `exoteach-plant simulate --urdf ROBOT.urdf --torques TAU.csv --out STATES.csv [..]`.
+//! `exoteach-plant simulate --urdf ROBOT.urdf --torques TAU.csv --out STATES.csv [..]`: integrates
+//! the dynamics offline under a piecewise-constant torque profile.
+//!
+//! The run lasts until the last torque row (or `--duration`); STATES.csv has the initial state at
+//! t = 0 and one row after every step, with shortest round-trip floats (full precision).
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
+
+use crate::cli::atomic::write_atomic;
+use crate::cli::torques::TorqueProfile;
+use crate::friction::FrictionMode;
+use crate::integrator::Integrator;
+use crate::model::Model;
+use crate::simulator::{SimOptions, Simulator, State};
+
+/// The integrator on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum IntegratorArg {
+    /// Classical Runge-Kutta 4.
+    Rk4,
+    /// Semi-implicit (symplectic) Euler.
+    SemiImplicit,
+}
+
+/// The friction on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FrictionArg {
+    /// URDF damping (viscous) and friction (Coulomb, smoothed).
+    Full,
+    /// URDF damping only.
+    Viscous,
+    /// No friction.
+    None,
+}
 
 /// Arguments of `exoteach-plant simulate`.
 #[derive(Debug, clap::Args)]
@@ -14,9 +46,133 @@ pub struct Args {
     /// Where to write the states: CSV `t,<joints>,<joint>.vel...`, one row per step.
     #[arg(long)]
     pub out: PathBuf,
+    /// Initial joint angles (rad), comma-separated in URDF joint order; default: the middle of
+    /// every joint's limits. The robot starts at rest.
+    #[arg(long, allow_hyphen_values = true)]
+    pub q0: Option<String>,
+    /// Integration step (s).
+    #[arg(long, default_value_t = 0.001, allow_hyphen_values = true)]
+    pub dt: f64,
+    /// Integration scheme.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Rk4)]
+    pub integrator: IntegratorArg,
+    /// Joint friction.
+    #[arg(long, value_enum, default_value_t = FrictionArg::Full)]
+    pub friction: FrictionArg,
+    /// Do not apply the joint limits (no limit contact).
+    #[arg(long)]
+    pub no_limits: bool,
+    /// How long to simulate (s); default: until the last torque row.
+    #[arg(long, allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+}
+
+fn parse_q0(text: &str, model: &Model) -> Result<Vec<f64>, String> {
+    let names = model.joint_names();
+    let values: Vec<&str> = text.split(',').map(str::trim).collect();
+    if values.len() != names.len() {
+        return Err(format!(
+            "--q0: expected {} comma-separated angles ({}), got {}",
+            names.len(),
+            names.join(", "),
+            values.len()
+        ));
+    }
+    values
+        .iter()
+        .zip(names)
+        .map(|(v, name)| match v.parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(format!(
+                "--q0: `{v}` for joint `{name}` is not a finite number"
+            )),
+        })
+        .collect()
 }
 
 /// Runs `exoteach-plant simulate`; the error is the message for the user.
-pub fn run(_args: Args) -> Result<(), String> {
-    Err("simulate is not implemented yet".into())
+pub fn run(args: Args) -> Result<(), String> {
+    let model = Model::from_urdf_file(&args.urdf).map_err(|e| e.to_string())?;
+    let tau_file = args.torques.display().to_string();
+    let text = std::fs::read_to_string(&args.torques)
+        .map_err(|e| format!("{tau_file}: cannot read: {e}"))?;
+    let profile =
+        TorqueProfile::parse(&text, &tau_file, model.joint_names()).map_err(|e| e.to_string())?;
+    if !(args.dt.is_finite() && args.dt > 0.0) {
+        return Err(format!(
+            "--dt: must be a positive number of seconds, got {}",
+            args.dt
+        ));
+    }
+    let duration = match args.duration {
+        Some(d) if !(d.is_finite() && d > 0.0) => {
+            return Err(format!(
+                "--duration: must be a positive number of seconds, got {d}"
+            ));
+        }
+        Some(d) => d,
+        None => *profile.t.last().unwrap_or(&0.0),
+    };
+    if duration <= 0.0 {
+        return Err(format!(
+            "{tau_file}: a single row at t = 0 gives no duration: add rows or --duration"
+        ));
+    }
+    let q0 = match &args.q0 {
+        Some(text) => parse_q0(text, &model)?,
+        None => model.middle_posture(),
+    };
+    let options = SimOptions {
+        dt: args.dt,
+        integrator: match args.integrator {
+            IntegratorArg::Rk4 => Integrator::Rk4,
+            IntegratorArg::SemiImplicit => Integrator::SemiImplicitEuler,
+        },
+        friction: match args.friction {
+            FrictionArg::Full => FrictionMode::Full,
+            FrictionArg::Viscous => FrictionMode::Viscous,
+            FrictionArg::None => FrictionMode::None,
+        },
+        limits: !args.no_limits,
+    };
+    let names = model.joint_names().to_vec();
+    let mut simulator = Simulator::new(model, options).map_err(|e| format!("--dt: {e}"))?;
+    let steps = (duration / args.dt).round() as usize;
+
+    let mut out = String::with_capacity((steps + 2) * 24 * (2 * names.len() + 1));
+    out.push('t');
+    for n in &names {
+        let _ = write!(out, ",{n}");
+    }
+    for n in &names {
+        let _ = write!(out, ",{n}.vel");
+    }
+    out.push('\n');
+    let mut state = State::at_rest(q0);
+    let mut row = 0usize;
+    for k in 0..=steps {
+        let t = k as f64 * args.dt;
+        write_row(&mut out, t, &state);
+        if k == steps {
+            break;
+        }
+        // The row in force: the last one whose time is not after t (half a nanosecond of slack
+        // for times written in decimal).
+        while row + 1 < profile.t.len() && profile.t[row + 1] <= t + 5e-10 {
+            row += 1;
+        }
+        simulator
+            .step(&mut state, &profile.tau[row])
+            .map_err(|e| format!("step {k} (t = {t} s): the simulation diverged: {e}"))?;
+    }
+    write_atomic(&args.out, out.as_bytes())
+        .map_err(|e| format!("{}: cannot write: {e}", args.out.display()))
+}
+
+fn write_row(out: &mut String, t: f64, state: &State) {
+    let _ = write!(out, "{t:?}");
+    for v in state.q.iter().chain(&state.dq) {
+        let _ = write!(out, ",{v:?}");
+    }
+    out.push('\n');
 }
