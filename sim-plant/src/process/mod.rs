@@ -1,6 +1,37 @@
-//! The plant process: `exoteach-plant run`, the 1 kHz simulated exoskeleton on iceoryx2.
+//! The plant process: `exoteach-plant run`, the simulated exoskeleton on iceoryx2.
+//!
+//! It opens the services the daemon created (waiting up to `connect_timeout` for them), publishes
+//! a `JointState` every step and applies the newest valid `JointCommand` plus the newest valid
+//! `InteractionTorque` ([`drive`]). Two clocks:
+//! - realtime: steps on absolute deadlines every `dt` (`clock_nanosleep(TIMER_ABSTIME)`); a wake-up
+//!   later than a whole period counts the missed periods as overruns and the simulation skips
+//!   them (it does not burst to catch up).
+//! - lockstep: publishes state k, waits for the command with `state_seq == k` (spinning briefly,
+//!   then yielding and sleeping in microsecond steps), integrates one step, publishes state k+1.
+//!   Same configuration and commands give bit-identical states on any machine load.
+//!
+//! SIGTERM/SIGINT stop it cleanly: the loop ends, the node and its ports are dropped (iceoryx2
+//! removes their resources), a one-line report goes to stderr, and it exits with 0.
+
+pub mod clock;
+pub mod config;
+pub mod drive;
+pub mod sensor;
+pub mod signals;
 
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use shared_types::JointState;
+use shared_types::ipc::{
+    CommandSubscriber, InteractionSubscriber, Ipc, IpcError, IpcSettings, StatePublisher,
+};
+
+use crate::simulator::{Simulator, State};
+use clock::{Backoff, Lateness};
+use config::{ClockArg, PlantConfig};
+use drive::Drive;
+use sensor::Sensor;
 
 /// Arguments of `exoteach-plant run`.
 #[derive(Debug, clap::Args)]
@@ -11,9 +42,244 @@ pub struct Args {
     /// The iceoryx2 instance (service prefix); overrides the configuration.
     #[arg(long)]
     pub instance: Option<String>,
+    /// The clock; overrides the configuration.
+    #[arg(long, value_enum)]
+    pub clock: Option<ClockArg>,
 }
 
 /// Runs the plant process; the error is the message for the user.
-pub fn run(_args: Args) -> Result<(), String> {
-    Err("run is not implemented yet".into())
+pub fn run(args: Args) -> Result<(), String> {
+    let config = PlantConfig::load(&args.config, args.instance.as_deref(), args.clock)
+        .map_err(|e| e.to_string())?;
+    signals::install()?;
+    let settings =
+        IpcSettings::new(&config.instance, &config.root_path).map_err(|e| e.to_string())?;
+    let ipc = Ipc::new(&settings, "exoteach-plant").map_err(|e| e.to_string())?;
+    let Some(ports) = Ports::open(&ipc, config.connect_timeout)? else {
+        return Ok(()); // asked to stop while waiting for the daemon
+    };
+    let mut plant = Plant::new(&config)?;
+    let result = match config.clock {
+        ClockArg::Realtime => plant.run_realtime(&ports),
+        ClockArg::Lockstep => plant.run_lockstep(&ports),
+    };
+    eprintln!("exoteach-plant: {}", plant.report());
+    drop(ports);
+    drop(ipc);
+    result
+}
+
+/// The plant's ports.
+pub struct Ports {
+    state: StatePublisher,
+    command: CommandSubscriber,
+    interaction: InteractionSubscriber,
+}
+
+impl Ports {
+    /// Opens the plant's services, retrying every 10 ms for up to `timeout` s; `None` if a
+    /// shutdown was requested meanwhile.
+    pub fn open(ipc: &Ipc, timeout: f64) -> Result<Option<Ports>, String> {
+        let start = Instant::now();
+        loop {
+            match Self::try_open(ipc) {
+                Ok(ports) => return Ok(Some(ports)),
+                Err(IpcError::DoesNotExist { service }) => {
+                    if signals::requested() {
+                        return Ok(None);
+                    }
+                    if start.elapsed().as_secs_f64() >= timeout {
+                        return Err(format!(
+                            "service {service:?} still does not exist after {timeout} s (connect_timeout): \
+                             start exoteachd on instance {:?} first",
+                            ipc.settings().instance()
+                        ));
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+    }
+
+    fn try_open(ipc: &Ipc) -> Result<Ports, IpcError> {
+        Ok(Ports {
+            state: ipc.open_plant_state()?.publisher()?,
+            command: ipc.open_plant_command()?.subscriber()?,
+            interaction: ipc.open_plant_interaction()?.subscriber()?,
+        })
+    }
+}
+
+/// The simulated robot with its drive and sensors.
+pub struct Plant {
+    sim: Simulator,
+    state: State,
+    sensor: Sensor,
+    drive: Drive,
+    dt_ns: u64,
+    step: u64,
+    tau_command: Vec<f64>,
+    tau_total: Vec<f64>,
+    msg: JointState,
+    lateness: Lateness,
+    started: Option<Instant>,
+}
+
+impl Plant {
+    /// A plant at rest at the configured initial posture.
+    pub fn new(config: &PlantConfig) -> Result<Plant, String> {
+        let sim =
+            Simulator::new(config.model.clone(), config.options).map_err(|e| e.to_string())?;
+        let n = config.model.nv();
+        let effort: Vec<f64> = (0..n)
+            .map(|i| config.model.joint(i).limits.effort)
+            .collect();
+        let realtime = config.clock == ClockArg::Realtime;
+        let timeout = if realtime {
+            config.command_timeout_ns
+        } else {
+            config.command_timeout_steps
+        };
+        Ok(Plant {
+            sim,
+            state: State::at_rest(config.q0.clone()),
+            sensor: Sensor::new(
+                config.noise_seed,
+                config.position_std.clone(),
+                config.velocity_std.clone(),
+                config.encoder_resolution.clone(),
+            ),
+            drive: Drive::new(&effort, timeout, realtime),
+            dt_ns: (config.options.dt * 1e9).round() as u64,
+            step: 0,
+            tau_command: vec![0.0; n],
+            tau_total: vec![0.0; n],
+            msg: JointState {
+                count: n as u32,
+                ..JointState::default()
+            },
+            lateness: Lateness::default(),
+            started: None,
+        })
+    }
+
+    /// Publishes the measured state of the current step (`tau_applied`: the command torque of the
+    /// step that led to it).
+    fn publish(&mut self, ports: &Ports) -> Result<(), String> {
+        let n = self.tau_command.len();
+        self.msg.seq = self.step;
+        self.msg.sim_time_ns = self.step.saturating_mul(self.dt_ns);
+        self.msg.overruns = u32::try_from(self.lateness.overruns).unwrap_or(u32::MAX);
+        let JointState {
+            q, dq, tau_applied, ..
+        } = &mut self.msg;
+        self.sensor
+            .measure(&self.state.q, &self.state.dq, &mut q[..n], &mut dq[..n]);
+        tau_applied[..n].copy_from_slice(&self.tau_command);
+        self.msg.stamp_ns = clock::now_ns();
+        ports
+            .state
+            .send(&self.msg)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
+    /// One integration step under the drive's torques for `now` (ns or step).
+    fn integrate(&mut self, now: u64) -> Result<(), String> {
+        self.drive
+            .torques(now, &mut self.tau_command, &mut self.tau_total);
+        self.sim
+            .step(&mut self.state, &self.tau_total)
+            .map_err(|e| format!("the simulation failed at step {}: {e}", self.step))?;
+        self.step += 1;
+        Ok(())
+    }
+
+    /// Offers every interaction torque received so far to the drive.
+    fn drain_interactions(&mut self, ports: &Ports, now: u64) -> Result<(), String> {
+        while let Some(msg) = ports.interaction.receive().map_err(|e| e.to_string())? {
+            let _ = self.drive.offer_interaction(msg, now);
+        }
+        Ok(())
+    }
+
+    /// The realtime loop, until SIGTERM/SIGINT.
+    pub fn run_realtime(&mut self, ports: &Ports) -> Result<(), String> {
+        self.started = Some(Instant::now());
+        self.publish(ports)?;
+        let period = self.dt_ns.max(1);
+        let mut deadline = clock::now_ns() + period;
+        while !signals::requested() {
+            clock::sleep_until(deadline);
+            let now = clock::now_ns();
+            if now < deadline {
+                continue; // a signal woke us early: check the flag, sleep again
+            }
+            let skipped = self.lateness.record(deadline, now, period);
+            deadline += period * (1 + skipped);
+            while let Some(msg) = ports.command.receive().map_err(|e| e.to_string())? {
+                let _ = self.drive.offer_command(msg, now, self.step);
+            }
+            self.drain_interactions(ports, now)?;
+            self.integrate(now)?;
+            self.publish(ports)?;
+        }
+        Ok(())
+    }
+
+    /// The lockstep loop, until SIGTERM/SIGINT.
+    pub fn run_lockstep(&mut self, ports: &Ports) -> Result<(), String> {
+        self.started = Some(Instant::now());
+        self.publish(ports)?;
+        let mut backoff = Backoff::default();
+        let mut last_connect = Instant::now();
+        while !signals::requested() {
+            match ports.command.receive().map_err(|e| e.to_string())? {
+                Some(msg) => {
+                    if self.drive.offer_command(msg, 0, self.step).is_ok() {
+                        let step = self.step;
+                        self.drain_interactions(ports, step)?;
+                        self.integrate(step)?;
+                        self.publish(ports)?;
+                        backoff.reset();
+                    }
+                }
+                None => {
+                    // Late subscribers get the current state (history) only when the publisher
+                    // updates its connections.
+                    if last_connect.elapsed() > Duration::from_millis(10) {
+                        ports
+                            .state
+                            .update_connections()
+                            .map_err(|e| e.to_string())?;
+                        last_connect = Instant::now();
+                    }
+                    backoff.wait();
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One line: steps, timing and what the drive dropped (key=value, for logs and tests).
+    pub fn report(&self) -> String {
+        let c = &self.drive.counters;
+        let wall = self.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        format!(
+            "stopped steps={} sim_time_s={:.3} wall_s={wall:.3} overruns={} max_lateness_us={} mean_lateness_us={} \
+             commands={} invalid_commands={} stale_commands={} command_timeouts={} interactions={} invalid_interactions={}",
+            self.step,
+            self.step as f64 * self.dt_ns as f64 * 1e-9,
+            self.lateness.overruns,
+            self.lateness.max_ns / 1000,
+            self.lateness.mean_ns() / 1000,
+            c.commands,
+            c.invalid_commands,
+            c.stale_commands,
+            c.command_timeouts,
+            c.interactions,
+            c.invalid_interactions,
+        )
+    }
 }

@@ -1,0 +1,512 @@
+//! The plant's configuration file (TOML, unknown keys rejected), resolved against its robot.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::friction::FrictionMode;
+use crate::integrator::Integrator;
+use crate::model::Model;
+use crate::simulator::SimOptions;
+
+/// How the plant is clocked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClockArg {
+    /// Absolute 1/dt deadlines on the wall clock (CLOCK_MONOTONIC).
+    Realtime,
+    /// Simulated time: step k runs when the command answering state k arrives.
+    Lockstep,
+}
+
+/// The integrator, as written in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorName {
+    /// Classical Runge-Kutta 4.
+    Rk4,
+    /// Semi-implicit (symplectic) Euler.
+    SemiImplicit,
+}
+
+/// The friction, as written in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionName {
+    /// URDF damping (viscous) and friction (Coulomb, smoothed).
+    Full,
+    /// URDF damping only.
+    Viscous,
+    /// No friction.
+    None,
+}
+
+/// The file as written (see `config/plant.toml` for a commented example).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantFile {
+    /// The iceoryx2 instance (service prefix); `--instance` overrides it.
+    #[serde(default = "default_instance")]
+    pub instance: String,
+    /// The robot's URDF, relative to the folder of the configuration file (or absolute).
+    pub urdf: PathBuf,
+    /// Integration step, s (the realtime period too).
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Integration scheme.
+    #[serde(default = "default_integrator")]
+    pub integrator: IntegratorName,
+    /// Joint friction.
+    #[serde(default = "default_friction")]
+    pub friction: FrictionName,
+    /// Whether the joint limits push back.
+    #[serde(default = "default_true")]
+    pub limits: bool,
+    /// A command (or interaction torque) older than this is replaced by zero torque, s. Realtime:
+    /// measured on CLOCK_MONOTONIC from the message's stamp; lockstep: counted in steps
+    /// (`round(command_timeout / dt)`).
+    #[serde(default = "default_command_timeout")]
+    pub command_timeout: f64,
+    /// How long to wait at start for the daemon to create the services, s.
+    #[serde(default = "default_connect_timeout")]
+    pub connect_timeout: f64,
+    /// The clock; `--clock` overrides it.
+    #[serde(default = "default_clock")]
+    pub clock: ClockArg,
+    /// Initial joint angles, rad, one per URDF joint; default the middle of every joint's limits.
+    #[serde(default)]
+    pub q0: Option<Vec<f64>>,
+    /// Sensor noise on the published state.
+    #[serde(default)]
+    pub noise: NoiseFile,
+    /// Encoder quantisation of the published positions.
+    #[serde(default)]
+    pub encoder: EncoderFile,
+    /// iceoryx2 settings.
+    #[serde(default)]
+    pub ipc: IpcFile,
+}
+
+/// `[noise]`: seeded Gaussian noise added to the published state (not to the simulated one).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseFile {
+    /// The generator's seed (same seed, same noise).
+    #[serde(default)]
+    pub seed: u64,
+    /// Standard deviation of the position noise per joint, rad (empty: none).
+    #[serde(default)]
+    pub position_std: Vec<f64>,
+    /// Standard deviation of the velocity noise per joint, rad/s (empty: none).
+    #[serde(default)]
+    pub velocity_std: Vec<f64>,
+}
+
+/// `[encoder]`: positions are published as whole multiples of a resolution.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderFile {
+    /// Resolution per joint, rad per count (0 for a joint: not quantised; empty: none).
+    #[serde(default)]
+    pub resolution: Vec<f64>,
+}
+
+/// `[ipc]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IpcFile {
+    /// The iceoryx2 root path (node and service files).
+    #[serde(default = "default_root_path")]
+    pub root_path: PathBuf,
+}
+
+impl Default for IpcFile {
+    fn default() -> Self {
+        IpcFile {
+            root_path: default_root_path(),
+        }
+    }
+}
+
+fn default_instance() -> String {
+    shared_types::services::DEFAULT_INSTANCE.to_owned()
+}
+fn default_dt() -> f64 {
+    1e-3
+}
+fn default_integrator() -> IntegratorName {
+    IntegratorName::Rk4
+}
+fn default_friction() -> FrictionName {
+    FrictionName::Full
+}
+fn default_true() -> bool {
+    true
+}
+fn default_command_timeout() -> f64 {
+    0.05
+}
+fn default_connect_timeout() -> f64 {
+    10.0
+}
+fn default_clock() -> ClockArg {
+    ClockArg::Realtime
+}
+fn default_root_path() -> PathBuf {
+    PathBuf::from(shared_types::ipc::DEFAULT_ROOT_PATH)
+}
+
+/// A configuration, checked and resolved against its robot.
+#[derive(Debug, Clone)]
+pub struct PlantConfig {
+    /// The file it came from.
+    pub source: PathBuf,
+    /// The iceoryx2 instance.
+    pub instance: String,
+    /// The resolved URDF path.
+    pub urdf: PathBuf,
+    /// The robot.
+    pub model: Model,
+    /// The simulator's options.
+    pub options: SimOptions,
+    /// The clock.
+    pub clock: ClockArg,
+    /// The command timeout, ns (realtime).
+    pub command_timeout_ns: u64,
+    /// The command timeout, steps (lockstep), at least 1.
+    pub command_timeout_steps: u64,
+    /// The wait for the daemon's services, s.
+    pub connect_timeout: f64,
+    /// Initial joint angles, one per joint.
+    pub q0: Vec<f64>,
+    /// The noise seed.
+    pub noise_seed: u64,
+    /// Position noise std per joint (zeros: none).
+    pub position_std: Vec<f64>,
+    /// Velocity noise std per joint (zeros: none).
+    pub velocity_std: Vec<f64>,
+    /// Encoder resolution per joint (zeros: none).
+    pub encoder_resolution: Vec<f64>,
+    /// The iceoryx2 root path.
+    pub root_path: PathBuf,
+}
+
+/// A configuration problem, naming the file and the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {error}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The OS error.
+        error: String,
+    },
+    /// The TOML is malformed, has an unknown key or a value of the wrong type.
+    #[error("{file}: {error}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// The parser's message (with line and column).
+        error: String,
+    },
+    /// A field breaks a rule.
+    #[error("{file}: field `{field}`: {rule}")]
+    Field {
+        /// The file.
+        file: String,
+        /// The field.
+        field: &'static str,
+        /// The rule broken.
+        rule: String,
+    },
+    /// The robot could not be loaded.
+    #[error("{file}: field `urdf`: {error}")]
+    Urdf {
+        /// The configuration file.
+        file: String,
+        /// The URDF loader's message (naming the URDF file and line).
+        error: String,
+    },
+}
+
+impl PlantConfig {
+    /// Reads, checks and resolves `path`; `instance` and `clock` override the file.
+    pub fn load(
+        path: &Path,
+        instance: Option<&str>,
+        clock: Option<ClockArg>,
+    ) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            file: file.clone(),
+            error: e.to_string(),
+        })?;
+        let parsed: PlantFile = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            file: file.clone(),
+            error: e.to_string(),
+        })?;
+        Self::resolve(parsed, path, instance, clock)
+    }
+
+    /// Checks and resolves a parsed file (`path`: where it came from, for relative paths and
+    /// messages).
+    pub fn resolve(
+        parsed: PlantFile,
+        path: &Path,
+        instance: Option<&str>,
+        clock: Option<ClockArg>,
+    ) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let field = |field, rule: String| ConfigError::Field {
+            file: file.clone(),
+            field,
+            rule,
+        };
+        let instance = instance.unwrap_or(&parsed.instance).to_owned();
+        shared_types::services::check_instance(&instance)
+            .map_err(|e| field("instance", e.to_string()))?;
+        if !(parsed.dt.is_finite() && parsed.dt > 0.0 && parsed.dt <= 0.1) {
+            return Err(field(
+                "dt",
+                format!("must be a step in (0, 0.1] s, got {}", parsed.dt),
+            ));
+        }
+        if !(parsed.command_timeout.is_finite() && parsed.command_timeout > 0.0) {
+            return Err(field(
+                "command_timeout",
+                format!(
+                    "must be a positive number of seconds, got {}",
+                    parsed.command_timeout
+                ),
+            ));
+        }
+        if !(parsed.connect_timeout.is_finite() && parsed.connect_timeout >= 0.0) {
+            return Err(field(
+                "connect_timeout",
+                format!(
+                    "must be a non-negative number of seconds, got {}",
+                    parsed.connect_timeout
+                ),
+            ));
+        }
+        let folder = path.parent().unwrap_or(Path::new("."));
+        let urdf = folder.join(&parsed.urdf);
+        let model = Model::from_urdf_file(&urdf).map_err(|e| ConfigError::Urdf {
+            file: file.clone(),
+            error: e.to_string(),
+        })?;
+        let n = model.nv();
+        if n > shared_types::MAX_JOINTS {
+            return Err(ConfigError::Urdf {
+                file: file.clone(),
+                error: format!(
+                    "{}: the robot has {n} joints, the wire carries at most {}",
+                    urdf.display(),
+                    shared_types::MAX_JOINTS
+                ),
+            });
+        }
+        let names = model.joint_names().join(", ");
+        let per_joint = |name: &'static str, values: &[f64], allow_empty: bool, nonneg: bool| {
+            if values.is_empty() && allow_empty {
+                return Ok(vec![0.0; n]);
+            }
+            if values.len() != n {
+                return Err(field(
+                    name,
+                    format!(
+                        "needs one value per joint ({n}: {names}), got {}",
+                        values.len()
+                    ),
+                ));
+            }
+            if let Some(i) = values
+                .iter()
+                .position(|v| !v.is_finite() || (nonneg && *v < 0.0))
+            {
+                let rule = if nonneg { "finite and >= 0" } else { "finite" };
+                return Err(field(
+                    name,
+                    format!("value {} (joint {i}) must be {rule}", values[i]),
+                ));
+            }
+            Ok(values.to_vec())
+        };
+        let q0 = match &parsed.q0 {
+            Some(q0) => per_joint("q0", q0, false, false)?,
+            None => model.middle_posture(),
+        };
+        for (i, &q) in q0.iter().enumerate() {
+            let limits = model.joint(i).limits;
+            if !(limits.lower..=limits.upper).contains(&q) {
+                return Err(field(
+                    "q0",
+                    format!(
+                        "value {q} of joint {} is outside its limits [{}, {}]",
+                        model.joint_names()[i],
+                        limits.lower,
+                        limits.upper
+                    ),
+                ));
+            }
+        }
+        let position_std = per_joint("noise.position_std", &parsed.noise.position_std, true, true)?;
+        let velocity_std = per_joint("noise.velocity_std", &parsed.noise.velocity_std, true, true)?;
+        let encoder_resolution =
+            per_joint("encoder.resolution", &parsed.encoder.resolution, true, true)?;
+        if !parsed.ipc.root_path.is_absolute() {
+            return Err(field("ipc.root_path", "must be an absolute path".into()));
+        }
+        let options = SimOptions {
+            dt: parsed.dt,
+            integrator: match parsed.integrator {
+                IntegratorName::Rk4 => Integrator::Rk4,
+                IntegratorName::SemiImplicit => Integrator::SemiImplicitEuler,
+            },
+            friction: match parsed.friction {
+                FrictionName::Full => FrictionMode::Full,
+                FrictionName::Viscous => FrictionMode::Viscous,
+                FrictionName::None => FrictionMode::None,
+            },
+            limits: parsed.limits,
+        };
+        Ok(PlantConfig {
+            source: path.to_owned(),
+            instance,
+            urdf,
+            model,
+            options,
+            clock: clock.unwrap_or(parsed.clock),
+            command_timeout_ns: (parsed.command_timeout * 1e9).round() as u64,
+            command_timeout_steps: ((parsed.command_timeout / parsed.dt).round() as u64).max(1),
+            connect_timeout: parsed.connect_timeout,
+            q0,
+            noise_seed: parsed.noise.seed,
+            position_std,
+            velocity_std,
+            encoder_resolution,
+            root_path: parsed.ipc.root_path,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../config")
+            .join(name)
+    }
+
+    /// Writes `text` as a config next to a copy-free relative path to the shipped robots.
+    fn load_text(text: &str) -> Result<PlantConfig, ConfigError> {
+        let dir =
+            std::env::temp_dir().join(format!("exoteach-plant-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{:x}.toml", shared_types::time::monotonic_ns()));
+        std::fs::write(&path, text).unwrap();
+        let result = PlantConfig::load(&path, None, None);
+        std::fs::remove_file(&path).unwrap();
+        result
+    }
+
+    fn exo4() -> String {
+        format!(
+            "urdf = {:?}\n",
+            shipped("robots/exo4.urdf").display().to_string()
+        )
+    }
+
+    #[test]
+    fn shipped_configs_load() {
+        let c = PlantConfig::load(&shipped("plant.toml"), None, None).unwrap();
+        assert_eq!(c.model.nv(), 4);
+        assert_eq!(c.q0, [0.0, 0.2, 0.0, 0.5]);
+        assert_eq!(
+            (c.clock, c.command_timeout_steps, c.command_timeout_ns),
+            (ClockArg::Realtime, 50, 50_000_000)
+        );
+        assert_eq!(c.options.dt, 1e-3);
+        let c = PlantConfig::load(
+            &shipped("plant-planar2.toml"),
+            Some("other"),
+            Some(ClockArg::Lockstep),
+        )
+        .unwrap();
+        assert_eq!(c.model.nv(), 2);
+        assert_eq!(c.q0, [0.0, 0.0], "the middle of the limits");
+        assert_eq!(
+            (c.instance.as_str(), c.clock),
+            ("other", ClockArg::Lockstep),
+            "overrides apply"
+        );
+        assert_eq!(c.position_std, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn defaults_fill_everything_but_the_urdf() {
+        let c = load_text(&exo4()).unwrap();
+        assert_eq!(c.instance, "exoteach");
+        assert_eq!(c.options.integrator, Integrator::Rk4);
+        assert_eq!(c.options.friction, FrictionMode::Full);
+        assert!(c.options.limits);
+        assert_eq!(c.root_path, PathBuf::from("/tmp/iceoryx2"));
+        assert!(
+            matches!(load_text("dt = 0.001\n"), Err(ConfigError::Parse { .. })),
+            "urdf is required"
+        );
+    }
+
+    #[test]
+    fn errors_name_the_file_and_the_field() {
+        let cases = [
+            ("bogus = 1\n", "bogus"),
+            ("[noise]\nsigma = 1\n", "sigma"),
+            ("dt = -0.001\n", "field `dt`"),
+            ("dt = \"fast\"\n", "dt"),
+            ("integrator = \"euler\"\n", "euler"),
+            ("command_timeout = 0.0\n", "field `command_timeout`"),
+            (
+                "q0 = [0.0, 0.1]\n",
+                "field `q0`: needs one value per joint (4: shoulder_flexion",
+            ),
+            (
+                "q0 = [3.0, 0.0, 0.0, 0.5]\n",
+                "field `q0`: value 3 of joint shoulder_flexion is outside",
+            ),
+            (
+                "[noise]\nposition_std = [0.1, 0.1, -0.1, 0.1]\n",
+                "field `noise.position_std`",
+            ),
+            (
+                "[encoder]\nresolution = [1.0]\n",
+                "field `encoder.resolution`",
+            ),
+            ("instance = \"a/b\"\n", "field `instance`"),
+            ("[ipc]\nroot_path = \"relative\"\n", "field `ipc.root_path`"),
+        ];
+        for (extra, expected) in cases {
+            let err = load_text(&format!("{}{extra}", exo4()))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(".toml"), "{err}");
+            assert!(err.contains(expected), "{extra:?}: {err}");
+        }
+        let err = load_text("urdf = \"missing.urdf\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("field `urdf`") && err.contains("missing.urdf"),
+            "{err}"
+        );
+        let err = PlantConfig::load(Path::new("/nonexistent/plant.toml"), None, None).unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("/nonexistent/plant.toml: cannot read"),
+            "{err}"
+        );
+    }
+}

@@ -1,0 +1,384 @@
+//! The plant process in lockstep, driven by this test in the daemon's role over real iceoryx2
+//! services, reproduces the offline `exoteach-plant simulate` result bit for bit, while invalid and
+//! stale commands sent in between are dropped and counted. Each test uses its own instance and
+//! root path and leaves nothing behind.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use shared_types::ipc::{self, Ipc, IpcSettings, StateSubscriber};
+use shared_types::plant::joint_array;
+use shared_types::time::monotonic_ns;
+use shared_types::{InteractionTorque, JointCommand, JointState};
+
+const PLANT: &str = env!("CARGO_BIN_EXE_exoteach-plant");
+const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
+const DT: f64 = 0.001;
+const STEPS: u64 = 1000;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+/// A test's instance, root path and scratch folder; removes everything when dropped.
+struct Scratch {
+    settings: IpcSettings,
+    dir: PathBuf,
+}
+
+impl Scratch {
+    fn new(test: &str) -> Scratch {
+        let instance = format!("plant_{test}_{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("exoteach-test-{instance}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let settings = IpcSettings::new(&instance, dir.join("iceoryx2")).unwrap();
+        Scratch { settings, dir }
+    }
+
+    fn config(&self, extra: &str) -> PathBuf {
+        let path = self.dir.join("plant.toml");
+        let text = format!(
+            "instance = {:?}\nurdf = {:?}\ndt = {DT}\nintegrator = \"rk4\"\nfriction = \"full\"\n\
+             command_timeout = 0.05\nq0 = {Q0:?}\n{extra}\n[ipc]\nroot_path = {:?}\n",
+            self.settings.instance(),
+            data("exo4.urdf").display().to_string(),
+            self.settings.root_path().display().to_string(),
+        );
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = ipc::remove_instance_files(&self.settings);
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// The command torque of step k: a row every 0.1 s, rows at mid-step times (see `tau_csv`).
+fn profile_row(m: u64) -> [f64; 4] {
+    let m = m as f64;
+    [
+        6.0 * (m + 0.3).sin(),
+        8.0 * (0.7 * m).cos(),
+        2.0 * (m + 1.0).sin(),
+        3.0 * (1.3 * m).cos(),
+    ]
+}
+
+/// Row m >= 1 starts at t = 0.1 m + 0.0005 (between two steps), so step k (t = k dt) applies
+/// row (k - 1) / 100 with no rounding question.
+fn row_of_step(k: u64) -> u64 {
+    k.saturating_sub(1) / 100
+}
+
+fn tau_csv(path: &Path) {
+    let mut text =
+        String::from("t,shoulder_flexion,shoulder_abduction,shoulder_rotation,elbow_flexion\n");
+    for m in 0..=row_of_step(STEPS - 1) {
+        let t = if m == 0 { 0.0 } else { 0.1 * m as f64 + 0.0005 };
+        let r = profile_row(m);
+        text.push_str(&format!(
+            "{t:?},{:?},{:?},{:?},{:?}\n",
+            r[0], r[1], r[2], r[3]
+        ));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+fn spawn_plant(config: &Path) -> Child {
+    Command::new(PLANT)
+        .args(["run", "--config"])
+        .arg(config)
+        .args(["--clock", "lockstep"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for the state with seq `k` (earlier ones, e.g. a republished history, are skipped).
+fn state(sub: &StateSubscriber, k: u64, plant: &mut Child) -> JointState {
+    let start = Instant::now();
+    let mut spins = 0u32;
+    loop {
+        match sub.receive().unwrap() {
+            Some(msg) => {
+                let s = msg.expect("the plant publishes valid states");
+                assert!(s.seq <= k, "state {} before state {k}", s.seq);
+                if s.seq == k {
+                    return s;
+                }
+            }
+            None => {
+                if let Some(status) = plant.try_wait().unwrap() {
+                    let mut err = String::new();
+                    plant
+                        .stderr
+                        .take()
+                        .unwrap()
+                        .read_to_string(&mut err)
+                        .unwrap();
+                    panic!("the plant exited ({status}) before state {k}: {err}");
+                }
+                assert!(start.elapsed() < Duration::from_secs(20), "no state {k}");
+                spins += 1;
+                if spins > 100 {
+                    std::thread::sleep(Duration::from_micros(20));
+                }
+            }
+        }
+    }
+}
+
+fn command(state_seq: u64, tau: &[f64]) -> JointCommand {
+    let (tau, count) = joint_array(tau).unwrap();
+    JointCommand {
+        seq: state_seq,
+        stamp_ns: monotonic_ns(),
+        state_seq,
+        count,
+        pad0: 0,
+        tau,
+    }
+}
+
+/// Stops the plant with SIGTERM and returns its report line.
+fn stop(mut plant: Child) -> String {
+    // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
+    assert_eq!(
+        unsafe { libc::kill(plant.id() as libc::pid_t, libc::SIGTERM) },
+        0
+    );
+    let status = plant.wait().unwrap();
+    let mut err = String::new();
+    plant
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(
+        status.success(),
+        "the plant must exit 0 on SIGTERM: {status}: {err}"
+    );
+    eprintln!("{err}");
+    err
+}
+
+fn report_value(report: &str, key: &str) -> u64 {
+    report
+        .split_whitespace()
+        .find_map(|kv| kv.strip_prefix(&format!("{key}=")))
+        .unwrap_or_else(|| panic!("no {key} in {report}"))
+        .parse()
+        .unwrap()
+}
+
+/// Parses STATES.csv: one row per step, `t, q.., dq..`.
+fn states_csv(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn lockstep_plant_reproduces_offline_simulate_bit_for_bit() {
+    let scratch = Scratch::new("simulate");
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let command_service = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let states = state_service.subscriber().unwrap();
+    let commands = command_service.publisher().unwrap();
+    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+
+    let mut seen = Vec::new();
+    let mut previous = [0.0; 4];
+    let (mut invalid, mut stale) = (0, 0);
+    for k in 0..=STEPS {
+        let s = state(&states, k, &mut plant);
+        assert_eq!(s.count, 4);
+        assert_eq!(s.sim_time_ns, k * 1_000_000);
+        assert_eq!(
+            s.tau_applied[..4],
+            previous,
+            "tau_applied is the command of the last step"
+        );
+        seen.push(s);
+        if k == STEPS {
+            break;
+        }
+        if k % 100 == 50 {
+            // Dropped and counted, never applied: a NaN torque, a wrong joint count, a stale answer.
+            let mut nan = command(k, &[1e3; 4]);
+            nan.tau[2] = f64::NAN;
+            commands.send(&nan).unwrap();
+            commands.send(&command(k, &[1e3; 3])).unwrap();
+            commands.send(&command(k - 1, &[1e3; 4])).unwrap();
+            invalid += 2;
+            stale += 1;
+        }
+        previous = profile_row(row_of_step(k));
+        commands.send(&command(k, &previous)).unwrap();
+    }
+    let report = stop(plant);
+    assert_eq!(report_value(&report, "steps"), STEPS, "{report}");
+    assert_eq!(report_value(&report, "commands"), STEPS, "{report}");
+    assert_eq!(
+        report_value(&report, "invalid_commands"),
+        invalid,
+        "{report}"
+    );
+    assert_eq!(report_value(&report, "stale_commands"), stale, "{report}");
+    assert_eq!(report_value(&report, "command_timeouts"), 0, "{report}");
+
+    // The offline run of the same robot, options and torques.
+    let tau = scratch.dir.join("tau.csv");
+    let out = scratch.dir.join("states.csv");
+    tau_csv(&tau);
+    let q0 = Q0.map(|v| format!("{v:?}")).join(",");
+    let status = Command::new(PLANT)
+        .args(["simulate", "--urdf"])
+        .arg(data("exo4.urdf"))
+        .arg("--torques")
+        .arg(&tau)
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--q0",
+            &q0,
+            "--dt",
+            "0.001",
+            "--integrator",
+            "rk4",
+            "--friction",
+            "full",
+            "--duration",
+            "1.0",
+        ])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let offline = states_csv(&out);
+    assert_eq!(offline.len(), seen.len());
+    let moved = (seen[STEPS as usize].q[0] - Q0[0]).abs();
+    assert!(
+        moved > 0.05,
+        "the profile must move the arm (moved {moved} rad)"
+    );
+    for (k, (s, row)) in seen.iter().zip(&offline).enumerate() {
+        for j in 0..4 {
+            assert_eq!(
+                s.q[j].to_bits(),
+                row[j].to_bits(),
+                "q[{j}] at step {k}: {} vs {}",
+                s.q[j],
+                row[j]
+            );
+            assert_eq!(
+                s.dq[j].to_bits(),
+                row[4 + j].to_bits(),
+                "dq[{j}] at step {k}"
+            );
+        }
+    }
+
+    drop((
+        states,
+        commands,
+        state_service,
+        command_service,
+        _interaction,
+        ipc,
+    ));
+    let left: Vec<_> = ipc::instance_files(&scratch.settings)
+        .into_iter()
+        .filter(|p| !p.to_string_lossy().ends_with(".global_mgmt"))
+        .collect();
+    assert!(
+        left.is_empty(),
+        "the plant and the test must leave only iceoryx2's node counter: {left:?}"
+    );
+}
+
+#[test]
+fn lockstep_interaction_torque_adds_to_the_command() {
+    use sim_plant::model::Model;
+    use sim_plant::simulator::{SimOptions, Simulator, State};
+
+    let scratch = Scratch::new("interaction");
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let command_service = ipc.create_plant_command().unwrap();
+    let interaction_service = ipc.create_plant_interaction().unwrap();
+    let states = state_service.subscriber().unwrap();
+    let commands = command_service.publisher().unwrap();
+    let human = interaction_service.publisher().unwrap();
+    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+
+    let steps = 200u64;
+    let cmd = [1.0, 2.0, -0.5, 0.5];
+    let push = [0.5, -1.0, 0.25, 0.0];
+    let mut seen = Vec::new();
+    for k in 0..=steps {
+        seen.push(state(&states, k, &mut plant));
+        if k == steps {
+            break;
+        }
+        if k == 0 {
+            // Sent before the command of step 0: the plant takes it with that command, and keeps
+            // it for command_timeout = 50 steps of simulated time.
+            let (tau, count) = joint_array(&push).unwrap();
+            human
+                .send(&InteractionTorque {
+                    seq: 0,
+                    stamp_ns: monotonic_ns(),
+                    count,
+                    pad0: 0,
+                    tau,
+                })
+                .unwrap();
+        }
+        commands.send(&command(k, &cmd)).unwrap();
+    }
+    let report = stop(plant);
+    assert_eq!(report_value(&report, "interactions"), 1, "{report}");
+
+    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
+    let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
+    let mut s = State::at_rest(Q0.to_vec());
+    for (k, msg) in seen.iter().enumerate() {
+        assert_eq!(msg.q[..4], s.q[..], "q at step {k}");
+        assert_eq!(msg.dq[..4], s.dq[..], "dq at step {k}");
+        // Age in steps at step k is k: the push applies while k <= 50.
+        let tau: Vec<f64> = (0..4)
+            .map(|j| cmd[j] + if k <= 50 { push[j] } else { 0.0 })
+            .collect();
+        sim.step(&mut s, &tau).unwrap();
+    }
+}
+
+#[test]
+fn plant_without_daemon_gives_up_naming_the_service() {
+    let scratch = Scratch::new("nodaemon");
+    let config = scratch.config("connect_timeout = 0.2\n");
+    let out = Command::new(PLANT)
+        .args(["run", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("/plant/state") && err.contains("connect_timeout"),
+        "{err}"
+    );
+}
