@@ -24,6 +24,8 @@ enum Command {
     Hmm(cli::hmm::Args),
     /// A readable summary of a skill.
     Inspect(cli::inspect::Args),
+    /// Write the daemon's tracking stream to CSV until interrupted; report lost samples.
+    Record(cli::record::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +35,7 @@ fn main() -> ExitCode {
         Command::Generate(args) => cli::generate::run(args),
         Command::Hmm(args) => cli::hmm::run(args),
         Command::Inspect(args) => cli::inspect::run(args),
+        Command::Record(args) => cli::record::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

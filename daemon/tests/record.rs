@@ -1,0 +1,166 @@
+//! `exoteach record` as a process against a tracking service this test creates (standing in for
+//! the daemon): every published sample reaches the CSV with its values, a gap the publisher left
+//! in `seq` is reported on stderr, SIGTERM ends the recording with exit 0 and a complete file,
+//! and nothing of the instance is left behind.
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
+use shared_types::{ModeCode, TrackingSample};
+
+struct Instance {
+    settings: IpcSettings,
+    dir: PathBuf,
+}
+
+impl Instance {
+    fn new(test: &str) -> Instance {
+        let name = format!("rec_{test}_{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("exoteach-test-{name}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let settings = IpcSettings::new(&name, dir.join("iox2")).unwrap();
+        Instance { settings, dir }
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        let _ = remove_instance_files(&self.settings);
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn sample(seq: u64) -> TrackingSample {
+    let mut s = TrackingSample {
+        seq,
+        state_seq: seq,
+        stamp_ns: 1_000 + seq,
+        sim_time_ns: seq * 1_000_000,
+        mode: ModeCode::Play.as_u32(),
+        count: 4,
+        ..TrackingSample::default()
+    };
+    for j in 0..4 {
+        let x = seq as f64 * 1e-3 + j as f64;
+        s.q_des[j] = x.sin();
+        s.dq_des[j] = x.cos();
+        s.q[j] = x.sin() - 1e-4;
+        s.dq[j] = -x;
+        s.tau[j] = 10.0 * x;
+    }
+    s
+}
+
+fn exo4_urdf() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/robots/exo4.urdf")
+}
+
+#[test]
+fn record_writes_every_sample_reports_gaps_and_stops_on_sigterm() {
+    let instance = Instance::new("sigterm");
+    let ipc = Ipc::new(&instance.settings, "fake-daemon").unwrap();
+    let service = ipc.create_tracking().unwrap();
+    let publisher = service.publisher().unwrap();
+    let out = instance.dir.join("tracking.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_exoteach"))
+        .args(["record", "--instance", instance.settings.instance()])
+        .arg("--root-path")
+        .arg(instance.settings.root_path())
+        .arg("--out")
+        .arg(&out)
+        .arg("--urdf")
+        .arg(exo4_urdf())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+
+    // Sample 0 goes out until the recorder's subscriber has it (no history: nothing before).
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while publisher.send(&sample(0)).unwrap() == 0 {
+        assert!(Instant::now() < deadline, "the recorder never subscribed");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // 149 more, fewer than the subscriber's buffer, with seq 40..=44 never published.
+    let sent: Vec<u64> = (0..150).filter(|s| !(40..45).contains(s)).collect();
+    for &seq in &sent[1..] {
+        assert_eq!(publisher.send(&sample(seq)).unwrap(), 1);
+    }
+    // SAFETY: kill(2) on our own child, not yet reaped (its pid cannot be reused).
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let status = child.wait().unwrap();
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(status.success(), "{status}: {stderr}");
+    assert!(
+        stderr.contains("145 samples written, 5 missing in 1 gaps (5 from seq 40)"),
+        "{stderr}"
+    );
+
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[..6],
+        &[
+            "seq",
+            "state_seq",
+            "stamp_ns",
+            "t",
+            "mode",
+            "shoulder_flexion.q_des"
+        ]
+    );
+    assert_eq!(header.len(), 5 + 5 * 4);
+    assert_eq!(header[5 + 4 * 4 + 3], "elbow_flexion.tau");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), sent.len());
+    for (row, &seq) in rows.iter().zip(&sent) {
+        let expected = sample(seq);
+        assert_eq!(row[0].parse::<u64>().unwrap(), seq);
+        assert_eq!(row[4], "play");
+        let t: f64 = row[3].parse().unwrap();
+        assert_eq!(t, seq as f64 / 1000.0, "seq {seq}");
+        let values: Vec<f64> = row[5..].iter().map(|v| v.parse().unwrap()).collect();
+        let mut wanted = Vec::new();
+        for field in [
+            expected.q_des,
+            expected.dq_des,
+            expected.q,
+            expected.dq,
+            expected.tau,
+        ] {
+            wanted.extend_from_slice(&field[..4]);
+        }
+        assert_eq!(values, wanted, "seq {seq}");
+    }
+    // No temporary file is left beside the recording.
+    let left: Vec<_> = std::fs::read_dir(&instance.dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".partial"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn record_without_a_daemon_says_so_and_fails() {
+    let instance = Instance::new("nodaemon");
+    let out = Command::new(env!("CARGO_BIN_EXE_exoteach"))
+        .args(["record", "--instance", instance.settings.instance()])
+        .arg("--root-path")
+        .arg(instance.settings.root_path())
+        .arg("--seconds")
+        .arg("1")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no exoteachd runs instance") && stderr.contains("tracking service"),
+        "{stderr}"
+    );
+}
