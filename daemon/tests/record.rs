@@ -103,38 +103,34 @@ fn record_writes_every_sample_reports_gaps_and_stops_on_sigterm() {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(
-        &header[..6],
-        &[
-            "seq",
-            "state_seq",
-            "stamp_ns",
-            "t",
-            "mode",
-            "shoulder_flexion.q_des"
-        ]
+        &header[..4],
+        &["cycle", "t", "mode", "shoulder_flexion.q_des"]
     );
-    assert_eq!(header.len(), 5 + 5 * 4);
-    assert_eq!(header[5 + 4 * 4 + 3], "elbow_flexion.tau");
+    assert_eq!(header.len(), 3 + 5 * 4 + 2);
+    assert_eq!(header[3 + 4 * 4 + 3], "elbow_flexion.tau");
+    assert_eq!(&header[23..], &["state_seq", "stamp_ns"]);
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), sent.len());
     for (row, &seq) in rows.iter().zip(&sent) {
         let expected = sample(seq);
         assert_eq!(row[0].parse::<u64>().unwrap(), seq);
-        assert_eq!(row[4], "play");
-        let t: f64 = row[3].parse().unwrap();
+        assert_eq!(row[2], "play");
+        let t: f64 = row[1].parse().unwrap();
         assert_eq!(t, seq as f64 / 1000.0, "seq {seq}");
-        let values: Vec<f64> = row[5..].iter().map(|v| v.parse().unwrap()).collect();
+        let values: Vec<f64> = row[3..23].iter().map(|v| v.parse().unwrap()).collect();
         let mut wanted = Vec::new();
         for field in [
             expected.q_des,
-            expected.dq_des,
             expected.q,
+            expected.dq_des,
             expected.dq,
             expected.tau,
         ] {
             wanted.extend_from_slice(&field[..4]);
         }
         assert_eq!(values, wanted, "seq {seq}");
+        assert_eq!(row[23].parse::<u64>().unwrap(), expected.state_seq);
+        assert_eq!(row[24].parse::<u64>().unwrap(), expected.stamp_ns);
     }
     // No temporary file is left beside the recording.
     let left: Vec<_> = std::fs::read_dir(&instance.dir)

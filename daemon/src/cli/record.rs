@@ -8,11 +8,13 @@
 //! what the buffer still holds before it closes the file.
 //!
 //! # The tracking CSV
-//! Header: `seq,state_seq,stamp_ns,t,mode,` then for each of `q_des`, `dq_des`, `q`, `dq`, `tau`
-//! one column per joint, `<joint>.<quantity>` (for example `elbow_flexion.q_des`). `t` is the
-//! simulated time of the joint state used, in seconds (exact decimal of the nanoseconds),
-//! `stamp_ns` the daemon's `CLOCK_MONOTONIC` when it wrote the sample, `mode` the mode's name.
-//! Values are in rad, rad/s and N m, printed as the shortest decimals that read back exactly.
+//! The columns of `exoteach sim`'s `tracking.csv`, then two more: `cycle,t,mode`, for each of
+//! `q_des`, `q`, `dq_des`, `dq`, `tau` one column per joint named `<joint>.<quantity>` (for
+//! example `elbow_flexion.q_des`), then `state_seq,stamp_ns`. `cycle` is the sample's `seq` (the
+//! control cycle), `t` the simulated time of the joint state used in seconds (the exact decimal
+//! of its nanoseconds), `mode` the mode's name, `state_seq` the joint state's number and
+//! `stamp_ns` the daemon's `CLOCK_MONOTONIC` when it wrote the sample. Values are in rad, rad/s
+//! and N m, printed as the shortest decimals that read back exactly. `exoteach plot` reads it.
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -45,7 +47,7 @@ pub struct Args {
 }
 
 /// The quantities of a tracking sample, in column order.
-const QUANTITIES: [&str; 5] = ["q_des", "dq_des", "q", "dq", "tau"];
+const QUANTITIES: [&str; 5] = ["q_des", "q", "dq_des", "dq", "tau"];
 
 /// How many gaps the report lists one by one.
 const GAPS_LISTED: usize = 10;
@@ -128,13 +130,13 @@ impl<W: Write> Recorder<W> {
         let names = self
             .names
             .get_or_insert_with(|| (0..count).map(|i| format!("j{i}")).collect());
-        let mut line = String::from("seq,state_seq,stamp_ns,t,mode");
+        let mut line = String::from("cycle,t,mode");
         for quantity in QUANTITIES {
             for name in names.iter() {
                 line.push_str(&format!(",{name}.{quantity}"));
             }
         }
-        line.push('\n');
+        line.push_str(",state_seq,stamp_ns\n");
         self.header_written = true;
         self.out.write_all(line.as_bytes())
     }
@@ -189,17 +191,15 @@ impl<W: Write> Recorder<W> {
         let mode = ModeCode::try_from(sample.mode).map_or("unknown", ModeCode::name);
         let _ = write!(
             self.line,
-            "{},{},{},{}.{:09},{mode}",
+            "{},{}.{:09},{mode}",
             sample.seq,
-            sample.state_seq,
-            sample.stamp_ns,
             sample.sim_time_ns / 1_000_000_000,
             sample.sim_time_ns % 1_000_000_000
         );
         for values in [
             &sample.q_des,
-            &sample.dq_des,
             &sample.q,
+            &sample.dq_des,
             &sample.dq,
             &sample.tau,
         ] {
@@ -207,7 +207,7 @@ impl<W: Write> Recorder<W> {
                 let _ = write!(self.line, ",{v}");
             }
         }
-        self.line.push('\n');
+        let _ = writeln!(self.line, ",{},{}", sample.state_seq, sample.stamp_ns);
         self.out.write_all(self.line.as_bytes())?;
         self.report.written += 1;
         Ok(())
@@ -392,15 +392,16 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines[0],
-            "seq,state_seq,stamp_ns,t,mode,a.q_des,b.q_des,a.dq_des,b.dq_des,a.q,b.q,a.dq,b.dq,\
-             a.tau,b.tau"
+            "cycle,t,mode,a.q_des,b.q_des,a.q,b.q,a.dq_des,b.dq_des,a.dq,b.dq,a.tau,b.tau,\
+             state_seq,stamp_ns"
         );
         let fields: Vec<&str> = lines[1].split(',').collect();
         assert_eq!(fields.len(), 15);
-        assert_eq!(&fields[..5], &["3", "103", "5", "0.003000007", "play"]);
-        assert_eq!(fields[5].parse::<f64>().unwrap(), 0.1 * 3.0);
-        assert_eq!(fields[9].parse::<f64>().unwrap(), -1.0 / 3.0);
-        assert_eq!(fields[14].parse::<f64>().unwrap(), 1e-300);
+        assert_eq!(&fields[..3], &["3", "0.003000007", "play"]);
+        assert_eq!(fields[3].parse::<f64>().unwrap(), 0.1 * 3.0);
+        assert_eq!(fields[5].parse::<f64>().unwrap(), -1.0 / 3.0);
+        assert_eq!(fields[12].parse::<f64>().unwrap(), 1e-300);
+        assert_eq!(&fields[13..], &["103", "5"]);
         assert_eq!(report.written, 1);
         assert_eq!(report.missing, 0);
     }
@@ -424,7 +425,7 @@ mod tests {
         assert!(summary.contains("14 missing in 3 gaps"), "{summary}");
         assert!(summary.contains("5 from seq 20"), "{summary}");
         let text = String::from_utf8(out).unwrap();
-        assert!(text.starts_with("seq,state_seq,stamp_ns,t,mode,j0.q_des,j1.q_des,j2.q_des,"));
+        assert!(text.starts_with("cycle,t,mode,j0.q_des,j1.q_des,j2.q_des,j0.q,"));
         assert_eq!(text.lines().count(), 1 + 18);
     }
 
