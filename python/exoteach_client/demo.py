@@ -2,8 +2,10 @@
 
 ``Demo.read_csv`` follows the rules of the Rust reader (``exoteach::learn::demo``): header
 ``t,<joint names>``, one row of numbers per sample with as many fields as the header, time
-strictly increasing, finite values, blank lines only at the end; errors name the file, the line
-and the rule. Numbers are parsed with the same grammar and exact rounding as Rust's ``f64``
+strictly increasing, finite values, blank lines only at the end, at least ``MIN_SAMPLES``
+samples; errors name the file, the line and the rule. Joint names also follow the wire's rules
+(at most 8 joints, names without whitespace, commas or quotes, at most 31 bytes), which the
+daemon would otherwise refuse at upload. Numbers are parsed with the same grammar and exact rounding as Rust's ``f64``
 parser, so a CSV uploaded from Python is stored byte for byte like one uploaded by
 ``exoteach upload``.
 """
@@ -16,7 +18,10 @@ from typing import Optional, Sequence
 
 import exoteach_types as wire
 
-__all__ = ["Demo", "DemoError"]
+__all__ = ["Demo", "DemoError", "MIN_SAMPLES"]
+
+# The fewest samples a demonstration may have (``exoteach::learn::demo::MIN_SAMPLES``).
+MIN_SAMPLES = 5
 
 # Rust's f64 grammar (`str::parse::<f64>`): no underscores, no hex, no surrounding spaces.
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
@@ -57,8 +62,9 @@ class Demo:
             raise self._error("joints", str(e)) from None
         if len(self.q) != len(self.t):
             raise self._error("samples", "one row of angles per time is needed")
-        if not self.t:
-            raise self._error("samples", "no samples")
+        if len(self.t) < MIN_SAMPLES:
+            raise self._error("samples", f"{len(self.t)} samples: a demonstration needs at "
+                                         f"least {MIN_SAMPLES}")
         previous = -math.inf
         for i, (ts, row) in enumerate(zip(self.t, self.q)):
             if len(row) != len(self.joints):
@@ -115,8 +121,6 @@ class Demo:
                 raise err(number, f"time {values[0]} does not increase (previous {t[-1]})")
             t.append(values[0])
             q.append(values[1:])
-        if not t:
-            raise err(2, "no samples")
         return Demo(joints, t, q, source)
 
     @staticmethod
