@@ -9,8 +9,9 @@
 //! Without `python3` or its `iceoryx2` package the test says why and skips, except under CI
 //! (`CI` set), where it fails: CI installs them from tests/python/requirements.txt.
 
+mod common;
+
 use std::io::Read;
-use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -21,22 +22,7 @@ use shared_types::text::{skill_name, write_text_truncated};
 use shared_types::time::monotonic_ns;
 use shared_types::*;
 
-fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0")
-}
-
-fn workspace() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn python_path() -> String {
-    let w = workspace();
-    format!(
-        "{}:{}",
-        w.join("shared-types/python").display(),
-        w.join("python").display()
-    )
-}
+use common::python_path;
 
 /// Whether python3 with the iceoryx2 bindings is there; outside CI, a missing one skips.
 fn python_ready() -> bool {
@@ -52,11 +38,7 @@ fn python_ready() -> bool {
         ),
         Err(e) => format!("python3 cannot run: {e}"),
     };
-    assert!(
-        !in_ci(),
-        "{why} (CI installs tests/python/requirements.txt)"
-    );
-    eprintln!("SKIPPED: {why}");
+    common::skip(&why);
     false
 }
 

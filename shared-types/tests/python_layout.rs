@@ -8,9 +8,10 @@
 //! Without `python3` the tests print why they skip, except under CI (`CI` set and not "false"
 //! or "0"), where a missing interpreter fails them: the mirror must be checked there.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
 use core::mem::{align_of, offset_of, size_of};
@@ -18,21 +19,12 @@ use core::mem::{align_of, offset_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 use shared_types::*;
 
-/// The mirror's folder, put on `PYTHONPATH`.
-fn python_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python")
-}
-
-fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0")
-}
-
 /// Runs `python3 <args>` with the mirror importable and `stdin` as its input; `None` (after
 /// saying why) when there is no python3 outside CI.
 fn python(args: &[&str], stdin: &[u8]) -> Option<Vec<u8>> {
     let spawned = Command::new("python3")
         .args(args)
-        .env("PYTHONPATH", python_dir())
+        .env("PYTHONPATH", common::python_path())
         .env("PYTHONDONTWRITEBYTECODE", "1")
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -41,11 +33,7 @@ fn python(args: &[&str], stdin: &[u8]) -> Option<Vec<u8>> {
     let mut child = match spawned {
         Ok(child) => child,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            assert!(
-                !in_ci(),
-                "python3 is not installed: CI must check the Python mirror of shared-types"
-            );
-            eprintln!("SKIPPED: python3 is not installed, the Python mirror is not checked");
+            common::skip("python3 is not installed, the Python mirror is not checked");
             return None;
         }
         Err(e) => panic!("cannot run python3: {e}"),
