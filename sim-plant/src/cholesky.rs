@@ -23,23 +23,8 @@ pub fn forward_dynamics<'d>(
     for i in 0..n {
         data.ddq[i] = tau[i] - data.tau[i];
     }
-    // Cholesky M = L L^T in the lower triangle of data.chol.
-    let (m, l) = (&data.mass, &mut data.chol);
-    for j in 0..n {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / d;
-        }
-    }
+    factorize(&data.mass, &mut data.chol);
+    let l = &data.chol;
     // Solve L y = b, then L^T x = y, in place.
     let x = &mut data.ddq;
     for i in 0..n {
@@ -57,4 +42,43 @@ pub fn forward_dynamics<'d>(
         x[i] = s / l[(i, i)];
     }
     &data.ddq
+}
+
+/// Cholesky `M = L L^T` of the symmetric positive definite `m` into the lower triangle of `l`.
+pub(crate) fn factorize(m: &nalgebra::DMatrix<f64>, l: &mut nalgebra::DMatrix<f64>) {
+    let n = m.nrows();
+    for j in 0..n {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..n {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+}
+
+/// The diagonal of `M^-1` from its Cholesky factor `l`, using `y` (length n) as scratch:
+/// `(M^-1)_ii = |L^-1 e_i|^2`.
+pub(crate) fn inverse_diagonal(l: &nalgebra::DMatrix<f64>, y: &mut [f64], out: &mut [f64]) {
+    let n = l.nrows();
+    for i in 0..n {
+        // Forward substitution of L y = e_i; y[k] = 0 for k < i.
+        let mut sum = 0.0;
+        for r in i..n {
+            let mut s = if r == i { 1.0 } else { 0.0 };
+            for k in i..r {
+                s -= l[(r, k)] * y[k];
+            }
+            y[r] = s / l[(r, r)];
+            sum += y[r] * y[r];
+        }
+        out[i] = sum;
+    }
 }

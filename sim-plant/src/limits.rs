@@ -1,16 +1,29 @@
 //! Joint limits as a stiff, damped, one-sided contact.
 //!
 //! Past a limit the joint meets a spring-damper `k * penetration - d * velocity` that only pushes
-//! the joint back into its range (the torque is clamped so it never pulls). `k` and `d` are set per
-//! joint from its effective inertia `I = 1 / (M^-1)_ii` at the middle posture, for a contact natural
-//! frequency of [`CONTACT_FREQUENCY`] and critical damping: `k = I w^2`, `d = 2 I w`. At dt = 1 ms
-//! that is `w dt = 0.2`, far inside the stability region of RK4 (2.8) and semi-implicit Euler (2).
+//! the joint back into its range (the torque is clamped so it never pulls). Each joint has a contact
+//! natural frequency `w`: the larger of [`CONTACT_FREQUENCY`] and the frequency at which its full
+//! effort penetrates only [`STATIC_PENETRATION`] (at the middle posture), capped at
+//! [`MAX_FREQUENCY_STEPS`]` / dt`. The spring and damper follow the joint's effective inertia at
+//! the current posture, `I(q) = 1 / (M(q)^-1)_ii` (critical damping: `k = I w^2`, `d = 2 I w`),
+//! re-evaluated at the start of every step that may touch a limit: near a singular posture
+//! (exo4's shoulder with the arm abducted 90 degrees, where flexion and rotation share an axis)
+//! `I(q)` falls by orders of magnitude, and a fixed stiffness would make the explicit integrators
+//! unstable. With `w dt <= 0.35` the contact stays inside the stability regions of RK4
+//! (`w dt < 2.8`) and semi-implicit Euler (about 1.2 with critical damping), also with several
+//! joints in contact at once. The price: near such a posture the stop is softer.
 
 use crate::data::Data;
 use crate::model::Model;
 
-/// Natural frequency of the limit contact (rad/s).
+/// The lowest natural frequency of the limit contact (rad/s).
 pub const CONTACT_FREQUENCY: f64 = 200.0;
+
+/// The penetration (rad) aimed at under the joint's full effort, if the step allows it.
+pub const STATIC_PENETRATION: f64 = 0.002;
+
+/// The highest contact frequency as a fraction of the step rate: `w <= MAX_FREQUENCY_STEPS / dt`.
+pub const MAX_FREQUENCY_STEPS: f64 = 0.35;
 
 /// Damping ratio of the limit contact.
 pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
@@ -18,37 +31,80 @@ pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 /// The limit contact of every joint.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LimitContact {
+    frequency: Vec<f64>,
     stiffness: Vec<f64>,
     damping: Vec<f64>,
+    inverse_diagonal: Vec<f64>,
+    scratch: Vec<f64>,
 }
 
 impl LimitContact {
-    /// Sizes the contact of every joint of `model` from its effective inertia at the middle posture.
-    pub fn new(model: &Model) -> Self {
+    /// Sizes the contact of every joint of `model` for integration steps of `dt` seconds.
+    pub fn new(model: &Model, dt: f64) -> Self {
+        let n = model.nv();
+        let mut contact = Self {
+            frequency: vec![0.0; n],
+            stiffness: vec![0.0; n],
+            damping: vec![0.0; n],
+            inverse_diagonal: vec![0.0; n],
+            scratch: vec![0.0; n],
+        };
         let mut data = Data::new(model);
-        crate::crba::crba(model, &mut data, &model.middle_posture());
-        let inverse = data.mass.clone().try_inverse();
-        let w = CONTACT_FREQUENCY;
-        let mut stiffness = Vec::with_capacity(model.nv());
-        let mut damping = Vec::with_capacity(model.nv());
-        for i in 0..model.nv() {
-            let inertia = inverse
-                .as_ref()
-                .map(|m| 1.0 / m[(i, i)])
-                .filter(|v| v.is_finite() && *v > 0.0)
-                .unwrap_or(data.mass[(i, i)]);
-            stiffness.push(inertia * w * w);
-            damping.push(2.0 * CONTACT_DAMPING_RATIO * inertia * w);
+        let q = model.middle_posture();
+        contact.frequency.fill(CONTACT_FREQUENCY);
+        contact.update_inertia(model, &mut data, &q);
+        let cap = (MAX_FREQUENCY_STEPS / dt).max(CONTACT_FREQUENCY);
+        for i in 0..n {
+            let inertia = contact.stiffness[i] / (CONTACT_FREQUENCY * CONTACT_FREQUENCY);
+            let for_effort = (model.joint(i).limits.effort / (STATIC_PENETRATION * inertia)).sqrt();
+            contact.frequency[i] = for_effort.clamp(CONTACT_FREQUENCY, cap);
         }
-        Self { stiffness, damping }
+        contact.update_inertia(model, &mut data, &q);
+        contact
     }
 
-    /// The stiffness of joint `i`'s contact (N m/rad).
+    /// Sets every joint's spring and damper for its effective inertia at `q` (allocation-free).
+    pub fn update_inertia(&mut self, model: &Model, data: &mut Data, q: &[f64]) {
+        crate::crba::crba(model, data, q);
+        crate::cholesky::factorize(&data.mass, &mut data.chol);
+        crate::cholesky::inverse_diagonal(
+            &data.chol,
+            &mut self.scratch,
+            &mut self.inverse_diagonal,
+        );
+        for i in 0..model.nv() {
+            let m_inv = self.inverse_diagonal[i];
+            let inertia = if m_inv.is_finite() && m_inv > 0.0 {
+                1.0 / m_inv
+            } else {
+                data.mass[(i, i)]
+            };
+            let w = self.frequency[i];
+            self.stiffness[i] = inertia * w * w;
+            self.damping[i] = 2.0 * CONTACT_DAMPING_RATIO * inertia * w;
+        }
+    }
+
+    /// Whether a joint is past, or within one step's travel (`|dq| dt`, at least 10 mrad) of, a
+    /// limit: the steps that need [`LimitContact::update_inertia`].
+    pub fn near_limit(&self, model: &Model, q: &[f64], dq: &[f64], dt: f64) -> bool {
+        model.joints().iter().zip(q).zip(dq).any(|((j, &q), &v)| {
+            let margin = (2.0 * v.abs() * dt).max(0.01);
+            q < j.limits.lower + margin || q > j.limits.upper - margin
+        })
+    }
+
+    /// The contact frequency of joint `i` (rad/s).
+    pub fn frequency(&self, i: usize) -> f64 {
+        self.frequency[i]
+    }
+
+    /// The stiffness of joint `i`'s contact (N m/rad) at the posture of the last update.
     pub fn stiffness(&self, i: usize) -> f64 {
         self.stiffness[i]
     }
 
-    /// The damping of joint `i`'s contact (N m s/rad).
+    /// The damping of joint `i`'s contact (N m s/rad) at the posture of the last update.
     pub fn damping(&self, i: usize) -> f64 {
         self.damping[i]
     }

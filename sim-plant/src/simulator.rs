@@ -103,7 +103,7 @@ impl Simulator {
         let n = model.nv();
         Ok(Self {
             data: Data::new(&model),
-            contact: LimitContact::new(&model),
+            contact: LimitContact::new(&model, options.dt),
             workspace: Workspace::new(n),
             tau_total: vec![0.0; n],
             backup_q: vec![0.0; n],
@@ -146,6 +146,14 @@ impl Simulator {
         }
         self.backup_q.copy_from_slice(&state.q);
         self.backup_dq.copy_from_slice(&state.dq);
+        if self.options.limits
+            && self
+                .contact
+                .near_limit(&self.model, &state.q, &state.dq, self.options.dt)
+        {
+            self.contact
+                .update_inertia(&self.model, &mut self.data, &state.q);
+        }
         let Self {
             model,
             data,
