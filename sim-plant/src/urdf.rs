@@ -505,7 +505,9 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
     Ok(model)
 }
 
-/// Every joint must move some inertia about its axis (otherwise forward dynamics is singular).
+/// Every joint must move some inertia about its axis that the joints before it do not already
+/// move (otherwise the mass matrix is singular): the first vanishing Cholesky pivot of `M` at the
+/// middle posture names the joint.
 fn check_inertia_about_axes(
     model: &Model,
     r: &Reader,
@@ -514,24 +516,33 @@ fn check_inertia_about_axes(
     let mut data = crate::data::Data::new(model);
     let q = model.middle_posture();
     crate::crba::crba(model, &mut data, &q);
-    let m = data.mass_matrix().clone();
-    for i in 0..model.nv() {
-        // Effective inertia of joint i with every other joint free: 1 / (M^-1)_ii.
-        let ok = m
-            .clone()
-            .cholesky()
-            .map(|c| c.inverse()[(i, i)])
-            .filter(|v| v.is_finite() && *v > 0.0);
-        let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
-        if ok.is_none() || m[(i, i)] <= 1e-12 * scale {
-            let name = &model.joint(i).name;
-            let node = joints.iter().find(|j| &j.name == name).map(|j| j.node);
-            let rule =
-                "the bodies this joint moves have no inertia about its axis (add an <inertial>)";
-            return Err(match node {
-                Some(n) => r.err(n, rule),
-                None => r.err(r.doc.root_element(), rule),
-            });
+    let m = data.mass_matrix();
+    let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
+    let mut l = nalgebra::DMatrix::<f64>::zeros(model.nv(), model.nv());
+    for j in 0..model.nv() {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 1e-12 * scale {
+            let name = &model.joint(j).name;
+            let node = joints
+                .iter()
+                .find(|info| &info.name == name)
+                .map_or(r.doc.root_element(), |info| info.node);
+            return Err(r.err(
+                node,
+                "the bodies this joint moves have no inertia about its axis (add an <inertial>)",
+            ));
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..model.nv() {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
         }
     }
     Ok(())

@@ -1,0 +1,98 @@
+//! Dynamics speed on exo4 (and general5, a 5-joint robot with nothing aligned):
+//! `cargo bench -p sim-plant --bench dynamics`.
+//! Pinocchio's C++ reference on a 4-joint arm: ABA about 1.0 us, RNEA about 0.5 us.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use sim_plant::data::Data;
+use sim_plant::friction::FrictionMode;
+use sim_plant::integrator::Integrator;
+use sim_plant::model::Model;
+use sim_plant::simulator::{SimOptions, Simulator, State};
+use sim_plant::{aba, cholesky, crba, rnea};
+
+fn robot(name: &str) -> Model {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name);
+    Model::from_urdf_file(&path).expect("robot")
+}
+
+fn dynamics(c: &mut Criterion) {
+    for name in ["exo4", "general5"] {
+        let model = robot(&format!("{name}.urdf"));
+        let n = model.nv();
+        let mut data = Data::new(&model);
+        let q: Vec<f64> = (0..n).map(|i| 0.4 + 0.15 * i as f64).collect();
+        let dq: Vec<f64> = (0..n).map(|i| 0.8 - 0.3 * i as f64).collect();
+        let ddq: Vec<f64> = (0..n).map(|i| -1.0 + 0.5 * i as f64).collect();
+        let tau: Vec<f64> = (0..n).map(|i| 2.0 - 0.7 * i as f64).collect();
+        c.bench_function(&format!("{name}/rnea"), |b| {
+            b.iter(|| {
+                rnea::rnea(
+                    &model,
+                    &mut data,
+                    black_box(&q),
+                    black_box(&dq),
+                    black_box(&ddq),
+                )[0]
+            })
+        });
+        c.bench_function(&format!("{name}/aba"), |b| {
+            b.iter(|| {
+                aba::aba(
+                    &model,
+                    &mut data,
+                    black_box(&q),
+                    black_box(&dq),
+                    black_box(&tau),
+                )[0]
+            })
+        });
+        c.bench_function(&format!("{name}/crba"), |b| {
+            b.iter(|| crba::crba(&model, &mut data, black_box(&q)))
+        });
+        c.bench_function(&format!("{name}/crba_cholesky_fd"), |b| {
+            b.iter(|| {
+                cholesky::forward_dynamics(
+                    &model,
+                    &mut data,
+                    black_box(&q),
+                    black_box(&dq),
+                    black_box(&tau),
+                )[0]
+            })
+        });
+        for (label, integrator) in [
+            ("rk4", Integrator::Rk4),
+            ("semi_implicit", Integrator::SemiImplicitEuler),
+        ] {
+            let options = SimOptions {
+                dt: 1e-3,
+                integrator,
+                friction: FrictionMode::Full,
+                limits: true,
+            };
+            let mut sim = Simulator::new(model.clone(), options).expect("simulator");
+            let start = State {
+                q: q.clone(),
+                dq: dq.clone(),
+            };
+            let mut state = start.clone();
+            c.bench_function(&format!("{name}/step_{label}"), |b| {
+                b.iter(|| {
+                    // Stay in the same region of the state space: restart every 1000 steps.
+                    if state.q[0].abs() > 10.0 {
+                        state = start.clone();
+                    }
+                    sim.step(&mut state, black_box(&tau)).expect("step");
+                })
+            });
+        }
+    }
+}
+
+criterion_group!(benches, dynamics);
+criterion_main!(benches);

@@ -1,0 +1,104 @@
+//! A counting global allocator proves that the hot paths allocate nothing after set-up:
+//! `Simulator::step` (RK4 and semi-implicit Euler, with friction and the limit contact, also while
+//! a joint is pressed into its stop), `rnea`, `gravity`, `nonlinear_effects`, `crba`, `aba`, the
+//! Cholesky forward dynamics, energies and kinematics.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use sim_plant::data::Data;
+use sim_plant::friction::FrictionMode;
+use sim_plant::integrator::Integrator;
+use sim_plant::simulator::{SimOptions, Simulator, State};
+use sim_plant::{aba, cholesky, crba, energy, kinematics, rnea};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts (in a const
+// thread-local Cell, which itself never allocates).
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(Cell::get);
+    f();
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+#[test]
+fn hot_paths_allocate_nothing() {
+    // The counter works.
+    assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) >= 1);
+    for name in ["exo4.urdf", "general5.urdf"] {
+        let model = common::robot(name);
+        let n = model.nv();
+        let mut data = Data::new(&model);
+        let q: Vec<f64> = (0..n).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let dq: Vec<f64> = (0..n).map(|i| 0.5 - 0.2 * i as f64).collect();
+        let tau: Vec<f64> = (0..n).map(|i| 1.0 - 0.4 * i as f64).collect();
+        let count = allocations_in(|| {
+            let mut sink = 0.0;
+            sink += rnea::rnea(&model, &mut data, &q, &dq, &tau)[0];
+            sink += rnea::gravity(&model, &mut data, &q)[0];
+            sink += rnea::nonlinear_effects(&model, &mut data, &q, &dq)[0];
+            crba::crba(&model, &mut data, &q);
+            sink += aba::aba(&model, &mut data, &q, &dq, &tau)[0];
+            sink += cholesky::forward_dynamics(&model, &mut data, &q, &dq, &tau)[0];
+            sink += energy::kinetic(&model, &mut data, &q, &dq)
+                + energy::potential(&model, &mut data, &q);
+            sink += kinematics::tip_position(&model, &mut data, &q).x;
+            std::hint::black_box(sink);
+        });
+        assert_eq!(count, 0, "{name}: the algorithms allocated {count} times");
+
+        for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+            let options = SimOptions {
+                dt: 1e-3,
+                integrator,
+                friction: FrictionMode::Full,
+                limits: true,
+            };
+            let mut sim = Simulator::new(model.clone(), options).unwrap();
+            // Start pressed past the upper limit of the last joint so the contact path runs too.
+            let mut qs = model.middle_posture();
+            qs[n - 1] = model.joint(n - 1).limits.upper + 0.01;
+            let mut state = State {
+                q: qs,
+                dq: dq.clone(),
+            };
+            let count = allocations_in(|| {
+                for _ in 0..200 {
+                    sim.step(&mut state, &tau).unwrap();
+                }
+                let _ = std::hint::black_box(sim.step(&mut state, &[f64::NAN; 1]));
+            });
+            assert_eq!(
+                count, 0,
+                "{name} {integrator:?}: Simulator::step allocated {count} times"
+            );
+        }
+    }
+}
