@@ -18,7 +18,8 @@ pub fn forward_dynamics<'d>(
 ) -> &'d [f64] {
     check_len(model, "tau", tau);
     rnea::nonlinear_effects(model, data, q, dq);
-    crba::crba(model, data, q);
+    // RNEA left the joint rotations at q in data.
+    crba::crba_at_current_rotations(model, data);
     let n = model.nv();
     for i in 0..n {
         data.ddq[i] = tau[i] - data.tau[i];

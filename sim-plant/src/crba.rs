@@ -11,6 +11,11 @@ use crate::spatial::{Motion, Placement};
 pub fn crba(model: &Model, data: &mut Data, q: &[f64]) {
     check_len(model, "q", q);
     data.update_rotations(model, q);
+    crba_at_current_rotations(model, data);
+}
+
+/// CRBA with the joint rotations already in `data` (from an algorithm run at the same `q`).
+pub(crate) fn crba_at_current_rotations(model: &Model, data: &mut Data) {
     let n = model.nv();
     for i in 0..n {
         data.composite[i] = *model.body_inertia(i);

@@ -1,7 +1,7 @@
 //! The simulator: `M(q) ddq + C(q, dq) dq + g(q) = tau + tau_friction(dq) + tau_limits(q, dq)`,
 //! integrated with the torque held over each step.
 
-use crate::aba::aba;
+use crate::cholesky;
 use crate::data::Data;
 use crate::energy;
 use crate::friction::{FrictionMode, add_friction};
@@ -231,5 +231,7 @@ fn accelerations(
     if options.limits {
         contact.add_torques(model, q, dq, tau_total);
     }
-    ddq.copy_from_slice(aba(model, data, q, dq, tau_total));
+    // CRBA + Cholesky measured faster than ABA for these chain lengths (benches/dynamics.rs:
+    // exo4 and general5); both agree with Pinocchio to 1e-9.
+    ddq.copy_from_slice(cholesky::forward_dynamics(model, data, q, dq, tau_total));
 }
