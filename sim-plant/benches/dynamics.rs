@@ -76,17 +76,26 @@ fn dynamics(c: &mut Criterion) {
                 limits: true,
             };
             let mut sim = Simulator::new(model.clone(), options).expect("simulator");
-            let start = State {
+            let mut state = State {
                 q: q.clone(),
                 dq: dq.clone(),
             };
-            let mut state = start.clone();
             c.bench_function(&format!("{name}/step_{label}"), |b| {
                 b.iter(|| {
-                    // Stay in the same region of the state space: restart every 1000 steps.
-                    if state.q[0].abs() > 10.0 {
-                        state = start.clone();
-                    }
+                    // Every iteration steps from the same state (away from the limits).
+                    state.q.copy_from_slice(&q);
+                    state.dq.copy_from_slice(&dq);
+                    sim.step(&mut state, black_box(&tau)).expect("step");
+                })
+            });
+            // The same, pressed 5 mrad into the last joint's upper stop: the contact re-reads the
+            // posture's effective inertia (CRBA + Cholesky) at the start of the step.
+            let mut pressed = q.clone();
+            pressed[n - 1] = model.joint(n - 1).limits.upper + 0.005;
+            c.bench_function(&format!("{name}/step_{label}_at_limit"), |b| {
+                b.iter(|| {
+                    state.q.copy_from_slice(&pressed);
+                    state.dq.copy_from_slice(&dq);
                     sim.step(&mut state, black_box(&tau)).expect("step");
                 })
             });
