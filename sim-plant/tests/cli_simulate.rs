@@ -35,68 +35,68 @@ fn parse_states(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn golden_simulation_through_the_cli() {
-    let golden: Value = serde_json::from_str(
-        &std::fs::read_to_string(data_path("dynamics_pinocchio.json")).unwrap(),
-    )
-    .unwrap();
-    for entry in golden["robots"].as_array().unwrap() {
-        let urdf = entry["urdf"].as_str().unwrap();
-        let joints: Vec<&str> = entry["joints"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|j| j.as_str().unwrap())
-            .collect();
-        let dir = temp_dir(urdf);
-        let mut tau = format!("t,{}\n", joints.join(","));
-        for step in 0..=2000 {
-            let t = step as f64 * 1e-3;
-            tau.push_str(&format!("{t:?}"));
-            for k in 0..joints.len() {
-                tau.push_str(&format!(",{:?}", golden_torque(k, t)));
+    for file in ["dynamics_pinocchio.json", "general5_pinocchio.json"] {
+        let golden: Value =
+            serde_json::from_str(&std::fs::read_to_string(data_path(file)).unwrap()).unwrap();
+        for entry in golden["robots"].as_array().unwrap() {
+            let urdf = entry["urdf"].as_str().unwrap();
+            let joints: Vec<&str> = entry["joints"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|j| j.as_str().unwrap())
+                .collect();
+            let dir = temp_dir(urdf);
+            let mut tau = format!("t,{}\n", joints.join(","));
+            for step in 0..=2000 {
+                let t = step as f64 * 1e-3;
+                tau.push_str(&format!("{t:?}"));
+                for k in 0..joints.len() {
+                    tau.push_str(&format!(",{:?}", golden_torque(k, t)));
+                }
+                tau.push('\n');
             }
-            tau.push('\n');
+            let tau_path = dir.join("tau.csv");
+            std::fs::write(&tau_path, tau).unwrap();
+            let out = dir.join("states.csv");
+            let urdf_path = data_path(urdf);
+            let o = simulate(&[
+                "--urdf",
+                urdf_path.to_str().unwrap(),
+                "--torques",
+                tau_path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--friction",
+                "viscous",
+                "--no-limits",
+            ]);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let (header, rows) = parse_states(&out);
+            let mut expected_header = vec!["t".to_string()];
+            expected_header.extend(joints.iter().map(|j| j.to_string()));
+            expected_header.extend(joints.iter().map(|j| format!("{j}.vel")));
+            assert_eq!(header, expected_header);
+            assert_eq!(rows.len(), 2001, "initial state plus one row per step");
+            let n = joints.len();
+            let mut worst: f64 = 0.0;
+            for s in entry["simulation"]["states"].as_array().unwrap() {
+                let t = s["t"].as_f64().unwrap();
+                let row = &rows[(t / 1e-3).round() as usize];
+                assert!((row[0] - t).abs() < 1e-12);
+                for (k, q) in s["q"].as_array().unwrap().iter().enumerate() {
+                    worst = worst.max((row[1 + k] - q.as_f64().unwrap()).abs());
+                }
+                for (k, dq) in s["dq"].as_array().unwrap().iter().enumerate() {
+                    assert!((row[1 + n + k] - dq.as_f64().unwrap()).abs() < 1e-6);
+                }
+            }
+            assert!(
+                worst < 1e-7,
+                "{urdf}: worst position error {worst:e} rad through the CLI"
+            );
+            let _ = std::fs::remove_dir_all(&dir);
         }
-        let tau_path = dir.join("tau.csv");
-        std::fs::write(&tau_path, tau).unwrap();
-        let out = dir.join("states.csv");
-        let urdf_path = data_path(urdf);
-        let o = simulate(&[
-            "--urdf",
-            urdf_path.to_str().unwrap(),
-            "--torques",
-            tau_path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--friction",
-            "viscous",
-            "--no-limits",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let (header, rows) = parse_states(&out);
-        let mut expected_header = vec!["t".to_string()];
-        expected_header.extend(joints.iter().map(|j| j.to_string()));
-        expected_header.extend(joints.iter().map(|j| format!("{j}.vel")));
-        assert_eq!(header, expected_header);
-        assert_eq!(rows.len(), 2001, "initial state plus one row per step");
-        let n = joints.len();
-        let mut worst: f64 = 0.0;
-        for s in entry["simulation"]["states"].as_array().unwrap() {
-            let t = s["t"].as_f64().unwrap();
-            let row = &rows[(t / 1e-3).round() as usize];
-            assert!((row[0] - t).abs() < 1e-12);
-            for (k, q) in s["q"].as_array().unwrap().iter().enumerate() {
-                worst = worst.max((row[1 + k] - q.as_f64().unwrap()).abs());
-            }
-            for (k, dq) in s["dq"].as_array().unwrap().iter().enumerate() {
-                assert!((row[1 + n + k] - dq.as_f64().unwrap()).abs() < 1e-6);
-            }
-        }
-        assert!(
-            worst < 1e-7,
-            "{urdf}: worst position error {worst:e} rad through the CLI"
-        );
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
 

@@ -1,4 +1,7 @@
-//! Agreement with Pinocchio 4.1.0 (tests/data/dynamics_pinocchio.json) on every recorded robot.
+//! Agreement with Pinocchio 4.1.0 on every recorded robot: tests/data/dynamics_pinocchio.json (the
+//! project's golden vectors: planar2, exo4) and tests/data/general5_pinocchio.json (recorded by
+//! tests/data/make_general_pinocchio.py from general5.urdf: rotated joint frames, unaligned axes,
+//! full inertia tensors, fixed joints before, inside and after the chain).
 
 mod common;
 
@@ -11,9 +14,13 @@ use sim_plant::simulator::{SimOptions, Simulator, State};
 use sim_plant::{aba, cholesky, crba, rnea};
 
 fn golden() -> Value {
-    let text =
-        std::fs::read_to_string(common::data_path("dynamics_pinocchio.json")).expect("golden file");
-    serde_json::from_str(&text).expect("golden JSON")
+    let mut robots = Vec::new();
+    for file in ["dynamics_pinocchio.json", "general5_pinocchio.json"] {
+        let text = std::fs::read_to_string(common::data_path(file)).expect("golden file");
+        let value: Value = serde_json::from_str(&text).expect("golden JSON");
+        robots.extend(value["robots"].as_array().expect("robots").iter().cloned());
+    }
+    serde_json::json!({ "robots": robots })
 }
 
 fn vec_of(v: &Value) -> Vec<f64> {
@@ -30,7 +37,7 @@ const TOL: f64 = 1e-9;
 fn every_robot_matches_pinocchio_dynamics() {
     let golden = golden();
     let robots = golden["robots"].as_array().expect("robots");
-    assert!(robots.len() >= 2);
+    assert_eq!(robots.len(), 3);
     for entry in robots {
         let model = robot(entry["urdf"].as_str().expect("urdf"));
         let names: Vec<String> = entry["joints"]

@@ -7,7 +7,7 @@
   <material name="grey"><color rgba="0.5 0.5 0.5 1"/></material>
   <link name="world"/>
   <link name="pedestal">
-    <inertial><origin xyz="0 0 0.1"/><mass value="5"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/></inertial>
+    <inertial><origin xyz="0 0 0.1"/><mass value="5"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="mount" type="fixed">
     <parent link="world"/><child link="pedestal"/>
@@ -95,7 +95,7 @@
     <dynamics damping="0.02" friction="0.01"/>
   </joint>
   <link name="sensor">
-    <inertial><origin xyz="0 0 0.01"/><mass value="0.1"/><inertia ixx="0.0001" iyy="0.0001" izz="0.00015"/></inertial>
+    <inertial><origin xyz="0 0 0.01"/><mass value="0.1"/><inertia ixx="0.0001" iyy="0.0001" izz="0.00015" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="sensor_mount" type="fixed">
     <parent link="l5"/><child link="sensor"/>
