@@ -1,0 +1,411 @@
+//! Learning: multi-sequence Baum-Welch re-estimation of pi, A and B.
+//!
+//! Each iteration runs scaled forward-backward on every sequence, each of its own length (never
+//! concatenated), sums the expected counts over the sequences, and re-estimates every row as its
+//! expected counts normalised (hmmlearn's M-step without priors). Structural zeros of pi and A stay
+//! zero (their expected counts are zero); a row whose state no sequence visits keeps its previous
+//! values instead of becoming 0/0; B may be floored and renormalised.
+
+use super::forward_backward::{
+    BackwardScratch, BackwardVisitor, ScoreError, Tables, backward, check_symbols, forward,
+};
+use super::model::Hmm;
+
+/// How to fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// At most this many re-estimations.
+    pub max_iterations: usize,
+    /// Stop once the total log-likelihood changes by at most this fraction of its magnitude from
+    /// one iteration to the next; `None` runs exactly `max_iterations`.
+    pub tolerance: Option<f64>,
+    /// After each re-estimation, raise every b_i(v) below this to it and renormalise the row;
+    /// must be below 1 / n_symbols. `None`: no floor.
+    pub b_floor: Option<f64>,
+}
+
+impl Default for FitOptions {
+    /// METHOD.md's defaults: 100 iterations, relative tolerance 1e-6, b floored at 1e-4.
+    fn default() -> Self {
+        FitOptions {
+            max_iterations: 100,
+            tolerance: Some(1e-6),
+            b_floor: Some(1e-4),
+        }
+    }
+}
+
+impl FitOptions {
+    /// Textbook Baum-Welch as hmmlearn runs it: exactly `iterations` re-estimations, no floor, no
+    /// prior, no early stop.
+    pub fn textbook(iterations: usize) -> Self {
+        FitOptions {
+            max_iterations: iterations,
+            tolerance: None,
+            b_floor: None,
+        }
+    }
+}
+
+/// What a fit did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitReport {
+    /// The number of re-estimations applied to the model.
+    pub iterations: usize,
+    /// `log_likelihoods[k]`: the total log-likelihood of all sequences under the model before
+    /// re-estimation k (the E-step of iteration k), as hmmlearn's monitor records it.
+    pub log_likelihoods: Vec<f64>,
+    /// Whether the tolerance stopped the fit before `max_iterations`.
+    pub converged: bool,
+}
+
+/// Why a fit failed. The model is left unchanged.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    /// No sequences were given.
+    #[error("no sequences to fit")]
+    NoSequences,
+    /// A sequence is empty, has a symbol out of range or has probability zero under the model.
+    #[error("sequence {index}: {source}")]
+    Sequence {
+        /// The sequence (0-based).
+        index: usize,
+        /// What is wrong with it.
+        source: ScoreError,
+    },
+    /// An option is out of range.
+    #[error("fit options: {0}")]
+    Options(String),
+}
+
+/// Expected counts summed over sequences.
+#[derive(Debug, Clone, Default)]
+struct Counts {
+    /// sum_r gamma^r_0(i).
+    pi: Vec<f64>,
+    /// sum_r sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of i -> j moves.
+    trans: Vec<f64>,
+    /// M x N: `emit[v * n + i]` = expected number of times state i emits v.
+    emit: Vec<f64>,
+    /// The total log-likelihood.
+    log_likelihood: f64,
+}
+
+impl Counts {
+    fn reset(&mut self, n: usize, m: usize) {
+        for (buffer, len) in [
+            (&mut self.pi, n),
+            (&mut self.trans, n * n),
+            (&mut self.emit, m * n),
+        ] {
+            buffer.clear();
+            buffer.resize(len, 0.0);
+        }
+        self.log_likelihood = 0.0;
+    }
+
+    fn add(&mut self, other: &Counts) {
+        for (mine, theirs) in [
+            (&mut self.pi, &other.pi),
+            (&mut self.trans, &other.trans),
+            (&mut self.emit, &other.emit),
+        ] {
+            for (x, y) in mine.iter_mut().zip(theirs) {
+                *x += y;
+            }
+        }
+        self.log_likelihood += other.log_likelihood;
+    }
+}
+
+/// The buffers of one worker: forward variables of its longest sequence and its counts.
+#[derive(Debug, Clone, Default)]
+struct Worker {
+    alpha: Vec<f64>,
+    scale: Vec<f64>,
+    backward: BackwardScratch,
+    counts: Counts,
+    /// The indices of the sequences this worker handles, in order.
+    sequences: Vec<usize>,
+}
+
+struct Accumulate<'a> {
+    tables: &'a Tables,
+    obs: &'a [usize],
+    counts: &'a mut Counts,
+}
+
+impl BackwardVisitor for Accumulate<'_> {
+    #[inline]
+    fn gamma(&mut self, t: usize, gamma: &[f64]) {
+        let n = self.tables.n;
+        let v = self.obs[t];
+        for (e, &g) in self.counts.emit[v * n..(v + 1) * n].iter_mut().zip(gamma) {
+            *e += g;
+        }
+        if t == 0 {
+            for (p, &g) in self.counts.pi.iter_mut().zip(gamma) {
+                *p += g;
+            }
+        }
+    }
+
+    #[inline]
+    fn transition(&mut self, _t: usize, alpha_t: &[f64], w: &[f64]) {
+        let n = self.tables.n;
+        for (i, &ai) in alpha_t.iter().enumerate() {
+            if ai == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.tables.row_lo[i], self.tables.row_hi[i]);
+            let row = &mut self.counts.trans[i * n + lo..i * n + hi];
+            for (x, &wj) in row.iter_mut().zip(&w[lo..hi]) {
+                *x += ai * wj;
+            }
+        }
+    }
+}
+
+impl Worker {
+    /// The E-step over this worker's sequences; stops at the first failing one.
+    fn expect(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
+        let n = tables.n;
+        self.counts.reset(n, tables.m);
+        for &index in &self.sequences {
+            let obs = &sequences[index];
+            let len = obs.len();
+            if self.alpha.len() < len * n {
+                self.alpha.resize(len * n, 0.0);
+            }
+            if self.scale.len() < len {
+                self.scale.resize(len, 0.0);
+            }
+            let log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
+                .map_err(|source| FitError::Sequence { index, source })?;
+            self.counts.log_likelihood += log_likelihood;
+            backward(
+                tables,
+                obs,
+                &self.alpha,
+                &self.scale,
+                &mut self.backward,
+                &mut Accumulate {
+                    tables,
+                    obs,
+                    counts: &mut self.counts,
+                },
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Preallocated buffers for [`fit_with`], reused across iterations and fits (nothing is allocated
+/// per iteration once they have grown to the longest sequence).
+#[derive(Debug, Clone)]
+pub struct FitWorkspace {
+    tables: Tables,
+    workers: Vec<Worker>,
+}
+
+impl FitWorkspace {
+    /// A workspace whose E-step runs on `threads` threads (at least 1; sequences are divided
+    /// between them by length, deterministically, so results do not depend on timing).
+    pub fn with_threads(threads: usize) -> Self {
+        FitWorkspace {
+            tables: Tables::default(),
+            workers: vec![Worker::default(); threads.max(1)],
+        }
+    }
+
+    /// A workspace with the thread count [`fit`] uses for `sequences`: 2 when the work is large
+    /// enough to pay for a thread and the machine has 2 cores, else 1.
+    pub fn for_sequences(n_states: usize, sequences: &[Vec<usize>]) -> Self {
+        let total: usize = sequences.iter().map(Vec::len).sum();
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let worth_it = total.saturating_mul(n_states * n_states) >= 1 << 21;
+        let threads = if worth_it && sequences.len() >= 2 {
+            cores.min(2)
+        } else {
+            1
+        };
+        FitWorkspace::with_threads(threads)
+    }
+
+    /// The number of threads of the E-step.
+    pub fn threads(&self) -> usize {
+        self.workers.len()
+    }
+
+    /// Deals the sequences to the workers: longest first, each to the least-loaded worker.
+    fn assign(&mut self, sequences: &[Vec<usize>]) {
+        let mut order: Vec<usize> = (0..sequences.len()).collect();
+        order.sort_by_key(|&k| std::cmp::Reverse(sequences[k].len()));
+        let mut load = vec![0usize; self.workers.len()];
+        for worker in &mut self.workers {
+            worker.sequences.clear();
+        }
+        for k in order {
+            let (w, _) = load
+                .iter()
+                .enumerate()
+                .min_by_key(|(_, l)| **l)
+                .unwrap_or((0, &0));
+            load[w] += sequences[k].len();
+            self.workers[w].sequences.push(k);
+        }
+        for worker in &mut self.workers {
+            worker.sequences.sort_unstable();
+        }
+    }
+
+    /// The E-step over all sequences: the summed counts end up in `workers[0].counts`.
+    fn expect(&mut self, hmm: &Hmm, sequences: &[Vec<usize>]) -> Result<f64, FitError> {
+        self.tables.refresh(hmm);
+        let tables = &self.tables;
+        let results: Vec<Result<(), FitError>> = if self.workers.len() == 1 {
+            vec![self.workers[0].expect(tables, sequences)]
+        } else {
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = self
+                    .workers
+                    .iter_mut()
+                    .map(|worker| scope.spawn(move || worker.expect(tables, sequences)))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| match h.join() {
+                        Ok(result) => result,
+                        Err(panic) => std::panic::resume_unwind(panic),
+                    })
+                    .collect()
+            })
+        };
+        // The lowest failing sequence, whichever worker had it.
+        let failure = results
+            .into_iter()
+            .filter_map(Result::err)
+            .min_by_key(|e| match e {
+                FitError::Sequence { index, .. } => *index,
+                _ => usize::MAX,
+            });
+        if let Some(error) = failure {
+            return Err(error);
+        }
+        let (first, rest) = self.workers.split_at_mut(1);
+        for worker in rest {
+            first[0].counts.add(&worker.counts);
+        }
+        Ok(first[0].counts.log_likelihood)
+    }
+
+    /// The M-step from the counts of the last E-step.
+    fn maximise(&self, hmm: &mut Hmm, b_floor: Option<f64>) {
+        let (n, m) = (hmm.n_states(), hmm.n_symbols());
+        let counts = &self.workers[0].counts;
+        let (pi, a, b) = hmm.parts_mut();
+        normalise_or_keep(pi, |k, _| counts.pi[k]);
+        for i in 0..n {
+            let trans = &counts.trans[i * n..(i + 1) * n];
+            // The expected number of i -> j moves is a_ij * trans_ij, from the old a_ij.
+            normalise_or_keep(&mut a[i * n..(i + 1) * n], |j, old| old * trans[j]);
+        }
+        for i in 0..n {
+            let row = &mut b[i * m..(i + 1) * m];
+            if normalise_or_keep(row, |v, _| counts.emit[v * n + i])
+                && let Some(floor) = b_floor
+            {
+                for p in row.iter_mut() {
+                    *p = p.max(floor);
+                }
+                let sum: f64 = row.iter().sum();
+                for p in row.iter_mut() {
+                    *p /= sum;
+                }
+            }
+        }
+    }
+}
+
+/// Replaces `row[k]` by `expected(k, row[k])` normalised to sum 1, unless the expected counts sum
+/// to (nearly) zero (a state no sequence visits): then `row` keeps its values. Returns whether it
+/// was replaced.
+fn normalise_or_keep(row: &mut [f64], expected: impl Fn(usize, f64) -> f64) -> bool {
+    let sum: f64 = row.iter().enumerate().map(|(k, &p)| expected(k, p)).sum();
+    if !(sum >= f64::MIN_POSITIVE && sum.is_finite()) {
+        return false;
+    }
+    for (k, p) in row.iter_mut().enumerate() {
+        *p = expected(k, *p) / sum;
+    }
+    true
+}
+
+fn check(hmm: &Hmm, sequences: &[Vec<usize>], options: &FitOptions) -> Result<(), FitError> {
+    if sequences.is_empty() {
+        return Err(FitError::NoSequences);
+    }
+    for (index, obs) in sequences.iter().enumerate() {
+        check_symbols(obs, hmm.n_symbols())
+            .map_err(|source| FitError::Sequence { index, source })?;
+    }
+    if let Some(tol) = options.tolerance
+        && !(tol.is_finite() && tol >= 0.0)
+    {
+        return Err(FitError::Options(format!(
+            "tolerance is {tol}; it must be finite and >= 0"
+        )));
+    }
+    if let Some(floor) = options.b_floor
+        && !(floor.is_finite() && floor >= 0.0 && floor * (hmm.n_symbols() as f64) < 1.0)
+    {
+        return Err(FitError::Options(format!(
+            "b_floor is {floor}; it must be >= 0 and below 1 / n_symbols = {}",
+            1.0 / hmm.n_symbols() as f64
+        )));
+    }
+    Ok(())
+}
+
+/// Fits `hmm` to `sequences` by Baum-Welch (see the module documentation), in a workspace sized by
+/// [`FitWorkspace::for_sequences`]. On error the model is unchanged.
+pub fn fit(
+    hmm: &mut Hmm,
+    sequences: &[Vec<usize>],
+    options: &FitOptions,
+) -> Result<FitReport, FitError> {
+    let mut workspace = FitWorkspace::for_sequences(hmm.n_states(), sequences);
+    fit_with(hmm, sequences, options, &mut workspace)
+}
+
+/// [`fit`] in a caller's workspace (reuse it to fit repeatedly without allocating).
+pub fn fit_with(
+    hmm: &mut Hmm,
+    sequences: &[Vec<usize>],
+    options: &FitOptions,
+    workspace: &mut FitWorkspace,
+) -> Result<FitReport, FitError> {
+    check(hmm, sequences, options)?;
+    workspace.assign(sequences);
+    let mut model = hmm.clone();
+    let mut report = FitReport {
+        iterations: 0,
+        log_likelihoods: Vec::with_capacity(options.max_iterations),
+        converged: false,
+    };
+    for _ in 0..options.max_iterations {
+        let log_likelihood = workspace.expect(&model, sequences)?;
+        workspace.maximise(&mut model, options.b_floor);
+        report.iterations += 1;
+        if let (Some(tol), Some(&previous)) = (options.tolerance, report.log_likelihoods.last())
+            && (log_likelihood - previous).abs() <= tol * previous.abs()
+        {
+            report.log_likelihoods.push(log_likelihood);
+            report.converged = true;
+            break;
+        }
+        report.log_likelihoods.push(log_likelihood);
+    }
+    *hmm = model;
+    Ok(report)
+}
