@@ -1,8 +1,11 @@
 //! `exoteach hmm fit|score`: the plain textbook discrete HMM, for comparison with other implementations.
 
-use std::path::PathBuf;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use super::CliResult;
+use crate::learn::hmm::{self, FitError, FitOptions, Hmm};
 
 /// Arguments of `exoteach hmm`.
 #[derive(Debug, clap::Subcommand)]
@@ -34,6 +37,143 @@ pub enum Args {
 }
 
 /// Runs `exoteach hmm`.
-pub fn run(_args: Args) -> CliResult {
-    Err("hmm is not implemented yet".into())
+pub fn run(args: Args) -> CliResult {
+    match args {
+        Args::Fit {
+            model,
+            sequences,
+            iterations,
+            out,
+        } => run_fit(&model, &sequences, iterations, &out),
+        Args::Score { model, sequences } => run_score(&model, &sequences),
+    }
+}
+
+fn read(path: &Path) -> Result<String, String> {
+    fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))
+}
+
+fn read_model(path: &Path) -> Result<Hmm, String> {
+    serde_json::from_str(&read(path)?).map_err(|e| {
+        format!(
+            "{}: not a valid model ({{\"pi\": [..], \"a\": [[..]], \"b\": [[..]]}}): {e}",
+            path.display()
+        )
+    })
+}
+
+/// Reads the sequences and checks every symbol against the model.
+fn read_sequences(path: &Path, model: &Hmm) -> Result<Vec<Vec<usize>>, String> {
+    let sequences: Vec<Vec<usize>> = serde_json::from_str(&read(path)?).map_err(|e| {
+        format!(
+            "{}: not a list of sequences of 0-based symbols ([[symbol, ...], ...]): {e}",
+            path.display()
+        )
+    })?;
+    if sequences.is_empty() {
+        return Err(format!("{}: contains no sequences", path.display()));
+    }
+    for (index, obs) in sequences.iter().enumerate() {
+        if obs.is_empty() {
+            return Err(format!("{}: sequence {index} is empty", path.display()));
+        }
+        if let Some(position) = obs.iter().position(|&s| s >= model.n_symbols()) {
+            return Err(format!(
+                "{}: sequence {index}: symbol {} at position {position} is out of range (the model has {} symbols, 0..{})",
+                path.display(),
+                obs[position],
+                model.n_symbols(),
+                model.n_symbols() - 1
+            ));
+        }
+    }
+    Ok(sequences)
+}
+
+/// The total log-likelihood, one line per sequence on stdout; errors name both files.
+fn score_all(
+    model: &Hmm,
+    sequences: &[Vec<usize>],
+    model_path: &Path,
+    sequences_path: &Path,
+    print_each: bool,
+) -> Result<f64, String> {
+    let mut total = 0.0;
+    for (index, obs) in sequences.iter().enumerate() {
+        let log_likelihood = hmm::score(model, obs).map_err(|e| {
+            format!(
+                "{}: sequence {index}: under the model {}: {e}",
+                sequences_path.display(),
+                model_path.display()
+            )
+        })?;
+        if print_each {
+            println!("sequence {index} log_likelihood {log_likelihood}");
+        }
+        total += log_likelihood;
+    }
+    Ok(total)
+}
+
+fn run_score(model_path: &Path, sequences_path: &Path) -> CliResult {
+    let model = read_model(model_path)?;
+    let sequences = read_sequences(sequences_path, &model)?;
+    let total = score_all(&model, &sequences, model_path, sequences_path, true)?;
+    println!("log_likelihood {total}");
+    Ok(())
+}
+
+fn run_fit(model_path: &Path, sequences_path: &Path, iterations: usize, out: &Path) -> CliResult {
+    let mut model = read_model(model_path)?;
+    let sequences = read_sequences(sequences_path, &model)?;
+    let report = hmm::fit(&mut model, &sequences, &FitOptions::textbook(iterations)).map_err(
+        |e| match e {
+            FitError::Sequence { index, source } => format!(
+                "{}: sequence {index}: under the model {}: {source}",
+                sequences_path.display(),
+                model_path.display()
+            ),
+            other => format!("{}: {other}", sequences_path.display()),
+        },
+    )?;
+    for (k, log_likelihood) in report.log_likelihoods.iter().enumerate() {
+        println!("iteration {k} log_likelihood {log_likelihood}");
+    }
+    let total = score_all(&model, &sequences, out, sequences_path, false)?;
+    let mut json = serde_json::to_string_pretty(&model)?;
+    json.push('\n');
+    write_atomically(out, json.as_bytes())?;
+    println!("log_likelihood {total}");
+    Ok(())
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder, fsynced and renamed
+/// over `path`: readers see the old file or the new one, never a part; on failure nothing changes.
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut temp_name = std::ffi::OsString::from(".");
+    temp_name.push(name);
+    temp_name.push(format!(".tmp.{}", std::process::id()));
+    let temp = dir.join(temp_name);
+    let result = (|| -> std::io::Result<()> {
+        let mut file = fs::File::create(&temp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        fs::rename(&temp, path)?;
+        // Make the rename durable; some filesystems do not support syncing a folder.
+        if let Ok(d) = fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    result.map_err(|e| {
+        let _ = fs::remove_file(&temp);
+        format!("{}: cannot write: {e}", path.display())
+    })
 }
