@@ -1,7 +1,9 @@
 //! The discrete HMM against hmmlearn 0.3.3's CategoricalHMM on tests/data/hmm_categorical.json:
 //! log-likelihoods, posteriors, Viterbi paths, Baum-Welch re-estimates.
 
-use exoteach::learn::hmm::{FitOptions, Hmm, decode, fit, posteriors, score};
+use exoteach::learn::hmm::{
+    FitError, FitOptions, FitReport, FitWorkspace, Hmm, decode, fit, fit_with, posteriors, score,
+};
 use serde::Deserialize;
 
 #[derive(Deserialize)]
@@ -107,8 +109,21 @@ fn viterbi_paths_and_log_probabilities() {
     }
 }
 
+type FitFn<'a> =
+    dyn FnMut(&mut Hmm, &[Vec<usize>], &FitOptions) -> Result<FitReport, FitError> + 'a;
+
 #[test]
 fn baum_welch_reestimates() {
+    check_baum_welch(&mut |model, seqs, options| fit(model, seqs, options));
+}
+
+#[test]
+fn baum_welch_reestimates_on_two_threads() {
+    let mut workspace = FitWorkspace::with_threads(2);
+    check_baum_welch(&mut |model, seqs, options| fit_with(model, seqs, options, &mut workspace));
+}
+
+fn check_baum_welch(fit: &mut FitFn) {
     for case in golden() {
         let mut model = case.init.clone();
         let bw = &case.baum_welch;

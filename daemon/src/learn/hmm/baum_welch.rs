@@ -7,7 +7,8 @@
 //! values instead of becoming 0/0; B may be floored and renormalised.
 
 use super::forward_backward::{
-    BackwardScratch, BackwardVisitor, ScoreError, Tables, backward, check_symbols, forward,
+    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, Tables, axpy4, backward, check_symbols,
+    forward,
 };
 use super::model::Hmm;
 
@@ -124,15 +125,56 @@ struct Worker {
     alpha: Vec<f64>,
     scale: Vec<f64>,
     backward: BackwardScratch,
+    /// The weights w_{t+1} of up to [`BLOCK`] steps not yet added to the transition counts.
+    pending_w: Vec<f64>,
     counts: Counts,
     /// The indices of the sequences this worker handles, in order.
     sequences: Vec<usize>,
 }
 
+/// The backward visitor of the E-step: adds gamma to the emission and start counts, and the
+/// transition weights of [`BLOCK`] steps at a time to the transition counts.
 struct Accumulate<'a> {
     tables: &'a Tables,
     obs: &'a [usize],
+    alpha: &'a [f64],
     counts: &'a mut Counts,
+    pending_w: &'a mut [f64],
+    /// The steps whose weights are pending, in the order they came.
+    pending_t: [usize; BLOCK],
+    pending: usize,
+}
+
+impl Accumulate<'_> {
+    /// trans[i][j] += sum over the pending steps t of alpha_t(i) w_{t+1}(j), within A's band.
+    fn flush(&mut self) {
+        let n = self.tables.n;
+        if self.pending == 0 {
+            return;
+        }
+        // Unused slots contribute nothing: zero weights and zero coefficients.
+        self.pending_w[self.pending * n..].fill(0.0);
+        let steps = self.pending_t;
+        let used = self.pending;
+        for i in 0..n {
+            let mut c = [0.0; BLOCK];
+            for (s, cs) in c.iter_mut().enumerate().take(used) {
+                *cs = self.alpha[steps[s] * n + i];
+            }
+            if c == [0.0; BLOCK] {
+                continue;
+            }
+            let range = self.tables.a.range(i);
+            let w = &*self.pending_w;
+            let rows = [0, 1, 2, 3].map(|s| &w[s * n + range.start..s * n + range.end]);
+            axpy4(
+                &mut self.counts.trans[i * n + range.start..i * n + range.end],
+                c,
+                rows,
+            );
+        }
+        self.pending = 0;
+    }
 }
 
 impl BackwardVisitor for Accumulate<'_> {
@@ -151,18 +193,19 @@ impl BackwardVisitor for Accumulate<'_> {
     }
 
     #[inline]
-    fn transition(&mut self, _t: usize, alpha_t: &[f64], w: &[f64]) {
+    fn transition(&mut self, t: usize, _alpha_t: &[f64], w: &[f64]) {
         let n = self.tables.n;
-        for (i, &ai) in alpha_t.iter().enumerate() {
-            if ai == 0.0 {
-                continue;
-            }
-            let (lo, hi) = (self.tables.row_lo[i], self.tables.row_hi[i]);
-            let row = &mut self.counts.trans[i * n + lo..i * n + hi];
-            for (x, &wj) in row.iter_mut().zip(&w[lo..hi]) {
-                *x += ai * wj;
-            }
+        let slot = self.pending;
+        self.pending_w[slot * n..(slot + 1) * n].copy_from_slice(w);
+        self.pending_t[slot] = t;
+        self.pending += 1;
+        if self.pending == BLOCK {
+            self.flush();
         }
+    }
+
+    fn finish(&mut self) {
+        self.flush();
     }
 }
 
@@ -171,6 +214,7 @@ impl Worker {
     fn expect(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
         let n = tables.n;
         self.counts.reset(n, tables.m);
+        self.pending_w.resize(BLOCK * n, 0.0);
         for &index in &self.sequences {
             let obs = &sequences[index];
             let len = obs.len();
@@ -192,7 +236,11 @@ impl Worker {
                 &mut Accumulate {
                     tables,
                     obs,
+                    alpha: &self.alpha,
                     counts: &mut self.counts,
+                    pending_w: &mut self.pending_w,
+                    pending_t: [0; BLOCK],
+                    pending: 0,
                 },
             );
         }
@@ -208,6 +256,13 @@ pub struct FitWorkspace {
     workers: Vec<Worker>,
 }
 
+impl Default for FitWorkspace {
+    /// A single-threaded workspace, what [`fit`] uses.
+    fn default() -> Self {
+        FitWorkspace::with_threads(1)
+    }
+}
+
 impl FitWorkspace {
     /// A workspace whose E-step runs on `threads` threads (at least 1; sequences are divided
     /// between them by length, deterministically, so results do not depend on timing).
@@ -216,20 +271,6 @@ impl FitWorkspace {
             tables: Tables::default(),
             workers: vec![Worker::default(); threads.max(1)],
         }
-    }
-
-    /// A workspace with the thread count [`fit`] uses for `sequences`: 2 when the work is large
-    /// enough to pay for a thread and the machine has 2 cores, else 1.
-    pub fn for_sequences(n_states: usize, sequences: &[Vec<usize>]) -> Self {
-        let total: usize = sequences.iter().map(Vec::len).sum();
-        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-        let worth_it = total.saturating_mul(n_states * n_states) >= 1 << 21;
-        let threads = if worth_it && sequences.len() >= 2 {
-            cores.min(2)
-        } else {
-            1
-        };
-        FitWorkspace::with_threads(threads)
     }
 
     /// The number of threads of the E-step.
@@ -367,15 +408,15 @@ fn check(hmm: &Hmm, sequences: &[Vec<usize>], options: &FitOptions) -> Result<()
     Ok(())
 }
 
-/// Fits `hmm` to `sequences` by Baum-Welch (see the module documentation), in a workspace sized by
-/// [`FitWorkspace::for_sequences`]. On error the model is unchanged.
+/// Fits `hmm` to `sequences` by Baum-Welch (see the module documentation), on the calling thread
+/// (training shares the machine with the control loop; [`FitWorkspace::with_threads`] and
+/// [`fit_with`] spread the E-step over more threads). On error the model is unchanged.
 pub fn fit(
     hmm: &mut Hmm,
     sequences: &[Vec<usize>],
     options: &FitOptions,
 ) -> Result<FitReport, FitError> {
-    let mut workspace = FitWorkspace::for_sequences(hmm.n_states(), sequences);
-    fit_with(hmm, sequences, options, &mut workspace)
+    fit_with(hmm, sequences, options, &mut FitWorkspace::default())
 }
 
 /// [`fit`] in a caller's workspace (reuse it to fit repeatedly without allocating).

@@ -52,7 +52,104 @@ pub(crate) fn check_symbols(obs: &[usize], n_symbols: usize) -> Result<(), Score
     }
 }
 
-/// The model laid out for the recursions: transposes and the band of non-zero entries of A.
+/// Rows handled together by [`axpy4`]: one pass over the output per four rows.
+pub(crate) const BLOCK: usize = 4;
+
+/// `out[k] += sum_r c[r] * rows[r][k]` over four rows at once (all slices as long as `out`):
+/// a quarter of the loads and stores of `out` that four single-row updates would make.
+#[inline]
+pub(crate) fn axpy4(out: &mut [f64], c: [f64; BLOCK], rows: [&[f64]; BLOCK]) {
+    let len = out.len();
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..len]);
+    let [c0, c1, c2, c3] = c;
+    for ((((o, &x0), &x1), &x2), &x3) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+        *o += c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3;
+    }
+}
+
+/// A square N x N matrix, row-major, with the range of columns that holds every non-zero entry of
+/// each row and of each block of [`BLOCK`] rows (a left-right model's band).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Banded {
+    n: usize,
+    values: Vec<f64>,
+    lo: Vec<usize>,
+    hi: Vec<usize>,
+    block_lo: Vec<usize>,
+    block_hi: Vec<usize>,
+}
+
+impl Banded {
+    /// Refills from `value(r, k)` for row r, column k.
+    fn refresh(&mut self, n: usize, value: impl Fn(usize, usize) -> f64) {
+        self.n = n;
+        self.values.resize(n * n, 0.0);
+        self.lo.resize(n, 0);
+        self.hi.resize(n, 0);
+        for r in 0..n {
+            let row = &mut self.values[r * n..(r + 1) * n];
+            for (k, x) in row.iter_mut().enumerate() {
+                *x = value(r, k);
+            }
+            (self.lo[r], self.hi[r]) = match row.iter().position(|x| *x != 0.0) {
+                None => (0, 0),
+                Some(lo) => (
+                    lo,
+                    row.iter().rposition(|x| *x != 0.0).map_or(lo, |h| h) + 1,
+                ),
+            };
+        }
+        let blocks = n / BLOCK;
+        self.block_lo.resize(blocks, 0);
+        self.block_hi.resize(blocks, 0);
+        for g in 0..blocks {
+            let rows = g * BLOCK..(g + 1) * BLOCK;
+            let nonempty = || rows.clone().filter(|&r| self.hi[r] > self.lo[r]);
+            self.block_lo[g] = nonempty().map(|r| self.lo[r]).min().unwrap_or(0);
+            self.block_hi[g] = nonempty().map(|r| self.hi[r]).max().unwrap_or(0);
+        }
+    }
+
+    /// The columns of row `r` outside which it is zero.
+    #[inline]
+    pub fn range(&self, r: usize) -> std::ops::Range<usize> {
+        self.lo[r]..self.hi[r]
+    }
+
+    /// `out += coeffs^T M`, i.e. `out[k] += sum_r coeffs[r] * m_rk`, skipping zero coefficients and
+    /// the zero band outside each block of rows.
+    #[inline]
+    pub fn accumulate(&self, coeffs: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        let rows = |r: usize, lo: usize, hi: usize| &self.values[r * n + lo..r * n + hi];
+        for g in 0..n / BLOCK {
+            let r = g * BLOCK;
+            let c = [coeffs[r], coeffs[r + 1], coeffs[r + 2], coeffs[r + 3]];
+            if c == [0.0; BLOCK] {
+                continue;
+            }
+            let (lo, hi) = (self.block_lo[g], self.block_hi[g]);
+            let block = [
+                rows(r, lo, hi),
+                rows(r + 1, lo, hi),
+                rows(r + 2, lo, hi),
+                rows(r + 3, lo, hi),
+            ];
+            axpy4(&mut out[lo..hi], c, block);
+        }
+        for (r, &c) in coeffs.iter().enumerate().skip(n / BLOCK * BLOCK) {
+            if c == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.lo[r], self.hi[r]);
+            for (o, &x) in out[lo..hi].iter_mut().zip(rows(r, lo, hi)) {
+                *o += c * x;
+            }
+        }
+    }
+}
+
+/// The model laid out for the recursions: A and its transpose as banded matrices, B transposed.
 ///
 /// Refreshed in place from a model ([`Tables::refresh`]), so a fit allocates it once.
 #[derive(Debug, Clone, Default)]
@@ -61,29 +158,12 @@ pub(crate) struct Tables {
     pub m: usize,
     pub end_state: Option<usize>,
     pub pi: Vec<f64>,
-    /// A, row-major N x N.
-    pub a: Vec<f64>,
-    /// A transposed: `at[j * n + i] = a_ij`.
-    pub at: Vec<f64>,
+    /// A: `a.range(i)` holds every possible successor of state i.
+    pub a: Banded,
+    /// A transposed: row j holds the probabilities of moving into j.
+    pub at: Banded,
     /// B transposed, M x N: `bt[v * n + i] = b_i(v)`, so one symbol's column is contiguous.
     pub bt: Vec<f64>,
-    /// Per row i of A: the columns `row_lo[i]..row_hi[i]` hold every non-zero entry.
-    pub row_lo: Vec<usize>,
-    pub row_hi: Vec<usize>,
-    /// Per column j of A: the rows `col_lo[j]..col_hi[j]` hold every non-zero entry.
-    pub col_lo: Vec<usize>,
-    pub col_hi: Vec<usize>,
-}
-
-/// The range `lo..hi` of `len` indices outside which `value(k)` is zero (empty: `0..0`).
-fn nonzero_range(len: usize, value: impl Fn(usize) -> f64) -> (usize, usize) {
-    match (0..len).position(|k| value(k) != 0.0) {
-        None => (0, 0),
-        Some(lo) => {
-            let hi = (0..len).rposition(|k| value(k) != 0.0).map_or(lo, |h| h) + 1;
-            (lo, hi)
-        }
-    }
 }
 
 impl Tables {
@@ -102,28 +182,15 @@ impl Tables {
         self.end_state = hmm.end_state();
         self.pi.clear();
         self.pi.extend_from_slice(hmm.pi());
-        self.a.clear();
-        self.a.extend_from_slice(hmm.a_flat());
-        self.at.resize(n * n, 0.0);
-        self.bt.resize(m * n, 0.0);
-        for i in 0..n {
-            for j in 0..n {
-                self.at[j * n + i] = self.a[i * n + j];
-            }
-        }
+        let a = hmm.a_flat();
+        self.a.refresh(n, |i, j| a[i * n + j]);
+        self.at.refresh(n, |j, i| a[i * n + j]);
         let b = hmm.b_flat();
+        self.bt.resize(m * n, 0.0);
         for i in 0..n {
             for v in 0..m {
                 self.bt[v * n + i] = b[i * m + v];
             }
-        }
-        self.row_lo.resize(n, 0);
-        self.row_hi.resize(n, 0);
-        self.col_lo.resize(n, 0);
-        self.col_hi.resize(n, 0);
-        for k in 0..n {
-            (self.row_lo[k], self.row_hi[k]) = nonzero_range(n, |j| self.a[k * n + j]);
-            (self.col_lo[k], self.col_hi[k]) = nonzero_range(n, |i| self.a[i * n + k]);
         }
     }
 
@@ -182,16 +249,7 @@ pub(crate) fn forward(
         let prev = &done[(t - 1) * n..];
         let cur = &mut rest[..n];
         cur.fill(0.0);
-        for (i, &ai) in prev.iter().enumerate() {
-            if ai == 0.0 {
-                continue;
-            }
-            let (lo, hi) = (tables.row_lo[i], tables.row_hi[i]);
-            let row = &tables.a[i * n + lo..i * n + hi];
-            for (out, &aij) in cur[lo..hi].iter_mut().zip(row) {
-                *out += ai * aij;
-            }
-        }
+        tables.a.accumulate(prev, cur);
         for (out, &b) in cur.iter_mut().zip(tables.b_col(obs[t])) {
             *out *= b;
         }
@@ -227,6 +285,8 @@ pub(crate) trait BackwardVisitor {
     fn gamma(&mut self, t: usize, gamma: &[f64]);
     /// The transition weights between t and t+1: xi_t(i, j) = alpha_t(i) a_ij w(j).
     fn transition(&mut self, t: usize, alpha_t: &[f64], w: &[f64]);
+    /// Called once after t = 0.
+    fn finish(&mut self) {}
 }
 
 /// Scaled backward pass after [`forward`] (same `obs`, its `alpha` and `scale`), visiting
@@ -266,20 +326,12 @@ pub(crate) fn backward(
         let alpha_t = &alpha[t * n..(t + 1) * n];
         visitor.transition(t, alpha_t, w);
         beta.fill(0.0);
-        for (j, &wj) in w.iter().enumerate() {
-            if wj == 0.0 {
-                continue;
-            }
-            let (lo, hi) = (tables.col_lo[j], tables.col_hi[j]);
-            let col = &tables.at[j * n + lo..j * n + hi];
-            for (out, &aij) in beta[lo..hi].iter_mut().zip(col) {
-                *out += wj * aij;
-            }
-        }
+        tables.at.accumulate(w, beta);
         for ((g, &a), &bt) in gamma.iter_mut().zip(alpha_t).zip(&*beta) {
             *g = a * bt;
         }
         visitor.gamma(t, gamma);
         std::mem::swap(beta, beta_next);
     }
+    visitor.finish();
 }
