@@ -193,7 +193,7 @@ impl BackwardVisitor for Accumulate<'_> {
     }
 
     #[inline]
-    fn transition(&mut self, t: usize, _alpha_t: &[f64], w: &[f64]) {
+    fn transition(&mut self, t: usize, w: &[f64]) {
         let n = self.tables.n;
         let slot = self.pending;
         self.pending_w[slot * n..(slot + 1) * n].copy_from_slice(w);

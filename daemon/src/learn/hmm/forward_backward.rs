@@ -261,7 +261,7 @@ pub(crate) fn forward(
     Ok(log_likelihood)
 }
 
-/// Buffers for one backward pass: two beta rows and the weights w (N each).
+/// Buffers for one backward pass: two beta rows, the weights w and gamma (N each).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BackwardScratch {
     beta: Vec<f64>,
@@ -283,8 +283,8 @@ impl BackwardScratch {
 pub(crate) trait BackwardVisitor {
     /// `gamma_t` = P(state at t | O) (N entries).
     fn gamma(&mut self, t: usize, gamma: &[f64]);
-    /// The transition weights between t and t+1: xi_t(i, j) = alpha_t(i) a_ij w(j).
-    fn transition(&mut self, t: usize, alpha_t: &[f64], w: &[f64]);
+    /// The transition weights between t and t+1: xi_t(i, j) = alpha_hat_t(i) a_ij w(j).
+    fn transition(&mut self, t: usize, w: &[f64]);
     /// Called once after t = 0.
     fn finish(&mut self) {}
 }
@@ -324,7 +324,7 @@ pub(crate) fn backward(
             *wj = c * b * bn;
         }
         let alpha_t = &alpha[t * n..(t + 1) * n];
-        visitor.transition(t, alpha_t, w);
+        visitor.transition(t, w);
         beta.fill(0.0);
         tables.at.accumulate(w, beta);
         for ((g, &a), &bt) in gamma.iter_mut().zip(alpha_t).zip(&*beta) {

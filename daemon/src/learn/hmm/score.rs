@@ -34,7 +34,7 @@ impl BackwardVisitor for CollectGamma<'_> {
         self.gamma[t].copy_from_slice(gamma);
     }
 
-    fn transition(&mut self, _t: usize, _alpha_t: &[f64], _w: &[f64]) {}
+    fn transition(&mut self, _t: usize, _w: &[f64]) {}
 }
 
 /// The state posteriors gamma_t(i) = P(state i at t | O) and log P(O), by scaled forward-backward.
