@@ -1,0 +1,127 @@
+//! The real-time calls allocate nothing: a counting global allocator around one control step
+//! (min-jerk evaluation, safety check, fault torque, PID update) repeated over many cycles.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use exoteach::control::minjerk::MinJerk;
+use exoteach::control::pid::{AntiWindup, Gains, Pid, PidConfig};
+use exoteach::control::safety::{JointLimits, SafetyConfig, SafetyLimits};
+use exoteach::control::{JointVec, Motion};
+use shared_types::MAX_JOINTS;
+
+/// Counts the allocations of the current thread (other test threads do not disturb it).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: the allocator may run while the thread-local is being destroyed.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; counting touches only a
+// const-initialised thread-local `Cell`, which itself never allocates.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as ours, forwarded.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as ours, forwarded.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as ours, forwarded.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as ours, forwarded.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn control_step_allocates_nothing() {
+    let n = 4;
+    let limits = [JointLimits {
+        lower: -2.0,
+        upper: 2.0,
+        velocity: 5.0,
+        effort: 30.0,
+    }; 4];
+    let safety = SafetyLimits::new(&limits, &SafetyConfig::default()).unwrap();
+    let mut config = PidConfig::pd(&[100.0; 4], &[10.0; 4]);
+    config.ki = vec![50.0; 4];
+    let mut pids: Vec<Pid> = [
+        AntiWindup::Conditional,
+        AntiWindup::BackCalculation,
+        AntiWindup::None,
+    ]
+    .into_iter()
+    .map(|a| {
+        config.anti_windup = a;
+        Pid::new(Gains::new(&config, &[30.0; 4]).unwrap())
+    })
+    .collect();
+    let segment = MinJerk::new(&[0.0; 4], &[1.0, -0.5, 0.3, 0.8], 1.5).unwrap();
+    let mut reference = Motion::ZERO;
+    let mut ddq: JointVec = [0.0; MAX_JOINTS];
+    let mut tau: JointVec = [0.0; MAX_JOINTS];
+    let mut measured = Motion::ZERO;
+    let mut faults = 0;
+
+    let before = allocations();
+    for k in 0..5000 {
+        let t = k as f64 * 1e-3;
+        segment.evaluate(t, &mut reference.q, &mut reference.dq, &mut ddq);
+        // A lagging measurement, with a NaN now and then and a varying period.
+        for i in 0..n {
+            measured.q[i] = reference.q[i] * 0.9;
+            measured.dq[i] = if k % 997 == 0 {
+                f64::NAN
+            } else {
+                reference.dq[i]
+            };
+        }
+        let age_ns = if k % 1999 == 0 { 1_000_000_000 } else { 0 };
+        match safety.check(&measured, age_ns) {
+            Ok(()) => {
+                let pid = &mut pids[k % 3];
+                pid.update(
+                    &reference,
+                    &measured,
+                    &ddq,
+                    1e-3 + (k % 5) as f64 * 1e-5,
+                    &mut tau,
+                );
+            }
+            Err(_) => {
+                faults += 1;
+                safety.fault_torque(&measured.dq, &mut tau);
+            }
+        }
+    }
+    let after = allocations();
+    assert_eq!(after - before, 0, "the control step allocated");
+    // The loop did exercise both branches and produced torques.
+    assert!(faults >= 6, "faults {faults}");
+    assert!(tau[..n].iter().all(|v| v.is_finite()));
+    // The counter does count: a control that allocates is seen.
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 16]);
+    assert_eq!(allocations() - before, 1);
+    drop(v);
+}
