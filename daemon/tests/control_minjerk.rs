@@ -131,6 +131,14 @@ fn bad_segments_are_refused_with_the_joint_and_rule() {
         MinJerk::approach(&START, &GOAL, &[1.0; 4], &config),
         Err(MinJerkError::SpeedFraction(1.5))
     );
+    let config = ApproachConfig {
+        speed_fraction: 0.5,
+        min_duration_s: -1.0,
+    };
+    assert_eq!(
+        MinJerk::approach(&START, &GOAL, &[1.0; 4], &config),
+        Err(MinJerkError::Duration(-1.0))
+    );
     let e = MinJerk::duration_for(&START, &GOAL, &[1.0, 0.0, 1.0, 1.0], 0.5).unwrap_err();
     assert!(e.to_string().contains("joint 1"));
 }

@@ -2,7 +2,7 @@
 //! steady-state error of a PD under a constant load, the exact step response of the velocity
 //! filter, anti-windup after a long saturation, saturation and configuration errors.
 
-use exoteach::control::pid::{AntiWindup, Gains, GainsError, Pid, PidConfig};
+use exoteach::control::pid::{AntiWindup, Gains, GainsError, ModelTorque, Pid, PidConfig};
 use exoteach::control::{JointVec, Motion, joint_vec};
 use shared_types::MAX_JOINTS;
 
@@ -322,6 +322,16 @@ fn configuration_is_strict_and_errors_name_the_field() {
     assert_eq!(ok.derivative_cutoff_hz, 100.0);
     let unknown = toml::from_str::<PidConfig>("kp = [1.0]\nkd = [1.0]\nkq = [1.0]\n");
     assert!(unknown.unwrap_err().to_string().contains("kq"));
+    let full: PidConfig = toml::from_str(
+        "kp = [1.0]\nkd = [1.0]\nki = [2.0]\nintegral_limit = [0.5]\nanti_windup = \"back-calculation\"\n\
+         tracking_time_s = 0.1\nmodel = \"inverse-dynamics\"\n",
+    )
+    .unwrap();
+    assert_eq!(full.anti_windup, AntiWindup::BackCalculation);
+    assert_eq!(full.model, ModelTorque::InverseDynamics);
+    assert!(
+        toml::from_str::<PidConfig>("kp = [1.0]\nkd = [1.0]\nanti_windup = \"clamp\"\n").is_err()
+    );
     let inf: PidConfig =
         toml::from_str("kp = [1.0]\nkd = [1.0]\nderivative_cutoff_hz = inf\n").unwrap();
     assert!(Gains::new(&inf, &[1.0]).is_ok());

@@ -3,8 +3,8 @@
 //! `a = exp(-w_c h)`. Exact for any period `h`, stable for any cutoff, and a cutoff of `+inf`
 //! (`a = 0`) passes the input through unchanged.
 
-/// State of one first-order low-pass filter per joint is just its last output; this type holds
-/// the cutoff and the coefficient cached for the last period seen.
+/// The cutoff of a first-order low-pass and its coefficient cached for the last period seen.
+/// The filter's state (its last output, one per channel) is kept by the caller.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LowPass {
     /// Cutoff angular frequency `w_c`, rad/s (`+inf`: no filtering).

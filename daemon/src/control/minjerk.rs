@@ -166,10 +166,10 @@ impl MinJerk {
             *l = f * v;
         }
         let n = v_max.len().min(MAX_JOINTS);
-        let min = if config.min_duration_s > 0.0 {
-            config.min_duration_s
-        } else {
-            f64::MIN_POSITIVE
+        let min = match config.min_duration_s {
+            m if m > 0.0 && m.is_finite() => m,
+            0.0 => f64::MIN_POSITIVE,
+            m => return Err(MinJerkError::Duration(m)),
         };
         let duration = MinJerk::duration_for(start, goal, &limits[..n], min)?;
         MinJerk::new(start, goal, duration)
