@@ -375,3 +375,72 @@ fn configuration_is_strict_and_errors_name_the_field() {
         }
     ));
 }
+
+/// Largest tracking error of a PD on an inertia following a minimum-jerk segment, with or
+/// without the model's inverse dynamics `I ddq*` as feed-forward.
+fn tracking_error(feed_forward: bool) -> f64 {
+    use exoteach::control::minjerk::MinJerk;
+    let (inertia, h) = (0.5, 1e-3);
+    let pd = unfiltered(PidConfig::pd(&[100.0], &[14.0]));
+    let mut pid = Pid::new(Gains::new(&pd, &[1e3]).unwrap());
+    let segment = MinJerk::new(&[0.0], &[1.0], 1.0).unwrap();
+    let mut plant = Inertia {
+        inertia,
+        load: 0.0,
+        q: 0.0,
+        dq: 0.0,
+    };
+    let (mut reference, mut ddq, mut tau) = (Motion::ZERO, [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+    let mut worst: f64 = 0.0;
+    for k in 0..1500 {
+        segment.evaluate(k as f64 * h, &mut reference.q, &mut reference.dq, &mut ddq);
+        worst = worst.max((reference.q[0] - plant.q).abs());
+        let model = joint_vec(&[if feed_forward { inertia * ddq[0] } else { 0.0 }]);
+        let m = Motion {
+            q: joint_vec(&[plant.q]),
+            dq: joint_vec(&[plant.dq]),
+        };
+        pid.update(&reference, &m, &model, h, &mut tau);
+        plant.step(tau[0], h);
+    }
+    worst
+}
+
+#[test]
+fn inverse_dynamics_feed_forward_removes_the_tracking_lag() {
+    // Without feed-forward the PD lags by about I ddq* / Kp (peak ddq* = 5.77 rad/s^2 here).
+    let pd_only = tracking_error(false);
+    assert!(pd_only > 0.5 * 0.5 * 5.77 / 100.0, "PD error {pd_only}");
+    // With the exact model torque only the sampling (torque held over 1 ms) is left.
+    let with_ff = tracking_error(true);
+    assert!(
+        with_ff < 0.02 * pd_only,
+        "feed-forward error {with_ff} vs {pd_only}"
+    );
+}
+
+proptest::proptest! {
+    #[test]
+    fn output_is_finite_and_within_effort_for_any_finite_input(
+        e in proptest::collection::vec(-1e6f64..1e6, 4),
+        v in proptest::collection::vec(-1e6f64..1e6, 4),
+        model in proptest::collection::vec(-1e6f64..1e6, 4),
+        period in 0.0f64..0.1,
+        steps in 1usize..20,
+    ) {
+        let mut config = PidConfig::pd(&[500.0, 1.0, 0.0, 80.0], &[5.0, 0.0, 2.0, 1.0]);
+        config.ki = vec![100.0, 0.0, 5.0, 1e4];
+        let effort = [10.0, 0.5, 200.0, 3.0];
+        let mut pid = Pid::new(Gains::new(&config, &effort).unwrap());
+        let reference = Motion::at_rest(&e);
+        let m = Motion { q: [0.0; MAX_JOINTS], dq: joint_vec(&v) };
+        let mut out = [0.0; MAX_JOINTS];
+        for _ in 0..steps {
+            pid.update(&reference, &m, &joint_vec(&model), period, &mut out);
+            for j in 0..4 {
+                proptest::prop_assert!(out[j].is_finite() && out[j].abs() <= effort[j]);
+                proptest::prop_assert!((config.ki[j] * pid.integral()[j]).abs() <= effort[j] * (1.0 + 1e-12));
+            }
+        }
+    }
+}
