@@ -5,7 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use exoteach::control::minjerk::MinJerk;
-use exoteach::control::pid::{AntiWindup, Gains, Pid, PidConfig};
+use exoteach::control::pid::{AntiWindup, Gains, Pid, PidConfig, VelocitySource};
 use exoteach::control::safety::{JointLimits, SafetyConfig, SafetyLimits};
 use exoteach::control::{JointVec, Motion};
 use shared_types::MAX_JOINTS;
@@ -65,17 +65,19 @@ fn control_step_allocates_nothing() {
     let safety = SafetyLimits::new(&limits, &SafetyConfig::default()).unwrap();
     let mut config = PidConfig::pd(&[100.0; 4], &[10.0; 4]);
     config.ki = vec![50.0; 4];
-    let mut pids: Vec<Pid> = [
-        AntiWindup::Conditional,
-        AntiWindup::BackCalculation,
-        AntiWindup::None,
-    ]
-    .into_iter()
-    .map(|a| {
-        config.anti_windup = a;
-        Pid::new(Gains::new(&config, &[30.0; 4]).unwrap())
-    })
-    .collect();
+    let variants = [
+        (AntiWindup::Conditional, VelocitySource::Measured),
+        (AntiWindup::BackCalculation, VelocitySource::Measured),
+        (AntiWindup::None, VelocitySource::Differentiated),
+    ];
+    let mut pids: Vec<Pid> = variants
+        .into_iter()
+        .map(|(a, v)| {
+            config.anti_windup = a;
+            config.velocity = v;
+            Pid::new(Gains::new(&config, &[30.0; 4]).unwrap())
+        })
+        .collect();
     let segment = MinJerk::new(&[0.0; 4], &[1.0, -0.5, 0.3, 0.8], 1.5).unwrap();
     let mut reference = Motion::ZERO;
     let mut ddq: JointVec = [0.0; MAX_JOINTS];

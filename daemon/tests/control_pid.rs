@@ -2,7 +2,9 @@
 //! steady-state error of a PD under a constant load, the exact step response of the velocity
 //! filter, anti-windup after a long saturation, saturation and configuration errors.
 
-use exoteach::control::pid::{AntiWindup, Gains, GainsError, ModelTorque, Pid, PidConfig};
+use exoteach::control::pid::{
+    AntiWindup, Gains, GainsError, ModelTorque, Pid, PidConfig, VelocitySource,
+};
 use exoteach::control::{JointVec, Motion, joint_vec};
 use shared_types::MAX_JOINTS;
 
@@ -167,6 +169,35 @@ fn velocity_filter_step_response_is_the_sampled_closed_form_even_with_jitter() {
 }
 
 #[test]
+fn differentiated_velocity_of_a_ramp_is_the_closed_form_filtered_derivative() {
+    // s / (1 + s / w_c) applied to q = r t gives r (1 - exp(-w_c t)), sampled exactly.
+    let (cutoff_hz, r) = (20.0, 0.8);
+    let wc = 2.0 * std::f64::consts::PI * cutoff_hz;
+    let mut config = PidConfig::pd(&[0.0], &[1.0]);
+    config.derivative_cutoff_hz = cutoff_hz;
+    config.velocity = VelocitySource::Differentiated;
+    let mut pid = Pid::new(Gains::new(&config, &[1e9]).unwrap());
+    pid.activate(&Motion::ZERO);
+    let mut out = [0.0; MAX_JOINTS];
+    let mut t = 0.0;
+    for k in 0..300 {
+        let h = 1e-3 * (1.0 + 0.4 * ((k * 5 % 7) as f64 / 3.0 - 1.0));
+        t += h;
+        // The measured dq is wrong on purpose: this source must not read it.
+        let m = Motion {
+            q: joint_vec(&[r * t]),
+            dq: joint_vec(&[-50.0]),
+        };
+        pid.update(&Motion::ZERO, &m, &[0.0; MAX_JOINTS], h, &mut out);
+        let expected = r * (1.0 - (-wc * t).exp());
+        assert!(
+            (pid.filtered_velocity()[0] - expected).abs() < 1e-9,
+            "k {k}"
+        );
+    }
+}
+
+#[test]
 fn infinite_cutoff_passes_the_measured_velocity_through() {
     let config = unfiltered(PidConfig::pd(&[0.0], &[2.0]));
     let mut pid = Pid::new(Gains::new(&config, &[1e9]).unwrap());
@@ -324,11 +355,12 @@ fn configuration_is_strict_and_errors_name_the_field() {
     assert!(unknown.unwrap_err().to_string().contains("kq"));
     let full: PidConfig = toml::from_str(
         "kp = [1.0]\nkd = [1.0]\nki = [2.0]\nintegral_limit = [0.5]\nanti_windup = \"back-calculation\"\n\
-         tracking_time_s = 0.1\nmodel = \"inverse-dynamics\"\n",
+         tracking_time_s = 0.1\nmodel = \"inverse-dynamics\"\nvelocity = \"differentiated\"\n",
     )
     .unwrap();
     assert_eq!(full.anti_windup, AntiWindup::BackCalculation);
     assert_eq!(full.model, ModelTorque::InverseDynamics);
+    assert_eq!(full.velocity, VelocitySource::Differentiated);
     assert!(
         toml::from_str::<PidConfig>("kp = [1.0]\nkd = [1.0]\nanti_windup = \"clamp\"\n").is_err()
     );

@@ -1,7 +1,8 @@
 //! Joint-space tracking: PD with gravity compensation (the default) or PID with anti-windup.
 //!
 //! Per joint `i`, with `e = q* - q` and `v` the measured velocity after a first-order low-pass
-//! (the derivative acts on the measurement, not on the error, so a reference step does not kick):
+//! (the derivative acts on the measurement, not on the error, so a reference step does not kick;
+//! the velocity is the measured `dq`, or the difference quotient of `q`, see [`VelocitySource`]):
 //!
 //! ```text
 //! u   = Kp e + Ki I + Kd (dq* - v) + tau_model
@@ -50,6 +51,19 @@ pub enum AntiWindup {
     None,
 }
 
+/// Where the velocity of the derivative term comes from (before the low-pass).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocitySource {
+    /// The measured joint velocity `dq` (the default).
+    #[default]
+    Measured,
+    /// The difference quotient of the measured positions, `(q_k - q_{k-1}) / h`, for sensors
+    /// without a usable velocity. With the low-pass this is the exact discretisation of the
+    /// filtered derivative `s / (1 + s / w_c)` for positions linear between samples.
+    Differentiated,
+}
+
 fn default_cutoff_hz() -> f64 {
     100.0
 }
@@ -73,9 +87,12 @@ pub struct PidConfig {
     /// Largest `|Ki I|`, N m; empty (the default) for each joint's effort limit.
     #[serde(default)]
     pub integral_limit: Vec<f64>,
-    /// Cutoff of the low-pass on the measured velocity, Hz (> 0; `inf` for no filter).
+    /// Cutoff of the low-pass on the velocity, Hz (> 0; `inf` for no filter).
     #[serde(default = "default_cutoff_hz")]
     pub derivative_cutoff_hz: f64,
+    /// Where the velocity comes from.
+    #[serde(default)]
+    pub velocity: VelocitySource,
     /// Anti-windup scheme of the integral.
     #[serde(default)]
     pub anti_windup: AntiWindup,
@@ -96,6 +113,7 @@ impl PidConfig {
             ki: Vec::new(),
             integral_limit: Vec::new(),
             derivative_cutoff_hz: default_cutoff_hz(),
+            velocity: VelocitySource::default(),
             anti_windup: AntiWindup::default(),
             tracking_time_s: default_tracking_time_s(),
             model: ModelTorque::default(),
@@ -151,6 +169,7 @@ pub struct Gains {
     integral_max: JointVec,
     effort: JointVec,
     cutoff_hz: f64,
+    velocity: VelocitySource,
     anti_windup: AntiWindup,
     tracking_time_s: f64,
 }
@@ -249,6 +268,7 @@ impl Gains {
             integral_max,
             effort,
             cutoff_hz: config.derivative_cutoff_hz,
+            velocity: config.velocity,
             anti_windup: config.anti_windup,
             tracking_time_s: config.tracking_time_s,
         })
@@ -265,13 +285,14 @@ impl Gains {
     }
 }
 
-/// The PD/PID controller: gains plus its state (integral, filtered velocity).
+/// The PD/PID controller: gains plus its state (integral, filtered velocity, last position).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pid {
     gains: Gains,
     filter: LowPass,
     integral: JointVec,
     velocity: JointVec,
+    position: JointVec,
     primed: bool,
 }
 
@@ -283,6 +304,7 @@ impl Pid {
             gains,
             integral: [0.0; MAX_JOINTS],
             velocity: [0.0; MAX_JOINTS],
+            position: [0.0; MAX_JOINTS],
             primed: false,
         }
     }
@@ -293,13 +315,19 @@ impl Pid {
     }
 
     /// Starts (or restarts) control from the measured state: the integral is cleared and the
-    /// velocity filter starts at the measured velocity, so that the first output does not jump.
+    /// velocity filter starts at the measured velocity (zero for a differentiated velocity) and
+    /// the difference quotient at the measured position, so that the first output does not jump.
     /// Call it on every mode change that switches this controller on.
     pub fn activate(&mut self, measurement: &Motion) {
         self.integral = [0.0; MAX_JOINTS];
         for i in 0..self.gains.count {
-            let v = measurement.dq[i];
+            let v = match self.gains.velocity {
+                VelocitySource::Measured => measurement.dq[i],
+                VelocitySource::Differentiated => 0.0,
+            };
             self.velocity[i] = if v.is_finite() { v } else { 0.0 };
+            let q = measurement.q[i];
+            self.position[i] = if q.is_finite() { q } else { 0.0 };
         }
         self.primed = true;
     }
@@ -309,7 +337,7 @@ impl Pid {
         &self.integral
     }
 
-    /// The filtered measured velocity of each joint, rad/s.
+    /// The filtered velocity of each joint, rad/s.
     pub fn filtered_velocity(&self) -> &JointVec {
         &self.velocity
     }
@@ -341,7 +369,14 @@ impl Pid {
         *out = [0.0; MAX_JOINTS];
         for i in 0..g.count {
             let e = reference.q[i] - measurement.q[i];
-            let v = LowPass::step(a, self.velocity[i], measurement.dq[i]);
+            let raw = match g.velocity {
+                VelocitySource::Measured => measurement.dq[i],
+                VelocitySource::Differentiated if dt > 0.0 => {
+                    (measurement.q[i] - self.position[i]) / dt
+                }
+                VelocitySource::Differentiated => self.velocity[i],
+            };
+            let v = LowPass::step(a, self.velocity[i], raw);
             let u = g.kp[i] * e
                 + g.ki[i] * self.integral[i]
                 + g.kd[i] * (reference.dq[i] - v)
@@ -371,6 +406,7 @@ impl Pid {
             }
             self.integral[i] = integral;
             self.velocity[i] = v;
+            self.position[i] = measurement.q[i];
             out[i] = tau;
         }
     }
