@@ -83,3 +83,30 @@ pub(crate) fn inverse_diagonal(l: &nalgebra::DMatrix<f64>, y: &mut [f64], out: &
         out[i] = sum;
     }
 }
+
+/// The effective inertia of every joint at `q` with all other joints free, `1 / (M(q)^-1)_ii`
+/// (kg m^2), into `out`; `scratch` needs `model.nv()` entries. Allocation-free.
+///
+/// # Panics
+/// If a slice's length is not `model.nv()`.
+pub fn effective_inertia(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    scratch: &mut [f64],
+    out: &mut [f64],
+) {
+    check_len(model, "scratch", scratch);
+    check_len(model, "out", out);
+    crba::crba(model, data, q);
+    factorize(&data.mass, &mut data.chol);
+    inverse_diagonal(&data.chol, scratch, out);
+    for (i, v) in out.iter_mut().enumerate() {
+        // A singular posture: fall back to the diagonal of M (an upper bound).
+        *v = if v.is_finite() && *v > 0.0 {
+            1.0 / *v
+        } else {
+            data.mass[(i, i)]
+        };
+    }
+}

@@ -1,15 +1,34 @@
 //! Joint friction: viscous damping plus smoothed Coulomb friction, from the URDF `<dynamics>`.
 //!
-//! `tau_f = -damping * dq - friction * tanh(dq / COULOMB_SMOOTHING)`. The `tanh` replaces the
-//! discontinuous `sign(dq)`: below about [`COULOMB_SMOOTHING`] the friction acts like a viscous
-//! damper of `friction / COULOMB_SMOOTHING`, which keeps explicit integrators stable at 1 kHz
-//! (RK4 needs `dt * friction / (COULOMB_SMOOTHING * inertia) < 2.7`; exo4's lightest joint gives
-//! about 1.1 at dt = 1 ms). The torque is always dissipative (`tau_f * dq <= 0`).
+//! `tau_f = -damping * dq - friction * tanh(dq / eps)`. The `tanh` replaces the discontinuous
+//! `sign(dq)`: below about `eps` the friction acts like a viscous damper of `friction / eps`, which
+//! an explicit integrator only takes if `dt * friction / (eps * I) < 2` or so (`I` the joint's
+//! effective inertia). `eps` is therefore [`COULOMB_SMOOTHING`] (0.01 rad/s), raised where needed to
+//! `friction * dt / (STABILITY_MARGIN * I(q))` ([`smoothing`]): the simulator re-evaluates it at
+//! the start of every step from the posture's `I(q)`, so a light wrist link or a singular posture
+//! gets a softer friction instead of a chattering or exploding one. The torque is always
+//! dissipative (`tau_f * dq <= 0`). Below breakaway the joint creeps at about
+//! `eps * atanh(tau / friction)` instead of sticking.
 
 use crate::model::Model;
 
-/// The velocity scale (rad/s) of the smoothed Coulomb friction.
+/// The smallest velocity scale (rad/s) of the smoothed Coulomb friction.
 pub const COULOMB_SMOOTHING: f64 = 0.01;
+
+/// The largest `dt * friction / (eps * I)` allowed (the linearised friction damping per step).
+pub const STABILITY_MARGIN: f64 = 0.5;
+
+/// The smoothing velocity (rad/s) for Coulomb `friction` (N m) on a joint of effective inertia
+/// `inertia` (kg m^2) at step `dt` (s).
+#[inline(always)]
+pub fn smoothing(friction: f64, inertia: f64, dt: f64) -> f64 {
+    let stable = friction * dt / (STABILITY_MARGIN * inertia);
+    if stable.is_finite() {
+        stable.max(COULOMB_SMOOTHING)
+    } else {
+        COULOMB_SMOOTHING
+    }
+}
 
 /// Which friction the simulator applies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -23,23 +42,25 @@ pub enum FrictionMode {
     None,
 }
 
-/// The friction torque of one joint with `damping` and Coulomb `friction` at velocity `dq`.
+/// The friction torque of one joint with `damping` and Coulomb `friction` smoothed over `eps`
+/// (rad/s) at velocity `dq`.
 #[inline(always)]
-pub fn joint_friction(mode: FrictionMode, damping: f64, friction: f64, dq: f64) -> f64 {
+pub fn joint_friction(mode: FrictionMode, damping: f64, friction: f64, eps: f64, dq: f64) -> f64 {
     match mode {
-        FrictionMode::Full => -damping * dq - friction * (dq / COULOMB_SMOOTHING).tanh(),
+        FrictionMode::Full => -damping * dq - friction * (dq / eps).tanh(),
         FrictionMode::Viscous => -damping * dq,
         FrictionMode::None => 0.0,
     }
 }
 
-/// Adds every joint's friction torque at velocities `dq` to `tau`.
+/// Adds every joint's friction torque at velocities `dq` to `tau`, with Coulomb smoothing
+/// velocities `eps` (one per joint).
 #[inline(always)]
-pub fn add_friction(model: &Model, mode: FrictionMode, dq: &[f64], tau: &mut [f64]) {
+pub fn add_friction(model: &Model, mode: FrictionMode, eps: &[f64], dq: &[f64], tau: &mut [f64]) {
     if mode == FrictionMode::None {
         return;
     }
-    for ((t, joint), &v) in tau.iter_mut().zip(model.joints()).zip(dq) {
-        *t += joint_friction(mode, joint.damping, joint.friction, v);
+    for (((t, joint), &v), &e) in tau.iter_mut().zip(model.joints()).zip(dq).zip(eps) {
+        *t += joint_friction(mode, joint.damping, joint.friction, e, v);
     }
 }

@@ -34,51 +34,43 @@ pub struct LimitContact {
     frequency: Vec<f64>,
     stiffness: Vec<f64>,
     damping: Vec<f64>,
-    inverse_diagonal: Vec<f64>,
-    scratch: Vec<f64>,
 }
 
 impl LimitContact {
-    /// Sizes the contact of every joint of `model` for integration steps of `dt` seconds.
+    /// Sizes the contact of every joint of `model` for integration steps of `dt` seconds, with the
+    /// spring and damper set for the middle posture.
     pub fn new(model: &Model, dt: f64) -> Self {
         let n = model.nv();
+        let mut data = Data::new(model);
+        let (mut scratch, mut inertia) = (vec![0.0; n], vec![0.0; n]);
+        crate::cholesky::effective_inertia(
+            model,
+            &mut data,
+            &model.middle_posture(),
+            &mut scratch,
+            &mut inertia,
+        );
+        let cap = (MAX_FREQUENCY_STEPS / dt).max(CONTACT_FREQUENCY);
+        let frequency = (0..n)
+            .map(|i| {
+                let for_effort =
+                    (model.joint(i).limits.effort / (STATIC_PENETRATION * inertia[i])).sqrt();
+                for_effort.clamp(CONTACT_FREQUENCY, cap)
+            })
+            .collect();
         let mut contact = Self {
-            frequency: vec![0.0; n],
+            frequency,
             stiffness: vec![0.0; n],
             damping: vec![0.0; n],
-            inverse_diagonal: vec![0.0; n],
-            scratch: vec![0.0; n],
         };
-        let mut data = Data::new(model);
-        let q = model.middle_posture();
-        contact.frequency.fill(CONTACT_FREQUENCY);
-        contact.update_inertia(model, &mut data, &q);
-        let cap = (MAX_FREQUENCY_STEPS / dt).max(CONTACT_FREQUENCY);
-        for i in 0..n {
-            let inertia = contact.stiffness[i] / (CONTACT_FREQUENCY * CONTACT_FREQUENCY);
-            let for_effort = (model.joint(i).limits.effort / (STATIC_PENETRATION * inertia)).sqrt();
-            contact.frequency[i] = for_effort.clamp(CONTACT_FREQUENCY, cap);
-        }
-        contact.update_inertia(model, &mut data, &q);
+        contact.set_inertia(&inertia);
         contact
     }
 
-    /// Sets every joint's spring and damper for its effective inertia at `q` (allocation-free).
-    pub fn update_inertia(&mut self, model: &Model, data: &mut Data, q: &[f64]) {
-        crate::crba::crba(model, data, q);
-        crate::cholesky::factorize(&data.mass, &mut data.chol);
-        crate::cholesky::inverse_diagonal(
-            &data.chol,
-            &mut self.scratch,
-            &mut self.inverse_diagonal,
-        );
-        for i in 0..model.nv() {
-            let m_inv = self.inverse_diagonal[i];
-            let inertia = if m_inv.is_finite() && m_inv > 0.0 {
-                1.0 / m_inv
-            } else {
-                data.mass[(i, i)]
-            };
+    /// Sets every joint's spring and damper for effective inertias `inertia` (kg m^2, from
+    /// [`crate::cholesky::effective_inertia`] at the current posture). Allocation-free.
+    pub fn set_inertia(&mut self, inertia: &[f64]) {
+        for (i, &inertia) in inertia.iter().enumerate() {
             let w = self.frequency[i];
             self.stiffness[i] = inertia * w * w;
             self.damping[i] = 2.0 * CONTACT_DAMPING_RATIO * inertia * w;
@@ -86,7 +78,7 @@ impl LimitContact {
     }
 
     /// Whether a joint is past, or within one step's travel (`|dq| dt`, at least 10 mrad) of, a
-    /// limit: the steps that need [`LimitContact::update_inertia`].
+    /// limit: the steps that need [`LimitContact::set_inertia`].
     pub fn near_limit(&self, model: &Model, q: &[f64], dq: &[f64], dt: f64) -> bool {
         model.joints().iter().zip(q).zip(dq).any(|((j, &q), &v)| {
             let margin = (2.0 * v.abs() * dt).max(0.01);

@@ -4,7 +4,7 @@
 use crate::cholesky;
 use crate::data::Data;
 use crate::energy;
-use crate::friction::{FrictionMode, add_friction};
+use crate::friction::{COULOMB_SMOOTHING, FrictionMode, add_friction, smoothing};
 use crate::integrator::{self, Integrator, Workspace};
 use crate::limits::LimitContact;
 use crate::model::Model;
@@ -92,6 +92,12 @@ pub struct Simulator {
     tau_total: Vec<f64>,
     backup_q: Vec<f64>,
     backup_dq: Vec<f64>,
+    /// Effective joint inertias at the start of the step (when friction or a limit needs them).
+    inertia: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Coulomb smoothing velocity per joint for the current step.
+    eps: Vec<f64>,
+    coulomb: bool,
 }
 
 impl Simulator {
@@ -101,16 +107,25 @@ impl Simulator {
             return Err(SimError::BadStep(options.dt));
         }
         let n = model.nv();
-        Ok(Self {
+        let coulomb = options.friction == FrictionMode::Full
+            && model.joints().iter().any(|j| j.friction > 0.0);
+        let mut simulator = Self {
             data: Data::new(&model),
             contact: LimitContact::new(&model, options.dt),
             workspace: Workspace::new(n),
             tau_total: vec![0.0; n],
             backup_q: vec![0.0; n],
             backup_dq: vec![0.0; n],
+            inertia: vec![0.0; n],
+            scratch: vec![0.0; n],
+            eps: vec![COULOMB_SMOOTHING; n],
+            coulomb,
             model,
             options,
-        })
+        };
+        let q = simulator.model.middle_posture();
+        simulator.update_posture(&q, false);
+        Ok(simulator)
     }
 
     /// The robot.
@@ -123,9 +138,36 @@ impl Simulator {
         &self.options
     }
 
-    /// The joint-limit contact (stiffness and damping per joint).
+    /// The joint-limit contact (stiffness and damping per joint, at the posture of the last step
+    /// that needed them).
     pub fn limit_contact(&self) -> &LimitContact {
         &self.contact
+    }
+
+    /// The Coulomb smoothing velocity of joint `i` (rad/s) used in the last step (see
+    /// [`crate::friction`]).
+    pub fn friction_smoothing(&self, i: usize) -> f64 {
+        self.eps[i]
+    }
+
+    /// Re-reads the effective inertias at `q` for the Coulomb smoothing and (if `contact`) the
+    /// limit contact.
+    fn update_posture(&mut self, q: &[f64], contact: bool) {
+        crate::cholesky::effective_inertia(
+            &self.model,
+            &mut self.data,
+            q,
+            &mut self.scratch,
+            &mut self.inertia,
+        );
+        if contact {
+            self.contact.set_inertia(&self.inertia);
+        }
+        if self.coulomb {
+            for (i, joint) in self.model.joints().iter().enumerate() {
+                self.eps[i] = smoothing(joint.friction, self.inertia[i], self.options.dt);
+            }
+        }
     }
 
     /// Advances `state` by `dt` under `tau` (N m, held over the step), with friction and limit
@@ -146,13 +188,12 @@ impl Simulator {
         }
         self.backup_q.copy_from_slice(&state.q);
         self.backup_dq.copy_from_slice(&state.dq);
-        if self.options.limits
+        let contact = self.options.limits
             && self
                 .contact
-                .near_limit(&self.model, &state.q, &state.dq, self.options.dt)
-        {
-            self.contact
-                .update_inertia(&self.model, &mut self.data, &state.q);
+                .near_limit(&self.model, &state.q, &state.dq, self.options.dt);
+        if contact || self.coulomb {
+            self.update_posture(&state.q, contact);
         }
         let Self {
             model,
@@ -161,10 +202,13 @@ impl Simulator {
             contact,
             workspace,
             tau_total,
+            eps,
             ..
         } = self;
         let accel = |q: &[f64], dq: &[f64], ddq: &mut [f64]| {
-            accelerations(model, data, options, contact, tau, tau_total, q, dq, ddq);
+            accelerations(
+                model, data, options, contact, eps, tau, tau_total, q, dq, ddq,
+            );
         };
         integrator::step(
             options.integrator,
@@ -190,7 +234,7 @@ impl Simulator {
     }
 
     /// The accelerations the simulator integrates at (`q`, `dq`) under `tau`, into `ddq`
-    /// (friction and limits as configured).
+    /// (friction and limits as configured, with the contact and smoothing of the last step).
     ///
     /// # Panics
     /// If a slice's length is not the model's number of joints.
@@ -201,9 +245,12 @@ impl Simulator {
             options,
             contact,
             tau_total,
+            eps,
             ..
         } = self;
-        accelerations(model, data, options, contact, tau, tau_total, q, dq, ddq);
+        accelerations(
+            model, data, options, contact, eps, tau, tau_total, q, dq, ddq,
+        );
     }
 
     /// The total mechanical energy (kinetic plus gravitational potential, J) of `state`.
@@ -220,6 +267,7 @@ fn accelerations(
     data: &mut Data,
     options: &SimOptions,
     contact: &LimitContact,
+    eps: &[f64],
     tau: &[f64],
     tau_total: &mut [f64],
     q: &[f64],
@@ -227,7 +275,7 @@ fn accelerations(
     ddq: &mut [f64],
 ) {
     tau_total.copy_from_slice(tau);
-    add_friction(model, options.friction, dq, tau_total);
+    add_friction(model, options.friction, eps, dq, tau_total);
     if options.limits {
         contact.add_torques(model, q, dq, tau_total);
     }

@@ -161,10 +161,10 @@ fn coulomb_friction_holds_a_joint_below_its_breakaway_torque() {
         for _ in 0..2000 {
             sim.step(&mut state, &[0.0, 0.0, 0.08, 0.0]).unwrap();
         }
-        state
+        (state, sim.friction_smoothing(2))
     };
-    let held = run(FrictionMode::Full);
-    let creep = sim_plant::friction::COULOMB_SMOOTHING * 0.8_f64.atanh();
+    let (held, eps) = run(FrictionMode::Full);
+    let creep = eps * 0.8_f64.atanh();
     assert!(
         held.dq[2].abs() < 1.05 * creep,
         "creep velocity {} rad/s",
@@ -175,7 +175,7 @@ fn coulomb_friction_holds_a_joint_below_its_breakaway_torque() {
         "crept {} rad in 2 s",
         held.q[2]
     );
-    let free = run(FrictionMode::None);
+    let (free, _) = run(FrictionMode::None);
     assert!(
         free.q[2] > 1.0,
         "without friction it turns: {} rad",
@@ -229,14 +229,9 @@ fn joints_driven_into_their_limits_stay_close_and_nothing_explodes() {
                 "{integrator:?}: joint {i} overshoot {} rad",
                 worst[i]
             );
-            // Semi-implicit Euler settles into a bounded period-2 cycle of about 0.016 rad/s
-            // (16 urad) here: past 90 deg of abduction the smoothed Coulomb friction is stiff
-            // for the tiny effective inertia. RK4 comes to rest.
-            let rest = if integrator == Integrator::Rk4 {
-                1e-3
-            } else {
-                0.05
-            };
+            // Both integrators come to rest, also semi-implicit Euler past 90 deg of abduction,
+            // where a fixed Coulomb smoothing left it in a period-2 cycle (see friction.rs).
+            let rest = 1e-3;
             assert!(
                 state.dq[i].abs() < rest,
                 "{integrator:?}: joint {i} comes to rest ({})",
@@ -389,4 +384,65 @@ fn bad_steps_are_refused_and_leave_the_state_alone() {
         )
         .is_err()
     );
+}
+
+#[test]
+fn coulomb_friction_on_a_light_link_stays_stable_at_1_khz() {
+    // A wrist-like last link: 50 g, 1e-5 kg m^2, 0.1 N m of Coulomb friction. With a fixed
+    // 0.01 rad/s smoothing its linearised friction damping would be 0.1 / 0.01 / 1e-5 = 1e6 /s,
+    // a thousand times past what an explicit step of 1 ms can take.
+    let xml = std::fs::read_to_string(common::data_path("planar2.urdf"))
+        .unwrap()
+        .replace(
+            r#"<mass value="2.0458"/>
+      <inertia ixx="0.0116" iyy="0.0116" izz="0.0005" ixy="0" ixz="0" iyz="0"/>"#,
+            r#"<mass value="0.05"/>
+      <inertia ixx="0.00001" iyy="0.00001" izz="0.00001" ixy="0" ixz="0" iyz="0"/>"#,
+        )
+        .replace(
+            r#"<dynamics damping="0.05" friction="0.05"/>"#,
+            r#"<dynamics damping="0.0" friction="0.1"/>"#,
+        );
+    let model = Model::from_urdf_str(&xml, "light.urdf").unwrap();
+    assert!(
+        (model.body_inertia(1).mass - 0.05).abs() < 1e-15,
+        "the light link was substituted"
+    );
+    for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+        let mut sim = simulator(model.clone(), 1e-3, integrator, FrictionMode::Full, true);
+        let mut state = State {
+            q: vec![0.8, 0.5],
+            dq: vec![0.0, 3.0],
+        };
+        let e0 = sim.energy(&state);
+        for k in 0..3000 {
+            sim.step(&mut state, &[0.0, 0.0])
+                .unwrap_or_else(|e| panic!("{integrator:?} step {k}: {e}"));
+            assert!(
+                state.dq[1].abs() < 20.0,
+                "{integrator:?} step {k}: elbow at {} rad/s",
+                state.dq[1]
+            );
+        }
+        assert!(
+            sim.energy(&state) < e0,
+            "{integrator:?}: friction dissipated"
+        );
+        // No chatter: at rest the elbow's velocity does not flip sign from step to step.
+        let mut flips = 0;
+        let mut previous = state.dq[1];
+        for _ in 0..200 {
+            sim.step(&mut state, &[0.0, 0.0]).unwrap();
+            flips += usize::from(state.dq[1] * previous < 0.0 && state.dq[1].abs() > 1e-6);
+            previous = state.dq[1];
+        }
+        assert!(
+            flips < 5,
+            "{integrator:?}: the elbow chatters ({flips} sign flips, dq = {previous})"
+        );
+        assert!(
+            sim.friction_smoothing(1) > 0.01,
+            "the smoothing was widened for the light link"
+        );
+    }
 }
