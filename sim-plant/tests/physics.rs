@@ -57,6 +57,7 @@ fn rk4_conserves_exo4_energy_over_10_s() {
             &state.dq,
         ));
     }
+    eprintln!("exo4 RK4 10 s: E0 = {e0} J, worst |E - E0| = {worst:e} J, max KE = {max_kinetic} J");
     assert!(max_kinetic > 1.0, "the arm really moves ({max_kinetic} J)");
     assert!(
         worst / e0.abs() < 1e-6,
