@@ -91,18 +91,34 @@ fn tau_csv(path: &Path) {
     std::fs::write(path, text).unwrap();
 }
 
-fn spawn_plant(config: &Path) -> Child {
-    Command::new(PLANT)
-        .args(["run", "--config"])
-        .arg(config)
-        .args(["--clock", "lockstep"])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+/// The plant child process; killed and reaped if a test fails before stopping it, so that no
+/// plant outlives its test.
+struct Plant(Child);
+
+impl Drop for Plant {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+fn spawn_plant(config: &Path) -> Plant {
+    Plant(
+        Command::new(PLANT)
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--clock", "lockstep"])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
 }
 
 /// Waits for the state with seq `k` (earlier ones, e.g. a republished history, are skipped).
-fn state(sub: &StateSubscriber, k: u64, plant: &mut Child) -> JointState {
+fn state(sub: &StateSubscriber, k: u64, plant: &mut Plant) -> JointState {
+    let plant = &mut plant.0;
     let start = Instant::now();
     let mut spins = 0u32;
     loop {
@@ -148,7 +164,8 @@ fn command(state_seq: u64, tau: &[f64]) -> JointCommand {
 }
 
 /// Stops the plant with SIGTERM and returns its report line.
-fn stop(mut plant: Child) -> String {
+fn stop(mut plant: Plant) -> String {
+    let plant = &mut plant.0;
     // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
     assert_eq!(
         unsafe { libc::kill(plant.id() as libc::pid_t, libc::SIGTERM) },
@@ -381,4 +398,25 @@ fn plant_without_daemon_gives_up_naming_the_service() {
         err.contains("/plant/state") && err.contains("connect_timeout"),
         "{err}"
     );
+}
+
+#[test]
+fn a_daemon_that_subscribes_late_still_gets_the_waiting_state() {
+    let scratch = Scratch::new("late");
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let command_service = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let commands = command_service.publisher().unwrap();
+    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+    // The plant publishes state 0 to nobody and waits; a subscriber that appears afterwards gets
+    // it from the history once the plant refreshes its connections (every 10 ms while waiting).
+    std::thread::sleep(Duration::from_millis(300));
+    let states = state_service.subscriber().unwrap();
+    let first = state(&states, 0, &mut plant);
+    assert_eq!(first.q[..4], Q0);
+    commands.send(&command(0, &[0.0; 4])).unwrap();
+    assert_eq!(state(&states, 1, &mut plant).seq, 1);
+    let report = stop(plant);
+    assert_eq!(report_value(&report, "steps"), 1, "{report}");
 }

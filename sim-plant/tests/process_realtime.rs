@@ -13,6 +13,18 @@ use shared_types::ipc::{self, Ipc, IpcSettings};
 use shared_types::plant::joint_array;
 use shared_types::time::monotonic_ns;
 
+/// The plant child process; killed and reaped if the test fails before stopping it.
+struct Plant(std::process::Child);
+
+impl Drop for Plant {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
 #[test]
 fn realtime_plant_applies_a_command_until_it_times_out_and_stops_on_sigint() {
     let instance = format!("plant_realtime_{}", std::process::id());
@@ -38,12 +50,14 @@ fn realtime_plant_applies_a_command_until_it_times_out_and_stops_on_sigint() {
     let _interaction = ipc.create_plant_interaction().unwrap();
     let states = state_service.subscriber().unwrap();
     let commands = command_service.publisher().unwrap();
-    let mut plant = Command::new(env!("CARGO_BIN_EXE_exoteach-plant"))
-        .args(["run", "--config"])
-        .arg(&config)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut plant = Plant(
+        Command::new(env!("CARGO_BIN_EXE_exoteach-plant"))
+            .args(["run", "--config"])
+            .arg(&config)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
 
     // Wait for the first state, then send one command and watch for 400 ms.
     let start = Instant::now();
@@ -102,6 +116,7 @@ fn realtime_plant_applies_a_command_until_it_times_out_and_stops_on_sigint() {
     );
     assert!(zero_after_timeout >= 1, "and then replaced by zero torque");
 
+    let plant = &mut plant.0;
     // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
     assert_eq!(
         unsafe { libc::kill(plant.id() as libc::pid_t, libc::SIGINT) },
