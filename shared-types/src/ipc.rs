@@ -77,6 +77,17 @@ pub enum IpcError {
         /// The service name.
         service: String,
     },
+    /// The service already has as many ports of this kind as its QoS allows (for example a second
+    /// plant publishing `plant/state`, or a second daemon serving `control`).
+    #[error(
+        "service {service:?} already has its maximum number of {port}s (is another process of this role running on the instance?)"
+    )]
+    PortLimit {
+        /// The service name.
+        service: String,
+        /// "publisher", "subscriber", "client" or "server".
+        port: &'static str,
+    },
     /// Any other iceoryx2 failure.
     #[error("{operation} {subject:?} failed: {detail}")]
     Failed {
@@ -324,7 +335,12 @@ macro_rules! pub_sub {
                     .factory
                     .publisher_builder()
                     .create()
-                    .map_err(|e| failed("create publisher", &self.name, e))?;
+                    .map_err(|e| match e {
+                        iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                            IpcError::PortLimit { service: self.name.clone(), port: "publisher" }
+                        }
+                        other => failed("create publisher", &self.name, other),
+                    })?;
                 Ok($publisher { inner, name: self.name.clone() })
             }
 
@@ -335,7 +351,12 @@ macro_rules! pub_sub {
                     .subscriber_builder()
                     .buffer_size(self.qos.subscriber_buffer)
                     .create()
-                    .map_err(|e| failed("create subscriber", &self.name, e))?;
+                    .map_err(|e| match e {
+                        iceoryx2::port::subscriber::SubscriberCreateError::ExceedsMaxSupportedSubscribers => {
+                            IpcError::PortLimit { service: self.name.clone(), port: "subscriber" }
+                        }
+                        other => failed("create subscriber", &self.name, other),
+                    })?;
                 Ok($subscriber { inner, name: self.name.clone() })
             }
         }
@@ -521,7 +542,12 @@ macro_rules! req_resp {
                     .factory
                     .client_builder()
                     .create()
-                    .map_err(|e| failed("create client", &self.name, e))?;
+                    .map_err(|e| match e {
+                        iceoryx2::service::port_factory::client::ClientCreateError::ExceedsMaxSupportedClients => {
+                            IpcError::PortLimit { service: self.name.clone(), port: "client" }
+                        }
+                        other => failed("create client", &self.name, other),
+                    })?;
                 Ok($client { inner, name: self.name.clone() })
             }
 
@@ -531,7 +557,12 @@ macro_rules! req_resp {
                     .factory
                     .server_builder()
                     .create()
-                    .map_err(|e| failed("create server", &self.name, e))?;
+                    .map_err(|e| match e {
+                        iceoryx2::service::port_factory::server::ServerCreateError::ExceedsMaxSupportedServers => {
+                            IpcError::PortLimit { service: self.name.clone(), port: "server" }
+                        }
+                        other => failed("create server", &self.name, other),
+                    })?;
                 Ok($server { inner, name: self.name.clone() })
             }
         }

@@ -320,6 +320,22 @@ fn instances_are_isolated() {
     let b = settings("iso_b");
     let ipc_a = Ipc::new(&a, "a").unwrap();
     let _service = ipc_a.create_status().unwrap();
+    // One status publisher and one control server per instance: a second is told clearly.
+    let _publisher = _service.publisher().unwrap();
+    assert!(matches!(
+        _service.publisher(),
+        Err(IpcError::PortLimit {
+            port: "publisher",
+            ..
+        })
+    ));
+    let control = ipc_a.create_control().unwrap();
+    let _server = control.server().unwrap();
+    assert!(matches!(
+        control.server(),
+        Err(IpcError::PortLimit { port: "server", .. })
+    ));
+    drop((_server, control, _publisher));
     let ipc_b = Ipc::new(&b, "b").unwrap();
     assert!(matches!(
         ipc_b.open_status(),

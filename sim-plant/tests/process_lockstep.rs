@@ -420,3 +420,29 @@ fn a_daemon_that_subscribes_late_still_gets_the_waiting_state() {
     let report = stop(plant);
     assert_eq!(report_value(&report, "steps"), 1, "{report}");
 }
+
+#[test]
+fn a_second_plant_on_the_same_instance_is_refused_clearly() {
+    let scratch = Scratch::new("second");
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let _command = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let states = state_service.subscriber().unwrap();
+    let config = scratch.config("connect_timeout = 5.0\n");
+    let mut first = spawn_plant(&config);
+    state(&states, 0, &mut first);
+    let second = Command::new(PLANT)
+        .args(["run", "--config"])
+        .arg(&config)
+        .args(["--clock", "lockstep"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success());
+    assert!(
+        err.contains("/plant/state") && err.contains("maximum number of publishers"),
+        "{err}"
+    );
+    stop(first);
+}
