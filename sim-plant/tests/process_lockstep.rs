@@ -446,3 +446,80 @@ fn a_second_plant_on_the_same_instance_is_refused_clearly() {
     );
     stop(first);
 }
+
+/// Drives a lockstep plant with config `extra` for `steps` steps of constant torque `tau`; returns
+/// every state.
+fn drive(test: &str, extra: &str, steps: u64, tau: &[f64]) -> Vec<JointState> {
+    let scratch = Scratch::new(test);
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let command_service = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let states = state_service.subscriber().unwrap();
+    let commands = command_service.publisher().unwrap();
+    let mut plant = spawn_plant(&scratch.config(&format!("connect_timeout = 5.0\n{extra}")));
+    let mut seen = Vec::new();
+    for k in 0..=steps {
+        seen.push(state(&states, k, &mut plant));
+        if k < steps {
+            commands.send(&command(k, tau)).unwrap();
+        }
+    }
+    stop(plant);
+    seen
+}
+
+#[test]
+fn noisy_quantised_sensors_are_reproducible_and_leave_the_dynamics_exact() {
+    let res = 2.0 * std::f64::consts::PI / 4096.0;
+    let sensors = format!(
+        "[noise]\nseed = 42\nposition_std = [0.001, 0.001, 0.0, 0.0]\nvelocity_std = [0.01, 0.0, 0.01, 0.0]\n\
+         [encoder]\nresolution = [{res:?}, 0.0, {res:?}, 0.0]\n"
+    );
+    let tau = [2.0, 1.0, 0.5, 0.2];
+    let a = drive("noise_a", &sensors, 100, &tau);
+    let b = drive("noise_b", &sensors, 100, &tau);
+    let exact = drive("noise_exact", "", 100, &tau);
+    for k in 0..a.len() {
+        for j in 0..4 {
+            assert_eq!(
+                a[k].q[j].to_bits(),
+                b[k].q[j].to_bits(),
+                "same seed, same q[{j}] at step {k}"
+            );
+            assert_eq!(
+                a[k].dq[j].to_bits(),
+                b[k].dq[j].to_bits(),
+                "same seed, same dq[{j}] at step {k}"
+            );
+        }
+        // Quantised joints are whole counts within noise + half a count of the exact value.
+        for j in [0, 2] {
+            let counts = a[k].q[j] / res;
+            assert!(
+                (counts - counts.round()).abs() < 1e-6,
+                "q[{j}] at step {k} is not whole counts"
+            );
+        }
+        assert!(
+            (a[k].q[0] - exact[k].q[0]).abs() < 6.0 * 0.001 + res,
+            "step {k}"
+        );
+        // Joints without noise or quantisation read exactly the simulated value: the noise never
+        // feeds back into the dynamics.
+        assert_eq!(
+            a[k].q[3].to_bits(),
+            exact[k].q[3].to_bits(),
+            "q[3] at step {k}"
+        );
+        assert_eq!(
+            a[k].dq[3].to_bits(),
+            exact[k].dq[3].to_bits(),
+            "dq[3] at step {k}"
+        );
+    }
+    assert!(
+        (0..a.len()).any(|k| a[k].dq[0] != exact[k].dq[0]),
+        "the noise is there"
+    );
+}
