@@ -10,7 +10,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{ModeCode, RequestKind, ResponseCode};
 use crate::text::{read_skill_name, read_text, skill_name, write_text_truncated};
-use crate::validate::{Validate, ValidationError, in_range};
+use crate::validate::{Validate, ValidationError, flag};
 use crate::{PLAY_SPEED_MAX, PLAY_SPEED_MIN, REASON_CAP, SKILL_NAME_CAP};
 
 /// A request to the daemon (client -> daemon).
@@ -293,7 +293,7 @@ impl Validate for ControlResponse {
                 index: 0,
             });
         }
-        in_range(u64::from(self.skill_trained), 0, 1, "skill_trained")?;
+        flag(self.skill_trained, "skill_trained")?;
         Ok(())
     }
 }

@@ -5,7 +5,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{ClockMode, FaultRule, ModeCode, SchedMode, TrainingState};
 use crate::text::{read_skill_name, read_text};
-use crate::validate::{Validate, ValidationError, finite, flag, in_range, joint_count};
+use crate::validate::{Validate, ValidationError, finite, flag, joint_count};
 use crate::{MAX_JOINTS, REASON_CAP, SKILL_NAME_CAP};
 
 /// The daemon's status, on `status`.
@@ -96,21 +96,12 @@ impl Validate for DaemonStatus {
         TrainingState::decode(self.training, "training")?;
         flag(self.ready, "ready")?;
         let n = joint_count(self.count, "count")?;
-        if self.fault_joint != -1 {
-            in_range(
-                u64::from(self.fault_joint.unsigned_abs()),
-                0,
-                n as u64 - 1,
-                "fault_joint",
-            )?;
-            if self.fault_joint < 0 {
-                return Err(ValidationError::OutOfRange {
-                    field: "fault_joint",
-                    value: u64::from(self.fault_joint.unsigned_abs()),
-                    min: 0,
-                    max: n as u64 - 1,
-                });
-            }
+        if self.fault_joint != -1 && !(0..n as i32).contains(&self.fault_joint) {
+            return Err(ValidationError::BadValue {
+                field: "fault_joint",
+                index: 0,
+                rule: "must be -1 (none) or a joint index below count",
+            });
         }
         finite(&[self.training_progress], "training_progress")?;
         if !(0.0..=1.0).contains(&self.training_progress) {
