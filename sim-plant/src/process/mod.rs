@@ -10,6 +10,9 @@
 //!   then yielding and sleeping in microsecond steps), integrates one step, publishes state k+1.
 //!   Same configuration and commands give bit-identical states on any machine load.
 //!
+//! The process asks for a 1 us timer slack (instead of SCHED_OTHER's 50 us), which tightens both
+//! the realtime deadlines and the lockstep sleeps.
+//!
 //! SIGTERM/SIGINT stop it cleanly: the loop ends, the node and its ports are dropped (iceoryx2
 //! removes their resources), a one-line report goes to stderr, and it exits with 0.
 
@@ -52,6 +55,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let config = PlantConfig::load(&args.config, args.instance.as_deref(), args.clock)
         .map_err(|e| e.to_string())?;
     signals::install()?;
+    clock::tighten_timer_slack();
     let settings =
         IpcSettings::new(&config.instance, &config.root_path).map_err(|e| e.to_string())?;
     let ipc = Ipc::new(&settings, "exoteach-plant").map_err(|e| e.to_string())?;
