@@ -686,7 +686,11 @@ pub fn remove_instance_files(settings: &IpcSettings) -> std::io::Result<usize> {
     let files = instance_files(settings);
     let mut removed = 0;
     for path in &files {
-        let result = if path.is_dir() {
+        // symlink_metadata: a link is removed as a link, never followed.
+        let is_dir = std::fs::symlink_metadata(path)
+            .map(|m| m.is_dir())
+            .unwrap_or(false);
+        let result = if is_dir {
             std::fs::remove_dir_all(path)
         } else {
             std::fs::remove_file(path)
