@@ -523,3 +523,16 @@ fn noisy_quantised_sensors_are_reproducible_and_leave_the_dynamics_exact() {
         "the noise is there"
     );
 }
+
+#[test]
+fn sigterm_while_waiting_for_the_daemon_exits_cleanly() {
+    let scratch = Scratch::new("early_term");
+    let plant = spawn_plant(&scratch.config("connect_timeout = 30.0\n"));
+    std::thread::sleep(Duration::from_millis(200));
+    let start = Instant::now();
+    stop(plant);
+    assert!(
+        start.elapsed() < Duration::from_secs(5),
+        "the connect wait must notice SIGTERM"
+    );
+}
