@@ -401,15 +401,18 @@ mod tests {
             .join(name)
     }
 
-    /// Writes `text` as a config next to a copy-free relative path to the shipped robots.
+    /// Loads `text` as a configuration file in a folder of its own (removed afterwards).
     fn load_text(text: &str) -> Result<PlantConfig, ConfigError> {
-        let dir =
-            std::env::temp_dir().join(format!("exoteach-plant-config-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!(
+            "exoteach-plant-config-{}-{:x}",
+            std::process::id(),
+            shared_types::time::monotonic_ns()
+        ));
         std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(format!("{:x}.toml", shared_types::time::monotonic_ns()));
+        let path = dir.join("plant.toml");
         std::fs::write(&path, text).unwrap();
         let result = PlantConfig::load(&path, None, None);
-        std::fs::remove_file(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
         result
     }
 
