@@ -91,18 +91,34 @@ fn tau_csv(path: &Path) {
     std::fs::write(path, text).unwrap();
 }
 
-fn spawn_plant(config: &Path) -> Child {
-    Command::new(PLANT)
-        .args(["run", "--config"])
-        .arg(config)
-        .args(["--clock", "lockstep"])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+/// The plant child process; killed and reaped if a test fails before stopping it, so that no
+/// plant outlives its test.
+struct Plant(Child);
+
+impl Drop for Plant {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+fn spawn_plant(config: &Path) -> Plant {
+    Plant(
+        Command::new(PLANT)
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--clock", "lockstep"])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
 }
 
 /// Waits for the state with seq `k` (earlier ones, e.g. a republished history, are skipped).
-fn state(sub: &StateSubscriber, k: u64, plant: &mut Child) -> JointState {
+fn state(sub: &StateSubscriber, k: u64, plant: &mut Plant) -> JointState {
+    let plant = &mut plant.0;
     let start = Instant::now();
     let mut spins = 0u32;
     loop {
@@ -148,7 +164,8 @@ fn command(state_seq: u64, tau: &[f64]) -> JointCommand {
 }
 
 /// Stops the plant with SIGTERM and returns its report line.
-fn stop(mut plant: Child) -> String {
+fn stop(mut plant: Plant) -> String {
+    let plant = &mut plant.0;
     // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
     assert_eq!(
         unsafe { libc::kill(plant.id() as libc::pid_t, libc::SIGTERM) },
@@ -380,5 +397,142 @@ fn plant_without_daemon_gives_up_naming_the_service() {
     assert!(
         err.contains("/plant/state") && err.contains("connect_timeout"),
         "{err}"
+    );
+}
+
+#[test]
+fn a_daemon_that_subscribes_late_still_gets_the_waiting_state() {
+    let scratch = Scratch::new("late");
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let command_service = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let commands = command_service.publisher().unwrap();
+    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+    // The plant publishes state 0 to nobody and waits; a subscriber that appears afterwards gets
+    // it from the history once the plant refreshes its connections (every 10 ms while waiting).
+    std::thread::sleep(Duration::from_millis(300));
+    let states = state_service.subscriber().unwrap();
+    let first = state(&states, 0, &mut plant);
+    assert_eq!(first.q[..4], Q0);
+    commands.send(&command(0, &[0.0; 4])).unwrap();
+    assert_eq!(state(&states, 1, &mut plant).seq, 1);
+    let report = stop(plant);
+    assert_eq!(report_value(&report, "steps"), 1, "{report}");
+}
+
+#[test]
+fn a_second_plant_on_the_same_instance_is_refused_clearly() {
+    let scratch = Scratch::new("second");
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let _command = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let states = state_service.subscriber().unwrap();
+    let config = scratch.config("connect_timeout = 5.0\n");
+    let mut first = spawn_plant(&config);
+    state(&states, 0, &mut first);
+    let second = Command::new(PLANT)
+        .args(["run", "--config"])
+        .arg(&config)
+        .args(["--clock", "lockstep"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success());
+    assert!(
+        err.contains("/plant/state") && err.contains("maximum number of publishers"),
+        "{err}"
+    );
+    stop(first);
+}
+
+/// Drives a lockstep plant with config `extra` for `steps` steps of constant torque `tau`; returns
+/// every state.
+fn drive(test: &str, extra: &str, steps: u64, tau: &[f64]) -> Vec<JointState> {
+    let scratch = Scratch::new(test);
+    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
+    let state_service = ipc.create_plant_state().unwrap();
+    let command_service = ipc.create_plant_command().unwrap();
+    let _interaction = ipc.create_plant_interaction().unwrap();
+    let states = state_service.subscriber().unwrap();
+    let commands = command_service.publisher().unwrap();
+    let mut plant = spawn_plant(&scratch.config(&format!("connect_timeout = 5.0\n{extra}")));
+    let mut seen = Vec::new();
+    for k in 0..=steps {
+        seen.push(state(&states, k, &mut plant));
+        if k < steps {
+            commands.send(&command(k, tau)).unwrap();
+        }
+    }
+    stop(plant);
+    seen
+}
+
+#[test]
+fn noisy_quantised_sensors_are_reproducible_and_leave_the_dynamics_exact() {
+    let res = 2.0 * std::f64::consts::PI / 4096.0;
+    let sensors = format!(
+        "[noise]\nseed = 42\nposition_std = [0.001, 0.001, 0.0, 0.0]\nvelocity_std = [0.01, 0.0, 0.01, 0.0]\n\
+         [encoder]\nresolution = [{res:?}, 0.0, {res:?}, 0.0]\n"
+    );
+    let tau = [2.0, 1.0, 0.5, 0.2];
+    let a = drive("noise_a", &sensors, 100, &tau);
+    let b = drive("noise_b", &sensors, 100, &tau);
+    let exact = drive("noise_exact", "", 100, &tau);
+    for k in 0..a.len() {
+        for j in 0..4 {
+            assert_eq!(
+                a[k].q[j].to_bits(),
+                b[k].q[j].to_bits(),
+                "same seed, same q[{j}] at step {k}"
+            );
+            assert_eq!(
+                a[k].dq[j].to_bits(),
+                b[k].dq[j].to_bits(),
+                "same seed, same dq[{j}] at step {k}"
+            );
+        }
+        // Quantised joints are whole counts within noise + half a count of the exact value.
+        for j in [0, 2] {
+            let counts = a[k].q[j] / res;
+            assert!(
+                (counts - counts.round()).abs() < 1e-6,
+                "q[{j}] at step {k} is not whole counts"
+            );
+        }
+        assert!(
+            (a[k].q[0] - exact[k].q[0]).abs() < 6.0 * 0.001 + res,
+            "step {k}"
+        );
+        // Joints without noise or quantisation read exactly the simulated value: the noise never
+        // feeds back into the dynamics.
+        assert_eq!(
+            a[k].q[3].to_bits(),
+            exact[k].q[3].to_bits(),
+            "q[3] at step {k}"
+        );
+        assert_eq!(
+            a[k].dq[3].to_bits(),
+            exact[k].dq[3].to_bits(),
+            "dq[3] at step {k}"
+        );
+    }
+    assert!(
+        (0..a.len()).any(|k| a[k].dq[0] != exact[k].dq[0]),
+        "the noise is there"
+    );
+}
+
+#[test]
+fn sigterm_while_waiting_for_the_daemon_exits_cleanly() {
+    let scratch = Scratch::new("early_term");
+    let plant = spawn_plant(&scratch.config("connect_timeout = 30.0\n"));
+    std::thread::sleep(Duration::from_millis(200));
+    let start = Instant::now();
+    stop(plant);
+    assert!(
+        start.elapsed() < Duration::from_secs(5),
+        "the connect wait must notice SIGTERM"
     );
 }
