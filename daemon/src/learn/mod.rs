@@ -1,4 +1,17 @@
 //! The learner: demonstrations, trimming, Lloyd codebooks, key-points, the discrete HMM, the
 //! modified HMM's auxiliary outputs, trajectory generation and the skill file.
+//!
+//! The pipeline (`train::train`), after /work/shared/METHOD.md:
+//! [`demo`] (validated CSV) -> [`trim`] (resting head and tail) -> [`codebook`] (1-D Lloyd per joint,
+//! pooled over demonstrations) -> [`keypoints`] (regions with hysteresis) -> [`hmm`] (left-right
+//! discrete HMM per joint) -> auxiliary outputs per state -> [`skill::Skill`] -> [`trajectory`]
+//! (knots on one normalised time axis, PCHIP or clamped cubic spline, [`interp`]).
 
+pub mod codebook;
+pub mod config;
+pub mod demo;
 pub mod hmm;
+pub mod interp;
+pub mod keypoints;
+pub mod limits;
+pub mod trim;

@@ -1,0 +1,391 @@
+//! One-dimensional Lloyd quantiser per joint (METHOD.md step 2).
+//!
+//! The samples are sorted once; a cell of a sorted codebook is then a contiguous range of the sorted
+//! samples, its bounds found by binary search over the midpoints, and its sums read from prefix sums,
+//! so an iteration costs O(N log M) for N codewords and M samples.
+
+use serde::{Deserialize, Serialize};
+
+/// A sorted codebook: strictly increasing, finite codewords.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
+pub struct Codebook {
+    codewords: Vec<f64>,
+}
+
+/// A codebook that cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CodebookError {
+    /// No codeword.
+    #[error("a codebook needs at least one codeword")]
+    Empty,
+    /// Codewords not finite or not strictly increasing.
+    #[error("codewords must be finite and strictly increasing (codeword {0})")]
+    NotSorted(usize),
+    /// More codewords than distinct sample values.
+    #[error("codebook of {size} codewords is larger than the {distinct} distinct sample values")]
+    TooLarge {
+        /// Requested size.
+        size: usize,
+        /// Distinct values among the samples.
+        distinct: usize,
+    },
+}
+
+impl TryFrom<Vec<f64>> for Codebook {
+    type Error = CodebookError;
+    fn try_from(codewords: Vec<f64>) -> Result<Self, Self::Error> {
+        Codebook::new(codewords)
+    }
+}
+
+impl From<Codebook> for Vec<f64> {
+    fn from(codebook: Codebook) -> Self {
+        codebook.codewords
+    }
+}
+
+impl Codebook {
+    /// A codebook from strictly increasing finite codewords.
+    pub fn new(codewords: Vec<f64>) -> Result<Codebook, CodebookError> {
+        if codewords.is_empty() {
+            return Err(CodebookError::Empty);
+        }
+        for (j, &c) in codewords.iter().enumerate() {
+            if !c.is_finite() || (j > 0 && c <= codewords[j - 1]) {
+                return Err(CodebookError::NotSorted(j));
+            }
+        }
+        Ok(Codebook { codewords })
+    }
+
+    /// The codewords, increasing.
+    pub fn codewords(&self) -> &[f64] {
+        &self.codewords
+    }
+
+    /// Number of codewords.
+    pub fn len(&self) -> usize {
+        self.codewords.len()
+    }
+
+    /// Always false (a codebook has at least one codeword).
+    pub fn is_empty(&self) -> bool {
+        self.codewords.is_empty()
+    }
+
+    /// Index of the nearest codeword (binary search over the midpoints; a tie goes to the lower).
+    pub fn nearest(&self, x: f64) -> usize {
+        let c = &self.codewords;
+        // Number of midpoints strictly below x.
+        let (mut lo, mut hi) = (0, c.len() - 1);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if 0.5 * (c[mid] + c[mid + 1]) < x {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+}
+
+/// What a Lloyd run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LloydReport {
+    /// Iterations run (assignment steps).
+    pub iterations: usize,
+    /// Mean squared quantisation error of the result (rad^2).
+    pub distortion: f64,
+    /// Whether a stopping rule fired before the iteration limit.
+    pub converged: bool,
+    /// Empty cells re-seeded.
+    pub reseeds: usize,
+}
+
+impl LloydReport {
+    /// RMS quantisation error (rad).
+    pub fn rms(&self) -> f64 {
+        self.distortion.sqrt()
+    }
+}
+
+/// Samples prepared for quantisation: sorted, with prefix sums of the centred values.
+#[derive(Debug, Clone)]
+pub struct Samples {
+    x: Vec<f64>,
+    mean: f64,
+    s1: Vec<f64>,
+    s2: Vec<f64>,
+    distinct: usize,
+}
+
+impl Samples {
+    /// Sorts the (finite) samples and precomputes what Lloyd needs.
+    pub fn new(mut x: Vec<f64>) -> Samples {
+        x.sort_by(f64::total_cmp);
+        let mean = if x.is_empty() {
+            0.0
+        } else {
+            x.iter().sum::<f64>() / x.len() as f64
+        };
+        let mut s1 = Vec::with_capacity(x.len() + 1);
+        let mut s2 = Vec::with_capacity(x.len() + 1);
+        let (mut a, mut b) = (0.0, 0.0);
+        s1.push(0.0);
+        s2.push(0.0);
+        for &v in &x {
+            let y = v - mean;
+            a += y;
+            b += y * y;
+            s1.push(a);
+            s2.push(b);
+        }
+        let distinct = x.windows(2).filter(|w| w[1] != w[0]).count() + usize::from(!x.is_empty());
+        Samples {
+            x,
+            mean,
+            s1,
+            s2,
+            distinct,
+        }
+    }
+
+    /// Number of distinct values.
+    pub fn distinct(&self) -> usize {
+        self.distinct
+    }
+
+    /// Smallest minus largest value (0 when empty).
+    pub fn range(&self) -> f64 {
+        match (self.x.first(), self.x.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+
+    /// Squared error of cell `[a, b)` around centred codeword `y`.
+    fn cell_error(&self, a: usize, b: usize, y: f64) -> f64 {
+        let n = (b - a) as f64;
+        let s1 = self.s1[b] - self.s1[a];
+        let s2 = self.s2[b] - self.s2[a];
+        (s2 - 2.0 * y * s1 + n * y * y).max(0.0)
+    }
+
+    /// Cell bounds of codebook `c` (sorted): cell j is `x[bounds[j]..bounds[j + 1]]`.
+    fn assign(&self, c: &[f64], bounds: &mut [usize]) {
+        let m = self.x.len();
+        bounds[0] = 0;
+        for j in 1..c.len() {
+            let mid = 0.5 * (c[j - 1] + c[j]);
+            bounds[j] = self.x.partition_point(|&v| v <= mid);
+        }
+        bounds[c.len()] = m;
+    }
+
+    fn distortion(&self, c: &[f64], bounds: &[usize]) -> f64 {
+        let total: f64 = (0..c.len())
+            .map(|j| self.cell_error(bounds[j], bounds[j + 1], c[j] - self.mean))
+            .sum();
+        total / self.x.len() as f64
+    }
+}
+
+/// Lloyd's algorithm with `n` codewords: quantile initialisation at (j - 1/2)/n, assignment by
+/// binary search, centroid update, an empty cell re-seeded at the sample with the largest error;
+/// stops when no assignment changes or the relative decrease of the mean squared distortion is
+/// below `tolerance`, or after `max_iterations`.
+pub fn lloyd(
+    samples: &Samples,
+    n: usize,
+    tolerance: f64,
+    max_iterations: usize,
+) -> Result<(Codebook, LloydReport), CodebookError> {
+    if n == 0 {
+        return Err(CodebookError::Empty);
+    }
+    if n > samples.distinct {
+        return Err(CodebookError::TooLarge {
+            size: n,
+            distinct: samples.distinct,
+        });
+    }
+    let x = &samples.x;
+    let m = x.len();
+    let mut c: Vec<f64> = (0..n)
+        .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
+        .collect();
+    let mut bounds = vec![0; n + 1];
+    let mut previous_bounds = vec![usize::MAX; n + 1];
+    let mut previous_distortion = f64::INFINITY;
+    let mut report = LloydReport {
+        iterations: 0,
+        distortion: f64::INFINITY,
+        converged: false,
+        reseeds: 0,
+    };
+    while report.iterations < max_iterations {
+        report.iterations += 1;
+        samples.assign(&c, &mut bounds);
+        if let Some(empty) = (0..n).find(|&j| bounds[j] == bounds[j + 1]) {
+            // The sample with the largest error lies at an end of a non-empty cell.
+            let mut worst = (0.0, x[0]);
+            for j in (0..n).filter(|&j| bounds[j] < bounds[j + 1]) {
+                for v in [x[bounds[j]], x[bounds[j + 1] - 1]] {
+                    let e = (v - c[j]).abs();
+                    if e > worst.0 {
+                        worst = (e, v);
+                    }
+                }
+            }
+            c[empty] = worst.1;
+            c.sort_by(f64::total_cmp);
+            report.reseeds += 1;
+            previous_bounds.fill(usize::MAX);
+            previous_distortion = f64::INFINITY;
+            continue;
+        }
+        if bounds == previous_bounds {
+            report.converged = true;
+            break;
+        }
+        for j in 0..n {
+            let (a, b) = (bounds[j], bounds[j + 1]);
+            c[j] = samples.mean + (samples.s1[b] - samples.s1[a]) / (b - a) as f64;
+        }
+        let d = samples.distortion(&c, &bounds);
+        if previous_distortion.is_finite()
+            && previous_distortion - d <= tolerance * previous_distortion
+        {
+            report.converged = true;
+            break;
+        }
+        previous_distortion = d;
+        previous_bounds.copy_from_slice(&bounds);
+    }
+    // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
+    c.dedup();
+    samples.assign(&c, &mut bounds[..c.len() + 1]);
+    report.distortion = samples.distortion(&c, &bounds[..c.len() + 1]);
+    Ok((Codebook::new(c)?, report))
+}
+
+/// The RMS-fraction rule: the smallest size (up to `max_size` and the number of distinct values)
+/// whose RMS quantisation error is at most `fraction` of the samples' range; the largest size tried
+/// when none reaches it.
+pub fn choose_size(
+    samples: &Samples,
+    fraction: f64,
+    max_size: usize,
+    tolerance: f64,
+    max_iterations: usize,
+) -> Result<(Codebook, LloydReport), CodebookError> {
+    let target = fraction * samples.range();
+    let last = max_size.min(samples.distinct).max(1);
+    let mut n = 1;
+    loop {
+        let result = lloyd(samples, n, tolerance, max_iterations)?;
+        if result.1.rms() <= target || n >= last {
+            return Ok(result);
+        }
+        n += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_is_binary_search_over_midpoints() {
+        let cb = Codebook::new(vec![-1.0, 0.0, 2.0]).unwrap();
+        assert_eq!(cb.nearest(-5.0), 0);
+        assert_eq!(cb.nearest(-0.5), 0); // tie goes to the lower
+        assert_eq!(cb.nearest(-0.49), 1);
+        assert_eq!(cb.nearest(1.0), 1);
+        assert_eq!(cb.nearest(1.01), 2);
+        assert_eq!(cb.nearest(9.0), 2);
+        for x in [-3.0, -0.7, 0.3, 0.99, 1.5, 4.0] {
+            let brute = (0..3)
+                .min_by(|&a, &b| {
+                    (x - cb.codewords()[a])
+                        .abs()
+                        .total_cmp(&(x - cb.codewords()[b]).abs())
+                })
+                .unwrap();
+            assert_eq!(cb.nearest(x), brute, "x = {x}");
+        }
+    }
+
+    #[test]
+    fn two_clusters_found_exactly() {
+        let x = vec![0.0, 0.1, 0.2, 5.0, 5.1, 5.2, 5.3];
+        let (cb, report) = lloyd(&Samples::new(x), 2, 1e-9, 500).unwrap();
+        assert!((cb.codewords()[0] - 0.1).abs() < 1e-12);
+        assert!((cb.codewords()[1] - 5.15).abs() < 1e-12);
+        assert!(report.converged);
+        let expected = (0.01 + 0.0 + 0.01 + 0.0225 + 0.0025 + 0.0025 + 0.0225) / 7.0;
+        assert!((report.distortion - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn uniform_samples_give_uniform_quantiser() {
+        // Lloyd's fixed point for a uniform density is the uniform quantiser: RMS = step / sqrt(12).
+        let m = 10_000;
+        let x: Vec<f64> = (0..m).map(|l| (l as f64 + 0.5) / m as f64).collect();
+        let (cb, report) = lloyd(&Samples::new(x), 8, 1e-12, 500).unwrap();
+        for (j, &c) in cb.codewords().iter().enumerate() {
+            assert!((c - (j as f64 + 0.5) / 8.0).abs() < 1e-3, "{j}: {c}");
+        }
+        let ideal = (1.0 / 8.0) / 12f64.sqrt();
+        assert!((report.rms() - ideal).abs() < 1e-4 * ideal.max(1.0));
+    }
+
+    #[test]
+    fn duplicate_quantiles_are_reseeded() {
+        // 90 % of the samples at one value: the quantile initialisation duplicates codewords.
+        let mut x = vec![0.0; 90];
+        x.extend((1..=10).map(|k| k as f64));
+        let (cb, report) = lloyd(&Samples::new(x), 4, 1e-9, 500).unwrap();
+        assert_eq!(cb.len(), 4);
+        assert!(report.reseeds > 0);
+        assert!(cb.codewords()[0] < 0.05, "{:?}", cb.codewords());
+    }
+
+    #[test]
+    fn larger_than_distinct_is_an_error() {
+        let s = Samples::new(vec![1.0, 1.0, 2.0, 2.0, 3.0]);
+        assert_eq!(s.distinct(), 3);
+        assert_eq!(
+            lloyd(&s, 4, 1e-9, 500).unwrap_err(),
+            CodebookError::TooLarge {
+                size: 4,
+                distinct: 3
+            }
+        );
+        assert!(lloyd(&s, 3, 1e-9, 500).unwrap().1.distortion < 1e-15);
+    }
+
+    #[test]
+    fn size_rule_is_smallest_meeting_the_fraction() {
+        let m = 4000;
+        let x: Vec<f64> = (0..m).map(|l| (l as f64 + 0.5) / m as f64).collect();
+        let s = Samples::new(x);
+        // Uniform: RMS = 1 / (N sqrt 12) <= 0.02 needs N >= 14.43, so N = 15.
+        let (cb, report) = choose_size(&s, 0.02, 64, 1e-12, 500).unwrap();
+        assert_eq!(cb.len(), 15);
+        assert!(report.rms() <= 0.02);
+    }
+
+    #[test]
+    fn serde_refuses_unsorted() {
+        #[derive(Deserialize)]
+        struct W {
+            #[allow(dead_code)]
+            c: Codebook,
+        }
+        assert!(toml::from_str::<W>("c = [1.0, 0.5]").is_err());
+        assert!(toml::from_str::<W>("c = [0.5, 1.0]").is_ok());
+    }
+}

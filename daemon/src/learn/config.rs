@@ -1,0 +1,246 @@
+//! `LearnConfig`: every setting of the learner, defaulted to /work/shared/METHOD.md.
+//!
+//! In the daemon's configuration file it is the `[learn]` table; unknown keys are refused.
+
+use serde::{Deserialize, Serialize};
+
+/// How the trajectory interpolates between its knots.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// Shape-preserving piecewise cubic Hermite (Fritsch-Carlson): no overshoot between knots.
+    Pchip,
+    /// Clamped cubic spline: C2, zero velocity at both ends (may overshoot).
+    ClampedSpline,
+}
+
+/// Which angle a state contributes as its knot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateValue {
+    /// The posterior-weighted mean of the key-point angles (METHOD.md default).
+    Mean,
+    /// The codeword of the state's most likely symbol (the paper's literal "decoded from the codebook").
+    Codeword,
+}
+
+/// What a region that contains a turning point (entered and left from the same side) contributes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TurningPoints {
+    /// The run mean and mean time, like every other region (METHOD.md reading).
+    Mean,
+    /// The extremum of a least-squares parabola through the region's samples (its value and time);
+    /// beats the flattening of turning points (METHOD.md "Known weaknesses").
+    Extremum,
+}
+
+/// Settings of the learner. Every field has a default; unknown fields are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnConfig {
+    /// Trimming: a joint has left its rest when it is more than this fraction of its demonstrated
+    /// range away from the rest posture (default 0.02).
+    pub trim_fraction: f64,
+    /// A joint whose pooled range is at most this (rad) never moves: it gets a constant trajectory.
+    pub static_range: f64,
+    /// Codebook size for every joint; `None`: the RMS-fraction rule.
+    pub codebook_size: Option<usize>,
+    /// The rule: the smallest size whose RMS quantisation error is at most this fraction of the
+    /// joint's range.
+    pub codebook_rms_fraction: f64,
+    /// The rule never goes beyond this size.
+    pub codebook_max_size: usize,
+    /// Lloyd: stop when the relative decrease of the mean squared distortion is below this.
+    pub lloyd_tolerance: f64,
+    /// Lloyd: at most this many iterations.
+    pub lloyd_max_iterations: usize,
+    /// Hysteresis: keep the current symbol until another codeword is closer by more than this
+    /// fraction of the gap between the two codewords.
+    pub hysteresis: f64,
+    /// Left-right band: transitions from state j to j..=j+band.
+    pub band: usize,
+    /// Baum-Welch: at most this many iterations.
+    pub hmm_max_iterations: usize,
+    /// Baum-Welch: stop when the relative change of the total log-likelihood is below this.
+    pub hmm_tolerance: f64,
+    /// Baum-Welch: floor of the emission probabilities.
+    pub hmm_b_floor: f64,
+    /// A state whose expected number of visits per demonstration is below this gives no knot.
+    pub min_occupancy: f64,
+    /// Knot value of a state.
+    pub state_value: StateValue,
+    /// Key-point of a region around a turning point.
+    pub turning_points: TurningPoints,
+    /// Interpolation between knots.
+    pub interpolation: Interpolation,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        LearnConfig {
+            trim_fraction: 0.02,
+            static_range: 1e-3,
+            codebook_size: None,
+            codebook_rms_fraction: 0.01,
+            codebook_max_size: 64,
+            lloyd_tolerance: 1e-9,
+            lloyd_max_iterations: 500,
+            hysteresis: 0.25,
+            band: 2,
+            hmm_max_iterations: 100,
+            hmm_tolerance: 1e-6,
+            hmm_b_floor: 1e-4,
+            min_occupancy: 0.05,
+            state_value: StateValue::Mean,
+            turning_points: TurningPoints::Extremum,
+            interpolation: Interpolation::Pchip,
+        }
+    }
+}
+
+/// A setting outside its allowed range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("learn.{field}: {rule}")]
+pub struct ConfigError {
+    /// The offending field.
+    pub field: &'static str,
+    /// The rule it breaks.
+    pub rule: &'static str,
+}
+
+impl LearnConfig {
+    /// Checks every field's range; the error names the field and the rule.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let check = |ok: bool, field: &'static str, rule: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError { field, rule })
+            }
+        };
+        let unit = |x: f64| x.is_finite() && x > 0.0 && x < 1.0;
+        check(
+            unit(self.trim_fraction),
+            "trim_fraction",
+            "must be in (0, 1)",
+        )?;
+        check(
+            self.static_range.is_finite() && self.static_range >= 0.0,
+            "static_range",
+            "must be finite and >= 0",
+        )?;
+        check(
+            self.codebook_size != Some(0),
+            "codebook_size",
+            "must be at least 1",
+        )?;
+        check(
+            unit(self.codebook_rms_fraction),
+            "codebook_rms_fraction",
+            "must be in (0, 1)",
+        )?;
+        check(
+            self.codebook_max_size >= 1,
+            "codebook_max_size",
+            "must be at least 1",
+        )?;
+        check(
+            self.lloyd_tolerance.is_finite() && self.lloyd_tolerance >= 0.0,
+            "lloyd_tolerance",
+            "must be finite and >= 0",
+        )?;
+        check(
+            self.lloyd_max_iterations >= 1,
+            "lloyd_max_iterations",
+            "must be at least 1",
+        )?;
+        check(
+            self.hysteresis.is_finite() && (0.0..1.0).contains(&self.hysteresis),
+            "hysteresis",
+            "must be in [0, 1)",
+        )?;
+        check(self.band >= 1, "band", "must be at least 1")?;
+        check(
+            self.hmm_max_iterations >= 1,
+            "hmm_max_iterations",
+            "must be at least 1",
+        )?;
+        check(
+            self.hmm_tolerance.is_finite() && self.hmm_tolerance >= 0.0,
+            "hmm_tolerance",
+            "must be finite and >= 0",
+        )?;
+        check(
+            self.hmm_b_floor.is_finite() && self.hmm_b_floor >= 0.0 && self.hmm_b_floor < 1.0,
+            "hmm_b_floor",
+            "must be in [0, 1)",
+        )?;
+        check(
+            self.min_occupancy.is_finite() && self.min_occupancy >= 0.0,
+            "min_occupancy",
+            "must be finite and >= 0",
+        )?;
+        Ok(())
+    }
+
+    /// The `[learn]` table of a daemon configuration file (other tables are ignored; unknown keys
+    /// inside `[learn]` are refused). A file without `[learn]` gives the defaults.
+    pub fn from_daemon_config_str(text: &str, source: &str) -> Result<LearnConfig, String> {
+        #[derive(Deserialize)]
+        struct DaemonFile {
+            #[serde(default)]
+            learn: LearnConfig,
+        }
+        let file: DaemonFile = toml::from_str(text).map_err(|e| format!("{source}: {e}"))?;
+        file.learn
+            .validate()
+            .map_err(|e| format!("{source}: {e}"))?;
+        Ok(file.learn)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_follow_method() {
+        let c = LearnConfig::default();
+        assert_eq!(c.trim_fraction, 0.02);
+        assert_eq!(c.lloyd_tolerance, 1e-9);
+        assert_eq!(c.lloyd_max_iterations, 500);
+        assert_eq!(c.hysteresis, 0.25);
+        assert_eq!(c.band, 2);
+        assert_eq!(
+            (c.hmm_max_iterations, c.hmm_tolerance, c.hmm_b_floor),
+            (100, 1e-6, 1e-4)
+        );
+        assert_eq!(c.interpolation, Interpolation::Pchip);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn learn_table_read_other_tables_ignored() {
+        let text =
+            "[control]\nrate = 1000\n[learn]\nband = 3\ninterpolation = \"clamped_spline\"\n";
+        let c = LearnConfig::from_daemon_config_str(text, "d.toml").unwrap();
+        assert_eq!(c.band, 3);
+        assert_eq!(c.interpolation, Interpolation::ClampedSpline);
+        assert_eq!(c.hysteresis, 0.25);
+        let none = LearnConfig::from_daemon_config_str("[control]\nx = 1\n", "d.toml").unwrap();
+        assert_eq!(none, LearnConfig::default());
+    }
+
+    #[test]
+    fn unknown_or_bad_learn_keys_refused_with_name() {
+        let e = LearnConfig::from_daemon_config_str("[learn]\nbandd = 3\n", "d.toml").unwrap_err();
+        assert!(e.contains("d.toml") && e.contains("bandd"), "{e}");
+        let e = LearnConfig::from_daemon_config_str("[learn]\nband = 0\n", "d.toml").unwrap_err();
+        assert!(e.contains("learn.band") && e.contains("at least 1"), "{e}");
+        let e =
+            LearnConfig::from_daemon_config_str("[learn]\ninterpolation = \"linear\"\n", "d.toml")
+                .unwrap_err();
+        assert!(e.contains("linear"), "{e}");
+    }
+}
