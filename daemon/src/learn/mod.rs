@@ -10,8 +10,12 @@
 pub mod codebook;
 pub mod config;
 pub mod demo;
-pub mod hmm;
+pub mod hmm_stand_in;
+pub use hmm_stand_in as hmm;
 pub mod interp;
 pub mod keypoints;
 pub mod limits;
+pub mod skill;
+pub mod train;
+pub mod trajectory;
 pub mod trim;

@@ -1,0 +1,241 @@
+//! The skill file: everything training learned, as TOML (format version, joints, codebooks, HMMs,
+//! auxiliary outputs per state, knots, duration, the demonstrations' hashes).
+
+use serde::{Deserialize, Serialize};
+
+use super::codebook::Codebook;
+use super::config::Interpolation;
+
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A trained skill.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Skill {
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// Joint names in the demonstrations' order.
+    pub joints: Vec<String>,
+    /// Default duration of the generated motion (s): the mean trimmed demonstration duration.
+    pub duration: f64,
+    /// Interpolation between the knots.
+    pub interpolation: Interpolation,
+    /// The demonstrations it was trained on.
+    pub demos: Vec<DemoRecord>,
+    /// One model per joint, in [`Skill::joints`] order.
+    pub joint: Vec<JointModel>,
+}
+
+/// A demonstration the skill was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemoRecord {
+    /// Its source (path) when trained.
+    pub source: String,
+    /// SHA-256 of its canonical CSV text (`Demo::sha256`).
+    pub sha256: String,
+    /// Samples in the file.
+    pub samples: usize,
+    /// First and last kept sample after trimming (inclusive).
+    pub trimmed: [usize; 2],
+    /// Trimmed duration (s).
+    pub duration: f64,
+}
+
+/// The discrete HMM of one joint: `a[i][j] = P(j next | i)`, `b[i][v] = P(symbol v | state i)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HmmTable {
+    /// Initial state distribution.
+    pub pi: Vec<f64>,
+    /// Transition matrix (row-stochastic).
+    pub a: Vec<Vec<f64>>,
+    /// Emission matrix (row-stochastic).
+    pub b: Vec<Vec<f64>>,
+    /// The state every sequence must end in (left-right model), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_state: Option<usize>,
+}
+
+/// The auxiliary output of one HMM state (posterior-weighted over all key-points).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateOutput {
+    /// Weighted mean angle mu_j (rad).
+    pub mu: f64,
+    /// Weighted mean normalised time tau_j.
+    pub tau: f64,
+    /// Weighted mean normalised dwell d_j.
+    pub dwell: f64,
+    /// Weighted variance of the key-point angles s_j^2 (rad^2).
+    pub variance: f64,
+    /// Expected visits per demonstration (sum of posteriors / number of demonstrations).
+    pub occupancy: f64,
+    /// Codeword of the state's most likely symbol (rad).
+    pub codeword: f64,
+}
+
+/// Everything learned for one joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointModel {
+    /// Joint name.
+    pub name: String,
+    /// Lower position limit (rad), when a robot was given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower: Option<f64>,
+    /// Upper position limit (rad), when a robot was given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper: Option<f64>,
+    /// Codebook (increasing codewords, rad).
+    pub codebook: Codebook,
+    /// Mean squared quantisation error of the codebook (rad^2).
+    pub distortion: f64,
+    /// Regions (key-points) per demonstration.
+    pub regions: Vec<usize>,
+    /// The trained HMM.
+    pub hmm: HmmTable,
+    /// Auxiliary output per state.
+    pub states: Vec<StateOutput>,
+    /// Knots `[normalised time, angle]` of the generated trajectory, times strictly increasing
+    /// from 0 to 1.
+    pub knots: Vec<[f64; 2]>,
+}
+
+/// A skill file that cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct SkillError {
+    /// The file (source) read.
+    pub file: String,
+    /// What is wrong (the field and the rule).
+    pub message: String,
+}
+
+impl Skill {
+    /// The TOML text.
+    pub fn to_toml_string(&self) -> String {
+        // Serialising plain data with finite floats cannot fail.
+        toml::to_string(self).unwrap_or_else(|e| format!("# serialisation failed: {e}\n"))
+    }
+
+    /// Parses and checks a skill file; `source` names it in errors. The version is checked first,
+    /// so a file of another version is refused as such.
+    pub fn from_toml_str(text: &str, source: &str) -> Result<Skill, SkillError> {
+        let err = |message: String| SkillError {
+            file: source.to_string(),
+            message,
+        };
+        let table: toml::Table = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        match table.get("format_version") {
+            None => return Err(err("missing field `format_version`".into())),
+            Some(toml::Value::Integer(v)) if *v == i64::from(FORMAT_VERSION) => {}
+            Some(other) => {
+                return Err(err(format!(
+                    "format_version = {other}: unsupported (this build reads version {FORMAT_VERSION})"
+                )));
+            }
+        }
+        let skill: Skill = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        skill.check().map_err(err)?;
+        Ok(skill)
+    }
+
+    /// Consistency of everything the trajectory and the HMM rely on.
+    fn check(&self) -> Result<(), String> {
+        if !(self.duration.is_finite() && self.duration > 0.0) {
+            return Err(format!(
+                "duration = {}: must be finite and > 0",
+                self.duration
+            ));
+        }
+        if self.joints.is_empty() {
+            return Err("joints: must name at least one joint".into());
+        }
+        if self.joint.len() != self.joints.len() {
+            return Err(format!(
+                "{} [[joint]] tables for {} joints",
+                self.joint.len(),
+                self.joints.len()
+            ));
+        }
+        for (name, model) in self.joints.iter().zip(&self.joint) {
+            if &model.name != name {
+                return Err(format!(
+                    "joint.name = `{}` where joints lists `{name}`",
+                    model.name
+                ));
+            }
+            model.check().map_err(|e| format!("joint `{name}`: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
+impl JointModel {
+    fn check(&self) -> Result<(), String> {
+        if let (Some(lo), Some(hi)) = (self.lower, self.upper)
+            && !(lo.is_finite() && hi.is_finite() && lo <= hi)
+        {
+            return Err(format!(
+                "limits [{lo}, {hi}]: must be finite with lower <= upper"
+            ));
+        }
+        if self.lower.is_some() != self.upper.is_some() {
+            return Err("lower and upper limits must be given together".into());
+        }
+        let n = self.hmm.pi.len();
+        let v = self.codebook.len();
+        if n == 0 || self.hmm.a.len() != n || self.hmm.b.len() != n || self.states.len() != n {
+            return Err(format!(
+                "hmm: pi has {n} states, a {} rows, b {} rows, states {}: must agree",
+                self.hmm.a.len(),
+                self.hmm.b.len(),
+                self.states.len()
+            ));
+        }
+        let stochastic = |row: &[f64], len: usize| {
+            row.len() == len
+                && row.iter().all(|p| p.is_finite() && *p >= 0.0)
+                && (row.iter().sum::<f64>() - 1.0).abs() < 1e-9
+        };
+        if !stochastic(&self.hmm.pi, n) {
+            return Err("hmm.pi: must be a probability vector".into());
+        }
+        for (i, row) in self.hmm.a.iter().enumerate() {
+            if !stochastic(row, n) {
+                return Err(format!(
+                    "hmm.a[{i}]: must be a probability row of length {n}"
+                ));
+            }
+        }
+        for (i, row) in self.hmm.b.iter().enumerate() {
+            if !stochastic(row, v) {
+                return Err(format!(
+                    "hmm.b[{i}]: must be a probability row of length {v} (the codebook's size)"
+                ));
+            }
+        }
+        if let Some(end) = self.hmm.end_state
+            && end >= n
+        {
+            return Err(format!("hmm.end_state = {end}: only {n} states"));
+        }
+        if self.knots.len() < 2 {
+            return Err("knots: need at least the start and the end".into());
+        }
+        for (k, knot) in self.knots.iter().enumerate() {
+            if !(knot[0].is_finite() && knot[1].is_finite()) {
+                return Err(format!("knots[{k}]: must be finite"));
+            }
+            if k > 0 && knot[0] <= self.knots[k - 1][0] {
+                return Err(format!("knots[{k}]: times must strictly increase"));
+            }
+        }
+        if self.knots[0][0] != 0.0 || self.knots[self.knots.len() - 1][0] != 1.0 {
+            return Err("knots: times must run from 0 to 1".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,526 @@
+//! The training pipeline (METHOD.md steps 1-6): validate, trim, per joint a Lloyd codebook, symbol
+//! sequences with hysteresis, a left-right HMM with N_s = median regions, Baum-Welch, posteriors
+//! per key-point, auxiliary outputs per state, knots.
+
+use std::ops::Range;
+
+use super::codebook::{self, CodebookError, Samples};
+use super::config::{ConfigError, LearnConfig, StateValue};
+use super::demo::{Demo, Location, MIN_SAMPLES};
+use super::hmm::{self, FitOptions, Hmm};
+use super::keypoints::{self, KeyPoint};
+use super::limits::JointRange;
+use super::skill::{DemoRecord, FORMAT_VERSION, HmmTable, JointModel, Skill, StateOutput};
+use super::trim;
+
+/// Knot times closer than this (normalised) to the previous knot are dropped.
+const MIN_KNOT_GAP: f64 = 1e-4;
+
+/// What training reports as it goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    /// A demonstration was trimmed to `kept` (sample indices, end exclusive).
+    Trimmed {
+        /// The demonstration's source.
+        demo: String,
+        /// Samples kept.
+        kept: Range<usize>,
+        /// Samples in the file.
+        samples: usize,
+        /// Trimmed duration (s).
+        duration: f64,
+    },
+    /// A joint's codebook is trained.
+    Codebook {
+        /// The joint.
+        joint: String,
+        /// Codewords.
+        size: usize,
+        /// Mean squared quantisation error (rad^2).
+        distortion: f64,
+        /// Lloyd iterations.
+        iterations: usize,
+        /// The joint never moves (constant trajectory).
+        is_static: bool,
+    },
+    /// A joint's regions per demonstration.
+    Regions {
+        /// The joint.
+        joint: String,
+        /// Regions (key-points) per demonstration.
+        per_demo: Vec<usize>,
+    },
+    /// A joint's HMM is trained.
+    Hmm {
+        /// The joint.
+        joint: String,
+        /// States (median regions).
+        states: usize,
+        /// Baum-Welch iterations.
+        iterations: usize,
+        /// Final total log-likelihood.
+        log_likelihood: f64,
+        /// Whether the tolerance was reached.
+        converged: bool,
+    },
+}
+
+/// Why training failed. Each names the file, line or joint and the rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrainError {
+    /// A setting is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Fewer than 2 demonstrations.
+    #[error("{found} demonstration(s): training needs at least 2")]
+    TooFewDemos {
+        /// Demonstrations given.
+        found: usize,
+    },
+    /// A demonstration's joints differ from the first's (names or order).
+    #[error("{file}: joints [{found}] differ from [{expected}] of {first} (same joints, same order)", found = .found.join(", "), expected = .expected.join(", "))]
+    JointsDiffer {
+        /// The demonstration.
+        file: String,
+        /// The first demonstration.
+        first: String,
+        /// Its joints.
+        expected: Vec<String>,
+        /// This one's joints.
+        found: Vec<String>,
+    },
+    /// The robot has no joint of that name.
+    #[error("joint `{joint}` of the demonstrations is not a joint of the robot")]
+    UnknownJoint {
+        /// The joint.
+        joint: String,
+    },
+    /// An angle outside the robot's limits.
+    #[error(
+        "{file}: {location}joint `{joint}` = {value} rad is outside the robot's limits [{lower}, {upper}]"
+    )]
+    OutsideLimits {
+        /// The demonstration.
+        file: String,
+        /// The line (or sample).
+        location: Location,
+        /// The joint.
+        joint: String,
+        /// The angle.
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
+    /// Too few samples left after trimming the rests.
+    #[error(
+        "{file}: {kept} samples left after trimming the rests: a demonstration needs at least {min}"
+    )]
+    TooShortAfterTrim {
+        /// The demonstration.
+        file: String,
+        /// Samples kept.
+        kept: usize,
+        /// [`MIN_SAMPLES`].
+        min: usize,
+    },
+    /// A codebook that cannot be trained (e.g. larger than the number of distinct samples).
+    #[error("joint `{joint}`: {error}")]
+    Codebook {
+        /// The joint.
+        joint: String,
+        /// The rule.
+        error: CodebookError,
+    },
+    /// The model gives a demonstration's sequence zero probability.
+    #[error(
+        "{file}: joint `{joint}`: the model gives its symbol sequence ({regions} regions) zero probability ({reason})"
+    )]
+    ZeroProbability {
+        /// The demonstration.
+        file: String,
+        /// The joint.
+        joint: String,
+        /// Regions of this demonstration.
+        regions: usize,
+        /// Why.
+        reason: String,
+    },
+    /// Baum-Welch failed.
+    #[error("joint `{joint}`: HMM training failed: {reason}")]
+    Hmm {
+        /// The joint.
+        joint: String,
+        /// The HMM's error.
+        reason: String,
+    },
+}
+
+/// Trains a skill from demonstrations; `limits` (from a robot) are checked and kept for clamping.
+pub fn train(
+    demos: &[Demo],
+    config: &LearnConfig,
+    limits: Option<&[JointRange]>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Skill, TrainError> {
+    config.validate()?;
+    if demos.len() < 2 {
+        return Err(TrainError::TooFewDemos { found: demos.len() });
+    }
+    let first = &demos[0];
+    let joints = first.joints().to_vec();
+    for demo in &demos[1..] {
+        if demo.joints() != joints.as_slice() {
+            return Err(TrainError::JointsDiffer {
+                file: demo.source().to_string(),
+                first: first.source().to_string(),
+                expected: joints.clone(),
+                found: demo.joints().to_vec(),
+            });
+        }
+    }
+    let ranges = joint_ranges(&joints, limits)?;
+    if let Some(ranges) = &ranges {
+        check_limits(demos, ranges)?;
+    }
+
+    // Trimming, with thresholds from the pooled range of each joint.
+    let n = joints.len();
+    let pooled_range: Vec<f64> = (0..n)
+        .map(|i| {
+            let (lo, hi) = demos
+                .iter()
+                .flat_map(|d| d.q(i))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                    (lo.min(x), hi.max(x))
+                });
+            hi - lo
+        })
+        .collect();
+    let thresholds = trim::thresholds(&pooled_range, config.trim_fraction, config.static_range);
+    let mut kept = Vec::with_capacity(demos.len());
+    let mut records = Vec::with_capacity(demos.len());
+    for demo in demos {
+        let range = trim::trim_range(demo, &thresholds);
+        if range.len() < MIN_SAMPLES {
+            return Err(TrainError::TooShortAfterTrim {
+                file: demo.source().to_string(),
+                kept: range.len(),
+                min: MIN_SAMPLES,
+            });
+        }
+        let duration = demo.t()[range.end - 1] - demo.t()[range.start];
+        progress(&Progress::Trimmed {
+            demo: demo.source().to_string(),
+            kept: range.clone(),
+            samples: demo.len(),
+            duration,
+        });
+        records.push(DemoRecord {
+            source: demo.source().to_string(),
+            sha256: demo.sha256(),
+            samples: demo.len(),
+            trimmed: [range.start, range.end - 1],
+            duration,
+        });
+        kept.push(range);
+    }
+    let duration = records.iter().map(|r| r.duration).sum::<f64>() / records.len() as f64;
+
+    let mut models = Vec::with_capacity(n);
+    for (i, name) in joints.iter().enumerate() {
+        let range = ranges.as_ref().map(|r| &r[i]);
+        models.push(train_joint(
+            demos,
+            &kept,
+            i,
+            name,
+            pooled_range[i] <= config.static_range,
+            config,
+            range,
+            progress,
+        )?);
+    }
+    Ok(Skill {
+        format_version: FORMAT_VERSION,
+        joints,
+        duration,
+        interpolation: config.interpolation,
+        demos: records,
+        joint: models,
+    })
+}
+
+/// The robot's range of every demonstrated joint, in the demonstrations' order.
+fn joint_ranges(
+    joints: &[String],
+    limits: Option<&[JointRange]>,
+) -> Result<Option<Vec<JointRange>>, TrainError> {
+    let Some(limits) = limits else {
+        return Ok(None);
+    };
+    joints
+        .iter()
+        .map(|name| {
+            limits
+                .iter()
+                .find(|r| &r.name == name)
+                .cloned()
+                .ok_or_else(|| TrainError::UnknownJoint {
+                    joint: name.clone(),
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+fn check_limits(demos: &[Demo], ranges: &[JointRange]) -> Result<(), TrainError> {
+    for demo in demos {
+        for (i, range) in ranges.iter().enumerate() {
+            if let Some(l) = demo.q(i).iter().position(|&x| !range.contains(x)) {
+                return Err(TrainError::OutsideLimits {
+                    file: demo.source().to_string(),
+                    location: demo.location(l),
+                    joint: range.name.clone(),
+                    value: demo.q(i)[l],
+                    lower: range.lower,
+                    upper: range.upper,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Posterior-weighted sums of one state.
+#[derive(Default, Clone)]
+struct Accumulator {
+    w: f64,
+    angle: f64,
+    angle2: f64,
+    time: f64,
+    dwell: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_joint(
+    demos: &[Demo],
+    kept: &[Range<usize>],
+    i: usize,
+    name: &str,
+    is_static: bool,
+    config: &LearnConfig,
+    range: Option<&JointRange>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<JointModel, TrainError> {
+    let codebook_error = |error| TrainError::Codebook {
+        joint: name.to_string(),
+        error,
+    };
+    let pooled: Vec<f64> = demos
+        .iter()
+        .zip(kept)
+        .flat_map(|(d, r)| d.q(i)[r.clone()].iter().copied())
+        .collect();
+    let samples = Samples::new(pooled);
+    let (codebook, report) = if is_static {
+        codebook::lloyd(&samples, 1, config.lloyd_tolerance, 1)
+    } else if let Some(size) = config.codebook_size {
+        codebook::lloyd(
+            &samples,
+            size,
+            config.lloyd_tolerance,
+            config.lloyd_max_iterations,
+        )
+    } else {
+        codebook::choose_size(
+            &samples,
+            config.codebook_rms_fraction,
+            config.codebook_max_size,
+            config.lloyd_tolerance,
+            config.lloyd_max_iterations,
+        )
+    }
+    .map_err(codebook_error)?;
+    progress(&Progress::Codebook {
+        joint: name.to_string(),
+        size: codebook.len(),
+        distortion: report.distortion,
+        iterations: report.iterations,
+        is_static,
+    });
+
+    let points: Vec<Vec<KeyPoint>> = demos
+        .iter()
+        .zip(kept)
+        .map(|(d, r)| {
+            keypoints::key_points(
+                &codebook,
+                &d.t()[r.clone()],
+                &d.q(i)[r.clone()],
+                config.hysteresis,
+                config.turning_points,
+            )
+        })
+        .collect();
+    let regions: Vec<usize> = points.iter().map(Vec::len).collect();
+    progress(&Progress::Regions {
+        joint: name.to_string(),
+        per_demo: regions.clone(),
+    });
+    let sequences: Vec<Vec<usize>> = points
+        .iter()
+        .map(|p| p.iter().map(|k| k.symbol).collect())
+        .collect();
+
+    let n_states = median(&regions);
+    // A left-right model with band b needs at least 1 + ceil((N - 1) / b) observations.
+    let shortest = 1 + (n_states - 1).div_ceil(config.band);
+    for (r, seq) in sequences.iter().enumerate() {
+        if seq.len() < shortest {
+            return Err(TrainError::ZeroProbability {
+                file: demos[r].source().to_string(),
+                joint: name.to_string(),
+                regions: seq.len(),
+                reason: format!(
+                    "{n_states} states with band {} need at least {shortest} regions",
+                    config.band
+                ),
+            });
+        }
+    }
+    let seed = sequences
+        .iter()
+        .min_by_key(|s| s.len().abs_diff(n_states))
+        .map(Vec::as_slice)
+        .unwrap_or(&[]);
+    let mut model = Hmm::left_right(n_states, codebook.len(), config.band, seed);
+    let options = FitOptions {
+        max_iterations: config.hmm_max_iterations,
+        tolerance: Some(config.hmm_tolerance),
+        b_floor: Some(config.hmm_b_floor),
+    };
+    let fit = hmm::fit(&mut model, &sequences, &options).map_err(|e| TrainError::Hmm {
+        joint: name.to_string(),
+        reason: e.to_string(),
+    })?;
+    progress(&Progress::Hmm {
+        joint: name.to_string(),
+        states: n_states,
+        iterations: fit.iterations,
+        log_likelihood: fit.log_likelihoods.last().copied().unwrap_or(f64::NAN),
+        converged: fit.converged,
+    });
+
+    let mut acc = vec![Accumulator::default(); n_states];
+    for (r, (seq, pts)) in sequences.iter().zip(&points).enumerate() {
+        let post = hmm::posteriors(&model, seq).map_err(|e| TrainError::ZeroProbability {
+            file: demos[r].source().to_string(),
+            joint: name.to_string(),
+            regions: seq.len(),
+            reason: e.to_string(),
+        })?;
+        for (k, point) in pts.iter().enumerate() {
+            for (j, a) in acc.iter_mut().enumerate() {
+                let g = post.gamma[k][j];
+                a.w += g;
+                a.angle += g * point.angle;
+                a.angle2 += g * point.angle * point.angle;
+                a.time += g * point.time;
+                a.dwell += g * point.dwell;
+            }
+        }
+    }
+    let m = demos.len() as f64;
+    let states: Vec<StateOutput> = acc
+        .iter()
+        .enumerate()
+        .map(|(j, a)| {
+            let w = a.w.max(f64::MIN_POSITIVE);
+            let mu = a.angle / w;
+            let best = (0..codebook.len())
+                .max_by(|&u, &v| model.b(j, u).total_cmp(&model.b(j, v)))
+                .unwrap_or(0);
+            StateOutput {
+                mu,
+                tau: a.time / w,
+                dwell: a.dwell / w,
+                variance: (a.angle2 / w - mu * mu).max(0.0),
+                occupancy: a.w / m,
+                codeword: codebook.codewords()[best],
+            }
+        })
+        .collect();
+
+    let start = mean(demos.iter().zip(kept).map(|(d, r)| d.q(i)[r.start]));
+    let end = mean(demos.iter().zip(kept).map(|(d, r)| d.q(i)[r.end - 1]));
+    let knots = knots(&states, start, end, config, range);
+    Ok(JointModel {
+        name: name.to_string(),
+        lower: range.map(|r| r.lower),
+        upper: range.map(|r| r.upper),
+        distortion: report.distortion,
+        codebook,
+        regions,
+        hmm: table(&model),
+        states,
+        knots,
+    })
+}
+
+/// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
+/// (1, end); a knot not later than the previous one by [`MIN_KNOT_GAP`] is dropped.
+fn knots(
+    states: &[StateOutput],
+    start: f64,
+    end: f64,
+    config: &LearnConfig,
+    range: Option<&JointRange>,
+) -> Vec<[f64; 2]> {
+    let clamp = |q: f64| range.map_or(q, |r| r.clamp(q));
+    let mut knots = vec![[0.0, clamp(start)]];
+    for s in states
+        .iter()
+        .filter(|s| s.occupancy >= config.min_occupancy)
+    {
+        let value = match config.state_value {
+            StateValue::Mean => s.mu,
+            StateValue::Codeword => s.codeword,
+        };
+        let previous = knots[knots.len() - 1][0];
+        if s.tau > previous + MIN_KNOT_GAP && s.tau < 1.0 - MIN_KNOT_GAP {
+            knots.push([s.tau, clamp(value)]);
+        }
+    }
+    knots.push([1.0, clamp(end)]);
+    knots
+}
+
+fn table(model: &Hmm) -> HmmTable {
+    let n = model.n_states();
+    let v = model.n_symbols();
+    HmmTable {
+        pi: model.pi().to_vec(),
+        a: (0..n)
+            .map(|i| (0..n).map(|j| model.a(i, j)).collect())
+            .collect(),
+        b: (0..n)
+            .map(|i| (0..v).map(|s| model.b(i, s)).collect())
+            .collect(),
+        end_state: model.end_state(),
+    }
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, count) = values.fold((0.0, 0usize), |(s, c), x| (s + x, c + 1));
+    sum / count.max(1) as f64
+}
+
+/// Median of counts (the mean of the two middle ones, rounded up, for an even number).
+fn median(values: &[usize]) -> usize {
+    let mut v = values.to_vec();
+    v.sort_unstable();
+    let m = v.len();
+    (v[(m - 1) / 2] + v[m / 2]).div_ceil(2).max(1)
+}

@@ -1,0 +1,236 @@
+//! The desired joint trajectory q*(t): every joint's knots on one shared normalised time axis,
+//! interpolated (PCHIP or clamped cubic spline) with precomputed coefficients, scaled to a duration
+//! and clamped to the joint limits. Evaluation is a binary search over the merged breakpoints and a
+//! polynomial per joint: O(log K), no allocation.
+
+use super::config::Interpolation;
+use super::interp::{Segment, hermite, shift, slopes};
+use super::skill::Skill;
+
+/// A trajectory that cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrajectoryError {
+    /// The duration is not finite and positive.
+    #[error("duration {0} s: must be finite and > 0")]
+    Duration(f64),
+    /// A joint's knots are unusable.
+    #[error("joint {joint}: {rule}")]
+    Knots {
+        /// Index of the joint.
+        joint: usize,
+        /// The rule broken.
+        rule: &'static str,
+    },
+    /// No joint.
+    #[error("a trajectory needs at least one joint")]
+    NoJoints,
+}
+
+/// q*(t), dq*/dt and d2q*/dt2 of every joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    duration: f64,
+    n: usize,
+    /// Merged breakpoints on [0, 1], strictly increasing, first 0, last 1.
+    breaks: Vec<f64>,
+    /// Segment-major: `coef[s * n + i]` is joint i on `[breaks[s], breaks[s + 1]]`, in normalised time.
+    coef: Vec<Segment>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl Trajectory {
+    /// From per-joint knots `(normalised time, angle)` (times strictly increasing from 0 to 1),
+    /// and optional per-joint limits `(lower, upper)`.
+    pub fn from_knots(
+        knots: &[Vec<[f64; 2]>],
+        interpolation: Interpolation,
+        duration: f64,
+        limits: &[Option<(f64, f64)>],
+    ) -> Result<Trajectory, TrajectoryError> {
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(TrajectoryError::Duration(duration));
+        }
+        let n = knots.len();
+        if n == 0 {
+            return Err(TrajectoryError::NoJoints);
+        }
+        let mut per_joint = Vec::with_capacity(n);
+        for (joint, k) in knots.iter().enumerate() {
+            let bad = |rule| TrajectoryError::Knots { joint, rule };
+            if k.len() < 2 {
+                return Err(bad("needs at least two knots"));
+            }
+            if k.iter().any(|p| !(p[0].is_finite() && p[1].is_finite())) {
+                return Err(bad("knots must be finite"));
+            }
+            if k.windows(2).any(|w| w[1][0] <= w[0][0]) {
+                return Err(bad("knot times must strictly increase"));
+            }
+            if k[0][0] != 0.0 || k[k.len() - 1][0] != 1.0 {
+                return Err(bad("knot times must run from 0 to 1"));
+            }
+            let x: Vec<f64> = k.iter().map(|p| p[0]).collect();
+            let y: Vec<f64> = k.iter().map(|p| p[1]).collect();
+            let seg = hermite(&x, &y, &slopes(interpolation, &x, &y));
+            per_joint.push((x, seg));
+        }
+        let mut breaks: Vec<f64> = per_joint
+            .iter()
+            .flat_map(|(x, _)| x.iter().copied())
+            .collect();
+        breaks.sort_by(f64::total_cmp);
+        breaks.dedup();
+        let mut coef = Vec::with_capacity((breaks.len() - 1) * n);
+        for &start in &breaks[..breaks.len() - 1] {
+            for (x, seg) in &per_joint {
+                // The joint's segment that contains the merged segment beginning at `start`.
+                let k = x[1..x.len() - 1].partition_point(|&b| b <= start);
+                coef.push(shift(&seg[k], start - x[k]));
+            }
+        }
+        let (lower, upper) = limits
+            .iter()
+            .chain(std::iter::repeat(&None))
+            .take(n)
+            .map(|l| l.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)))
+            .unzip();
+        Ok(Trajectory {
+            duration,
+            n,
+            breaks,
+            coef,
+            lower,
+            upper,
+        })
+    }
+
+    /// The trajectory of a skill, over its own duration or `duration` (speed scaling).
+    pub fn from_skill(skill: &Skill, duration: Option<f64>) -> Result<Trajectory, TrajectoryError> {
+        let knots: Vec<Vec<[f64; 2]>> = skill.joint.iter().map(|j| j.knots.clone()).collect();
+        let limits: Vec<Option<(f64, f64)>> =
+            skill.joint.iter().map(|j| j.lower.zip(j.upper)).collect();
+        Trajectory::from_knots(
+            &knots,
+            skill.interpolation,
+            duration.unwrap_or(skill.duration),
+            &limits,
+        )
+    }
+
+    /// Duration (s).
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// Number of joints.
+    pub fn n_joints(&self) -> usize {
+        self.n
+    }
+
+    /// Number of merged segments (pieces of the shared time axis).
+    pub fn n_segments(&self) -> usize {
+        self.breaks.len() - 1
+    }
+
+    /// Writes q*(t), dq*/dt, d2q*/dt2 of every joint (as many as the shortest slice holds).
+    /// `t` is clamped to [0, duration]; a non-finite `t` reads as 0. Where a limit clamps the angle,
+    /// velocity and acceleration are 0. Allocation-free, O(log K).
+    pub fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+        let u = if t.is_finite() {
+            (t / self.duration).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let last = self.breaks.len() - 1;
+        let s = self.breaks[1..last].partition_point(|&b| b <= u);
+        let d = u - self.breaks[s];
+        let inv = 1.0 / self.duration;
+        let row = &self.coef[s * self.n..(s + 1) * self.n];
+        let outputs = q.iter_mut().zip(dq.iter_mut()).zip(ddq.iter_mut());
+        for (i, ((q, dq), ddq)) in outputs.enumerate().take(self.n) {
+            let c = &row[i];
+            let value = ((c[3] * d + c[2]) * d + c[1]) * d + c[0];
+            let clamped = value.clamp(self.lower[i], self.upper[i]);
+            if clamped == value {
+                *q = value;
+                *dq = ((3.0 * c[3] * d + 2.0 * c[2]) * d + c[1]) * inv;
+                *ddq = (6.0 * c[3] * d + 2.0 * c[2]) * inv * inv;
+            } else {
+                *q = clamped;
+                *dq = 0.0;
+                *ddq = 0.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merged_axis_reproduces_each_joints_own_curve_and_scales_with_duration() {
+        let a = vec![[0.0, 0.0], [0.3, 1.0], [0.7, 0.2], [1.0, 0.5]];
+        let b = vec![[0.0, 1.0], [0.5, -1.0], [1.0, 0.0]];
+        let both = Trajectory::from_knots(&[a.clone(), b.clone()], Interpolation::Pchip, 2.0, &[])
+            .unwrap();
+        assert_eq!(both.n_segments(), 4);
+        let ta = Trajectory::from_knots(&[a], Interpolation::Pchip, 2.0, &[]).unwrap();
+        let tb = Trajectory::from_knots(&[b], Interpolation::Pchip, 4.0, &[]).unwrap();
+        let (mut q, mut dq, mut ddq) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        let (mut q1, mut dq1, mut ddq1) = ([0.0; 1], [0.0; 1], [0.0; 1]);
+        for l in 0..=200 {
+            let t = 2.0 * l as f64 / 200.0;
+            both.evaluate(t, &mut q, &mut dq, &mut ddq);
+            ta.evaluate(t, &mut q1, &mut dq1, &mut ddq1);
+            assert!((q[0] - q1[0]).abs() < 1e-12 && (dq[0] - dq1[0]).abs() < 1e-10);
+            assert!((ddq[0] - ddq1[0]).abs() < 1e-8);
+            // Twice the duration: same angle at twice the time, half the velocity, a quarter of
+            // the acceleration.
+            tb.evaluate(2.0 * t, &mut q1, &mut dq1, &mut ddq1);
+            assert!((q[1] - q1[0]).abs() < 1e-12);
+            assert!((dq[1] - 2.0 * dq1[0]).abs() < 1e-10);
+            assert!((ddq[1] - 4.0 * ddq1[0]).abs() < 1e-8);
+        }
+        both.evaluate(-1.0, &mut q, &mut dq, &mut ddq);
+        assert_eq!((q, dq), ([0.0, 1.0], [0.0, 0.0]));
+        both.evaluate(9.0, &mut q, &mut dq, &mut ddq);
+        assert_eq!((q, dq), ([0.5, 0.0], [0.0, 0.0]));
+    }
+
+    #[test]
+    fn clamped_to_limits() {
+        // The clamped spline overshoots 1.0 between these knots; the limit holds it.
+        let k = vec![[0.0, 0.0], [0.2, 1.0], [0.25, 1.0], [1.0, 0.0]];
+        let t = Trajectory::from_knots(
+            &[k],
+            Interpolation::ClampedSpline,
+            1.0,
+            &[Some((-0.1, 1.0))],
+        )
+        .unwrap();
+        let (mut q, mut dq, mut ddq) = ([0.0], [0.0], [0.0]);
+        let mut hit = false;
+        for l in 0..=1000 {
+            t.evaluate(l as f64 / 1000.0, &mut q, &mut dq, &mut ddq);
+            assert!(q[0] <= 1.0 && q[0] >= -0.1);
+            hit |= q[0] == 1.0 && dq[0] == 0.0;
+        }
+        assert!(hit);
+    }
+
+    #[test]
+    fn bad_knots_and_duration_refused() {
+        let good = vec![[0.0, 0.0], [1.0, 1.0]];
+        let e = Trajectory::from_knots(std::slice::from_ref(&good), Interpolation::Pchip, 0.0, &[]);
+        assert_eq!(e.unwrap_err(), TrajectoryError::Duration(0.0));
+        let e = Trajectory::from_knots(
+            &[good, vec![[0.0, 0.0], [0.0, 1.0], [1.0, 1.0]]],
+            Interpolation::Pchip,
+            1.0,
+            &[],
+        );
+        assert!(matches!(e, Err(TrajectoryError::Knots { joint: 1, .. })));
+    }
+}

@@ -1,0 +1,122 @@
+//! Accuracy in task space: a two-link planar arm (l1 = l2 = 0.26 m) draws a circle and a broken
+//! line; demonstrations are made by inverse kinematics with different speeds, time warps, pauses,
+//! rests and 0.2 mrad joint noise. The generated joint trajectory, mapped through forward
+//! kinematics, must stay within a few millimetres RMS of the true path.
+
+mod learn_support;
+
+use exoteach::learn::config::{Interpolation, LearnConfig, TurningPoints};
+use exoteach::learn::train::train;
+use exoteach::learn::trajectory::Trajectory;
+use learn_support::*;
+
+pub fn warped_timings() -> [Timing; 5] {
+    [
+        Timing {
+            motion: 2.0,
+            rest: (0.3, 0.5),
+            warp: 0.0,
+            pause: None,
+        },
+        Timing {
+            motion: 2.6,
+            rest: (0.1, 0.2),
+            warp: 0.3,
+            pause: None,
+        },
+        Timing {
+            motion: 3.0,
+            rest: (0.5, 0.1),
+            warp: -0.3,
+            pause: Some((0.4, 0.5)),
+        },
+        Timing {
+            motion: 2.3,
+            rest: (0.2, 0.4),
+            warp: 0.5,
+            pause: None,
+        },
+        Timing {
+            motion: 2.8,
+            rest: (0.4, 0.3),
+            warp: -0.5,
+            pause: Some((0.7, 0.3)),
+        },
+    ]
+}
+
+fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
+    let demos: Vec<_> = warped_timings()
+        .iter()
+        .enumerate()
+        .map(|(r, &timing)| {
+            demo(
+                path,
+                timing,
+                1000.0,
+                2e-4,
+                r as u64 + 1,
+                &format!("demo{r}"),
+            )
+        })
+        .collect();
+    let skill = train(&demos, config, None, &mut |_| {}).expect("trains");
+    let traj = Trajectory::from_skill(&skill, None).unwrap();
+    let tip: Vec<[f64; 2]> = sample(&traj, 2000).into_iter().map(fk).collect();
+    let (rms, max) = path_error(&tip, &path.polyline(4000));
+    let knots = skill.joint.iter().map(|j| j.knots.len()).sum();
+    (rms, max, knots)
+}
+
+/// The default configuration: within 1 mm RMS (3 mm worst) of the true circle and broken line.
+#[test]
+fn default_config_tracks_circle_and_broken_line_within_a_millimetre_rms() {
+    for path in [Path::Circle, Path::BrokenLine] {
+        let (rms, max, knots) = task_error(path, &LearnConfig::default());
+        println!(
+            "{path:?} default: task-space RMS {:.3} mm, max {:.3} mm, {knots} knots",
+            rms * 1e3,
+            max * 1e3
+        );
+        assert!(rms < 1.0e-3, "{path:?}: RMS {rms} m");
+        assert!(max < 3.0e-3, "{path:?}: max {max} m");
+    }
+}
+
+/// The turning-point extremum (this project's default) beats the plain run mean (METHOD.md's
+/// reading, still reachable with `turning_points = "mean"`) where codebooks are coarse, and the
+/// clamped spline is also within a millimetre.
+#[test]
+fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
+    for path in [Path::Circle, Path::BrokenLine] {
+        let coarse = LearnConfig {
+            codebook_rms_fraction: 0.02,
+            ..LearnConfig::default()
+        };
+        let mean = LearnConfig {
+            turning_points: TurningPoints::Mean,
+            ..coarse.clone()
+        };
+        let (rms_extremum, max_extremum, _) = task_error(path, &coarse);
+        let (rms_mean, max_mean, _) = task_error(path, &mean);
+        println!(
+            "{path:?} 2 % codebooks: extremum RMS {:.3} mm (max {:.3}), run mean RMS {:.3} mm (max {:.3})",
+            rms_extremum * 1e3,
+            max_extremum * 1e3,
+            rms_mean * 1e3,
+            max_mean * 1e3
+        );
+        assert!(rms_extremum < rms_mean);
+        let spline = LearnConfig {
+            interpolation: Interpolation::ClampedSpline,
+            ..LearnConfig::default()
+        };
+        let (rms, max, _) = task_error(path, &spline);
+        println!(
+            "{path:?} clamped spline: RMS {:.3} mm, max {:.3} mm",
+            rms * 1e3,
+            max * 1e3
+        );
+        assert!(rms < 1.0e-3 && max < 3.0e-3);
+    }
+}

@@ -1,0 +1,151 @@
+//! Invariance to timing: the same path demonstrated at different speeds, with time warps, a
+//! mid-motion pause and different rests, gives the same symbol sequences as uniformly timed
+//! demonstrations, and nearly the same generated path.
+
+mod learn_support;
+
+use exoteach::learn::codebook::Codebook;
+use exoteach::learn::config::LearnConfig;
+use exoteach::learn::demo::Demo;
+use exoteach::learn::keypoints::key_points;
+use exoteach::learn::skill::Skill;
+use exoteach::learn::train::train;
+use exoteach::learn::trajectory::Trajectory;
+use learn_support::*;
+
+fn warped() -> [Timing; 5] {
+    [
+        Timing {
+            motion: 1.6,
+            rest: (0.3, 0.6),
+            warp: 0.0,
+            pause: None,
+        },
+        Timing {
+            motion: 2.6,
+            rest: (0.05, 0.2),
+            warp: 0.4,
+            pause: None,
+        },
+        Timing {
+            motion: 3.2,
+            rest: (0.6, 0.05),
+            warp: -0.3,
+            pause: Some((0.45, 0.6)),
+        },
+        Timing {
+            motion: 2.2,
+            rest: (0.2, 0.4),
+            warp: 0.6,
+            pause: None,
+        },
+        Timing {
+            motion: 2.9,
+            rest: (0.4, 0.3),
+            warp: -0.6,
+            pause: Some((0.75, 0.3)),
+        },
+    ]
+}
+
+fn demos(path: Path, timings: &[Timing], sigma: f64) -> Vec<Demo> {
+    timings
+        .iter()
+        .enumerate()
+        .map(|(r, &t)| demo(path, t, 1000.0, sigma, 11 + r as u64, &format!("d{r}")))
+        .collect()
+}
+
+fn uniform() -> [Timing; 5] {
+    [Timing::uniform(2.5); 5]
+}
+
+/// Symbol sequences of every demonstration of joint `i`, quantised with `codebook`, on the ranges
+/// the skill kept after trimming.
+fn sequences(skill: &Skill, demos: &[Demo], i: usize, codebook: &Codebook) -> Vec<Vec<usize>> {
+    let c = LearnConfig::default();
+    demos
+        .iter()
+        .zip(&skill.demos)
+        .map(|(d, rec)| {
+            let r = rec.trimmed[0]..rec.trimmed[1] + 1;
+            key_points(
+                codebook,
+                &d.t()[r.clone()],
+                &d.q(i)[r],
+                c.hysteresis,
+                c.turning_points,
+            )
+            .iter()
+            .map(|k| k.symbol)
+            .collect()
+        })
+        .collect()
+}
+
+fn tip_path(skill: &Skill) -> Vec<[f64; 2]> {
+    let traj = Trajectory::from_skill(skill, None).unwrap();
+    sample(&traj, 1500).into_iter().map(fk).collect()
+}
+
+#[test]
+fn same_symbols_whatever_the_timing() {
+    for path in [Path::Circle, Path::BrokenLine] {
+        for sigma in [0.0, 2e-4] {
+            let config = LearnConfig::default();
+            let warped_demos = demos(path, &warped(), sigma);
+            let uniform_demos = demos(path, &uniform(), sigma);
+            let warped_skill = train(&warped_demos, &config, None, &mut |_| {}).unwrap();
+            let uniform_skill = train(&uniform_demos, &config, None, &mut |_| {}).unwrap();
+            for i in 0..2 {
+                // One codebook (the uniform one) for both sets: every demonstration, whatever its
+                // speed, warp, pause or rests, gives the uniform demonstrations' sequence.
+                let codebook = &uniform_skill.joint[i].codebook;
+                let reference = sequences(&uniform_skill, &uniform_demos, i, codebook);
+                let seqs = sequences(&warped_skill, &warped_demos, i, codebook);
+                for s in reference.iter().chain(&seqs) {
+                    assert_eq!(s, &reference[0], "{path:?} sigma {sigma} joint {i}");
+                }
+                // And within the warped set with its own pooled codebook.
+                let own = sequences(
+                    &warped_skill,
+                    &warped_demos,
+                    i,
+                    &warped_skill.joint[i].codebook,
+                );
+                for s in &own {
+                    assert_eq!(
+                        s, &own[0],
+                        "{path:?} sigma {sigma} joint {i} (own codebook)"
+                    );
+                }
+                println!(
+                    "{path:?} sigma {sigma} joint {i}: {} symbols in every demonstration",
+                    reference[0].len()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn same_generated_path_whatever_the_timing() {
+    for path in [Path::Circle, Path::BrokenLine] {
+        let config = LearnConfig::default();
+        let warped_skill =
+            train(&demos(path, &warped(), 2e-4), &config, None, &mut |_| {}).unwrap();
+        let uniform_skill =
+            train(&demos(path, &uniform(), 2e-4), &config, None, &mut |_| {}).unwrap();
+        let a = tip_path(&warped_skill);
+        let b = tip_path(&uniform_skill);
+        let d = symmetric_path_distance(&a, &b);
+        let (_, max) = path_error(&a, &b);
+        println!(
+            "{path:?}: generated tip paths (warped vs uniform demos): symmetric RMS {:.3} mm, max {:.3} mm",
+            d * 1e3,
+            max * 1e3
+        );
+        assert!(d < 0.5e-3, "{path:?}: {d} m");
+        assert!(max < 2.0e-3, "{path:?}: {max} m");
+    }
+}
