@@ -1,8 +1,12 @@
 //! `exoteach generate MODEL.toml --out TRAJ.csv [--rate HZ] [--duration S]`.
 
+use std::fmt::Write;
 use std::path::PathBuf;
 
 use super::CliResult;
+use super::train::{read, write_atomically};
+use crate::learn::skill::Skill;
+use crate::learn::trajectory::Trajectory;
 
 /// Arguments of `exoteach generate`.
 #[derive(Debug, clap::Args)]
@@ -13,14 +17,50 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Samples per second.
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
     pub rate: f64,
     /// Duration in seconds (default: the skill's own duration).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
 }
 
-/// Runs `exoteach generate`.
-pub fn run(_args: Args) -> CliResult {
-    Err("generate is not implemented yet".into())
+/// Runs `exoteach generate`: header `t,<joints>,<joint>.vel...,<joint>.acc...`, samples every
+/// 1/rate s from 0, and a last one at the duration.
+pub fn run(args: Args) -> CliResult {
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(format!("--rate {}: must be finite and > 0", args.rate).into());
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(format!("--duration {d}: must be finite and > 0").into());
+    }
+    let source = args.model.display().to_string();
+    let skill = Skill::from_toml_str(&read(&args.model)?, &source)?;
+    let traj =
+        Trajectory::from_skill(&skill, args.duration).map_err(|e| format!("{source}: {e}"))?;
+    let n = skill.joints.len();
+    let mut out = String::from("t");
+    for suffix in ["", ".vel", ".acc"] {
+        for name in &skill.joints {
+            let _ = write!(out, ",{name}{suffix}");
+        }
+    }
+    out.push('\n');
+    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let duration = traj.duration();
+    let steps = (duration * args.rate + 1e-9).floor() as u64;
+    let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / args.rate).collect();
+    if times.last().is_some_and(|&t| t < duration - 1e-9) {
+        times.push(duration);
+    }
+    for t in times {
+        traj.evaluate(t, &mut q, &mut dq, &mut ddq);
+        let _ = write!(out, "{t}");
+        for v in q.iter().chain(&dq).chain(&ddq) {
+            let _ = write!(out, ",{v}");
+        }
+        out.push('\n');
+    }
+    write_atomically(&args.out, out.as_bytes())
 }

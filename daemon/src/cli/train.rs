@@ -1,8 +1,13 @@
 //! `exoteach train DEMO.csv... --out MODEL.toml [--codebook N] [--robot URDF] [--config FILE]`.
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
-use super::CliResult;
+use super::{CliError, CliResult};
+use crate::learn::config::LearnConfig;
+use crate::learn::demo::Demo;
+use crate::learn::limits::JointRange;
+use crate::learn::train::train;
 
 /// Arguments of `exoteach train`.
 #[derive(Debug, clap::Args)]
@@ -19,12 +24,80 @@ pub struct Args {
     /// Robot description (URDF): joint limits are checked and the trajectory clamped to them.
     #[arg(long)]
     pub robot: Option<PathBuf>,
-    /// Learner configuration (TOML).
+    /// The daemon's configuration file: its `[learn]` table configures the learner.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }
 
-/// Runs `exoteach train`.
-pub fn run(_args: Args) -> CliResult {
-    Err("train is not implemented yet".into())
+/// Runs `exoteach train`: progress on stderr; the model is written atomically, and nothing at all
+/// is written when anything fails.
+pub fn run(args: Args) -> CliResult {
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = read(path)?;
+            LearnConfig::from_daemon_config_str(&text, &path.display().to_string())?
+        }
+        None => LearnConfig::default(),
+    };
+    if let Some(n) = args.codebook {
+        if n == 0 {
+            return Err("--codebook 0: a codebook needs at least 1 codeword".into());
+        }
+        config.codebook_size = Some(n);
+    }
+    let limits = args.robot.as_deref().map(robot_limits).transpose()?;
+    let demos = args
+        .demos
+        .iter()
+        .map(|p| Demo::read_csv(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let skill = train(&demos, &config, limits.as_deref(), &mut |p| {
+        eprintln!("{p}")
+    })?;
+    write_atomically(&args.out, skill.to_toml_string().as_bytes())?;
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The joint limits of a robot description.
+fn robot_limits(path: &Path) -> Result<Vec<JointRange>, CliError> {
+    Err(format!(
+        "--robot {}: reading robot descriptions is not available yet (sim_plant::model::Model has not landed)",
+        path.display()
+    )
+    .into())
+}
+
+/// Reads a text file; the error names it.
+pub(crate) fn read(path: &Path) -> Result<String, CliError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()).into())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename, fsync
+/// of the folder. On failure the temporary file is removed and `path` is untouched.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let tmp = dir.join(format!(
+        ".{}.tmp.{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)?;
+        std::fs::File::open(&dir)?.sync_all()
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{}: cannot write: {e}", path.display()).into()
+    })
 }

@@ -455,7 +455,13 @@ fn train_joint(
 
     let start = mean(demos.iter().zip(kept).map(|(d, r)| d.q(i)[r.start]));
     let end = mean(demos.iter().zip(kept).map(|(d, r)| d.q(i)[r.end - 1]));
-    let knots = knots(&states, start, end, config, range);
+    let knots = if is_static {
+        // Exactly constant: the one codeword at both ends, nothing in between.
+        let c = codebook.codewords()[0];
+        vec![[0.0, c], [1.0, c]]
+    } else {
+        knots(&states, start, end, config, range)
+    };
     Ok(JointModel {
         name: name.to_string(),
         lower: range.map(|r| r.lower),
@@ -523,4 +529,57 @@ fn median(values: &[usize]) -> usize {
     v.sort_unstable();
     let m = v.len();
     (v[(m - 1) / 2] + v[m / 2]).div_ceil(2).max(1)
+}
+
+impl std::fmt::Display for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Progress::Trimmed {
+                demo,
+                kept,
+                samples,
+                duration,
+            } => write!(
+                f,
+                "{demo}: kept samples {}..={} of {samples} ({duration:.3} s)",
+                kept.start,
+                kept.end - 1
+            ),
+            Progress::Codebook {
+                joint,
+                size,
+                distortion,
+                iterations,
+                is_static,
+            } => {
+                write!(
+                    f,
+                    "joint {joint}: codebook of {size}, distortion {distortion:.3e} rad^2 (RMS {:.2e} rad), {iterations} Lloyd iterations",
+                    distortion.sqrt()
+                )?;
+                if *is_static {
+                    write!(f, " (never moves: constant trajectory)")?;
+                }
+                Ok(())
+            }
+            Progress::Regions { joint, per_demo } => {
+                write!(f, "joint {joint}: regions per demonstration {per_demo:?}")
+            }
+            Progress::Hmm {
+                joint,
+                states,
+                iterations,
+                log_likelihood,
+                converged,
+            } => write!(
+                f,
+                "joint {joint}: {states} states, {iterations} Baum-Welch iterations, log-likelihood {log_likelihood:.6} ({})",
+                if *converged {
+                    "converged"
+                } else {
+                    "iteration limit"
+                }
+            ),
+        }
+    }
 }

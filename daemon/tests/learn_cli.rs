@@ -1,0 +1,282 @@
+//! `exoteach train | generate | inspect` end to end, through the binary.
+
+mod learn_support;
+
+use std::path::{Path as FsPath, PathBuf};
+use std::process::{Command, Output};
+
+use learn_support::*;
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> TempDir {
+        let dir =
+            std::env::temp_dir().join(format!("exoteach-learn-cli-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+    fn files(&self) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(&self.0)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn exoteach(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_exoteach"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn write_demos(dir: &TempDir) -> Vec<String> {
+    (0..3)
+        .map(|r| {
+            let timing = Timing {
+                motion: 1.2 + 0.3 * r as f64,
+                rest: (0.2, 0.1 * r as f64),
+                warp: 0.3 * r as f64 - 0.3,
+                pause: None,
+            };
+            let d = demo(Path::Circle, timing, 500.0, 1e-4, r as u64, "x");
+            let p = dir.path(&format!("demo{r}.csv"));
+            std::fs::write(&p, d.to_csv()).unwrap();
+            p.display().to_string()
+        })
+        .collect()
+}
+
+fn s(p: &FsPath) -> String {
+    p.display().to_string()
+}
+
+#[test]
+fn train_generate_inspect() {
+    let dir = TempDir::new("ok");
+    let demos = write_demos(&dir);
+    let model = s(&dir.path("model.toml"));
+    let mut args = vec!["train"];
+    args.extend(demos.iter().map(String::as_str));
+    args.extend(["--out", &model]);
+    let o = exoteach(&args);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    for joint in ["shoulder", "elbow"] {
+        assert!(
+            err.contains(&format!("joint {joint}: codebook of ")),
+            "{err}"
+        );
+        assert!(
+            err.contains(&format!("joint {joint}: regions per demonstration [")),
+            "{err}"
+        );
+        assert!(
+            err.contains(&format!("joint {joint}: "))
+                && err.contains("Baum-Welch iterations, log-likelihood"),
+            "{err}"
+        );
+    }
+
+    let o = exoteach(&["inspect", &model]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success()
+            && out.contains("joints: shoulder, elbow")
+            && out.contains("demonstrations: 3"),
+        "{out}"
+    );
+
+    let traj = s(&dir.path("traj.csv"));
+    let o = exoteach(&[
+        "generate",
+        &model,
+        "--out",
+        &traj,
+        "--rate",
+        "200",
+        "--duration",
+        "2.0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&traj).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("t,shoulder,elbow,shoulder.vel,elbow.vel,shoulder.acc,elbow.acc")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 401);
+    assert_eq!(rows[400][0], 2.0);
+    // Velocities are the derivatives of the angles (central differences, 5 ms apart).
+    for k in 1..400 {
+        for i in 0..2 {
+            let fd = (rows[k + 1][1 + i] - rows[k - 1][1 + i]) / 0.01;
+            assert!(
+                (fd - rows[k][3 + i]).abs() < 0.02 * (1.0 + fd.abs()),
+                "row {k} joint {i}: {fd} vs {}",
+                rows[k][3 + i]
+            );
+        }
+    }
+    // At rest at both ends.
+    assert!(rows[0][3].abs() < 1e-12 && rows[400][4].abs() < 1e-12);
+
+    // A [learn] table from a daemon configuration, other tables ignored; --codebook wins.
+    let config = dir.path("exoteachd.toml");
+    std::fs::write(&config, "[control]\nrate_hz = 1000\n[learn]\ninterpolation = \"clamped_spline\"\ncodebook_size = 9\n").unwrap();
+    let model2 = s(&dir.path("model2.toml"));
+    let mut args = vec!["train"];
+    args.extend(demos.iter().map(String::as_str));
+    args.extend([
+        "--out",
+        &model2,
+        "--config",
+        config.to_str().unwrap(),
+        "--codebook",
+        "7",
+    ]);
+    let o = exoteach(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&model2).unwrap();
+    assert!(text.contains("interpolation = \"clamped_spline\""));
+    assert!(
+        stderr(&o).contains("joint shoulder: codebook of 7,"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn train_writes_nothing_on_failure() {
+    let dir = TempDir::new("bad");
+    let demos = write_demos(&dir);
+    let model = dir.path("model.toml");
+    std::fs::write(&model, "precious").unwrap();
+    // Line 7 of the third demonstration gets a NaN.
+    let bad = &demos[2];
+    let text = std::fs::read_to_string(bad).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    lines[6] = format!("{},NaN,0.5", lines[6].split(',').next().unwrap());
+    std::fs::write(bad, lines.join("\n") + "\n").unwrap();
+    let before = dir.files();
+    let mut args = vec!["train"];
+    args.extend(demos.iter().map(String::as_str));
+    let m = s(&model);
+    args.extend(["--out", &m]);
+    let o = exoteach(&args);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains(&format!(
+            "{bad}: line 7: column `shoulder`: value NaN is not finite"
+        )),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&model).unwrap(), "precious");
+    assert_eq!(dir.files(), before);
+
+    // Fewer than two demonstrations; a new output is not created.
+    let fresh = s(&dir.path("fresh.toml"));
+    let o = exoteach(&["train", &demos[0], "--out", &fresh]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("at least 2"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path("fresh.toml").exists());
+
+    // An unknown key in [learn] names the file and the key.
+    let config = dir.path("c.toml");
+    std::fs::write(&config, "[learn]\nhysterisis = 0.3\n").unwrap();
+    let o = exoteach(&[
+        "train",
+        &demos[0],
+        &demos[1],
+        "--out",
+        &fresh,
+        "--config",
+        config.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("c.toml") && err.contains("hysterisis"),
+        "{err}"
+    );
+    // --codebook 0 and a missing file.
+    let o = exoteach(&[
+        "train",
+        &demos[0],
+        &demos[1],
+        "--out",
+        &fresh,
+        "--codebook",
+        "0",
+    ]);
+    assert!(!o.status.success() && stderr(&o).contains("--codebook 0"));
+    let o = exoteach(&["train", &demos[0], "missing.csv", "--out", &fresh]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("missing.csv: cannot read"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path("fresh.toml").exists());
+    assert_eq!(dir.files(), {
+        let mut f = before.clone();
+        f.push("c.toml".into());
+        f.sort();
+        f
+    });
+}
+
+#[test]
+fn generate_refuses_bad_arguments_and_files() {
+    let dir = TempDir::new("gen");
+    let model = dir.path("m.toml");
+    std::fs::write(&model, "format_version = 7\n").unwrap();
+    let out = s(&dir.path("t.csv"));
+    let o = exoteach(&["generate", model.to_str().unwrap(), "--out", &out]);
+    assert!(
+        stderr(&o).contains("format_version = 7: unsupported"),
+        "{}",
+        stderr(&o)
+    );
+    let o = exoteach(&[
+        "generate",
+        model.to_str().unwrap(),
+        "--out",
+        &out,
+        "--rate",
+        "0",
+    ]);
+    assert!(stderr(&o).contains("--rate 0: must be finite and > 0"));
+    let o = exoteach(&[
+        "generate",
+        model.to_str().unwrap(),
+        "--out",
+        &out,
+        "--duration",
+        "-2",
+    ]);
+    assert!(stderr(&o).contains("--duration -2: must be finite and > 0"));
+    assert!(!dir.path("t.csv").exists());
+}
