@@ -87,15 +87,25 @@ fn other_version_missing_or_unknown_field_refused() {
 
 #[test]
 fn inconsistent_contents_refused() {
-    let mut s = skill();
-    s.joint[1].hmm.a[0][0] += 0.5;
-    let e = Skill::from_toml_str(&s.to_toml_string(), "s.toml")
+    // An HMM row that does not sum to 1 (edited in the text, as a corrupted file would be).
+    let mut table: toml::Table = toml::from_str(&skill().to_toml_string()).unwrap();
+    let joint = table["joint"].as_array_mut().unwrap()[1]
+        .as_table_mut()
+        .unwrap();
+    let a = joint["hmm"].as_table_mut().unwrap()["a"]
+        .as_array_mut()
+        .unwrap();
+    a[0].as_array_mut().unwrap()[0] = toml::Value::Float(0.75);
+    let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
         .unwrap_err()
         .to_string();
-    assert_eq!(
-        e,
-        "s.toml: joint `elbow`: hmm.a[0]: must be a probability row of length ".to_string()
-            + &s.joint[1].states.len().to_string()
+    assert!(
+        e.starts_with("s.toml: TOML parse error at line ") && e.contains("[joint.hmm]"),
+        "{e}"
+    );
+    assert!(
+        e.contains("a[0]: sums to 1.75, but a row of probabilities must sum to 1"),
+        "{e}"
     );
 
     let mut s = skill();

@@ -10,8 +10,7 @@
 pub mod codebook;
 pub mod config;
 pub mod demo;
-pub mod hmm_stand_in;
-pub use hmm_stand_in as hmm;
+pub mod hmm;
 pub mod interp;
 pub mod keypoints;
 pub mod limits;

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::codebook::Codebook;
 use super::config::Interpolation;
+use super::hmm::Hmm;
 
 /// The format version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
@@ -43,21 +44,6 @@ pub struct DemoRecord {
     pub duration: f64,
 }
 
-/// The discrete HMM of one joint: `a[i][j] = P(j next | i)`, `b[i][v] = P(symbol v | state i)`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HmmTable {
-    /// Initial state distribution.
-    pub pi: Vec<f64>,
-    /// Transition matrix (row-stochastic).
-    pub a: Vec<Vec<f64>>,
-    /// Emission matrix (row-stochastic).
-    pub b: Vec<Vec<f64>>,
-    /// The state every sequence must end in (left-right model), if any.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub end_state: Option<usize>,
-}
-
 /// The auxiliary output of one HMM state (posterior-weighted over all key-points).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -94,8 +80,9 @@ pub struct JointModel {
     pub distortion: f64,
     /// Regions (key-points) per demonstration.
     pub regions: Vec<usize>,
-    /// The trained HMM.
-    pub hmm: HmmTable,
+    /// The trained HMM (`learn::hmm`'s serialised form, checked on load: `a[i][j] = P(j next | i)`,
+    /// `b[i][v] = P(symbol v | state i)`, `end_state`).
+    pub hmm: Hmm,
     /// Auxiliary output per state.
     pub states: Vec<StateOutput>,
     /// Knots `[normalised time, angle]` of the generated trajectory, times strictly increasing
@@ -185,42 +172,19 @@ impl JointModel {
         if self.lower.is_some() != self.upper.is_some() {
             return Err("lower and upper limits must be given together".into());
         }
-        let n = self.hmm.pi.len();
-        let v = self.codebook.len();
-        if n == 0 || self.hmm.a.len() != n || self.hmm.b.len() != n || self.states.len() != n {
+        let n = self.hmm.n_states();
+        if self.states.len() != n {
             return Err(format!(
-                "hmm: pi has {n} states, a {} rows, b {} rows, states {}: must agree",
-                self.hmm.a.len(),
-                self.hmm.b.len(),
+                "hmm has {n} states, states has {}: must agree",
                 self.states.len()
             ));
         }
-        let stochastic = |row: &[f64], len: usize| {
-            row.len() == len
-                && row.iter().all(|p| p.is_finite() && *p >= 0.0)
-                && (row.iter().sum::<f64>() - 1.0).abs() < 1e-9
-        };
-        if !stochastic(&self.hmm.pi, n) {
-            return Err("hmm.pi: must be a probability vector".into());
-        }
-        for (i, row) in self.hmm.a.iter().enumerate() {
-            if !stochastic(row, n) {
-                return Err(format!(
-                    "hmm.a[{i}]: must be a probability row of length {n}"
-                ));
-            }
-        }
-        for (i, row) in self.hmm.b.iter().enumerate() {
-            if !stochastic(row, v) {
-                return Err(format!(
-                    "hmm.b[{i}]: must be a probability row of length {v} (the codebook's size)"
-                ));
-            }
-        }
-        if let Some(end) = self.hmm.end_state
-            && end >= n
-        {
-            return Err(format!("hmm.end_state = {end}: only {n} states"));
+        if self.hmm.n_symbols() != self.codebook.len() {
+            return Err(format!(
+                "hmm has {} symbols, the codebook {} codewords: must agree",
+                self.hmm.n_symbols(),
+                self.codebook.len()
+            ));
         }
         if self.knots.len() < 2 {
             return Err("knots: need at least the start and the end".into());

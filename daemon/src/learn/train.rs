@@ -10,7 +10,7 @@ use super::demo::{Demo, Location, MIN_SAMPLES};
 use super::hmm::{self, FitOptions, Hmm};
 use super::keypoints::{self, KeyPoint};
 use super::limits::JointRange;
-use super::skill::{DemoRecord, FORMAT_VERSION, HmmTable, JointModel, Skill, StateOutput};
+use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
 /// Knot times closer than this (normalised) to the previous knot are dropped.
@@ -395,15 +395,25 @@ fn train_joint(
         .min_by_key(|s| s.len().abs_diff(n_states))
         .map(Vec::as_slice)
         .unwrap_or(&[]);
-    let mut model = Hmm::left_right(n_states, codebook.len(), config.band, seed);
+    let hmm_error = |reason: String| TrainError::Hmm {
+        joint: name.to_string(),
+        reason,
+    };
+    let mut model = Hmm::left_right(n_states, codebook.len(), config.band, seed)
+        .map_err(|e| hmm_error(e.to_string()))?;
     let options = FitOptions {
         max_iterations: config.hmm_max_iterations,
         tolerance: Some(config.hmm_tolerance),
         b_floor: Some(config.hmm_b_floor),
     };
-    let fit = hmm::fit(&mut model, &sequences, &options).map_err(|e| TrainError::Hmm {
-        joint: name.to_string(),
-        reason: e.to_string(),
+    let fit = hmm::fit(&mut model, &sequences, &options).map_err(|e| match e {
+        hmm::FitError::Sequence { index, source } => TrainError::ZeroProbability {
+            file: demos[index].source().to_string(),
+            joint: name.to_string(),
+            regions: sequences[index].len(),
+            reason: source.to_string(),
+        },
+        other => hmm_error(other.to_string()),
     })?;
     progress(&Progress::Hmm {
         joint: name.to_string(),
@@ -469,7 +479,7 @@ fn train_joint(
         distortion: report.distortion,
         codebook,
         regions,
-        hmm: table(&model),
+        hmm: model,
         states,
         knots,
     })
@@ -501,21 +511,6 @@ fn knots(
     }
     knots.push([1.0, clamp(end)]);
     knots
-}
-
-fn table(model: &Hmm) -> HmmTable {
-    let n = model.n_states();
-    let v = model.n_symbols();
-    HmmTable {
-        pi: model.pi().to_vec(),
-        a: (0..n)
-            .map(|i| (0..n).map(|j| model.a(i, j)).collect())
-            .collect(),
-        b: (0..n)
-            .map(|i| (0..v).map(|s| model.b(i, s)).collect())
-            .collect(),
-        end_state: model.end_state(),
-    }
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
