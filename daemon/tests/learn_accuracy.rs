@@ -2,6 +2,11 @@
 //! line; demonstrations are made by inverse kinematics with different speeds, time warps, pauses,
 //! rests and 0.2 mrad joint noise. The generated joint trajectory, mapped through forward
 //! kinematics, must stay within a few millimetres RMS of the true path.
+//!
+//! Error: the symmetric path distance in task space (the root of the mean of the two directed
+//! mean squared closest-point distances: generated points to the true path, and true path points
+//! to the generated path, so a generated path that stops short is penalised); max: the larger of
+//! the two directed maxima.
 
 mod learn_support;
 
@@ -63,7 +68,12 @@ fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
     let skill = train(&demos, config, None, &mut |_| {}).expect("trains");
     let traj = Trajectory::from_skill(&skill, None).unwrap();
     let tip: Vec<[f64; 2]> = sample(&traj, 2000).into_iter().map(fk).collect();
-    let (rms, max) = path_error(&tip, &path.polyline(4000));
+    // Both ways: the generated path stays on the true one, and covers all of it.
+    let truth = path.polyline(4000);
+    let (on, on_max) = path_error(&tip, &truth);
+    let (cover, cover_max) = path_error(&decimate(&truth, 1000), &tip);
+    let rms = (0.5 * (on * on + cover * cover)).sqrt();
+    let max = on_max.max(cover_max);
     let knots = skill.joint.iter().map(|j| j.knots.len()).sum();
     (rms, max, knots)
 }

@@ -111,7 +111,7 @@ fn train_generate_inspect() {
         "--out",
         &traj,
         "--rate",
-        "200",
+        "2000",
         "--duration",
         "2.0",
     ]);
@@ -125,21 +125,26 @@ fn train_generate_inspect() {
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
         .collect();
-    assert_eq!(rows.len(), 401);
-    assert_eq!(rows[400][0], 2.0);
-    // Velocities are the derivatives of the angles (central differences, 5 ms apart).
-    for k in 1..400 {
+    assert_eq!(rows.len(), 4001);
+    assert_eq!(rows[4000][0], 2.0);
+    // The angles are the integrals of the velocities (trapezoids over 0.5 ms; the curve is C1,
+    // its acceleration piecewise linear with jumps at the knots, checked in learn::interp).
+    let h = 0.0005;
+    let mut peak_acc: f64 = 0.0;
+    for k in 0..4000 {
         for i in 0..2 {
-            let fd = (rows[k + 1][1 + i] - rows[k - 1][1 + i]) / 0.01;
+            let dq = rows[k + 1][1 + i] - rows[k][1 + i];
+            let trapezoid = 0.5 * h * (rows[k][3 + i] + rows[k + 1][3 + i]);
             assert!(
-                (fd - rows[k][3 + i]).abs() < 0.02 * (1.0 + fd.abs()),
-                "row {k} joint {i}: {fd} vs {}",
-                rows[k][3 + i]
+                (dq - trapezoid).abs() < 1e-6,
+                "row {k} joint {i}: {dq} vs {trapezoid}"
             );
+            peak_acc = peak_acc.max(rows[k][5 + i].abs());
         }
     }
+    println!("peak acceleration {peak_acc} rad/s^2");
     // At rest at both ends.
-    assert!(rows[0][3].abs() < 1e-12 && rows[400][4].abs() < 1e-12);
+    assert!(rows[0][3].abs() < 1e-12 && rows[4000][4].abs() < 1e-12);
 
     // A [learn] table from a daemon configuration, other tables ignored; --codebook wins.
     let config = dir.path("exoteachd.toml");

@@ -7,9 +7,9 @@ mod learn_support;
 use exoteach::learn::codebook::Codebook;
 use exoteach::learn::config::LearnConfig;
 use exoteach::learn::demo::Demo;
-use exoteach::learn::keypoints::key_points;
+use exoteach::learn::keypoints::{Hysteresis, key_points};
 use exoteach::learn::skill::Skill;
-use exoteach::learn::train::train;
+use exoteach::learn::train::{rest_postures, train};
 use exoteach::learn::trajectory::Trajectory;
 use learn_support::*;
 
@@ -62,8 +62,18 @@ fn uniform() -> [Timing; 5] {
 
 /// Symbol sequences of every demonstration of joint `i`, quantised with `codebook`, on the ranges
 /// the skill kept after trimming.
-fn sequences(skill: &Skill, demos: &[Demo], i: usize, codebook: &Codebook) -> Vec<Vec<usize>> {
+fn sequences(
+    skill: &Skill,
+    demos: &[Demo],
+    i: usize,
+    codebook: &Codebook,
+    margin: f64,
+) -> Vec<Vec<usize>> {
     let c = LearnConfig::default();
+    let h = Hysteresis {
+        fraction: c.hysteresis,
+        margin,
+    };
     demos
         .iter()
         .zip(&skill.demos)
@@ -72,9 +82,10 @@ fn sequences(skill: &Skill, demos: &[Demo], i: usize, codebook: &Codebook) -> Ve
             key_points(
                 codebook,
                 &d.t()[r.clone()],
-                &d.q(i)[r],
-                c.hysteresis,
-                c.turning_points,
+                &d.q(i)[r.clone()],
+                rest_postures(d, &r, i),
+                h,
+                &c,
             )
             .iter()
             .map(|k| k.symbol)
@@ -101,8 +112,9 @@ fn same_symbols_whatever_the_timing() {
                 // One codebook (the uniform one) for both sets: every demonstration, whatever its
                 // speed, warp, pause or rests, gives the uniform demonstrations' sequence.
                 let codebook = &uniform_skill.joint[i].codebook;
-                let reference = sequences(&uniform_skill, &uniform_demos, i, codebook);
-                let seqs = sequences(&warped_skill, &warped_demos, i, codebook);
+                let margin = uniform_skill.joint[i].hysteresis_margin;
+                let reference = sequences(&uniform_skill, &uniform_demos, i, codebook, margin);
+                let seqs = sequences(&warped_skill, &warped_demos, i, codebook, margin);
                 for s in reference.iter().chain(&seqs) {
                     assert_eq!(s, &reference[0], "{path:?} sigma {sigma} joint {i}");
                 }
@@ -112,6 +124,7 @@ fn same_symbols_whatever_the_timing() {
                     &warped_demos,
                     i,
                     &warped_skill.joint[i].codebook,
+                    warped_skill.joint[i].hysteresis_margin,
                 );
                 for s in &own {
                     assert_eq!(

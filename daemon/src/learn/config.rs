@@ -24,6 +24,21 @@ pub enum StateValue {
     Codeword,
 }
 
+/// The point a region contributes (its key-point angle and time), away from turning points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RegionValue {
+    /// The run mean of its samples at their mean time (METHOD.md reading). Under time warps and
+    /// pauses inside a region, the mean corresponds to different path points in different
+    /// demonstrations, which skews the joints against each other.
+    Mean,
+    /// The instant the signal enters the region: the switching threshold of the hysteresis
+    /// (interpolated between the two samples that straddle it). The same angle in every
+    /// demonstration of the same path, so averaging its times over demonstrations gives every
+    /// joint the same mean timing of the path.
+    Entry,
+}
+
 /// What a region that contains a turning point (entered and left from the same side) contributes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -42,6 +57,10 @@ pub struct LearnConfig {
     /// Trimming: a joint has left its rest when it is more than this fraction of its demonstrated
     /// range away from the rest posture (default 0.02).
     pub trim_fraction: f64,
+    /// Trimming keeps back to the last sample within this fraction of that threshold of the rest
+    /// posture (default 0.1: the start of the motion is kept; 1.0 is METHOD.md's literal rule,
+    /// which cuts the first `trim_fraction` of every excursion off the path).
+    pub trim_onset: f64,
     /// A joint whose pooled range is at most this (rad) never moves: it gets a constant trajectory.
     pub static_range: f64,
     /// Codebook size for every joint; `None`: the RMS-fraction rule.
@@ -58,6 +77,10 @@ pub struct LearnConfig {
     /// Hysteresis: keep the current symbol until another codeword is closer by more than this
     /// fraction of the gap between the two codewords.
     pub hysteresis: f64,
+    /// Hysteresis floor: the signal must also be this many times the estimated sensor noise past
+    /// the midpoint between two codewords to switch (default 4; 0 is METHOD.md's rule alone). The
+    /// noise is estimated per joint from the rests that trimming removes.
+    pub hysteresis_noise: f64,
     /// Left-right band: transitions from state j to j..=j+band.
     pub band: usize,
     /// Baum-Welch: at most this many iterations.
@@ -70,6 +93,8 @@ pub struct LearnConfig {
     pub min_occupancy: f64,
     /// Knot value of a state.
     pub state_value: StateValue,
+    /// Key-point of an ordinary region.
+    pub region_value: RegionValue,
     /// Key-point of a region around a turning point.
     pub turning_points: TurningPoints,
     /// Interpolation between knots.
@@ -80,19 +105,22 @@ impl Default for LearnConfig {
     fn default() -> Self {
         LearnConfig {
             trim_fraction: 0.02,
+            trim_onset: 0.1,
             static_range: 1e-3,
             codebook_size: None,
-            codebook_rms_fraction: 0.01,
+            codebook_rms_fraction: 0.005,
             codebook_max_size: 64,
             lloyd_tolerance: 1e-9,
             lloyd_max_iterations: 500,
             hysteresis: 0.25,
+            hysteresis_noise: 4.0,
             band: 2,
             hmm_max_iterations: 100,
             hmm_tolerance: 1e-6,
             hmm_b_floor: 1e-4,
             min_occupancy: 0.05,
             state_value: StateValue::Mean,
+            region_value: RegionValue::Entry,
             turning_points: TurningPoints::Extremum,
             interpolation: Interpolation::Pchip,
         }
@@ -159,6 +187,11 @@ impl LearnConfig {
             self.hysteresis.is_finite() && (0.0..1.0).contains(&self.hysteresis),
             "hysteresis",
             "must be in [0, 1)",
+        )?;
+        check(
+            self.hysteresis_noise.is_finite() && self.hysteresis_noise >= 0.0,
+            "hysteresis_noise",
+            "must be finite and >= 0",
         )?;
         check(self.band >= 1, "band", "must be at least 1")?;
         check(

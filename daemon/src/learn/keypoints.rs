@@ -2,7 +2,7 @@
 //! hysteresis against chatter at cell borders.
 
 use super::codebook::Codebook;
-use super::config::TurningPoints;
+use super::config::{LearnConfig, RegionValue, TurningPoints};
 
 /// One region of one demonstration of one joint.
 #[derive(Debug, Clone, PartialEq)]
@@ -13,12 +13,14 @@ pub struct KeyPoint {
     pub start: usize,
     /// Number of samples, p_k.
     pub len: usize,
-    /// Its angle m_k: the mean of its samples, or for a turning region with
-    /// [`TurningPoints::Extremum`] the extremum of a parabola fitted to them (rad).
+    /// Its angle m_k (rad): with [`RegionValue::Mean`] the mean of its samples; with
+    /// [`RegionValue::Entry`] the hysteresis threshold at which the signal entered it (the first
+    /// region: its first sample); for a turning region with [`TurningPoints::Extremum`] the
+    /// extremum of a parabola fitted to its samples.
     pub angle: f64,
-    /// Its normalised time tau_k in [0, 1]: the mean normalised time of its samples (equal to
-    /// (start + p/2)/T for uniform sampling, and consistent with the mean angle under any timing),
-    /// or the time of the extremum.
+    /// Its normalised time tau_k in [0, 1], matching `angle`: the mean normalised time of its
+    /// samples (equal to (start + p/2)/T for uniform sampling), the interpolated entry time, or
+    /// the time of the extremum.
     pub time: f64,
     /// Normalised dwell p_k / T.
     pub dwell: f64,
@@ -26,59 +28,143 @@ pub struct KeyPoint {
     pub turning: bool,
 }
 
-/// The symbol of every sample: the nearest codeword, kept until another codeword is closer by more
-/// than `hysteresis` times the gap between the two codewords.
-pub fn symbols(codebook: &Codebook, q: &[f64], hysteresis: f64, out: &mut Vec<usize>) {
+/// How far past the midpoint between two codewords the signal must go to switch symbols.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hysteresis {
+    /// Fraction of the gap between the two codewords (METHOD.md: 0.25 of the gap closer, i.e.
+    /// 0.125 of the gap past the midpoint).
+    pub fraction: f64,
+    /// An absolute floor past the midpoint (rad), from the sensor noise: cells narrower than the
+    /// noise (Lloyd puts many where the arm moves slowly) would chatter otherwise.
+    pub margin: f64,
+}
+
+impl Hysteresis {
+    /// How far past the midpoint of `from` and `to` the switching threshold lies, signed
+    /// towards `to`.
+    pub fn offset(&self, from: f64, to: f64) -> f64 {
+        let past = (0.5 * self.fraction * (to - from).abs()).max(self.margin);
+        if to > from { past } else { -past }
+    }
+}
+
+/// The symbol of every sample: starting from the codeword nearest to `rest` (the posture the
+/// motion starts from, less noisy than one sample), the nearest codeword, kept until another
+/// codeword is closer by more than `fraction` times the gap between the two codewords and the
+/// signal is `margin` past their midpoint.
+pub fn symbols(
+    codebook: &Codebook,
+    q: &[f64],
+    rest: f64,
+    hysteresis: Hysteresis,
+    out: &mut Vec<usize>,
+) {
     out.clear();
     let c = codebook.codewords();
-    let Some(&first) = q.first() else { return };
-    let mut s = codebook.nearest(first);
+    let mut s = codebook.nearest(rest);
     for &x in q {
         let v = codebook.nearest(x);
-        if v != s && (x - c[s]).abs() - (x - c[v]).abs() > hysteresis * (c[v] - c[s]).abs() {
-            s = v;
+        if v != s {
+            let gap = (c[v] - c[s]).abs();
+            let needed = (hysteresis.fraction * gap).max(2.0 * hysteresis.margin);
+            if (x - c[s]).abs() - (x - c[v]).abs() > needed {
+                s = v;
+            }
         }
         out.push(s);
     }
 }
 
-/// The key-points of one joint's trimmed samples `q` at times `t`.
+/// The key-points of one joint's trimmed samples `q` at times `t`, between the rest postures
+/// `rest = (start, end)`, with the key-point choices of `config` and `hysteresis`.
+///
+/// The rests anchor both ends of the sequence, so a rest posture close to a cell border does not
+/// let the noise decide the first or last symbol: the first symbol is the codeword nearest to the
+/// start rest (a region of no samples when the first kept sample is already past it); when the last symbol is not the one nearest to the end rest, a last region entered
+/// from it is given back to it, and otherwise an adjacent one is appended (a region of no samples).
 pub fn key_points(
     codebook: &Codebook,
     t: &[f64],
     q: &[f64],
-    hysteresis: f64,
-    turning: TurningPoints,
+    rest: (f64, f64),
+    hysteresis: Hysteresis,
+    config: &LearnConfig,
 ) -> Vec<KeyPoint> {
     let mut s = Vec::with_capacity(q.len());
-    symbols(codebook, q, hysteresis, &mut s);
+    symbols(codebook, q, rest.0, hysteresis, &mut s);
+    let c = codebook.codewords();
     let n = q.len();
     let t0 = t[0];
     let span = t[n - 1] - t0;
     let u = |l: usize| (t[l] - t0) / span;
-    let mut runs = Vec::new();
+    // Runs (first sample, end, symbol). A jump over several codewords between two samples (a
+    // fast motion, a low sampling rate) passes through the cells in between: each becomes a
+    // region of no samples, so that the sequence does not depend on the sampling.
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+    let start = codebook.nearest(rest.0);
+    if s.first().is_some_and(|&first| first != start) {
+        // Left the rest's cell at the very first kept sample: the rest's region has no samples.
+        runs.push((0, 0, start));
+    }
     let mut a = 0;
     for l in 1..=n {
         if l == n || s[l] != s[a] {
-            runs.push((a, l));
+            if let Some(&(_, _, previous)) = runs.last() {
+                let step = if s[a] > previous { 1 } else { usize::MAX };
+                let mut m = previous.wrapping_add(step);
+                while m != s[a] {
+                    runs.push((a, a, m));
+                    m = m.wrapping_add(step);
+                }
+            }
+            runs.push((a, l, s[a]));
             a = l;
         }
     }
+    let end = codebook.nearest(rest.1);
+    if let Some(&(_, _, last)) = runs.last()
+        && last != end
+    {
+        if runs.len() >= 2 && runs[runs.len() - 2].2 == end {
+            runs.pop();
+            let k = runs.len() - 1;
+            runs[k].1 = n;
+        } else if last.abs_diff(end) == 1 {
+            runs.push((n, n, end));
+        }
+    }
     let mut points = Vec::with_capacity(runs.len());
-    for (k, &(a, b)) in runs.iter().enumerate() {
+    for (k, &(a, b, symbol)) in runs.iter().enumerate() {
         let len = b - a;
-        let mean_q = q[a..b].iter().sum::<f64>() / len as f64;
-        let mean_u = (a..b).map(u).sum::<f64>() / len as f64;
-        let symbol = s[a];
-        let is_turning = k > 0
+        let is_turning = len > 0
+            && k > 0
             && k + 1 < runs.len()
-            && (s[runs[k - 1].0] > symbol) == (s[runs[k + 1].0] > symbol);
-        let (angle, time) = match (is_turning, turning) {
-            (true, TurningPoints::Extremum) => {
-                let maximum = s[runs[k - 1].0] < symbol;
+            && (runs[k - 1].2 > symbol) == (runs[k + 1].2 > symbol);
+        let entry = || {
+            // The threshold the hysteresis crossed, between the samples that straddle it.
+            let (from, to) = (c[runs[k - 1].2], c[symbol]);
+            let theta = 0.5 * (from + to) + hysteresis.offset(from, to);
+            let (x0, x1) = (q[a - 1], q[a]);
+            let h = if (x0 - theta) * (x1 - theta) <= 0.0 && x1 != x0 {
+                (theta - x0) / (x1 - x0)
+            } else {
+                1.0
+            };
+            (x0 + h * (x1 - x0), u(a - 1) + h * (u(a) - u(a - 1)))
+        };
+        let (angle, time) = match (is_turning, config.turning_points, config.region_value) {
+            (true, TurningPoints::Extremum, _) => {
+                let maximum = runs[k - 1].2 < symbol;
                 extremum(&q[a..b], &(a..b).map(u).collect::<Vec<_>>(), maximum)
             }
-            _ => (mean_q, mean_u),
+            _ if a == 0 && (len == 0 || config.region_value == RegionValue::Entry) => (q[0], 0.0),
+            _ if a == n => (q[n - 1], 1.0),
+            (_, _, RegionValue::Entry) => entry(),
+            _ if len == 0 => entry(),
+            _ => (
+                q[a..b].iter().sum::<f64>() / len as f64,
+                (a..b).map(u).sum::<f64>() / len as f64,
+            ),
         };
         points.push(KeyPoint {
             symbol,
@@ -140,6 +226,10 @@ fn extremum(q: &[f64], u: &[f64], maximum: bool) -> (f64, f64) {
 mod tests {
     use super::*;
 
+    fn h(fraction: f64, margin: f64) -> Hysteresis {
+        Hysteresis { fraction, margin }
+    }
+
     fn cb() -> Codebook {
         Codebook::new(vec![0.0, 1.0, 2.0]).unwrap()
     }
@@ -150,17 +240,24 @@ mod tests {
         // switch needs x > 0.5 + 0.125.
         let q = [0.0, 0.49, 0.52, 0.48, 0.55, 0.6, 0.63, 0.9];
         let mut s = Vec::new();
-        symbols(&cb(), &q, 0.25, &mut s);
+        symbols(&cb(), &q, q[0], h(0.25, 0.0), &mut s);
         assert_eq!(s, vec![0, 0, 0, 0, 0, 0, 1, 1]);
-        symbols(&cb(), &q, 0.0, &mut s);
+        symbols(&cb(), &q, q[0], h(0.0, 0.0), &mut s);
         assert_eq!(s, vec![0, 0, 1, 0, 1, 1, 1, 1]);
+        // A noise margin of 0.2 past the midpoint wins over 0.125 of the gap.
+        symbols(&cb(), &q, q[0], h(0.25, 0.2), &mut s);
+        assert_eq!(s, vec![0, 0, 0, 0, 0, 0, 0, 1]);
     }
 
     #[test]
     fn regions_carry_symbol_start_length_mean_and_time() {
         let t: Vec<f64> = (0..6).map(|l| l as f64).collect();
         let q = [0.0, 0.1, 1.0, 1.1, 0.9, 2.0];
-        let k = key_points(&cb(), &t, &q, 0.25, TurningPoints::Mean);
+        let mean = LearnConfig {
+            region_value: RegionValue::Mean,
+            ..LearnConfig::default()
+        };
+        let k = key_points(&cb(), &t, &q, (q[0], q[q.len() - 1]), h(0.25, 0.0), &mean);
         assert_eq!(k.len(), 3);
         assert_eq!((k[0].symbol, k[0].start, k[0].len), (0, 0, 2));
         assert_eq!((k[1].symbol, k[1].start, k[1].len), (1, 2, 3));
@@ -168,6 +265,88 @@ mod tests {
         assert!((k[1].time - 3.0 / 5.0).abs() < 1e-12);
         assert!((k[1].dwell - 0.5).abs() < 1e-12);
         assert!(!k[1].turning);
+        // Entry: the threshold 0.5 + 0.125 crossed between samples 1 (0.1) and 2 (1.0).
+        let k = key_points(
+            &cb(),
+            &t,
+            &q,
+            (q[0], q[q.len() - 1]),
+            h(0.25, 0.0),
+            &LearnConfig::default(),
+        );
+        assert!((k[1].angle - 0.625).abs() < 1e-12);
+        assert!((k[1].time - (1.0 + 0.525 / 0.9) / 5.0).abs() < 1e-12);
+        assert_eq!((k[0].angle, k[0].time), (0.0, 0.0));
+        // Into symbol 2 from 1: threshold 1.625, crossed between 0.9 and 2.0.
+        assert!((k[2].angle - 1.625).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_jump_over_cells_passes_through_them() {
+        // 0.0 -> 2.0 in one sample: the region of codeword 1 has no samples, and its entry is the
+        // crossing of 0.625 (interpolated); the region of 2 is entered at 1.625.
+        let t = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let q = [0.0, 0.0, 2.0, 2.0, 2.0];
+        let k = key_points(
+            &cb(),
+            &t,
+            &q,
+            (q[0], q[q.len() - 1]),
+            h(0.25, 0.0),
+            &LearnConfig::default(),
+        );
+        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
+        assert_eq!(symbols, vec![0, 1, 2]);
+        assert_eq!((k[1].len, k[1].start), (0, 2));
+        assert!((k[1].angle - 0.625).abs() < 1e-12);
+        assert!((k[1].time - (1.0 + 0.3125) / 4.0).abs() < 1e-12);
+        assert!((k[2].angle - 1.625).abs() < 1e-12);
+        assert!(!k[1].turning);
+    }
+
+    #[test]
+    fn rests_anchor_both_ends() {
+        let t: Vec<f64> = (0..8).map(|l| l as f64).collect();
+        // Ends just past the 0.5 border of codewords 0 and 1, inside the hysteresis band: the
+        // last symbol stays 1; an end rest at 0.45 (nearest 0) appends the region of 0.
+        let q = [2.0, 1.9, 1.5, 1.1, 0.9, 0.6, 0.47, 0.46];
+        let k = key_points(
+            &cb(),
+            &t,
+            &q,
+            (2.0, 0.45),
+            h(0.25, 0.0),
+            &LearnConfig::default(),
+        );
+        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
+        assert_eq!(symbols, vec![2, 1, 0]);
+        assert_eq!((k[2].len, k[2].angle, k[2].time), (0, 0.46, 1.0));
+        // A last excursion into 0 with the rest nearest to 1 is given back to 1.
+        let q = [2.0, 1.9, 1.5, 1.1, 0.9, 0.6, 0.2, 0.56];
+        let k = key_points(
+            &cb(),
+            &t,
+            &q,
+            (2.0, 0.55),
+            h(0.25, 0.0),
+            &LearnConfig::default(),
+        );
+        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
+        assert_eq!(symbols, vec![2, 1]);
+        assert_eq!(k[1].len, 5);
+        // The first kept sample is already past the threshold from the rest's cell.
+        let q = [0.7, 0.9, 1.3, 1.9, 2.0, 2.0, 2.0, 2.0];
+        let k = key_points(
+            &cb(),
+            &t,
+            &q,
+            (0.45, 2.0),
+            h(0.25, 0.0),
+            &LearnConfig::default(),
+        );
+        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
+        assert_eq!(symbols, vec![0, 1, 2]);
+        assert_eq!((k[0].len, k[0].time, k[1].time), (0, 0.0, 0.0));
     }
 
     #[test]
@@ -181,12 +360,23 @@ mod tests {
             .iter()
             .map(|&u| 1.8 - 8.0 * (u - 0.5) * (u - 0.5))
             .collect();
-        let k = key_points(&cb(), &t, &q, 0.25, TurningPoints::Extremum);
+        let k = key_points(
+            &cb(),
+            &t,
+            &q,
+            (q[0], q[q.len() - 1]),
+            h(0.25, 0.0),
+            &LearnConfig::default(),
+        );
         let peak = k.iter().find(|k| k.turning).unwrap();
         assert_eq!(peak.symbol, 2);
         assert!((peak.angle - 1.8).abs() < 1e-9, "{}", peak.angle);
         assert!((peak.time - 0.5).abs() < 1e-9);
-        let mean = key_points(&cb(), &t, &q, 0.25, TurningPoints::Mean);
+        let plain = LearnConfig {
+            turning_points: TurningPoints::Mean,
+            ..LearnConfig::default()
+        };
+        let mean = key_points(&cb(), &t, &q, (q[0], q[q.len() - 1]), h(0.25, 0.0), &plain);
         let flat = mean.iter().find(|k| k.turning).unwrap();
         assert!(
             flat.angle < 1.75,

@@ -8,13 +8,15 @@ use super::codebook::{self, CodebookError, Samples};
 use super::config::{ConfigError, LearnConfig, StateValue};
 use super::demo::{Demo, Location, MIN_SAMPLES};
 use super::hmm::{self, FitOptions, Hmm};
-use super::keypoints::{self, KeyPoint};
+use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::limits::JointRange;
 use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
-/// Knot times closer than this (normalised) to the previous knot are dropped.
-const MIN_KNOT_GAP: f64 = 1e-4;
+/// Knots closer in time than this many (mean) sample periods are merged: closer knots carry no
+/// information of their own, and a short segment between two noisy knots makes an acceleration
+/// spike.
+const MIN_KNOT_SAMPLES: f64 = 2.0;
 
 /// What training reports as it goes.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +51,8 @@ pub enum Progress {
         joint: String,
         /// Regions (key-points) per demonstration.
         per_demo: Vec<usize>,
+        /// Sensor noise estimated from the rests (rad; 0 when there were too few rest samples).
+        noise: f64,
     },
     /// A joint's HMM is trained.
     Hmm {
@@ -202,7 +206,7 @@ pub fn train(
     let mut kept = Vec::with_capacity(demos.len());
     let mut records = Vec::with_capacity(demos.len());
     for demo in demos {
-        let range = trim::trim_range(demo, &thresholds);
+        let range = trim::trim_range(demo, &thresholds, config.trim_onset);
         if range.len() < MIN_SAMPLES {
             return Err(TrainError::TooShortAfterTrim {
                 file: demo.source().to_string(),
@@ -351,6 +355,11 @@ fn train_joint(
         is_static,
     });
 
+    let noise = rest_noise(demos, kept, i);
+    let hysteresis = Hysteresis {
+        fraction: config.hysteresis,
+        margin: config.hysteresis_noise * noise,
+    };
     let points: Vec<Vec<KeyPoint>> = demos
         .iter()
         .zip(kept)
@@ -359,8 +368,9 @@ fn train_joint(
                 &codebook,
                 &d.t()[r.clone()],
                 &d.q(i)[r.clone()],
-                config.hysteresis,
-                config.turning_points,
+                rest_postures(d, r, i),
+                hysteresis,
+                config,
             )
         })
         .collect();
@@ -368,6 +378,7 @@ fn train_joint(
     progress(&Progress::Regions {
         joint: name.to_string(),
         per_demo: regions.clone(),
+        noise,
     });
     let sequences: Vec<Vec<usize>> = points
         .iter()
@@ -470,7 +481,15 @@ fn train_joint(
         let c = codebook.codewords()[0];
         vec![[0.0, c], [1.0, c]]
     } else {
-        knots(&states, start, end, config, range)
+        let samples = kept.iter().map(|r| r.len() as f64).sum::<f64>() / kept.len() as f64;
+        knots(
+            &states,
+            start,
+            end,
+            MIN_KNOT_SAMPLES / samples,
+            config,
+            range,
+        )
     };
     Ok(JointModel {
         name: name.to_string(),
@@ -479,6 +498,7 @@ fn train_joint(
         distortion: report.distortion,
         codebook,
         regions,
+        hysteresis_margin: hysteresis.margin,
         hmm: model,
         states,
         knots,
@@ -486,16 +506,22 @@ fn train_joint(
 }
 
 /// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
-/// (1, end); a knot not later than the previous one by [`MIN_KNOT_GAP`] is dropped.
+/// (1, end). State times that go backwards (a state whose key-points disagree) are pooled with
+/// their neighbours (pool-adjacent-violators, weighted by occupancy: each pooled block becomes
+/// one knot at its weighted mean time and angle), so one bad state costs one knot, not all the
+/// knots it overtakes. Knots closer than `min_gap` (normalised time) are merged the same way, and
+/// one within `min_gap` of either end is dropped.
 fn knots(
     states: &[StateOutput],
     start: f64,
     end: f64,
+    min_gap: f64,
     config: &LearnConfig,
     range: Option<&JointRange>,
 ) -> Vec<[f64; 2]> {
     let clamp = |q: f64| range.map_or(q, |r| r.clamp(q));
-    let mut knots = vec![[0.0, clamp(start)]];
+    // Blocks of (weight, weighted time, weighted angle).
+    let mut blocks: Vec<(f64, f64, f64)> = Vec::with_capacity(states.len());
     for s in states
         .iter()
         .filter(|s| s.occupancy >= config.min_occupancy)
@@ -504,13 +530,69 @@ fn knots(
             StateValue::Mean => s.mu,
             StateValue::Codeword => s.codeword,
         };
-        let previous = knots[knots.len() - 1][0];
-        if s.tau > previous + MIN_KNOT_GAP && s.tau < 1.0 - MIN_KNOT_GAP {
-            knots.push([s.tau, clamp(value)]);
+        let w = s.occupancy;
+        blocks.push((w, w * s.tau, w * value));
+        while blocks.len() > 1 {
+            let (w1, t1, v1) = blocks[blocks.len() - 1];
+            let (w0, t0, v0) = blocks[blocks.len() - 2];
+            if t1 / w1 >= t0 / w0 + min_gap {
+                break;
+            }
+            blocks.pop();
+            let merged = blocks.len() - 1;
+            blocks[merged] = (w0 + w1, t0 + t1, v0 + v1);
+        }
+    }
+    let mut knots = vec![[0.0, clamp(start)]];
+    for (w, t, v) in blocks {
+        let tau = t / w;
+        if tau >= min_gap && tau <= 1.0 - min_gap {
+            knots.push([tau, clamp(v / w)]);
         }
     }
     knots.push([1.0, clamp(end)]);
     knots
+}
+
+/// Samples averaged for a rest posture.
+const REST_SAMPLES: usize = 50;
+
+/// The postures joint `i` of `demo` starts and ends in: the means of the first and of the last
+/// (up to [`REST_SAMPLES`]) samples of the resting head and tail that trimming removed (the first
+/// and last sample when there is no rest). `kept` is the trimmed range.
+pub fn rest_postures(demo: &Demo, kept: &Range<usize>, i: usize) -> (f64, f64) {
+    let q = demo.q(i);
+    let n = q.len();
+    let head = kept.start.clamp(1, REST_SAMPLES);
+    let tail = (n - kept.end).clamp(1, REST_SAMPLES);
+    (
+        mean(q[..head].iter().copied()),
+        mean(q[n - tail..].iter().copied()),
+    )
+}
+
+/// The fewest rest sample differences for a noise estimate.
+const MIN_REST_DIFFERENCES: usize = 10;
+
+/// Sensor noise of joint `i` (rad), from the resting head and tail that trimming removed:
+/// sqrt(mean(diff^2) / 2) over consecutive rest samples (differences cancel the posture; a slow
+/// drift barely counts). 0 with fewer than [`MIN_REST_DIFFERENCES`] differences.
+fn rest_noise(demos: &[Demo], kept: &[Range<usize>], i: usize) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (d, r) in demos.iter().zip(kept) {
+        let q = d.q(i);
+        for block in [&q[..r.start], &q[r.end..]] {
+            for w in block.windows(2) {
+                sum += (w[1] - w[0]).powi(2);
+                count += 1;
+            }
+        }
+    }
+    if count < MIN_REST_DIFFERENCES {
+        0.0
+    } else {
+        (sum / count as f64 / 2.0).sqrt()
+    }
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
@@ -557,9 +639,14 @@ impl std::fmt::Display for Progress {
                 }
                 Ok(())
             }
-            Progress::Regions { joint, per_demo } => {
-                write!(f, "joint {joint}: regions per demonstration {per_demo:?}")
-            }
+            Progress::Regions {
+                joint,
+                per_demo,
+                noise,
+            } => write!(
+                f,
+                "joint {joint}: regions per demonstration {per_demo:?} (rest noise {noise:.1e} rad)"
+            ),
             Progress::Hmm {
                 joint,
                 states,
@@ -576,5 +663,59 @@ impl std::fmt::Display for Progress {
                 }
             ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(tau: f64, mu: f64, occupancy: f64) -> StateOutput {
+        StateOutput {
+            mu,
+            tau,
+            dwell: 0.0,
+            variance: 0.0,
+            occupancy,
+            codeword: mu,
+        }
+    }
+
+    #[test]
+    fn close_knots_are_merged_and_ends_kept_clear() {
+        let states = [
+            state(0.001, 0.5, 1.0), // too close to the start
+            state(0.3, 1.0, 1.0),
+            state(0.305, 3.0, 3.0), // merged with the previous
+            state(0.6, 4.0, 1.0),
+        ];
+        let k = knots(&states, 0.0, 7.0, 0.01, &LearnConfig::default(), None);
+        assert_eq!(k.len(), 4);
+        assert!((k[1][0] - 0.30375).abs() < 1e-12 && (k[1][1] - 2.5).abs() < 1e-12);
+        assert_eq!(k[2], [0.6, 4.0]);
+    }
+
+    #[test]
+    fn backward_state_times_are_pooled_not_cascaded() {
+        let states = [
+            state(0.1, 1.0, 1.0),
+            state(0.5, 2.0, 1.0), // out of order
+            state(0.3, 3.0, 1.0),
+            state(0.6, 4.0, 1.0),
+            state(0.7, 5.0, 0.01), // negligible
+            state(0.8, 6.0, 1.0),
+        ];
+        let k = knots(&states, 0.0, 7.0, 1e-4, &LearnConfig::default(), None);
+        assert_eq!(
+            k,
+            vec![
+                [0.0, 0.0],
+                [0.1, 1.0],
+                [0.4, 2.5],
+                [0.6, 4.0],
+                [0.8, 6.0],
+                [1.0, 7.0]
+            ]
+        );
     }
 }

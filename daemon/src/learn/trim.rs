@@ -4,26 +4,35 @@ use std::ops::Range;
 
 use super::demo::Demo;
 
-/// The samples to keep: from the last sample before any joint has moved more than `threshold[i]`
-/// away from the start posture, to the first sample after which no joint is more than
-/// `threshold[i]` away from the end posture. A joint with `threshold[i] = f64::INFINITY` is ignored
-/// (a joint that never moves). A demonstration in which nothing moves is kept whole.
-pub fn trim_range(demo: &Demo, threshold: &[f64]) -> Range<usize> {
+/// The samples to keep (METHOD.md step 1, with a refined onset). A joint has left its start
+/// posture at the first sample where it is more than `threshold[i]` away from it (detection: a
+/// noise spike below the threshold does not count). From there the kept range reaches back to the
+/// last sample at which every joint was within `onset * threshold[i]` of the start posture, so the
+/// beginning of the motion is not cut off; the tail likewise. `onset = 1` is METHOD.md's literal
+/// rule (keep from the last sample before the threshold is crossed), which drops the first
+/// `threshold` of every joint's excursion from the path. A joint with `threshold[i] = f64::INFINITY`
+/// is ignored (a joint that never moves). A demonstration in which nothing moves is kept whole.
+pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64) -> Range<usize> {
     let n = demo.len();
-    let moved = |l: usize, reference: usize| {
-        (0..demo.joints().len()).any(|i| {
+    let joints = demo.joints().len();
+    let away = |l: usize, reference: usize, fraction: f64| {
+        (0..joints).any(|i| {
             let q = demo.q(i);
-            (q[l] - q[reference]).abs() > threshold[i]
+            (q[l] - q[reference]).abs() > fraction * threshold[i]
         })
     };
-    let Some(first_moved) = (0..n).find(|&l| moved(l, 0)) else {
+    let Some(first_moved) = (0..n).find(|&l| away(l, 0, 1.0)) else {
         return 0..n;
     };
-    let last_moved = (0..n).rev().find(|&l| moved(l, n - 1)).unwrap_or(n - 1);
-    let start = first_moved.saturating_sub(1);
-    let end = (last_moved + 2).min(n);
-    // A motion whose start excursion comes after its end excursion (it returns to the start
-    // posture and ends there) still covers [start, end): both are computed from the same samples.
+    let last_moved = (0..n).rev().find(|&l| away(l, n - 1, 1.0)).unwrap_or(n - 1);
+    let start = (0..first_moved)
+        .rev()
+        .find(|&l| !away(l, 0, onset))
+        .unwrap_or(0);
+    let end = (last_moved + 1..n)
+        .find(|&l| !away(l, n - 1, onset))
+        .unwrap_or(n - 1)
+        + 1;
     if start < end { start..end } else { 0..n }
 }
 
@@ -60,7 +69,9 @@ mod tests {
         assert_eq!(th[1], f64::INFINITY);
         // First sample beyond 0.02 from start: index 4, keep from 3. Last sample beyond 0.02 from the
         // end: index 6, keep to 7 inclusive.
-        assert_eq!(trim_range(&demo, &th), 3..8);
+        assert_eq!(trim_range(&demo, &th, 1.0), 3..8);
+        // A refined onset reaches back to where the joint was within 0.1 of the threshold.
+        assert_eq!(trim_range(&demo, &th, 0.1), 3..8);
     }
 
     #[test]
@@ -69,12 +80,27 @@ mod tests {
         q.extend([0.5, 1.0, 0.99, 1.01, 1.0]);
         let demo = demo(q, vec![0.0; 10]);
         let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
-        assert_eq!(trim_range(&demo, &th), 4..7);
+        assert_eq!(trim_range(&demo, &th, 1.0), 4..7);
+    }
+
+    #[test]
+    fn refined_onset_keeps_the_slow_start_of_the_motion() {
+        // A slow start: 0, 0.001, 0.004, 0.009, 0.016, 0.025 ... (range 1, threshold 0.02).
+        let mut q: Vec<f64> = vec![0.0; 3];
+        q.extend((0..=10).map(|k| 0.001 * (k * k) as f64));
+        q.extend([0.1, 0.1, 0.1]);
+        let n = q.len();
+        let demo = demo(q, vec![0.0; n]);
+        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        // The literal rule keeps from 0.016 (the last sample below 0.02): the first 1.6 % is lost.
+        assert_eq!(trim_range(&demo, &th, 1.0).start, 7);
+        // Onset 0.1 (0.002 rad): keeps from 0.001, the last sample within 0.002 of the start.
+        assert_eq!(trim_range(&demo, &th, 0.1).start, 4);
     }
 
     #[test]
     fn nothing_moves_keeps_all() {
         let demo = demo(vec![0.0; 6], vec![1.0; 6]);
-        assert_eq!(trim_range(&demo, &[0.1, 0.1]), 0..6);
+        assert_eq!(trim_range(&demo, &[0.1, 0.1], 0.1), 0..6);
     }
 }
