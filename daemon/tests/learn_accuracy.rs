@@ -10,7 +10,7 @@
 
 mod learn_support;
 
-use exoteach::learn::config::{Interpolation, LearnConfig, TurningPoints};
+use exoteach::learn::config::{Interpolation, LearnConfig, RegionValue, StateValue, TurningPoints};
 use exoteach::learn::train::train;
 use exoteach::learn::trajectory::Trajectory;
 use learn_support::*;
@@ -128,5 +128,38 @@ fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
             max * 1e3
         );
         assert!(rms < 1.0e-3 && max < 3.0e-3);
+    }
+}
+
+/// METHOD.md's literal readings stay reachable and are measured: run means for every region
+/// (`region_value = "mean"`, `turning_points = "mean"`), the literal trimming (`trim_onset = 1`),
+/// and the state's codeword instead of its mean angle (`state_value = "codeword"`). Each is worse
+/// than the default on the same data.
+#[test]
+fn method_literal_readings_are_reachable_and_worse() {
+    for path in [Path::Circle, Path::BrokenLine] {
+        let (default_rms, _, _) = task_error(path, &LearnConfig::default());
+        let literal = LearnConfig {
+            region_value: RegionValue::Mean,
+            turning_points: TurningPoints::Mean,
+            trim_onset: 1.0,
+            hysteresis_noise: 0.0,
+            ..LearnConfig::default()
+        };
+        let codeword = LearnConfig {
+            state_value: StateValue::Codeword,
+            ..LearnConfig::default()
+        };
+        let (literal_rms, literal_max, _) = task_error(path, &literal);
+        let (codeword_rms, codeword_max, _) = task_error(path, &codeword);
+        println!(
+            "{path:?}: default RMS {:.3} mm; METHOD literal RMS {:.3} mm (max {:.3}); codeword knots RMS {:.3} mm (max {:.3})",
+            default_rms * 1e3,
+            literal_rms * 1e3,
+            literal_max * 1e3,
+            codeword_rms * 1e3,
+            codeword_max * 1e3
+        );
+        assert!(default_rms < literal_rms && default_rms < codeword_rms);
     }
 }
