@@ -283,5 +283,25 @@ fn generate_refuses_bad_arguments_and_files() {
         "-2",
     ]);
     assert!(stderr(&o).contains("--duration -2: must be finite and > 0"));
+    // A valid skill, but an absurd number of samples.
+    let demos = write_demos(&dir);
+    let good = s(&dir.path("good.toml"));
+    let o = exoteach(&["train", &demos[0], &demos[1], "--out", &good]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = exoteach(&[
+        "generate",
+        &good,
+        "--out",
+        &out,
+        "--rate",
+        "1e9",
+        "--duration",
+        "1000",
+    ]);
+    assert!(
+        stderr(&o).contains("more than the 100000000 this command writes"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!dir.path("t.csv").exists());
 }

@@ -8,6 +8,9 @@ use super::train::{read, write_atomically};
 use crate::learn::skill::Skill;
 use crate::learn::trajectory::Trajectory;
 
+/// The most samples `generate` writes (about 10 GB of CSV would follow from more).
+const MAX_SAMPLES: f64 = 1e8;
+
 /// Arguments of `exoteach generate`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -49,7 +52,15 @@ pub fn run(args: Args) -> CliResult {
     out.push('\n');
     let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let duration = traj.duration();
-    let steps = (duration * args.rate + 1e-9).floor() as u64;
+    let steps = (duration * args.rate + 1e-9).floor();
+    if steps > MAX_SAMPLES {
+        return Err(format!(
+            "--rate {} over {duration} s: {steps} samples, more than the {MAX_SAMPLES} this command writes",
+            args.rate
+        )
+        .into());
+    }
+    let steps = steps as u64;
     let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / args.rate).collect();
     if times.last().is_some_and(|&t| t < duration - 1e-9) {
         times.push(duration);

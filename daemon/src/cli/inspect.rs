@@ -37,7 +37,7 @@ pub fn summary(skill: &Skill) -> String {
             s,
             "  {}  sha256 {}  {} samples, kept {}..={} ({:.3} s)",
             d.source,
-            &d.sha256[..d.sha256.len().min(16)],
+            d.sha256.chars().take(16).collect::<String>(),
             d.samples,
             d.trimmed[0],
             d.trimmed[1],
