@@ -273,7 +273,9 @@ pub fn lloyd(
 
 /// The RMS-fraction rule: the smallest size (up to `max_size` and the number of distinct values)
 /// whose RMS quantisation error is at most `fraction` of the samples' range; the largest size tried
-/// when none reaches it.
+/// when none reaches it. The size is found by binary search (about log2(max_size) Lloyd runs
+/// instead of one per size): Lloyd's RMS error decreases with the size, and where a local optimum
+/// breaks that, the result still meets the target while the size below it does not.
 pub fn choose_size(
     samples: &Samples,
     fraction: f64,
@@ -283,14 +285,23 @@ pub fn choose_size(
 ) -> Result<(Codebook, LloydReport), CodebookError> {
     let target = fraction * samples.range();
     let last = max_size.min(samples.distinct).max(1);
-    let mut n = 1;
-    loop {
-        let result = lloyd(samples, n, tolerance, max_iterations)?;
-        if result.1.rms() <= target || n >= last {
-            return Ok(result);
-        }
-        n += 1;
+    let mut best = lloyd(samples, last, tolerance, max_iterations)?;
+    if best.1.rms() > target {
+        return Ok(best);
     }
+    // Invariant: size `hi` meets the target (its result in `best`); sizes below `lo` do not.
+    let (mut lo, mut hi) = (1, last);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        let result = lloyd(samples, mid, tolerance, max_iterations)?;
+        if result.1.rms() <= target {
+            hi = mid;
+            best = result;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    Ok(best)
 }
 
 #[cfg(test)]
@@ -376,6 +387,11 @@ mod tests {
         let (cb, report) = choose_size(&s, 0.02, 64, 1e-12, 500).unwrap();
         assert_eq!(cb.len(), 15);
         assert!(report.rms() <= 0.02);
+        let (below, _) = lloyd(&s, 14, 1e-12, 500).unwrap();
+        assert!(below.len() == 14);
+        assert!(lloyd(&s, 14, 1e-12, 500).unwrap().1.rms() > 0.02);
+        // Unreachable target: the largest size.
+        assert_eq!(choose_size(&s, 1e-6, 40, 1e-12, 500).unwrap().0.len(), 40);
     }
 
     #[test]
