@@ -61,43 +61,48 @@ pub struct LearnConfig {
     /// posture (default 0.1: the start of the motion is kept; 1.0 is METHOD.md's literal rule,
     /// which cuts the first `trim_fraction` of every excursion off the path).
     pub trim_onset: f64,
-    /// A joint whose pooled range is at most this (rad) never moves: it gets a constant trajectory.
+    /// A joint whose pooled range is at most this (rad, default 1e-3) never moves: it gets one
+    /// codeword and a constant trajectory, whatever `codebook_size` says.
     pub static_range: f64,
-    /// Codebook size for every joint; `None`: the RMS-fraction rule.
+    /// Codebook size for every joint (default none: the RMS-fraction rule).
     pub codebook_size: Option<usize>,
     /// The rule: the smallest size whose RMS quantisation error is at most this fraction of the
-    /// joint's range.
+    /// joint's range (default 0.005, measured: 0.01 and 0.02 give 2x and 7x the task-space error
+    /// on the planar arm's circle; see daemon/tests/learn_accuracy.rs).
     pub codebook_rms_fraction: f64,
-    /// The rule never goes beyond this size.
+    /// The rule never goes beyond this size (default 64).
     pub codebook_max_size: usize,
-    /// Lloyd: stop when the relative decrease of the mean squared distortion is below this.
+    /// Lloyd: stop when the relative decrease of the mean squared distortion is below this
+    /// (default 1e-9).
     pub lloyd_tolerance: f64,
-    /// Lloyd: at most this many iterations.
+    /// Lloyd: at most this many iterations (default 500).
     pub lloyd_max_iterations: usize,
     /// Hysteresis: keep the current symbol until another codeword is closer by more than this
-    /// fraction of the gap between the two codewords.
+    /// fraction of the gap between the two codewords (default 0.25).
     pub hysteresis: f64,
     /// Hysteresis floor: the signal must also be this many times the estimated sensor noise past
     /// the midpoint between two codewords to switch (default 4; 0 is METHOD.md's rule alone). The
     /// noise is estimated per joint from the rests that trimming removes.
     pub hysteresis_noise: f64,
-    /// Left-right band: transitions from state j to j..=j+band.
+    /// Left-right band: transitions from state j to j..=j+band (default 2).
     pub band: usize,
-    /// Baum-Welch: at most this many iterations.
+    /// Baum-Welch: at most this many iterations (default 100).
     pub hmm_max_iterations: usize,
-    /// Baum-Welch: stop when the relative change of the total log-likelihood is below this.
+    /// Baum-Welch: stop when the relative change of the total log-likelihood is below this
+    /// (default 1e-6).
     pub hmm_tolerance: f64,
-    /// Baum-Welch: floor of the emission probabilities.
+    /// Baum-Welch: floor of the emission probabilities (default 1e-4).
     pub hmm_b_floor: f64,
-    /// A state whose expected number of visits per demonstration is below this gives no knot.
+    /// A state whose expected number of visits per demonstration is below this (default 0.05)
+    /// gives no knot.
     pub min_occupancy: f64,
-    /// Knot value of a state.
+    /// Knot value of a state (default `mean`; `codeword` is the paper's literal reading).
     pub state_value: StateValue,
-    /// Key-point of an ordinary region.
+    /// Key-point of an ordinary region (default `entry`; `mean` is METHOD.md's run mean).
     pub region_value: RegionValue,
-    /// Key-point of a region around a turning point.
+    /// Key-point of a region around a turning point (default `extremum`; `mean`).
     pub turning_points: TurningPoints,
-    /// Interpolation between knots.
+    /// Interpolation between knots (default `pchip`; `clamped_spline`).
     pub interpolation: Interpolation,
 }
 
