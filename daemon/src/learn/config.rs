@@ -67,8 +67,8 @@ pub struct LearnConfig {
     /// Codebook size for every joint (default none: the RMS-fraction rule).
     pub codebook_size: Option<usize>,
     /// The rule: the smallest size whose RMS quantisation error is at most this fraction of the
-    /// joint's range (default 0.005, measured: 0.01 and 0.02 give 2x and 7x the task-space error
-    /// on the planar arm's circle; see daemon/tests/learn_accuracy.rs).
+    /// joint's range (default 0.005; measured on the planar arm's circle, task-space RMS: 0.02 ->
+    /// 0.98 mm, 0.01 -> 0.26 mm, 0.005 -> 0.13 mm; see daemon/tests/learn_accuracy.rs).
     pub codebook_rms_fraction: f64,
     /// The rule never goes beyond this size (default 64).
     pub codebook_max_size: usize,
