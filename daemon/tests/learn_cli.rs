@@ -305,3 +305,78 @@ fn generate_refuses_bad_arguments_and_files() {
     );
     assert!(!dir.path("t.csv").exists());
 }
+
+fn robot(name: &str) -> String {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/robots")
+        .join(name);
+    p.display().to_string()
+}
+
+#[test]
+fn robot_limits_checked_and_kept() {
+    let dir = TempDir::new("robot");
+    let demos = write_demos(&dir);
+    let model = s(&dir.path("m.toml"));
+    let planar2 = robot("planar2.urdf");
+    let o = exoteach(&[
+        "train", &demos[0], &demos[1], "--out", &model, "--robot", &planar2,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&model).unwrap();
+    // config/robots/planar2.urdf: shoulder [-3, 3], elbow [-2.8, 2.8].
+    assert!(
+        text.contains("lower = -3.0\nupper = 3.0") && text.contains("lower = -2.8\nupper = 2.8"),
+        "{}",
+        &text[..2000.min(text.len())]
+    );
+
+    // An elbow angle beyond 2.8 rad on line 9 of a demonstration.
+    let bad = &demos[2];
+    let mut lines: Vec<String> = std::fs::read_to_string(bad)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
+    let fields: Vec<String> = lines[8].split(',').map(str::to_string).collect();
+    lines[8] = format!("{},{},2.9", fields[0], fields[1]);
+    std::fs::write(bad, lines.join("\n") + "\n").unwrap();
+    let fresh = s(&dir.path("fresh.toml"));
+    let o = exoteach(&[
+        "train", &demos[0], bad, "--out", &fresh, "--robot", &planar2,
+    ]);
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert!(
+        err.contains(&format!(
+            "{bad}: line 9: joint `elbow` = 2.9 rad is outside the robot's limits [-2.8, 2.8]"
+        )),
+        "{err}"
+    );
+    assert!(!dir.path("fresh.toml").exists());
+
+    // A robot without the demonstrations' joints, and a file that is not a robot.
+    let o = exoteach(&[
+        "train",
+        &demos[0],
+        &demos[1],
+        "--out",
+        &fresh,
+        "--robot",
+        &robot("exo4.urdf"),
+    ]);
+    assert!(
+        stderr(&o).contains("joint `shoulder` of the demonstrations is not a joint of the robot"),
+        "{}",
+        stderr(&o)
+    );
+    let o = exoteach(&[
+        "train", &demos[0], &demos[1], "--out", &fresh, "--robot", &demos[0],
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--robot: "),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path("fresh.toml").exists());
+}

@@ -59,13 +59,19 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-/// The joint limits of a robot description.
+/// The joint position limits of a robot description (URDF), through the plant's model reader.
 fn robot_limits(path: &Path) -> Result<Vec<JointRange>, CliError> {
-    Err(format!(
-        "--robot {}: reading robot descriptions is not available yet (sim_plant::model::Model has not landed)",
-        path.display()
-    )
-    .into())
+    let model =
+        sim_plant::model::Model::from_urdf_file(path).map_err(|e| format!("--robot: {e}"))?;
+    Ok(model
+        .joints()
+        .iter()
+        .map(|j| JointRange {
+            name: j.name.clone(),
+            lower: j.limits.lower,
+            upper: j.limits.upper,
+        })
+        .collect())
 }
 
 /// Reads a text file; the error names it.
