@@ -163,3 +163,24 @@ fn method_literal_readings_are_reachable_and_worse() {
         assert!(default_rms < literal_rms && default_rms < codeword_rms);
     }
 }
+
+/// The test's forward kinematics is the robot's: config/robots/planar2.urdf through sim_plant.
+#[test]
+fn forward_kinematics_is_planar2s() {
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/robots/planar2.urdf");
+    let model = sim_plant::model::Model::from_urdf_file(&path).unwrap();
+    let mut data = sim_plant::data::Data::new(&model);
+    for k in 0..50 {
+        let q = [-2.0 + 0.08 * k as f64, 2.5 - 0.09 * k as f64];
+        let tip = sim_plant::kinematics::tip_position(&model, &mut data, &q);
+        let p = fk(q);
+        assert!(
+            (tip[0] - p[0]).abs() < 1e-12 && tip[1].abs() < 1e-12 && (tip[2] - p[1]).abs() < 1e-12,
+            "{q:?}: {tip:?} vs {p:?}"
+        );
+        // And inverse kinematics inverts it.
+        let back = fk(ik(p));
+        assert!((back[0] - p[0]).abs() < 1e-12 && (back[1] - p[1]).abs() < 1e-12);
+    }
+}
