@@ -33,10 +33,10 @@ fn skill() -> Skill {
 #[test]
 fn round_trip_is_exact() {
     let skill = skill();
-    let text = skill.to_toml_string();
+    let text = skill.to_toml_string().unwrap();
     let back = Skill::from_toml_str(&text, "s.toml").unwrap();
     assert_eq!(back, skill); // every f64 bit for bit
-    assert_eq!(back.to_toml_string(), text);
+    assert_eq!(back.to_toml_string().unwrap(), text);
     assert!(text.starts_with("format_version = 1\n"), "{}", &text[..80]);
     assert_eq!(skill.demos.len(), 3);
     assert_eq!(skill.demos[0].sha256.len(), 64);
@@ -45,7 +45,7 @@ fn round_trip_is_exact() {
 
 #[test]
 fn other_version_missing_or_unknown_field_refused() {
-    let text = skill().to_toml_string();
+    let text = skill().to_toml_string().unwrap();
     let v2 = text.replacen("format_version = 1", "format_version = 2", 1);
     let e = Skill::from_toml_str(&v2, "s.toml").unwrap_err().to_string();
     assert!(
@@ -88,7 +88,7 @@ fn other_version_missing_or_unknown_field_refused() {
 #[test]
 fn inconsistent_contents_refused() {
     // An HMM row that does not sum to 1 (edited in the text, as a corrupted file would be).
-    let mut table: toml::Table = toml::from_str(&skill().to_toml_string()).unwrap();
+    let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
     let joint = table["joint"].as_array_mut().unwrap()[1]
         .as_table_mut()
         .unwrap();
@@ -110,7 +110,7 @@ fn inconsistent_contents_refused() {
 
     let mut s = skill();
     s.joint[0].knots.swap(1, 2);
-    let e = Skill::from_toml_str(&s.to_toml_string(), "s.toml")
+    let e = Skill::from_toml_str(&s.to_toml_string().unwrap(), "s.toml")
         .unwrap_err()
         .to_string();
     assert_eq!(
@@ -120,7 +120,7 @@ fn inconsistent_contents_refused() {
 
     let mut s = skill();
     s.joints.swap(0, 1);
-    let e = Skill::from_toml_str(&s.to_toml_string(), "s.toml")
+    let e = Skill::from_toml_str(&s.to_toml_string().unwrap(), "s.toml")
         .unwrap_err()
         .to_string();
     assert!(
@@ -130,7 +130,7 @@ fn inconsistent_contents_refused() {
 
     let mut s = skill();
     s.duration = -1.0;
-    let e = Skill::from_toml_str(&s.to_toml_string(), "s.toml")
+    let e = Skill::from_toml_str(&s.to_toml_string().unwrap(), "s.toml")
         .unwrap_err()
         .to_string();
     assert_eq!(e, "s.toml: duration = -1: must be finite and > 0");

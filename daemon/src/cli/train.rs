@@ -54,7 +54,10 @@ pub fn run(args: Args) -> CliResult {
     let skill = train(&demos, &config, limits.as_deref(), &mut |p| {
         eprintln!("{p}")
     })?;
-    write_atomically(&args.out, skill.to_toml_string().as_bytes())?;
+    let text = skill
+        .to_toml_string()
+        .map_err(|e| format!("{}: cannot represent the skill: {e}", args.out.display()))?;
+    write_atomically(&args.out, text.as_bytes())?;
     eprintln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -103,10 +103,10 @@ pub struct SkillError {
 }
 
 impl Skill {
-    /// The TOML text.
-    pub fn to_toml_string(&self) -> String {
-        // Serialising plain data with finite floats cannot fail.
-        toml::to_string(self).unwrap_or_else(|e| format!("# serialisation failed: {e}\n"))
+    /// The TOML text (an error only if the skill cannot be represented, which training never
+    /// produces).
+    pub fn to_toml_string(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
     }
 
     /// Parses and checks a skill file; `source` names it in errors. The version is checked first,
