@@ -34,6 +34,10 @@ proptest! {
         prop_assert_eq!(back.q(0), demo.q(0));
         prop_assert_eq!(back.q(1), demo.q(1));
         prop_assert_eq!(back.sha256(), demo.sha256());
+        // The hash is SHA-256 of the canonical text.
+        use sha2::Digest;
+        let direct: String = sha2::Sha256::digest(demo.to_csv().as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
+        prop_assert_eq!(demo.sha256(), direct);
     }
 
     /// PCHIP never leaves the range of a segment's two knots, and is monotone on monotone data.

@@ -301,29 +301,44 @@ impl Demo {
 
     /// The CSV text (shortest round-trip formatting: parsing it gives back the same numbers).
     pub fn to_csv(&self) -> String {
-        let mut out = String::with_capacity(self.t.len() * 12 * (self.joints.len() + 1));
-        out.push('t');
-        for name in &self.joints {
-            out.push(',');
-            out.push_str(name);
-        }
-        out.push('\n');
-        for l in 0..self.t.len() {
-            out.push_str(&self.t[l].to_string());
-            for column in &self.q {
-                out.push(',');
-                out.push_str(&column[l].to_string());
-            }
-            out.push('\n');
-        }
+        let mut out = String::with_capacity(self.t.len() * 20 * (self.joints.len() + 1));
+        self.write_csv(|chunk| out.push_str(chunk));
         out
     }
 
     /// SHA-256 (lowercase hex) of [`Demo::to_csv`]: the same data gives the same hash however the
-    /// file was formatted.
+    /// file was formatted. Streams the text into the hash, line by line.
     pub fn sha256(&self) -> String {
-        let digest = Sha256::digest(self.to_csv().as_bytes());
-        digest.iter().map(|b| format!("{b:02x}")).collect()
+        let mut hasher = Sha256::new();
+        self.write_csv(|chunk| hasher.update(chunk.as_bytes()));
+        hasher
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
+    /// Hands the CSV text to `sink` a line at a time.
+    fn write_csv(&self, mut sink: impl FnMut(&str)) {
+        use std::fmt::Write;
+        let mut line = String::with_capacity(24 * (self.joints.len() + 1));
+        line.push('t');
+        for name in &self.joints {
+            line.push(',');
+            line.push_str(name);
+        }
+        line.push('\n');
+        sink(&line);
+        for l in 0..self.t.len() {
+            line.clear();
+            // Writing to a String cannot fail.
+            let _ = write!(line, "{}", self.t[l]);
+            for column in &self.q {
+                let _ = write!(line, ",{}", column[l]);
+            }
+            line.push('\n');
+            sink(&line);
+        }
     }
 
     /// Where the demonstration came from (a path, or a name given to [`Demo::new`]).
