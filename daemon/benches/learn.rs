@@ -66,16 +66,31 @@ fn benches(c: &mut Criterion) {
     let (mut q, mut dq, mut ddq) = ([0.0; JOINTS], [0.0; JOINTS], [0.0; JOINTS]);
     let step = traj.duration() / 997.0;
     let mut t = 0.0;
-    c.bench_function("evaluate q*(t), 4 joints, one sample", |b| {
-        b.iter(|| {
-            t += step;
-            if t > traj.duration() {
-                t -= traj.duration();
-            }
-            traj.evaluate(black_box(t), &mut q, &mut dq, &mut ddq);
-            black_box((&q, &dq, &ddq));
-        })
-    });
+    c.bench_function(
+        "evaluate q*(t), 4 joints, one sample, increasing times",
+        |b| {
+            b.iter(|| {
+                t += step;
+                if t > traj.duration() {
+                    t -= traj.duration();
+                }
+                traj.evaluate(black_box(t), &mut q, &mut dq, &mut ddq);
+                black_box((&q, &dq, &ddq));
+            })
+        },
+    );
+    // Scattered times (golden-ratio steps): every call misses the hint and binary-searches.
+    let mut x = 0.0;
+    c.bench_function(
+        "evaluate q*(t), 4 joints, one sample, scattered times",
+        |b| {
+            b.iter(|| {
+                x = (x + 0.618_033_988_749_895) % 1.0;
+                traj.evaluate(black_box(x * traj.duration()), &mut q, &mut dq, &mut ddq);
+                black_box((&q, &dq, &ddq));
+            })
+        },
+    );
     let knots: usize = skill.joint.iter().map(|j| j.knots.len()).sum();
     eprintln!(
         "skill: {knots} knots over 4 joints, {} merged segments",

@@ -3,6 +3,8 @@
 //! and clamped to the joint limits. Evaluation is a binary search over the merged breakpoints and a
 //! polynomial per joint: O(log K), no allocation.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use super::config::Interpolation;
 use super::interp::{Segment, hermite, shift, slopes};
 use super::skill::Skill;
@@ -27,7 +29,7 @@ pub enum TrajectoryError {
 }
 
 /// q*(t), dq*/dt and d2q*/dt2 of every joint.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub struct Trajectory {
     duration: f64,
     n: usize,
@@ -37,6 +39,36 @@ pub struct Trajectory {
     coef: Vec<Segment>,
     lower: Vec<f64>,
     upper: Vec<f64>,
+    /// The segment of the last evaluation: a control loop asks for increasing times, so the next
+    /// one is almost always this segment or the next (O(1)); otherwise a binary search. Relaxed
+    /// atomic: a hint only, shared without a lock.
+    hint: AtomicUsize,
+}
+
+impl Clone for Trajectory {
+    fn clone(&self) -> Self {
+        Trajectory {
+            duration: self.duration,
+            n: self.n,
+            breaks: self.breaks.clone(),
+            coef: self.coef.clone(),
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            hint: AtomicUsize::new(self.hint.load(Ordering::Relaxed)),
+        }
+    }
+}
+
+impl PartialEq for Trajectory {
+    /// The same curve (the evaluation hint does not count).
+    fn eq(&self, other: &Self) -> bool {
+        self.duration == other.duration
+            && self.n == other.n
+            && self.breaks == other.breaks
+            && self.coef == other.coef
+            && self.lower == other.lower
+            && self.upper == other.upper
+    }
 }
 
 impl Trajectory {
@@ -102,6 +134,7 @@ impl Trajectory {
             coef,
             lower,
             upper,
+            hint: AtomicUsize::new(0),
         })
     }
 
@@ -133,17 +166,34 @@ impl Trajectory {
         self.breaks.len() - 1
     }
 
+    /// The merged segment that holds normalised time `u` in [0, 1].
+    fn segment(&self, u: f64) -> usize {
+        let last = self.breaks.len() - 1;
+        let inside =
+            |s: usize| s < last && self.breaks[s] <= u && (u < self.breaks[s + 1] || s + 1 == last);
+        let hint = self.hint.load(Ordering::Relaxed);
+        let s = if inside(hint) {
+            hint
+        } else if inside(hint + 1) {
+            hint + 1
+        } else {
+            self.breaks[1..last].partition_point(|&b| b <= u)
+        };
+        self.hint.store(s, Ordering::Relaxed);
+        s
+    }
+
     /// Writes q*(t), dq*/dt, d2q*/dt2 of every joint (as many as the shortest slice holds).
     /// `t` is clamped to [0, duration]; a non-finite `t` reads as 0. Where a limit clamps the angle,
-    /// velocity and acceleration are 0. Allocation-free, O(log K).
+    /// velocity and acceleration are 0. Allocation-free; O(1) for increasing times, O(log K)
+    /// otherwise.
     pub fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
         let u = if t.is_finite() {
             (t / self.duration).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let last = self.breaks.len() - 1;
-        let s = self.breaks[1..last].partition_point(|&b| b <= u);
+        let s = self.segment(u);
         let d = u - self.breaks[s];
         let inv = 1.0 / self.duration;
         let row = &self.coef[s * self.n..(s + 1) * self.n];
@@ -197,6 +247,33 @@ mod tests {
         assert_eq!((q, dq), ([0.0, 1.0], [0.0, 0.0]));
         both.evaluate(9.0, &mut q, &mut dq, &mut ddq);
         assert_eq!((q, dq), ([0.5, 0.0], [0.0, 0.0]));
+    }
+
+    #[test]
+    fn hint_never_changes_the_result() {
+        let k = vec![
+            [0.0, 0.0],
+            [0.1, 1.0],
+            [0.2, 0.5],
+            [0.5, 2.0],
+            [0.9, -1.0],
+            [1.0, 0.0],
+        ];
+        let a = Trajectory::from_knots(std::slice::from_ref(&k), Interpolation::Pchip, 3.0, &[])
+            .unwrap();
+        let (mut q, mut dq, mut ddq) = ([0.0], [0.0], [0.0]);
+        let (mut q2, mut dq2, mut ddq2) = ([0.0], [0.0], [0.0]);
+        // Forward, backward, jumps and exact breakpoints, each against a fresh trajectory.
+        let times = [
+            0.0, 0.3, 0.31, 0.6, 1.5, 2.7, 3.0, 0.0, 2.9, 0.3, 1.5, 1.5, -1.0, 4.0, 0.6,
+        ];
+        for &t in &times {
+            a.evaluate(t, &mut q, &mut dq, &mut ddq);
+            let fresh = a.clone();
+            fresh.hint.store(0, Ordering::Relaxed);
+            fresh.evaluate(t, &mut q2, &mut dq2, &mut ddq2);
+            assert_eq!((q, dq, ddq), (q2, dq2, ddq2), "t = {t}");
+        }
     }
 
     #[test]
