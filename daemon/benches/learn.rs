@@ -2,6 +2,10 @@
 //! (target: under 100 ms), and evaluating q*(t) (target: under 100 ns a sample).
 //!
 //! `cargo bench -p exoteach --bench learn`
+//!
+//! Medians measured on the shared 2-vCPU VM (load average about 2.7, other streams running):
+//! training 34.4 ms; evaluation 23.8 ns (increasing times, the control loop's case) and 82.4 ns
+//! (scattered times, a binary search over 328 merged segments each call).
 
 use std::hint::black_box;
 
