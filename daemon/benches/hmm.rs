@@ -13,51 +13,36 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use exoteach::learn::hmm::{FitOptions, FitWorkspace, Hmm, fit_with, score};
+use sim_plant::rng::SplitMix64;
 
 const N_STATES: usize = 20;
 const N_SYMBOLS: usize = 32;
 const LENGTHS: [usize; 5] = [3000, 3200, 3400, 3600, 3800];
 
-/// splitmix64: a small, well-known, seeded generator (no dependency, same stream everywhere).
-struct SplitMix(u64);
+/// `rows` random stochastic rows of `cols` entries, none below about 0.05 / cols.
+fn stochastic_rows(rng: &mut SplitMix64, rows: usize, cols: usize) -> Vec<Vec<f64>> {
+    (0..rows)
+        .map(|_| {
+            let row: Vec<f64> = (0..cols).map(|_| 0.05 + rng.next_f64()).collect();
+            let sum: f64 = row.iter().sum();
+            row.into_iter().map(|x| x / sum).collect()
+        })
+        .collect()
+}
 
-impl SplitMix {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn stochastic_rows(&mut self, rows: usize, cols: usize) -> Vec<Vec<f64>> {
-        (0..rows)
-            .map(|_| {
-                let row: Vec<f64> = (0..cols).map(|_| 0.05 + self.next_f64()).collect();
-                let sum: f64 = row.iter().sum();
-                row.into_iter().map(|x| x / sum).collect()
-            })
-            .collect()
-    }
-
-    fn sample(&mut self, p: impl Iterator<Item = f64>) -> usize {
-        let u = self.next_f64();
-        let mut acc = 0.0;
-        let mut last = 0;
-        for (k, pk) in p.enumerate() {
-            acc += pk;
-            last = k;
-            if u < acc {
-                return k;
-            }
+/// An index drawn from the distribution `p`.
+fn sample(rng: &mut SplitMix64, p: impl Iterator<Item = f64>) -> usize {
+    let u = rng.next_f64();
+    let mut acc = 0.0;
+    let mut last = 0;
+    for (k, pk) in p.enumerate() {
+        acc += pk;
+        last = k;
+        if u < acc {
+            return k;
         }
-        last
     }
+    last
 }
 
 struct Case {
@@ -68,30 +53,30 @@ struct Case {
 
 /// The sequences are sampled from a random "true" ergodic model; the initial models differ.
 fn cases() -> Vec<Case> {
-    let mut rng = SplitMix(2016);
+    let mut rng = SplitMix64::new(2016);
     let truth = Hmm::new(
-        rng.stochastic_rows(1, N_STATES).remove(0),
-        rng.stochastic_rows(N_STATES, N_STATES),
-        rng.stochastic_rows(N_STATES, N_SYMBOLS),
+        stochastic_rows(&mut rng, 1, N_STATES).remove(0),
+        stochastic_rows(&mut rng, N_STATES, N_STATES),
+        stochastic_rows(&mut rng, N_STATES, N_SYMBOLS),
     )
     .expect("valid by construction");
     let sequences: Vec<Vec<usize>> = LENGTHS
         .iter()
         .map(|&len| {
-            let mut state = rng.sample(truth.pi().iter().copied());
+            let mut state = sample(&mut rng, truth.pi().iter().copied());
             (0..len)
                 .map(|_| {
-                    let symbol = rng.sample(truth.b_row(state).iter().copied());
-                    state = rng.sample(truth.a_row(state).iter().copied());
+                    let symbol = sample(&mut rng, truth.b_row(state).iter().copied());
+                    state = sample(&mut rng, truth.a_row(state).iter().copied());
                     symbol
                 })
                 .collect()
         })
         .collect();
     let ergodic = Hmm::new(
-        rng.stochastic_rows(1, N_STATES).remove(0),
-        rng.stochastic_rows(N_STATES, N_STATES),
-        rng.stochastic_rows(N_STATES, N_SYMBOLS),
+        stochastic_rows(&mut rng, 1, N_STATES).remove(0),
+        stochastic_rows(&mut rng, N_STATES, N_STATES),
+        stochastic_rows(&mut rng, N_STATES, N_SYMBOLS),
     )
     .expect("valid by construction");
     // hmmlearn has no end state: drop it, so both compute the same thing.

@@ -18,6 +18,7 @@ pub mod limits;
 pub mod model;
 pub mod process;
 pub mod rnea;
+pub mod rng;
 pub mod simulator;
 pub mod spatial;
 pub mod urdf;

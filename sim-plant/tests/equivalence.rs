@@ -245,7 +245,7 @@ fn assert_same_dynamics(a: &Model, b: &Model, what: &str) {
     let n = a.nv();
     assert_eq!(n, b.nv());
     let (mut da, mut db) = (Data::new(a), Data::new(b));
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     for _ in 0..25 {
         let (q, dq, ddq) = (
             rng.vector(n, -2.0, 2.0),

@@ -46,7 +46,7 @@ fn general_robot_is_read_as_described() {
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite_and_matches_rnea_columns() {
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     for name in ROBOTS {
         let model = robot(name);
         let n = model.nv();
@@ -80,7 +80,7 @@ fn mass_matrix_is_symmetric_positive_definite_and_matches_rnea_columns() {
 
 #[test]
 fn inverse_dynamics_inverts_forward_dynamics() {
-    let mut rng = Rng(2);
+    let mut rng = Rng::new(2);
     for name in ROBOTS {
         let model = robot(name);
         let n = model.nv();
@@ -114,7 +114,7 @@ fn inverse_dynamics_inverts_forward_dynamics() {
 
 #[test]
 fn kinetic_energy_is_half_dq_m_dq() {
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     for name in ROBOTS {
         let model = robot(name);
         let n = model.nv();
@@ -135,7 +135,7 @@ fn kinetic_energy_is_half_dq_m_dq() {
 
 #[test]
 fn gravity_is_the_gradient_of_the_potential() {
-    let mut rng = Rng(4);
+    let mut rng = Rng::new(4);
     let h = 1e-6;
     for name in ROBOTS {
         let model = robot(name);
@@ -163,7 +163,7 @@ fn gravity_is_the_gradient_of_the_potential() {
 
 #[test]
 fn power_balance_de_dt_equals_dq_tau() {
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let h = 1e-6;
     for name in ROBOTS {
         let model = robot(name);

@@ -1,31 +1,7 @@
 //! What the plant's sensors report: the simulated state plus seeded Gaussian noise, positions
 //! quantised like an encoder's. The simulated state itself is never changed.
 
-/// SplitMix64 (Steele, Lea, Flood 2014): a small, fast, seedable generator; the same seed gives
-/// the same sequence on every machine.
-#[derive(Debug, Clone)]
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in (0, 1]: never 0, so that its logarithm is finite.
-    fn unit(&mut self) -> f64 {
-        ((self.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// A standard normal sample (Box-Muller, one of the pair).
-    fn normal(&mut self) -> f64 {
-        let (u1, u2) = (self.unit(), self.unit());
-        (-2.0 * u1.ln()).sqrt() * (core::f64::consts::TAU * u2).cos()
-    }
-}
+use crate::rng::SplitMix64;
 
 /// The sensor model: per-joint noise and encoder resolution.
 #[derive(Debug, Clone)]
@@ -45,7 +21,7 @@ impl Sensor {
         resolution: Vec<f64>,
     ) -> Self {
         Sensor {
-            rng: SplitMix64(seed),
+            rng: SplitMix64::new(seed),
             position_std,
             velocity_std,
             resolution,
@@ -76,14 +52,6 @@ impl Sensor {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix_matches_the_reference_sequence() {
-        // First outputs for seed 1234567 from the reference C implementation (Vigna's splitmix64.c).
-        let mut r = SplitMix64(1234567);
-        assert_eq!(r.next_u64(), 6457827717110365317);
-        assert_eq!(r.next_u64(), 3203168211198807973);
-    }
 
     #[test]
     fn noise_has_the_configured_moments_and_is_reproducible() {

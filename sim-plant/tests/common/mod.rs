@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use sim_plant::model::Model;
+use sim_plant::rng::SplitMix64;
 
 /// The path of a file in tests/data.
 pub fn data_path(name: &str) -> PathBuf {
@@ -28,23 +29,18 @@ pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// A deterministic pseudo-random generator (SplitMix64) for test inputs.
-pub struct Rng(pub u64);
+/// A deterministic pseudo-random generator for test inputs (the crate's SplitMix64).
+pub struct Rng(SplitMix64);
 
 impl Rng {
-    /// A uniform number in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    /// A generator started from `seed`.
+    pub fn new(seed: u64) -> Self {
+        Rng(SplitMix64::new(seed))
     }
 
     /// A vector of n uniform numbers in [lo, hi).
     pub fn vector(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
-        (0..n).map(|_| self.uniform(lo, hi)).collect()
+        (0..n).map(|_| self.0.uniform(lo, hi)).collect()
     }
 }
 
