@@ -2,17 +2,14 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{data_path, golden_torque};
+use common::{TempDir, data_path, golden_torque};
 use serde_json::Value;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("exoteach-sim-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("exoteach-sim-{name}"))
 }
 
 fn simulate(args: &[&str]) -> Output {
@@ -95,7 +92,6 @@ fn golden_simulation_through_the_cli() {
                 worst < 1e-7,
                 "{urdf}: worst position error {worst:e} rad through the CLI"
             );
-            let _ = std::fs::remove_dir_all(&dir);
         }
     }
 }
@@ -118,7 +114,6 @@ fn run_with_tau(name: &str, tau: &str, extra: &[&str]) -> (bool, String, bool) {
     args.extend_from_slice(extra);
     let o = simulate(&args);
     let exists = out.exists();
-    let _ = std::fs::remove_dir_all(&dir);
     (
         o.status.success(),
         String::from_utf8_lossy(&o.stderr).into_owned(),
@@ -258,7 +253,6 @@ fn torque_rows_are_held_and_q0_and_duration_apply() {
     }
     assert_eq!(&rows[50][1..3], &state.q[..]);
     assert_eq!(&rows[50][3..5], &state.dq[..]);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -286,5 +280,4 @@ fn bad_urdf_is_reported_by_the_cli() {
         "{stderr}"
     );
     assert!(!out.exists());
-    let _ = std::fs::remove_dir_all(&dir);
 }

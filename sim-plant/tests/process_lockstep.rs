@@ -3,61 +3,35 @@
 //! stale commands sent in between are dropped and counted. Each test uses its own instance and
 //! root path and leaves nothing behind.
 
-use std::io::Read;
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{self, Ipc, IpcSettings, StateSubscriber};
+use common::process::{DaemonSide, PLANT, Plant, Scratch};
+use shared_types::ipc::{Ipc, StateSubscriber};
 use shared_types::plant::joint_array;
 use shared_types::time::monotonic_ns;
 use shared_types::{InteractionTorque, JointCommand, JointState};
 
-const PLANT: &str = env!("CARGO_BIN_EXE_exoteach-plant");
 const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
 const DT: f64 = 0.001;
 const STEPS: u64 = 1000;
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
+    common::data_path(name)
 }
 
-/// A test's instance, root path and scratch folder; removes everything when dropped.
-struct Scratch {
-    settings: IpcSettings,
-    dir: PathBuf,
-}
-
-impl Scratch {
-    fn new(test: &str) -> Scratch {
-        let instance = format!("plant_{test}_{}", std::process::id());
-        let dir = std::env::temp_dir().join(format!("exoteach-test-{instance}"));
-        std::fs::create_dir_all(&dir).unwrap();
-        let settings = IpcSettings::new(&instance, dir.join("iceoryx2")).unwrap();
-        Scratch { settings, dir }
-    }
-
-    fn config(&self, extra: &str) -> PathBuf {
-        let path = self.dir.join("plant.toml");
-        let text = format!(
-            "instance = {:?}\nurdf = {:?}\ndt = {DT}\nintegrator = \"rk4\"\nfriction = \"full\"\n\
-             command_timeout = 0.05\nq0 = {Q0:?}\n{extra}\n[ipc]\nroot_path = {:?}\n",
-            self.settings.instance(),
-            data("exo4.urdf").display().to_string(),
-            self.settings.root_path().display().to_string(),
-        );
-        std::fs::write(&path, text).unwrap();
-        path
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = ipc::remove_instance_files(&self.settings);
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
+/// The lockstep test configuration of exo4 plus the top-level keys `extra`.
+fn config(scratch: &Scratch, extra: &str) -> PathBuf {
+    scratch.write_config(
+        &data("exo4.urdf"),
+        &format!(
+            "dt = {DT}\nintegrator = \"rk4\"\nfriction = \"full\"\ncommand_timeout = 0.05\n\
+             q0 = {Q0:?}\n{extra}"
+        ),
+    )
 }
 
 /// The command torque of step k: a row every 0.1 s, rows at mid-step times (see `tau_csv`).
@@ -91,34 +65,12 @@ fn tau_csv(path: &Path) {
     std::fs::write(path, text).unwrap();
 }
 
-/// The plant child process; killed and reaped if a test fails before stopping it, so that no
-/// plant outlives its test.
-struct Plant(Child);
-
-impl Drop for Plant {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
-    }
-}
-
 fn spawn_plant(config: &Path) -> Plant {
-    Plant(
-        Command::new(PLANT)
-            .args(["run", "--config"])
-            .arg(config)
-            .args(["--clock", "lockstep"])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    )
+    Plant::spawn(config, Some("lockstep"))
 }
 
 /// Waits for the state with seq `k` (earlier ones, e.g. a republished history, are skipped).
 fn state(sub: &StateSubscriber, k: u64, plant: &mut Plant) -> JointState {
-    let plant = &mut plant.0;
     let start = Instant::now();
     let mut spins = 0u32;
     loop {
@@ -131,14 +83,8 @@ fn state(sub: &StateSubscriber, k: u64, plant: &mut Plant) -> JointState {
                 }
             }
             None => {
-                if let Some(status) = plant.try_wait().unwrap() {
-                    let mut err = String::new();
-                    plant
-                        .stderr
-                        .take()
-                        .unwrap()
-                        .read_to_string(&mut err)
-                        .unwrap();
+                if let Some(status) = plant.0.try_wait().unwrap() {
+                    let err = plant.stderr();
                     panic!("the plant exited ({status}) before state {k}: {err}");
                 }
                 assert!(start.elapsed() < Duration::from_secs(20), "no state {k}");
@@ -164,27 +110,8 @@ fn command(state_seq: u64, tau: &[f64]) -> JointCommand {
 }
 
 /// Stops the plant with SIGTERM and returns its report line.
-fn stop(mut plant: Plant) -> String {
-    let plant = &mut plant.0;
-    // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
-    assert_eq!(
-        unsafe { libc::kill(plant.id() as libc::pid_t, libc::SIGTERM) },
-        0
-    );
-    let status = plant.wait().unwrap();
-    let mut err = String::new();
-    plant
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    assert!(
-        status.success(),
-        "the plant must exit 0 on SIGTERM: {status}: {err}"
-    );
-    eprintln!("{err}");
-    err
+fn stop(plant: Plant) -> String {
+    plant.stop(libc::SIGTERM)
 }
 
 fn report_value(report: &str, key: &str) -> u64 {
@@ -209,19 +136,15 @@ fn states_csv(path: &Path) -> Vec<Vec<f64>> {
 #[test]
 fn lockstep_plant_reproduces_offline_simulate_bit_for_bit() {
     let scratch = Scratch::new("simulate");
-    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
-    let state_service = ipc.create_plant_state().unwrap();
-    let command_service = ipc.create_plant_command().unwrap();
-    let _interaction = ipc.create_plant_interaction().unwrap();
-    let states = state_service.subscriber().unwrap();
-    let commands = command_service.publisher().unwrap();
-    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+    let daemon = DaemonSide::new(&scratch.settings);
+    let (states, commands) = (&daemon.states, &daemon.commands);
+    let mut plant = spawn_plant(&config(&scratch, "connect_timeout = 5.0\n"));
 
     let mut seen = Vec::new();
     let mut previous = [0.0; 4];
     let (mut invalid, mut stale) = (0, 0);
     for k in 0..=STEPS {
-        let s = state(&states, k, &mut plant);
+        let s = state(states, k, &mut plant);
         assert_eq!(s.count, 4);
         assert_eq!(s.sim_time_ns, k * 1_000_000);
         assert_eq!(
@@ -308,18 +231,8 @@ fn lockstep_plant_reproduces_offline_simulate_bit_for_bit() {
         }
     }
 
-    drop((
-        states,
-        commands,
-        state_service,
-        command_service,
-        _interaction,
-        ipc,
-    ));
-    let left: Vec<_> = ipc::instance_files(&scratch.settings)
-        .into_iter()
-        .filter(|p| !p.to_string_lossy().ends_with(".global_mgmt"))
-        .collect();
+    drop(daemon);
+    let left = scratch.leftover_files();
     assert!(
         left.is_empty(),
         "the plant and the test must leave only iceoryx2's node counter: {left:?}"
@@ -332,21 +245,17 @@ fn lockstep_interaction_torque_adds_to_the_command() {
     use sim_plant::simulator::{SimOptions, Simulator, State};
 
     let scratch = Scratch::new("interaction");
-    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
-    let state_service = ipc.create_plant_state().unwrap();
-    let command_service = ipc.create_plant_command().unwrap();
-    let interaction_service = ipc.create_plant_interaction().unwrap();
-    let states = state_service.subscriber().unwrap();
-    let commands = command_service.publisher().unwrap();
-    let human = interaction_service.publisher().unwrap();
-    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+    let daemon = DaemonSide::new(&scratch.settings);
+    let (states, commands) = (&daemon.states, &daemon.commands);
+    let human = daemon.interaction.publisher().unwrap();
+    let mut plant = spawn_plant(&config(&scratch, "connect_timeout = 5.0\n"));
 
     let steps = 200u64;
     let cmd = [1.0, 2.0, -0.5, 0.5];
     let push = [0.5, -1.0, 0.25, 0.0];
     let mut seen = Vec::new();
     for k in 0..=steps {
-        seen.push(state(&states, k, &mut plant));
+        seen.push(state(states, k, &mut plant));
         if k == steps {
             break;
         }
@@ -386,7 +295,7 @@ fn lockstep_interaction_torque_adds_to_the_command() {
 #[test]
 fn plant_without_daemon_gives_up_naming_the_service() {
     let scratch = Scratch::new("nodaemon");
-    let config = scratch.config("connect_timeout = 0.2\n");
+    let config = config(&scratch, "connect_timeout = 0.2\n");
     let out = Command::new(PLANT)
         .args(["run", "--config"])
         .arg(&config)
@@ -408,7 +317,7 @@ fn a_daemon_that_subscribes_late_still_gets_the_waiting_state() {
     let command_service = ipc.create_plant_command().unwrap();
     let _interaction = ipc.create_plant_interaction().unwrap();
     let commands = command_service.publisher().unwrap();
-    let mut plant = spawn_plant(&scratch.config("connect_timeout = 5.0\n"));
+    let mut plant = spawn_plant(&config(&scratch, "connect_timeout = 5.0\n"));
     // The plant publishes state 0 to nobody and waits; a subscriber that appears afterwards gets
     // it from the history once the plant refreshes its connections (every 10 ms while waiting).
     std::thread::sleep(Duration::from_millis(300));
@@ -424,14 +333,10 @@ fn a_daemon_that_subscribes_late_still_gets_the_waiting_state() {
 #[test]
 fn a_second_plant_on_the_same_instance_is_refused_clearly() {
     let scratch = Scratch::new("second");
-    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
-    let state_service = ipc.create_plant_state().unwrap();
-    let _command = ipc.create_plant_command().unwrap();
-    let _interaction = ipc.create_plant_interaction().unwrap();
-    let states = state_service.subscriber().unwrap();
-    let config = scratch.config("connect_timeout = 5.0\n");
+    let daemon = DaemonSide::new(&scratch.settings);
+    let config = config(&scratch, "connect_timeout = 5.0\n");
     let mut first = spawn_plant(&config);
-    state(&states, 0, &mut first);
+    state(&daemon.states, 0, &mut first);
     let second = Command::new(PLANT)
         .args(["run", "--config"])
         .arg(&config)
@@ -451,16 +356,15 @@ fn a_second_plant_on_the_same_instance_is_refused_clearly() {
 /// every state.
 fn drive(test: &str, extra: &str, steps: u64, tau: &[f64]) -> Vec<JointState> {
     let scratch = Scratch::new(test);
-    let ipc = Ipc::new(&scratch.settings, "test-daemon").unwrap();
-    let state_service = ipc.create_plant_state().unwrap();
-    let command_service = ipc.create_plant_command().unwrap();
-    let _interaction = ipc.create_plant_interaction().unwrap();
-    let states = state_service.subscriber().unwrap();
-    let commands = command_service.publisher().unwrap();
-    let mut plant = spawn_plant(&scratch.config(&format!("connect_timeout = 5.0\n{extra}")));
+    let daemon = DaemonSide::new(&scratch.settings);
+    let (states, commands) = (&daemon.states, &daemon.commands);
+    let mut plant = spawn_plant(&config(
+        &scratch,
+        &format!("connect_timeout = 5.0\n{extra}"),
+    ));
     let mut seen = Vec::new();
     for k in 0..=steps {
-        seen.push(state(&states, k, &mut plant));
+        seen.push(state(states, k, &mut plant));
         if k < steps {
             commands.send(&command(k, tau)).unwrap();
         }
@@ -527,7 +431,7 @@ fn noisy_quantised_sensors_are_reproducible_and_leave_the_dynamics_exact() {
 #[test]
 fn sigterm_while_waiting_for_the_daemon_exits_cleanly() {
     let scratch = Scratch::new("early_term");
-    let plant = spawn_plant(&scratch.config("connect_timeout = 30.0\n"));
+    let plant = spawn_plant(&config(&scratch, "connect_timeout = 30.0\n"));
     std::thread::sleep(Duration::from_millis(200));
     let start = Instant::now();
     stop(plant);

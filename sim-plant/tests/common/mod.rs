@@ -1,10 +1,42 @@
 //! Shared helpers of the sim-plant tests.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+pub mod process;
+
+use std::path::{Path, PathBuf};
 
 use sim_plant::model::Model;
 use sim_plant::rng::SplitMix64;
+
+/// A fresh scratch folder `<tmp>/<prefix>-<pid>`, removed with its content when dropped (also
+/// when the test fails).
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// Creates the folder, first removing what an earlier run of the same process id left.
+    pub fn new(prefix: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("{prefix}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+
+    /// The folder.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// A path inside the folder.
+    pub fn join(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
 
 /// The path of a file in tests/data.
 pub fn data_path(name: &str) -> PathBuf {
