@@ -281,3 +281,39 @@ fn unreadable_input_and_unwritable_output_fail_cleanly() {
     );
     assert_eq!(dir.entries(), ["init.json", "seqs.json"]);
 }
+
+#[test]
+fn fit_writes_a_bare_file_name_into_the_current_folder() {
+    // `--out fit.json` has an empty parent: the folder to fsync after the rename is ".".
+    let dir = TempDir::new("bare");
+    let (init, seqs, ..) = golden_case();
+    dir.write("init.json", &init);
+    dir.write("seqs.json", &seqs);
+    let output = Command::new(EXE)
+        .current_dir(&dir.0)
+        .args([
+            "hmm",
+            "fit",
+            "--model",
+            "init.json",
+            "--sequences",
+            "seqs.json",
+            "--iterations",
+            "1",
+            "--out",
+            "fit.json",
+        ])
+        .output()
+        .expect("the binary runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let fitted: Hmm = serde_json::from_str(
+        &std::fs::read_to_string(dir.0.join("fit.json")).expect("fit.json written"),
+    )
+    .expect("fit.json is a valid model");
+    assert_eq!(fitted.n_states(), golden_case().3.n_states());
+    assert_eq!(dir.entries(), ["fit.json", "init.json", "seqs.json"]);
+}

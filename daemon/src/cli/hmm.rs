@@ -1,11 +1,11 @@
 //! `exoteach hmm fit|score`: the plain textbook discrete HMM, for comparison with other implementations.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::CliResult;
 use crate::learn::hmm::{self, FitError, FitOptions, Hmm};
+use crate::runtime::storage;
 
 /// Arguments of `exoteach hmm`.
 #[derive(Debug, clap::Subcommand)]
@@ -142,38 +142,10 @@ fn run_fit(model_path: &Path, sequences_path: &Path, iterations: usize, out: &Pa
     let total = score_all(&model, &sequences, out, sequences_path, false)?;
     let mut json = serde_json::to_string_pretty(&model)?;
     json.push('\n');
-    write_atomically(out, json.as_bytes())?;
+    // Temporary file, fsync, rename, fsync of the folder: readers see the old file or the new
+    // one, never a part; on failure nothing changes.
+    storage::write_atomic(out, json.as_bytes())
+        .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
     println!("log_likelihood {total}");
     Ok(())
-}
-
-/// Writes `bytes` to `path` through a temporary file in the same folder, fsynced and renamed
-/// over `path`: readers see the old file or the new one, never a part; on failure nothing changes.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let mut temp_name = std::ffi::OsString::from(".");
-    temp_name.push(name);
-    temp_name.push(format!(".tmp.{}", std::process::id()));
-    let temp = dir.join(temp_name);
-    let result = (|| -> std::io::Result<()> {
-        let mut file = fs::File::create(&temp)?;
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        fs::rename(&temp, path)?;
-        // Make the rename durable; some filesystems do not support syncing a folder.
-        if let Ok(d) = fs::File::open(&dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
-    })();
-    result.map_err(|e| {
-        let _ = fs::remove_file(&temp);
-        format!("{}: cannot write: {e}", path.display())
-    })
 }

@@ -203,8 +203,10 @@ fn sync_dir(dir: &Path) -> Result<(), StorageError> {
         .map_err(io_err(dir, "fsync the folder"))
 }
 
+/// fsync of the folder holding `path` (`.` for a bare file name, whose parent is empty).
 fn sync_parent(path: &Path) -> Result<(), StorageError> {
     match path.parent() {
+        Some(dir) if dir.as_os_str().is_empty() => sync_dir(Path::new(".")),
         Some(dir) => sync_dir(dir),
         None => Ok(()),
     }
