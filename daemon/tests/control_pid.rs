@@ -98,43 +98,30 @@ fn pd_under_a_constant_load_settles_at_the_closed_form_offset_and_pid_removes_it
     let (inertia, load, kp, kd, target) = (0.5, -5.0, 200.0, 20.0, 0.4);
     let h = 1e-3;
     let pd = PidConfig::pd(&[kp], &[kd]);
-    // PD: equilibrium where kp (q* - q) + load = 0.
-    let mut pid = Pid::new(Gains::new(&pd, &[50.0]).unwrap());
-    let mut plant = Inertia {
-        inertia,
-        load,
-        q: 0.0,
-        dq: 0.0,
+    // The final position after `seconds` from rest at 0, and the controller.
+    let settle = |config: &PidConfig, model_torque: f64, seconds: f64| {
+        let mut pid = Pid::new(Gains::new(config, &[50.0]).unwrap());
+        let mut plant = Inertia {
+            inertia,
+            load,
+            q: 0.0,
+            dq: 0.0,
+        };
+        let q = *run(&mut pid, &mut plant, target, model_torque, h, seconds)
+            .last()
+            .unwrap();
+        (q, pid)
     };
-    let q = *run(&mut pid, &mut plant, target, 0.0, h, 5.0)
-        .last()
-        .unwrap();
+    // PD: equilibrium where kp (q* - q) + load = 0.
+    let (q, _) = settle(&pd, 0.0, 5.0);
     assert!((q - (target + load / kp)).abs() < 1e-9, "PD settles at {q}");
     // PD with a perfect model torque (gravity compensation) reaches the target.
-    let mut pid = Pid::new(Gains::new(&pd, &[50.0]).unwrap());
-    let mut plant = Inertia {
-        inertia,
-        load,
-        q: 0.0,
-        dq: 0.0,
-    };
-    let q = *run(&mut pid, &mut plant, target, -load, h, 5.0)
-        .last()
-        .unwrap();
+    let (q, _) = settle(&pd, -load, 5.0);
     assert!((q - target).abs() < 1e-9, "compensated PD settles at {q}");
     // PID without a model: the integral takes the load.
     let mut pid_config = pd.clone();
     pid_config.ki = vec![1000.0];
-    let mut pid = Pid::new(Gains::new(&pid_config, &[50.0]).unwrap());
-    let mut plant = Inertia {
-        inertia,
-        load,
-        q: 0.0,
-        dq: 0.0,
-    };
-    let q = *run(&mut pid, &mut plant, target, 0.0, h, 10.0)
-        .last()
-        .unwrap();
+    let (q, pid) = settle(&pid_config, 0.0, 10.0);
     assert!((q - target).abs() < 1e-6, "PID settles at {q}");
     assert!((1000.0 * pid.integral()[0] + load).abs() < 1e-3);
 }
