@@ -109,3 +109,20 @@ fn mode_codes_round_trip() {
     assert_eq!(Mode::Fault.to_string(), "fault");
     assert_eq!(Event::TeachStop.to_string(), "teach-stop");
 }
+
+#[test]
+fn wire_codes_are_the_shared_types_codes_of_the_same_name() {
+    use shared_types::ModeCode;
+    for mode in Mode::ALL {
+        let wire = mode.wire();
+        assert_eq!(wire.name(), mode.name(), "{mode}");
+        assert_ne!(wire.as_u32(), 0, "0 is never a valid wire code");
+        assert_eq!(ModeCode::from(mode), wire);
+        assert_eq!(Mode::from_wire(wire), mode);
+    }
+    assert_eq!(
+        ModeCode::ALL.len(),
+        Mode::ALL.len(),
+        "every wire mode has a mode"
+    );
+}

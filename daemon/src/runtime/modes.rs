@@ -21,6 +21,8 @@
 
 use std::fmt;
 
+use shared_types::ModeCode;
+
 /// What the control loop does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u32)]
@@ -41,14 +43,38 @@ impl Mode {
     /// Every mode, in the order of their codes.
     pub const ALL: [Mode; 5] = [Mode::Idle, Mode::Hold, Mode::Teach, Mode::Play, Mode::Fault];
 
-    /// The mode's number on the wire (`ControlResponse.mode`, `DaemonStatus.mode`).
+    /// The mode's index in [`Mode::ALL`] (0 = idle). Not the number on the wire, which starts
+    /// at 1 so that a zeroed message is invalid: that is [`Mode::wire`].
     pub fn code(self) -> u32 {
         self as u32
     }
 
-    /// The mode with wire number `code`, if any.
+    /// The mode with index `code` in [`Mode::ALL`], if any (the inverse of [`Mode::code`]).
     pub fn from_code(code: u32) -> Option<Mode> {
         Mode::ALL.get(code as usize).copied()
+    }
+
+    /// The mode's code on the wire (`ControlResponse.mode`, `DaemonStatus.mode`,
+    /// `TrackingSample.mode`).
+    pub fn wire(self) -> ModeCode {
+        match self {
+            Mode::Idle => ModeCode::Idle,
+            Mode::Hold => ModeCode::Hold,
+            Mode::Teach => ModeCode::Teach,
+            Mode::Play => ModeCode::Play,
+            Mode::Fault => ModeCode::Fault,
+        }
+    }
+
+    /// The mode a wire code stands for (the inverse of [`Mode::wire`]).
+    pub fn from_wire(code: ModeCode) -> Mode {
+        match code {
+            ModeCode::Idle => Mode::Idle,
+            ModeCode::Hold => Mode::Hold,
+            ModeCode::Teach => Mode::Teach,
+            ModeCode::Play => Mode::Play,
+            ModeCode::Fault => Mode::Fault,
+        }
     }
 
     /// The mode's name as users see it.
@@ -60,6 +86,12 @@ impl Mode {
             Mode::Play => "play",
             Mode::Fault => "fault",
         }
+    }
+}
+
+impl From<Mode> for ModeCode {
+    fn from(mode: Mode) -> ModeCode {
+        mode.wire()
     }
 }
 
