@@ -12,11 +12,29 @@ use shared_types::text::write_text_truncated;
 use shared_types::time::monotonic_ns;
 use shared_types::*;
 
+/// A test's own instance: its settings, and its files removed when dropped, also when the test
+/// fails before its own clean-up.
+struct Instance(IpcSettings);
+
+impl std::ops::Deref for Instance {
+    type Target = IpcSettings;
+
+    fn deref(&self) -> &IpcSettings {
+        &self.0
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        let _ = ipc::remove_instance_files(&self.0);
+    }
+}
+
 /// Unique settings per test and process, so tests run in parallel and never meet.
-fn settings(test: &str) -> IpcSettings {
+fn settings(test: &str) -> Instance {
     let instance = format!("wire_{test}_{}", std::process::id());
     let root: PathBuf = std::env::temp_dir().join(format!("exoteach-test-{instance}"));
-    IpcSettings::new(&instance, root).unwrap()
+    Instance(IpcSettings::new(&instance, root).unwrap())
 }
 
 /// Files left once every node is gone: only iceoryx2's persistent node counter.
