@@ -12,10 +12,17 @@ fn temp_dir(name: &str) -> TempDir {
     TempDir::new(&format!("exoteach-sim-{name}"))
 }
 
-fn simulate(args: &[&str]) -> Output {
+/// Runs `exoteach-plant simulate --urdf URDF --torques TAU --out OUT EXTRA...`.
+fn simulate(urdf: &Path, tau: &Path, out: &Path, extra: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_exoteach-plant"))
         .arg("simulate")
-        .args(args)
+        .arg("--urdf")
+        .arg(urdf)
+        .arg("--torques")
+        .arg(tau)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
         .output()
         .expect("run binary")
 }
@@ -57,17 +64,12 @@ fn golden_simulation_through_the_cli() {
             std::fs::write(&tau_path, tau).unwrap();
             let out = dir.join("states.csv");
             let urdf_path = data_path(urdf);
-            let o = simulate(&[
-                "--urdf",
-                urdf_path.to_str().unwrap(),
-                "--torques",
-                tau_path.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--friction",
-                "viscous",
-                "--no-limits",
-            ]);
+            let o = simulate(
+                &urdf_path,
+                &tau_path,
+                &out,
+                &["--friction", "viscous", "--no-limits"],
+            );
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
             let (header, rows) = parse_states(&out);
             let mut expected_header = vec!["t".to_string()];
@@ -103,16 +105,7 @@ fn run_with_tau(name: &str, tau: &str, extra: &[&str]) -> (bool, String, bool) {
     std::fs::write(&tau_path, tau).unwrap();
     let out = dir.join("states.csv");
     let urdf = data_path("planar2.urdf");
-    let mut args = vec![
-        "--urdf",
-        urdf.to_str().unwrap(),
-        "--torques",
-        tau_path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let o = simulate(&args);
+    let o = simulate(&urdf, &tau_path, &out, extra);
     let exists = out.exists();
     (
         o.status.success(),
@@ -211,25 +204,24 @@ fn torque_rows_are_held_and_q0_and_duration_apply() {
     std::fs::write(&tau_path, "t,elbow,shoulder\n0,0,0\n0.05,2.5,-1\n").unwrap();
     let out = dir.join("states.csv");
     let urdf = data_path("planar2.urdf");
-    let o = simulate(&[
-        "--urdf",
-        urdf.to_str().unwrap(),
-        "--torques",
-        tau_path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--q0",
-        "0.1,-0.2",
-        "--duration",
-        "0.1",
-        "--dt",
-        "0.002",
-        "--integrator",
-        "semi-implicit",
-        "--friction",
-        "none",
-        "--no-limits",
-    ]);
+    let o = simulate(
+        &urdf,
+        &tau_path,
+        &out,
+        &[
+            "--q0",
+            "0.1,-0.2",
+            "--duration",
+            "0.1",
+            "--dt",
+            "0.002",
+            "--integrator",
+            "semi-implicit",
+            "--friction",
+            "none",
+            "--no-limits",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (_, rows) = parse_states(&out);
     assert_eq!(rows.len(), 51);
@@ -263,14 +255,7 @@ fn bad_urdf_is_reported_by_the_cli() {
     let tau = dir.join("tau.csv");
     std::fs::write(&tau, "t,j\n0,0\n1,0\n").unwrap();
     let out = dir.join("out.csv");
-    let o = simulate(&[
-        "--urdf",
-        urdf.to_str().unwrap(),
-        "--torques",
-        tau.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = simulate(&urdf, &tau, &out, &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(
