@@ -145,7 +145,7 @@ impl Model {
         &self.joint_names
     }
 
-    /// Joint `i` (chain order).
+    /// Joint `i` (chain order); panics if `i >= nv()` (use [`Model::joints`] to iterate).
     pub fn joint(&self, i: usize) -> &Joint {
         &self.joints[i]
     }
@@ -155,7 +155,8 @@ impl Model {
         &self.joints
     }
 
-    /// The inertia of body `i` (with every fixed-attached link merged) in its frame.
+    /// The inertia of body `i` (with every fixed-attached link merged) in its frame; panics if
+    /// `i >= nv()`.
     pub fn body_inertia(&self, i: usize) -> &Inertia {
         &self.bodies[i]
     }

@@ -146,6 +146,9 @@ impl Simulator {
 
     /// The Coulomb smoothing velocity of joint `i` (rad/s) used in the last step (see
     /// [`crate::friction`]).
+    ///
+    /// # Panics
+    /// If `i` is not a joint index (`i >= model().nv()`).
     pub fn friction_smoothing(&self, i: usize) -> f64 {
         self.eps[i]
     }
@@ -254,6 +257,10 @@ impl Simulator {
     }
 
     /// The total mechanical energy (kinetic plus gravitational potential, J) of `state`.
+    ///
+    /// # Panics
+    /// If `state.q` or `state.dq` does not have one entry per joint (unlike [`Simulator::step`],
+    /// which refuses such a state with [`StepError::Length`]).
     pub fn energy(&mut self, state: &State) -> f64 {
         energy::kinetic(&self.model, &mut self.data, &state.q, &state.dq)
             + energy::potential(&self.model, &mut self.data, &state.q)
