@@ -48,6 +48,22 @@ fn run(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// Runs `exoteach hmm fit --model INIT --sequences SEQS --iterations K --out OUT`.
+fn fit(init: &Path, seqs: &Path, iterations: &str, out: &Path) -> Output {
+    run(&[
+        "hmm",
+        "fit",
+        "--model",
+        s(init),
+        "--sequences",
+        s(seqs),
+        "--iterations",
+        iterations,
+        "--out",
+        s(out),
+    ])
+}
+
 fn last_log_likelihood(output: &Output) -> f64 {
     let stdout = String::from_utf8_lossy(&output.stdout);
     let last = stdout.lines().last().expect("some output");
@@ -87,18 +103,7 @@ fn fit_agrees_with_the_golden_fitted_model_and_score_with_its_likelihood() {
     let seqs = dir.write("seqs.json", &seqs);
     let out = dir.0.join("fit.json");
     let k = iterations.to_string();
-    let output = run(&[
-        "hmm",
-        "fit",
-        "--model",
-        s(&init),
-        "--sequences",
-        s(&seqs),
-        "--iterations",
-        &k,
-        "--out",
-        s(&out),
-    ]);
+    let output = fit(&init, &seqs, &k, &out);
     assert!(
         output.status.success(),
         "fit failed: {}",
@@ -261,18 +266,7 @@ fn unreadable_input_and_unwritable_output_fail_cleanly() {
     );
 
     let out = dir.0.join("no-such-folder").join("fit.json");
-    let output = run(&[
-        "hmm",
-        "fit",
-        "--model",
-        s(&init),
-        "--sequences",
-        s(&seqs),
-        "--iterations",
-        "1",
-        "--out",
-        s(&out),
-    ]);
+    let output = fit(&init, &seqs, "1", &out);
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
