@@ -20,11 +20,34 @@ pub fn forward_dynamics<'d>(
     rnea::nonlinear_effects(model, data, q, dq);
     // RNEA left the joint rotations at q in data.
     crba::crba_at_current_rotations(model, data);
+    factorize(&data.mass, &mut data.chol);
+    solve_with_factor(model, data, tau)
+}
+
+/// [`forward_dynamics`] when `data` already holds the Cholesky factor of `M(q)` at this `q`
+/// (left by [`effective_inertia`] at the same `q`): only the bias (RNEA) and the two triangular
+/// solves. Bit-identical to [`forward_dynamics`], which would recompute the same factor.
+///
+/// # Panics
+/// If a slice's length is not `model.nv()`.
+pub(crate) fn forward_dynamics_factored<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    dq: &[f64],
+    tau: &[f64],
+) -> &'d [f64] {
+    check_len(model, "tau", tau);
+    rnea::nonlinear_effects(model, data, q, dq);
+    solve_with_factor(model, data, tau)
+}
+
+/// `ddq = M^-1 (tau - bias)` with the bias in `data.tau` and the factor of `M` in `data.chol`.
+fn solve_with_factor<'d>(model: &Model, data: &'d mut Data, tau: &[f64]) -> &'d [f64] {
     let n = model.nv();
     for i in 0..n {
         data.ddq[i] = tau[i] - data.tau[i];
     }
-    factorize(&data.mass, &mut data.chol);
     let l = &data.chol;
     // Solve L y = b, then L^T x = y, in place.
     let x = &mut data.ddq;
@@ -108,5 +131,37 @@ pub fn effective_inertia(
         } else {
             data.mass[(i, i)]
         };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    #[test]
+    fn the_factor_left_by_effective_inertia_gives_bit_identical_forward_dynamics() {
+        for robot in ["exo4.urdf", "general5.urdf", "planar2.urdf"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data")
+                .join(robot);
+            let model = Model::from_urdf_file(&path).unwrap();
+            let n = model.nv();
+            let (mut fresh, mut reused) = (Data::new(&model), Data::new(&model));
+            let (mut scratch, mut inertia) = (vec![0.0; n], vec![0.0; n]);
+            let mut rng = SplitMix64::new(3);
+            for _ in 0..50 {
+                let mut draw = |scale: f64| -> Vec<f64> {
+                    (0..n).map(|_| rng.uniform(-scale, scale)).collect()
+                };
+                let (q, dq, tau) = (draw(2.0), draw(3.0), draw(5.0));
+                let want = forward_dynamics(&model, &mut fresh, &q, &dq, &tau).to_vec();
+                effective_inertia(&model, &mut reused, &q, &mut scratch, &mut inertia);
+                let got = forward_dynamics_factored(&model, &mut reused, &q, &dq, &tau);
+                for i in 0..n {
+                    assert_eq!(got[i].to_bits(), want[i].to_bits(), "{robot} ddq[{i}]");
+                }
+            }
+        }
     }
 }

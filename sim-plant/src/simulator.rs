@@ -195,7 +195,10 @@ impl Simulator {
             && self
                 .contact
                 .near_limit(&self.model, &state.q, &state.dq, self.options.dt);
-        if contact || self.coulomb {
+        // The posture update factors M(q) at the start of the step; the integrator's first stage
+        // is at that same q and reuses the factor instead of computing it again.
+        let mut factored = contact || self.coulomb;
+        if factored {
             self.update_posture(&state.q, contact);
         }
         let Self {
@@ -210,8 +213,9 @@ impl Simulator {
         } = self;
         let accel = |q: &[f64], dq: &[f64], ddq: &mut [f64]| {
             accelerations(
-                model, data, options, contact, eps, tau, tau_total, q, dq, ddq,
+                model, data, options, contact, eps, tau, tau_total, q, dq, ddq, factored,
             );
+            factored = false;
         };
         integrator::step(
             options.integrator,
@@ -252,7 +256,7 @@ impl Simulator {
             ..
         } = self;
         accelerations(
-            model, data, options, contact, eps, tau, tau_total, q, dq, ddq,
+            model, data, options, contact, eps, tau, tau_total, q, dq, ddq, false,
         );
     }
 
@@ -280,6 +284,7 @@ fn accelerations(
     q: &[f64],
     dq: &[f64],
     ddq: &mut [f64],
+    factored: bool,
 ) {
     tau_total.copy_from_slice(tau);
     add_friction(model, options.friction, eps, dq, tau_total);
@@ -288,5 +293,11 @@ fn accelerations(
     }
     // CRBA + Cholesky measured faster than ABA for these chain lengths (benches/dynamics.rs:
     // exo4 and general5); both agree with Pinocchio to 1e-9.
-    ddq.copy_from_slice(cholesky::forward_dynamics(model, data, q, dq, tau_total));
+    // `factored`: data holds the Cholesky factor of M at this q (from the posture update).
+    let solved = if factored {
+        cholesky::forward_dynamics_factored(model, data, q, dq, tau_total)
+    } else {
+        cholesky::forward_dynamics(model, data, q, dq, tau_total)
+    };
+    ddq.copy_from_slice(solved);
 }
