@@ -131,7 +131,13 @@ impl Drive {
         match msg {
             Ok(h) if self.usable(h.count, h.stamp_ns, now) => {
                 let at = if self.realtime { h.stamp_ns } else { now };
-                self.interaction = Some(Held { tau: h.tau, at });
+                // Any local process can write this port: bound the push to the joint's effort
+                // limit, so that a wild value cannot blow the integration up.
+                let mut tau = [0.0; MAX_JOINTS];
+                for i in 0..self.n {
+                    tau[i] = h.tau[i].clamp(-self.effort[i], self.effort[i]);
+                }
+                self.interaction = Some(Held { tau, at });
                 self.counters.interactions += 1;
                 Ok(())
             }
@@ -241,7 +247,7 @@ mod tests {
     }
 
     #[test]
-    fn commands_saturate_at_the_effort_limit_and_interaction_adds_unsaturated() {
+    fn commands_and_interaction_saturate_at_the_effort_limit_and_add() {
         let mut d = Drive::new(&[2.0, 0.0], 10, false);
         d.offer_command(cmd(&[5.0, 100.0], 0, 0), 0, 0).unwrap();
         let (tau, count) = joint_array(&[0.5, -0.5]).unwrap();
@@ -259,6 +265,20 @@ mod tests {
         let (c, t) = torques(&mut d, 0);
         assert_eq!(c, [2.0, 100.0], "effort 0 means no limit");
         assert_eq!(t, [2.5, 99.5]);
+        // A wild push from another process is bounded by the effort limit too.
+        let (tau, count) = joint_array(&[50.0, -1.0e12]).unwrap();
+        d.offer_interaction(
+            Ok(InteractionTorque {
+                seq: 1,
+                stamp_ns: 0,
+                count,
+                pad0: 0,
+                tau,
+            }),
+            0,
+        )
+        .unwrap();
+        assert_eq!(torques(&mut d, 0).1, [4.0, 100.0 - 1.0e12]);
         // Lockstep: the interaction ages in steps.
         assert_eq!(torques(&mut d, 11).1, [0.0, 0.0]);
         let mut bad = InteractionTorque {
