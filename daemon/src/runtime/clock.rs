@@ -1,0 +1,216 @@
+//! Time for the control loop: the monotonic clock shared by every process on the machine, sleeping
+//! to absolute deadlines (never a relative sleep: that drifts), and the lateness histogram.
+
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+
+/// Nanoseconds of `CLOCK_MONOTONIC`: the clock of every message's `stamp_ns`, comparable across
+/// the processes of one machine.
+pub fn monotonic_ns() -> u64 {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `now` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux, so the
+    // call cannot fail (and if it did, `now` stays zero, which only makes a state look old).
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now) };
+    (now.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(now.tv_nsec as u64)
+}
+
+/// Sleeps until the monotonic clock reaches `deadline_ns` (absolute, so no drift accumulates).
+pub fn sleep_until_ns(deadline_ns: u64) {
+    let deadline = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: `deadline` is a valid timespec and the remainder pointer may be null with
+    // TIMER_ABSTIME. EINTR only wakes us early, which the loop below handles.
+    while monotonic_ns() < deadline_ns {
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &deadline,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != 0 && rc != libc::EINTR {
+            break;
+        }
+    }
+}
+
+/// Wakes a loop on absolute deadlines `start + k * period`, optionally sleeping until `spin_ns`
+/// before each deadline and spinning the rest (only sensible on a SCHED_FIFO thread).
+#[derive(Debug)]
+pub struct Ticker {
+    period_ns: u64,
+    spin_ns: u64,
+    next_ns: u64,
+}
+
+/// What one wake-up was like.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Tick {
+    /// The deadline this wake-up was for.
+    pub deadline_ns: u64,
+    /// How long after the deadline the thread woke.
+    pub lateness_ns: u64,
+    /// Whole periods skipped because the previous cycle ran past them.
+    pub missed: u64,
+}
+
+impl Ticker {
+    /// A ticker whose first deadline is one period after `start_ns`.
+    pub fn new(start_ns: u64, period_ns: u64, spin_ns: u64) -> Ticker {
+        let period_ns = period_ns.max(1);
+        Ticker {
+            period_ns,
+            spin_ns: spin_ns.min(period_ns),
+            next_ns: start_ns + period_ns,
+        }
+    }
+
+    /// Waits for the next deadline. A deadline already missed by more than a period is skipped
+    /// (counted in `missed`) rather than run late in a burst.
+    pub fn wait(&mut self) -> Tick {
+        let deadline = self.next_ns;
+        if self.spin_ns > 0 {
+            sleep_until_ns(deadline.saturating_sub(self.spin_ns));
+            while monotonic_ns() < deadline {
+                std::hint::spin_loop();
+            }
+        } else {
+            sleep_until_ns(deadline);
+        }
+        let now = monotonic_ns();
+        let lateness_ns = now.saturating_sub(deadline);
+        let missed = lateness_ns / self.period_ns;
+        self.next_ns = deadline + (missed + 1) * self.period_ns;
+        Tick {
+            deadline_ns: deadline,
+            lateness_ns,
+            missed,
+        }
+    }
+}
+
+/// Number of 1-microsecond bins of [`Lateness`]; later wake-ups land in the last bin.
+pub const LATENESS_BINS: usize = 5000;
+
+/// A histogram of wake-up lateness written by the control loop (one writer, no lock, no
+/// allocation) and read by the request thread for the status.
+#[derive(Debug)]
+pub struct Lateness {
+    bins: Box<[AtomicU32]>,
+    max_ns: AtomicU64,
+    count: AtomicU64,
+}
+
+/// Median, 99th percentile and maximum of the lateness, in nanoseconds (bin resolution 1 us).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LatenessSummary {
+    /// Wake-ups counted.
+    pub count: u64,
+    /// Median, ns.
+    pub median_ns: u64,
+    /// 99th percentile, ns.
+    pub p99_ns: u64,
+    /// Largest, ns (exact).
+    pub max_ns: u64,
+}
+
+impl Default for Lateness {
+    fn default() -> Self {
+        Lateness {
+            bins: (0..LATENESS_BINS).map(|_| AtomicU32::new(0)).collect(),
+            max_ns: AtomicU64::new(0),
+            count: AtomicU64::new(0),
+        }
+    }
+}
+
+impl Lateness {
+    /// Counts one wake-up (only the control loop calls this).
+    pub fn record(&self, lateness_ns: u64) {
+        let bin = ((lateness_ns / 1000) as usize).min(LATENESS_BINS - 1);
+        self.bins[bin].fetch_add(1, Ordering::Relaxed);
+        self.max_ns.fetch_max(lateness_ns, Ordering::Relaxed);
+        self.count.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The current median, p99 and maximum (upper bin edges, so never optimistic).
+    pub fn summary(&self) -> LatenessSummary {
+        let counts: Vec<u64> = self
+            .bins
+            .iter()
+            .map(|bin| u64::from(bin.load(Ordering::Relaxed)))
+            .collect();
+        let total: u64 = counts.iter().sum();
+        let max_ns = self.max_ns.load(Ordering::Relaxed);
+        let quantile = |q: f64| -> u64 {
+            if total == 0 {
+                return 0;
+            }
+            let rank = ((q * total as f64).ceil() as u64).max(1);
+            let mut seen = 0;
+            for (bin, count) in counts.iter().enumerate() {
+                seen += count;
+                if seen >= rank {
+                    return ((bin as u64 + 1) * 1000).min(max_ns);
+                }
+            }
+            max_ns
+        };
+        LatenessSummary {
+            count: self.count.load(Ordering::Relaxed),
+            median_ns: quantile(0.5),
+            p99_ns: quantile(0.99),
+            max_ns,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn monotonic_clock_advances_and_sleep_reaches_its_deadline() {
+        let start = monotonic_ns();
+        sleep_until_ns(start + 2_000_000);
+        assert!(monotonic_ns() >= start + 2_000_000);
+    }
+
+    #[test]
+    fn ticker_deadlines_are_absolute_multiples_of_the_period() {
+        let start = monotonic_ns();
+        let mut ticker = Ticker::new(start, 1_000_000, 0);
+        let first = ticker.wait();
+        assert_eq!(first.deadline_ns, start + 1_000_000);
+        // Run past two whole deadlines: they are skipped and counted, not run in a burst.
+        sleep_until_ns(first.deadline_ns + 3_500_000);
+        let late = ticker.wait();
+        assert_eq!(late.deadline_ns, start + 2_000_000);
+        assert!(late.missed >= 2, "{late:?}");
+        let next = ticker.wait();
+        assert_eq!(next.deadline_ns, start + (2 + late.missed + 1) * 1_000_000);
+    }
+
+    #[test]
+    fn lateness_quantiles_match_a_known_distribution() {
+        let lateness = Lateness::default();
+        // 1..=100 us, one each: median 50 us, p99 99 us, max 100 us.
+        for us in 1..=100u64 {
+            lateness.record(us * 1000 - 1);
+        }
+        let summary = lateness.summary();
+        assert_eq!(summary.count, 100);
+        assert_eq!(summary.median_ns, 50_000);
+        assert_eq!(summary.p99_ns, 99_000);
+        assert_eq!(summary.max_ns, 99_999);
+        lateness.record(1_000_000_000);
+        assert_eq!(lateness.summary().max_ns, 1_000_000_000);
+    }
+}

@@ -1,0 +1,650 @@
+//! The daemon's configuration file (TOML, `deny_unknown_fields`), its command-line overrides and
+//! the checks that turn it into a [`DaemonConfig`] with absolute paths.
+//!
+//! Relative paths in the file (`data`, `robot`) are relative to the folder of the file itself, so a
+//! configuration works from any current directory. Every error names the file, the field (or the
+//! line and column for syntax) and the rule broken.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// The `[learn]` table; becomes `crate::learn::config::LearnConfig` when the learner lands.
+pub type LearnConfig = toml::Table;
+
+/// Which clock drives the control loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockKind {
+    /// Wall clock: the loop wakes on absolute deadlines and uses the newest state it has.
+    Realtime,
+    /// Simulated time: the loop answers every plant state with exactly one command.
+    Lockstep,
+}
+
+impl fmt::Display for ClockKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ClockKind::Realtime => "realtime",
+            ClockKind::Lockstep => "lockstep",
+        })
+    }
+}
+
+/// What the idle mode commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IdleTorque {
+    /// No torque at all: the arm hangs.
+    Zero,
+    /// The model's gravity torque: the arm floats where it is put.
+    Gravity,
+}
+
+/// The configuration file exactly as written (before overrides and path resolution).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileConfig {
+    /// Instance name: the prefix of every iceoryx2 service and shared-memory file.
+    #[serde(default = "defaults::instance")]
+    pub instance: String,
+    /// Folder of demonstrations and skills (relative to the configuration file's folder).
+    #[serde(default = "defaults::data")]
+    pub data: PathBuf,
+    /// Which clock drives the loop.
+    #[serde(default = "defaults::clock")]
+    pub clock: ClockKind,
+    /// Control rate in hertz (realtime: wake-ups per second; lockstep: the period of one step).
+    #[serde(default = "defaults::rate_hz")]
+    pub rate_hz: f64,
+    /// The robot's URDF used as the controller's model (relative to the file's folder).
+    #[serde(default = "defaults::robot")]
+    pub robot: PathBuf,
+    /// What idle commands.
+    #[serde(default = "defaults::idle")]
+    pub idle: IdleTorque,
+    /// Shared-memory (iceoryx2) options.
+    #[serde(default)]
+    pub ipc: IpcConfig,
+    /// Real-time options of the control thread.
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+    /// Controller gains: a default and optional per-joint values.
+    #[serde(default)]
+    pub gains: GainsConfig,
+    /// Safety margins and the watchdog.
+    #[serde(default)]
+    pub safety: SafetyConfig,
+    /// Playback options.
+    #[serde(default)]
+    pub play: PlayConfig,
+    /// Teaching options.
+    #[serde(default)]
+    pub teach: TeachConfig,
+    /// The learner's options (also read by `exoteach train --config`).
+    #[serde(default)]
+    pub learn: LearnConfig,
+}
+
+/// Shared-memory options.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IpcConfig {
+    /// iceoryx2's root path (its `nodes/` and `services/` folders live there).
+    #[serde(default = "defaults::ipc_root")]
+    pub root_path: PathBuf,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        IpcConfig {
+            root_path: defaults::ipc_root(),
+        }
+    }
+}
+
+/// Real-time options of the control thread; each falls back with one warning when refused.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeConfig {
+    /// SCHED_FIFO priority (1..=99); 0 keeps the normal scheduler.
+    #[serde(default = "defaults::fifo_priority")]
+    pub fifo_priority: u8,
+    /// Lock all memory (mlockall) so that no page fault stalls the loop.
+    #[serde(default = "defaults::yes")]
+    pub mlockall: bool,
+    /// Pin the control thread to this CPU.
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// With SCHED_FIFO: sleep until this long before a deadline, then spin (microseconds).
+    #[serde(default = "defaults::spin_us")]
+    pub spin_us: u32,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        RealtimeConfig {
+            fifo_priority: defaults::fifo_priority(),
+            mlockall: true,
+            cpu: None,
+            spin_us: defaults::spin_us(),
+        }
+    }
+}
+
+/// One joint's controller gains.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointGains {
+    /// Proportional gain, N m / rad.
+    pub kp: f64,
+    /// Derivative gain, N m s / rad.
+    pub kd: f64,
+    /// Integral gain, N m / (rad s); 0 is PD.
+    #[serde(default)]
+    pub ki: f64,
+    /// Clamp of the integral term's torque, N m (anti-windup).
+    #[serde(default = "defaults::integral_limit")]
+    pub integral_limit: f64,
+    /// Cut-off of the derivative's first-order low-pass, Hz; 0 disables the filter.
+    #[serde(default)]
+    pub derivative_cutoff_hz: f64,
+}
+
+/// Gains: `[gains.default]` and `[gains.joint.<name>]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsConfig {
+    /// Gains of every joint not listed under `joint`.
+    #[serde(default = "defaults::gains")]
+    pub default: JointGains,
+    /// Per-joint gains by joint name.
+    #[serde(default)]
+    pub joint: BTreeMap<String, JointGains>,
+}
+
+impl Default for GainsConfig {
+    fn default() -> Self {
+        GainsConfig {
+            default: defaults::gains(),
+            joint: BTreeMap::new(),
+        }
+    }
+}
+
+impl GainsConfig {
+    /// The gains of the joint named `name`.
+    pub fn of(&self, name: &str) -> JointGains {
+        self.joint.get(name).copied().unwrap_or(self.default)
+    }
+}
+
+/// Safety margins and the watchdog.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// Soft position limits: this far inside the URDF limits, rad.
+    #[serde(default = "defaults::position_margin")]
+    pub position_margin_rad: f64,
+    /// Velocity limit as a fraction of the URDF velocity limit.
+    #[serde(default = "defaults::one")]
+    pub velocity_scale: f64,
+    /// Realtime: largest age of the newest state, ms.
+    #[serde(default = "defaults::watchdog_ms")]
+    pub watchdog_ms: f64,
+    /// Lockstep: longest wait for the plant's next state before faulting, ms.
+    #[serde(default = "defaults::lockstep_timeout_ms")]
+    pub lockstep_timeout_ms: f64,
+    /// Damping of the fault mode's safe torque, N m s / rad.
+    #[serde(default = "defaults::fault_damping")]
+    pub fault_damping: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            position_margin_rad: defaults::position_margin(),
+            velocity_scale: 1.0,
+            watchdog_ms: defaults::watchdog_ms(),
+            lockstep_timeout_ms: defaults::lockstep_timeout_ms(),
+            fault_damping: defaults::fault_damping(),
+        }
+    }
+}
+
+/// Playback options.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlayConfig {
+    /// Add the model's inverse dynamics of q*(t) (feed-forward) instead of gravity alone.
+    #[serde(default = "defaults::yes")]
+    pub feed_forward: bool,
+    /// Peak speed of the approach to q*(0), rad/s (sets the minimum-jerk segment's duration).
+    #[serde(default = "defaults::approach_speed")]
+    pub approach_speed: f64,
+    /// Shortest approach, s.
+    #[serde(default = "defaults::approach_min_s")]
+    pub approach_min_s: f64,
+}
+
+impl Default for PlayConfig {
+    fn default() -> Self {
+        PlayConfig {
+            feed_forward: true,
+            approach_speed: defaults::approach_speed(),
+            approach_min_s: defaults::approach_min_s(),
+        }
+    }
+}
+
+/// Teaching options.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeachConfig {
+    /// Longest demonstration recorded, s (the buffer is preallocated for it).
+    #[serde(default = "defaults::teach_max_s")]
+    pub max_seconds: f64,
+}
+
+impl Default for TeachConfig {
+    fn default() -> Self {
+        TeachConfig {
+            max_seconds: defaults::teach_max_s(),
+        }
+    }
+}
+
+mod defaults {
+    use std::path::PathBuf;
+
+    use super::{ClockKind, IdleTorque, JointGains};
+
+    pub fn instance() -> String {
+        "exoteach".into()
+    }
+    pub fn data() -> PathBuf {
+        "data".into()
+    }
+    pub fn clock() -> ClockKind {
+        ClockKind::Realtime
+    }
+    pub fn rate_hz() -> f64 {
+        1000.0
+    }
+    pub fn robot() -> PathBuf {
+        "robots/exo4.urdf".into()
+    }
+    pub fn idle() -> IdleTorque {
+        IdleTorque::Gravity
+    }
+    pub fn ipc_root() -> PathBuf {
+        "/tmp/iceoryx2".into()
+    }
+    pub fn fifo_priority() -> u8 {
+        80
+    }
+    pub fn yes() -> bool {
+        true
+    }
+    pub fn one() -> f64 {
+        1.0
+    }
+    pub fn spin_us() -> u32 {
+        150
+    }
+    pub fn integral_limit() -> f64 {
+        5.0
+    }
+    pub fn gains() -> JointGains {
+        JointGains {
+            kp: 200.0,
+            kd: 5.0,
+            ki: 0.0,
+            integral_limit: integral_limit(),
+            derivative_cutoff_hz: 0.0,
+        }
+    }
+    pub fn position_margin() -> f64 {
+        0.02
+    }
+    pub fn watchdog_ms() -> f64 {
+        20.0
+    }
+    pub fn lockstep_timeout_ms() -> f64 {
+        250.0
+    }
+    pub fn fault_damping() -> f64 {
+        2.0
+    }
+    pub fn approach_speed() -> f64 {
+        0.5
+    }
+    pub fn approach_min_s() -> f64 {
+        0.5
+    }
+    pub fn teach_max_s() -> f64 {
+        120.0
+    }
+}
+
+/// Command-line values that take precedence over the file.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// `--instance`.
+    pub instance: Option<String>,
+    /// `--data` (relative to the current directory, as usual for a command-line path).
+    pub data: Option<PathBuf>,
+    /// `--clock`.
+    pub clock: Option<ClockKind>,
+}
+
+/// The checked configuration, with overrides applied and absolute paths.
+#[derive(Debug, Clone)]
+pub struct DaemonConfig {
+    /// The file it came from.
+    pub source: PathBuf,
+    /// The file's values (paths below are resolved; the ones in here are as written).
+    pub file: FileConfig,
+    /// Instance name.
+    pub instance: String,
+    /// Data folder.
+    pub data_dir: PathBuf,
+    /// The robot model's URDF.
+    pub robot: PathBuf,
+    /// The clock.
+    pub clock: ClockKind,
+    /// Control period, s.
+    pub period_s: f64,
+}
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("{}: cannot read: {source}", file.display())]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not TOML, an unknown field or a value of the wrong type.
+    #[error("{}:{line}:{column}: {message}", file.display())]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// The parser's message (names the field).
+        message: String,
+    },
+    /// A value breaks a rule.
+    #[error("{}: field `{field}`: {rule}", file.display())]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// The field, as a dotted TOML path.
+        field: String,
+        /// The rule broken.
+        rule: String,
+    },
+}
+
+impl DaemonConfig {
+    /// Reads, parses and checks `path`, then applies `overrides`.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<DaemonConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_str(&text, path, overrides)
+    }
+
+    /// Parses and checks `text`, read from `path` (used for messages and relative paths).
+    pub fn from_str(
+        text: &str,
+        path: &Path,
+        overrides: &Overrides,
+    ) -> Result<DaemonConfig, ConfigError> {
+        let file: FileConfig = toml::from_str(text).map_err(|error| {
+            let (line, column) = error
+                .span()
+                .map(|span| line_column(text, span.start))
+                .unwrap_or((1, 1));
+            ConfigError::Parse {
+                file: path.to_path_buf(),
+                line,
+                column,
+                message: error.message().trim().to_string(),
+            }
+        })?;
+        let invalid = |field: &str, rule: String| ConfigError::Invalid {
+            file: path.to_path_buf(),
+            field: field.to_string(),
+            rule,
+        };
+        let folder = path.parent().unwrap_or(Path::new("."));
+        let folder = if folder.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            folder
+        };
+        let instance = overrides
+            .instance
+            .clone()
+            .unwrap_or_else(|| file.instance.clone());
+        check_instance(&instance).map_err(|rule| invalid("instance", rule))?;
+        if !(file.rate_hz.is_finite() && file.rate_hz >= 1.0 && file.rate_hz <= 20_000.0) {
+            return Err(invalid(
+                "rate_hz",
+                format!("must be between 1 and 20000 Hz, is {}", file.rate_hz),
+            ));
+        }
+        if file.realtime.fifo_priority > 99 {
+            return Err(invalid(
+                "realtime.fifo_priority",
+                format!(
+                    "must be 0 (off) or 1..=99, is {}",
+                    file.realtime.fifo_priority
+                ),
+            ));
+        }
+        check_gains(&file.gains.default).map_err(|rule| invalid("gains.default", rule))?;
+        for (name, gains) in &file.gains.joint {
+            check_gains(gains).map_err(|rule| invalid(&format!("gains.joint.{name}"), rule))?;
+        }
+        let safety = &file.safety;
+        let positive = [
+            ("safety.velocity_scale", safety.velocity_scale),
+            ("safety.watchdog_ms", safety.watchdog_ms),
+            ("safety.lockstep_timeout_ms", safety.lockstep_timeout_ms),
+            ("play.approach_speed", file.play.approach_speed),
+            ("teach.max_seconds", file.teach.max_seconds),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(invalid(field, format!("must be positive, is {value}")));
+            }
+        }
+        let non_negative = [
+            ("safety.position_margin_rad", safety.position_margin_rad),
+            ("safety.fault_damping", safety.fault_damping),
+            ("play.approach_min_s", file.play.approach_min_s),
+        ];
+        for (field, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(invalid(field, format!("must be >= 0, is {value}")));
+            }
+        }
+        if file.teach.max_seconds * file.rate_hz > 10_000_000.0 {
+            return Err(invalid(
+                "teach.max_seconds",
+                "the recording buffer would exceed 10 million samples".into(),
+            ));
+        }
+        let data_dir = match &overrides.data {
+            Some(data) => absolute(Path::new("."), data),
+            None => absolute(folder, &file.data),
+        };
+        let robot = absolute(folder, &file.robot);
+        let clock = overrides.clock.unwrap_or(file.clock);
+        let period_s = 1.0 / file.rate_hz;
+        Ok(DaemonConfig {
+            source: path.to_path_buf(),
+            instance,
+            data_dir,
+            robot,
+            clock,
+            period_s,
+            file,
+        })
+    }
+
+    /// The error for `field` breaking `rule`, naming this configuration's file.
+    pub fn invalid(&self, field: &str, rule: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid {
+            file: self.source.clone(),
+            field: field.to_string(),
+            rule: rule.into(),
+        }
+    }
+
+    /// Control period in nanoseconds (rounded).
+    pub fn period_ns(&self) -> u64 {
+        (self.period_s * 1e9).round() as u64
+    }
+
+    /// Capacity of the teach recording, in samples.
+    pub fn teach_capacity(&self) -> usize {
+        (self.file.teach.max_seconds * self.file.rate_hz).ceil() as usize
+    }
+}
+
+/// Checks an instance name: it becomes part of file names and service names.
+pub fn check_instance(name: &str) -> Result<(), String> {
+    if name.is_empty() || name.len() > 64 {
+        return Err(format!(
+            "must be 1 to 64 characters long, is {} characters",
+            name.len()
+        ));
+    }
+    if let Some(bad) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'))
+    {
+        return Err(format!(
+            "may only contain ASCII letters, digits, `_` and `-`, has {bad:?}"
+        ));
+    }
+    Ok(())
+}
+
+fn check_gains(gains: &JointGains) -> Result<(), String> {
+    let values = [
+        ("kp", gains.kp),
+        ("kd", gains.kd),
+        ("ki", gains.ki),
+        ("integral_limit", gains.integral_limit),
+        ("derivative_cutoff_hz", gains.derivative_cutoff_hz),
+    ];
+    for (name, value) in values {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(format!("{name} must be finite and >= 0, is {value}"));
+        }
+    }
+    Ok(())
+}
+
+fn absolute(folder: &Path, path: &Path) -> PathBuf {
+    let joined = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        folder.join(path)
+    };
+    if joined.is_absolute() {
+        joined
+    } else {
+        std::env::current_dir()
+            .map(|cwd| cwd.join(&joined))
+            .unwrap_or(joined)
+    }
+}
+
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before
+        .rfind('\n')
+        .map_or(before.len(), |nl| before.len() - nl - 1)
+        + 1;
+    (line, column)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(text: &str) -> Result<DaemonConfig, ConfigError> {
+        DaemonConfig::from_str(
+            text,
+            Path::new("/etc/exo/exoteach.toml"),
+            &Overrides::default(),
+        )
+    }
+
+    #[test]
+    fn empty_file_gives_the_documented_defaults_relative_to_the_file() {
+        let config = load("").expect("defaults");
+        assert_eq!(config.instance, "exoteach");
+        assert_eq!(config.clock, ClockKind::Realtime);
+        assert_eq!(config.period_ns(), 1_000_000);
+        assert_eq!(config.data_dir, Path::new("/etc/exo/data"));
+        assert_eq!(config.robot, Path::new("/etc/exo/robots/exo4.urdf"));
+        assert_eq!(config.teach_capacity(), 120_000);
+    }
+
+    #[test]
+    fn unknown_field_is_refused_with_file_line_and_name() {
+        let error = load("rate_hz = 500.0\n[safety]\nwatchdog = 3\n")
+            .expect_err("unknown field")
+            .to_string();
+        assert!(error.starts_with("/etc/exo/exoteach.toml:3:"), "{error}");
+        assert!(error.contains("watchdog"), "{error}");
+    }
+
+    #[test]
+    fn bad_values_name_their_field() {
+        let error = load("[gains.joint.elbow]\nkp = -1.0\nkd = 1.0\n")
+            .expect_err("negative gain")
+            .to_string();
+        assert!(error.contains("field `gains.joint.elbow`"), "{error}");
+        let error = load("instance = \"a/b\"\n").expect_err("slash").to_string();
+        assert!(error.contains("field `instance`"), "{error}");
+        let error = load("rate_hz = 0.0\n").expect_err("zero rate").to_string();
+        assert!(error.contains("field `rate_hz`"), "{error}");
+        let error = load("clock = \"fast\"\n").expect_err("clock").to_string();
+        assert!(error.contains(":1:"), "{error}");
+    }
+
+    #[test]
+    fn overrides_win_and_per_joint_gains_fall_back_to_the_default() {
+        let overrides = Overrides {
+            instance: Some("test-1".into()),
+            data: Some("/tmp/d".into()),
+            clock: Some(ClockKind::Lockstep),
+        };
+        let text = "clock = \"realtime\"\n[gains.default]\nkp = 10.0\nkd = 1.0\n\
+                    [gains.joint.elbow_flexion]\nkp = 30.0\nkd = 2.0\n";
+        let config =
+            DaemonConfig::from_str(text, Path::new("/c/x.toml"), &overrides).expect("valid");
+        assert_eq!(config.instance, "test-1");
+        assert_eq!(config.data_dir, Path::new("/tmp/d"));
+        assert_eq!(config.clock, ClockKind::Lockstep);
+        assert_eq!(config.file.gains.of("elbow_flexion").kp, 30.0);
+        assert_eq!(config.file.gains.of("shoulder_flexion").kp, 10.0);
+    }
+}

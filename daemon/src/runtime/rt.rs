@@ -1,0 +1,136 @@
+//! Real-time set-up of the control thread: SCHED_FIFO, mlockall, CPU pinning and a fine timer
+//! slack, each tried as configured; whatever the system refuses is gathered into ONE warning and
+//! the loop carries on with the normal scheduler (and blocking sleeps instead of spinning).
+
+use thread_priority::{
+    RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    set_thread_priority_and_policy, thread_native_id,
+};
+
+use super::config::RealtimeConfig;
+
+/// What the real-time set-up achieved (reported in the daemon's status).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RtReport {
+    /// The control thread runs under SCHED_FIFO.
+    pub fifo: bool,
+    /// All memory is locked.
+    pub mlocked: bool,
+    /// The control thread is pinned to the configured CPU.
+    pub pinned: bool,
+    /// The one warning (everything that was configured and refused), if any.
+    pub warning: Option<String>,
+}
+
+impl RtReport {
+    /// The `rt` byte of the status: bit 0 SCHED_FIFO, bit 1 mlockall, bit 2 pinned.
+    pub fn bits(&self) -> u8 {
+        u8::from(self.fifo) | (u8::from(self.mlocked) << 1) | (u8::from(self.pinned) << 2)
+    }
+}
+
+/// Applies `config` to the calling thread (and, for mlockall, the process).
+pub fn apply_to_current_thread(config: &RealtimeConfig) -> RtReport {
+    let mut report = RtReport::default();
+    let mut refused = Vec::new();
+    // SAFETY: prctl(PR_SET_TIMERSLACK) only changes this thread's timer slack; 1 ns makes the
+    // kernel wake absolute-deadline sleeps as close to the deadline as it can.
+    unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
+    if let Some(cpu) = config.cpu {
+        match pin_to_cpu(cpu) {
+            Ok(()) => report.pinned = true,
+            Err(error) => refused.push(format!("CPU pinning to {cpu} ({error})")),
+        }
+    }
+    if config.mlockall {
+        // SAFETY: mlockall takes flags only; it locks current and future pages of the process.
+        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if rc == 0 {
+            report.mlocked = true;
+        } else {
+            refused.push(format!("mlockall ({})", std::io::Error::last_os_error()));
+        }
+    }
+    if config.fifo_priority > 0 {
+        let result = ThreadPriorityValue::try_from(config.fifo_priority)
+            .map_err(|error| error.to_string())
+            .and_then(|priority| {
+                set_thread_priority_and_policy(
+                    thread_native_id(),
+                    ThreadPriority::Crossplatform(priority),
+                    ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+                )
+                .map_err(|error| format!("{error:?}"))
+            });
+        match result {
+            Ok(()) => report.fifo = true,
+            Err(error) => refused.push(format!(
+                "SCHED_FIFO priority {} ({error})",
+                config.fifo_priority
+            )),
+        }
+    }
+    if !refused.is_empty() {
+        report.warning = Some(format!(
+            "real-time set-up refused: {}; the control loop runs with the normal scheduler \
+             and blocking sleeps",
+            refused.join(", ")
+        ));
+    }
+    report
+}
+
+fn pin_to_cpu(cpu: usize) -> Result<(), std::io::Error> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(std::io::Error::from_raw_os_error(libc::EINVAL));
+    }
+    // SAFETY: cpu_set_t is plain data (all-zero is the empty set); CPU_SET is given an index
+    // checked against CPU_SETSIZE above; sched_setaffinity(0, ..) applies to the calling thread
+    // and reads exactly size_of::<cpu_set_t>() bytes from a valid set.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nothing_configured_means_nothing_refused() {
+        let config = RealtimeConfig {
+            fifo_priority: 0,
+            mlockall: false,
+            cpu: None,
+            spin_us: 0,
+        };
+        let report = std::thread::spawn(move || apply_to_current_thread(&config))
+            .join()
+            .expect("thread");
+        assert_eq!(report, RtReport::default());
+        assert_eq!(report.bits(), 0);
+    }
+
+    #[test]
+    fn an_impossible_cpu_is_one_warning_not_an_error() {
+        let config = RealtimeConfig {
+            fifo_priority: 0,
+            mlockall: false,
+            cpu: Some(100_000),
+            spin_us: 0,
+        };
+        let report = std::thread::spawn(move || apply_to_current_thread(&config))
+            .join()
+            .expect("thread");
+        assert!(!report.pinned);
+        let warning = report.warning.expect("warning");
+        assert!(warning.contains("CPU pinning to 100000"), "{warning}");
+    }
+}
