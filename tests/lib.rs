@@ -1,1 +1,406 @@
 //! Helpers for the workspace-level tests that run several exoteach processes together.
+//!
+//! A [`System`] is one isolated installation: its own instance name (from the test's name and the
+//! process id), its own iceoryx2 root path and data folder under a temporary folder, configuration
+//! files derived from the shipped ones (lockstep clock, no real-time privileges), and the daemon
+//! and plant as child processes. Dropping it kills what still runs, reaps it, removes the
+//! instance's shared-memory files and the folder, so tests run in parallel and leave nothing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use shared_types::TrackingSample;
+use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber, remove_instance_files};
+
+/// The exo4 joint names, in URDF order.
+pub const EXO4_JOINTS: [&str; 4] = [
+    "shoulder_flexion",
+    "shoulder_abduction",
+    "shoulder_rotation",
+    "elbow_flexion",
+];
+
+/// The plant's initial posture in the tests (the shipped plant configuration's q0).
+pub const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
+
+/// The workspace's top folder.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from(".."))
+}
+
+/// A binary of the workspace, from the target folder this test runs from (`cargo test
+/// --workspace` builds them).
+pub fn binary(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/<test> -> target/<profile>/<name>
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>");
+    let path = profile_dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: build the workspace's binaries first (cargo test --workspace does)",
+        path.display()
+    );
+    path
+}
+
+/// One isolated daemon + plant installation.
+pub struct System {
+    /// The instance name.
+    pub instance: String,
+    /// The temporary folder (configurations, data, iceoryx2 root, logs).
+    pub dir: PathBuf,
+    /// The daemon's configuration file.
+    pub config: PathBuf,
+    /// The plant's configuration file.
+    pub plant_config: PathBuf,
+    /// The iceoryx2 settings of the instance.
+    pub settings: IpcSettings,
+    daemon: Option<Child>,
+    plant: Option<Child>,
+}
+
+fn set(table: &mut toml::Table, path: &[&str], value: toml::Value) {
+    let mut table = table;
+    for key in &path[..path.len() - 1] {
+        table = table
+            .entry(key.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .expect("a table");
+    }
+    table.insert(path[path.len() - 1].to_string(), value);
+}
+
+fn read_table(path: &Path) -> toml::Table {
+    let text = std::fs::read_to_string(path).expect("shipped configuration");
+    toml::from_str(&text).expect("shipped configuration parses")
+}
+
+impl System {
+    /// A fresh installation for the test `name` (nothing runs yet).
+    pub fn new(name: &str) -> System {
+        let mut short: String = name.chars().filter(|c| c.is_ascii_alphanumeric()).collect();
+        short.truncate(24);
+        let instance = format!("t{short}-{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("exoteach-{instance}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("test folder");
+        let root = dir.join("iox2");
+        let robot = workspace().join("config/robots/exo4.urdf");
+        let root_text = root.display().to_string();
+
+        let mut daemon = read_table(&workspace().join("config/exoteach.toml"));
+        let s = |v: &str| toml::Value::String(v.to_string());
+        set(&mut daemon, &["instance"], s(&instance));
+        set(
+            &mut daemon,
+            &["data"],
+            s(&dir.join("data").display().to_string()),
+        );
+        set(&mut daemon, &["clock"], s("lockstep"));
+        set(&mut daemon, &["robot"], s(&robot.display().to_string()));
+        set(&mut daemon, &["ipc", "root_path"], s(&root_text));
+        set(
+            &mut daemon,
+            &["realtime", "fifo_priority"],
+            toml::Value::Integer(0),
+        );
+        set(
+            &mut daemon,
+            &["realtime", "mlockall"],
+            toml::Value::Boolean(false),
+        );
+        let config = dir.join("exoteach.toml");
+        std::fs::write(&config, toml::to_string(&daemon).expect("toml")).expect("write config");
+
+        let mut plant = read_table(&workspace().join("config/plant.toml"));
+        set(&mut plant, &["instance"], s(&instance));
+        set(&mut plant, &["urdf"], s(&robot.display().to_string()));
+        set(&mut plant, &["clock"], s("lockstep"));
+        set(&mut plant, &["ipc", "root_path"], s(&root_text));
+        set(
+            &mut plant,
+            &["q0"],
+            toml::Value::Array(Q0.iter().map(|&q| toml::Value::Float(q)).collect()),
+        );
+        let plant_config = dir.join("plant.toml");
+        std::fs::write(&plant_config, toml::to_string(&plant).expect("toml")).expect("write");
+
+        let settings = IpcSettings::new(&instance, &root).expect("ipc settings");
+        System {
+            instance,
+            dir,
+            config,
+            plant_config,
+            settings,
+            daemon: None,
+            plant: None,
+        }
+    }
+
+    fn log(&self, name: &str) -> Stdio {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.dir.join(name))
+            .expect("log file");
+        Stdio::from(file)
+    }
+
+    /// The daemon's and the plant's stderr so far (for failure messages).
+    pub fn logs(&self) -> String {
+        let read = |name: &str| std::fs::read_to_string(self.dir.join(name)).unwrap_or_default();
+        format!(
+            "--- exoteachd ---\n{}--- plant ---\n{}",
+            read("daemon.log"),
+            read("plant.log")
+        )
+    }
+
+    /// Starts the daemon and waits until it answers.
+    pub fn start_daemon(&mut self) {
+        assert!(self.daemon.is_none(), "the daemon runs already");
+        let child = Command::new(binary("exoteachd"))
+            .arg("--config")
+            .arg(&self.config)
+            .stdout(self.log("daemon.log"))
+            .stderr(self.log("daemon.log"))
+            .spawn()
+            .expect("spawn exoteachd");
+        self.daemon = Some(child);
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            if self
+                .cli(&["status", "--json", "--timeout-ms", "200"])
+                .status
+                .success()
+            {
+                return;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "exoteachd did not start:\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Starts the plant (it waits for the daemon's services).
+    pub fn start_plant(&mut self) {
+        assert!(self.plant.is_none(), "the plant runs already");
+        let child = Command::new(binary("exoteach-plant"))
+            .arg("run")
+            .arg("--config")
+            .arg(&self.plant_config)
+            .stdout(self.log("plant.log"))
+            .stderr(self.log("plant.log"))
+            .spawn()
+            .expect("spawn exoteach-plant");
+        self.plant = Some(child);
+    }
+
+    /// Kills the plant with SIGKILL (no clean-up: its shared memory stays behind).
+    pub fn kill_plant(&mut self) {
+        if let Some(mut plant) = self.plant.take() {
+            let _ = plant.kill();
+            let _ = plant.wait();
+        }
+    }
+
+    /// Sends `signal` to the daemon and returns its exit code (None: killed by a signal).
+    pub fn signal_daemon(&mut self, signal: libc::c_int) -> Option<i32> {
+        let mut daemon = self.daemon.take().expect("the daemon runs");
+        // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
+        unsafe { libc::kill(daemon.id() as libc::pid_t, signal) };
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = daemon.try_wait().expect("wait") {
+                return status.code();
+            }
+            if Instant::now() > deadline {
+                let _ = daemon.kill();
+                let _ = daemon.wait();
+                panic!(
+                    "exoteachd did not exit after signal {signal}:\n{}",
+                    self.logs()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Whether the daemon process is still running.
+    pub fn daemon_alive(&mut self) -> bool {
+        match self.daemon.as_mut() {
+            Some(daemon) => daemon.try_wait().map(|s| s.is_none()).unwrap_or(false),
+            None => false,
+        }
+    }
+
+    /// Runs `exoteach ARGS --config .. --instance ..`.
+    pub fn cli(&self, args: &[&str]) -> Output {
+        Command::new(binary("exoteach"))
+            .args(args)
+            .arg("--config")
+            .arg(&self.config)
+            .arg("--instance")
+            .arg(&self.instance)
+            .output()
+            .expect("run exoteach")
+    }
+
+    /// Runs `exoteach ARGS` and returns its stdout; panics with its stderr when it fails.
+    pub fn cli_ok(&self, args: &[&str]) -> String {
+        let output = self.cli(args);
+        assert!(
+            output.status.success(),
+            "exoteach {args:?} failed: {}\n{}",
+            String::from_utf8_lossy(&output.stderr),
+            self.logs()
+        );
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    }
+
+    /// `exoteach status --json`, parsed.
+    pub fn status(&self) -> serde_json::Value {
+        let text = self.cli_ok(&["status", "--json"]);
+        serde_json::from_str(text.trim()).expect("status JSON")
+    }
+
+    /// Waits until the status's mode is `mode`.
+    pub fn wait_mode(&self, mode: &str, timeout: Duration) -> serde_json::Value {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let status = self.status();
+            if status["mode"] == mode {
+                return status;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "mode {mode} not reached: {status}\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Writes three demonstrations of a reach-and-return motion at different speeds, each with
+    /// rests before and after; returns their paths.
+    pub fn write_demos(&self) -> Vec<PathBuf> {
+        [2.0, 2.4, 2.8]
+            .iter()
+            .enumerate()
+            .map(|(r, &duration)| {
+                let path = self.dir.join(format!("reach-{r}.csv"));
+                std::fs::write(&path, reach_csv(duration, 0.3 + 0.1 * r as f64)).expect("demo");
+                path
+            })
+            .collect()
+    }
+
+    /// Opens the tracking stream (create it before the motion to record).
+    pub fn tracking(&self) -> Tracking {
+        let ipc =
+            Ipc::new(&self.settings, &format!("test-{}", std::process::id())).expect("test node");
+        let subscriber = ipc
+            .open_tracking()
+            .and_then(|s| s.subscriber())
+            .expect("tracking subscriber");
+        Tracking {
+            subscriber,
+            _ipc: ipc,
+        }
+    }
+}
+
+/// The reach: from Q0 out to a posture and back, `sin^2` shaped, with rests of `rest` s.
+pub fn reach_csv(duration: f64, rest: f64) -> String {
+    let goal = [0.9, 0.6, 0.3, 1.4];
+    let rate = 200.0;
+    let total = duration + 2.0 * rest;
+    let n = (total * rate) as usize + 1;
+    let mut text = format!("t,{}\n", EXO4_JOINTS.join(","));
+    for k in 0..n {
+        let t = k as f64 / rate;
+        let phase = ((t - rest) / duration).clamp(0.0, 1.0);
+        let s = (std::f64::consts::PI * phase).sin().powi(2);
+        let q: Vec<String> = (0..4)
+            .map(|i| format!("{:.9}", Q0[i] + (goal[i] - Q0[i]) * s))
+            .collect();
+        text.push_str(&format!("{t:.4},{}\n", q.join(",")));
+    }
+    text
+}
+
+impl Drop for System {
+    fn drop(&mut self) {
+        for child in [self.daemon.take(), self.plant.take()]
+            .into_iter()
+            .flatten()
+        {
+            let mut child = child;
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        let _ = remove_instance_files(&self.settings);
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// The daemon's tracking stream, read by the test.
+pub struct Tracking {
+    subscriber: TrackingSubscriber,
+    _ipc: Ipc,
+}
+
+impl Tracking {
+    /// Reads samples until `done` says so for the last one (or the timeout); panics on a gap in
+    /// the sequence (a sample lost) or an invalid sample.
+    pub fn collect(
+        &self,
+        timeout: Duration,
+        mut done: impl FnMut(&TrackingSample) -> bool,
+    ) -> Vec<TrackingSample> {
+        let deadline = Instant::now() + timeout;
+        let mut samples: Vec<TrackingSample> = Vec::new();
+        loop {
+            while let Some(sample) = self.subscriber.receive().expect("receive") {
+                let sample = sample.expect("valid tracking sample");
+                if let Some(last) = samples.last() {
+                    assert_eq!(sample.seq, last.seq + 1, "tracking sample lost");
+                }
+                let stop = done(&sample);
+                samples.push(sample);
+                if stop {
+                    return samples;
+                }
+            }
+            assert!(
+                Instant::now() < deadline,
+                "tracking: condition not met after {} samples",
+                samples.len()
+            );
+            std::thread::sleep(Duration::from_micros(100));
+        }
+    }
+}
+
+/// RMS of `q_des - q` over `samples`, per joint, in degrees.
+pub fn rms_error_deg(samples: &[TrackingSample]) -> [f64; 4] {
+    let mut sum = [0.0; 4];
+    for s in samples {
+        for (i, acc) in sum.iter_mut().enumerate() {
+            let e = s.q_des[i] - s.q[i];
+            *acc += e * e;
+        }
+    }
+    sum.map(|acc| (acc / samples.len().max(1) as f64).sqrt().to_degrees())
+}

@@ -24,6 +24,24 @@ enum Command {
     Hmm(cli::hmm::Args),
     /// A readable summary of a skill.
     Inspect(cli::inspect::Args),
+    /// The running daemon's mode, fault, skills, cycles and timing.
+    Status(cli::online::StatusArgs),
+    /// Upload demonstrations (CSV) of a skill to the running daemon.
+    Upload(cli::online::UploadArgs),
+    /// Record a demonstration of a skill (gravity compensation), or finish it with --stop.
+    Teach(cli::online::TeachArgs),
+    /// Train a skill from its stored demonstrations on the daemon.
+    TrainSkill(cli::online::TrainSkillArgs),
+    /// Play a trained skill (approach, track, hold the end).
+    Play(cli::online::PlayArgs),
+    /// Hold the current posture.
+    Hold(cli::online::PlainArgs),
+    /// Stop (idle).
+    Stop(cli::online::PlainArgs),
+    /// Leave fault.
+    Reset(cli::online::PlainArgs),
+    /// The daemon's skills and their demonstration counts.
+    Skills(cli::online::PlainArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +51,15 @@ fn main() -> ExitCode {
         Command::Generate(args) => cli::generate::run(args),
         Command::Hmm(args) => cli::hmm::run(args),
         Command::Inspect(args) => cli::inspect::run(args),
+        Command::Status(args) => cli::online::status(args),
+        Command::Upload(args) => cli::online::upload(args),
+        Command::Teach(args) => cli::online::teach(args),
+        Command::TrainSkill(args) => cli::online::train_skill(args),
+        Command::Play(args) => cli::online::play(args),
+        Command::Hold(args) => cli::online::hold(args),
+        Command::Stop(args) => cli::online::stop(args),
+        Command::Reset(args) => cli::online::reset(args),
+        Command::Skills(args) => cli::online::skills(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

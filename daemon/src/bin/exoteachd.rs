@@ -1,6 +1,16 @@
 //! `exoteachd`: the control daemon.
 
-fn main() -> std::process::ExitCode {
-    eprintln!("exoteachd: not implemented yet");
-    std::process::ExitCode::FAILURE
+use std::process::ExitCode;
+
+use clap::Parser;
+use exoteach::runtime::daemon::{Args, run};
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("exoteachd: {message}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -5,6 +5,7 @@ use std::fmt::Display;
 pub mod generate;
 pub mod hmm;
 pub mod inspect;
+pub mod online;
 pub mod train;
 
 /// A failed subcommand: the message printed to stderr, after `exoteach: `, before a non-zero exit.

@@ -5,14 +5,15 @@
 //! configuration works from any current directory. Every error names the file, the field (or the
 //! line and column for syntax) and the rule broken.
 
-use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-/// The `[learn]` table; becomes `crate::learn::config::LearnConfig` when the learner lands.
-pub type LearnConfig = toml::Table;
+use crate::control::minjerk::ApproachConfig;
+use crate::control::pid::PidConfig;
+use crate::control::safety::SafetyConfig;
+use crate::learn::config::LearnConfig;
 
 /// Which clock drives the control loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
@@ -71,15 +72,17 @@ pub struct FileConfig {
     /// Real-time options of the control thread.
     #[serde(default)]
     pub realtime: RealtimeConfig,
-    /// Controller gains: a default and optional per-joint values.
-    #[serde(default)]
-    pub gains: GainsConfig,
-    /// Safety margins and the watchdog.
+    /// Lockstep: longest wait for the plant's next state before the loop faults, ms.
+    #[serde(default = "defaults::lockstep_timeout_ms")]
+    pub lockstep_timeout_ms: f64,
+    /// The controller: per-joint gains (lists in the robot's joint order), filter, model torque.
+    pub control: PidConfig,
+    /// Safety margins, velocity limits, the watchdog and the fault damping.
     #[serde(default)]
     pub safety: SafetyConfig,
-    /// Playback options.
+    /// How playback approaches a skill's first posture.
     #[serde(default)]
-    pub play: PlayConfig,
+    pub approach: ApproachConfig,
     /// Teaching options.
     #[serde(default)]
     pub teach: TeachConfig,
@@ -134,111 +137,6 @@ impl Default for RealtimeConfig {
     }
 }
 
-/// One joint's controller gains.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointGains {
-    /// Proportional gain, N m / rad.
-    pub kp: f64,
-    /// Derivative gain, N m s / rad.
-    pub kd: f64,
-    /// Integral gain, N m / (rad s); 0 is PD.
-    #[serde(default)]
-    pub ki: f64,
-    /// Clamp of the integral term's torque, N m (anti-windup).
-    #[serde(default = "defaults::integral_limit")]
-    pub integral_limit: f64,
-    /// Cut-off of the derivative's first-order low-pass, Hz; 0 disables the filter.
-    #[serde(default)]
-    pub derivative_cutoff_hz: f64,
-}
-
-/// Gains: `[gains.default]` and `[gains.joint.<name>]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GainsConfig {
-    /// Gains of every joint not listed under `joint`.
-    #[serde(default = "defaults::gains")]
-    pub default: JointGains,
-    /// Per-joint gains by joint name.
-    #[serde(default)]
-    pub joint: BTreeMap<String, JointGains>,
-}
-
-impl Default for GainsConfig {
-    fn default() -> Self {
-        GainsConfig {
-            default: defaults::gains(),
-            joint: BTreeMap::new(),
-        }
-    }
-}
-
-impl GainsConfig {
-    /// The gains of the joint named `name`.
-    pub fn of(&self, name: &str) -> JointGains {
-        self.joint.get(name).copied().unwrap_or(self.default)
-    }
-}
-
-/// Safety margins and the watchdog.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SafetyConfig {
-    /// Soft position limits: this far inside the URDF limits, rad.
-    #[serde(default = "defaults::position_margin")]
-    pub position_margin_rad: f64,
-    /// Velocity limit as a fraction of the URDF velocity limit.
-    #[serde(default = "defaults::one")]
-    pub velocity_scale: f64,
-    /// Realtime: largest age of the newest state, ms.
-    #[serde(default = "defaults::watchdog_ms")]
-    pub watchdog_ms: f64,
-    /// Lockstep: longest wait for the plant's next state before faulting, ms.
-    #[serde(default = "defaults::lockstep_timeout_ms")]
-    pub lockstep_timeout_ms: f64,
-    /// Damping of the fault mode's safe torque, N m s / rad.
-    #[serde(default = "defaults::fault_damping")]
-    pub fault_damping: f64,
-}
-
-impl Default for SafetyConfig {
-    fn default() -> Self {
-        SafetyConfig {
-            position_margin_rad: defaults::position_margin(),
-            velocity_scale: 1.0,
-            watchdog_ms: defaults::watchdog_ms(),
-            lockstep_timeout_ms: defaults::lockstep_timeout_ms(),
-            fault_damping: defaults::fault_damping(),
-        }
-    }
-}
-
-/// Playback options.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlayConfig {
-    /// Add the model's inverse dynamics of q*(t) (feed-forward) instead of gravity alone.
-    #[serde(default = "defaults::yes")]
-    pub feed_forward: bool,
-    /// Peak speed of the approach to q*(0), rad/s (sets the minimum-jerk segment's duration).
-    #[serde(default = "defaults::approach_speed")]
-    pub approach_speed: f64,
-    /// Shortest approach, s.
-    #[serde(default = "defaults::approach_min_s")]
-    pub approach_min_s: f64,
-}
-
-impl Default for PlayConfig {
-    fn default() -> Self {
-        PlayConfig {
-            feed_forward: true,
-            approach_speed: defaults::approach_speed(),
-            approach_min_s: defaults::approach_min_s(),
-        }
-    }
-}
-
 /// Teaching options.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -259,7 +157,7 @@ impl Default for TeachConfig {
 mod defaults {
     use std::path::PathBuf;
 
-    use super::{ClockKind, IdleTorque, JointGains};
+    use super::{ClockKind, IdleTorque};
 
     pub fn instance() -> String {
         "exoteach".into()
@@ -288,41 +186,11 @@ mod defaults {
     pub fn yes() -> bool {
         true
     }
-    pub fn one() -> f64 {
-        1.0
-    }
     pub fn spin_us() -> u32 {
         150
     }
-    pub fn integral_limit() -> f64 {
-        5.0
-    }
-    pub fn gains() -> JointGains {
-        JointGains {
-            kp: 200.0,
-            kd: 5.0,
-            ki: 0.0,
-            integral_limit: integral_limit(),
-            derivative_cutoff_hz: 0.0,
-        }
-    }
-    pub fn position_margin() -> f64 {
-        0.02
-    }
-    pub fn watchdog_ms() -> f64 {
-        20.0
-    }
     pub fn lockstep_timeout_ms() -> f64 {
         250.0
-    }
-    pub fn fault_damping() -> f64 {
-        2.0
-    }
-    pub fn approach_speed() -> f64 {
-        0.5
-    }
-    pub fn approach_min_s() -> f64 {
-        0.5
     }
     pub fn teach_max_s() -> f64 {
         120.0
@@ -437,7 +305,8 @@ impl DaemonConfig {
             .instance
             .clone()
             .unwrap_or_else(|| file.instance.clone());
-        check_instance(&instance).map_err(|rule| invalid("instance", rule))?;
+        shared_types::services::check_instance(&instance)
+            .map_err(|error| invalid("instance", error.rule.to_string()))?;
         if !(file.rate_hz.is_finite() && file.rate_hz >= 1.0 && file.rate_hz <= 20_000.0) {
             return Err(invalid(
                 "rate_hz",
@@ -453,33 +322,20 @@ impl DaemonConfig {
                 ),
             ));
         }
-        check_gains(&file.gains.default).map_err(|rule| invalid("gains.default", rule))?;
-        for (name, gains) in &file.gains.joint {
-            check_gains(gains).map_err(|rule| invalid(&format!("gains.joint.{name}"), rule))?;
-        }
-        let safety = &file.safety;
-        let positive = [
-            ("safety.velocity_scale", safety.velocity_scale),
-            ("safety.watchdog_ms", safety.watchdog_ms),
-            ("safety.lockstep_timeout_ms", safety.lockstep_timeout_ms),
-            ("play.approach_speed", file.play.approach_speed),
+        for (field, value) in [
+            ("lockstep_timeout_ms", file.lockstep_timeout_ms),
             ("teach.max_seconds", file.teach.max_seconds),
-        ];
-        for (field, value) in positive {
+        ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(invalid(field, format!("must be positive, is {value}")));
             }
         }
-        let non_negative = [
-            ("safety.position_margin_rad", safety.position_margin_rad),
-            ("safety.fault_damping", safety.fault_damping),
-            ("play.approach_min_s", file.play.approach_min_s),
-        ];
-        for (field, value) in non_negative {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(invalid(field, format!("must be >= 0, is {value}")));
-            }
+        if !file.ipc.root_path.is_absolute() {
+            return Err(invalid("ipc.root_path", "must be an absolute path".into()));
         }
+        file.learn
+            .validate()
+            .map_err(|error| invalid("learn", error.to_string()))?;
         if file.teach.max_seconds * file.rate_hz > 10_000_000.0 {
             return Err(invalid(
                 "teach.max_seconds",
@@ -524,41 +380,6 @@ impl DaemonConfig {
     }
 }
 
-/// Checks an instance name: it becomes part of file names and service names.
-pub fn check_instance(name: &str) -> Result<(), String> {
-    if name.is_empty() || name.len() > 64 {
-        return Err(format!(
-            "must be 1 to 64 characters long, is {} characters",
-            name.len()
-        ));
-    }
-    if let Some(bad) = name
-        .chars()
-        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'))
-    {
-        return Err(format!(
-            "may only contain ASCII letters, digits, `_` and `-`, has {bad:?}"
-        ));
-    }
-    Ok(())
-}
-
-fn check_gains(gains: &JointGains) -> Result<(), String> {
-    let values = [
-        ("kp", gains.kp),
-        ("kd", gains.kd),
-        ("ki", gains.ki),
-        ("integral_limit", gains.integral_limit),
-        ("derivative_cutoff_hz", gains.derivative_cutoff_hz),
-    ];
-    for (name, value) in values {
-        if !(value.is_finite() && value >= 0.0) {
-            return Err(format!("{name} must be finite and >= 0, is {value}"));
-        }
-    }
-    Ok(())
-}
-
 fn absolute(folder: &Path, path: &Path) -> PathBuf {
     let joined = if path.is_absolute() {
         path.to_path_buf()
@@ -597,8 +418,8 @@ mod tests {
     }
 
     #[test]
-    fn empty_file_gives_the_documented_defaults_relative_to_the_file() {
-        let config = load("").expect("defaults");
+    fn a_minimal_file_gives_the_documented_defaults_relative_to_the_file() {
+        let config = load("[control]\nkp = [1.0]\nkd = [1.0]\n").expect("defaults");
         assert_eq!(config.instance, "exoteach");
         assert_eq!(config.clock, ClockKind::Realtime);
         assert_eq!(config.period_ns(), 1_000_000);
@@ -609,42 +430,53 @@ mod tests {
 
     #[test]
     fn unknown_field_is_refused_with_file_line_and_name() {
-        let error = load("rate_hz = 500.0\n[safety]\nwatchdog = 3\n")
-            .expect_err("unknown field")
-            .to_string();
+        let error =
+            load("rate_hz = 500.0\n[safety]\nwatchdog = 3\n[control]\nkp = [1.0]\nkd = [1.0]\n")
+                .expect_err("unknown field")
+                .to_string();
         assert!(error.starts_with("/etc/exo/exoteach.toml:3:"), "{error}");
         assert!(error.contains("watchdog"), "{error}");
     }
 
     #[test]
     fn bad_values_name_their_field() {
-        let error = load("[gains.joint.elbow]\nkp = -1.0\nkd = 1.0\n")
-            .expect_err("negative gain")
+        let error = load("instance = \"a/b\"\n[control]\nkp = [1.0]\nkd = [1.0]\n")
+            .expect_err("slash")
             .to_string();
-        assert!(error.contains("field `gains.joint.elbow`"), "{error}");
-        let error = load("instance = \"a/b\"\n").expect_err("slash").to_string();
         assert!(error.contains("field `instance`"), "{error}");
-        let error = load("rate_hz = 0.0\n").expect_err("zero rate").to_string();
+        let error = load("rate_hz = 0.0\n[control]\nkp = [1.0]\nkd = [1.0]\n")
+            .expect_err("zero rate")
+            .to_string();
         assert!(error.contains("field `rate_hz`"), "{error}");
         let error = load("clock = \"fast\"\n").expect_err("clock").to_string();
         assert!(error.contains(":1:"), "{error}");
+        let error = load("[control]\nkp = [1.0]\nkd = [1.0]\n[ipc]\nroot_path = \"rel\"\n")
+            .expect_err("relative root")
+            .to_string();
+        assert!(error.contains("field `ipc.root_path`"), "{error}");
     }
 
     #[test]
-    fn overrides_win_and_per_joint_gains_fall_back_to_the_default() {
+    fn overrides_win() {
         let overrides = Overrides {
             instance: Some("test-1".into()),
             data: Some("/tmp/d".into()),
             clock: Some(ClockKind::Lockstep),
         };
-        let text = "clock = \"realtime\"\n[gains.default]\nkp = 10.0\nkd = 1.0\n\
-                    [gains.joint.elbow_flexion]\nkp = 30.0\nkd = 2.0\n";
+        let text = "clock = \"realtime\"\n[control]\nkp = [10.0]\nkd = [1.0]\n";
         let config =
             DaemonConfig::from_str(text, Path::new("/c/x.toml"), &overrides).expect("valid");
         assert_eq!(config.instance, "test-1");
         assert_eq!(config.data_dir, Path::new("/tmp/d"));
         assert_eq!(config.clock, ClockKind::Lockstep);
-        assert_eq!(config.file.gains.of("elbow_flexion").kp, 30.0);
-        assert_eq!(config.file.gains.of("shoulder_flexion").kp, 10.0);
+        assert_eq!(config.file.control.kp, vec![10.0]);
+    }
+
+    #[test]
+    fn the_shipped_configuration_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/exoteach.toml");
+        let config = DaemonConfig::load(&path, &Overrides::default()).expect("shipped config");
+        assert!(config.robot.ends_with("robots/exo4.urdf"));
+        assert!(config.robot.exists(), "{}", config.robot.display());
     }
 }

@@ -2,6 +2,15 @@
 
 pub mod clock;
 pub mod config;
+pub mod control_loop;
+pub mod daemon;
+pub mod handoff;
+pub mod loop_thread;
 pub mod modes;
+pub mod recording;
+pub mod requests;
 pub mod rt;
+pub mod skills;
 pub mod storage;
+pub mod training;
+pub mod upload;

@@ -1,0 +1,255 @@
+//! `exoteachd`: start-up (configuration, robot model, storage, shared memory), the three threads
+//! (control loop, requests, training) and the clean shutdown on SIGTERM/SIGINT.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use shared_types::ipc::{Ipc, IpcError, IpcSettings};
+use sim_plant::model::Model;
+
+use super::config::{ClockKind, DaemonConfig, Overrides};
+use super::control_loop::{ControlLoop, LoopSetup};
+use super::handoff::queue;
+use super::loop_thread::{self, COMMAND_QUEUE, LoopOptions, LoopPorts, LoopShared};
+use super::requests::{RequestPorts, RequestSetup, Requests};
+use super::skills::SkillBook;
+use crate::control::minjerk::MinJerk;
+use crate::control::pid::{Gains, Pid};
+use crate::control::safety::{JointLimits, SafetyLimits};
+use crate::learn::limits::JointRange;
+
+/// The arguments of `exoteachd`.
+#[derive(Debug, clap::Parser)]
+#[command(name = "exoteachd", version, about = "The exoteach control daemon.")]
+pub struct Args {
+    /// The configuration file (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// The instance (service prefix); overrides the file.
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// The data folder (demonstrations and skills); overrides the file.
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// The clock; overrides the file.
+    #[arg(long, value_enum)]
+    pub clock: Option<ClockKind>,
+}
+
+/// Set by SIGTERM and SIGINT.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    // Only an atomic store: async-signal-safe.
+    STOP.store(true, Ordering::SeqCst);
+}
+
+fn install_signal_handlers() -> Result<(), String> {
+    for signal in [libc::SIGTERM, libc::SIGINT] {
+        // SAFETY: `on_signal` is an `extern "C"` function that only stores to an atomic, which is
+        // async-signal-safe; sigaction is given a zeroed, valid struct with that handler.
+        let rc = unsafe {
+            let mut action: libc::sigaction = std::mem::zeroed();
+            action.sa_sigaction = on_signal as *const () as libc::sighandler_t;
+            libc::sigemptyset(&mut action.sa_mask);
+            libc::sigaction(signal, &action, std::ptr::null_mut())
+        };
+        if rc != 0 {
+            return Err(format!(
+                "cannot install the handler of signal {signal}: {}",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The robot as the request thread needs it.
+pub struct Robot {
+    /// Joint names in URDF order.
+    pub joints: Vec<String>,
+    /// Their position ranges.
+    pub ranges: Vec<JointRange>,
+}
+
+/// Each joint's URDF limits, as the safety checks take them.
+pub fn joint_limits(model: &Model) -> Vec<JointLimits> {
+    model
+        .joints()
+        .iter()
+        .map(|joint| JointLimits {
+            lower: joint.limits.lower,
+            upper: joint.limits.upper,
+            velocity: joint.limits.velocity,
+            effort: joint.limits.effort,
+        })
+        .collect()
+}
+
+/// Configures the control loop from a checked configuration: loads the robot model, validates
+/// the gains and safety limits against it (errors name the file and field) and preallocates
+/// the teach recording.
+pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), String> {
+    let source = config.source.display().to_string();
+    let model = Model::from_urdf_file(&config.robot)
+        .map_err(|e| format!("{source}: field `robot`: {e}"))?;
+    let joints: Vec<String> = model.joint_names().to_vec();
+    let limits = joint_limits(&model);
+    let safety =
+        SafetyLimits::new(&limits, &config.file.safety).map_err(|e| format!("{source}: {e}"))?;
+    let effort: Vec<f64> = limits.iter().map(|l| l.effort).collect();
+    let gains = Gains::new(&config.file.control, &effort).map_err(|e| format!("{source}: {e}"))?;
+    // A dry run of the approach checks its configuration now rather than at the first play.
+    let velocity: Vec<f64> = limits.iter().map(|l| l.velocity).collect();
+    let rest: Vec<f64> = limits.iter().map(|l| 0.5 * (l.lower + l.upper)).collect();
+    MinJerk::approach(&rest, &rest, &velocity, &config.file.approach)
+        .map_err(|e| format!("{source}: {e}"))?;
+    let ranges: Vec<JointRange> = joints
+        .iter()
+        .zip(&limits)
+        .map(|(name, l)| JointRange {
+            name: name.clone(),
+            lower: l.lower,
+            upper: l.upper,
+        })
+        .collect();
+    let core = ControlLoop::new(
+        LoopSetup {
+            model,
+            limits: safety,
+            pid: Pid::new(gains),
+            model_torque: config.file.control.model,
+            approach: config.file.approach,
+            idle: config.file.idle,
+        },
+        config.teach_capacity(),
+    );
+    Ok((core, Robot { joints, ranges }))
+}
+
+/// Runs the daemon until SIGTERM or SIGINT; the error is the message for the user.
+pub fn run(args: Args) -> Result<(), String> {
+    let overrides = Overrides {
+        instance: args.instance,
+        data: args.data,
+        clock: args.clock,
+    };
+    let config = DaemonConfig::load(&args.config, &overrides).map_err(|e| e.to_string())?;
+    let source = config.source.display().to_string();
+    let (core, robot) = build_loop(&config)?;
+    let Robot { joints, ranges } = robot;
+
+    install_signal_handlers()?;
+    let (book, problems) = SkillBook::open(&config.data_dir, &joints).map_err(|e| e.to_string())?;
+    for problem in &problems {
+        eprintln!("exoteachd: {problem}");
+    }
+    let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())
+        .map_err(|e| format!("{source}: {e}"))?;
+    let ipc = Ipc::new(&settings, "exoteachd").map_err(|e| e.to_string())?;
+    let cleanup = ipc.cleanup_dead_nodes();
+    if cleanup.cleaned > 0 || cleanup.failed > 0 {
+        eprintln!(
+            "exoteachd: removed the shared memory of {} dead process(es) of instance {:?} \
+             ({} could not be removed)",
+            cleanup.cleaned, config.instance, cleanup.failed
+        );
+    }
+    let already = |e: IpcError| match e {
+        IpcError::AlreadyExists { service } => format!(
+            "service {service:?} exists: another exoteachd runs instance {:?}",
+            config.instance
+        ),
+        other => other.to_string(),
+    };
+    // The daemon creates every service; the plant and clients open them.
+    let services = (
+        ipc.create_plant_state().map_err(already)?,
+        ipc.create_plant_command().map_err(already)?,
+        ipc.create_plant_interaction().map_err(already)?,
+        ipc.create_control().map_err(already)?,
+        ipc.create_demos().map_err(already)?,
+        ipc.create_status().map_err(already)?,
+        ipc.create_tracking().map_err(already)?,
+    );
+
+    let (commands_out, commands_in) = queue(COMMAND_QUEUE);
+    let (replies_out, replies_in) = queue(COMMAND_QUEUE);
+    let (faults_out, faults_in) = queue(16);
+    let (finished_out, finished_in) = queue(2);
+    let (buffers_out, buffers_in) = queue(2);
+    let (retired_out, retired_in) = queue(16);
+    let shared = Arc::new(LoopShared::default());
+    let options = LoopOptions {
+        ipc: settings.clone(),
+        clock: config.clock,
+        period_ns: config.period_ns(),
+        lockstep_timeout_ns: (config.file.lockstep_timeout_ms * 1e6) as u64,
+        realtime: config.file.realtime.clone(),
+    };
+    let ports = LoopPorts {
+        commands: commands_in,
+        replies: replies_out,
+        faults: faults_out,
+        finished: finished_out,
+        buffers: buffers_in,
+        retired: retired_out,
+    };
+    let (rt_out, rt_in) = std::sync::mpsc::channel();
+    let loop_shared = Arc::clone(&shared);
+    let control = std::thread::Builder::new()
+        .name("exoteachd-loop".into())
+        .spawn(move || {
+            loop_thread::run(core, ports, loop_shared, options, |report| {
+                let _ = rt_out.send(report);
+            })
+        })
+        .map_err(|e| format!("cannot start the control thread: {e}"))?;
+    let report = rt_in
+        .recv()
+        .map_err(|_| "the control thread stopped while starting".to_string())?;
+    if let Some(warning) = &report.warning {
+        eprintln!("exoteachd: warning: {warning}");
+    }
+    eprintln!(
+        "exoteachd: instance {:?}, {} clock at {} Hz, {} joints, {} skill(s), data {}",
+        config.instance,
+        config.clock,
+        config.file.rate_hz,
+        joints.len(),
+        book.names().len(),
+        config.data_dir.display()
+    );
+    let mut requests = Requests::new(
+        RequestSetup {
+            ipc: settings.clone(),
+            joints,
+            ranges,
+            learn: config.file.learn.clone(),
+            clock: config.clock,
+            fifo: report.fifo,
+        },
+        RequestPorts {
+            commands: commands_out,
+            replies: replies_in,
+            faults: faults_in,
+            finished: finished_in,
+            buffers: buffers_out,
+            retired: retired_in,
+        },
+        Arc::clone(&shared),
+        book,
+    )?;
+    // The request thread is this one: it runs until a signal or the loop's end.
+    let served = requests.run(&STOP, &control);
+    shared.stop.store(true, Ordering::SeqCst);
+    let looped = control
+        .join()
+        .map_err(|_| "the control thread panicked".to_string())?;
+    drop(requests);
+    drop(services);
+    drop(ipc);
+    eprintln!("exoteachd: stopped");
+    served.and(looped)
+}

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Realtime timing of exoteachd's control loop: the daemon (holding a posture) and the plant both on
+# the wall clock for SECONDS (default 60), once with SCHED_FIFO (priority 80, mlockall) and once
+# without; prints the loop's wake-up lateness (median, p99, max), overruns, cycles and the
+# daemon's resident memory. Each run has its own instance and iceoryx2 root and removes them.
+#   tests/bench/realtime.sh [SECONDS]
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+top=$(pwd)
+secs=${1:-60}
+cargo build --release --quiet --bin exoteachd --bin exoteach --bin exoteach-plant
+bin=$top/target/release
+
+run() {
+  local fifo=$1 label=$2
+  local dir instance
+  dir=$(mktemp -d /tmp/exoteach-rtbench.XXXXXX)
+  instance="rtbench-$$-$fifo"
+  sed -e "s|^instance = .*|instance = \"$instance\"|" \
+      -e "s|^data = .*|data = \"$dir/data\"|" \
+      -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
+      -e "s|^clock = .*|clock = \"realtime\"|" \
+      -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
+      -e "s|^fifo_priority = [0-9]*|fifo_priority = $fifo|" \
+      -e "s|^mlockall = .*|mlockall = $([ "$fifo" -gt 0 ] && echo true || echo false)|" \
+      config/exoteach.toml > "$dir/exoteach.toml"
+  sed -e "s|^instance = .*|instance = \"$instance\"|" \
+      -e "s|^urdf = .*|urdf = \"$top/config/robots/exo4.urdf\"|" \
+      -e "s|^clock = .*|clock = \"realtime\"|" \
+      -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
+      config/plant.toml > "$dir/plant.toml"
+  "$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
+  local daemon=$!
+  for _ in $(seq 100); do
+    "$bin/exoteach" status --config "$dir/exoteach.toml" --timeout-ms 100 > /dev/null 2>&1 && break
+    sleep 0.05
+  done
+  "$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
+  local plant=$!
+  sleep 1
+  "$bin/exoteach" hold --config "$dir/exoteach.toml" > /dev/null
+  sleep "$secs"
+  "$bin/exoteach" status --json --config "$dir/exoteach.toml" > "$dir/status.json"
+  local rss hwm
+  rss=$(awk '/VmRSS/ {print $2}' "/proc/$daemon/status")
+  hwm=$(awk '/VmHWM/ {print $2}' "/proc/$daemon/status")
+  kill -TERM "$plant" "$daemon"
+  wait "$daemon" || echo "exoteachd exited with $?"
+  wait "$plant" || true
+  python3 - "$dir/status.json" "$label" "$rss" "$hwm" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+l = s["lateness_ns"]
+print(f"{sys.argv[2]:>14}: sched={s['sched']} mode={s['mode']} cycles={s['cycles']} overruns={s['overruns']} "
+      f"lateness median={l['median']/1000:.1f}us p99={l['p99']/1000:.1f}us max={l['max']/1000:.1f}us "
+      f"rss={int(sys.argv[3])/1024:.1f}MiB peak={int(sys.argv[4])/1024:.1f}MiB")
+PY
+  grep -h "warning" "$dir/daemon.log" || true
+  rm -rf "$dir"
+}
+
+echo "exoteachd realtime, $secs s per run"
+run 80 "SCHED_FIFO"
+run 0 "SCHED_OTHER"

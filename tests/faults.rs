@@ -1,0 +1,276 @@
+//! Faults with real processes, in lockstep: the plant killed during playback, bad uploads, a
+//! flooding client, SIGTERM, and a restarted daemon that still has its skills.
+
+use std::time::{Duration, Instant};
+
+use exoteach_system_tests::{EXO4_JOINTS, System, rms_error_deg};
+use shared_types::ipc::Ipc;
+use shared_types::{
+    ControlRequest, DemoAck, DemoChunk, MAX_JOINTS, ModeCode, Request, ResponseCode,
+};
+
+/// A daemon with the trained skill `reach` (3 demonstrations).
+fn trained(name: &str) -> System {
+    let mut system = System::new(name);
+    system.start_daemon();
+    let demos = system.write_demos();
+    let paths: Vec<String> = demos.iter().map(|p| p.display().to_string()).collect();
+    let mut args = vec!["upload", "reach"];
+    args.extend(paths.iter().map(String::as_str));
+    system.cli_ok(&args);
+    system.cli_ok(&["train-skill", "reach"]);
+    system
+}
+
+#[test]
+fn killing_the_plant_during_playback_faults_within_cycles_and_reset_recovers() {
+    let mut system = trained("kill-plant");
+    let tracking = system.tracking();
+    system.start_plant();
+    system.cli_ok(&["play", "reach"]);
+    // Let it play a while, then kill the plant mid-motion.
+    let before = tracking.collect(Duration::from_secs(60), |s| {
+        s.mode == ModeCode::Play.as_u32() && s.sim_time_ns > 1_200_000_000
+    });
+    system.kill_plant();
+    let after = tracking.collect(Duration::from_secs(10), |s| {
+        s.mode == ModeCode::Fault.as_u32()
+    });
+    let last_play = before.last().expect("samples").seq;
+    let fault = after.last().expect("fault sample");
+    // The cycles after the kill: at most the ones the plant had already answered, plus the one
+    // that timed out.
+    assert!(
+        fault.seq <= last_play + 3,
+        "fault at cycle {} after the last play cycle {last_play}",
+        fault.seq
+    );
+    let status = system.status();
+    assert_eq!(status["mode"], "fault", "{status}");
+    assert_eq!(status["fault"]["rule"], "state_timeout", "{status}");
+    assert!(system.daemon_alive());
+    // Damping only while faulted.
+    assert!(
+        fault.tau[..4]
+            .iter()
+            .zip(&fault.dq[..4])
+            .all(|(t, v)| t * v <= 0.0)
+    );
+    // Motion requests are refused with the reason; reset is the way out.
+    let refused = system.cli(&["hold"]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("fault"));
+    system.start_plant();
+    system.cli_ok(&["reset"]);
+    system.wait_mode("idle", Duration::from_secs(5));
+    system.cli_ok(&["hold"]);
+    let status = system.wait_mode("hold", Duration::from_secs(5));
+    assert_eq!(status["fault"], serde_json::Value::Null);
+    let cycles = status["cycles"].as_u64().expect("cycles");
+    let later = {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let c = system.status()["cycles"].as_u64().expect("cycles");
+            if c > cycles + 100 || Instant::now() > deadline {
+                break c;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    assert!(
+        later > cycles + 100,
+        "the loop runs again with the new plant"
+    );
+}
+
+/// Sends raw chunks to the daemon's `demos` service and returns the acks (stops at a refusal).
+fn send_chunks(system: &System, chunks: &[DemoChunk]) -> Vec<DemoAck> {
+    let ipc = Ipc::new(&system.settings, "test-uploader").expect("node");
+    let client = ipc
+        .open_demos()
+        .and_then(|s| s.client())
+        .expect("demos client");
+    let mut acks = Vec::new();
+    for chunk in chunks {
+        let pending = client.send(chunk).expect("send");
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let ack = loop {
+            if let Some(ack) = pending.receive().expect("receive") {
+                break ack.expect("valid ack");
+            }
+            assert!(Instant::now() < deadline, "no ack");
+            std::thread::sleep(Duration::from_micros(200));
+        };
+        let refused = ack.code != ResponseCode::Ok.as_u32();
+        acks.push(ack);
+        if refused {
+            break;
+        }
+    }
+    acks
+}
+
+fn reach_chunks(id: u64, joints: &[&str], samples: usize) -> Vec<DemoChunk> {
+    let t: Vec<f64> = (0..samples).map(|k| k as f64 * 0.005).collect();
+    let rows: Vec<Vec<f64>> = t
+        .iter()
+        .map(|&t| {
+            (0..joints.len())
+                .map(|i| 0.3 + 0.2 * (t + i as f64).sin())
+                .collect()
+        })
+        .collect();
+    let refs: Vec<&[f64]> = rows.iter().map(Vec::as_slice).collect();
+    DemoChunk::split(id, "reach", joints, &t, &refs).expect("split")
+}
+
+fn refusal(ack: &DemoAck) -> (ResponseCode, String) {
+    (
+        ResponseCode::try_from(ack.code).expect("code"),
+        ack.reason_text().expect("reason").to_owned(),
+    )
+}
+
+#[test]
+fn bad_uploads_are_refused_with_reasons_and_change_nothing() {
+    let system = trained("bad-uploads");
+    let skills_before = system.cli_ok(&["skills"]);
+    let demos_dir = system.dir.join("data/demos/reach");
+    let files_before = std::fs::read_dir(&demos_dir).expect("demos").count();
+
+    // NaN in a sample.
+    let mut nan = reach_chunks(1, &EXO4_JOINTS, 50);
+    nan[0].q[10][2] = f64::NAN;
+    let (code, reason) = refusal(send_chunks(&system, &nan).last().expect("ack"));
+    assert_eq!(code, ResponseCode::InvalidRequest);
+    assert!(reason.contains("not finite"), "{reason}");
+
+    // Joint names that are not the robot's.
+    let wrong = [
+        "shoulder_flexion",
+        "shoulder_abduction",
+        "wrist",
+        "elbow_flexion",
+    ];
+    let (code, reason) = refusal(&send_chunks(&system, &reach_chunks(2, &wrong, 50))[0]);
+    assert_eq!(code, ResponseCode::Refused);
+    assert!(reason.contains("not the robot's"), "{reason}");
+
+    // Time running backwards (across chunks: the second chunk starts before the first ended).
+    let mut backwards = reach_chunks(3, &EXO4_JOINTS, 300);
+    for s in 0..backwards[1].n_samples as usize {
+        backwards[1].t[s] -= 1.0;
+    }
+    let acks = send_chunks(&system, &backwards);
+    let (code, reason) = refusal(acks.last().expect("ack"));
+    assert_ne!(code, ResponseCode::Ok);
+    assert!(reason.contains("increase"), "{reason}");
+
+    // Too many joints: more than the robot has, and more than a message can carry.
+    let five = ["a", "b", "c", "d", "e"];
+    let (code, reason) = refusal(&send_chunks(&system, &reach_chunks(4, &five, 50))[0]);
+    assert_eq!(code, ResponseCode::Refused, "{reason}");
+    let mut nine = reach_chunks(5, &EXO4_JOINTS, 50);
+    nine[0].count = MAX_JOINTS as u32 + 1;
+    let (code, reason) = refusal(&send_chunks(&system, &nine)[0]);
+    assert_eq!(code, ResponseCode::InvalidRequest);
+    assert!(reason.contains("count"), "{reason}");
+
+    // A missing last chunk: every chunk but the last is accepted, nothing becomes visible.
+    let parts = reach_chunks(6, &EXO4_JOINTS, 400);
+    let acks = send_chunks(&system, &parts[..parts.len() - 1]);
+    assert!(acks.iter().all(|a| a.code == ResponseCode::Ok.as_u32()));
+
+    assert_eq!(system.cli_ok(&["skills"]), skills_before);
+    assert_eq!(
+        std::fs::read_dir(&demos_dir).expect("demos").count(),
+        files_before
+    );
+    // The client refuses a bad file itself, naming the file and line.
+    let bad = system.dir.join("bad.csv");
+    std::fs::write(
+        &bad,
+        format!("t,{}\n0,0,0,0,0\n0.1,0,nan,0,0\n", EXO4_JOINTS.join(",")),
+    )
+    .expect("write");
+    let output = system.cli(&["upload", "reach", &bad.display().to_string()]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("bad.csv"), "{stderr}");
+}
+
+#[test]
+fn a_flooding_client_does_not_stall_the_loop() {
+    let mut system = trained("flood");
+    let tracking = system.tracking();
+    system.start_plant();
+    system.cli_ok(&["play", "reach"]);
+    let settings = system.settings.clone();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = std::sync::Arc::clone(&stop);
+    let flooder = std::thread::spawn(move || {
+        let ipc = Ipc::new(&settings, "test-flood").expect("node");
+        let client = ipc.open_control().and_then(|s| s.client()).expect("client");
+        let mut sent = 0u64;
+        let mut pending = Vec::new();
+        while !flag.load(std::sync::atomic::Ordering::Relaxed) {
+            let request =
+                ControlRequest::encode(sent, 0, &Request::SkillInfo { index: 0 }).expect("request");
+            if let Ok(p) = client.send(&request) {
+                pending.push(p);
+                sent += 1;
+            }
+            if pending.len() >= 4 {
+                pending.remove(0);
+            }
+        }
+        sent
+    });
+    let mut seen_play = false;
+    let samples = tracking.collect(Duration::from_secs(120), |s| {
+        seen_play |= s.mode == ModeCode::Play.as_u32();
+        seen_play && s.mode == ModeCode::Hold.as_u32()
+    });
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let sent = flooder.join().expect("flooder");
+    assert!(sent > 1000, "the client flooded ({sent} requests)");
+    let play: Vec<_> = samples
+        .iter()
+        .filter(|s| s.mode == ModeCode::Play.as_u32())
+        .copied()
+        .collect();
+    let rms = rms_error_deg(&play);
+    assert!(rms.iter().all(|e| *e < 0.5), "{rms:?}");
+    let status = system.status();
+    assert_eq!(status["fault"], serde_json::Value::Null, "{status}");
+}
+
+#[test]
+fn sigterm_exits_zero_and_a_restarted_daemon_has_its_skills() {
+    let mut system = trained("restart");
+    system.start_plant();
+    system.cli_ok(&["hold"]);
+    system.wait_mode("hold", Duration::from_secs(5));
+    let skills = system.cli_ok(&["skills"]);
+    assert_eq!(
+        system.signal_daemon(libc::SIGTERM),
+        Some(0),
+        "{}",
+        system.logs()
+    );
+    // With no daemon, a request times out with a clear message.
+    let output = system.cli(&["status", "--timeout-ms", "300"]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("no exoteachd"), "{stderr}");
+    system.kill_plant();
+    system.start_daemon();
+    assert_eq!(system.cli_ok(&["skills"]), skills);
+    assert!(skills.contains("reach  demos 3  trained"), "{skills}");
+    assert_eq!(
+        system.signal_daemon(libc::SIGINT),
+        Some(0),
+        "{}",
+        system.logs()
+    );
+}

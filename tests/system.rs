@@ -1,0 +1,161 @@
+//! The daemon and the plant as separate processes in lockstep: upload demonstrations, train, play;
+//! tracking within half a degree RMS; the same run twice gives bit-identical tracking logs.
+
+use std::time::Duration;
+
+use exoteach_system_tests::{System, rms_error_deg};
+use shared_types::{ModeCode, TrackingSample};
+
+/// One whole run: upload, train, play (requested before the plant starts, so that the run starts
+/// from the plant's first state), until the loop holds the skill's end. Returns the samples.
+fn reach_run(name: &str) -> Vec<TrackingSample> {
+    let mut system = System::new(name);
+    system.start_daemon();
+    let demos = system.write_demos();
+    let mut args = vec!["upload", "reach"];
+    let paths: Vec<String> = demos.iter().map(|p| p.display().to_string()).collect();
+    args.extend(paths.iter().map(String::as_str));
+    let uploaded = system.cli_ok(&args);
+    assert_eq!(
+        uploaded.matches("stored as demonstration").count(),
+        3,
+        "{uploaded}"
+    );
+    let trained = system.cli_ok(&["train-skill", "reach"]);
+    assert!(trained.contains("trained"), "{trained}");
+    let skills = system.cli_ok(&["skills"]);
+    assert!(skills.contains("reach  demos 3  trained"), "{skills}");
+
+    let tracking = system.tracking();
+    let played = system.cli_ok(&["play", "reach"]);
+    assert!(played.contains("mode play"), "{played}");
+    system.start_plant();
+    let mut seen_play = false;
+    let samples = tracking.collect(Duration::from_secs(120), |s| {
+        seen_play |= s.mode == ModeCode::Play.as_u32();
+        seen_play && s.mode == ModeCode::Hold.as_u32()
+    });
+    let status = system.status();
+    assert_eq!(status["mode"], "hold", "{status}");
+    assert_eq!(status["fault"], serde_json::Value::Null);
+    assert_eq!(
+        system.signal_daemon(libc::SIGTERM),
+        Some(0),
+        "{}",
+        system.logs()
+    );
+    samples
+}
+
+#[test]
+fn lockstep_reach_tracks_within_half_a_degree_and_repeats_bit_for_bit() {
+    let first = reach_run("reach-a");
+    let play: Vec<TrackingSample> = first
+        .iter()
+        .filter(|s| s.mode == ModeCode::Play.as_u32())
+        .copied()
+        .collect();
+    // Approach (>= 0.5 s) plus the skill (about 2.4 s) at 1 kHz.
+    assert!(play.len() > 2500, "{} play cycles", play.len());
+    assert_eq!(first[0].seq, 0, "the run starts at the plant's first state");
+    let rms = rms_error_deg(&play);
+    eprintln!(
+        "play cycles {}, RMS tracking error per joint (deg) {rms:?}",
+        play.len()
+    );
+    for (joint, e) in rms.iter().enumerate() {
+        assert!(
+            *e < 0.5,
+            "joint {joint}: RMS tracking error {e:.3} deg ({rms:?})"
+        );
+    }
+    // The trajectory really moves: the shoulder travels most of the 0.9 rad reach.
+    let peak = play.iter().map(|s| s.q[0]).fold(f64::MIN, f64::max);
+    assert!(peak > 0.7, "peak shoulder flexion {peak}");
+    // No wall clock in a lockstep cycle: stamps are the simulated time.
+    assert!(first.iter().all(|s| s.stamp_ns == s.sim_time_ns));
+
+    let second = reach_run("reach-b");
+    assert_eq!(first.len(), second.len(), "both runs end at the same cycle");
+    for (a, b) in first.iter().zip(&second) {
+        // TrackingSample is plain data: equal fields, bit for bit (f64 == would let -0.0 pass).
+        let bits = |s: &TrackingSample| {
+            let mut v = vec![
+                s.seq,
+                s.stamp_ns,
+                s.sim_time_ns,
+                s.state_seq,
+                u64::from(s.mode),
+            ];
+            for array in [&s.q_des, &s.dq_des, &s.q, &s.dq, &s.tau] {
+                v.extend(array.iter().map(|x| x.to_bits()));
+            }
+            v
+        };
+        assert_eq!(bits(a), bits(b), "cycle {} differs", a.seq);
+    }
+}
+
+#[test]
+fn teach_records_what_the_teacher_does_under_gravity_compensation() {
+    use shared_types::InteractionTorque;
+    use shared_types::ipc::Ipc;
+
+    let mut system = System::new("teach");
+    system.start_daemon();
+    system.start_plant();
+    system.cli_ok(&["hold"]);
+    system.wait_mode("hold", Duration::from_secs(10));
+    let taught = system.cli_ok(&["teach", "lift"]);
+    assert!(taught.contains("mode teach"), "{taught}");
+    // The teacher lifts the arm: a shoulder-flexion torque through the plant's interaction port.
+    {
+        let ipc = Ipc::new(&system.settings, "test-teacher").expect("node");
+        let hand = ipc
+            .open_plant_interaction()
+            .and_then(|s| s.publisher())
+            .expect("interaction publisher");
+        let start = std::time::Instant::now();
+        let mut seq = 0;
+        while start.elapsed() < Duration::from_millis(400) {
+            let push = InteractionTorque {
+                seq,
+                stamp_ns: 0,
+                count: 4,
+                pad0: 0,
+                tau: [4.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            };
+            hand.send(&push).expect("send");
+            seq += 1;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    let stopped = system.cli_ok(&["teach", "--stop"]);
+    assert!(
+        stopped.contains("stored demonstration 1 of \"lift\""),
+        "{stopped}"
+    );
+    let skills = system.cli_ok(&["skills"]);
+    assert!(skills.contains("lift  demos 1  not trained"), "{skills}");
+    let csv = std::fs::read_to_string(system.dir.join("data/demos/lift/1.csv")).expect("demo file");
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("t,shoulder_flexion,shoulder_abduction,shoulder_rotation,elbow_flexion")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect();
+    assert!(rows.len() > 100, "{} samples", rows.len());
+    // One sample per control cycle (1 kHz of simulated time).
+    assert!((rows[1][0] - rows[0][0] - 0.001).abs() < 1e-9);
+    let lift = rows.iter().map(|r| r[1]).fold(f64::MIN, f64::max) - rows[0][1];
+    assert!(lift > 0.02, "the recording shows the lift ({lift} rad)");
+    // The other joints, gravity-compensated and not pushed, stay (nearly) where they were.
+    let drift = rows
+        .iter()
+        .map(|r| (r[4] - rows[0][4]).abs())
+        .fold(0.0, f64::max);
+    assert!(drift < 0.05, "elbow drift {drift} rad");
+    assert_eq!(system.status()["mode"], "hold");
+}
