@@ -285,8 +285,9 @@ impl ControlLoop {
             Command::TeachStop => Event::TeachStop,
             Command::Play { .. } => Event::Play,
         };
+        let mode = self.mode;
         let refusal = |reason| Refusal {
-            mode: self.mode,
+            mode,
             event,
             reason,
         };
