@@ -372,10 +372,10 @@ impl ControlLoop {
     pub fn update(&mut self, time: f64, period: f64, sensed: &Sensed) -> &JointVec {
         let n = self.n;
         let measured = sensed.motion;
-        if self.mode != Mode::Fault {
-            if let Err(violation) = self.limits.check(&measured, sensed.age_ns) {
-                self.enter_fault(Fault::Safety(violation));
-            }
+        if self.mode != Mode::Fault
+            && let Err(violation) = self.limits.check(&measured, sensed.age_ns)
+        {
+            self.enter_fault(Fault::Safety(violation));
         }
         if self.mode != Mode::Fault || measured.q[..n].iter().all(|q| q.is_finite()) {
             self.sensed = Some(measured);
@@ -406,11 +406,11 @@ impl ControlLoop {
                 self.tau = self.model_tau;
                 self.saturate();
                 let start = *self.teach_start.get_or_insert(time);
-                if let Some(recording) = self.recording.as_mut() {
-                    if !recording.push(time - start, &measured.q) {
-                        // Full: the demonstration ends here, as if teach --stop had come.
-                        let _ = self.apply(Command::TeachStop);
-                    }
+                if let Some(recording) = self.recording.as_mut()
+                    && !recording.push(time - start, &measured.q)
+                {
+                    // Full: the demonstration ends here, as if teach --stop had come.
+                    let _ = self.apply(Command::TeachStop);
                 }
                 return &self.tau;
             }
@@ -562,9 +562,9 @@ impl ControlLoop {
 
     fn saturate(&mut self) {
         let effort = self.limits.effort();
-        for i in 0..self.n {
-            self.tau[i] = if self.tau[i].is_finite() {
-                self.tau[i].clamp(-effort[i], effort[i])
+        for (tau, &limit) in self.tau.iter_mut().zip(effort).take(self.n) {
+            *tau = if tau.is_finite() {
+                tau.clamp(-limit, limit)
             } else {
                 0.0
             };
@@ -689,8 +689,8 @@ mod tests {
         }
         assert!(reached_start, "the approach ends at q*(0)");
         assert_eq!(core.mode(), Mode::Hold, "play-finished holds");
-        for i in 0..4 {
-            assert!((core.desired().q[i] - Q1[i]).abs() < 1e-12);
+        for (q, goal) in core.desired().q.iter().zip(Q1) {
+            assert!((q - goal).abs() < 1e-12);
         }
         // At speed 2 the 1 s move takes 0.5 s after the approach (at least 0.5 s).
         assert!(t > 1.0 && t < 3.0, "{t}");

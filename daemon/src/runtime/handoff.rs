@@ -7,7 +7,7 @@
 //! registered, which never happens because neither half here exposes a blocking call. So the loop
 //! takes no lock and allocates nothing when it sends or receives.
 
-use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 
 /// The sending end: [`Outbox::offer`] never blocks.
 #[derive(Debug)]
@@ -35,10 +35,8 @@ impl<T> Outbox<T> {
 impl<T> Inbox<T> {
     /// The oldest queued item, if any.
     pub fn take(&self) -> Option<T> {
-        match self.0.try_recv() {
-            Ok(item) => Some(item),
-            Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
-        }
+        // Empty or disconnected: nothing to take either way.
+        self.0.try_recv().ok()
     }
 }
 

@@ -232,21 +232,21 @@ impl Requests {
                 };
                 self.response(seq, ResponseCode::Ok, &reason)
             }
-            OwnedRequest::Hold => self.to_loop(seq, Command::Hold, None),
-            OwnedRequest::Stop => self.to_loop(seq, Command::Stop, None),
-            OwnedRequest::Reset => self.to_loop(seq, Command::Reset, None),
+            OwnedRequest::Hold => self.through_loop(seq, Command::Hold, None),
+            OwnedRequest::Stop => self.through_loop(seq, Command::Stop, None),
+            OwnedRequest::Reset => self.through_loop(seq, Command::Reset, None),
             OwnedRequest::Teach(skill) => {
                 if let Err(error) = validate_skill_name(&skill) {
                     return self.response(seq, ResponseCode::InvalidRequest, &error.to_string());
                 }
-                let response = self.to_loop(seq, Command::Teach, Some(&skill));
+                let response = self.through_loop(seq, Command::Teach, Some(&skill));
                 if response.code == ResponseCode::Ok.as_u32() {
                     self.teach_skill = Some(skill);
                 }
                 response
             }
             OwnedRequest::TeachStop => {
-                let response = self.to_loop(seq, Command::TeachStop, None);
+                let response = self.through_loop(seq, Command::TeachStop, None);
                 if response.code != ResponseCode::Ok.as_u32() {
                     return response;
                 }
@@ -282,7 +282,7 @@ impl Requests {
                     return self.response(seq, ResponseCode::NotFound, &reason);
                 };
                 self.sent.push(Arc::clone(&reference));
-                self.to_loop(seq, Command::Play { reference, speed }, Some(&skill))
+                self.through_loop(seq, Command::Play { reference, speed }, Some(&skill))
             }
             OwnedRequest::Train(skill) => {
                 let demos = self.book.demos(&skill);
@@ -347,7 +347,7 @@ impl Requests {
     }
 
     /// Sends a command to the loop and waits for its answer.
-    fn to_loop(&mut self, seq: u64, command: Command, skill: Option<&str>) -> ControlResponse {
+    fn through_loop(&mut self, seq: u64, command: Command, skill: Option<&str>) -> ControlResponse {
         self.next_id += 1;
         let id = self.next_id;
         if self.ports.commands.offer(Envelope { id, command }).is_err() {
