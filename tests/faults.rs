@@ -186,6 +186,19 @@ fn bad_uploads_are_refused_with_reasons_and_change_nothing() {
         std::fs::read_dir(&demos_dir).expect("demos").count(),
         files_before
     );
+    // Refused requests exit non-zero with the daemon's reason.
+    let output = system.cli(&["play", "nosuch"]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("no skill \"nosuch\""));
+    let single = system.write_demos().remove(0);
+    system.cli_ok(&["upload", "single", &single.display().to_string()]);
+    let output = system.cli(&["train-skill", "single"]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("training single failed") && stderr.contains("at least 2"),
+        "{stderr}"
+    );
     // The client refuses a bad file itself, naming the file and line.
     let bad = system.dir.join("bad.csv");
     std::fs::write(

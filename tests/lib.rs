@@ -237,6 +237,28 @@ impl System {
         }
     }
 
+    /// Sends `signal` to the plant and returns its exit code (None: killed by a signal).
+    pub fn signal_plant(&mut self, signal: libc::c_int) -> Option<i32> {
+        let mut plant = self.plant.take().expect("the plant runs");
+        // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
+        unsafe { libc::kill(plant.id() as libc::pid_t, signal) };
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = plant.try_wait().expect("wait") {
+                return status.code();
+            }
+            if Instant::now() > deadline {
+                let _ = plant.kill();
+                let _ = plant.wait();
+                panic!(
+                    "the plant did not exit after signal {signal}:\n{}",
+                    self.logs()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     /// Whether the daemon process is still running.
     pub fn daemon_alive(&mut self) -> bool {
         match self.daemon.as_mut() {

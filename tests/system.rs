@@ -4,6 +4,7 @@
 use std::time::Duration;
 
 use exoteach_system_tests::{System, rms_error_deg};
+use shared_types::ipc::{Ipc, instance_files};
 use shared_types::{ModeCode, TrackingSample};
 
 /// One whole run: upload, train, play (requested before the plant starts, so that the run starts
@@ -99,7 +100,6 @@ fn lockstep_reach_tracks_within_half_a_degree_and_repeats_bit_for_bit() {
 #[test]
 fn teach_records_what_the_teacher_does_under_gravity_compensation() {
     use shared_types::InteractionTorque;
-    use shared_types::ipc::Ipc;
 
     let mut system = System::new("teach");
     system.start_daemon();

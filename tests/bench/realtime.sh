@@ -9,7 +9,7 @@ cd "$(dirname "$0")/../.."
 top=$(pwd)
 secs=${1:-60}
 cargo build --release --quiet --bin exoteachd --bin exoteach --bin exoteach-plant
-bin=$top/target/release
+bin=${CARGO_TARGET_DIR:-$top/target}/release
 
 run() {
   local fifo=$1 label=$2
@@ -54,6 +54,8 @@ l = s["lateness_ns"]
 print(f"{sys.argv[2]:>14}: sched={s['sched']} mode={s['mode']} cycles={s['cycles']} overruns={s['overruns']} "
       f"lateness median={l['median']/1000:.1f}us p99={l['p99']/1000:.1f}us max={l['max']/1000:.1f}us "
       f"rss={int(sys.argv[3])/1024:.1f}MiB peak={int(sys.argv[4])/1024:.1f}MiB")
+if s["fault"]:
+    print(f"{'':>14}  fault: {s['fault']['reason']}")
 PY
   grep -h "warning" "$dir/daemon.log" || true
   rm -rf "$dir"
