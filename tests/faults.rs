@@ -277,8 +277,19 @@ fn sigterm_exits_zero_and_a_restarted_daemon_has_its_skills() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no exoteachd"), "{stderr}");
     system.kill_plant();
+    // A corrupt skill file found at start is reported by name and moved aside, not loaded.
+    let broken = system.dir.join("data/skills/broken.toml");
+    std::fs::write(&broken, "this is not a skill").expect("write");
     system.start_daemon();
     assert_eq!(system.cli_ok(&["skills"]), skills);
+    assert!(!broken.exists(), "moved aside");
+    let logs = system.logs();
+    assert!(
+        logs.contains("broken.toml") && logs.contains("corrupt"),
+        "{logs}"
+    );
+    let aside = std::fs::read_dir(system.dir.join("data/corrupt")).expect("corrupt folder");
+    assert_eq!(aside.count(), 1);
     assert!(skills.contains("reach  demos 3  trained"), "{skills}");
     assert_eq!(
         system.signal_daemon(libc::SIGINT),

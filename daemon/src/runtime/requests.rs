@@ -165,7 +165,13 @@ impl Requests {
             self.sent.retain(|sent| !Arc::ptr_eq(sent, &old));
         }
         while let Some(fault) = self.ports.faults.take() {
-            self.fault_reason = fault.to_string();
+            let joint = usize::try_from(fault.joint_code())
+                .ok()
+                .and_then(|j| self.setup.joints.get(j));
+            self.fault_reason = match joint {
+                Some(name) => format!("{name}: {fault}"),
+                None => fault.to_string(),
+            };
             eprintln!("exoteachd: fault: {}", self.fault_reason);
         }
         // A recording can arrive without teach --stop: when the buffer filled up.
