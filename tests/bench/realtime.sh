@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Realtime timing of exoteachd's control loop: the daemon (holding a posture) and the plant both on
-# the wall clock for SECONDS (default 60), once with SCHED_FIFO (priority 80, mlockall) and once
-# without; prints the loop's wake-up lateness (median, p99, max), overruns, cycles and the
+# the wall clock for SECONDS (default 60), once with SCHED_FIFO (the loop at priority 80 with
+# mlockall, the plant at 70 through chrt) and once without; prints the loop's wake-up lateness (median, p99, max), overruns, cycles and the
 # daemon's resident memory. Each run has its own instance and iceoryx2 root and removes them.
 #   tests/bench/realtime.sh [SECONDS]
 set -euo pipefail
@@ -35,7 +35,10 @@ run() {
     "$bin/exoteach" status --config "$dir/exoteach.toml" --timeout-ms 100 > /dev/null 2>&1 && break
     sleep 0.05
   done
-  "$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
+  # With SCHED_FIFO the plant gets it too (below the daemon's loop), where chrt is allowed.
+  local chrt=()
+  if [ "$fifo" -gt 0 ] && chrt -f 70 true 2> /dev/null; then chrt=(chrt -f 70); fi
+  "${chrt[@]}" "$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
   local plant=$!
   sleep 1
   "$bin/exoteach" hold --config "$dir/exoteach.toml" > /dev/null
