@@ -47,7 +47,9 @@ fn killing_the_plant_during_playback_faults_within_cycles_and_reset_recovers() {
     );
     let status = system.status();
     assert_eq!(status["mode"], "fault", "{status}");
-    assert_eq!(status["fault"]["rule"], "state_timeout", "{status}");
+    assert_eq!(status["fault_rule"], "state_timeout", "{status}");
+    let reason = status["fault"].as_str().expect("a reason");
+    assert!(reason.contains("watchdog"), "{reason}");
     assert!(system.daemon_alive());
     // Damping only while faulted.
     assert!(

@@ -281,16 +281,13 @@ fn name<T: TryFrom<u32> + std::fmt::Display>(value: u32, unknown: &str) -> Strin
 
 fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value {
     let mode = name::<ModeCode>(status.mode, "unknown");
-    let fault = (status.mode == ModeCode::Fault.as_u32()).then(|| {
-        json!({
-            "reason": status.fault_reason_text().unwrap_or(""),
-            "rule": name::<FaultRule>(status.fault_rule, "unknown"),
-            "joint": (status.fault_joint >= 0).then_some(status.fault_joint),
-        })
-    });
+    let faulted = status.mode == ModeCode::Fault.as_u32();
+    let fault = faulted.then(|| status.fault_reason_text().unwrap_or("").to_owned());
     json!({
         "mode": mode,
         "fault": fault,
+        "fault_rule": faulted.then(|| name::<FaultRule>(status.fault_rule, "unknown")),
+        "fault_joint": (faulted && status.fault_joint >= 0).then_some(status.fault_joint),
         "skills": skills.iter().map(|s| json!({
             "name": s.name,
             "demos": s.demos,
