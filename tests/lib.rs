@@ -117,6 +117,13 @@ impl System {
             &["realtime", "mlockall"],
             toml::Value::Boolean(false),
         );
+        // Parallel tests on two cores can starve a plant for a good fraction of a second; only a
+        // plant that is really gone should fault the loop.
+        set(
+            &mut daemon,
+            &["lockstep_timeout_ms"],
+            toml::Value::Float(1500.0),
+        );
         let config = dir.join("exoteach.toml");
         std::fs::write(&config, toml::to_string(&daemon).expect("toml")).expect("write config");
 

@@ -34,17 +34,40 @@ fn reach_run(name: &str) -> Vec<TrackingSample> {
     let mut seen_play = false;
     let samples = tracking.collect(Duration::from_secs(120), |s| {
         seen_play |= s.mode == ModeCode::Play.as_u32();
-        seen_play && s.mode == ModeCode::Hold.as_u32()
+        (seen_play && s.mode == ModeCode::Hold.as_u32()) || s.mode == ModeCode::Fault.as_u32()
     });
     let status = system.status();
+    assert_ne!(status["mode"], "fault", "{status}\n{}", system.logs());
     assert_eq!(status["mode"], "hold", "{status}");
     assert_eq!(status["fault"], serde_json::Value::Null);
-    assert_eq!(
-        system.signal_daemon(libc::SIGTERM),
-        Some(0),
-        "{}",
-        system.logs()
-    );
+    // SIGTERM: the daemon's last command is zero torque, it exits 0, and once the plant has
+    // stopped too nothing of the instance is left in shared memory or under its root.
+    let last_state = {
+        let ipc = Ipc::new(&system.settings, "test-state-watch").expect("node");
+        let states = ipc
+            .open_plant_state()
+            .and_then(|s| s.subscriber())
+            .expect("state subscriber");
+        let code = system.signal_daemon(libc::SIGTERM);
+        assert_eq!(code, Some(0), "{}", system.logs());
+        std::thread::sleep(Duration::from_millis(200));
+        let mut last = None;
+        while let Some(state) = states.receive().expect("receive") {
+            last = Some(state.expect("valid state"));
+        }
+        last
+    };
+    let last = last_state.expect("the plant stepped after the daemon's last command");
+    assert!(last.tau_applied[..4].iter().all(|&t| t == 0.0), "{last:?}");
+    let code = system.signal_plant(libc::SIGTERM);
+    assert_eq!(code, Some(0), "{}", system.logs());
+    drop(tracking);
+    // (iceoryx2 keeps one management segment per instance until its files are removed.)
+    let left: Vec<_> = instance_files(&system.settings)
+        .into_iter()
+        .filter(|f| !f.to_string_lossy().ends_with("global_mgmt"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
     samples
 }
 

@@ -190,7 +190,7 @@ mod defaults {
         150
     }
     pub fn lockstep_timeout_ms() -> f64 {
-        250.0
+        500.0
     }
     pub fn teach_max_s() -> f64 {
         120.0

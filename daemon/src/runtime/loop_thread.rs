@@ -170,6 +170,7 @@ pub fn run(
     let mut cycle: u64 = 0;
     let mut last_state = JointState::default();
     let mut have_state = false;
+    let mut answered = None;
     let mut last_state_ns = start_ns;
     let mut tracking_sample = TrackingSample {
         count: n as u32,
@@ -210,6 +211,9 @@ pub fn run(
                     }
                     // Blocking sleep (never spin under SCHED_OTHER): about 50-60 us per poll.
                     sleep_until_ns(now + 20_000);
+                }
+                if shared.stop.load(Ordering::Relaxed) {
+                    break;
                 }
                 if !have_state && !fresh && invalid.is_none() {
                     continue;
@@ -259,6 +263,7 @@ pub fn run(
         command.state_seq = last_state.seq;
         command.tau = tau;
         let _ = commands.send(&command);
+        answered = Some(last_state.seq);
         let desired = core.desired();
         tracking_sample.seq = cycle;
         tracking_sample.stamp_ns = stamp_ns;
@@ -286,12 +291,29 @@ pub fn run(
         }
         shared.ready.store(u32::from(have_state), Ordering::Relaxed);
     }
-    // Shutdown: zero torque for the plant's next step.
+    // Shutdown: zero torque for the plant's next step. In lockstep it must answer the plant's
+    // newest state, which may still be on its way: wait for it (briefly), then answer it and wait
+    // for the state after it, so that the command is read before this publisher goes away.
+    let wait_for_state = |last: &mut JointState| {
+        let deadline = monotonic_ns() + 100_000_000;
+        let (mut fresh, mut invalid) = (false, None);
+        while !fresh && monotonic_ns() < deadline {
+            drain_states(&states, n, last, &mut fresh, &mut invalid);
+            sleep_until_ns(monotonic_ns() + 20_000);
+        }
+    };
+    if options.clock == ClockKind::Lockstep && have_state && answered == Some(last_state.seq) {
+        wait_for_state(&mut last_state);
+    }
     command.seq = cycle;
     command.stamp_ns = monotonic_ns();
     command.state_seq = last_state.seq;
     command.tau = [0.0; MAX_JOINTS];
     let _ = commands.send(&command);
+    match options.clock {
+        ClockKind::Lockstep if have_state => wait_for_state(&mut last_state),
+        _ => sleep_until_ns(monotonic_ns() + 2 * options.period_ns),
+    }
     Ok(())
 }
 

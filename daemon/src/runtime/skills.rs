@@ -49,7 +49,9 @@ impl Codec for SkillToml {
         Skill::from_toml_str(text, &path.display().to_string())
     }
     fn render(&self, skill: &Skill) -> String {
-        skill.to_toml_string()
+        // `SkillBook::put_skill` serialises every skill before storing it and refuses one that
+        // cannot be, so this never renders the empty text of a failed serialisation.
+        skill.to_toml_string().unwrap_or_default()
     }
 }
 
@@ -144,6 +146,9 @@ impl SkillBook {
 
     /// Stores (replaces) a trained skill and makes it playable.
     pub fn put_skill(&mut self, name: &str, skill: Skill) -> Result<(), String> {
+        skill
+            .to_toml_string()
+            .map_err(|e| format!("skill {name:?} cannot be written as TOML: {e}"))?;
         self.store
             .put_skill(name, skill)
             .map_err(|e| e.to_string())?;
