@@ -62,6 +62,8 @@ if s["fault"]:
 PY
   grep -h "warning" "$dir/daemon.log" || true
   rm -rf "$dir"
+  # iceoryx2 keeps one management segment per instance after its last node is gone.
+  rm -f "/dev/shm/$instance".*
 }
 
 echo "exoteachd realtime, $secs s per run"

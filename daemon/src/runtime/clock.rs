@@ -3,20 +3,7 @@
 
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
-/// Nanoseconds of `CLOCK_MONOTONIC`: the clock of every message's `stamp_ns`, comparable across
-/// the processes of one machine.
-pub fn monotonic_ns() -> u64 {
-    let mut now = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `now` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux, so the
-    // call cannot fail (and if it did, `now` stays zero, which only makes a state look old).
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now) };
-    (now.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(now.tv_nsec as u64)
-}
+pub use shared_types::time::monotonic_ns;
 
 /// Sleeps until the monotonic clock reaches `deadline_ns` (absolute, so no drift accumulates).
 pub fn sleep_until_ns(deadline_ns: u64) {
