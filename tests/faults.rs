@@ -267,6 +267,35 @@ fn sigterm_exits_zero_and_a_restarted_daemon_has_its_skills() {
     system.cli_ok(&["hold"]);
     system.wait_mode("hold", Duration::from_secs(5));
     let skills = system.cli_ok(&["skills"]);
+    // A second daemon on the same instance refuses to start, saying why.
+    let mut second = std::process::Command::new(exoteach_system_tests::binary("exoteachd"))
+        .arg("--config")
+        .arg(&system.config)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let code = loop {
+        if let Some(status) = second.try_wait().expect("wait") {
+            break status.code();
+        }
+        if Instant::now() > deadline {
+            let _ = second.kill();
+            let _ = second.wait();
+            panic!("a second exoteachd kept running");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut second.stderr.take().expect("stderr"), &mut stderr)
+        .expect("read");
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("another exoteachd"), "{stderr}");
+    assert_eq!(
+        system.cli_ok(&["skills"]),
+        skills,
+        "the first daemon is unharmed"
+    );
     assert_eq!(
         system.signal_daemon(libc::SIGTERM),
         Some(0),

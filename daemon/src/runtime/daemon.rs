@@ -141,10 +141,6 @@ pub fn run(args: Args) -> Result<(), String> {
     let Robot { joints, ranges } = robot;
 
     install_signal_handlers()?;
-    let (book, problems) = SkillBook::open(&config.data_dir, &joints).map_err(|e| e.to_string())?;
-    for problem in &problems {
-        eprintln!("exoteachd: {problem}");
-    }
     let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())
         .map_err(|e| format!("{source}: {e}"))?;
     let ipc = Ipc::new(&settings, "exoteachd").map_err(|e| e.to_string())?;
@@ -174,6 +170,11 @@ pub fn run(args: Args) -> Result<(), String> {
         ipc.create_tracking().map_err(already)?,
     );
 
+    // Only the daemon that owns the instance's services touches its data folder.
+    let (book, problems) = SkillBook::open(&config.data_dir, &joints).map_err(|e| e.to_string())?;
+    for problem in &problems {
+        eprintln!("exoteachd: {problem}");
+    }
     let (commands_out, commands_in) = queue(COMMAND_QUEUE);
     let (replies_out, replies_in) = queue(COMMAND_QUEUE);
     let (faults_out, faults_in) = queue(16);
