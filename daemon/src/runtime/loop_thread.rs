@@ -209,8 +209,15 @@ pub fn run(
                         silent = true;
                         break;
                     }
-                    // Blocking sleep (never spin under SCHED_OTHER): about 50-60 us per poll.
-                    sleep_until_ns(now + 20_000);
+                    // Blocking sleep (never spin under SCHED_OTHER): about 50-60 us per poll
+                    // while the plant answers; 1 ms polls once it has been silent for 5 ms
+                    // (no plant yet, or a dead one), so that waiting costs no CPU.
+                    let poll = if now - wait_start < 5_000_000 {
+                        20_000
+                    } else {
+                        1_000_000
+                    };
+                    sleep_until_ns(now + poll);
                 }
                 if shared.stop.load(Ordering::Relaxed) {
                     break;
