@@ -217,18 +217,15 @@ impl Requests {
                 Err(error) => {
                     self.response(raw.seq, ResponseCode::InvalidRequest, &error.to_string())
                 }
-                Ok(request) => {
-                    let request = owned(&request);
-                    self.handle(raw.seq, request)
-                }
+                Ok(request) => self.handle(raw.seq, request),
             },
         };
         let _ = active.respond(&response);
     }
 
-    fn handle(&mut self, seq: u64, request: OwnedRequest) -> ControlResponse {
+    fn handle(&mut self, seq: u64, request: Request<'_>) -> ControlResponse {
         match request {
-            OwnedRequest::Status => {
+            Request::Status => {
                 let reason = match (self.mode(), self.trainer.last_error()) {
                     (ModeCode::Fault, _) => self.fault_reason.clone(),
                     (_, Some(error)) if self.trainer.state() == TrainingState::Failed => {
@@ -238,20 +235,20 @@ impl Requests {
                 };
                 self.response(seq, ResponseCode::Ok, &reason)
             }
-            OwnedRequest::Hold => self.through_loop(seq, Command::Hold, None),
-            OwnedRequest::Stop => self.through_loop(seq, Command::Stop, None),
-            OwnedRequest::Reset => self.through_loop(seq, Command::Reset, None),
-            OwnedRequest::Teach(skill) => {
-                if let Err(error) = validate_skill_name(&skill) {
+            Request::Hold => self.through_loop(seq, Command::Hold, None),
+            Request::Stop => self.through_loop(seq, Command::Stop, None),
+            Request::Reset => self.through_loop(seq, Command::Reset, None),
+            Request::Teach { skill } => {
+                if let Err(error) = validate_skill_name(skill) {
                     return self.response(seq, ResponseCode::InvalidRequest, &error.to_string());
                 }
-                let response = self.through_loop(seq, Command::Teach, Some(&skill));
+                let response = self.through_loop(seq, Command::Teach, Some(skill));
                 if response.code == ResponseCode::Ok.as_u32() {
-                    self.teach_skill = Some(skill);
+                    self.teach_skill = Some(skill.to_owned());
                 }
                 response
             }
-            OwnedRequest::TeachStop => {
+            Request::TeachStop => {
                 let response = self.through_loop(seq, Command::TeachStop, None);
                 if response.code != ResponseCode::Ok.as_u32() {
                     return response;
@@ -278,9 +275,9 @@ impl Requests {
                     Err(reason) => self.response(seq, ResponseCode::Refused, &reason),
                 }
             }
-            OwnedRequest::Play(skill, speed) => {
-                let Some((reference, _)) = self.book.trajectory(&skill) else {
-                    let reason = if self.book.demo_count(&skill) > 0 {
+            Request::Play { skill, speed } => {
+                let Some((reference, _)) = self.book.trajectory(skill) else {
+                    let reason = if self.book.demo_count(skill) > 0 {
                         format!("skill {skill:?} is not trained; run train-skill {skill}")
                     } else {
                         format!("no skill {skill:?}")
@@ -288,10 +285,10 @@ impl Requests {
                     return self.response(seq, ResponseCode::NotFound, &reason);
                 };
                 self.sent.push(Arc::clone(&reference));
-                self.through_loop(seq, Command::Play { reference, speed }, Some(&skill))
+                self.through_loop(seq, Command::Play { reference, speed }, Some(skill))
             }
-            OwnedRequest::Train(skill) => {
-                let demos = self.book.demos(&skill);
+            Request::Train { skill } => {
+                let demos = self.book.demos(skill);
                 if demos.is_empty() {
                     return self.response(
                         seq,
@@ -300,7 +297,7 @@ impl Requests {
                     );
                 }
                 let job = Job {
-                    skill: skill.clone(),
+                    skill: skill.to_owned(),
                     demos,
                     config: self.setup.learn.clone(),
                     ranges: self.setup.ranges.clone(),
@@ -308,13 +305,13 @@ impl Requests {
                 match self.trainer.start(job) {
                     Ok(()) => {
                         let mut response = self.response(seq, ResponseCode::Ok, "training started");
-                        response.skill = write_text_truncated(&skill);
+                        response.skill = write_text_truncated(skill);
                         response
                     }
                     Err(reason) => self.response(seq, ResponseCode::Busy, &reason),
                 }
             }
-            OwnedRequest::SkillInfo(index) => {
+            Request::SkillInfo { index } => {
                 let names = self.book.names();
                 let count = names.len() as u32;
                 let Some(name) = usize::try_from(index).ok().and_then(|i| names.get(i)) else {
@@ -338,7 +335,7 @@ impl Requests {
                 response.skill = write_text_truncated(&name);
                 response
             }
-            OwnedRequest::CancelUpload(id) => {
+            Request::CancelUpload { upload_id: id } => {
                 if self.uploads.cancel(id) {
                     self.response(
                         seq,
@@ -511,34 +508,5 @@ impl Requests {
                 write_text_truncated("")
             },
         }
-    }
-}
-
-/// A decoded request whose skill name is owned (the message it borrows from is answered later).
-enum OwnedRequest {
-    Status,
-    Hold,
-    Stop,
-    Reset,
-    Teach(String),
-    TeachStop,
-    Train(String),
-    Play(String, f64),
-    SkillInfo(u64),
-    CancelUpload(u64),
-}
-
-fn owned(request: &Request<'_>) -> OwnedRequest {
-    match *request {
-        Request::Status => OwnedRequest::Status,
-        Request::Hold => OwnedRequest::Hold,
-        Request::Stop => OwnedRequest::Stop,
-        Request::Reset => OwnedRequest::Reset,
-        Request::Teach { skill } => OwnedRequest::Teach(skill.to_owned()),
-        Request::TeachStop => OwnedRequest::TeachStop,
-        Request::Train { skill } => OwnedRequest::Train(skill.to_owned()),
-        Request::Play { skill, speed } => OwnedRequest::Play(skill.to_owned(), speed),
-        Request::SkillInfo { index } => OwnedRequest::SkillInfo(index),
-        Request::CancelUpload { upload_id } => OwnedRequest::CancelUpload(upload_id),
     }
 }
