@@ -58,7 +58,7 @@ print(f"{sys.argv[2]:>14}: sched={s['sched']} mode={s['mode']} cycles={s['cycles
       f"lateness median={l['median']/1000:.1f}us p99={l['p99']/1000:.1f}us max={l['max']/1000:.1f}us "
       f"rss={int(sys.argv[3])/1024:.1f}MiB peak={int(sys.argv[4])/1024:.1f}MiB")
 if s["fault"]:
-    print(f"{'':>14}  fault: {s['fault']['reason']}")
+    print(f"{'':>14}  fault: {s['fault']}")
 PY
   grep -h "warning" "$dir/daemon.log" || true
   rm -rf "$dir"
