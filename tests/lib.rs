@@ -224,41 +224,29 @@ impl System {
 
     /// Sends `signal` to the daemon and returns its exit code (None: killed by a signal).
     pub fn signal_daemon(&mut self, signal: libc::c_int) -> Option<i32> {
-        let mut daemon = self.daemon.take().expect("the daemon runs");
-        // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
-        unsafe { libc::kill(daemon.id() as libc::pid_t, signal) };
-        let deadline = Instant::now() + Duration::from_secs(10);
-        loop {
-            if let Some(status) = daemon.try_wait().expect("wait") {
-                return status.code();
-            }
-            if Instant::now() > deadline {
-                let _ = daemon.kill();
-                let _ = daemon.wait();
-                panic!(
-                    "exoteachd did not exit after signal {signal}:\n{}",
-                    self.logs()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        let daemon = self.daemon.take().expect("the daemon runs");
+        self.signal(daemon, signal, "exoteachd")
     }
 
     /// Sends `signal` to the plant and returns its exit code (None: killed by a signal).
     pub fn signal_plant(&mut self, signal: libc::c_int) -> Option<i32> {
-        let mut plant = self.plant.take().expect("the plant runs");
+        let plant = self.plant.take().expect("the plant runs");
+        self.signal(plant, signal, "exoteach-plant")
+    }
+
+    fn signal(&self, mut child: Child, signal: libc::c_int, what: &str) -> Option<i32> {
         // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
-        unsafe { libc::kill(plant.id() as libc::pid_t, signal) };
+        unsafe { libc::kill(child.id() as libc::pid_t, signal) };
         let deadline = Instant::now() + Duration::from_secs(10);
         loop {
-            if let Some(status) = plant.try_wait().expect("wait") {
+            if let Some(status) = child.try_wait().expect("wait") {
                 return status.code();
             }
             if Instant::now() > deadline {
-                let _ = plant.kill();
-                let _ = plant.wait();
+                let _ = child.kill();
+                let _ = child.wait();
                 panic!(
-                    "the plant did not exit after signal {signal}:\n{}",
+                    "{what} did not exit after signal {signal}:\n{}",
                     self.logs()
                 );
             }
