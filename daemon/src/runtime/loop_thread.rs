@@ -21,17 +21,6 @@ use crate::control::Motion;
 /// Requests queued to the loop at most (more are refused as busy).
 pub const COMMAND_QUEUE: usize = 16;
 
-/// The wire code of a mode.
-pub fn mode_code(mode: Mode) -> ModeCode {
-    match mode {
-        Mode::Idle => ModeCode::Idle,
-        Mode::Hold => ModeCode::Hold,
-        Mode::Teach => ModeCode::Teach,
-        Mode::Play => ModeCode::Play,
-        Mode::Fault => ModeCode::Fault,
-    }
-}
-
 /// What the loop publishes for the other threads: single-writer atomics, read without locks.
 #[derive(Debug)]
 pub struct LoopShared {
@@ -276,7 +265,7 @@ pub fn run(
         tracking_sample.stamp_ns = stamp_ns;
         tracking_sample.sim_time_ns = last_state.sim_time_ns;
         tracking_sample.state_seq = last_state.seq;
-        tracking_sample.mode = mode_code(core.mode()).as_u32();
+        tracking_sample.mode = core.mode().wire().as_u32();
         tracking_sample.q_des = desired.q;
         tracking_sample.dq_des = desired.dq;
         tracking_sample.q = motion.q;
@@ -375,9 +364,7 @@ fn serve(core: &mut ControlLoop, ports: &LoopPorts, shared: &LoopShared) {
         let _ = ports.faults.offer(fault);
     }
     let mode = core.mode();
-    shared
-        .mode
-        .store(mode_code(mode).as_u32(), Ordering::Relaxed);
+    shared.mode.store(mode.wire().as_u32(), Ordering::Relaxed);
     let (joint, rule) = core
         .fault()
         .map_or((-1, FaultRule::None), |f| (f.joint_code(), f.rule()));

@@ -18,7 +18,7 @@ use super::clock::monotonic_ns;
 use super::config::ClockKind;
 use super::control_loop::{Command, SharedReference};
 use super::handoff::{Inbox, Outbox};
-use super::loop_thread::{Envelope, LoopShared, Reply, mode_code};
+use super::loop_thread::{Envelope, LoopShared, Reply};
 use super::modes::Mode;
 use super::recording::Recording;
 use super::skills::SkillBook;
@@ -366,12 +366,12 @@ impl Requests {
                     Ok(mode) => {
                         self.shared
                             .mode
-                            .store(mode_code(mode).as_u32(), Ordering::Relaxed);
+                            .store(mode.wire().as_u32(), Ordering::Relaxed);
                         if matches!(mode, Mode::Play | Mode::Teach) {
                             self.active_skill = skill.unwrap_or_default().to_owned();
                         }
                         let mut response = self.response(seq, ResponseCode::Ok, "");
-                        response.mode = mode_code(mode).as_u32();
+                        response.mode = mode.wire().as_u32();
                         response
                     }
                     Err(refusal) => {
