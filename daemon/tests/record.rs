@@ -13,6 +13,8 @@ use shared_types::{ModeCode, TrackingSample};
 struct Instance {
     settings: IpcSettings,
     dir: PathBuf,
+    /// A daemon configuration naming the instance, its root path and the exo4 robot.
+    config: PathBuf,
 }
 
 impl Instance {
@@ -22,7 +24,25 @@ impl Instance {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let settings = IpcSettings::new(&name, dir.join("iox2")).unwrap();
-        Instance { settings, dir }
+        // The shipped configuration, on this instance, root path and robot.
+        let config = dir.join("exoteach.toml");
+        let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/exoteach.toml");
+        let mut table: toml::Table =
+            toml::from_str(&std::fs::read_to_string(shipped).unwrap()).unwrap();
+        let s = |v: String| toml::Value::String(v);
+        table.insert("instance".into(), s(name.clone()));
+        table.insert("robot".into(), s(exo4_urdf().display().to_string()));
+        table["ipc"].as_table_mut().unwrap().insert(
+            "root_path".into(),
+            s(settings.root_path().display().to_string()),
+        );
+        let text = toml::to_string(&table).unwrap();
+        std::fs::write(&config, text).unwrap();
+        Instance {
+            settings,
+            dir,
+            config,
+        }
     }
 }
 
@@ -66,13 +86,10 @@ fn record_writes_every_sample_reports_gaps_and_stops_on_sigterm() {
     let publisher = service.publisher().unwrap();
     let out = instance.dir.join("tracking.csv");
     let mut child = Command::new(env!("CARGO_BIN_EXE_exoteach"))
-        .args(["record", "--instance", instance.settings.instance()])
-        .arg("--root-path")
-        .arg(instance.settings.root_path())
+        .args(["record", "--config"])
+        .arg(&instance.config)
         .arg("--out")
         .arg(&out)
-        .arg("--urdf")
-        .arg(exo4_urdf())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -80,6 +97,11 @@ fn record_writes_every_sample_reports_gaps_and_stops_on_sigterm() {
     // Sample 0 goes out until the recorder's subscriber has it (no history: nothing before).
     let deadline = Instant::now() + Duration::from_secs(20);
     while publisher.send(&sample(0)).unwrap() == 0 {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut stderr = String::new();
+            std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+            panic!("exoteach record exited ({status}): {stderr}");
+        }
         assert!(Instant::now() < deadline, "the recorder never subscribed");
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -146,9 +168,8 @@ fn record_writes_every_sample_reports_gaps_and_stops_on_sigterm() {
 fn record_without_a_daemon_says_so_and_fails() {
     let instance = Instance::new("nodaemon");
     let out = Command::new(env!("CARGO_BIN_EXE_exoteach"))
-        .args(["record", "--instance", instance.settings.instance()])
-        .arg("--root-path")
-        .arg(instance.settings.root_path())
+        .args(["record", "--config"])
+        .arg(&instance.config)
         .arg("--seconds")
         .arg("1")
         .output()

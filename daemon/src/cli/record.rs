@@ -25,20 +25,24 @@ use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber};
 use shared_types::{ModeCode, TrackingSample};
 
 use super::{CliError, CliResult};
+use crate::runtime::config::{DaemonConfig, Overrides};
 
 /// Arguments of `exoteach record`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Write the CSV here (atomically complete only at the end); default: standard output.
+    /// Write the CSV here (complete only at the end: written aside, then renamed); default:
+    /// standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The daemon's instance.
-    #[arg(long, default_value = shared_types::services::DEFAULT_INSTANCE)]
-    pub instance: String,
-    /// iceoryx2's root path (the daemon configuration's `[ipc] root_path`).
-    #[arg(long, default_value = shared_types::ipc::DEFAULT_ROOT_PATH)]
-    pub root_path: PathBuf,
-    /// The robot (URDF) whose joint names head the columns; without it, `j0`, `j1`, ...
+    /// The daemon's configuration file: its instance, shared-memory root, and robot, whose joint
+    /// names head the columns.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The daemon's instance; overrides the file.
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// The robot (URDF) whose joint names head the columns; overrides the file's. Without
+    /// either, the columns are `j0`, `j1`, ...
     #[arg(long)]
     pub urdf: Option<PathBuf>,
     /// Stop after this many seconds instead of waiting for SIGINT or SIGTERM.
@@ -273,6 +277,31 @@ fn joint_names(urdf: &Path) -> Result<Vec<String>, CliError> {
     Ok(model.joint_names().to_vec())
 }
 
+/// The instance to record and the robot of its configuration (if a file is given).
+fn target(args: &Args) -> Result<(IpcSettings, Option<PathBuf>), CliError> {
+    match &args.config {
+        Some(path) => {
+            let overrides = Overrides {
+                instance: args.instance.clone(),
+                ..Overrides::default()
+            };
+            let config = DaemonConfig::load(path, &overrides)?;
+            let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())?;
+            Ok((settings, Some(config.robot)))
+        }
+        None => {
+            let instance = args
+                .instance
+                .as_deref()
+                .unwrap_or(shared_types::services::DEFAULT_INSTANCE);
+            Ok((
+                IpcSettings::new(instance, shared_types::ipc::DEFAULT_ROOT_PATH)?,
+                None,
+            ))
+        }
+    }
+}
+
 /// Runs `exoteach record`.
 pub fn run(args: Args) -> CliResult {
     if let Some(s) = args.seconds
@@ -282,8 +311,13 @@ pub fn run(args: Args) -> CliResult {
             message: format!("--seconds {s}: must be a positive number of seconds"),
         });
     }
-    let names = args.urdf.as_deref().map(joint_names).transpose()?;
-    let settings = IpcSettings::new(&args.instance, &args.root_path)?;
+    let (settings, robot) = target(&args)?;
+    let names = args
+        .urdf
+        .as_deref()
+        .or(robot.as_deref())
+        .map(joint_names)
+        .transpose()?;
     // Before the subscriber exists: a stop request from then on ends the recording cleanly.
     install_signal_handlers()?;
     let ipc = Ipc::new(
@@ -297,8 +331,8 @@ pub fn run(args: Args) -> CliResult {
                 message: format!(
                     "no exoteachd runs instance {:?} (root {}): its tracking service does not \
                      exist",
-                    args.instance,
-                    args.root_path.display()
+                    settings.instance(),
+                    settings.root_path().display()
                 ),
             },
             other => other.into(),
@@ -325,7 +359,7 @@ pub fn run(args: Args) -> CliResult {
     recorder.start()?;
     eprintln!(
         "exoteach record: recording instance {:?} to {}; Ctrl-C stops",
-        args.instance,
+        settings.instance(),
         args.out
             .as_ref()
             .map_or("standard output".into(), |p| p.display().to_string())
