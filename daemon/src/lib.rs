@@ -10,3 +10,4 @@ pub mod cli;
 pub mod control;
 pub mod learn;
 pub mod runtime;
+pub mod sim;

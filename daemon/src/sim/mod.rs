@@ -1,0 +1,22 @@
+//! `exoteach sim`: the whole system on the simulated exoskeleton, in one command.
+//!
+//! It starts the plant and the daemon as child processes on a private iceoryx2 instance, plays a
+//! simulated human teacher who guides the arm through a task a few times (kinesthetic teaching),
+//! has the daemon learn the skill and play it back, and writes what happened: the demonstrations,
+//! the skill, the tracking log, SVG plots, a short report and a one-line JSON summary.
+//!
+//! - [`prng`]: the seeded generator every variation comes from.
+//! - [`task`]: the motions the human has in mind (joint space, or task space through IK).
+//! - [`human`]: how one demonstration is performed (pace, time warp, hesitation, rests, tremor).
+//! - [`teacher`]: the human's hand as a saturated impedance towards the intended posture.
+//! - [`metrics`]: tracking errors, the distance to the demonstrations, the log's digest.
+//! - [`svg`]: the plotting module.
+//! - [`children`]: child processes, Ctrl-C, cleanup.
+
+pub mod children;
+pub mod human;
+pub mod metrics;
+pub mod prng;
+pub mod svg;
+pub mod task;
+pub mod teacher;
