@@ -9,14 +9,18 @@
 //! - [`task`]: the motions the human has in mind (joint space, or task space through IK).
 //! - [`human`]: how one demonstration is performed (pace, time warp, hesitation, rests, tremor).
 //! - [`teacher`]: the human's hand as a saturated impedance towards the intended posture.
+//! - [`script`]: what the teacher does at every cycle of a session.
 //! - [`metrics`]: tracking errors, the distance to the demonstrations, the log's digest.
 //! - [`svg`]: the plotting module.
+//! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
 
 pub mod children;
 pub mod human;
 pub mod metrics;
 pub mod prng;
+pub mod report;
+pub mod script;
 pub mod svg;
 pub mod task;
 pub mod teacher;
