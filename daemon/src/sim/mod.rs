@@ -11,13 +11,14 @@
 //! - [`teacher`]: the human's hand as a saturated impedance towards the intended posture.
 //! - [`script`]: what the teacher does at every cycle of a session.
 //! - [`metrics`]: tracking errors, the distance to the demonstrations, the log's digest.
-//! - [`svg`]: the plotting module.
+//! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
 
 pub mod children;
 pub mod human;
 pub mod metrics;
+pub mod plots;
 pub mod prng;
 pub mod report;
 pub mod script;
