@@ -105,39 +105,6 @@ pub fn normalised_mean(demos: &[Motion<'_>], u: f64, out: &mut [f64]) {
     }
 }
 
-/// The span of a demonstration that holds the motion: from the last sample before any joint has
-/// moved more than `fraction` of its range (over the demonstration) away from the start posture,
-/// to the first sample after which no joint moves more than that away from the end posture
-/// (METHOD.md step 1). Returns index bounds (inclusive start, exclusive end).
-pub fn motion_span(q: &[Vec<f64>], fraction: f64) -> (usize, usize) {
-    let (Some(first), Some(last)) = (q.first(), q.last()) else {
-        return (0, 0);
-    };
-    let n = first.len();
-    let threshold: Vec<f64> = (0..n)
-        .map(|j| {
-            let (lo, hi) = q
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
-                    (lo.min(r[j]), hi.max(r[j]))
-                });
-            fraction * (hi - lo)
-        })
-        .collect();
-    let away = |row: &Vec<f64>, from: &Vec<f64>| {
-        (0..n).any(|j| threshold[j] > 0.0 && (row[j] - from[j]).abs() > threshold[j])
-    };
-    let start = q
-        .iter()
-        .position(|row| away(row, first))
-        .map_or(0, |i| i.saturating_sub(1));
-    let end = q
-        .iter()
-        .rposition(|row| away(row, last))
-        .map_or(q.len(), |i| (i + 2).min(q.len()));
-    (start, end.max(start + 1))
-}
-
 /// The digest of a log: SHA-256, lowercase hexadecimal.
 pub fn digest(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
@@ -206,18 +173,5 @@ mod tests {
         both[0].at_normalised(0.5, &mut a);
         both[1].at_normalised(0.5, &mut c);
         assert!((mean[1] - 0.5 * (a[1] + c[1])).abs() < 1e-12);
-    }
-
-    #[test]
-    fn the_motion_span_drops_the_rests() {
-        // Rest 100 samples at 0, ramp to 1 over 100 samples, rest 50 samples at 1.
-        let mut q = vec![vec![0.0, 5.0]; 100];
-        q.extend((1..=100).map(|i| vec![i as f64 / 100.0, 5.0]));
-        q.extend(std::iter::repeat_n(vec![1.0, 5.0], 50));
-        let (start, end) = motion_span(&q, 0.025);
-        // 2.5 % of the range is passed at 0.03 (index 102): keep from the sample before it.
-        assert_eq!(start, 101);
-        // The last sample more than 0.025 from the end posture is 0.97 (index 196).
-        assert_eq!(end, 198);
     }
 }

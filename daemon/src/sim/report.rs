@@ -66,23 +66,34 @@ pub struct DemoNote {
     pub samples: usize,
 }
 
-/// Where the time of one control cycle goes, microseconds per cycle.
+/// Where the time of one control cycle goes, microseconds per cycle (lockstep).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CycleCost {
-    /// Wall-clock time per simulated cycle over the whole run.
+    /// Wall-clock time per simulated cycle over the whole session (training included).
     pub total_us: f64,
-    /// One integration step of the plant's dynamics (measured in this process on the same model).
-    pub dynamics_us: f64,
-    /// One update of the daemon's controller (measured in this process).
-    pub control_us: f64,
-    /// The teacher's impedance and reference per cycle (measured in this process).
+    /// Waiting for the plant's next state after passing it the command: its wake-up, one
+    /// integration step, and the hand-off.
+    pub plant_us: f64,
+    /// Waiting for the daemon's command and tracking sample after passing it the state: its
+    /// wake-up, one control update, and the hand-offs.
+    pub daemon_us: f64,
+    /// The teacher's own work: script, hand torque, requests, relaying.
     pub teacher_us: f64,
+    /// One integration step of the plant's dynamics, measured in this process on the same model.
+    pub dynamics_us: f64,
+    /// The controller's computation (q*(t), inverse dynamics, PD), measured in this process.
+    pub control_us: f64,
 }
 
 impl CycleCost {
-    /// What is left: shared-memory hand-offs between the three processes, wake-ups and waiting.
+    /// What is neither computation nor the teacher: shared-memory hand-offs, wake-ups and waiting.
     pub fn handoffs_us(&self) -> f64 {
-        (self.total_us - self.dynamics_us - self.control_us - self.teacher_us).max(0.0)
+        (self.plant_us - self.dynamics_us).max(0.0) + (self.daemon_us - self.control_us).max(0.0)
+    }
+
+    /// Whatever the session spent outside the cycles (the daemon's training, start-up).
+    pub fn other_us(&self) -> f64 {
+        (self.total_us - self.plant_us - self.daemon_us - self.teacher_us).max(0.0)
     }
 }
 
@@ -154,17 +165,27 @@ impl Report {
             s.digest
         );
         let c = &self.cost;
-        if c.total_us > 0.0 {
-            let _ = writeln!(out, "## Where a cycle's time goes\n");
+        if c.plant_us > 0.0 {
+            let _ = writeln!(out, "## Where a lockstep cycle's time goes\n");
             let _ = writeln!(out, "| part | us per cycle | share |\n|---|---:|---:|");
             for (name, value) in [
-                ("plant dynamics (one RK4 step)", c.dynamics_us),
-                ("controller update", c.control_us),
-                ("teacher (reference and impedance)", c.teacher_us),
+                (
+                    "plant dynamics (one RK4 step, measured alone)",
+                    c.dynamics_us,
+                ),
+                (
+                    "controller: q*(t), inverse dynamics, PD (measured alone)",
+                    c.control_us,
+                ),
                 (
                     "shared-memory hand-offs, wake-ups and waiting",
                     c.handoffs_us(),
                 ),
+                (
+                    "teacher: script, hand torque, requests, relaying",
+                    c.teacher_us,
+                ),
+                ("outside the cycles (training, start-up)", c.other_us()),
                 ("total", c.total_us),
             ] {
                 let _ = writeln!(
@@ -284,10 +305,12 @@ mod tests {
             training_seconds: 0.2,
             playback_seconds: 3.5,
             cost: CycleCost {
-                total_us: 12.5,
-                dynamics_us: 2.5,
-                control_us: 0.5,
-                teacher_us: 0.5,
+                total_us: 100.0,
+                plant_us: 40.0,
+                daemon_us: 50.0,
+                teacher_us: 5.0,
+                dynamics_us: 3.0,
+                control_us: 1.0,
             },
             files: vec![("joints.svg".into(), "the joints".into())],
             figures: vec!["joints.svg".into()],
@@ -295,7 +318,9 @@ mod tests {
         };
         let text = report.to_markdown();
         assert!(text.contains("| tracking error, RMS | 0.00100 | 0.057 |"));
-        assert!(text.contains("| shared-memory hand-offs, wake-ups and waiting | 9.00 | 72 % |"));
+        // Hand-offs: (40 - 3) + (50 - 1) = 86 us; outside the cycles: 100 - 95 = 5 us.
+        assert!(text.contains("| shared-memory hand-offs, wake-ups and waiting | 86.00 | 86 % |"));
+        assert!(text.contains("| outside the cycles (training, start-up) | 5.00 | 5 % |"));
         assert!(text.contains("![joints.svg](joints.svg)"));
         assert!(text.contains("| 1 | 5.00 | 0.50 | 3.80 | 0.70 | 40 %, 60 % | 9.5 | 5000 |"));
     }
