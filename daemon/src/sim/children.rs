@@ -52,6 +52,15 @@ pub fn stop_requested() -> Option<i32> {
     }
 }
 
+/// Sets this thread's timer slack to 1 us (best effort), so that its short sleeps are not
+/// stretched by the default 50 us.
+pub fn tight_timer_slack() {
+    // SAFETY: PR_SET_TIMERSLACK takes an integer and touches no memory of ours.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1000 as libc::c_ulong);
+    }
+}
+
 /// A readable name of a signal number.
 pub fn signal_name(signal: i32) -> String {
     let name = match signal {
@@ -127,11 +136,15 @@ impl Supervisor {
         // SAFETY: the closure runs in the child between fork and exec, where only
         // async-signal-safe calls are allowed: prctl and getppid are. It asks the kernel to send
         // SIGTERM when the parent dies, then closes the race where the parent died before that.
+        // It also sets a 1 us timer slack: the children's short polling sleeps (tens of
+        // microseconds in lockstep) would otherwise be stretched by the default 50 us slack.
         unsafe {
             command.pre_exec(|| {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }
+                // Best effort: a refused slack only makes the simulation slower.
+                libc::prctl(libc::PR_SET_TIMERSLACK, 1000 as libc::c_ulong);
                 if libc::getppid() == 1 {
                     return Err(std::io::Error::other("the parent has already exited"));
                 }
