@@ -214,7 +214,7 @@ impl Script {
                 tick.ask = Some(Ask::Stop);
             }
             Phase::Reposition { from, segment, .. } => {
-                let t = (cycle - *from) as f64 * self.dt;
+                let t = cycle.saturating_sub(*from) as f64 * self.dt;
                 segment.reference(t, &mut q_h[..n], &mut dq_h[..n]);
                 if t >= segment.duration + SETTLE_SECONDS {
                     tick.ask = Some(Ask::Teach);
@@ -223,7 +223,7 @@ impl Script {
             Phase::Demo { demo, from } => {
                 let performance = &self.performances[*demo];
                 let guide = Guide::new(&self.task, performance);
-                let t = (cycle - *from) as f64 * self.dt;
+                let t = cycle.saturating_sub(*from) as f64 * self.dt;
                 guide.reference(t, &mut q_h[..n], &mut dq_h[..n]);
                 if t >= guide.duration() {
                     self.hold[..n].copy_from_slice(&q_h[..n]);
