@@ -351,6 +351,15 @@ mod tests {
     }
 
     #[test]
+    fn a_stop_signal_sets_the_flag_instead_of_killing() {
+        catch_stop_signals().unwrap();
+        // SAFETY: raise has no memory-safety preconditions; SIGHUP is caught by the handler above.
+        unsafe { libc::raise(libc::SIGHUP) };
+        assert_eq!(stop_requested(), Some(libc::SIGHUP));
+        assert_eq!(signal_name(libc::SIGHUP), "SIGHUP (1)");
+    }
+
+    #[test]
     fn a_missing_sibling_is_reported_by_path() {
         let error = sibling("no-such-program-here").unwrap_err();
         assert!(
