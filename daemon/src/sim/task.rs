@@ -102,7 +102,7 @@ impl Task {
                     "shoulder_rotation",
                     "elbow_flexion",
                 ]),
-                nominal: 3.2,
+                nominal: 4.0,
                 shape: Shape::Joint(vec![
                     (0.15, vec![sub(0.0, 0.45, 0.95), sub(0.55, 1.0, -0.95)]),
                     (0.15, vec![sub(0.05, 0.42, 0.30), sub(0.58, 0.97, -0.30)]),
