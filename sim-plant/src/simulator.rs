@@ -1,0 +1,285 @@
+//! The simulator: `M(q) ddq + C(q, dq) dq + g(q) = tau + tau_friction(dq) + tau_limits(q, dq)`,
+//! integrated with the torque held over each step.
+
+use crate::cholesky;
+use crate::data::Data;
+use crate::energy;
+use crate::friction::{COULOMB_SMOOTHING, FrictionMode, add_friction, smoothing};
+use crate::integrator::{self, Integrator, Workspace};
+use crate::limits::LimitContact;
+use crate::model::Model;
+
+/// How the simulator integrates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    /// Step (s), default 1 ms.
+    pub dt: f64,
+    /// Integration scheme, default RK4.
+    pub integrator: Integrator,
+    /// Which friction to apply, default full (viscous and Coulomb).
+    pub friction: FrictionMode,
+    /// Whether the joint limits push back (stiff one-sided contact), default true.
+    pub limits: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            integrator: Integrator::Rk4,
+            friction: FrictionMode::Full,
+            limits: true,
+        }
+    }
+}
+
+/// The joint positions (rad) and velocities (rad/s) of the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Joint positions (rad).
+    pub q: Vec<f64>,
+    /// Joint velocities (rad/s).
+    pub dq: Vec<f64>,
+}
+
+impl State {
+    /// At rest at posture `q`.
+    pub fn at_rest(q: Vec<f64>) -> Self {
+        let dq = vec![0.0; q.len()];
+        Self { q, dq }
+    }
+}
+
+/// Why a simulator could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The step is not a positive finite number.
+    #[error("dt must be a positive finite number of seconds, got {0}")]
+    BadStep(f64),
+}
+
+/// Why a step was refused; the state is left unchanged.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A vector does not have one entry per joint.
+    #[error("{what} has {got} entries, the robot has {expected} joints")]
+    Length {
+        /// Which vector (`tau`, `q`, `dq`).
+        what: &'static str,
+        /// The model's number of joints.
+        expected: usize,
+        /// The vector's length.
+        got: usize,
+    },
+    /// A value is NaN or infinite (an input, or the integration diverged).
+    #[error("{what}[{joint}] is not finite")]
+    NonFinite {
+        /// Which vector (`tau`, `q`, `dq`).
+        what: &'static str,
+        /// The joint index.
+        joint: usize,
+    },
+}
+
+/// Integrates one [`Model`] with preallocated buffers: [`Simulator::step`] allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    model: Model,
+    data: Data,
+    options: SimOptions,
+    contact: LimitContact,
+    workspace: Workspace,
+    tau_total: Vec<f64>,
+    backup_q: Vec<f64>,
+    backup_dq: Vec<f64>,
+    /// Effective joint inertias at the start of the step (when friction or a limit needs them).
+    inertia: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Coulomb smoothing velocity per joint for the current step.
+    eps: Vec<f64>,
+    coulomb: bool,
+}
+
+impl Simulator {
+    /// A simulator for `model`; fails if `options.dt` is not positive and finite.
+    pub fn new(model: Model, options: SimOptions) -> Result<Self, SimError> {
+        if !(options.dt.is_finite() && options.dt > 0.0) {
+            return Err(SimError::BadStep(options.dt));
+        }
+        let n = model.nv();
+        let coulomb = options.friction == FrictionMode::Full
+            && model.joints().iter().any(|j| j.friction > 0.0);
+        let mut simulator = Self {
+            data: Data::new(&model),
+            contact: LimitContact::new(&model, options.dt),
+            workspace: Workspace::new(n),
+            tau_total: vec![0.0; n],
+            backup_q: vec![0.0; n],
+            backup_dq: vec![0.0; n],
+            inertia: vec![0.0; n],
+            scratch: vec![0.0; n],
+            eps: vec![COULOMB_SMOOTHING; n],
+            coulomb,
+            model,
+            options,
+        };
+        let q = simulator.model.middle_posture();
+        simulator.update_posture(&q, false);
+        Ok(simulator)
+    }
+
+    /// The robot.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+
+    /// The joint-limit contact (stiffness and damping per joint, at the posture of the last step
+    /// that needed them).
+    pub fn limit_contact(&self) -> &LimitContact {
+        &self.contact
+    }
+
+    /// The Coulomb smoothing velocity of joint `i` (rad/s) used in the last step (see
+    /// [`crate::friction`]).
+    pub fn friction_smoothing(&self, i: usize) -> f64 {
+        self.eps[i]
+    }
+
+    /// Re-reads the effective inertias at `q` for the Coulomb smoothing and (if `contact`) the
+    /// limit contact.
+    fn update_posture(&mut self, q: &[f64], contact: bool) {
+        crate::cholesky::effective_inertia(
+            &self.model,
+            &mut self.data,
+            q,
+            &mut self.scratch,
+            &mut self.inertia,
+        );
+        if contact {
+            self.contact.set_inertia(&self.inertia);
+        }
+        if self.coulomb {
+            for (i, joint) in self.model.joints().iter().enumerate() {
+                self.eps[i] = smoothing(joint.friction, self.inertia[i], self.options.dt);
+            }
+        }
+    }
+
+    /// Advances `state` by `dt` under `tau` (N m, held over the step), with friction and limit
+    /// torques added inside. On error `state` is unchanged.
+    pub fn step(&mut self, state: &mut State, tau: &[f64]) -> Result<(), StepError> {
+        let n = self.model.nv();
+        for (what, v) in [("tau", tau), ("q", &state.q[..]), ("dq", &state.dq[..])] {
+            if v.len() != n {
+                return Err(StepError::Length {
+                    what,
+                    expected: n,
+                    got: v.len(),
+                });
+            }
+            if let Some(joint) = v.iter().position(|x| !x.is_finite()) {
+                return Err(StepError::NonFinite { what, joint });
+            }
+        }
+        self.backup_q.copy_from_slice(&state.q);
+        self.backup_dq.copy_from_slice(&state.dq);
+        let contact = self.options.limits
+            && self
+                .contact
+                .near_limit(&self.model, &state.q, &state.dq, self.options.dt);
+        if contact || self.coulomb {
+            self.update_posture(&state.q, contact);
+        }
+        let Self {
+            model,
+            data,
+            options,
+            contact,
+            workspace,
+            tau_total,
+            eps,
+            ..
+        } = self;
+        let accel = |q: &[f64], dq: &[f64], ddq: &mut [f64]| {
+            accelerations(
+                model, data, options, contact, eps, tau, tau_total, q, dq, ddq,
+            );
+        };
+        integrator::step(
+            options.integrator,
+            workspace,
+            &mut state.q,
+            &mut state.dq,
+            options.dt,
+            accel,
+        );
+        let bad = [("q", &state.q), ("dq", &state.dq)]
+            .into_iter()
+            .find_map(|(what, v)| {
+                v.iter()
+                    .position(|x| !x.is_finite())
+                    .map(|joint| (what, joint))
+            });
+        if let Some((what, joint)) = bad {
+            state.q.copy_from_slice(&self.backup_q);
+            state.dq.copy_from_slice(&self.backup_dq);
+            return Err(StepError::NonFinite { what, joint });
+        }
+        Ok(())
+    }
+
+    /// The accelerations the simulator integrates at (`q`, `dq`) under `tau`, into `ddq`
+    /// (friction and limits as configured, with the contact and smoothing of the last step).
+    ///
+    /// # Panics
+    /// If a slice's length is not the model's number of joints.
+    pub fn accelerations(&mut self, q: &[f64], dq: &[f64], tau: &[f64], ddq: &mut [f64]) {
+        let Self {
+            model,
+            data,
+            options,
+            contact,
+            tau_total,
+            eps,
+            ..
+        } = self;
+        accelerations(
+            model, data, options, contact, eps, tau, tau_total, q, dq, ddq,
+        );
+    }
+
+    /// The total mechanical energy (kinetic plus gravitational potential, J) of `state`.
+    pub fn energy(&mut self, state: &State) -> f64 {
+        energy::kinetic(&self.model, &mut self.data, &state.q, &state.dq)
+            + energy::potential(&self.model, &mut self.data, &state.q)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn accelerations(
+    model: &Model,
+    data: &mut Data,
+    options: &SimOptions,
+    contact: &LimitContact,
+    eps: &[f64],
+    tau: &[f64],
+    tau_total: &mut [f64],
+    q: &[f64],
+    dq: &[f64],
+    ddq: &mut [f64],
+) {
+    tau_total.copy_from_slice(tau);
+    add_friction(model, options.friction, eps, dq, tau_total);
+    if options.limits {
+        contact.add_torques(model, q, dq, tau_total);
+    }
+    // CRBA + Cholesky measured faster than ABA for these chain lengths (benches/dynamics.rs:
+    // exo4 and general5); both agree with Pinocchio to 1e-9.
+    ddq.copy_from_slice(cholesky::forward_dynamics(model, data, q, dq, tau_total));
+}
