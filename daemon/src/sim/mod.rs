@@ -25,3 +25,4 @@ pub mod script;
 pub mod svg;
 pub mod task;
 pub mod teacher;
+pub mod world;

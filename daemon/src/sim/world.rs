@@ -1,0 +1,653 @@
+//! The teacher's side of the shared memory: the daemon's services (requests, status, tracking)
+//! and the two ways the session runs.
+//!
+//! - realtime: plant and daemon share one instance; the teacher wakes every millisecond on an
+//!   absolute deadline, reads the newest state, publishes its hand's torque and drains the
+//!   tracking samples.
+//! - lockstep: the simulated world (the plant and the human's hand) advances as one. The plant
+//!   runs on a world instance whose services `sim` creates; `sim` passes each state k to the
+//!   daemon's instance only after the hand's torque for k is published and any request due at k
+//!   is answered, and passes the daemon's command k back to the plant only after the daemon's
+//!   tracking sample k arrived. So every mode change happens at a fixed cycle, no tracking sample
+//!   is lost, and the same command gives bit-identical runs on any machine load.
+
+use std::time::{Duration, Instant};
+
+use shared_types::ipc::{
+    CommandPublisher, CommandSubscriber, ControlClient, InteractionPublisher, Ipc, IpcError,
+    IpcSettings, PlantCommandService, PlantInteractionService, PlantStateService, StatePublisher,
+    StateSubscriber, StatusSubscriber, TrackingSubscriber,
+};
+use shared_types::time::monotonic_ns;
+use shared_types::{
+    ControlRequest, DaemonStatus, InteractionTorque, JointCommand, MAX_JOINTS, ModeCode, Request,
+    ResponseCode, TrackingSample, TrainingState,
+};
+
+use super::children::{Supervisor, stop_requested};
+use super::script::{Ask, DaemonMode, Script, ScriptError};
+
+/// How long the teacher waits for any one answer of the daemon or the plant.
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the daemon may train.
+const TRAINING_TIMEOUT: Duration = Duration::from_secs(300);
+/// How often children are checked while waiting.
+const CHECK_EVERY: Duration = Duration::from_millis(20);
+
+/// Why the session stopped before its end.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// A shared-memory operation failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// A child process ended.
+    #[error(transparent)]
+    Child(#[from] super::children::ChildDied),
+    /// The teacher's script could not go on.
+    #[error(transparent)]
+    Script(#[from] ScriptError),
+    /// Ctrl-C or another stop signal.
+    #[error("interrupted by {}", super::children::signal_name(*.0))]
+    Interrupted(i32),
+    /// Something did not answer in time.
+    #[error("{0} did not answer within {1:?}")]
+    Timeout(&'static str, Duration),
+    /// A message read broke a rule.
+    #[error("{what}: {error}")]
+    Invalid {
+        /// Which message.
+        what: &'static str,
+        /// The rule broken.
+        error: shared_types::ValidationError,
+    },
+}
+
+/// The tracking samples of the playback and what the session measured.
+#[derive(Debug, Default)]
+pub struct Outcome {
+    /// Every tracking sample of the playback, in cycle order.
+    pub tracking: Vec<TrackingSample>,
+    /// Simulated time at the end, seconds.
+    pub sim_seconds: f64,
+    /// Wall time of the session, seconds.
+    pub wall_seconds: f64,
+    /// Cycles run.
+    pub cycles: u64,
+    /// The daemon's overruns (from its last status).
+    pub daemon_overruns: u64,
+    /// The plant's overruns (from its last state).
+    pub plant_overruns: u64,
+    /// The teacher's own missed ticks (realtime).
+    pub teacher_overruns: u64,
+    /// Wall time training took, seconds.
+    pub training_seconds: f64,
+    /// Lockstep: mean wall time per cycle waiting for the plant's state, us.
+    pub wait_plant_us: f64,
+    /// Lockstep: mean wall time per cycle waiting for the daemon's command and sample, us.
+    pub wait_daemon_us: f64,
+    /// Mean wall time per cycle of the teacher's own work (script, sends, requests), us.
+    pub teacher_us: f64,
+    /// The cycles at which each demonstration began and ended (daemon's recording).
+    pub demo_cycles: Vec<(u64, u64)>,
+}
+
+/// The daemon's services as the teacher uses them.
+pub struct Daemon {
+    control: ControlClient,
+    status: StatusSubscriber,
+    tracking: TrackingSubscriber,
+    skill: String,
+    seq: u64,
+    last_status: Option<DaemonStatus>,
+}
+
+impl Daemon {
+    /// Opens the daemon's services on `ipc`, waiting (up to ANSWER_TIMEOUT) for the daemon to
+    /// create them and to be ready.
+    pub fn connect(
+        ipc: &Ipc,
+        skill: &str,
+        children: &mut Supervisor,
+    ) -> Result<Daemon, SessionError> {
+        let started = Instant::now();
+        let (control, status, tracking) = loop {
+            match (ipc.open_control(), ipc.open_status(), ipc.open_tracking()) {
+                (Ok(c), Ok(s), Ok(t)) => break (c.client()?, s.subscriber()?, t.subscriber()?),
+                (Err(IpcError::DoesNotExist { .. }), _, _)
+                | (_, Err(IpcError::DoesNotExist { .. }), _)
+                | (_, _, Err(IpcError::DoesNotExist { .. })) => {}
+                (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return Err(e.into()),
+            }
+            watch(children, started, "exoteachd (creating its services)")?;
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        Ok(Daemon {
+            control,
+            status,
+            tracking,
+            skill: skill.into(),
+            seq: 0,
+            last_status: None,
+        })
+    }
+
+    /// Sends `ask` and waits for the answer; a refusal is `Ok(Err(reason))`.
+    pub fn ask(
+        &mut self,
+        ask: Ask,
+        children: &mut Supervisor,
+    ) -> Result<Result<(), String>, SessionError> {
+        let skill = self.skill.as_str();
+        let request = match ask {
+            Ask::Stop => Request::Stop,
+            Ask::Hold => Request::Hold,
+            Ask::Teach => Request::Teach { skill },
+            Ask::TeachStop => Request::TeachStop,
+            Ask::Train => Request::Train { skill },
+            Ask::Play => Request::Play { skill, speed: 1.0 },
+        };
+        self.seq += 1;
+        let message =
+            ControlRequest::encode(self.seq, monotonic_ns(), &request).map_err(|error| {
+                SessionError::Invalid {
+                    what: "request",
+                    error,
+                }
+            })?;
+        let answer = self.exchange(&message, children)?;
+        Ok(match answer.response_code() {
+            Ok(ResponseCode::Ok) => Ok(()),
+            _ => Err(answer
+                .reason_text()
+                .unwrap_or("no reason given")
+                .to_string()),
+        })
+    }
+
+    /// The number of demonstrations the daemon has stored for the skill (0 if it has none).
+    fn stored_demos(&mut self, children: &mut Supervisor) -> Result<u32, SessionError> {
+        let count = self.status()?.map_or(1, |s| s.skill_count.max(1));
+        for index in 0..u64::from(count) {
+            self.seq += 1;
+            let message =
+                ControlRequest::encode(self.seq, monotonic_ns(), &Request::SkillInfo { index })
+                    .map_err(|error| SessionError::Invalid {
+                        what: "request",
+                        error,
+                    })?;
+            let answer = self.exchange(&message, children)?;
+            if answer.response_code() == Ok(ResponseCode::Ok)
+                && answer.skill_name() == Ok(self.skill.as_str())
+            {
+                return Ok(answer.skill_demos);
+            }
+        }
+        Ok(0)
+    }
+
+    /// Waits until the daemon has stored `expected` demonstrations of the skill (it writes a
+    /// finished demonstration after answering teach-stop).
+    pub fn await_demos(
+        &mut self,
+        expected: u32,
+        children: &mut Supervisor,
+    ) -> Result<(), SessionError> {
+        let started = Instant::now();
+        while self.stored_demos(children)? < expected {
+            watch(children, started, "exoteachd (storing the demonstrations)")?;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(())
+    }
+
+    /// Sends a request and waits for its answer.
+    fn exchange(
+        &mut self,
+        message: &ControlRequest,
+        children: &mut Supervisor,
+    ) -> Result<shared_types::ControlResponse, SessionError> {
+        let pending = self.control.send(message)?;
+        let started = Instant::now();
+        loop {
+            if let Some(answer) = pending.receive()? {
+                let answer = answer.map_err(|error| SessionError::Invalid {
+                    what: "response",
+                    error,
+                })?;
+                if answer.request_seq == message.seq {
+                    return Ok(answer);
+                }
+                continue;
+            }
+            watch(children, started, "exoteachd (answering a request)")?;
+            std::thread::sleep(Duration::from_micros(20));
+        }
+    }
+
+    /// The newest status, if one arrived since the last call (else the one before).
+    pub fn status(&mut self) -> Result<Option<DaemonStatus>, SessionError> {
+        while let Some(status) = self.status.receive()? {
+            if let Ok(status) = status {
+                self.last_status = Some(status);
+            }
+        }
+        Ok(self.last_status)
+    }
+
+    /// Waits until the training of the skill ends: `Ok(Err(reason))` when it failed.
+    pub fn await_training(
+        &mut self,
+        children: &mut Supervisor,
+    ) -> Result<Result<(), String>, SessionError> {
+        let started = Instant::now();
+        loop {
+            if let Some(result) = self.training_result()? {
+                return Ok(result);
+            }
+            if started.elapsed() > TRAINING_TIMEOUT {
+                return Err(SessionError::Timeout("the training", TRAINING_TIMEOUT));
+            }
+            watch_children(children)?;
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The training's result once it ended, checked without waiting.
+    pub fn training_result(&mut self) -> Result<Option<Result<(), String>>, SessionError> {
+        let Some(status) = self.status()? else {
+            return Ok(None);
+        };
+        if status.training_skill_name().unwrap_or("") != self.skill {
+            return Ok(None);
+        }
+        Ok(match TrainingState::try_from(status.training) {
+            Ok(TrainingState::Done) => Some(Ok(())),
+            Ok(TrainingState::Failed) => Some(Err(
+                "the daemon's training failed (see logs/daemon.log)".to_string(),
+            )),
+            _ => None,
+        })
+    }
+}
+
+/// The mode as the script sees it.
+fn daemon_mode(code: u32) -> Option<DaemonMode> {
+    match ModeCode::try_from(code) {
+        Ok(ModeCode::Idle) => Some(DaemonMode::Idle),
+        Ok(ModeCode::Hold) => Some(DaemonMode::Hold),
+        Ok(ModeCode::Teach) => Some(DaemonMode::Teach),
+        Ok(ModeCode::Play) => Some(DaemonMode::Play),
+        Ok(ModeCode::Fault) => Some(DaemonMode::Fault),
+        Err(_) => None,
+    }
+}
+
+/// Fails when a child ended or a stop signal arrived.
+fn watch_children(children: &mut Supervisor) -> Result<(), SessionError> {
+    if let Some(signal) = stop_requested() {
+        return Err(SessionError::Interrupted(signal));
+    }
+    children.check()?;
+    Ok(())
+}
+
+/// Like [`watch_children`], and fails when `what` took longer than ANSWER_TIMEOUT.
+fn watch(
+    children: &mut Supervisor,
+    started: Instant,
+    what: &'static str,
+) -> Result<(), SessionError> {
+    watch_children(children)?;
+    if started.elapsed() > ANSWER_TIMEOUT {
+        return Err(SessionError::Timeout(what, ANSWER_TIMEOUT));
+    }
+    Ok(())
+}
+
+/// Polls `receive` until it gives a message: spinning for the first microseconds (the answer
+/// usually comes within a few), then sleeping in short steps; children and signals are checked
+/// every CHECK_EVERY.
+fn wait_for<T>(
+    children: &mut Supervisor,
+    what: &'static str,
+    mut receive: impl FnMut() -> Result<Option<T>, SessionError>,
+) -> Result<T, SessionError> {
+    let started = Instant::now();
+    let mut last_check = started;
+    let mut polls: u32 = 0;
+    loop {
+        if let Some(message) = receive()? {
+            return Ok(message);
+        }
+        polls += 1;
+        if polls < 200 {
+            std::hint::spin_loop();
+        } else {
+            std::thread::sleep(Duration::from_micros(10));
+        }
+        let now = Instant::now();
+        if now - last_check > CHECK_EVERY {
+            last_check = now;
+            watch(children, started, what)?;
+        }
+    }
+}
+
+/// The world's instance in lockstep: `sim` creates the plant's services there and relays.
+pub struct World {
+    _state_service: PlantStateService,
+    _command_service: PlantCommandService,
+    _interaction_service: PlantInteractionService,
+    states: StateSubscriber,
+    commands: CommandPublisher,
+    interaction: InteractionPublisher,
+}
+
+impl World {
+    /// Creates the plant's services on the world instance (before the plant starts).
+    pub fn create(ipc: &Ipc) -> Result<World, SessionError> {
+        let state_service = ipc.create_plant_state()?;
+        let command_service = ipc.create_plant_command()?;
+        let interaction_service = ipc.create_plant_interaction()?;
+        Ok(World {
+            states: state_service.subscriber()?,
+            commands: command_service.publisher()?,
+            interaction: interaction_service.publisher()?,
+            _state_service: state_service,
+            _command_service: command_service,
+            _interaction_service: interaction_service,
+        })
+    }
+}
+
+/// The daemon's plant services as the relay uses them (lockstep).
+pub struct Relay {
+    states: StatePublisher,
+    commands: CommandSubscriber,
+}
+
+impl Relay {
+    /// Opens the daemon's plant/state (to publish) and plant/command (to receive).
+    pub fn open(ipc: &Ipc) -> Result<Relay, SessionError> {
+        Ok(Relay {
+            states: ipc.open_plant_state()?.publisher()?,
+            commands: ipc.open_plant_command()?.subscriber()?,
+        })
+    }
+}
+
+fn interaction_message(seq: u64, count: usize, tau: &[f64; MAX_JOINTS]) -> InteractionTorque {
+    InteractionTorque {
+        seq,
+        stamp_ns: monotonic_ns(),
+        count: count as u32,
+        pad0: 0,
+        tau: *tau,
+    }
+}
+
+/// Runs the session in lockstep until the playback ends.
+pub fn run_lockstep(
+    script: &mut Script,
+    daemon: &mut Daemon,
+    world: &World,
+    relay: &Relay,
+    children: &mut Supervisor,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Outcome, SessionError> {
+    let n = script.task().n_joints();
+    let mut outcome = Outcome::default();
+    let started = Instant::now();
+    let (mut wait_plant, mut wait_daemon, mut teacher) =
+        (Duration::ZERO, Duration::ZERO, Duration::ZERO);
+    let mut mode = None;
+    let mut shown = String::new();
+    let mut demo_start = None;
+    let last_state = loop {
+        // 1. The plant's state k.
+        let t0 = Instant::now();
+        let mut polls: u32 = 0;
+        let state = wait_for(children, "exoteach-plant (next state)", || {
+            polls = polls.wrapping_add(1);
+            if polls.is_multiple_of(64) {
+                world.commands.update_connections()?;
+                world.interaction.update_connections()?;
+            }
+            Ok(world.states.receive()?.map(|s| {
+                s.map_err(|error| SessionError::Invalid {
+                    what: "joint state",
+                    error,
+                })
+            }))
+        })??;
+        let k = state.seq;
+        let t1 = Instant::now();
+        wait_plant += t1 - t0;
+        // 2. The hand, and the requests due at k, before the daemon sees k.
+        let tick = script.tick(k, &state.q[..n], &state.dq[..n], mode)?;
+        world
+            .interaction
+            .send(&interaction_message(k, n, &tick.tau))?;
+        if let Some(ask) = tick.ask {
+            if ask == Ask::Train {
+                daemon.await_demos(outcome.demo_cycles.len() as u32, children)?;
+            }
+            let answer = daemon.ask(ask, children)?;
+            match ask {
+                Ask::Teach if answer.is_ok() => demo_start = Some(k),
+                Ask::TeachStop if answer.is_ok() => {
+                    if let Some(from) = demo_start.take() {
+                        outcome.demo_cycles.push((from, k));
+                    }
+                }
+                _ => {}
+            }
+            script.answered(k, &state.q[..n], answer)?;
+        }
+        if tick.awaiting_training {
+            let training = Instant::now();
+            let result = daemon.await_training(children)?;
+            outcome.training_seconds += training.elapsed().as_secs_f64();
+            let ask = script.trained(result)?;
+            let answer = daemon.ask(ask, children)?;
+            script.answered(k, &state.q[..n], answer)?;
+        }
+        if tick.done {
+            break state;
+        }
+        let p = script.progress();
+        if p != shown {
+            progress(&p);
+            shown = p;
+        }
+        let t2 = Instant::now();
+        teacher += t2 - t1;
+        // 3. Pass k to the daemon; its command and tracking sample for k come back.
+        relay.states.send(&state)?;
+        let mut polls: u32 = 0;
+        let command: JointCommand = wait_for(children, "exoteachd (command)", || {
+            loop {
+                // A subscriber that connects late (the daemon's, at start) gets the state from the
+                // history only when the publisher looks for new connections.
+                polls = polls.wrapping_add(1);
+                if polls.is_multiple_of(64) {
+                    relay.states.update_connections()?;
+                }
+                match relay.commands.receive()? {
+                    Some(Ok(c)) if c.state_seq == k => return Ok(Some(c)),
+                    Some(Ok(_)) => continue,
+                    Some(Err(error)) => {
+                        return Err(SessionError::Invalid {
+                            what: "joint command",
+                            error,
+                        });
+                    }
+                    None => return Ok(None),
+                }
+            }
+        })?;
+        let sample = wait_for(children, "exoteachd (tracking sample)", || {
+            loop {
+                match daemon.tracking.receive()? {
+                    Some(Ok(s)) if s.state_seq == k => return Ok(Some(s)),
+                    Some(Ok(_)) => continue,
+                    Some(Err(error)) => {
+                        return Err(SessionError::Invalid {
+                            what: "tracking sample",
+                            error,
+                        });
+                    }
+                    None => return Ok(None),
+                }
+            }
+        })?;
+        mode = daemon_mode(sample.mode);
+        if tick.recording {
+            outcome.tracking.push(sample);
+        }
+        // 4. The command back to the plant, which then integrates step k.
+        world.commands.send(&command)?;
+        wait_daemon += t2.elapsed();
+        outcome.cycles += 1;
+        if outcome.cycles.is_multiple_of(256) {
+            watch_children(children)?;
+        }
+    };
+    let cycles = outcome.cycles.max(1) as f64;
+    outcome.wall_seconds = started.elapsed().as_secs_f64();
+    outcome.sim_seconds = last_state.sim_time_ns as f64 * 1e-9;
+    outcome.plant_overruns = u64::from(last_state.overruns);
+    outcome.daemon_overruns = daemon.status()?.map_or(0, |s| s.overruns);
+    outcome.wait_plant_us = wait_plant.as_secs_f64() * 1e6 / cycles;
+    outcome.wait_daemon_us = wait_daemon.as_secs_f64() * 1e6 / cycles;
+    outcome.teacher_us = teacher.as_secs_f64() * 1e6 / cycles;
+    Ok(outcome)
+}
+
+/// Runs the session on the wall clock until the playback ends: a 1 kHz teacher on absolute
+/// deadlines, reading the newest state.
+pub fn run_realtime(
+    script: &mut Script,
+    daemon: &mut Daemon,
+    ipc: &Ipc,
+    period: Duration,
+    children: &mut Supervisor,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Outcome, SessionError> {
+    let n = script.task().n_joints();
+    let states = ipc.open_plant_state()?.subscriber()?;
+    let interaction = ipc.open_plant_interaction()?.publisher()?;
+    let mut outcome = Outcome::default();
+    // The first state: the plant is up.
+    let mut state = wait_for(children, "exoteach-plant (first state)", || {
+        Ok(states.receive()?.map(|s| {
+            s.map_err(|error| SessionError::Invalid {
+                what: "joint state",
+                error,
+            })
+        }))
+    })??;
+    let started = Instant::now();
+    let mut teacher = Duration::ZERO;
+    let mut mode = None;
+    let mut shown = String::new();
+    let mut awaiting_since: Option<Instant> = None;
+    let mut demo_start = None;
+    let mut tick_index: u64 = 0;
+    let mut deadline = Instant::now();
+    loop {
+        deadline += period;
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        } else {
+            // Late: count the ticks missed and catch up from now.
+            let missed = ((now - deadline).as_nanos() / period.as_nanos().max(1)) as u64;
+            if missed > 0 {
+                outcome.teacher_overruns += missed;
+                deadline += period * missed as u32;
+            }
+        }
+        let t0 = Instant::now();
+        while let Some(received) = states.receive()? {
+            if let Ok(s) = received {
+                state = s;
+            }
+        }
+        while let Some(received) = daemon.tracking.receive()? {
+            if let Ok(sample) = received {
+                mode = daemon_mode(sample.mode);
+                if matches!(script.phase(), super::script::Phase::Playing { .. }) {
+                    outcome.tracking.push(sample);
+                }
+            }
+        }
+        // The script's clock is the plant's: its step count (a late tick sees the same step).
+        let cycle = state.seq;
+        let tick = script.tick(cycle, &state.q[..n], &state.dq[..n], mode)?;
+        interaction.send(&interaction_message(tick_index, n, &tick.tau))?;
+        if let Some(ask) = tick.ask {
+            if ask == Ask::Train {
+                daemon.await_demos(outcome.demo_cycles.len() as u32, children)?;
+            }
+            let answer = daemon.ask(ask, children)?;
+            match ask {
+                Ask::Teach if answer.is_ok() => demo_start = Some(state.seq),
+                Ask::TeachStop if answer.is_ok() => {
+                    if let Some(from) = demo_start.take() {
+                        outcome.demo_cycles.push((from, state.seq));
+                    }
+                }
+                _ => {}
+            }
+            script.answered(cycle + 1, &state.q[..n], answer)?;
+        }
+        if tick.awaiting_training {
+            let since = *awaiting_since.get_or_insert_with(Instant::now);
+            if let Some(result) = daemon.training_result()? {
+                outcome.training_seconds = since.elapsed().as_secs_f64();
+                let ask = script.trained(result)?;
+                let answer = daemon.ask(ask, children)?;
+                script.answered(cycle + 1, &state.q[..n], answer)?;
+            } else if since.elapsed() > TRAINING_TIMEOUT {
+                return Err(SessionError::Timeout("the training", TRAINING_TIMEOUT));
+            }
+        }
+        if tick.done {
+            break;
+        }
+        let p = script.progress();
+        if p != shown {
+            progress(&p);
+            shown = p;
+        }
+        teacher += t0.elapsed();
+        tick_index += 1;
+        if tick_index.is_multiple_of(64) {
+            watch_children(children)?;
+        }
+    }
+    let ticks = tick_index.max(1) as f64;
+    outcome.cycles = tick_index;
+    outcome.wall_seconds = started.elapsed().as_secs_f64();
+    outcome.sim_seconds = state.sim_time_ns as f64 * 1e-9;
+    outcome.plant_overruns = u64::from(state.overruns);
+    outcome.daemon_overruns = daemon.status()?.map_or(0, |s| s.overruns);
+    outcome.teacher_us = teacher.as_secs_f64() * 1e6 / ticks;
+    Ok(outcome)
+}
+
+/// Settings of the private instances of one `sim` run: the daemon's and the world's (lockstep),
+/// with unique names (process id and clock) and their own root path.
+pub fn private_instances() -> Result<(IpcSettings, IpcSettings), IpcError> {
+    let name = format!(
+        "sim{}n{}",
+        std::process::id(),
+        monotonic_ns() % 1_000_000_000
+    );
+    let root = std::env::temp_dir().join(format!("exoteach-{name}"));
+    Ok((
+        IpcSettings::new(&name, &root)?,
+        IpcSettings::new(&format!("{name}w"), &root)?,
+    ))
+}
