@@ -167,25 +167,33 @@ impl Report {
         let c = &self.cost;
         if c.plant_us > 0.0 {
             let _ = writeln!(out, "## Where a lockstep cycle's time goes\n");
+            let _ = writeln!(
+                out,
+                "Waiting is mostly neither computation nor the teacher: it is the other process's \
+                 wake-up after its polling sleep and the shared-memory hand-offs ({:.1} us per \
+                 cycle in all).\n",
+                c.handoffs_us()
+            );
             let _ = writeln!(out, "| part | us per cycle | share |\n|---|---:|---:|");
             for (name, value) in [
+                ("waiting for the plant's next state", c.plant_us),
                 (
-                    "plant dynamics (one RK4 step, measured alone)",
+                    "- of which one RK4 step of the dynamics (measured alone)",
                     c.dynamics_us,
                 ),
                 (
-                    "controller: q*(t), inverse dynamics, PD (measured alone)",
+                    "waiting for the daemon's command and tracking sample",
+                    c.daemon_us,
+                ),
+                (
+                    "- of which q*(t), inverse dynamics and PD (measured alone)",
                     c.control_us,
                 ),
+                ("teacher: script, hand torque, relaying", c.teacher_us),
                 (
-                    "shared-memory hand-offs, wake-ups and waiting",
-                    c.handoffs_us(),
+                    "outside the cycles (requests, training, start-up)",
+                    c.other_us(),
                 ),
-                (
-                    "teacher: script, hand torque, requests, relaying",
-                    c.teacher_us,
-                ),
-                ("outside the cycles (training, start-up)", c.other_us()),
                 ("total", c.total_us),
             ] {
                 let _ = writeln!(
@@ -319,8 +327,11 @@ mod tests {
         let text = report.to_markdown();
         assert!(text.contains("| tracking error, RMS | 0.00100 | 0.057 |"));
         // Hand-offs: (40 - 3) + (50 - 1) = 86 us; outside the cycles: 100 - 95 = 5 us.
-        assert!(text.contains("| shared-memory hand-offs, wake-ups and waiting | 86.00 | 86 % |"));
-        assert!(text.contains("| outside the cycles (training, start-up) | 5.00 | 5 % |"));
+        assert!(text.contains("hand-offs (86.0 us per cycle in all)"));
+        assert!(text.contains("| waiting for the plant's next state | 40.00 | 40 % |"));
+        assert!(
+            text.contains("| outside the cycles (requests, training, start-up) | 5.00 | 5 % |")
+        );
         assert!(text.contains("![joints.svg](joints.svg)"));
         assert!(text.contains("| 1 | 5.00 | 0.50 | 3.80 | 0.70 | 40 %, 60 % | 9.5 | 5000 |"));
     }

@@ -304,9 +304,10 @@ fn watch(
     Ok(())
 }
 
-/// Polls `receive` until it gives a message: spinning for the first microseconds (the answer
-/// usually comes within a few), then sleeping in short steps; children and signals are checked
-/// every CHECK_EVERY.
+/// Polls `receive` until it gives a message: spinning for the first polls (the answer usually
+/// comes within microseconds), then yielding the CPU between polls (other runnable threads go
+/// first, an idle CPU keeps polling), and after a millisecond sleeping in short steps; children
+/// and signals are checked every CHECK_EVERY.
 fn wait_for<T>(
     children: &mut Supervisor,
     what: &'static str,
@@ -319,13 +320,17 @@ fn wait_for<T>(
         if let Some(message) = receive()? {
             return Ok(message);
         }
-        polls += 1;
-        if polls < 200 {
+        polls = polls.saturating_add(1);
+        if polls < 256 {
             std::hint::spin_loop();
+            continue;
+        }
+        let now = Instant::now();
+        if now - started < Duration::from_millis(1) {
+            std::thread::yield_now();
         } else {
             std::thread::sleep(Duration::from_micros(10));
         }
-        let now = Instant::now();
         if now - last_check > CHECK_EVERY {
             last_check = now;
             watch(children, started, what)?;
@@ -428,6 +433,8 @@ pub fn run_lockstep(
         world
             .interaction
             .send(&interaction_message(k, n, &tick.tau))?;
+        // The teacher's own work; requests and training count outside the cycles.
+        teacher += t1.elapsed();
         if let Some(ask) = tick.ask {
             if ask == Ask::Train {
                 daemon.await_demos(outcome.demo_cycles.len() as u32, children)?;
@@ -460,9 +467,8 @@ pub fn run_lockstep(
             progress(&p);
             shown = p;
         }
-        let t2 = Instant::now();
-        teacher += t2 - t1;
         // 3. Pass k to the daemon; its command and tracking sample for k come back.
+        let t2 = Instant::now();
         relay.states.send(&state)?;
         let mut polls: u32 = 0;
         let command: JointCommand = wait_for(children, "exoteachd (command)", || {
