@@ -1,0 +1,161 @@
+//! `exoteach sim [--robot exo4|planar2] [--task reach|line|circle] [--demos N]
+//! [--clock lockstep|realtime] [--out DIR] [--seed S]`: the whole system on the simulated
+//! exoskeleton, in one command (see [`crate::sim`]).
+
+use std::path::PathBuf;
+
+use clap::{Parser, ValueEnum};
+
+use super::{CliError, CliResult};
+use crate::sim::session::{self, Clock, Options};
+use crate::sim::task::TaskKind;
+
+/// The simulated robots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Robot {
+    /// The 4-joint upper-limb exoskeleton (config/robots/exo4.urdf).
+    Exo4,
+    /// The two-link planar arm of the paper (config/robots/planar2.urdf).
+    Planar2,
+}
+
+/// The processes `sim` can run itself when their own programs are not built next to it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ChildRole {
+    /// `exoteach-plant`.
+    Plant,
+    /// `exoteachd`.
+    Daemon,
+}
+
+/// Arguments of `exoteach sim`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The robot.
+    #[arg(long, value_enum, default_value_t = Robot::Exo4)]
+    pub robot: Robot,
+    /// The task (default: reach on exo4, line on planar2).
+    #[arg(long, value_enum)]
+    pub task: Option<TaskKind>,
+    /// Number of demonstrations.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(2..=50))]
+    pub demos: u16,
+    /// lockstep: simulated time, as fast as possible, the same result every run; realtime: 1 kHz
+    /// on the wall clock.
+    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    pub clock: Clock,
+    /// Output folder (default: a new sim-out-<UTC time> in the current folder).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seed of the teacher's variations.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Run as one of sim's children (when its program is not built next to this one).
+    #[arg(long, value_enum, hide = true)]
+    pub child: Option<ChildRole>,
+    /// The child's own arguments.
+    #[arg(last = true, hide = true)]
+    pub child_args: Vec<String>,
+}
+
+#[derive(Parser)]
+#[command(name = "exoteach-plant")]
+struct PlantCli {
+    #[command(subcommand)]
+    command: PlantCommand,
+}
+
+#[derive(clap::Subcommand)]
+enum PlantCommand {
+    Run(sim_plant::process::Args),
+}
+
+/// Runs `exoteach sim`.
+pub fn run(args: Args) -> CliResult {
+    if let Some(role) = args.child {
+        return run_child(role, &args.child_args);
+    }
+    let task = match (args.robot, args.task) {
+        (Robot::Exo4, None) => TaskKind::Reach,
+        (Robot::Planar2, None) => TaskKind::Line,
+        (Robot::Exo4, Some(TaskKind::Reach)) => TaskKind::Reach,
+        (Robot::Planar2, Some(task @ (TaskKind::Line | TaskKind::Circle))) => task,
+        (robot, Some(task)) => {
+            return Err(CliError {
+                message: format!(
+                    "--task {task} is not a task of --robot {}: exo4 has reach, planar2 has line and circle",
+                    robot.to_possible_value().map_or("?".into(), |v| v.get_name().to_string())
+                ),
+            });
+        }
+    };
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("sim-out-{}", utc_stamp(unix_seconds()))));
+    let options = Options {
+        task,
+        demos: usize::from(args.demos),
+        clock: args.clock,
+        out,
+        seed: args.seed,
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+    };
+    let summary = session::run(&options)?;
+    println!("{}", summary.line());
+    Ok(())
+}
+
+fn run_child(role: ChildRole, arguments: &[String]) -> CliResult {
+    let result = match role {
+        ChildRole::Plant => {
+            let argv = std::iter::once("exoteach-plant".to_string()).chain(arguments.iter().cloned());
+            let PlantCommand::Run(args) = PlantCli::try_parse_from(argv)?.command;
+            sim_plant::process::run(args)
+        }
+        ChildRole::Daemon => {
+            let argv = std::iter::once("exoteachd".to_string()).chain(arguments.iter().cloned());
+            crate::runtime::daemon::run(crate::runtime::daemon::Args::try_parse_from(argv)?)
+        }
+    };
+    result.map_err(|message| CliError { message })
+}
+
+fn unix_seconds() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC for seconds since 1970 (the civil-from-days algorithm of H. Hinnant).
+pub fn utc_stamp(seconds: u64) -> String {
+    let days = (seconds / 86_400) as i64;
+    let second_of_day = seconds % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        second_of_day / 3600,
+        second_of_day / 60 % 60,
+        second_of_day % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_match_known_dates() {
+        assert_eq!(utc_stamp(0), "19700101-000000");
+        // 2000-02-29 12:34:56 UTC (a leap day) and 2026-12-12 06:07:40 UTC.
+        assert_eq!(utc_stamp(951_827_696), "20000229-123456");
+        assert_eq!(utc_stamp(1_797_055_660), "20261212-060740");
+    }
+}
