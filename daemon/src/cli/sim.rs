@@ -84,7 +84,9 @@ pub fn run(args: Args) -> CliResult {
             return Err(CliError {
                 message: format!(
                     "--task {task} is not a task of --robot {}: exo4 has reach, planar2 has line and circle",
-                    robot.to_possible_value().map_or("?".into(), |v| v.get_name().to_string())
+                    robot
+                        .to_possible_value()
+                        .map_or("?".into(), |v| v.get_name().to_string())
                 ),
             });
         }
@@ -108,7 +110,8 @@ pub fn run(args: Args) -> CliResult {
 fn run_child(role: ChildRole, arguments: &[String]) -> CliResult {
     let result = match role {
         ChildRole::Plant => {
-            let argv = std::iter::once("exoteach-plant".to_string()).chain(arguments.iter().cloned());
+            let argv =
+                std::iter::once("exoteach-plant".to_string()).chain(arguments.iter().cloned());
             let PlantCommand::Run(args) = PlantCli::try_parse_from(argv)?.command;
             sim_plant::process::run(args)
         }

@@ -28,7 +28,9 @@ use super::plots::{PlotData, Track, hand_figure, joints_figure};
 use super::report::{CycleCost, DemoNote, Report, Summary};
 use super::script::Script;
 use super::task::{Task, TaskKind};
-use super::world::{Daemon, Outcome, Relay, SessionError, World, private_instances, run_lockstep, run_realtime};
+use super::world::{
+    Daemon, Outcome, Relay, SessionError, World, private_instances, run_lockstep, run_realtime,
+};
 
 /// The shipped robot descriptions, written into the output folder so a run needs no checkout.
 const EXO4_URDF: &str = include_str!("../../../config/robots/exo4.urdf");
@@ -105,10 +107,14 @@ fn program(name: &str, role: &str) -> Result<Program, String> {
     match sibling(name) {
         Ok(path) => {
             let how = format!("{name}: {}", path.display());
-            Ok(Program { command: Command::new(path), how })
+            Ok(Program {
+                command: Command::new(path),
+                how,
+            })
         }
         Err(why) => {
-            let me = std::env::current_exe().map_err(|e| format!("cannot locate the running program: {e}"))?;
+            let me = std::env::current_exe()
+                .map_err(|e| format!("cannot locate the running program: {e}"))?;
             let mut command = Command::new(&me);
             command.args(["sim", "--child", role, "--"]);
             Ok(Program {
@@ -133,7 +139,8 @@ impl Drop for InstanceFiles {
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
     if let Some(parent) = path.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
     std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
@@ -141,7 +148,8 @@ fn write(path: &Path, text: &str) -> Result<(), String> {
 /// The output folder: created, or accepted if it exists and is empty.
 fn prepare_out(out: &Path) -> Result<(), String> {
     if out.exists() {
-        let mut entries = std::fs::read_dir(out).map_err(|e| format!("cannot read {}: {e}", out.display()))?;
+        let mut entries =
+            std::fs::read_dir(out).map_err(|e| format!("cannot read {}: {e}", out.display()))?;
         if entries.next().is_some() {
             return Err(format!(
                 "{} exists and is not empty: give a new folder with --out (nothing was changed)",
@@ -175,7 +183,6 @@ fn daemon_config(robot: &str, clock: Clock, instance: &str, root: &Path) -> Stri
          # so the loop must wait for the next state for that long without faulting.\n\
          lockstep_timeout_ms = 600000.0\n\
          \n[ipc]\nroot_path = {root:?}\n\
-         \n[realtime]\nfifo_priority = 0\nmlockall = false\n\
          \n[control]\nkp = {}\nkd = {}\nderivative_cutoff_hz = 200.0\nmodel = \"inverse-dynamics\"\n",
         list(&kp),
         list(&kd),
@@ -217,7 +224,11 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     let config_dir = out.join("config");
     write(
         &config_dir.join("robots").join(format!("{robot}.urdf")),
-        if robot == "planar2" { PLANAR2_URDF } else { EXO4_URDF },
+        if robot == "planar2" {
+            PLANAR2_URDF
+        } else {
+            EXO4_URDF
+        },
     )?;
     let (daemon_ipc, world_ipc) = private_instances()?;
     let _files = InstanceFiles(vec![daemon_ipc.clone(), world_ipc.clone()]);
@@ -228,8 +239,14 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     };
     let daemon_toml = config_dir.join("exoteachd.toml");
     let plant_toml = config_dir.join("exoteach-plant.toml");
-    write(&daemon_toml, &daemon_config(robot, options.clock, daemon_ipc.instance(), &root))?;
-    write(&plant_toml, &plant_config(robot, options.clock, &plant_instance, &root, &task.start()))?;
+    write(
+        &daemon_toml,
+        &daemon_config(robot, options.clock, daemon_ipc.instance(), &root),
+    )?;
+    write(
+        &plant_toml,
+        &plant_config(robot, options.clock, &plant_instance, &root, &task.start()),
+    )?;
     catch_stop_signals()?;
     tight_timer_slack();
 
@@ -249,12 +266,19 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     children.spawn("exoteachd", daemon.command, &logs.join("exoteachd.log"))?;
     announce(&children, "exoteachd");
     let node = Ipc::new(&daemon_ipc, "exoteach-sim")?;
-    eprintln!("exoteach sim: starting the daemon and the plant ({robot}, {} clock)", options.clock.name());
+    eprintln!(
+        "exoteach sim: starting the daemon and the plant ({robot}, {} clock)",
+        options.clock.name()
+    );
     let mut link = Daemon::connect(&node, &skill, &mut children)?;
     let mut plant = program("exoteach-plant", "plant")?;
     plant.command.arg("run").arg("--config").arg(&plant_toml);
     notes.push(format!("ran {}", plant.how));
-    children.spawn("exoteach-plant", plant.command, &logs.join("exoteach-plant.log"))?;
+    children.spawn(
+        "exoteach-plant",
+        plant.command,
+        &logs.join("exoteach-plant.log"),
+    )?;
     announce(&children, "exoteach-plant");
 
     let mut script = Script::new(task.clone(), options.demos, options.seed, DT);
@@ -262,9 +286,23 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     let outcome = match (&world, options.clock) {
         (Some(world), Clock::Lockstep) => {
             let relay = Relay::open(&node)?;
-            run_lockstep(&mut script, &mut link, world, &relay, &mut children, &mut progress)?
+            run_lockstep(
+                &mut script,
+                &mut link,
+                world,
+                &relay,
+                &mut children,
+                &mut progress,
+            )?
         }
-        _ => run_realtime(&mut script, &mut link, &node, Duration::from_secs_f64(DT), &mut children, &mut progress)?,
+        _ => run_realtime(
+            &mut script,
+            &mut link,
+            &node,
+            Duration::from_secs_f64(DT),
+            &mut children,
+            &mut progress,
+        )?,
     };
     eprintln!("exoteach sim: stopping");
     drop(link);
@@ -277,7 +315,12 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     drop(node);
     drop(world_node);
     for settings in [&daemon_ipc, &world_ipc] {
-        remove_instance_files(settings).map_err(|e| format!("cannot remove the shared memory of {}: {e}", settings.instance()))?;
+        remove_instance_files(settings).map_err(|e| {
+            format!(
+                "cannot remove the shared memory of {}: {e}",
+                settings.instance()
+            )
+        })?;
         let left = instance_files(settings);
         if !left.is_empty() {
             notes.push(format!("files left behind: {left:?}"));
@@ -300,7 +343,8 @@ pub fn tracking_csv(joints: &[String], samples: &[TrackingSample]) -> String {
     out.push('\n');
     for s in samples {
         let mode = ModeCode::try_from(s.mode).map_or("unknown", |m| m.name());
-        let _ = write!(out, "{},{:?},{mode}", s.seq, s.sim_time_ns as f64 * 1e-9);
+        let (seconds, nanos) = (s.sim_time_ns / 1_000_000_000, s.sim_time_ns % 1_000_000_000);
+        let _ = write!(out, "{},{seconds}.{nanos:09},{mode}", s.seq);
         for values in [&s.q_des, &s.q, &s.dq_des, &s.dq, &s.tau] {
             for v in &values[..n] {
                 let _ = write!(out, ",{v:?}");
@@ -314,7 +358,8 @@ pub fn tracking_csv(joints: &[String], samples: &[TrackingSample]) -> String {
 /// The demonstrations the daemon stored, in the order of their numbers.
 fn stored_demos(data: &Path, skill: &str) -> Result<Vec<Demo>, String> {
     let folder = data.join("demos").join(skill);
-    let entries = std::fs::read_dir(&folder).map_err(|e| format!("cannot read {}: {e}", folder.display()))?;
+    let entries =
+        std::fs::read_dir(&folder).map_err(|e| format!("cannot read {}: {e}", folder.display()))?;
     let mut files: Vec<(u64, PathBuf)> = entries
         .flatten()
         .map(|e| e.path())
@@ -324,7 +369,10 @@ fn stored_demos(data: &Path, skill: &str) -> Result<Vec<Demo>, String> {
         })
         .collect();
     files.sort();
-    files.iter().map(|(_, p)| Demo::read_csv(p).map_err(|e| e.to_string())).collect()
+    files
+        .iter()
+        .map(|(_, p)| Demo::read_csv(p).map_err(|e| e.to_string()))
+        .collect()
 }
 
 /// A demonstration's samples as rows, over `range`.
@@ -333,7 +381,9 @@ fn rows(demo: &Demo, range: std::ops::RangeInclusive<usize>) -> Track {
     let t0 = demo.t()[*range.start()];
     Track {
         t: demo.t()[range.clone()].iter().map(|t| t - t0).collect(),
-        q: range.map(|l| (0..n).map(|i| demo.q(i)[l]).collect()).collect(),
+        q: range
+            .map(|l| (0..n).map(|i| demo.q(i)[l]).collect())
+            .collect(),
     }
 }
 
@@ -354,23 +404,34 @@ fn time_per_call(calls: usize, mut f: impl FnMut(usize)) -> f64 {
 
 /// The computation of one cycle, measured here on the same model: one plant step (RK4, friction,
 /// limits) and the controller's work (q*(t), inverse dynamics, PD).
-fn computation_costs(model: &Model, trajectory: &Trajectory, start: &[f64]) -> Result<(f64, f64), String> {
+fn computation_costs(
+    model: &Model,
+    trajectory: &Trajectory,
+    start: &[f64],
+) -> Result<(f64, f64), String> {
     let n = model.nv();
-    let mut simulator = Simulator::new(model.clone(), SimOptions::default()).map_err(|e| e.to_string())?;
+    let mut simulator =
+        Simulator::new(model.clone(), SimOptions::default()).map_err(|e| e.to_string())?;
     let mut state = State::at_rest(start.to_vec());
     let tau = vec![0.0; n];
     let dynamics = time_per_call(500, |_| {
         let _ = simulator.step(&mut state, &tau);
     });
     let effort: Vec<f64> = model.joints().iter().map(|j| j.limits.effort).collect();
-    let gains = Gains::new(&PidConfig::pd(&vec![100.0; n], &vec![5.0; n]), &effort).map_err(|e| e.to_string())?;
+    let gains = Gains::new(&PidConfig::pd(&vec![100.0; n], &vec![5.0; n]), &effort)
+        .map_err(|e| e.to_string())?;
     let mut pid = Pid::new(gains);
     let mut data = Data::new(model);
     let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
     let mut out = [0.0; MAX_JOINTS];
     let duration = trajectory.duration();
     let control = time_per_call(2000, |i| {
-        trajectory.evaluate(i as f64 * 1e-3 % duration, &mut q[..n], &mut dq[..n], &mut ddq[..n]);
+        trajectory.evaluate(
+            i as f64 * 1e-3 % duration,
+            &mut q[..n],
+            &mut dq[..n],
+            &mut ddq[..n],
+        );
         let mut feed = [0.0; MAX_JOINTS];
         feed[..n].copy_from_slice(rnea(model, &mut data, &q[..n], &dq[..n], &ddq[..n]));
         let reference = ControlMotion { q, dq };
@@ -407,20 +468,28 @@ fn finish(
 
     // The skill, its trajectory and the demonstrations it was trained on, trimmed as it did.
     let skill_path = data.join("skills").join(format!("{skill_name}.toml"));
-    let text = std::fs::read_to_string(&skill_path).map_err(|e| format!("cannot read {}: {e}", skill_path.display()))?;
-    let skill = Skill::from_toml_str(&text, &skill_path.display().to_string()).map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(&skill_path)
+        .map_err(|e| format!("cannot read {}: {e}", skill_path.display()))?;
+    let skill = Skill::from_toml_str(&text, &skill_path.display().to_string())
+        .map_err(|e| e.to_string())?;
     let trajectory = Trajectory::from_skill(&skill, None).map_err(|e| e.to_string())?;
     let demos = stored_demos(&data, &skill_name)?;
     let mut trimmed = Vec::new();
     for record in &skill.demos {
         let Some(demo) = demos.iter().find(|d| d.sha256() == record.sha256) else {
-            notes.push(format!("the skill's demonstration {} is not among the stored ones", record.source));
+            notes.push(format!(
+                "the skill's demonstration {} is not among the stored ones",
+                record.source
+            ));
             continue;
         };
         let [first, last] = record.trimmed;
         trimmed.push(rows(demo, first..=last.min(demo.len() - 1)));
     }
-    let motions: Vec<Motion<'_>> = trimmed.iter().map(|d| Motion { t: &d.t, q: &d.q }).collect();
+    let motions: Vec<Motion<'_>> = trimmed
+        .iter()
+        .map(|d| Motion { t: &d.t, q: &d.q })
+        .collect();
     let duration = trajectory.duration();
     let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
     let generated_vs_demos = normalised_rms(&motions, 501, &mut |u, q| {
@@ -447,9 +516,19 @@ fn finish(
         q: played.iter().map(|s| s.q[..n].to_vec()).collect(),
     };
     let title = format!("exoteach sim: {} on {robot}", options.task);
-    let plot = PlotData { title: &title, joints, demos: &trimmed, generated: &generated, tracked: &tracked };
+    let plot = PlotData {
+        title: &title,
+        joints,
+        demos: &trimmed,
+        generated: &generated,
+        tracked: &tracked,
+    };
     write(&out.join("joints.svg"), &joints_figure(&plot).to_svg())?;
-    let urdf = if robot == "planar2" { PLANAR2_URDF } else { EXO4_URDF };
+    let urdf = if robot == "planar2" {
+        PLANAR2_URDF
+    } else {
+        EXO4_URDF
+    };
     let model = Model::from_urdf_str(urdf, robot).map_err(|e| e.to_string())?;
     let mut kinematics = Data::new(&model);
     let mut tip = |q: &[f64]| {
@@ -461,7 +540,10 @@ fn finish(
     } else {
         &[("side view (x-z)", 0, 2), ("top view (x-y)", 0, 1)]
     };
-    write(&out.join("hand.svg"), &hand_figure(&plot, views, &mut tip).to_svg())?;
+    write(
+        &out.join("hand.svg"),
+        &hand_figure(&plot, views, &mut tip).to_svg(),
+    )?;
 
     // Where a cycle's time goes.
     let (dynamics_us, control_us) = computation_costs(&model, &trajectory, &task.start())?;
@@ -518,15 +600,39 @@ fn finish(
         })
         .collect();
     let files = vec![
-        (format!("data/demos/{skill_name}/*.csv"), "the demonstrations the daemon recorded (t, joint angles)".to_string()),
-        (format!("data/skills/{skill_name}.toml"), "the trained skill".to_string()),
-        ("tracking.csv".to_string(), "every control cycle of the playback: q*, q, dq*, dq, tau".to_string()),
-        ("joints.svg".to_string(), "each joint: demonstrations, generated and tracked trajectories".to_string()),
-        ("hand.svg".to_string(), "the hand's path through forward kinematics".to_string()),
-        ("config/".to_string(), "the configuration the daemon and the plant ran with".to_string()),
-        ("logs/".to_string(), "the daemon's and the plant's output".to_string()),
+        (
+            format!("data/demos/{skill_name}/*.csv"),
+            "the demonstrations the daemon recorded (t, joint angles)".to_string(),
+        ),
+        (
+            format!("data/skills/{skill_name}.toml"),
+            "the trained skill".to_string(),
+        ),
+        (
+            "tracking.csv".to_string(),
+            "every control cycle of the playback: q*, q, dq*, dq, tau".to_string(),
+        ),
+        (
+            "joints.svg".to_string(),
+            "each joint: demonstrations, generated and tracked trajectories".to_string(),
+        ),
+        (
+            "hand.svg".to_string(),
+            "the hand's path through forward kinematics".to_string(),
+        ),
+        (
+            "config/".to_string(),
+            "the configuration the daemon and the plant ran with".to_string(),
+        ),
+        (
+            "logs/".to_string(),
+            "the daemon's and the plant's output".to_string(),
+        ),
     ];
-    notes.push(format!("the whole command took {:.2} s", wall.elapsed().as_secs_f64()));
+    notes.push(format!(
+        "the whole command took {:.2} s",
+        wall.elapsed().as_secs_f64()
+    ));
     let report = Report {
         command: options.command_line.clone(),
         summary: summary.clone(),
@@ -564,7 +670,10 @@ mod tests {
             lines[0],
             "cycle,t,mode,a.q_des,b.q_des,a.q,b.q,a.dq_des,b.dq_des,a.dq,b.dq,a.tau,b.tau"
         );
-        assert_eq!(lines[1], "7,0.0015,play,0.30000000000000004,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,-3.5");
+        assert_eq!(
+            lines[1],
+            "7,0.001500000,play,0.30000000000000004,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,-3.5"
+        );
     }
 
     #[test]
@@ -574,7 +683,10 @@ mod tests {
         std::fs::write(dir.join("keep.txt"), "mine").unwrap();
         let error = prepare_out(&dir).unwrap_err();
         assert!(error.contains("exists and is not empty"), "{error}");
-        assert_eq!(std::fs::read_to_string(dir.join("keep.txt")).unwrap(), "mine");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("keep.txt")).unwrap(),
+            "mine"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -85,7 +85,7 @@ pub struct Figure {
 const MAX_POINTS: usize = 1200;
 const MARGIN_LEFT: f64 = 62.0;
 const MARGIN_RIGHT: f64 = 16.0;
-const MARGIN_TOP: f64 = 30.0;
+const MARGIN_TOP: f64 = 46.0;
 const MARGIN_BOTTOM: f64 = 44.0;
 const FIGURE_TITLE: f64 = 34.0;
 
@@ -145,7 +145,7 @@ impl Chart {
             out,
             r#"<text x="{}" y="{}" text-anchor="middle" font-size="13" font-weight="bold">{}</text>"#,
             px + pw / 2.0,
-            y0 + 20.0,
+            y0 + 18.0,
             escape(&self.title)
         );
         let _ = writeln!(
@@ -206,45 +206,37 @@ impl Chart {
             }
         }
         out.push_str("</g>\n");
-        // Legend: one entry per distinct label, top right inside the plot area.
+        // Legend: one entry per distinct label, in a row between the title and the plot area.
         let mut labels: Vec<(&str, &Style)> = Vec::new();
         for series in &self.series {
             if !series.label.is_empty() && !labels.iter().any(|(l, _)| *l == series.label) {
                 labels.push((&series.label, &series.style));
             }
         }
-        if !labels.is_empty() {
-            let longest = labels
-                .iter()
-                .map(|(l, _)| l.chars().count())
-                .max()
-                .unwrap_or(0);
-            let lw = 34.0 + 6.5 * longest as f64;
-            let lh = 8.0 + 16.0 * labels.len() as f64;
-            let (bx, by) = (px + pw - lw - 6.0, py + 6.0);
+        let widths: Vec<f64> = labels
+            .iter()
+            .map(|(l, _)| 30.0 + 6.5 * l.chars().count() as f64 + 14.0)
+            .collect();
+        let mut x = px + (pw - widths.iter().sum::<f64>()).max(0.0) / 2.0;
+        let y = y0 + 36.0;
+        for ((label, style), width) in labels.iter().zip(&widths) {
+            let opaque = Style {
+                opacity: 1.0,
+                ..(*style).clone()
+            };
             let _ = writeln!(
                 out,
-                r##"<rect x="{bx:.1}" y="{by:.1}" width="{lw:.1}" height="{lh:.1}" fill="white" fill-opacity="0.85" stroke="#bbb"/>"##
+                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" {}/><text x="{:.1}" y="{:.1}">{}</text>"#,
+                x,
+                y - 4.0,
+                x + 22.0,
+                y - 4.0,
+                stroke(&opaque),
+                x + 27.0,
+                y,
+                escape(label)
             );
-            for (k, (label, style)) in labels.iter().enumerate() {
-                let y = by + 14.0 + 16.0 * k as f64;
-                let opaque = Style {
-                    opacity: 1.0,
-                    ..(*style).clone()
-                };
-                let _ = writeln!(
-                    out,
-                    r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" {}/><text x="{:.1}" y="{:.1}">{}</text>"#,
-                    bx + 6.0,
-                    y - 4.0,
-                    bx + 26.0,
-                    y - 4.0,
-                    stroke(&opaque),
-                    bx + 30.0,
-                    y,
-                    escape(label)
-                );
-            }
+            x += width;
         }
     }
 

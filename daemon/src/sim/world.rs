@@ -121,14 +121,20 @@ impl Daemon {
             watch(children, started, "exoteachd (creating its services)")?;
             std::thread::sleep(Duration::from_millis(5));
         };
-        Ok(Daemon {
+        let mut daemon = Daemon {
             control,
             status,
             tracking,
             skill: skill.into(),
             seq: 0,
             last_status: None,
-        })
+        };
+        // The first status says the request thread (which also serves `control`) is up.
+        while daemon.status()?.is_none() {
+            watch(children, started, "exoteachd (its first status)")?;
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Ok(daemon)
     }
 
     /// Sends `ask` and waits for the answer; a refusal is `Ok(Err(reason))`.
@@ -200,14 +206,16 @@ impl Daemon {
         Ok(())
     }
 
-    /// Sends a request and waits for its answer.
+    /// Sends a request and waits for its answer. A request that reached no server (the daemon's
+    /// request thread was not up yet) is sent again; one that reached it never is.
     fn exchange(
         &mut self,
         message: &ControlRequest,
         children: &mut Supervisor,
     ) -> Result<shared_types::ControlResponse, SessionError> {
-        let pending = self.control.send(message)?;
         let started = Instant::now();
+        let mut pending = self.control.send(message)?;
+        let mut sent = Instant::now();
         loop {
             if let Some(answer) = pending.receive()? {
                 let answer = answer.map_err(|error| SessionError::Invalid {
@@ -218,6 +226,10 @@ impl Daemon {
                     return Ok(answer);
                 }
                 continue;
+            }
+            if !pending.is_connected() && sent.elapsed() > Duration::from_millis(5) {
+                pending = self.control.send(message)?;
+                sent = Instant::now();
             }
             watch(children, started, "exoteachd (answering a request)")?;
             std::thread::sleep(Duration::from_micros(20));
