@@ -47,7 +47,10 @@ pub enum SessionError {
     #[error(transparent)]
     Script(#[from] ScriptError),
     /// Ctrl-C or another stop signal.
-    #[error("interrupted by {}", super::children::signal_name(*.0))]
+    #[error(
+        "interrupted by {}: the daemon and the plant were stopped and their shared memory removed",
+        super::children::signal_name(*.0)
+    )]
     Interrupted(i32),
     /// Something did not answer in time.
     #[error("{0} did not answer within {1:?}")]
