@@ -1,9 +1,42 @@
 //! Shared helpers of the sim-plant tests.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+pub mod process;
+
+use std::path::{Path, PathBuf};
 
 use sim_plant::model::Model;
+use sim_plant::rng::SplitMix64;
+
+/// A fresh scratch folder `<tmp>/<prefix>-<pid>`, removed with its content when dropped (also
+/// when the test fails).
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// Creates the folder, first removing what an earlier run of the same process id left.
+    pub fn new(prefix: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("{prefix}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+
+    /// The folder.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// A path inside the folder.
+    pub fn join(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
 
 /// The path of a file in tests/data.
 pub fn data_path(name: &str) -> PathBuf {
@@ -28,23 +61,18 @@ pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// A deterministic pseudo-random generator (SplitMix64) for test inputs.
-pub struct Rng(pub u64);
+/// A deterministic pseudo-random generator for test inputs (the crate's SplitMix64).
+pub struct Rng(SplitMix64);
 
 impl Rng {
-    /// A uniform number in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    /// A generator started from `seed`.
+    pub fn new(seed: u64) -> Self {
+        Rng(SplitMix64::new(seed))
     }
 
     /// A vector of n uniform numbers in [lo, hi).
     pub fn vector(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
-        (0..n).map(|_| self.uniform(lo, hi)).collect()
+        (0..n).map(|_| self.0.uniform(lo, hi)).collect()
     }
 }
 

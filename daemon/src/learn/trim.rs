@@ -1,0 +1,106 @@
+//! Trimming the resting head and tail of a demonstration, by displacement (METHOD.md step 1).
+
+use std::ops::Range;
+
+use super::demo::Demo;
+
+/// The samples to keep (METHOD.md step 1, with a refined onset). A joint has left its start
+/// posture at the first sample where it is more than `threshold[i]` away from it (detection: a
+/// noise spike below the threshold does not count). From there the kept range reaches back to the
+/// last sample at which every joint was within `onset * threshold[i]` of the start posture, so the
+/// beginning of the motion is not cut off; the tail likewise. `onset = 1` is METHOD.md's literal
+/// rule (keep from the last sample before the threshold is crossed), which drops the first
+/// `threshold` of every joint's excursion from the path. A joint with `threshold[i] = f64::INFINITY`
+/// is ignored (a joint that never moves). A demonstration in which nothing moves is kept whole.
+pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64) -> Range<usize> {
+    let n = demo.len();
+    let joints = demo.joints().len();
+    let away = |l: usize, reference: usize, fraction: f64| {
+        (0..joints).any(|i| {
+            let q = demo.q(i);
+            (q[l] - q[reference]).abs() > fraction * threshold[i]
+        })
+    };
+    let Some(first_moved) = (0..n).find(|&l| away(l, 0, 1.0)) else {
+        return 0..n;
+    };
+    let last_moved = (0..n).rev().find(|&l| away(l, n - 1, 1.0)).unwrap_or(n - 1);
+    let start = (0..first_moved)
+        .rev()
+        .find(|&l| !away(l, 0, onset))
+        .unwrap_or(0);
+    let end = (last_moved + 1..n)
+        .find(|&l| !away(l, n - 1, onset))
+        .unwrap_or(n - 1)
+        + 1;
+    if start < end { start..end } else { 0..n }
+}
+
+/// The trimming thresholds: `fraction` of each joint's pooled range, or infinity for a joint whose
+/// range is at most `static_range`.
+pub fn thresholds(ranges: &[f64], fraction: f64, static_range: f64) -> Vec<f64> {
+    ranges
+        .iter()
+        .map(|&r| {
+            if r <= static_range {
+                f64::INFINITY
+            } else {
+                fraction * r
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn demo(q: Vec<f64>, q2: Vec<f64>) -> Demo {
+        let t = (0..q.len()).map(|l| l as f64 * 0.01).collect();
+        Demo::new("m", vec!["a".into(), "b".into()], t, vec![q, q2]).unwrap()
+    }
+
+    #[test]
+    fn keeps_last_rest_sample_and_first_end_rest_sample() {
+        // Rest at 0 for 4 samples, ramp to 1, rest at 1 for 3 samples; joint b is static.
+        let q = vec![0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0];
+        let demo = demo(q, vec![0.3; 10]);
+        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        assert_eq!(th[1], f64::INFINITY);
+        // First sample beyond 0.02 from start: index 4, keep from 3. Last sample beyond 0.02 from the
+        // end: index 6, keep to 7 inclusive.
+        assert_eq!(trim_range(&demo, &th, 1.0), 3..8);
+        // A refined onset reaches back to where the joint was within 0.1 of the threshold.
+        assert_eq!(trim_range(&demo, &th, 0.1), 3..8);
+    }
+
+    #[test]
+    fn displacement_not_velocity_noise_below_threshold_is_rest() {
+        let mut q = vec![0.0, 0.01, -0.01, 0.015, 0.0];
+        q.extend([0.5, 1.0, 0.99, 1.01, 1.0]);
+        let demo = demo(q, vec![0.0; 10]);
+        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        assert_eq!(trim_range(&demo, &th, 1.0), 4..7);
+    }
+
+    #[test]
+    fn refined_onset_keeps_the_slow_start_of_the_motion() {
+        // A slow start: 0, 0.001, 0.004, 0.009, 0.016, 0.025 ... (range 1, threshold 0.02).
+        let mut q: Vec<f64> = vec![0.0; 3];
+        q.extend((0..=10).map(|k| 0.001 * (k * k) as f64));
+        q.extend([0.1, 0.1, 0.1]);
+        let n = q.len();
+        let demo = demo(q, vec![0.0; n]);
+        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        // The literal rule keeps from 0.016 (the last sample below 0.02): the first 1.6 % is lost.
+        assert_eq!(trim_range(&demo, &th, 1.0).start, 7);
+        // Onset 0.1 (0.002 rad): keeps from 0.001, the last sample within 0.002 of the start.
+        assert_eq!(trim_range(&demo, &th, 0.1).start, 4);
+    }
+
+    #[test]
+    fn nothing_moves_keeps_all() {
+        let demo = demo(vec![0.0; 6], vec![1.0; 6]);
+        assert_eq!(trim_range(&demo, &[0.1, 0.1], 0.1), 0..6);
+    }
+}
