@@ -14,6 +14,8 @@
 //! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
+//! - [`world`]: the shared-memory side of the session (lockstep relay, realtime loop).
+//! - [`session`]: one run from start to end, and what it writes.
 
 pub mod children;
 pub mod human;
@@ -22,6 +24,7 @@ pub mod plots;
 pub mod prng;
 pub mod report;
 pub mod script;
+pub mod session;
 pub mod svg;
 pub mod task;
 pub mod teacher;
