@@ -95,7 +95,13 @@ impl Figure {
         let columns = self.columns.max(1);
         let rows = self.charts.len().div_ceil(columns).max(1);
         let (cw, ch) = self.cell;
-        let width = cw * columns as f64;
+        // Wide enough for the title (about 9.5 px per character at 16 px bold); the charts are
+        // centred.
+        let grid = cw * columns as f64;
+        let width = grid
+            .max(40.0 + 9.5 * self.title.chars().count() as f64)
+            .ceil();
+        let left = (width - grid) / 2.0;
         let height = FIGURE_TITLE + ch * rows as f64;
         let mut out = String::new();
         let _ = writeln!(
@@ -110,7 +116,7 @@ impl Figure {
             escape(&self.title)
         );
         for (i, chart) in self.charts.iter().enumerate() {
-            let x = (i % columns) as f64 * cw;
+            let x = left + (i % columns) as f64 * cw;
             let y = FIGURE_TITLE + (i / columns) as f64 * ch;
             chart.render(&mut out, i, (x, y, cw, ch));
         }
@@ -421,6 +427,19 @@ mod tests {
         let width: f64 = root.attribute("width").unwrap().parse().unwrap();
         let height: f64 = root.attribute("height").unwrap().parse().unwrap();
         assert_eq!((width, height), (840.0, 34.0 + 2.0 * 260.0));
+        // A title wider than the charts widens the figure.
+        let mut narrow = figure();
+        narrow.columns = 1;
+        narrow.cell = (200.0, 100.0);
+        let doc_text = narrow.to_svg();
+        let doc = roxmltree::Document::parse(&doc_text).unwrap();
+        let w: f64 = doc
+            .root_element()
+            .attribute("width")
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(w >= 40.0 + 9.5 * narrow.title.chars().count() as f64, "{w}");
         let polylines: Vec<_> = doc
             .descendants()
             .filter(|n| n.has_tag_name("polyline"))
