@@ -183,9 +183,18 @@ fn daemon_config(robot: &str, clock: Clock, instance: &str, root: &Path) -> Stri
          # so the loop must wait for the next state for that long without faulting.\n\
          lockstep_timeout_ms = 600000.0\n\
          \n[ipc]\nroot_path = {root:?}\n\
-         \n[control]\nkp = {}\nkd = {}\nderivative_cutoff_hz = 200.0\nmodel = \"inverse-dynamics\"\n",
+         \n[control]\nkp = {}\nkd = {}\nderivative_cutoff_hz = 200.0\nmodel = \"inverse-dynamics\"\n{}",
         list(&kp),
         list(&kd),
+        match clock {
+            // The simulation runs on an ordinary, shared machine whose stalls of tens of
+            // milliseconds (a VM's pauses) would trip the exoskeleton's 20 ms watchdog.
+            Clock::Realtime =>
+                "\n# A simulation on a machine that is not real-time: 100 ms instead of the\n\
+                                # exoskeleton's 20 ms, so that a stall of the machine is not a fault.\n\
+                                [safety]\nwatchdog_ms = 100.0\n",
+            Clock::Lockstep => "",
+        },
         clock = clock.name(),
         root = root.display().to_string(),
     )

@@ -46,6 +46,14 @@ pub enum SessionError {
     /// The teacher's script could not go on.
     #[error(transparent)]
     Script(#[from] ScriptError),
+    /// The daemon went into fault.
+    #[error("the daemon went into fault during {phase}: {reason}")]
+    Fault {
+        /// What the session was doing.
+        phase: String,
+        /// The daemon's reason.
+        reason: String,
+    },
     /// Ctrl-C or another stop signal.
     #[error(
         "interrupted by {}: the daemon and the plant were stopped and their shared memory removed",
@@ -285,6 +293,21 @@ impl Daemon {
     }
 }
 
+/// The script's error, with the daemon's own explanation when it went into fault.
+fn explained(error: ScriptError, daemon: &mut Daemon) -> SessionError {
+    if let ScriptError::Fault { phase } = &error
+        && let Ok(Some(status)) = daemon.status()
+        && let Ok(reason) = status.fault_reason_text()
+        && !reason.is_empty()
+    {
+        return SessionError::Fault {
+            phase: phase.clone(),
+            reason: reason.to_string(),
+        };
+    }
+    error.into()
+}
+
 /// The mode as the script sees it.
 fn daemon_mode(code: u32) -> Option<DaemonMode> {
     match ModeCode::try_from(code) {
@@ -444,7 +467,9 @@ pub fn run_lockstep(
         let t1 = Instant::now();
         wait_plant += t1 - t0;
         // 2. The hand, and the requests due at k, before the daemon sees k.
-        let tick = script.tick(k, &state.q[..n], &state.dq[..n], mode)?;
+        let tick = script
+            .tick(k, &state.q[..n], &state.dq[..n], mode)
+            .map_err(|e| explained(e, daemon))?;
         world
             .interaction
             .send(&interaction_message(k, n, &tick.tau))?;
@@ -605,7 +630,9 @@ pub fn run_realtime(
         }
         // The script's clock is the plant's: its step count (a late tick sees the same step).
         let cycle = state.seq;
-        let tick = script.tick(cycle, &state.q[..n], &state.dq[..n], mode)?;
+        let tick = script
+            .tick(cycle, &state.q[..n], &state.dq[..n], mode)
+            .map_err(|e| explained(e, daemon))?;
         interaction.send(&interaction_message(tick_index, n, &tick.tau))?;
         if let Some(ask) = tick.ask {
             if ask == Ask::Train {
