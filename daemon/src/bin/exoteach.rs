@@ -42,6 +42,8 @@ enum Command {
     Reset(cli::online::PlainArgs),
     /// The daemon's skills and their demonstration counts.
     Skills(cli::online::PlainArgs),
+    /// The whole system on the simulated exoskeleton: teach, learn, play, report.
+    Sim(cli::sim::Args),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +62,7 @@ fn main() -> ExitCode {
         Command::Stop(args) => cli::online::stop(args),
         Command::Reset(args) => cli::online::reset(args),
         Command::Skills(args) => cli::online::skills(args),
+        Command::Sim(args) => cli::sim::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

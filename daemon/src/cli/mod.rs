@@ -6,6 +6,7 @@ pub mod generate;
 pub mod hmm;
 pub mod inspect;
 pub mod online;
+pub mod sim;
 pub mod train;
 
 /// A failed subcommand: the message printed to stderr, after `exoteach: `, before a non-zero exit.
