@@ -357,6 +357,11 @@ mod tests {
         unsafe { libc::raise(libc::SIGHUP) };
         assert_eq!(stop_requested(), Some(libc::SIGHUP));
         assert_eq!(signal_name(libc::SIGHUP), "SIGHUP (1)");
+        // Give the test process its default dispositions back (Ctrl-C must still end it).
+        for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            // SAFETY: restoring the default disposition has no memory-safety preconditions.
+            unsafe { libc::signal(signal, libc::SIG_DFL) };
+        }
     }
 
     #[test]
