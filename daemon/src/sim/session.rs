@@ -565,10 +565,8 @@ fn finish(
         dynamics_us,
         control_us,
     };
-    let overruns = match options.clock {
-        Clock::Lockstep => outcome.daemon_overruns,
-        Clock::Realtime => outcome.daemon_overruns,
-    };
+    // The daemon's control-loop overruns (in lockstep: waits for a state that timed out).
+    let overruns = outcome.daemon_overruns;
     if options.clock == Clock::Realtime {
         notes.push(format!(
             "overruns: daemon {}, plant {}, teacher {} (missed 1 ms ticks)",
