@@ -1,7 +1,7 @@
 //! `exoteach record` as a process against a tracking service this test creates (standing in for
 //! the daemon): every published sample reaches the CSV with its values, a gap the publisher left
 //! in `seq` is reported on stderr, SIGTERM ends the recording with exit 0 and a complete file,
-//! and nothing of the instance is left behind.
+//! and nothing of the instance is left behind. `exoteach plot` then draws the recording.
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -154,6 +154,39 @@ fn record_writes_every_sample_reports_gaps_and_stops_on_sigterm() {
         assert_eq!(row[23].parse::<u64>().unwrap(), expected.state_seq);
         assert_eq!(row[24].parse::<u64>().unwrap(), expected.stamp_ns);
     }
+    // `exoteach plot` draws it: a chart per joint, and the hand's path for the configured robot.
+    let plotted = Command::new(env!("CARGO_BIN_EXE_exoteach"))
+        .arg("plot")
+        .arg(&out)
+        .arg("--config")
+        .arg(&instance.config)
+        .output()
+        .unwrap();
+    assert!(
+        plotted.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plotted.stderr)
+    );
+    let joints_svg = std::fs::read_to_string(instance.dir.join("tracking-joints.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&joints_svg).expect("well-formed SVG");
+    let texts: Vec<&str> = doc.descendants().filter_map(|n| n.text()).collect();
+    for joint in [
+        "shoulder_flexion",
+        "shoulder_abduction",
+        "shoulder_rotation",
+        "elbow_flexion",
+    ] {
+        assert!(texts.contains(&joint), "no chart titled {joint}");
+    }
+    let lines = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .count();
+    assert_eq!(lines, 8, "q* and q for each of 4 joints");
+    let hand_svg = std::fs::read_to_string(instance.dir.join("tracking-hand.svg")).unwrap();
+    assert!(roxmltree::Document::parse(&hand_svg).is_ok());
+    assert!(hand_svg.contains("hand path"), "{hand_svg}");
+
     // No temporary file is left beside the recording.
     let left: Vec<_> = std::fs::read_dir(&instance.dir)
         .unwrap()

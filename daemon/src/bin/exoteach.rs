@@ -26,6 +26,8 @@ enum Command {
     Inspect(cli::inspect::Args),
     /// Write the daemon's tracking stream to CSV until interrupted; report lost samples.
     Record(cli::record::Args),
+    /// Draw a tracking log (exoteach record, exoteach sim) as SVG: joints over time, hand path.
+    Plot(cli::plot::Args),
     /// The running daemon's mode, fault, skills, cycles and timing.
     Status(cli::online::StatusArgs),
     /// Upload demonstrations (CSV) of a skill to the running daemon.
@@ -44,6 +46,8 @@ enum Command {
     Reset(cli::online::PlainArgs),
     /// The daemon's skills and their demonstration counts.
     Skills(cli::online::PlainArgs),
+    /// The whole system on the simulated exoskeleton: teach, learn, play, report.
+    Sim(cli::sim::Args),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +58,7 @@ fn main() -> ExitCode {
         Command::Hmm(args) => cli::hmm::run(args),
         Command::Inspect(args) => cli::inspect::run(args),
         Command::Record(args) => cli::record::run(args),
+        Command::Plot(args) => cli::plot::run(args),
         Command::Status(args) => cli::online::status(args),
         Command::Upload(args) => cli::online::upload(args),
         Command::Teach(args) => cli::online::teach(args),
@@ -63,6 +68,7 @@ fn main() -> ExitCode {
         Command::Stop(args) => cli::online::stop(args),
         Command::Reset(args) => cli::online::reset(args),
         Command::Skills(args) => cli::online::skills(args),
+        Command::Sim(args) => cli::sim::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,7 +6,9 @@ pub mod generate;
 pub mod hmm;
 pub mod inspect;
 pub mod online;
+pub mod plot;
 pub mod record;
+pub mod sim;
 pub mod train;
 
 /// A failed subcommand: the message printed to stderr, after `exoteach: `, before a non-zero exit.
