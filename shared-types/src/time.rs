@@ -17,9 +17,72 @@ pub fn monotonic_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// Waits between polls for a message that another process sends soon (the lockstep hand-offs of
+/// plant, daemon and teacher), without burning a core under SCHED_OTHER for long.
+///
+/// The schedule, from the first `wait` after a `reset`: `SPINS` polls spin (a reply usually comes
+/// within microseconds); then, until `YIELD_FOR_NS` have passed, each poll yields the CPU (other
+/// runnable threads go first, an idle CPU keeps polling: a sleeping thread takes about 50 us to
+/// wake on the machines measured, a yielding one about 1 us); then sleeps growing from 10 us to
+/// 200 us; after `IDLE_AFTER_NS` (the other side is gone or busy training) 1 ms sleeps, which
+/// cost no CPU. The schedule changes only how fast a wait ends, never its outcome.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Backoff {
+    started_ns: u64,
+    polls: u32,
+    sleeps: u32,
+}
+
+impl Backoff {
+    /// Polls that spin before the first yield.
+    pub const SPINS: u32 = 64;
+    /// How long polls yield before they sleep.
+    pub const YIELD_FOR_NS: u64 = 1_000_000;
+    /// The first sleep; each later one doubles, up to `MAX_SLEEP_US`.
+    pub const MIN_SLEEP_US: u64 = 10;
+    /// The longest sleep while the wait is young.
+    pub const MAX_SLEEP_US: u64 = 200;
+    /// After this long, every poll sleeps 1 ms.
+    pub const IDLE_AFTER_NS: u64 = 5_000_000;
+
+    /// A backoff at the start of its schedule.
+    pub fn new() -> Self {
+        Backoff::default()
+    }
+
+    /// Starts the schedule over (after the awaited message came).
+    pub fn reset(&mut self) {
+        *self = Backoff::default();
+    }
+
+    /// Waits before the next poll, longer the longer the wait has lasted.
+    pub fn wait(&mut self) {
+        if self.polls == 0 {
+            self.started_ns = monotonic_ns();
+        }
+        self.polls = self.polls.saturating_add(1);
+        if self.polls <= Self::SPINS {
+            std::hint::spin_loop();
+            return;
+        }
+        let waited = monotonic_ns().saturating_sub(self.started_ns);
+        if waited < Self::YIELD_FOR_NS {
+            std::thread::yield_now();
+            return;
+        }
+        let us = if waited >= Self::IDLE_AFTER_NS {
+            1_000
+        } else {
+            (Self::MIN_SLEEP_US << self.sleeps.min(5)).min(Self::MAX_SLEEP_US)
+        };
+        self.sleeps = self.sleeps.saturating_add(1);
+        std::thread::sleep(std::time::Duration::from_micros(us));
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::monotonic_ns;
+    use super::{Backoff, monotonic_ns};
 
     #[test]
     fn monotonic_never_goes_back_and_tracks_std_instant() {
@@ -30,5 +93,30 @@ mod tests {
         let elapsed = start.elapsed().as_nanos() as u64;
         assert!(b >= a + 2_000_000, "{a} -> {b}");
         assert!(b - a <= elapsed + 1_000_000, "{} vs {elapsed}", b - a);
+    }
+
+    #[test]
+    fn backoff_spins_then_yields_then_sleeps() {
+        let mut b = Backoff::new();
+        let start = monotonic_ns();
+        for _ in 0..Backoff::SPINS {
+            b.wait();
+        }
+        // Spinning costs far less than one sleep.
+        assert!(
+            monotonic_ns() - start < Backoff::YIELD_FOR_NS,
+            "spins took too long"
+        );
+        assert_eq!(b.sleeps, 0);
+        // Yields until YIELD_FOR_NS, then sleeps at least the first step.
+        while b.sleeps == 0 {
+            b.wait();
+        }
+        assert!(monotonic_ns() - start >= Backoff::YIELD_FOR_NS);
+        let before = monotonic_ns();
+        b.wait();
+        assert!(monotonic_ns() - before >= 2 * Backoff::MIN_SLEEP_US * 1000);
+        b.reset();
+        assert_eq!((b.polls, b.sleeps), (0, 0));
     }
 }

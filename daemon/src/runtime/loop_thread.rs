@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU32, AtomicU64, Ordering};
 
 use shared_types::ipc::{Ipc, IpcSettings};
+use shared_types::time::Backoff;
 use shared_types::{FaultRule, JointCommand, JointState, MAX_JOINTS, ModeCode, TrackingSample};
 
 use super::clock::{Lateness, Ticker, monotonic_ns, sleep_until_ns};
@@ -186,6 +187,7 @@ pub fn run(
             }
             ClockKind::Lockstep => {
                 let wait_start = monotonic_ns();
+                let mut backoff = Backoff::new();
                 loop {
                     drain_states(&states, n, &mut last_state, &mut fresh, &mut invalid);
                     serve(&mut core, &ports, &shared);
@@ -198,15 +200,10 @@ pub fn run(
                         silent = true;
                         break;
                     }
-                    // Blocking sleep (never spin under SCHED_OTHER): about 50-60 us per poll
-                    // while the plant answers; 1 ms polls once it has been silent for 5 ms
-                    // (no plant yet, or a dead one), so that waiting costs no CPU.
-                    let poll = if now - wait_start < 5_000_000 {
-                        20_000
-                    } else {
-                        1_000_000
-                    };
-                    sleep_until_ns(now + poll);
+                    // The plant answers within microseconds while it runs: spin, then yield,
+                    // then sleep ever longer (1 ms once it has been silent for 5 ms: no plant
+                    // yet, a dead one, or a paused simulation), so that waiting costs no CPU.
+                    backoff.wait();
                 }
                 if shared.stop.load(Ordering::Relaxed) {
                     break;

@@ -18,7 +18,7 @@ use shared_types::ipc::{
     IpcSettings, PlantCommandService, PlantInteractionService, PlantStateService, StatePublisher,
     StateSubscriber, StatusSubscriber, TrackingSubscriber,
 };
-use shared_types::time::monotonic_ns;
+use shared_types::time::{Backoff, monotonic_ns};
 use shared_types::{
     ControlRequest, DaemonStatus, InteractionTorque, JointCommand, MAX_JOINTS, ModeCode, Request,
     ResponseCode, TrackingSample, TrainingState,
@@ -342,10 +342,8 @@ fn watch(
     Ok(())
 }
 
-/// Polls `receive` until it gives a message: spinning for the first polls (the answer usually
-/// comes within microseconds), then yielding the CPU between polls (other runnable threads go
-/// first, an idle CPU keeps polling), and after a millisecond sleeping in short steps; children
-/// and signals are checked every CHECK_EVERY.
+/// Polls `receive` until it gives a message, waiting between polls with the lockstep
+/// [`Backoff`] (spin, yield, then sleep); children and signals are checked every CHECK_EVERY.
 fn wait_for<T>(
     children: &mut Supervisor,
     what: &'static str,
@@ -353,22 +351,13 @@ fn wait_for<T>(
 ) -> Result<T, SessionError> {
     let started = Instant::now();
     let mut last_check = started;
-    let mut polls: u32 = 0;
+    let mut backoff = Backoff::new();
     loop {
         if let Some(message) = receive()? {
             return Ok(message);
         }
-        polls = polls.saturating_add(1);
-        if polls < 256 {
-            std::hint::spin_loop();
-            continue;
-        }
+        backoff.wait();
         let now = Instant::now();
-        if now - started < Duration::from_millis(1) {
-            std::thread::yield_now();
-        } else {
-            std::thread::sleep(Duration::from_micros(10));
-        }
         if now - last_check > CHECK_EVERY {
             last_check = now;
             watch(children, started, what)?;

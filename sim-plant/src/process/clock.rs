@@ -1,6 +1,5 @@
-//! Waiting: absolute deadlines for the realtime clock, a polite poll for the lockstep clock.
-
-use std::time::Duration;
+//! Waiting: absolute deadlines for the realtime clock (the lockstep clock polls with
+//! `shared_types::time::Backoff`).
 
 use shared_types::time::monotonic_ns;
 
@@ -32,40 +31,6 @@ pub fn tighten_timer_slack() {
     // timer slack; the other arguments are ignored.
     unsafe {
         libc::prctl(libc::PR_SET_TIMERSLACK, 1_000 as libc::c_ulong, 0, 0, 0);
-    }
-}
-
-/// Polls a condition without burning a core under SCHED_OTHER: a short spin (a reply usually
-/// comes within microseconds), then yields, then sleeps in steps growing from 10 us to 200 us.
-#[derive(Debug, Default)]
-pub struct Backoff {
-    round: u32,
-}
-
-impl Backoff {
-    const SPINS: u32 = 64;
-    const YIELDS: u32 = 16;
-    const MIN_SLEEP_US: u64 = 10;
-    const MAX_SLEEP_US: u64 = 200;
-
-    /// Starts over (after the condition was met).
-    pub fn reset(&mut self) {
-        self.round = 0;
-    }
-
-    /// Waits a little, more the longer the wait lasts.
-    pub fn wait(&mut self) {
-        let round = self.round;
-        self.round = self.round.saturating_add(1);
-        if round < Self::SPINS {
-            std::hint::spin_loop();
-        } else if round < Self::SPINS + Self::YIELDS {
-            std::thread::yield_now();
-        } else {
-            let step = u64::from(round - Self::SPINS - Self::YIELDS);
-            let us = (Self::MIN_SLEEP_US << step.min(5)).min(Self::MAX_SLEEP_US);
-            std::thread::sleep(Duration::from_micros(us));
-        }
     }
 }
 
@@ -130,18 +95,5 @@ mod tests {
             (l.wakeups, l.overruns, l.max_ns, l.mean_ns()),
             (2, 2, 2_100, 1_300)
         );
-    }
-
-    #[test]
-    fn backoff_escalates_to_sleeping() {
-        let mut b = Backoff::default();
-        for _ in 0..(Backoff::SPINS + Backoff::YIELDS) {
-            b.wait();
-        }
-        let start = std::time::Instant::now();
-        b.wait();
-        assert!(start.elapsed() >= Duration::from_micros(Backoff::MIN_SLEEP_US));
-        b.reset();
-        assert_eq!(b.round, 0);
     }
 }

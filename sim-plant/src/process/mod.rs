@@ -31,10 +31,11 @@ use shared_types::ipc::{
 };
 
 use crate::simulator::{Simulator, State};
-use clock::{Backoff, Lateness};
+use clock::Lateness;
 use config::{ClockArg, PlantConfig};
 use drive::Drive;
 use sensor::Sensor;
+use shared_types::time::Backoff;
 
 /// Arguments of `exoteach-plant run`.
 #[derive(Debug, clap::Args)]
