@@ -64,6 +64,13 @@ pub struct LearnConfig {
     /// A joint whose pooled range is at most this (rad, default 1e-3) never moves: it gets one
     /// codeword and a constant trajectory, whatever `codebook_size` says.
     pub static_range: f64,
+    /// A joint also never moves when its range, after a 50 ms moving mean, is at most this many
+    /// times its estimated white noise (default 8): a joint that barely moves under an IMU-grade
+    /// estimate (5 mrad) would otherwise be learned as noise.
+    pub static_noise: f64,
+    /// Trimming: a joint has left its rest only when it is also more than this many times its
+    /// estimated white noise away from the rest posture (default 6).
+    pub trim_noise: f64,
     /// Codebook size for every joint (default none: the RMS-fraction rule).
     pub codebook_size: Option<usize>,
     /// The rule: the smallest size whose RMS quantisation error is at most this fraction of the
@@ -112,6 +119,8 @@ impl Default for LearnConfig {
             trim_fraction: 0.02,
             trim_onset: 0.1,
             static_range: 1e-3,
+            static_noise: 8.0,
+            trim_noise: 6.0,
             codebook_size: None,
             codebook_rms_fraction: 0.005,
             codebook_max_size: 64,
@@ -161,6 +170,16 @@ impl LearnConfig {
         check(
             self.static_range.is_finite() && self.static_range >= 0.0,
             "static_range",
+            "must be finite and >= 0",
+        )?;
+        check(
+            self.static_noise.is_finite() && self.static_noise >= 0.0,
+            "static_noise",
+            "must be finite and >= 0",
+        )?;
+        check(
+            self.trim_noise.is_finite() && self.trim_noise >= 0.0,
+            "trim_noise",
             "must be finite and >= 0",
         )?;
         check(

@@ -14,6 +14,7 @@ pub mod hmm;
 pub mod interp;
 pub mod keypoints;
 pub mod limits;
+pub mod noise;
 pub mod skill;
 pub mod train;
 pub mod trajectory;

@@ -80,7 +80,7 @@ pub struct JointModel {
     pub distortion: f64,
     /// Regions (key-points) per demonstration.
     pub regions: Vec<usize>,
-    /// The absolute hysteresis floor used (rad): `hysteresis_noise` times the rest noise.
+    /// The absolute hysteresis floor used (rad): `hysteresis_noise` times the estimated white noise.
     pub hysteresis_margin: f64,
     /// The trained HMM (`learn::hmm`'s serialised form, checked on load: `a[i][j] = P(j next | i)`,
     /// `b[i][v] = P(symbol v | state i)`, `end_state`).

@@ -10,6 +10,7 @@ use super::demo::{Demo, Location, MIN_SAMPLES};
 use super::hmm::{self, FitOptions, Hmm};
 use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::limits::JointRange;
+use super::noise;
 use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
@@ -51,7 +52,7 @@ pub enum Progress {
         joint: String,
         /// Regions (key-points) per demonstration.
         per_demo: Vec<usize>,
-        /// Sensor noise estimated from the rests (rad; 0 when there were too few rest samples).
+        /// White sensor noise estimated from the samples (rad).
         noise: f64,
     },
     /// A joint's HMM is trained.
@@ -189,7 +190,7 @@ pub fn train(
         check_limits(demos, ranges)?;
     }
 
-    // Trimming, with thresholds from the pooled range of each joint.
+    // Trimming, with thresholds from the pooled range of each joint and its sensor noise.
     let n = joints.len();
     let pooled_range: Vec<f64> = (0..n)
         .map(|i| {
@@ -202,7 +203,20 @@ pub fn train(
             hi - lo
         })
         .collect();
-    let thresholds = trim::thresholds(&pooled_range, config.trim_fraction, config.static_range);
+    let noise: Vec<f64> = (0..n).map(|i| joint_noise(demos, i)).collect();
+    let is_static: Vec<bool> = (0..n)
+        .map(|i| {
+            smoothed_pooled_range(demos, i)
+                <= config.static_range.max(config.static_noise * noise[i])
+        })
+        .collect();
+    let thresholds = trim::thresholds(
+        &pooled_range,
+        &noise,
+        &is_static,
+        config.trim_fraction,
+        config.trim_noise,
+    );
     let mut kept = Vec::with_capacity(demos.len());
     let mut records = Vec::with_capacity(demos.len());
     for demo in demos {
@@ -240,7 +254,8 @@ pub fn train(
             &kept,
             i,
             name,
-            pooled_range[i] <= config.static_range,
+            is_static[i],
+            noise[i],
             config,
             range,
             progress,
@@ -314,6 +329,7 @@ fn train_joint(
     i: usize,
     name: &str,
     is_static: bool,
+    noise: f64,
     config: &LearnConfig,
     range: Option<&JointRange>,
     progress: &mut dyn FnMut(&Progress),
@@ -355,7 +371,6 @@ fn train_joint(
         is_static,
     });
 
-    let noise = rest_noise(demos, kept, i);
     let hysteresis = Hysteresis {
         fraction: config.hysteresis,
         margin: config.hysteresis_noise * noise,
@@ -571,28 +586,33 @@ pub fn rest_postures(demo: &Demo, kept: &Range<usize>, i: usize) -> (f64, f64) {
     )
 }
 
-/// The fewest rest sample differences for a noise estimate.
-const MIN_REST_DIFFERENCES: usize = 10;
+/// The sensor's white noise on joint `i` (rad): the median over the demonstrations of
+/// [`noise::white_noise`] (robust to one demonstration recorded differently).
+fn joint_noise(demos: &[Demo], i: usize) -> f64 {
+    let mut v: Vec<f64> = demos.iter().map(|d| noise::white_noise(d.q(i))).collect();
+    v.sort_unstable_by(f64::total_cmp);
+    let m = v.len();
+    0.5 * (v[(m - 1) / 2] + v[m / 2])
+}
 
-/// Sensor noise of joint `i` (rad), from the resting head and tail that trimming removed:
-/// sqrt(mean(diff^2) / 2) over consecutive rest samples (differences cancel the posture; a slow
-/// drift barely counts). 0 with fewer than [`MIN_REST_DIFFERENCES`] differences.
-fn rest_noise(demos: &[Demo], kept: &[Range<usize>], i: usize) -> f64 {
-    let (mut sum, mut count) = (0.0, 0usize);
-    for (d, r) in demos.iter().zip(kept) {
-        let q = d.q(i);
-        for block in [&q[..r.start], &q[r.end..]] {
-            for w in block.windows(2) {
-                sum += (w[1] - w[0]).powi(2);
-                count += 1;
-            }
-        }
-    }
-    if count < MIN_REST_DIFFERENCES {
-        0.0
-    } else {
-        (sum / count as f64 / 2.0).sqrt()
-    }
+/// The moving mean's window: this many seconds of samples (at least 1, odd).
+const SMOOTHING_SECONDS: f64 = 0.05;
+
+/// The range of joint `i` over all demonstrations after a moving mean of [`SMOOTHING_SECONDS`]:
+/// what the joint moves, not what its noise spreads.
+fn smoothed_pooled_range(demos: &[Demo], i: usize) -> f64 {
+    let (lo, hi) = demos
+        .iter()
+        .map(|d| {
+            let t = d.t();
+            let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+            let window = ((SMOOTHING_SECONDS / dt).round() as usize).max(1) | 1;
+            noise::smoothed_range(d.q(i), window)
+        })
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
+            (lo.min(a), hi.max(b))
+        });
+    hi - lo
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
@@ -645,7 +665,7 @@ impl std::fmt::Display for Progress {
                 noise,
             } => write!(
                 f,
-                "joint {joint}: regions per demonstration {per_demo:?} (rest noise {noise:.1e} rad)"
+                "joint {joint}: regions per demonstration {per_demo:?} (noise {noise:.1e} rad)"
             ),
             Progress::Hmm {
                 joint,

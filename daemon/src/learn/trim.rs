@@ -36,16 +36,25 @@ pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64) -> Range<usize> {
     if start < end { start..end } else { 0..n }
 }
 
-/// The trimming thresholds: `fraction` of each joint's pooled range, or infinity for a joint whose
-/// range is at most `static_range`.
-pub fn thresholds(ranges: &[f64], fraction: f64, static_range: f64) -> Vec<f64> {
+/// The trimming thresholds: `fraction` of each joint's pooled range, but at least `noise_factor`
+/// times its white noise (so that noise alone never counts as leaving the rest), or infinity for a
+/// joint that never moves (`is_static`).
+pub fn thresholds(
+    ranges: &[f64],
+    noise: &[f64],
+    is_static: &[bool],
+    fraction: f64,
+    noise_factor: f64,
+) -> Vec<f64> {
     ranges
         .iter()
-        .map(|&r| {
-            if r <= static_range {
+        .zip(noise)
+        .zip(is_static)
+        .map(|((&r, &sigma), &fixed)| {
+            if fixed {
                 f64::INFINITY
             } else {
-                fraction * r
+                (fraction * r).max(noise_factor * sigma)
             }
         })
         .collect()
@@ -65,7 +74,7 @@ mod tests {
         // Rest at 0 for 4 samples, ramp to 1, rest at 1 for 3 samples; joint b is static.
         let q = vec![0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0];
         let demo = demo(q, vec![0.3; 10]);
-        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
         assert_eq!(th[1], f64::INFINITY);
         // First sample beyond 0.02 from start: index 4, keep from 3. Last sample beyond 0.02 from the
         // end: index 6, keep to 7 inclusive.
@@ -79,7 +88,7 @@ mod tests {
         let mut q = vec![0.0, 0.01, -0.01, 0.015, 0.0];
         q.extend([0.5, 1.0, 0.99, 1.01, 1.0]);
         let demo = demo(q, vec![0.0; 10]);
-        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
         assert_eq!(trim_range(&demo, &th, 1.0), 4..7);
     }
 
@@ -91,7 +100,7 @@ mod tests {
         q.extend([0.1, 0.1, 0.1]);
         let n = q.len();
         let demo = demo(q, vec![0.0; n]);
-        let th = thresholds(&[1.0, 0.0], 0.02, 1e-3);
+        let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
         // The literal rule keeps from 0.016 (the last sample below 0.02): the first 1.6 % is lost.
         assert_eq!(trim_range(&demo, &th, 1.0).start, 7);
         // Onset 0.1 (0.002 rad): keeps from 0.001, the last sample within 0.002 of the start.

@@ -1,0 +1,94 @@
+//! Sensor noise and motion, estimated from a recorded signal without knowing where it rests.
+//!
+//! Real demonstrations carry encoder noise (0.1 mrad) or IMU-estimate noise (several mrad), and a
+//! joint that barely moves can have a range of a few noise amplitudes. Every threshold that
+//! decides "moved" or "static" must therefore scale with the noise, which is estimated here from
+//! the second differences of the samples: for white noise of standard deviation sigma they have
+//! standard deviation sqrt(6) sigma, while a smooth motion contributes only q'' dt^2. The median
+//! absolute value makes the estimate ignore the samples where the motion dominates.
+
+/// Robust white-noise standard deviation of `q` (rad): median(|q[l+1] - 2 q[l] + q[l-1]|) /
+/// (0.6745 sqrt 6). 0 for fewer than 3 samples.
+pub fn white_noise(q: &[f64]) -> f64 {
+    if q.len() < 3 {
+        return 0.0;
+    }
+    let mut d: Vec<f64> = q
+        .windows(3)
+        .map(|w| (w[2] - 2.0 * w[1] + w[0]).abs())
+        .collect();
+    let mid = d.len() / 2;
+    let (_, median, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    *median / (0.674_489_75 * 6f64.sqrt())
+}
+
+/// The range (max - min) of `q` after a centred moving mean over `window` samples (odd, at least
+/// 1): the noise of one sample no longer counts as motion.
+pub fn smoothed_range(q: &[f64], window: usize) -> (f64, f64) {
+    let half = window / 2;
+    let n = q.len();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    if n == 0 {
+        return (lo, hi);
+    }
+    let mut prefix = Vec::with_capacity(n + 1);
+    prefix.push(0.0);
+    for &x in q {
+        prefix.push(prefix[prefix.len() - 1] + x);
+    }
+    for l in 0..n {
+        let (a, b) = (l.saturating_sub(half), (l + half + 1).min(n));
+        let m = (prefix[b] - prefix[a]) / (b - a) as f64;
+        lo = lo.min(m);
+        hi = hi.max(m);
+    }
+    (lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// xorshift + Box-Muller, deterministic.
+    fn gauss(n: usize, sigma: f64) -> Vec<f64> {
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let mut u = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| sigma * (-2.0 * u().ln()).sqrt() * (std::f64::consts::TAU * u()).cos())
+            .collect()
+    }
+
+    #[test]
+    fn white_noise_is_found_under_a_smooth_motion() {
+        // 1 kHz, a 1 rad minimum-jerk-like swing over 2 s, plus 1 mrad white noise.
+        let noise = gauss(4000, 1e-3);
+        let q: Vec<f64> = noise
+            .iter()
+            .enumerate()
+            .map(|(l, e)| (l as f64 * 1e-3 * std::f64::consts::PI).sin() + e)
+            .collect();
+        let sigma = white_noise(&q);
+        assert!((sigma - 1e-3).abs() < 0.05e-3, "{sigma}");
+        assert_eq!(white_noise(&[1.0, 2.0]), 0.0);
+        // A noiseless ramp has no noise.
+        let ramp: Vec<f64> = (0..100).map(|l| l as f64 * 0.01).collect();
+        assert!(white_noise(&ramp) < 1e-12);
+    }
+
+    #[test]
+    fn smoothing_removes_the_noise_from_the_range() {
+        let q = gauss(10_000, 1e-3);
+        let (lo, hi) = smoothed_range(&q, 1);
+        assert!(hi - lo > 6e-3, "raw range {}", hi - lo);
+        let (lo, hi) = smoothed_range(&q, 101);
+        // Noise / sqrt(101) ~ 1e-4: the range of the means is well below 1 mrad.
+        assert!(hi - lo < 1e-3, "smoothed range {}", hi - lo);
+        let (lo, hi) = smoothed_range(&[0.0, 0.0, 3.0, 0.0, 0.0], 1);
+        assert_eq!((lo, hi), (0.0, 3.0));
+    }
+}
