@@ -400,22 +400,12 @@ fn train_joint(
         .map(|p| p.iter().map(|k| k.symbol).collect())
         .collect();
 
-    let n_states = median(&regions);
-    // A left-right model with band b needs at least 1 + ceil((N - 1) / b) observations.
-    let shortest = 1 + (n_states - 1).div_ceil(config.band);
-    for (r, seq) in sequences.iter().enumerate() {
-        if seq.len() < shortest {
-            return Err(TrainError::ZeroProbability {
-                file: demos[r].source().to_string(),
-                joint: name.to_string(),
-                regions: seq.len(),
-                reason: format!(
-                    "{n_states} states with band {} need at least {shortest} regions",
-                    config.band
-                ),
-            });
-        }
-    }
+    // N_s = median regions (METHOD.md), but no more than the demonstration with the fewest
+    // regions can traverse: a left-right model with band b needs 1 + ceil((N - 1) / b)
+    // observations. Real demonstrations of a joint that moves little disagree widely in their
+    // region counts; refusing them would refuse good data.
+    let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
+    let n_states = median(&regions).min(1 + config.band * (fewest - 1));
     let seed = sequences
         .iter()
         .min_by_key(|s| s.len().abs_diff(n_states))
