@@ -6,6 +6,8 @@
 use exoteach::learn::demo::Demo;
 use exoteach::learn::trajectory::Trajectory;
 
+pub mod human;
+
 /// Link lengths (m).
 pub const L1: f64 = 0.26;
 /// Link lengths (m).
