@@ -19,6 +19,9 @@ use super::trim;
 /// spike.
 const MIN_KNOT_SAMPLES: f64 = 2.0;
 
+/// A demonstration with fewer regions than this fraction of the median, on any joint, is refused.
+const MIN_REGION_RATIO: f64 = 1.0 / 3.0;
+
 /// What training reports as it goes.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Progress {
@@ -400,12 +403,26 @@ fn train_joint(
         .map(|p| p.iter().map(|k| k.symbol).collect())
         .collect();
 
-    // N_s = median regions (METHOD.md), but no more than the demonstration with the fewest
-    // regions can traverse: a left-right model with band b needs 1 + ceil((N - 1) / b)
+    // N_s = median regions (METHOD.md). A left-right model with band b needs 1 + ceil((N - 1) / b)
     // observations. Real demonstrations of a joint that moves little disagree widely in their
-    // region counts; refusing them would refuse good data.
+    // region counts (55 against a median of 121 on a 10-demonstration exo4 set): then N_s is
+    // capped at what the demonstration with the fewest regions can traverse. A demonstration with
+    // fewer than [`MIN_REGION_RATIO`] of the median is a different motion and is refused.
+    let median_regions = median(&regions);
     let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
-    let n_states = median(&regions).min(1 + config.band * (fewest - 1));
+    let n_states = median_regions.min(1 + config.band * (fewest - 1));
+    for (r, seq) in sequences.iter().enumerate() {
+        if (seq.len() as f64) < MIN_REGION_RATIO * median_regions as f64 {
+            return Err(TrainError::ZeroProbability {
+                file: demos[r].source().to_string(),
+                joint: name.to_string(),
+                regions: seq.len(),
+                reason: format!(
+                    "fewer than {MIN_REGION_RATIO:.2} of the median {median_regions} regions: a different motion"
+                ),
+            });
+        }
+    }
     let seed = sequences
         .iter()
         .min_by_key(|s| s.len().abs_diff(n_states))
