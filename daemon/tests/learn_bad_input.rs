@@ -357,3 +357,95 @@ fn planar_demonstrations_train() {
         .collect();
     assert!(train(&demos, &LearnConfig::default(), None, &mut |_| {}).is_ok());
 }
+
+/// Realistic formatting of real recordings: CRLF line endings, a UTF-8 byte order mark, spaces
+/// after commas and a trailing empty line are read as the same numbers as the plain text.
+#[test]
+fn realistic_csv_formatting_is_accepted_unchanged() {
+    let plain = swing("a.csv", 2.0, 50).to_csv();
+    let reference = Demo::parse_csv(&plain, "a.csv").unwrap();
+    let crlf = plain.replace('\n', "\r\n");
+    let bom = format!("\u{feff}{plain}");
+    let spaced = plain.replace(',', ", ");
+    let trailing = format!("{crlf}\r\n");
+    for (label, text) in [
+        ("crlf", &crlf),
+        ("bom", &bom),
+        ("spaces", &spaced),
+        ("trailing empty line", &trailing),
+    ] {
+        let d = Demo::parse_csv(text, "a.csv").unwrap_or_else(|e| panic!("{label}: {e}"));
+        assert_eq!(d.joints(), reference.joints(), "{label}");
+        assert_eq!(d.t(), reference.t(), "{label}");
+        assert_eq!(d.q(0), reference.q(0), "{label}");
+        assert_eq!(d.q(1), reference.q(1), "{label}");
+    }
+}
+
+/// Degrees instead of radians: the limits error says so.
+#[test]
+fn degrees_are_refused_with_a_hint() {
+    let good = swing("rad.csv", 2.0, 800);
+    let deg = Demo::new(
+        "deg.csv",
+        good.joints().to_vec(),
+        good.t().to_vec(),
+        vec![
+            good.q(0).iter().map(|x| x.to_degrees()).collect(),
+            good.q(1).iter().map(|x| x.to_degrees()).collect(),
+        ],
+    )
+    .unwrap();
+    let limits = ["shoulder", "elbow"].map(|name| JointRange {
+        name: name.into(),
+        lower: -1.5,
+        upper: 1.5,
+    });
+    let e = train(
+        &[good, deg],
+        &LearnConfig::default(),
+        Some(&limits),
+        &mut |_| {},
+    )
+    .unwrap_err();
+    let m = message(&e);
+    assert!(m.starts_with("deg.csv: sample "), "{m}");
+    assert!(m.contains("within the limits in degrees"), "{m}");
+}
+
+/// Joint order differs between files: refused, naming both files and both orders.
+#[test]
+fn different_joint_order_names_both_files() {
+    let a = Demo::parse_csv(
+        "t,shoulder,elbow\n0,0,0\n1,1,1\n2,2,2\n3,3,3\n4,4,4\n",
+        "a.csv",
+    )
+    .unwrap();
+    let b = Demo::parse_csv(
+        "t,elbow,shoulder\n0,0,0\n1,1,1\n2,2,2\n3,3,3\n4,4,4\n",
+        "b.csv",
+    )
+    .unwrap();
+    let m = message(train(&[a, b], &LearnConfig::default(), None, &mut |_| {}).unwrap_err());
+    assert_eq!(
+        m,
+        "b.csv: joints [elbow, shoulder] differ from [shoulder, elbow] of a.csv (same joints, same order)"
+    );
+}
+
+/// A demonstration that is all rest (the recording was started and stopped without moving):
+/// refused by name, not learned as a collapsed model.
+#[test]
+fn a_demonstration_that_never_moves_is_refused() {
+    let moving = swing("moving.csv", 2.0, 800);
+    let still = Demo::new(
+        "still.csv",
+        moving.joints().to_vec(),
+        moving.t().to_vec(),
+        vec![vec![0.0; 800], vec![0.0; 800]],
+    )
+    .unwrap();
+    let demos = [moving.clone(), still, swing("again.csv", 2.0, 800)];
+    let m = message(train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap_err());
+    assert!(m.starts_with("still.csv: no joint moves"), "{m}");
+}

@@ -1,6 +1,7 @@
 //! One demonstration: joint names, strictly increasing times (s) and joint angles (rad), validated.
 //!
-//! CSV: header `t,<joint names>`, one sample a line, no blank lines except at the end.
+//! CSV: header `t,<joint names>`, one sample a line, no blank lines except at the end. CRLF line
+//! endings, a UTF-8 byte order mark and spaces around fields are accepted.
 
 use std::fmt;
 use std::path::Path;
@@ -198,6 +199,8 @@ impl Demo {
             location: Location::Line(line),
             rule,
         };
+        // A UTF-8 byte order mark (spreadsheet exports write one) is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
         let Some((_, header)) = lines.next() else {
             return Err(DemoError {

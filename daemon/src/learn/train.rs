@@ -105,7 +105,8 @@ pub enum TrainError {
     },
     /// An angle outside the robot's limits.
     #[error(
-        "{file}: {location}joint `{joint}` = {value} rad is outside the robot's limits [{lower}, {upper}]"
+        "{file}: {location}joint `{joint}` = {value} rad is outside the robot's limits [{lower}, {upper}]{}",
+        if *.degrees { " (every angle of this joint would be within the limits in degrees: angles must be in radians)" } else { "" }
     )]
     OutsideLimits {
         /// The demonstration.
@@ -120,6 +121,16 @@ pub enum TrainError {
         lower: f64,
         /// Upper limit.
         upper: f64,
+        /// Every angle of this joint in this demonstration, read as degrees, is within the limits.
+        degrees: bool,
+    },
+    /// A demonstration in which no joint leaves its start posture.
+    #[error(
+        "{file}: no joint moves more than the trimming threshold (trim_fraction of the joint's range over all demonstrations, at least trim_noise times its noise) from the start posture: nothing to learn"
+    )]
+    NeverMoves {
+        /// The demonstration.
+        file: String,
     },
     /// Too few samples left after trimming the rests.
     #[error(
@@ -223,6 +234,12 @@ pub fn train(
     let mut kept = Vec::with_capacity(demos.len());
     let mut records = Vec::with_capacity(demos.len());
     for demo in demos {
+        // (When every joint is static there is no threshold to leave: a constant skill.)
+        if thresholds.iter().any(|t| t.is_finite()) && !trim::moves(demo, &thresholds) {
+            return Err(TrainError::NeverMoves {
+                file: demo.source().to_string(),
+            });
+        }
         let range = trim::trim_range(demo, &thresholds, config.trim_onset);
         if range.len() < MIN_SAMPLES {
             return Err(TrainError::TooShortAfterTrim {
@@ -308,6 +325,7 @@ fn check_limits(demos: &[Demo], ranges: &[JointRange]) -> Result<(), TrainError>
                     value: demo.q(i)[l],
                     lower: range.lower,
                     upper: range.upper,
+                    degrees: demo.q(i).iter().all(|&x| range.contains(x.to_radians())),
                 });
             }
         }

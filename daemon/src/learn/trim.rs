@@ -36,6 +36,14 @@ pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64) -> Range<usize> {
     if start < end { start..end } else { 0..n }
 }
 
+/// Whether any joint of `demo` leaves its start posture by more than its threshold.
+pub fn moves(demo: &Demo, threshold: &[f64]) -> bool {
+    (0..demo.joints().len()).any(|i| {
+        let q = demo.q(i);
+        q.iter().any(|&x| (x - q[0]).abs() > threshold[i])
+    })
+}
+
 /// The trimming thresholds: `fraction` of each joint's pooled range, but at least `noise_factor`
 /// times its white noise (so that noise alone never counts as leaving the rest), or infinity for a
 /// joint that never moves (`is_static`).
