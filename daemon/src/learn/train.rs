@@ -425,18 +425,39 @@ fn train_joint(
     // observations. Real demonstrations of a joint that moves little disagree widely in their
     // region counts (55 against a median of 121 on a 10-demonstration exo4 set): then N_s is
     // capped at what the demonstration with the fewest regions can traverse. A demonstration with
-    // fewer than [`MIN_REGION_RATIO`] of the median is a different motion and is refused.
+    // fewer than [`MIN_REGION_RATIO`] of the median over the same span is refused.
     let median_regions = median(&regions);
     let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
     let n_states = median_regions.min(1 + config.band * (fewest - 1));
+    // The span of a demonstration's key-point angles: covering the same span as the others with
+    // far fewer regions is a different motion (fewer swings); a demonstration in which this joint
+    // barely moves has few regions and a small span, and is fine.
+    let spans: Vec<f64> = points
+        .iter()
+        .map(|p| {
+            let (lo, hi) = p
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), k| {
+                    (lo.min(k.angle), hi.max(k.angle))
+                });
+            (hi - lo).max(0.0)
+        })
+        .collect();
+    let median_span = {
+        let mut v = spans.clone();
+        v.sort_unstable_by(f64::total_cmp);
+        0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2])
+    };
     for (r, seq) in sequences.iter().enumerate() {
-        if (seq.len() as f64) < MIN_REGION_RATIO * median_regions as f64 {
+        if (seq.len() as f64) < MIN_REGION_RATIO * median_regions as f64
+            && spans[r] >= 0.5 * median_span
+        {
             return Err(TrainError::ZeroProbability {
                 file: demos[r].source().to_string(),
                 joint: name.to_string(),
                 regions: seq.len(),
                 reason: format!(
-                    "fewer than {MIN_REGION_RATIO:.2} of the median {median_regions} regions: a different motion"
+                    "fewer than {MIN_REGION_RATIO:.2} of the median {median_regions} regions over the same range of angles: a different motion"
                 ),
             });
         }
