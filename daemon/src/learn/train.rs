@@ -240,7 +240,7 @@ pub fn train(
                 file: demo.source().to_string(),
             });
         }
-        let range = trim::trim_range(demo, &thresholds, config.trim_onset);
+        let range = trim::trim_range(demo, &thresholds, config.trim_onset, &noise);
         if range.len() < MIN_SAMPLES {
             return Err(TrainError::TooShortAfterTrim {
                 file: demo.source().to_string(),

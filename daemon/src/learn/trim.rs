@@ -12,29 +12,56 @@ use super::demo::Demo;
 /// rule (keep from the last sample before the threshold is crossed), which drops the first
 /// `threshold` of every joint's excursion from the path. A joint with `threshold[i] = f64::INFINITY`
 /// is ignored (a joint that never moves). A demonstration in which nothing moves is kept whole.
-pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64) -> Range<usize> {
+pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64, noise: &[f64]) -> Range<usize> {
     let n = demo.len();
     let joints = demo.joints().len();
-    let away = |l: usize, reference: usize, fraction: f64| {
-        (0..joints).any(|i| {
-            let q = demo.q(i);
-            (q[l] - q[reference]).abs() > fraction * threshold[i]
-        })
+    // The rest postures: medians of the first and last few samples, not one noisy sample each
+    // (under IMU-grade noise one sample is off by several mrad, and with a drifting rest no
+    // sample near the motion's onset would be within the onset band of it).
+    let k = (n / 10).clamp(1, REFERENCE_SAMPLES);
+    let reference = |range: Range<usize>| -> Vec<f64> {
+        (0..joints)
+            .map(|i| {
+                let mut v = demo.q(i)[range.clone()].to_vec();
+                v.sort_unstable_by(f64::total_cmp);
+                v[v.len() / 2]
+            })
+            .collect()
     };
-    let Some(first_moved) = (0..n).find(|&l| away(l, 0, 1.0)) else {
+    let (head, tail) = (reference(0..k), reference(n - k..n));
+    // The onset band: `onset` times the threshold, but at least NOISE_ONSET times the noise, so
+    // that a rest sample is found near the start of the motion.
+    let band: Vec<f64> = threshold
+        .iter()
+        .zip(noise)
+        .map(|(&t, &sigma)| (onset * t).max(NOISE_ONSET * sigma))
+        .collect();
+    let away = |l: usize, posture: &[f64], limit: &[f64]| {
+        (0..joints).any(|i| (demo.q(i)[l] - posture[i]).abs() > limit[i])
+    };
+    let Some(first_moved) = (0..n).find(|&l| away(l, &head, threshold)) else {
         return 0..n;
     };
-    let last_moved = (0..n).rev().find(|&l| away(l, n - 1, 1.0)).unwrap_or(n - 1);
+    let last_moved = (0..n)
+        .rev()
+        .find(|&l| away(l, &tail, threshold))
+        .unwrap_or(n - 1);
     let start = (0..first_moved)
         .rev()
-        .find(|&l| !away(l, 0, onset))
+        .find(|&l| !away(l, &head, &band))
         .unwrap_or(0);
     let end = (last_moved + 1..n)
-        .find(|&l| !away(l, n - 1, onset))
+        .find(|&l| !away(l, &tail, &band))
         .unwrap_or(n - 1)
         + 1;
     if start < end { start..end } else { 0..n }
 }
+
+/// At most this many samples at each end give the rest posture (their median).
+const REFERENCE_SAMPLES: usize = 25;
+
+/// The onset band is at least this many times the joint's white noise.
+const NOISE_ONSET: f64 = 2.5;
 
 /// Whether any joint of `demo` leaves its start posture by more than its threshold.
 pub fn moves(demo: &Demo, threshold: &[f64]) -> bool {
@@ -86,9 +113,9 @@ mod tests {
         assert_eq!(th[1], f64::INFINITY);
         // First sample beyond 0.02 from start: index 4, keep from 3. Last sample beyond 0.02 from the
         // end: index 6, keep to 7 inclusive.
-        assert_eq!(trim_range(&demo, &th, 1.0), 3..8);
+        assert_eq!(trim_range(&demo, &th, 1.0, &[0.0, 0.0]), 3..8);
         // A refined onset reaches back to where the joint was within 0.1 of the threshold.
-        assert_eq!(trim_range(&demo, &th, 0.1), 3..8);
+        assert_eq!(trim_range(&demo, &th, 0.1, &[0.0, 0.0]), 3..8);
     }
 
     #[test]
@@ -97,7 +124,7 @@ mod tests {
         q.extend([0.5, 1.0, 0.99, 1.01, 1.0]);
         let demo = demo(q, vec![0.0; 10]);
         let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
-        assert_eq!(trim_range(&demo, &th, 1.0), 4..7);
+        assert_eq!(trim_range(&demo, &th, 1.0, &[0.0, 0.0]), 4..7);
     }
 
     #[test]
@@ -110,14 +137,14 @@ mod tests {
         let demo = demo(q, vec![0.0; n]);
         let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
         // The literal rule keeps from 0.016 (the last sample below 0.02): the first 1.6 % is lost.
-        assert_eq!(trim_range(&demo, &th, 1.0).start, 7);
+        assert_eq!(trim_range(&demo, &th, 1.0, &[0.0, 0.0]).start, 7);
         // Onset 0.1 (0.002 rad): keeps from 0.001, the last sample within 0.002 of the start.
-        assert_eq!(trim_range(&demo, &th, 0.1).start, 4);
+        assert_eq!(trim_range(&demo, &th, 0.1, &[0.0, 0.0]).start, 4);
     }
 
     #[test]
     fn nothing_moves_keeps_all() {
         let demo = demo(vec![0.0; 6], vec![1.0; 6]);
-        assert_eq!(trim_range(&demo, &[0.1, 0.1], 0.1), 0..6);
+        assert_eq!(trim_range(&demo, &[0.1, 0.1], 0.1, &[0.0, 0.0]), 0..6);
     }
 }
