@@ -10,7 +10,9 @@
 
 mod learn_support;
 
-use exoteach::learn::config::{Interpolation, LearnConfig, RegionValue, StateValue, TurningPoints};
+use exoteach::learn::config::{
+    Generation, Interpolation, LearnConfig, RegionValue, StateValue, TurningPoints,
+};
 use exoteach::learn::train::train;
 use exoteach::learn::trajectory::Trajectory;
 use learn_support::*;
@@ -99,8 +101,10 @@ fn default_config_tracks_circle_and_broken_line_within_a_millimetre_rms() {
 #[test]
 fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
     for path in [Path::Circle, Path::BrokenLine] {
+        // Turning-point key-points only shape the knots of state generation.
         let coarse = LearnConfig {
             codebook_rms_fraction: 0.02,
+            generation: Generation::States,
             ..LearnConfig::default()
         };
         let mean = LearnConfig {
@@ -144,10 +148,12 @@ fn method_literal_readings_are_reachable_and_worse() {
             turning_points: TurningPoints::Mean,
             trim_onset: 1.0,
             hysteresis_noise: 0.0,
+            generation: Generation::States,
             ..LearnConfig::default()
         };
         let codeword = LearnConfig {
             state_value: StateValue::Codeword,
+            generation: Generation::States,
             ..LearnConfig::default()
         };
         let (literal_rms, literal_max, _) = task_error(path, &literal);

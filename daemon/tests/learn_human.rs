@@ -3,8 +3,8 @@
 //! 50 Hz to 1 kHz, encoder-like to IMU-like noise with wander, rests with drift, hesitations, pace
 //! 0.6x-1.6x and different postures. Every case trains; the trajectory is finite, within the
 //! joint limits and the demonstrated range, and within 30 mrad DTW-aligned joint RMS of the
-//! demonstrations. Compared with the linear time-normalised mean and with tslearn's DBA the
-//! learner is not yet as close on these cases (bounded at 1.35x and 1.5x; see the assertions).
+//! demonstrations, and at least as close as the linear time-normalised mean (2 % slack). tslearn's
+//! DBA is still closer on the two committed cases (bounded at 1.4x; see the assertions).
 
 mod learn_support;
 
@@ -226,26 +226,25 @@ fn human_like_matrix() {
             .find(|c| c.1 == index)
             .map(|c| format!("human_{}_dba.csv", c.0));
         let f = run(case, dba.as_deref());
-        // X: the generated trajectory is within 30 mrad DTW RMS of the demonstrations (their
-        // own spread: 10 mrad per joint and via-point, plus the noise).
-        assert!(f.ours < 0.03, "{}: DTW RMS {}", case.name, f.ours);
-        // The linear time-normalised mean (over the learner's trimmed ranges) is closer than the
-        // learner on most of these cases (by up to 30 %, exo4 50 Hz IMU-grade: 26.6 vs 20.6 mrad):
-        // a known gap, bounded here so that it does not get worse. Before the trimming fixes the
-        // linear mean was 1.1-5x farther, because noisy rests were not trimmed.
+        // X: the generated trajectory is within 25 mrad DTW RMS of the demonstrations (their
+        // own spread: 10 mrad per joint and via-point, plus the noise; measured 7.9-20.6 mrad).
+        assert!(f.ours < 0.025, "{}: DTW RMS {}", case.name, f.ours);
+        // At least as close as the linear time-normalised mean over the learner's trims (2 %
+        // slack: on the cases with the least timing variation the two are within 1 %; measured
+        // 0.14-0.93x the linear mean's distance with registered generation; 0.88-1.30x with the
+        // states' own knots, which is why registration is the default).
         assert!(
-            f.ours <= 1.35 * f.linear,
+            f.ours <= 1.02 * f.linear,
             "{}: DTW RMS {} vs linear {}",
             case.name,
             f.ours,
             f.linear
         );
-        // DBA (tslearn): on both committed IMU-grade cases DBA is closer (exo4 26.6 vs 18.8 mrad,
-        // planar 14.5 vs 10.0 mrad): a known gap, not yet closed. Bounded here so that it does
-        // not get worse.
+        // DBA (tslearn): on both committed IMU-grade cases DBA is still closer (exo4 20.6 vs
+        // 18.8 mrad, planar 13.3 vs 10.0 mrad): a known gap, bounded so that it does not grow.
         if let Some((dba, _)) = f.dba {
             assert!(
-                f.ours <= 1.5 * dba,
+                f.ours <= 1.4 * dba,
                 "{}: DTW RMS {} vs DBA {dba}",
                 case.name,
                 f.ours

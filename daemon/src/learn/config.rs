@@ -50,6 +50,17 @@ pub enum TurningPoints {
     Extremum,
 }
 
+/// How the knots are generated from the trained models.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Generation {
+    /// Each state's auxiliary output (tau_j, mu_j) per joint (METHOD.md step 6).
+    States,
+    /// The states as landmarks of one time warp per demonstration shared by all joints, and bin
+    /// averages of the warped demonstrations as knots (`learn::register`).
+    Registered,
+}
+
 /// Settings of the learner. Every field has a default; unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -111,6 +122,10 @@ pub struct LearnConfig {
     pub turning_points: TurningPoints,
     /// Interpolation between knots (default `pchip`; `clamped_spline`).
     pub interpolation: Interpolation,
+    /// How knots are generated (default `registered`: on the two-link circle 0.066 mm task-space
+    /// RMS against 0.13 mm for `states`, and closer on the human-like matrix of
+    /// daemon/tests/learn_human.rs; `states` is METHOD.md step 6).
+    pub generation: Generation,
 }
 
 impl Default for LearnConfig {
@@ -137,6 +152,7 @@ impl Default for LearnConfig {
             region_value: RegionValue::Entry,
             turning_points: TurningPoints::Extremum,
             interpolation: Interpolation::Pchip,
+            generation: Generation::Registered,
         }
     }
 }

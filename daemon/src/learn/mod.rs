@@ -5,7 +5,9 @@
 //! [`demo`] (validated CSV) -> [`trim`] (resting head and tail) -> [`codebook`] (1-D Lloyd per joint,
 //! pooled over demonstrations) -> [`keypoints`] (regions with hysteresis) -> [`hmm`] (left-right
 //! discrete HMM per joint) -> auxiliary outputs per state -> [`skill::Skill`] -> [`trajectory`]
-//! (knots on one normalised time axis, PCHIP or clamped cubic spline, [`interp`]).
+//! (knots on one normalised time axis, PCHIP or clamped cubic spline, [`interp`]). By default the
+//! knots come from [`register`]: the states as landmarks of one time warp per demonstration shared
+//! by all joints; [`noise`] scales every moved/static decision to the sensor's noise.
 
 pub mod codebook;
 pub mod config;
@@ -15,6 +17,7 @@ pub mod interp;
 pub mod keypoints;
 pub mod limits;
 pub mod noise;
+pub mod register;
 pub mod skill;
 pub mod train;
 pub mod trajectory;

@@ -5,12 +5,13 @@
 use std::ops::Range;
 
 use super::codebook::{self, CodebookError, Samples};
-use super::config::{ConfigError, LearnConfig, StateValue};
+use super::config::{ConfigError, Generation, LearnConfig, StateValue};
 use super::demo::{Demo, Location, MIN_SAMPLES};
 use super::hmm::{self, FitOptions, Hmm};
 use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::limits::JointRange;
 use super::noise;
+use super::register;
 use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
@@ -18,6 +19,15 @@ use super::trim;
 /// information of their own, and a short segment between two noisy knots makes an acceleration
 /// spike.
 const MIN_KNOT_SAMPLES: f64 = 2.0;
+
+/// Per demonstration, (key-point time, its state's mean time) pairs: the registration landmarks.
+type Landmarks = Vec<Vec<[f64; 2]>>;
+
+/// Registration uses the landmarks of joints whose range is at least this fraction of the largest.
+const LANDMARK_RANGE_FRACTION: f64 = 0.2;
+
+/// Registered generation uses at least this many bins.
+const MIN_REGISTERED_BINS: usize = 8;
 
 /// A demonstration with fewer regions than this fraction of the median, on any joint, is refused.
 const MIN_REGION_RATIO: f64 = 1.0 / 3.0;
@@ -267,9 +277,11 @@ pub fn train(
     let duration = records.iter().map(|r| r.duration).sum::<f64>() / records.len() as f64;
 
     let mut models = Vec::with_capacity(n);
+    let mut landmarks: Vec<Vec<[f64; 2]>> = vec![Vec::new(); demos.len()];
+    let max_range = pooled_range.iter().copied().fold(0.0, f64::max);
     for (i, name) in joints.iter().enumerate() {
         let range = ranges.as_ref().map(|r| &r[i]);
-        models.push(train_joint(
+        let (model, joint_landmarks) = train_joint(
             demos,
             &kept,
             i,
@@ -279,7 +291,45 @@ pub fn train(
             config,
             range,
             progress,
-        )?);
+        )?;
+        // Landmarks only from joints that move a good part of the most moving joint's range: the
+        // key-points of a joint that barely moves are placed by its noise, not by the motion.
+        if pooled_range[i] >= LANDMARK_RANGE_FRACTION * max_range {
+            for (all, mine) in landmarks.iter_mut().zip(joint_landmarks) {
+                all.extend(mine);
+            }
+        }
+        models.push(model);
+    }
+    if config.generation == Generation::Registered {
+        let warps: Vec<Vec<[f64; 2]>> = landmarks.iter().map(|l| register::warp(l)).collect();
+        // As many bins as the most detailed joint has knots.
+        let bins = models
+            .iter()
+            .map(|m| m.knots.len())
+            .max()
+            .unwrap_or(2)
+            .max(MIN_REGISTERED_BINS);
+        let samples = kept.iter().map(|r| r.len() as f64).sum::<f64>() / kept.len() as f64;
+        for (i, model) in models.iter_mut().enumerate() {
+            if is_static[i] {
+                continue;
+            }
+            let ends = (model.knots[0][1], model.knots[model.knots.len() - 1][1]);
+            let range = ranges.as_ref().map(|r| &r[i]);
+            model.knots = register::knots(
+                demos,
+                &kept,
+                &warps,
+                i,
+                bins,
+                ends,
+                MIN_KNOT_SAMPLES / samples,
+            )
+            .into_iter()
+            .map(|[u, q]| [u, range.map_or(q, |r| r.clamp(q))])
+            .collect();
+        }
     }
     Ok(Skill {
         format_version: FORMAT_VERSION,
@@ -354,7 +404,7 @@ fn train_joint(
     config: &LearnConfig,
     range: Option<&JointRange>,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<JointModel, TrainError> {
+) -> Result<(JointModel, Landmarks), TrainError> {
     let codebook_error = |error| TrainError::Codebook {
         joint: name.to_string(),
         error,
@@ -496,6 +546,8 @@ fn train_joint(
     });
 
     let mut acc = vec![Accumulator::default(); n_states];
+    // Per demonstration: (key-point time, most likely state) for registration.
+    let mut decoded: Vec<Vec<(f64, usize)>> = Vec::with_capacity(demos.len());
     for (r, (seq, pts)) in sequences.iter().zip(&points).enumerate() {
         let post = hmm::posteriors(&model, seq).map_err(|e| TrainError::ZeroProbability {
             file: demos[r].source().to_string(),
@@ -503,6 +555,17 @@ fn train_joint(
             regions: seq.len(),
             reason: e.to_string(),
         })?;
+        decoded.push(
+            pts.iter()
+                .enumerate()
+                .map(|(k, point)| {
+                    let best = (0..n_states)
+                        .max_by(|&u, &v| post.gamma[k][u].total_cmp(&post.gamma[k][v]))
+                        .unwrap_or(0);
+                    (point.time, best)
+                })
+                .collect(),
+        );
         for (k, point) in pts.iter().enumerate() {
             for (j, a) in acc.iter_mut().enumerate() {
                 let g = post.gamma[k][j];
@@ -552,7 +615,20 @@ fn train_joint(
             range,
         )
     };
-    Ok(JointModel {
+    let landmarks = if is_static {
+        vec![Vec::new(); demos.len()]
+    } else {
+        decoded
+            .iter()
+            .map(|d| {
+                d.iter()
+                    .filter(|&&(_, j)| states[j].occupancy >= config.min_occupancy)
+                    .map(|&(x, j)| [x, states[j].tau])
+                    .collect()
+            })
+            .collect()
+    };
+    let model = JointModel {
         name: name.to_string(),
         lower: range.map(|r| r.lower),
         upper: range.map(|r| r.upper),
@@ -563,7 +639,8 @@ fn train_joint(
         hmm: model,
         states,
         knots,
-    })
+    };
+    Ok((model, landmarks))
 }
 
 /// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
