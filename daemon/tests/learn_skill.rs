@@ -43,6 +43,52 @@ fn round_trip_is_exact() {
     assert_ne!(skill.demos[0].sha256, skill.demos[1].sha256);
 }
 
+/// The HMM's transition matrix is stored as its band (a left-right model's rows are mostly
+/// zeros): a fraction of the dense size, the same model, and dense files are still read.
+#[test]
+fn transitions_stored_as_band_exactly_and_dense_still_read() {
+    let skill = skill();
+    let text = skill.to_toml_string().unwrap();
+    let table: toml::Table = toml::from_str(&text).unwrap();
+    let mut dense_table = table.clone();
+    for (j, joint) in dense_table["joint"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        let hmm = joint.as_table_mut().unwrap().get_mut("hmm").unwrap();
+        let n = skill.joint[j].hmm.n_states();
+        let band = hmm["a_band"].as_array().unwrap().clone();
+        let first = hmm["a_first"].as_array().unwrap().clone();
+        // Each row stores at most band + 1 = 3 entries (default band 2).
+        assert!(band.iter().all(|r| r.as_array().unwrap().len() <= 3));
+        let dense: Vec<toml::Value> = (0..n)
+            .map(|i| {
+                let mut row = vec![toml::Value::Float(0.0); n];
+                let f = first[i].as_integer().unwrap() as usize;
+                for (k, v) in band[i].as_array().unwrap().iter().enumerate() {
+                    row[f + k] = v.clone();
+                    assert_eq!(v.as_float(), Some(skill.joint[j].hmm.a(i, f + k)));
+                }
+                toml::Value::Array(row)
+            })
+            .collect();
+        let hmm = hmm.as_table_mut().unwrap();
+        hmm.remove("a_band");
+        hmm.remove("a_first");
+        hmm.insert("a".into(), toml::Value::Array(dense));
+    }
+    let dense_text = toml::to_string(&dense_table).unwrap();
+    assert!(dense_text.len() > text.len());
+    println!(
+        "skill file: {} bytes with banded transitions, {} dense",
+        text.len(),
+        dense_text.len()
+    );
+    assert_eq!(Skill::from_toml_str(&dense_text, "d.toml").unwrap(), skill);
+}
+
 #[test]
 fn other_version_missing_or_unknown_field_refused() {
     let text = skill().to_toml_string().unwrap();
@@ -92,9 +138,9 @@ fn inconsistent_contents_refused() {
     let joint = table["joint"].as_array_mut().unwrap()[1]
         .as_table_mut()
         .unwrap();
-    let a = joint["hmm"].as_table_mut().unwrap()["a"]
-        .as_array_mut()
-        .unwrap();
+    let hmm = joint["hmm"].as_table_mut().unwrap();
+    assert_eq!(hmm["a_first"].as_array().unwrap()[0].as_integer(), Some(0));
+    let a = hmm["a_band"].as_array_mut().unwrap();
     a[0].as_array_mut().unwrap()[0] = toml::Value::Float(0.75);
     let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
         .unwrap_err()

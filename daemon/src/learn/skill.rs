@@ -83,7 +83,11 @@ pub struct JointModel {
     /// The absolute hysteresis floor used (rad): `hysteresis_noise` times the estimated white noise.
     pub hysteresis_margin: f64,
     /// The trained HMM (`learn::hmm`'s serialised form, checked on load: `a[i][j] = P(j next | i)`,
-    /// `b[i][v] = P(symbol v | state i)`, `end_state`).
+    /// `b[i][v] = P(symbol v | state i)`, `end_state`), except that `a` is written as its band:
+    /// `a_first[i]` is the column of row i's first stored entry and `a_band[i]` the entries from
+    /// there to its last non-zero one (a left-right model's rows have band + 1 of N entries).
+    /// A dense `a` is read too. Exact: the zeros left out are exact zeros.
+    #[serde(with = "band")]
     pub hmm: Hmm,
     /// Auxiliary output per state.
     pub states: Vec<StateOutput>,
@@ -203,5 +207,87 @@ impl JointModel {
             return Err("knots: times must run from 0 to 1".into());
         }
         Ok(())
+    }
+}
+
+/// The HMM with `a` stored as one band per row (see [`JointModel::hmm`]).
+mod band {
+    use serde::de::Error as _;
+    use serde::ser::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use super::Hmm;
+
+    pub fn serialize<S: Serializer>(hmm: &Hmm, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut table = match toml::Value::try_from(hmm).map_err(S::Error::custom)? {
+            toml::Value::Table(t) => t,
+            _ => return Err(S::Error::custom("hmm: not a table")),
+        };
+        let Some(toml::Value::Array(rows)) = table.remove("a") else {
+            return Err(S::Error::custom("hmm: no `a`"));
+        };
+        let (mut first, mut band) = (
+            Vec::with_capacity(rows.len()),
+            Vec::with_capacity(rows.len()),
+        );
+        for row in rows {
+            let toml::Value::Array(row) = row else {
+                return Err(S::Error::custom("hmm: `a` row is not an array"));
+            };
+            let nonzero = |v: &toml::Value| v.as_float().is_none_or(|x| x != 0.0);
+            let start = row.iter().position(nonzero).unwrap_or(0);
+            let end = row.iter().rposition(nonzero).map_or(start, |e| e + 1);
+            first.push(toml::Value::Integer(start as i64));
+            band.push(toml::Value::Array(row[start..end].to_vec()));
+        }
+        table.insert("a_first".into(), toml::Value::Array(first));
+        table.insert("a_band".into(), toml::Value::Array(band));
+        table.serialize(serializer)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Hmm, D::Error> {
+        let mut table = toml::Table::deserialize(deserializer)?;
+        if !table.contains_key("a") {
+            let first = table.remove("a_first");
+            let band = table.remove("a_band");
+            let (Some(toml::Value::Array(first)), Some(toml::Value::Array(band))) = (first, band)
+            else {
+                return Err(D::Error::custom(
+                    "hmm: expected `a`, or `a_first` and `a_band`",
+                ));
+            };
+            let n = band.len();
+            if first.len() != n {
+                return Err(D::Error::custom(format!(
+                    "hmm.a_first: expected {n} entries (one per row of a_band), found {}",
+                    first.len()
+                )));
+            }
+            let mut rows = Vec::with_capacity(n);
+            for (i, (f, b)) in first.iter().zip(band).enumerate() {
+                let start = f
+                    .as_integer()
+                    .and_then(|x| usize::try_from(x).ok())
+                    .ok_or_else(|| D::Error::custom(format!("hmm.a_first[{i}]: not a column")))?;
+                let toml::Value::Array(b) = b else {
+                    return Err(D::Error::custom(format!("hmm.a_band[{i}]: not an array")));
+                };
+                if start + b.len() > n {
+                    return Err(D::Error::custom(format!(
+                        "hmm.a_band[{i}]: {} entries from column {start} go past the {n} states",
+                        b.len()
+                    )));
+                }
+                let mut row = vec![toml::Value::Float(0.0); n];
+                for (k, v) in b.into_iter().enumerate() {
+                    row[start + k] = v;
+                }
+                rows.push(toml::Value::Array(row));
+            }
+            table.insert("a".into(), toml::Value::Array(rows));
+        }
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| D::Error::custom(e.message().to_string()))
     }
 }
