@@ -5,11 +5,13 @@
 use std::ops::Range;
 
 use super::codebook::{self, CodebookError, Samples};
-use super::config::{ConfigError, LearnConfig, StateValue};
+use super::config::{ConfigError, Generation, LearnConfig, StateValue};
 use super::demo::{Demo, Location, MIN_SAMPLES};
 use super::hmm::{self, FitOptions, Hmm};
 use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::limits::JointRange;
+use super::noise;
+use super::register;
 use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
@@ -17,6 +19,18 @@ use super::trim;
 /// information of their own, and a short segment between two noisy knots makes an acceleration
 /// spike.
 const MIN_KNOT_SAMPLES: f64 = 2.0;
+
+/// Per demonstration, (key-point time, its state's mean time) pairs: the registration landmarks.
+type Landmarks = Vec<Vec<[f64; 2]>>;
+
+/// Registration uses the landmarks of joints whose range is at least this fraction of the largest.
+const LANDMARK_RANGE_FRACTION: f64 = 0.2;
+
+/// Registered generation uses at least this many bins.
+const MIN_REGISTERED_BINS: usize = 8;
+
+/// A demonstration with fewer regions than this fraction of the median, on any joint, is refused.
+const MIN_REGION_RATIO: f64 = 1.0 / 3.0;
 
 /// What training reports as it goes.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,7 +65,7 @@ pub enum Progress {
         joint: String,
         /// Regions (key-points) per demonstration.
         per_demo: Vec<usize>,
-        /// Sensor noise estimated from the rests (rad; 0 when there were too few rest samples).
+        /// White sensor noise estimated from the samples (rad).
         noise: f64,
     },
     /// A joint's HMM is trained.
@@ -101,7 +115,8 @@ pub enum TrainError {
     },
     /// An angle outside the robot's limits.
     #[error(
-        "{file}: {location}joint `{joint}` = {value} rad is outside the robot's limits [{lower}, {upper}]"
+        "{file}: {location}joint `{joint}` = {value} rad is outside the robot's limits [{lower}, {upper}]{}",
+        if *.degrees { " (every angle of this joint would be within the limits in degrees: angles must be in radians)" } else { "" }
     )]
     OutsideLimits {
         /// The demonstration.
@@ -116,6 +131,16 @@ pub enum TrainError {
         lower: f64,
         /// Upper limit.
         upper: f64,
+        /// Every angle of this joint in this demonstration, read as degrees, is within the limits.
+        degrees: bool,
+    },
+    /// A demonstration in which no joint leaves its start posture.
+    #[error(
+        "{file}: no joint moves more than the trimming threshold (trim_fraction of the joint's range over all demonstrations, at least trim_noise times its noise) from the start posture: nothing to learn"
+    )]
+    NeverMoves {
+        /// The demonstration.
+        file: String,
     },
     /// Too few samples left after trimming the rests.
     #[error(
@@ -189,7 +214,7 @@ pub fn train(
         check_limits(demos, ranges)?;
     }
 
-    // Trimming, with thresholds from the pooled range of each joint.
+    // Trimming, with thresholds from the pooled range of each joint and its sensor noise.
     let n = joints.len();
     let pooled_range: Vec<f64> = (0..n)
         .map(|i| {
@@ -202,11 +227,30 @@ pub fn train(
             hi - lo
         })
         .collect();
-    let thresholds = trim::thresholds(&pooled_range, config.trim_fraction, config.static_range);
+    let noise: Vec<f64> = (0..n).map(|i| joint_noise(demos, i)).collect();
+    let is_static: Vec<bool> = (0..n)
+        .map(|i| {
+            smoothed_pooled_range(demos, i)
+                <= config.static_range.max(config.static_noise * noise[i])
+        })
+        .collect();
+    let thresholds = trim::thresholds(
+        &pooled_range,
+        &noise,
+        &is_static,
+        config.trim_fraction,
+        config.trim_noise,
+    );
     let mut kept = Vec::with_capacity(demos.len());
     let mut records = Vec::with_capacity(demos.len());
     for demo in demos {
-        let range = trim::trim_range(demo, &thresholds, config.trim_onset);
+        // (When every joint is static there is no threshold to leave: a constant skill.)
+        if thresholds.iter().any(|t| t.is_finite()) && !trim::moves(demo, &thresholds) {
+            return Err(TrainError::NeverMoves {
+                file: demo.source().to_string(),
+            });
+        }
+        let range = trim::trim_range(demo, &thresholds, config.trim_onset, &noise);
         if range.len() < MIN_SAMPLES {
             return Err(TrainError::TooShortAfterTrim {
                 file: demo.source().to_string(),
@@ -233,18 +277,59 @@ pub fn train(
     let duration = records.iter().map(|r| r.duration).sum::<f64>() / records.len() as f64;
 
     let mut models = Vec::with_capacity(n);
+    let mut landmarks: Vec<Vec<[f64; 2]>> = vec![Vec::new(); demos.len()];
+    let max_range = pooled_range.iter().copied().fold(0.0, f64::max);
     for (i, name) in joints.iter().enumerate() {
         let range = ranges.as_ref().map(|r| &r[i]);
-        models.push(train_joint(
+        let (model, joint_landmarks) = train_joint(
             demos,
             &kept,
             i,
             name,
-            pooled_range[i] <= config.static_range,
+            is_static[i],
+            noise[i],
             config,
             range,
             progress,
-        )?);
+        )?;
+        // Landmarks only from joints that move a good part of the most moving joint's range: the
+        // key-points of a joint that barely moves are placed by its noise, not by the motion.
+        if pooled_range[i] >= LANDMARK_RANGE_FRACTION * max_range {
+            for (all, mine) in landmarks.iter_mut().zip(joint_landmarks) {
+                all.extend(mine);
+            }
+        }
+        models.push(model);
+    }
+    if config.generation == Generation::Registered {
+        let warps: Vec<Vec<[f64; 2]>> = landmarks.iter().map(|l| register::warp(l)).collect();
+        // As many bins as the most detailed joint has knots.
+        let bins = models
+            .iter()
+            .map(|m| m.knots.len())
+            .max()
+            .unwrap_or(2)
+            .max(MIN_REGISTERED_BINS);
+        let samples = kept.iter().map(|r| r.len() as f64).sum::<f64>() / kept.len() as f64;
+        for (i, model) in models.iter_mut().enumerate() {
+            if is_static[i] {
+                continue;
+            }
+            let ends = (model.knots[0][1], model.knots[model.knots.len() - 1][1]);
+            let range = ranges.as_ref().map(|r| &r[i]);
+            model.knots = register::knots(
+                demos,
+                &kept,
+                &warps,
+                i,
+                bins,
+                ends,
+                MIN_KNOT_SAMPLES / samples,
+            )
+            .into_iter()
+            .map(|[u, q]| [u, range.map_or(q, |r| r.clamp(q))])
+            .collect();
+        }
     }
     Ok(Skill {
         format_version: FORMAT_VERSION,
@@ -290,6 +375,7 @@ fn check_limits(demos: &[Demo], ranges: &[JointRange]) -> Result<(), TrainError>
                     value: demo.q(i)[l],
                     lower: range.lower,
                     upper: range.upper,
+                    degrees: demo.q(i).iter().all(|&x| range.contains(x.to_radians())),
                 });
             }
         }
@@ -314,10 +400,11 @@ fn train_joint(
     i: usize,
     name: &str,
     is_static: bool,
+    noise: f64,
     config: &LearnConfig,
     range: Option<&JointRange>,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<JointModel, TrainError> {
+) -> Result<(JointModel, Landmarks), TrainError> {
     let codebook_error = |error| TrainError::Codebook {
         joint: name.to_string(),
         error,
@@ -355,7 +442,6 @@ fn train_joint(
         is_static,
     });
 
-    let noise = rest_noise(demos, kept, i);
     let hysteresis = Hysteresis {
         fraction: config.hysteresis,
         margin: config.hysteresis_noise * noise,
@@ -385,18 +471,43 @@ fn train_joint(
         .map(|p| p.iter().map(|k| k.symbol).collect())
         .collect();
 
-    let n_states = median(&regions);
-    // A left-right model with band b needs at least 1 + ceil((N - 1) / b) observations.
-    let shortest = 1 + (n_states - 1).div_ceil(config.band);
+    // N_s = median regions (METHOD.md). A left-right model with band b needs 1 + ceil((N - 1) / b)
+    // observations. Real demonstrations of a joint that moves little disagree widely in their
+    // region counts (55 against a median of 121 on a 10-demonstration exo4 set): then N_s is
+    // capped at what the demonstration with the fewest regions can traverse. A demonstration with
+    // fewer than [`MIN_REGION_RATIO`] of the median over the same span is refused.
+    let median_regions = median(&regions);
+    let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
+    let n_states = median_regions.min(1 + config.band * (fewest - 1));
+    // The span of a demonstration's key-point angles: covering the same span as the others with
+    // far fewer regions is a different motion (fewer swings); a demonstration in which this joint
+    // barely moves has few regions and a small span, and is fine.
+    let spans: Vec<f64> = points
+        .iter()
+        .map(|p| {
+            let (lo, hi) = p
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), k| {
+                    (lo.min(k.angle), hi.max(k.angle))
+                });
+            (hi - lo).max(0.0)
+        })
+        .collect();
+    let median_span = {
+        let mut v = spans.clone();
+        v.sort_unstable_by(f64::total_cmp);
+        0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2])
+    };
     for (r, seq) in sequences.iter().enumerate() {
-        if seq.len() < shortest {
+        if (seq.len() as f64) < MIN_REGION_RATIO * median_regions as f64
+            && spans[r] >= 0.5 * median_span
+        {
             return Err(TrainError::ZeroProbability {
                 file: demos[r].source().to_string(),
                 joint: name.to_string(),
                 regions: seq.len(),
                 reason: format!(
-                    "{n_states} states with band {} need at least {shortest} regions",
-                    config.band
+                    "fewer than {MIN_REGION_RATIO:.2} of the median {median_regions} regions over the same range of angles: a different motion"
                 ),
             });
         }
@@ -435,6 +546,8 @@ fn train_joint(
     });
 
     let mut acc = vec![Accumulator::default(); n_states];
+    // Per demonstration: (key-point time, most likely state) for registration.
+    let mut decoded: Vec<Vec<(f64, usize)>> = Vec::with_capacity(demos.len());
     for (r, (seq, pts)) in sequences.iter().zip(&points).enumerate() {
         let post = hmm::posteriors(&model, seq).map_err(|e| TrainError::ZeroProbability {
             file: demos[r].source().to_string(),
@@ -442,6 +555,17 @@ fn train_joint(
             regions: seq.len(),
             reason: e.to_string(),
         })?;
+        decoded.push(
+            pts.iter()
+                .enumerate()
+                .map(|(k, point)| {
+                    let best = (0..n_states)
+                        .max_by(|&u, &v| post.gamma[k][u].total_cmp(&post.gamma[k][v]))
+                        .unwrap_or(0);
+                    (point.time, best)
+                })
+                .collect(),
+        );
         for (k, point) in pts.iter().enumerate() {
             for (j, a) in acc.iter_mut().enumerate() {
                 let g = post.gamma[k][j];
@@ -491,7 +615,20 @@ fn train_joint(
             range,
         )
     };
-    Ok(JointModel {
+    let landmarks = if is_static {
+        vec![Vec::new(); demos.len()]
+    } else {
+        decoded
+            .iter()
+            .map(|d| {
+                d.iter()
+                    .filter(|&&(_, j)| states[j].occupancy >= config.min_occupancy)
+                    .map(|&(x, j)| [x, states[j].tau])
+                    .collect()
+            })
+            .collect()
+    };
+    let model = JointModel {
         name: name.to_string(),
         lower: range.map(|r| r.lower),
         upper: range.map(|r| r.upper),
@@ -502,7 +639,8 @@ fn train_joint(
         hmm: model,
         states,
         knots,
-    })
+    };
+    Ok((model, landmarks))
 }
 
 /// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
@@ -571,28 +709,33 @@ pub fn rest_postures(demo: &Demo, kept: &Range<usize>, i: usize) -> (f64, f64) {
     )
 }
 
-/// The fewest rest sample differences for a noise estimate.
-const MIN_REST_DIFFERENCES: usize = 10;
+/// The sensor's white noise on joint `i` (rad): the median over the demonstrations of
+/// [`noise::white_noise`] (robust to one demonstration recorded differently).
+fn joint_noise(demos: &[Demo], i: usize) -> f64 {
+    let mut v: Vec<f64> = demos.iter().map(|d| noise::white_noise(d.q(i))).collect();
+    v.sort_unstable_by(f64::total_cmp);
+    let m = v.len();
+    0.5 * (v[(m - 1) / 2] + v[m / 2])
+}
 
-/// Sensor noise of joint `i` (rad), from the resting head and tail that trimming removed:
-/// sqrt(mean(diff^2) / 2) over consecutive rest samples (differences cancel the posture; a slow
-/// drift barely counts). 0 with fewer than [`MIN_REST_DIFFERENCES`] differences.
-fn rest_noise(demos: &[Demo], kept: &[Range<usize>], i: usize) -> f64 {
-    let (mut sum, mut count) = (0.0, 0usize);
-    for (d, r) in demos.iter().zip(kept) {
-        let q = d.q(i);
-        for block in [&q[..r.start], &q[r.end..]] {
-            for w in block.windows(2) {
-                sum += (w[1] - w[0]).powi(2);
-                count += 1;
-            }
-        }
-    }
-    if count < MIN_REST_DIFFERENCES {
-        0.0
-    } else {
-        (sum / count as f64 / 2.0).sqrt()
-    }
+/// The moving mean's window: this many seconds of samples (at least 1, odd).
+const SMOOTHING_SECONDS: f64 = 0.05;
+
+/// The range of joint `i` over all demonstrations after a moving mean of [`SMOOTHING_SECONDS`]:
+/// what the joint moves, not what its noise spreads.
+fn smoothed_pooled_range(demos: &[Demo], i: usize) -> f64 {
+    let (lo, hi) = demos
+        .iter()
+        .map(|d| {
+            let t = d.t();
+            let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+            let window = ((SMOOTHING_SECONDS / dt).round() as usize).max(1) | 1;
+            noise::smoothed_range(d.q(i), window)
+        })
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
+            (lo.min(a), hi.max(b))
+        });
+    hi - lo
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
@@ -645,7 +788,7 @@ impl std::fmt::Display for Progress {
                 noise,
             } => write!(
                 f,
-                "joint {joint}: regions per demonstration {per_demo:?} (rest noise {noise:.1e} rad)"
+                "joint {joint}: regions per demonstration {per_demo:?} (noise {noise:.1e} rad)"
             ),
             Progress::Hmm {
                 joint,
