@@ -15,22 +15,30 @@
 //!   wrote, because every message is made of integers, floats and byte arrays only.
 //! - Ports of `ipc::Service` are not `Send`: create them on the thread that uses them (a
 //!   `Node` is `Send`; one node per thread is simplest).
+//!   `open_or_create_*` (the daemon at start-up: a plant that outlived a crashed daemon still holds
+//!   its services, which the new daemon opens with the same QoS).
+//! - [`Ipc::live_nodes_named`] finds a live process of a role (a second daemon);
+//!   [`Ipc::close`] removes iceoryx2's per-instance global segment when the last node goes.
 //! - [`remove_instance_files`] deletes every file of an instance (for tests and `exoteach sim`).
 
 use std::path::{Path, PathBuf};
 
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::config::Config;
-use iceoryx2::node::{Node, NodeBuilder};
+use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::prelude::{
-    FileName, NodeName, PortFactory, SemanticString, ServiceName, SignalHandlingMode,
+    CallbackProgression, FileName, NodeName, PortFactory, SemanticString, ServiceName,
+    SignalHandlingMode,
 };
+use iceoryx2::service::builder::publish_subscribe::Builder as PubSubBuilder;
+use iceoryx2::service::builder::request_response::Builder as ReqRespBuilder;
 use iceoryx2::service::port_factory::{publish_subscribe, request_response};
 
 use crate::services::{self, InstanceError, PubSubQos, ReqRespQos, ServiceNames};
@@ -234,15 +242,88 @@ impl Ipc {
         }
     }
 
+    /// The process ids of the OTHER live nodes of the instance named `node_name` (for example a
+    /// running "exoteachd"); dead nodes are not counted (clean them first, see
+    /// [`Ipc::cleanup_dead_nodes`]). A node whose state cannot be read counts as live, with pid 0.
+    pub fn live_nodes_named(&self, node_name: &str) -> Result<Vec<u32>, IpcError> {
+        let own = self.node.id().value();
+        let mut pids = Vec::new();
+        Node::<Service>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = &state {
+                let named = view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == node_name);
+                if named && view.id().value() != own {
+                    pids.push(view.id().pid::<Service>().map_or(0, |p| p.value() as u32));
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| failed("list nodes", node_name, e))?;
+        Ok(pids)
+    }
+
+    /// Drops the node and, if no other node of the instance exists any more (live or dead),
+    /// removes the instance's global management segment, the one file iceoryx2 keeps after the
+    /// last node of an instance is gone (`<instance>.…global_mgmt` in /dev/shm). For short-lived
+    /// clients; returns whether it was removed.
+    pub fn close(self) -> bool {
+        let config = self.node.config().clone();
+        drop(self.node);
+        let mut others = false;
+        let listed = Node::<Service>::list(&config, |_| {
+            others = true;
+            CallbackProgression::Stop
+        });
+        if listed.is_err() || others {
+            return false;
+        }
+        // SAFETY: iceoryx2 requires that no process uses the instance while its segment is
+        // removed. No node of the instance exists (just listed). A process creating a node at
+        // this very moment keeps its mapping of the old segment and a later one creates a new
+        // segment whose counter starts again at 0; node ids stay unique because they also hold
+        // the process id and creation time, so the race costs nothing.
+        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Service>(&config) }
+            .unwrap_or(false)
+    }
+
     fn service_name(name: &str) -> Result<ServiceName, IpcError> {
         ServiceName::new(name).map_err(|e| failed("name service", name, e))
     }
 }
 
+/// `builder` with the daemon's pub-sub QoS: exact when creating, minimum when opening.
+fn with_pub_sub_qos<T: core::fmt::Debug + ZeroCopySend>(
+    builder: PubSubBuilder<T, (), Service>,
+    qos: PubSubQos,
+) -> PubSubBuilder<T, (), Service> {
+    builder
+        .history_size(qos.history)
+        .subscriber_max_buffer_size(qos.subscriber_buffer)
+        .max_publishers(qos.max_publishers)
+        .max_subscribers(qos.max_subscribers)
+        .max_nodes(qos.max_nodes)
+        .enable_safe_overflow(qos.safe_overflow)
+}
+
+/// `builder` with the daemon's request-response QoS: exact when creating, minimum when opening.
+fn with_req_resp_qos<Q: core::fmt::Debug + ZeroCopySend, R: core::fmt::Debug + ZeroCopySend>(
+    builder: ReqRespBuilder<Q, (), R, (), Service>,
+    qos: ReqRespQos,
+) -> ReqRespBuilder<Q, (), R, (), Service> {
+    builder
+        .max_clients(qos.max_clients)
+        .max_servers(qos.max_servers)
+        .max_active_requests_per_client(qos.max_active_requests_per_client)
+        .max_response_buffer_size(qos.max_response_buffer)
+        .max_nodes(qos.max_nodes)
+}
+
 /// Declares the concrete service, publisher and subscriber types of a pub-sub service, and the
 /// `create_*`/`open_*` methods of [`Ipc`].
 macro_rules! pub_sub {
-    ($msg:ty, $qos:path, $names_fn:ident, $create:ident, $open:ident,
+    ($msg:ty, $qos:path, $names_fn:ident, $create:ident, $ensure:ident, $open:ident,
      $service:ident, $publisher:ident, $subscriber:ident) => {
         #[doc = concat!("The `", stringify!($names_fn), "` service (`", stringify!($msg), "`).")]
         #[derive(Debug)]
@@ -271,23 +352,34 @@ macro_rules! pub_sub {
             pub fn $create(&self) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
                 let qos = $qos;
-                let factory = self
-                    .node
-                    .service_builder(&Self::service_name(&name)?)
-                    .publish_subscribe::<$msg>()
-                    .history_size(qos.history)
-                    .subscriber_max_buffer_size(qos.subscriber_buffer)
-                    .max_publishers(qos.max_publishers)
-                    .max_subscribers(qos.max_subscribers)
-                    .max_nodes(qos.max_nodes)
-                    .enable_safe_overflow(qos.safe_overflow)
-                    .create()
-                    .map_err(|e| match e {
-                        iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError::AlreadyExists => {
-                            IpcError::AlreadyExists { service: name.clone() }
-                        }
-                        other => failed("create service", &name, other),
-                    })?;
+                let factory = with_pub_sub_qos(
+                    self.node
+                        .service_builder(&Self::service_name(&name)?)
+                        .publish_subscribe::<$msg>(),
+                    qos,
+                )
+                .create()
+                .map_err(|e| match e {
+                    iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError::AlreadyExists => {
+                        IpcError::AlreadyExists { service: name.clone() }
+                    }
+                    other => failed("create service", &name, other),
+                })?;
+                Ok($service { factory, name, qos })
+            }
+
+            #[doc = concat!("Opens the `", stringify!($names_fn), "` service if it exists (a live plant or client keeps it after a daemon crash), else creates it; either way with the daemon's QoS (the daemon).")]
+            pub fn $ensure(&self) -> Result<$service, IpcError> {
+                let name = self.settings.names.$names_fn();
+                let qos = $qos;
+                let factory = with_pub_sub_qos(
+                    self.node
+                        .service_builder(&Self::service_name(&name)?)
+                        .publish_subscribe::<$msg>(),
+                    qos,
+                )
+                .open_or_create()
+                .map_err(|e| failed("open or create service (with the QoS of this version)", &name, e))?;
                 Ok($service { factory, name, qos })
             }
 
@@ -402,6 +494,7 @@ pub_sub!(
     services::PLANT_STATE_QOS,
     plant_state,
     create_plant_state,
+    open_or_create_plant_state,
     open_plant_state,
     PlantStateService,
     StatePublisher,
@@ -412,6 +505,7 @@ pub_sub!(
     services::PLANT_COMMAND_QOS,
     plant_command,
     create_plant_command,
+    open_or_create_plant_command,
     open_plant_command,
     PlantCommandService,
     CommandPublisher,
@@ -422,6 +516,7 @@ pub_sub!(
     services::PLANT_INTERACTION_QOS,
     plant_interaction,
     create_plant_interaction,
+    open_or_create_plant_interaction,
     open_plant_interaction,
     PlantInteractionService,
     InteractionPublisher,
@@ -432,6 +527,7 @@ pub_sub!(
     services::STATUS_QOS,
     status,
     create_status,
+    open_or_create_status,
     open_status,
     StatusService,
     StatusPublisher,
@@ -442,6 +538,7 @@ pub_sub!(
     services::TRACKING_QOS,
     tracking,
     create_tracking,
+    open_or_create_tracking,
     open_tracking,
     TrackingService,
     TrackingPublisher,
@@ -451,7 +548,7 @@ pub_sub!(
 /// Declares the concrete service, client, pending-response, server and active-request types of a
 /// request-response service, and the `create_*`/`open_*` methods of [`Ipc`].
 macro_rules! req_resp {
-    ($req:ty, $resp:ty, $qos:path, $names_fn:ident, $create:ident, $open:ident,
+    ($req:ty, $resp:ty, $qos:path, $names_fn:ident, $create:ident, $ensure:ident, $open:ident,
      $service:ident, $client:ident, $pending:ident, $server:ident, $active:ident) => {
         #[doc = concat!("The `", stringify!($names_fn), "` service (`", stringify!($req), "` -> `", stringify!($resp), "`).")]
         #[derive(Debug)]
@@ -492,23 +589,33 @@ macro_rules! req_resp {
             #[doc = concat!("Creates the `", stringify!($names_fn), "` service with its QoS (the daemon).")]
             pub fn $create(&self) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
-                let qos: ReqRespQos = $qos;
-                let factory = self
-                    .node
-                    .service_builder(&Self::service_name(&name)?)
-                    .request_response::<$req, $resp>()
-                    .max_clients(qos.max_clients)
-                    .max_servers(qos.max_servers)
-                    .max_active_requests_per_client(qos.max_active_requests_per_client)
-                    .max_response_buffer_size(qos.max_response_buffer)
-                    .max_nodes(qos.max_nodes)
-                    .create()
-                    .map_err(|e| match e {
-                        iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
-                            IpcError::AlreadyExists { service: name.clone() }
-                        }
-                        other => failed("create service", &name, other),
-                    })?;
+                let factory = with_req_resp_qos(
+                    self.node
+                        .service_builder(&Self::service_name(&name)?)
+                        .request_response::<$req, $resp>(),
+                    $qos,
+                )
+                .create()
+                .map_err(|e| match e {
+                    iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
+                        IpcError::AlreadyExists { service: name.clone() }
+                    }
+                    other => failed("create service", &name, other),
+                })?;
+                Ok($service { factory, name })
+            }
+
+            #[doc = concat!("Opens the `", stringify!($names_fn), "` service if it exists, else creates it; either way with the daemon's QoS (the daemon).")]
+            pub fn $ensure(&self) -> Result<$service, IpcError> {
+                let name = self.settings.names.$names_fn();
+                let factory = with_req_resp_qos(
+                    self.node
+                        .service_builder(&Self::service_name(&name)?)
+                        .request_response::<$req, $resp>(),
+                    $qos,
+                )
+                .open_or_create()
+                .map_err(|e| failed("open or create service (with the QoS of this version)", &name, e))?;
                 Ok($service { factory, name })
             }
 
@@ -631,6 +738,7 @@ req_resp!(
     services::CONTROL_QOS,
     control,
     create_control,
+    open_or_create_control,
     open_control,
     ControlService,
     ControlClient,
@@ -644,6 +752,7 @@ req_resp!(
     services::DEMOS_QOS,
     demos,
     create_demos,
+    open_or_create_demos,
     open_demos,
     DemosService,
     DemosClient,
