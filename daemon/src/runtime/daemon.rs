@@ -6,6 +6,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use shared_types::ipc::{Ipc, IpcError, IpcSettings};
+
+/// The name of the daemon's main node: one live node of this name per instance.
+const DAEMON_NODE: &str = "exoteachd";
 use sim_plant::model::Model;
 
 use super::config::{ClockKind, DaemonConfig, Overrides};
@@ -143,7 +146,7 @@ pub fn run(args: Args) -> Result<(), String> {
     install_signal_handlers()?;
     let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())
         .map_err(|e| format!("{source}: {e}"))?;
-    let ipc = Ipc::new(&settings, "exoteachd").map_err(|e| e.to_string())?;
+    let ipc = Ipc::new(&settings, DAEMON_NODE).map_err(|e| e.to_string())?;
     let cleanup = ipc.cleanup_dead_nodes();
     if cleanup.cleaned > 0 || cleanup.failed > 0 {
         eprintln!(
@@ -152,22 +155,33 @@ pub fn run(args: Args) -> Result<(), String> {
             cleanup.cleaned, config.instance, cleanup.failed
         );
     }
-    let already = |e: IpcError| match e {
-        IpcError::AlreadyExists { service } => format!(
-            "service {service:?} exists: another exoteachd runs instance {:?}",
-            config.instance
-        ),
-        other => other.to_string(),
-    };
-    // The daemon creates every service; the plant and clients open them.
+    // A live daemon keeps its node; a crashed one's was cleaned just now. Checking after creating
+    // our own node means two daemons starting together see each other (both refuse rather than
+    // both run).
+    let live = ipc
+        .live_nodes_named(DAEMON_NODE)
+        .map_err(|e| e.to_string())?;
+    if !live.is_empty() {
+        return Err(format!(
+            "another exoteachd runs instance {:?} (pid {}); stop it first or choose another instance",
+            config.instance,
+            live.iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    // The daemon creates every service, or opens it with the same QoS when a plant or client
+    // that outlived a crashed daemon still holds it; the plant and clients only open them.
+    let text = |e: IpcError| e.to_string();
     let services = (
-        ipc.create_plant_state().map_err(already)?,
-        ipc.create_plant_command().map_err(already)?,
-        ipc.create_plant_interaction().map_err(already)?,
-        ipc.create_control().map_err(already)?,
-        ipc.create_demos().map_err(already)?,
-        ipc.create_status().map_err(already)?,
-        ipc.create_tracking().map_err(already)?,
+        ipc.open_or_create_plant_state().map_err(text)?,
+        ipc.open_or_create_plant_command().map_err(text)?,
+        ipc.open_or_create_plant_interaction().map_err(text)?,
+        ipc.open_or_create_control().map_err(text)?,
+        ipc.open_or_create_demos().map_err(text)?,
+        ipc.open_or_create_status().map_err(text)?,
+        ipc.open_or_create_tracking().map_err(text)?,
     );
 
     // Only the daemon that owns the instance's services touches its data folder.
@@ -250,7 +264,8 @@ pub fn run(args: Args) -> Result<(), String> {
         .map_err(|_| "the control thread panicked".to_string())?;
     drop(requests);
     drop(services);
-    drop(ipc);
+    // The last process of the instance also removes iceoryx2's global segment.
+    ipc.close();
     eprintln!("exoteachd: stopped");
     served.and(looped)
 }
