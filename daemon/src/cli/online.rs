@@ -103,10 +103,33 @@ pub struct PlainArgs {
 
 /// A connection to a daemon.
 struct Client {
-    ipc: Ipc,
     control: Option<ControlClient>,
     timeout: Duration,
     seq: u64,
+    // Last: fields drop in order, so the ports above are gone before the node closes.
+    ipc: ClientNode,
+}
+
+/// The client's node. Dropping it closes the node and, when no other process of the instance is
+/// left (a client run with no daemon), removes the file iceoryx2 would leave behind
+/// ([`Ipc::close`]).
+struct ClientNode(Option<Ipc>);
+
+impl std::ops::Deref for ClientNode {
+    type Target = Ipc;
+
+    fn deref(&self) -> &Ipc {
+        // Only `drop` takes the node out.
+        self.0.as_ref().expect("the client's node lives until drop")
+    }
+}
+
+impl Drop for ClientNode {
+    fn drop(&mut self) {
+        if let Some(ipc) = self.0.take() {
+            ipc.close();
+        }
+    }
 }
 
 fn no_daemon(settings: &IpcSettings, why: &str) -> CliError {
@@ -124,10 +147,10 @@ impl Client {
         let settings = settings(connection)?;
         let ipc = Ipc::new(&settings, &format!("exoteach-{}", std::process::id()))?;
         Ok(Client {
-            ipc,
             control: None,
             timeout: Duration::from_millis(connection.timeout_ms.max(1)),
             seq: 0,
+            ipc: ClientNode(Some(ipc)),
         })
     }
 
