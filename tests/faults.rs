@@ -13,12 +13,7 @@ use shared_types::{
 fn trained(name: &str) -> System {
     let mut system = System::new(name);
     system.start_daemon();
-    let demos = system.write_demos();
-    let paths: Vec<String> = demos.iter().map(|p| p.display().to_string()).collect();
-    let mut args = vec!["upload", "reach"];
-    args.extend(paths.iter().map(String::as_str));
-    system.cli_ok(&args);
-    system.cli_ok(&["train-skill", "reach"]);
+    system.train_reach();
     system
 }
 

@@ -10,8 +10,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use shared_types::TrackingSample;
-use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber, remove_instance_files};
+use shared_types::ipc::{
+    CommandSubscriber, Ipc, IpcSettings, StateSubscriber, TrackingSubscriber, remove_instance_files,
+};
+use shared_types::{JointCommand, JointState, TrackingSample, ValidationError};
 
 /// The exo4 joint names, in URDF order.
 pub const EXO4_JOINTS: [&str; 4] = [
@@ -84,8 +86,14 @@ fn read_table(path: &Path) -> toml::Table {
 }
 
 impl System {
-    /// A fresh installation for the test `name` (nothing runs yet).
+    /// A fresh installation for the test `name`, lockstep clock (nothing runs yet).
     pub fn new(name: &str) -> System {
+        System::with_clock(name, "lockstep")
+    }
+
+    /// A fresh installation for the test `name` with the daemon's and the plant's `clock`
+    /// ("lockstep" or "realtime").
+    pub fn with_clock(name: &str, clock: &str) -> System {
         let mut short: String = name.chars().filter(|c| c.is_ascii_alphanumeric()).collect();
         short.truncate(24);
         let instance = format!("t{short}-{}", std::process::id());
@@ -104,7 +112,7 @@ impl System {
             &["data"],
             s(&dir.join("data").display().to_string()),
         );
-        set(&mut daemon, &["clock"], s("lockstep"));
+        set(&mut daemon, &["clock"], s(clock));
         set(&mut daemon, &["robot"], s(&robot.display().to_string()));
         set(&mut daemon, &["ipc", "root_path"], s(&root_text));
         set(
@@ -124,13 +132,22 @@ impl System {
             &["lockstep_timeout_ms"],
             toml::Value::Float(1500.0),
         );
+        if clock == "realtime" {
+            // The same for the realtime watchdog: a shared, loaded CI machine stalls processes
+            // for tens of milliseconds.
+            set(
+                &mut daemon,
+                &["safety", "watchdog_ms"],
+                toml::Value::Float(1500.0),
+            );
+        }
         let config = dir.join("exoteach.toml");
         std::fs::write(&config, toml::to_string(&daemon).expect("toml")).expect("write config");
 
         let mut plant = read_table(&workspace().join("config/plant.toml"));
         set(&mut plant, &["instance"], s(&instance));
         set(&mut plant, &["urdf"], s(&robot.display().to_string()));
-        set(&mut plant, &["clock"], s("lockstep"));
+        set(&mut plant, &["clock"], s(clock));
         set(&mut plant, &["ipc", "root_path"], s(&root_text));
         set(
             &mut plant,
@@ -254,6 +271,25 @@ impl System {
         }
     }
 
+    /// Whether the plant process is still running.
+    pub fn plant_alive(&mut self) -> bool {
+        match self.plant.as_mut() {
+            Some(plant) => plant.try_wait().map(|s| s.is_none()).unwrap_or(false),
+            None => false,
+        }
+    }
+
+    /// Uploads three demonstrations of a reach as the skill `reach` and trains it (the daemon
+    /// runs).
+    pub fn train_reach(&self) {
+        let demos = self.write_demos();
+        let paths: Vec<String> = demos.iter().map(|p| p.display().to_string()).collect();
+        let mut args = vec!["upload", "reach"];
+        args.extend(paths.iter().map(String::as_str));
+        self.cli_ok(&args);
+        self.cli_ok(&["train-skill", "reach"]);
+    }
+
     /// Whether the daemon process is still running.
     pub fn daemon_alive(&mut self) -> bool {
         match self.daemon.as_mut() {
@@ -335,6 +371,86 @@ impl System {
             subscriber,
             _ipc: ipc,
         }
+    }
+
+    /// Opens the command stream to the plant, as a monitor.
+    pub fn commands(&self) -> Commands {
+        let ipc = Ipc::new(
+            &self.settings,
+            &format!("test-commands-{}", std::process::id()),
+        )
+        .expect("test node");
+        let subscriber = ipc
+            .open_plant_command()
+            .and_then(|s| s.subscriber())
+            .expect("command subscriber");
+        Commands {
+            subscriber,
+            _ipc: ipc,
+        }
+    }
+
+    /// Opens the plant's state stream, as a monitor.
+    pub fn states(&self) -> States {
+        let ipc = Ipc::new(
+            &self.settings,
+            &format!("test-states-{}", std::process::id()),
+        )
+        .expect("test node");
+        let subscriber = ipc
+            .open_plant_state()
+            .and_then(|s| s.subscriber())
+            .expect("state subscriber");
+        States {
+            subscriber,
+            _ipc: ipc,
+        }
+    }
+}
+
+/// Receives every message waiting on `receive` (waiting up to `timeout` for at least one);
+/// panics on an invalid one.
+fn drain_all<T>(
+    timeout: Duration,
+    mut receive: impl FnMut() -> Option<Result<T, ValidationError>>,
+) -> Vec<T> {
+    let deadline = Instant::now() + timeout;
+    let mut out = Vec::new();
+    loop {
+        while let Some(msg) = receive() {
+            out.push(msg.expect("a valid message"));
+        }
+        if !out.is_empty() || Instant::now() > deadline {
+            return out;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+}
+
+/// The daemon's command stream to the plant, read by the test.
+pub struct Commands {
+    subscriber: CommandSubscriber,
+    _ipc: Ipc,
+}
+
+impl Commands {
+    /// Every command received since the last call (waiting up to `timeout` for at least one).
+    pub fn drain(&self, timeout: Duration) -> Vec<JointCommand> {
+        drain_all(timeout, || self.subscriber.receive().expect("receive"))
+    }
+}
+
+/// The plant's state stream, read by the test.
+pub struct States {
+    subscriber: StateSubscriber,
+    _ipc: Ipc,
+}
+
+impl States {
+    /// Every state received since the last call (waiting up to `timeout` for at least one);
+    /// panics on an invalid state.
+    pub fn drain(&self, timeout: Duration) -> Vec<JointState> {
+        drain_all(timeout, || self.subscriber.receive().expect("receive"))
     }
 }
 
