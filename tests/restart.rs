@@ -2,11 +2,12 @@
 //! keeps running, and a new daemon on the same instance takes over the live plant (as systemd
 //! restarting `exoteachd` on a robot would), in lockstep and in realtime. Nothing is left behind.
 
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use exoteach_system_tests::{System, rms_error_deg};
 use shared_types::ModeCode;
-use shared_types::ipc::instance_files;
+use shared_types::ipc::{Ipc, instance_files};
 
 /// Waits until the daemon's loop has run `more` cycles beyond the current count.
 fn wait_cycles(system: &System, more: u64) {
@@ -204,4 +205,28 @@ fn a_killed_daemon_leaves_the_realtime_plant_at_zero_torque_and_a_new_one_takes_
     );
     let left = instance_files(&system.settings);
     assert!(left.is_empty(), "left behind: {left:?}");
+}
+
+#[test]
+fn clients_and_nodes_leave_nothing_behind() {
+    let system = System::new("leave-nothing");
+    // iceoryx2 keeps one global segment per instance after its last node is dropped ...
+    let node = Ipc::new(&system.settings, "test-node").expect("node");
+    drop(node);
+    let left = instance_files(&system.settings);
+    assert!(
+        left.len() == 1 && left[0].to_string_lossy().ends_with("global_mgmt"),
+        "{left:?}"
+    );
+    // ... which closing the last node removes.
+    Ipc::new(&system.settings, "test-node")
+        .expect("node")
+        .close();
+    assert_eq!(instance_files(&system.settings), Vec::<PathBuf>::new());
+    // A client run with no daemon says so and leaves nothing either.
+    let output = system.cli(&["status", "--timeout-ms", "200"]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("no exoteachd"), "{stderr}");
+    assert_eq!(instance_files(&system.settings), Vec::<PathBuf>::new());
 }
