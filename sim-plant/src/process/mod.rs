@@ -60,17 +60,24 @@ pub fn run(args: Args) -> Result<(), String> {
     let settings =
         IpcSettings::new(&config.instance, &config.root_path).map_err(|e| e.to_string())?;
     let ipc = Ipc::new(&settings, "exoteach-plant").map_err(|e| e.to_string())?;
-    let Some(ports) = Ports::open(&ipc, config.connect_timeout)? else {
+    let result = serve(&ipc, &config);
+    // The last process of an instance removes iceoryx2's leftover global segment: the plant is
+    // usually the last to stop.
+    ipc.close();
+    result
+}
+
+/// Opens the ports and runs the clock's loop until asked to stop.
+fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), String> {
+    let Some(ports) = Ports::open(ipc, config.connect_timeout)? else {
         return Ok(()); // asked to stop while waiting for the daemon
     };
-    let mut plant = Plant::new(&config)?;
+    let mut plant = Plant::new(config)?;
     let result = match config.clock {
         ClockArg::Realtime => plant.run_realtime(&ports),
         ClockArg::Lockstep => plant.run_lockstep(&ports),
     };
     eprintln!("exoteach-plant: {}", plant.report());
-    drop(ports);
-    drop(ipc);
     result
 }
 
