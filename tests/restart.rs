@@ -189,6 +189,18 @@ fn a_killed_daemon_leaves_the_realtime_plant_at_zero_torque_and_a_new_one_takes_
         last.state_seq,
         newest.seq
     );
+    // The operator resets: the elbow is accepted where it is (it may not sink further), and
+    // hold pulls it back inside its soft limit (exo4's default margin: 0.02 rad).
+    system.cli_ok(&["reset"]);
+    system.cli_ok(&["hold"]);
+    wait_cycles(&system, 1500);
+    let status = system.status();
+    assert_eq!(status["mode"], "hold", "{status}");
+    let newest = *states.drain(Duration::from_secs(5)).last().expect("states");
+    assert!(
+        newest.q[3] > 0.015,
+        "hold brought the elbow back towards its soft limit: {newest:?}"
+    );
     drop(commands);
     drop(states);
     assert_eq!(

@@ -207,6 +207,34 @@ impl fmt::Display for Violation {
 
 impl std::error::Error for Violation {}
 
+/// The position bounds the position rule checks: the soft limits, or, after a reset that found a
+/// joint outside them, that joint's recovery bound.
+///
+/// Recovery: a joint outside its soft limits when the operator resets (the arm sank onto a stop
+/// while the daemon was down) is accepted where it is, but may not move more than
+/// [`RECOVERY_TOLERANCE_RAD`] further out; as it comes back the bound follows it inwards
+/// (a ratchet) until it is the soft limit again. Without this, a reset could never leave fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionBounds {
+    lower: JointVec,
+    upper: JointVec,
+}
+
+/// How far a joint in recovery may move further out than where it was before it faults again.
+pub const RECOVERY_TOLERANCE_RAD: f64 = 0.01;
+
+impl PositionBounds {
+    /// The lower bounds, rad.
+    pub fn lower(&self) -> &JointVec {
+        &self.lower
+    }
+
+    /// The upper bounds, rad.
+    pub fn upper(&self) -> &JointVec {
+        &self.upper
+    }
+}
+
 /// The validated, fixed-size limits the loop checks against.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyLimits {
@@ -332,8 +360,59 @@ impl SafetyLimits {
         self.watchdog_ns
     }
 
+    /// The soft limits as position bounds (no joint in recovery).
+    pub fn soft_bounds(&self) -> PositionBounds {
+        PositionBounds {
+            lower: self.lower,
+            upper: self.upper,
+        }
+    }
+
+    /// The bounds after a reset at posture `q`: each joint outside its soft limits is accepted
+    /// at most [`RECOVERY_TOLERANCE_RAD`] further out than `q`; a non-finite `q` gets the soft
+    /// limits. Allocation-free.
+    pub fn recovery_bounds(&self, q: &JointVec) -> PositionBounds {
+        let mut bounds = self.soft_bounds();
+        for i in 0..self.count {
+            if q[i].is_finite() {
+                bounds.lower[i] = bounds.lower[i].min(q[i] - RECOVERY_TOLERANCE_RAD);
+                bounds.upper[i] = bounds.upper[i].max(q[i] + RECOVERY_TOLERANCE_RAD);
+            }
+        }
+        bounds
+    }
+
+    /// Like [`SafetyLimits::check`], against `bounds`, which first follow a recovering joint
+    /// inwards (never outwards, never past the soft limits). Allocation-free.
+    pub fn check_within(
+        &self,
+        state: &Motion,
+        age_ns: u64,
+        bounds: &mut PositionBounds,
+    ) -> Result<(), Violation> {
+        for i in 0..self.count {
+            let q = state.q[i];
+            if q.is_finite() {
+                let lower = bounds.lower[i].max(q - RECOVERY_TOLERANCE_RAD);
+                bounds.lower[i] = lower.min(self.lower[i]);
+                let upper = bounds.upper[i].min(q + RECOVERY_TOLERANCE_RAD);
+                bounds.upper[i] = upper.max(self.upper[i]);
+            }
+        }
+        self.check_bounds(state, age_ns, bounds)
+    }
+
     /// Checks a measured state whose newest sample is `age_ns` old. Allocation-free.
     pub fn check(&self, state: &Motion, age_ns: u64) -> Result<(), Violation> {
+        self.check_bounds(state, age_ns, &self.soft_bounds())
+    }
+
+    fn check_bounds(
+        &self,
+        state: &Motion,
+        age_ns: u64,
+        bounds: &PositionBounds,
+    ) -> Result<(), Violation> {
         if age_ns > self.watchdog_ns {
             return Err(Violation {
                 joint: None,
@@ -360,21 +439,21 @@ impl SafetyLimits {
         }
         for i in 0..self.count {
             let (q, dq) = (state.q[i], state.dq[i]);
-            if q < self.lower[i] {
+            if q < bounds.lower[i] {
                 return fail(
                     i,
                     Rule::BelowLowerLimit {
                         q,
-                        limit: self.lower[i],
+                        limit: bounds.lower[i],
                     },
                 );
             }
-            if q > self.upper[i] {
+            if q > bounds.upper[i] {
                 return fail(
                     i,
                     Rule::AboveUpperLimit {
                         q,
-                        limit: self.upper[i],
+                        limit: bounds.upper[i],
                     },
                 );
             }

@@ -17,7 +17,7 @@ use super::modes::{Event, Mode, Refusal, transition};
 use super::recording::Recording;
 use crate::control::minjerk::{ApproachConfig, MinJerk};
 use crate::control::pid::{ModelTorque, Pid};
-use crate::control::safety::{Rule, SafetyLimits, Violation};
+use crate::control::safety::{PositionBounds, Rule, SafetyLimits, Violation};
 use crate::control::{JointVec, Motion};
 
 /// Something the loop can play: a joint trajectory with analytic derivatives, evaluated in O(log K)
@@ -136,6 +136,8 @@ pub struct ControlLoop {
     model: Model,
     data: Data,
     limits: SafetyLimits,
+    /// The position bounds checked: the soft limits, or a recovery bound after a reset.
+    bounds: PositionBounds,
     pid: Pid,
     model_torque: ModelTorque,
     approach_config: ApproachConfig,
@@ -180,6 +182,7 @@ impl ControlLoop {
             data,
             model: setup.model,
             limits: setup.limits,
+            bounds: setup.limits.soft_bounds(),
             pid: setup.pid,
             model_torque: setup.model_torque,
             approach_config: setup.approach,
@@ -333,7 +336,15 @@ impl ControlLoop {
                 self.entering = true;
             }
             Command::Stop => {}
-            Command::Reset => self.fault = None,
+            Command::Reset => {
+                self.fault = None;
+                // A joint that sank outside its soft limits (onto a stop, while the daemon was
+                // down or in fault) may come back from where it is; never go further out.
+                self.bounds = match &self.sensed {
+                    Some(sensed) => self.limits.recovery_bounds(&sensed.q),
+                    None => self.limits.soft_bounds(),
+                };
+            }
         }
         self.switch(next);
         Ok(next)
@@ -373,7 +384,9 @@ impl ControlLoop {
         let n = self.n;
         let measured = sensed.motion;
         if self.mode != Mode::Fault
-            && let Err(violation) = self.limits.check(&measured, sensed.age_ns)
+            && let Err(violation) =
+                self.limits
+                    .check_within(&measured, sensed.age_ns, &mut self.bounds)
         {
             self.enter_fault(Fault::Safety(violation));
         }
@@ -450,6 +463,11 @@ impl ControlLoop {
             q: measured.q,
             dq: [0.0; MAX_JOINTS],
         };
+        // Hold pulls a joint that is outside its soft limits (in recovery) back inside.
+        let (lower, upper) = (self.limits.lower(), self.limits.upper());
+        for i in 0..n {
+            self.hold.q[i] = self.hold.q[i].clamp(lower[i], upper[i]);
+        }
         if self.mode != Mode::Play {
             return;
         }
@@ -730,6 +748,33 @@ mod tests {
         );
         assert_eq!(core.apply(Command::Reset), Ok(Mode::Idle));
         assert!(core.fault().is_none());
+    }
+
+    #[test]
+    fn reset_outside_the_soft_limits_recovers_but_never_further_out() {
+        let mut core = exo4(ModelTorque::Gravity);
+        let mut sunk = Q0;
+        sunk[3] = -0.02; // on the elbow's stop, below its lower limit 0.0
+        core.update(0.0, DT, &at(sunk));
+        assert_eq!(core.mode(), Mode::Fault);
+        assert_eq!(core.apply(Command::Reset), Ok(Mode::Idle));
+        core.update(DT, DT, &at(sunk));
+        assert_eq!(core.mode(), Mode::Idle, "accepted where it is after reset");
+        assert_eq!(core.apply(Command::Hold), Ok(Mode::Hold));
+        let tau = *core.update(2.0 * DT, DT, &at(sunk));
+        assert!(
+            tau[3] - gravity(sunk)[3] > 0.05 * KP,
+            "hold pulls the elbow back inside its soft limits: {}",
+            tau[3]
+        );
+        let mut back = sunk;
+        back[3] = 0.0;
+        core.update(3.0 * DT, DT, &at(back));
+        assert_eq!(core.mode(), Mode::Hold);
+        let mut out_again = back;
+        out_again[3] = -0.011; // further out than the tolerance from where it came back to
+        core.update(4.0 * DT, DT, &at(out_again));
+        assert_eq!(core.mode(), Mode::Fault, "the bound followed it inwards");
     }
 
     #[test]
