@@ -31,10 +31,18 @@ fn killing_the_plant_during_playback_faults_within_cycles_and_reset_recovers() {
     let after = tracking.collect(Duration::from_secs(10), |s| {
         s.mode == ModeCode::Fault.as_u32()
     });
-    let last_play = before.last().expect("samples").seq;
+    // The last cycle played on a state from the plant (the kill lands a few cycles after
+    // `before` ends: lockstep keeps running meanwhile), then the fault.
+    let last_play = before
+        .iter()
+        .chain(&after)
+        .filter(|s| s.mode == ModeCode::Play.as_u32())
+        .last()
+        .expect("samples")
+        .seq;
     let fault = after.last().expect("fault sample");
-    // The cycles after the kill: at most the ones the plant had already answered, plus the one
-    // that timed out.
+    // The cycles after the plant's last state: at most the ones it had already answered, plus
+    // the one that timed out.
     assert!(
         fault.seq <= last_play + 3,
         "fault at cycle {} after the last play cycle {last_play}",

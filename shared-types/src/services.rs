@@ -175,11 +175,12 @@ pub const STATUS_QOS: PubSubQos = PubSubQos {
     safe_overflow: true,
 };
 
-/// `tracking`: every cycle; a recorder draining at 50 Hz needs at least 20 samples, 256 leaves
-/// room for stalls (the `seq` tells a recorder what it lost).
+/// `tracking`: every cycle; 4096 samples are 4 s at 1 kHz, room for a recorder's stalls, and
+/// for the lockstep clock, which runs many times faster than real time (about 1.5 MB a
+/// subscriber; the `seq` tells a recorder what it lost).
 pub const TRACKING_QOS: PubSubQos = PubSubQos {
     history: 0,
-    subscriber_buffer: 256,
+    subscriber_buffer: 4096,
     max_publishers: 1,
     max_subscribers: 8,
     max_nodes: 32,
