@@ -373,10 +373,11 @@ impl SafetyLimits {
     /// limits. Allocation-free.
     pub fn recovery_bounds(&self, q: &JointVec) -> PositionBounds {
         let mut bounds = self.soft_bounds();
-        for i in 0..self.count {
-            if q[i].is_finite() {
-                bounds.lower[i] = bounds.lower[i].min(q[i] - RECOVERY_TOLERANCE_RAD);
-                bounds.upper[i] = bounds.upper[i].max(q[i] + RECOVERY_TOLERANCE_RAD);
+        let joints = bounds.lower.iter_mut().zip(bounds.upper.iter_mut()).zip(q);
+        for ((lower, upper), &q) in joints.take(self.count) {
+            if q.is_finite() {
+                *lower = lower.min(q - RECOVERY_TOLERANCE_RAD);
+                *upper = upper.max(q + RECOVERY_TOLERANCE_RAD);
             }
         }
         bounds
