@@ -36,8 +36,7 @@ fn killing_the_plant_during_playback_faults_within_cycles_and_reset_recovers() {
     let last_play = before
         .iter()
         .chain(&after)
-        .filter(|s| s.mode == ModeCode::Play.as_u32())
-        .last()
+        .rfind(|s| s.mode == ModeCode::Play.as_u32())
         .expect("samples")
         .seq;
     let fault = after.last().expect("fault sample");
