@@ -1,10 +1,10 @@
 //! `exoteach record [--out FILE]`: the daemon's tracking stream (one sample per control cycle) to
 //! CSV until SIGINT or SIGTERM (or `--seconds`), then a report of what was lost on stderr.
 //!
-//! The tracking service keeps 256 samples per subscriber and drops the oldest when a subscriber
-//! falls behind; the recorder drains it every millisecond, so at 1 kHz it loses nothing unless it
-//! is stalled for a quarter of a second. Every sample's `seq` is the control cycle, so what was
-//! lost shows as gaps in `seq`, which the report lists. On a stop request the recorder drains
+//! The tracking service keeps `TRACKING_QOS.subscriber_buffer` samples per subscriber (4096, 4 s
+//! at 1 kHz) and drops the oldest when a subscriber falls behind; the recorder drains it every
+//! millisecond, so at 1 kHz it loses nothing unless it is stalled for seconds. Every sample's
+//! `seq` is the control cycle, so what was lost shows as gaps in `seq`, which the report lists. On a stop request the recorder drains
 //! what the buffer still holds before it closes the file.
 //!
 //! # The tracking CSV
