@@ -190,10 +190,17 @@ impl System {
 
     /// Starts the daemon and waits until it answers.
     pub fn start_daemon(&mut self) {
+        self.start_daemon_with_env(&[]);
+    }
+
+    /// Starts `exoteachd` with extra environment variables (e.g. systemd's `NOTIFY_SOCKET`) and
+    /// waits until it answers.
+    pub fn start_daemon_with_env(&mut self, env: &[(&str, &std::ffi::OsStr)]) {
         assert!(self.daemon.is_none(), "the daemon runs already");
         let child = Command::new(binary("exoteachd"))
             .arg("--config")
             .arg(&self.config)
+            .envs(env.iter().copied())
             .stdout(self.log("daemon.log"))
             .stderr(self.log("daemon.log"))
             .spawn()

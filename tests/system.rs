@@ -182,3 +182,24 @@ fn teach_records_what_the_teacher_does_under_gravity_compensation() {
     assert!(lift > 0.04, "the recording shows the lift ({lift} rad)");
     assert_eq!(system.status()["mode"], "hold");
 }
+
+#[test]
+fn exoteachd_tells_systemd_when_it_is_ready_and_when_it_stops() {
+    use std::os::unix::net::UnixDatagram;
+    let mut system = System::new("notify");
+    let socket_path = system.dir.join("notify.sock");
+    let socket = UnixDatagram::bind(&socket_path).expect("bind the notify socket");
+    socket
+        .set_read_timeout(Some(Duration::from_secs(20)))
+        .expect("timeout");
+    system.start_daemon_with_env(&[("NOTIFY_SOCKET", socket_path.as_os_str())]);
+    let mut buf = [0u8; 256];
+    let n = socket.recv(&mut buf).expect("READY=1 within 20 s");
+    let ready = String::from_utf8_lossy(&buf[..n]).to_string();
+    assert!(ready.lines().any(|l| l == "READY=1"), "{ready}");
+    // It answers requests by then.
+    assert_eq!(system.status()["mode"], "idle");
+    assert_eq!(system.signal_daemon(libc::SIGTERM), Some(0));
+    let n = socket.recv(&mut buf).expect("STOPPING=1 on SIGTERM");
+    assert_eq!(String::from_utf8_lossy(&buf[..n]), "STOPPING=1");
+}

@@ -256,8 +256,15 @@ pub fn run(args: Args) -> Result<(), String> {
         Arc::clone(&shared),
         book,
     )?;
+    // Every service exists and the loop runs: tell systemd (Type=notify), where it asks.
+    if let Err(e) = super::notify::ready() {
+        eprintln!("exoteachd: warning: {e}");
+    }
     // The request thread is this one: it runs until a signal or the loop's end.
     let served = requests.run(&STOP, &control);
+    if let Err(e) = super::notify::stopping() {
+        eprintln!("exoteachd: warning: {e}");
+    }
     shared.stop.store(true, Ordering::SeqCst);
     let looped = control
         .join()
