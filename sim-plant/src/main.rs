@@ -7,7 +7,7 @@ use sim_plant::{cli, process};
 
 /// exoteach-plant: a simulated exoskeleton (rigid-body dynamics from a URDF) for exoteach.
 #[derive(Debug, Parser)]
-#[command(name = "exoteach-plant", version, about)]
+#[command(name = "exoteach-plant", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

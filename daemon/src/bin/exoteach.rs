@@ -7,7 +7,7 @@ use exoteach::cli;
 
 /// exoteach: learn joint-space motions from human demonstrations and replay them.
 #[derive(Debug, Parser)]
-#[command(name = "exoteach", version, about)]
+#[command(name = "exoteach", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
