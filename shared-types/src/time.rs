@@ -25,7 +25,9 @@ pub fn monotonic_ns() -> u64 {
 /// runnable threads go first, an idle CPU keeps polling: a sleeping thread takes about 50 us to
 /// wake on the machines measured, a yielding one about 1 us); then sleeps growing from 10 us to
 /// 200 us; after `IDLE_AFTER_NS` (the other side is gone or busy training) 1 ms sleeps, which
-/// cost no CPU. The schedule changes only how fast a wait ends, never its outcome.
+/// cost no CPU. The schedule changes only how fast a wait ends, never its outcome. Measured on
+/// `exoteach sim` (three processes on 2 cores): yielding for 200 us gives 23x real time, 1 ms
+/// 17-22x (the pollers crowd the worker), 20 us 5x (wake-ups from sleep dominate).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Backoff {
     started_ns: u64,
@@ -37,7 +39,7 @@ impl Backoff {
     /// Polls that spin before the first yield.
     pub const SPINS: u32 = 64;
     /// How long polls yield before they sleep.
-    pub const YIELD_FOR_NS: u64 = 1_000_000;
+    pub const YIELD_FOR_NS: u64 = 200_000;
     /// The first sleep; each later one doubles, up to `MAX_SLEEP_US`.
     pub const MIN_SLEEP_US: u64 = 10;
     /// The longest sleep while the wait is young.
