@@ -1,30 +1,11 @@
-//! A small seeded pseudo-random generator: xoshiro256++ seeded through SplitMix64.
+//! A small seeded pseudo-random generator: xoshiro256++ seeded through SplitMix64
+//! (`sim_plant::rng`, the project's one SplitMix64).
 //!
 //! `exoteach sim` must be reproducible from `--seed` alone, on every platform and in every future
 //! version of the dependencies, so it carries its own generator (a few lines, public-domain
 //! algorithms by Blackman and Vigna) instead of depending on a crate's stream guarantees.
 
-/// SplitMix64: a 64-bit generator used to expand one seed into xoshiro's 256-bit state.
-#[derive(Debug, Clone)]
-pub struct SplitMix64 {
-    state: u64,
-}
-
-impl SplitMix64 {
-    /// A generator starting from `seed`.
-    pub fn new(seed: u64) -> Self {
-        SplitMix64 { state: seed }
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-}
+use sim_plant::rng::SplitMix64;
 
 /// xoshiro256++: the generator the simulated teacher draws its variations from.
 #[derive(Debug, Clone)]
@@ -91,15 +72,6 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix_matches_the_reference_stream() {
-        // First outputs of the reference C implementation (Vigna) for seed 1234567.
-        let mut mix = SplitMix64::new(1234567);
-        assert_eq!(mix.next_u64(), 6457827717110365317);
-        assert_eq!(mix.next_u64(), 3203168211198807973);
-        assert_eq!(mix.next_u64(), 9817491932198370423);
-    }
 
     #[test]
     fn xoshiro_matches_the_reference_stream() {
