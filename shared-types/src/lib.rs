@@ -25,6 +25,7 @@ pub mod demo;
 pub mod ipc;
 pub mod plant;
 pub mod services;
+pub mod signals;
 pub mod status;
 pub mod text;
 pub mod time;

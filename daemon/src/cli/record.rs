@@ -18,7 +18,6 @@
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber};
@@ -229,36 +228,6 @@ impl<W: Write> Recorder<W> {
     }
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// SIGINT and SIGTERM set [`STOP`].
-fn install_signal_handlers() -> Result<(), CliError> {
-    for signal in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: `action` is zeroed and then given a handler and an empty mask; the handler only
-        // stores to an atomic, which is async-signal-safe.
-        let result = unsafe {
-            let mut action: libc::sigaction = core::mem::zeroed();
-            action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-            libc::sigemptyset(&mut action.sa_mask);
-            libc::sigaction(signal, &action, core::ptr::null_mut())
-        };
-        if result != 0 {
-            return Err(CliError {
-                message: format!(
-                    "cannot handle signal {signal}: {}",
-                    std::io::Error::last_os_error()
-                ),
-            });
-        }
-    }
-    Ok(())
-}
-
 /// Receives everything the subscriber holds.
 fn drain<W: Write>(
     subscriber: &TrackingSubscriber,
@@ -319,7 +288,7 @@ pub fn run(args: Args) -> CliResult {
         .map(joint_names)
         .transpose()?;
     // Before the subscriber exists: a stop request from then on ends the recording cleanly.
-    install_signal_handlers()?;
+    shared_types::signals::catch_stop()?;
     let ipc = Ipc::new(
         &settings,
         &format!("exoteach-record-{}", std::process::id()),
@@ -368,7 +337,8 @@ pub fn run(args: Args) -> CliResult {
         .seconds
         .map(|s| Instant::now() + Duration::from_secs_f64(s));
     let mut last_flush = Instant::now();
-    while !STOP.load(Ordering::SeqCst) && end.is_none_or(|end| Instant::now() < end) {
+    while shared_types::signals::received().is_none() && end.is_none_or(|end| Instant::now() < end)
+    {
         if !drain(&subscriber, &mut recorder)? {
             std::thread::sleep(Duration::from_millis(1));
         }

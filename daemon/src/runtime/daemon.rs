@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 
 use shared_types::ipc::{Ipc, IpcError, IpcSettings};
 
@@ -38,34 +38,6 @@ pub struct Args {
     /// The clock; overrides the file.
     #[arg(long, value_enum)]
     pub clock: Option<ClockKind>,
-}
-
-/// Set by SIGTERM and SIGINT.
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    STOP.store(true, Ordering::SeqCst);
-}
-
-fn install_signal_handlers() -> Result<(), String> {
-    for signal in [libc::SIGTERM, libc::SIGINT] {
-        // SAFETY: `on_signal` is an `extern "C"` function that only stores to an atomic, which is
-        // async-signal-safe; sigaction is given a zeroed, valid struct with that handler.
-        let rc = unsafe {
-            let mut action: libc::sigaction = std::mem::zeroed();
-            action.sa_sigaction = on_signal as *const () as libc::sighandler_t;
-            libc::sigemptyset(&mut action.sa_mask);
-            libc::sigaction(signal, &action, std::ptr::null_mut())
-        };
-        if rc != 0 {
-            return Err(format!(
-                "cannot install the handler of signal {signal}: {}",
-                std::io::Error::last_os_error()
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// The robot as the request thread needs it.
@@ -143,7 +115,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let (core, robot) = build_loop(&config)?;
     let Robot { joints, ranges } = robot;
 
-    install_signal_handlers()?;
+    shared_types::signals::catch_stop()?;
     let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())
         .map_err(|e| format!("{source}: {e}"))?;
     let ipc = Ipc::new(&settings, DAEMON_NODE).map_err(|e| e.to_string())?;
@@ -261,7 +233,7 @@ pub fn run(args: Args) -> Result<(), String> {
         eprintln!("exoteachd: warning: {e}");
     }
     // The request thread is this one: it runs until a signal or the loop's end.
-    let served = requests.run(&STOP, &control);
+    let served = requests.run(shared_types::signals::stop_flag(), &control);
     if let Err(e) = super::notify::stopping() {
         eprintln!("exoteachd: warning: {e}");
     }

@@ -10,46 +10,17 @@ use std::io::{Read, Seek, SeekFrom};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicI32, Ordering};
 use std::time::{Duration, Instant};
-
-/// The signal that asked `sim` to stop (0: none yet).
-static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
-
-extern "C" fn on_stop_signal(signal: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    STOP_SIGNAL.store(signal, Ordering::SeqCst);
-}
 
 /// Makes SIGINT, SIGTERM and SIGHUP set a flag instead of killing the process, so that `sim` can
 /// stop its children and clean up. Returns an error naming the signal that could not be caught.
 pub fn catch_stop_signals() -> Result<(), String> {
-    for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
-        // SAFETY: a zeroed sigaction is a valid value (empty mask, no flags); the handler only
-        // performs an atomic store, which is async-signal-safe; the pointers are valid for the call.
-        let result = unsafe {
-            let mut action: libc::sigaction = std::mem::zeroed();
-            action.sa_sigaction = on_stop_signal as extern "C" fn(libc::c_int) as usize;
-            libc::sigemptyset(&mut action.sa_mask);
-            libc::sigaction(signal, &action, std::ptr::null_mut())
-        };
-        if result != 0 {
-            return Err(format!(
-                "cannot catch signal {}: {}",
-                signal_name(signal),
-                std::io::Error::last_os_error()
-            ));
-        }
-    }
-    Ok(())
+    shared_types::signals::catch(&[libc::SIGINT, libc::SIGTERM, libc::SIGHUP])
 }
 
 /// The signal that asked `sim` to stop, if one arrived.
 pub fn stop_requested() -> Option<i32> {
-    match STOP_SIGNAL.load(Ordering::SeqCst) {
-        0 => None,
-        signal => Some(signal),
-    }
+    shared_types::signals::received()
 }
 
 /// Sets this thread's timer slack to 1 us (best effort), so that its short sleeps are not
@@ -61,24 +32,7 @@ pub fn tight_timer_slack() {
     }
 }
 
-/// A readable name of a signal number.
-pub fn signal_name(signal: i32) -> String {
-    let name = match signal {
-        libc::SIGHUP => "SIGHUP",
-        libc::SIGINT => "SIGINT",
-        libc::SIGQUIT => "SIGQUIT",
-        libc::SIGILL => "SIGILL",
-        libc::SIGABRT => "SIGABRT",
-        libc::SIGBUS => "SIGBUS",
-        libc::SIGFPE => "SIGFPE",
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGPIPE => "SIGPIPE",
-        libc::SIGTERM => "SIGTERM",
-        _ => return format!("signal {signal}"),
-    };
-    format!("{name} ({signal})")
-}
+pub use shared_types::signals::signal_name;
 
 /// How a process ended, in words.
 pub fn describe(status: ExitStatus) -> String {
