@@ -17,6 +17,18 @@ pub fn monotonic_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// Asks the kernel to wake this thread within `ns` of its timers instead of the default 50 us
+/// slack of SCHED_OTHER threads (the slack delays every absolute deadline and every short sleep
+/// of the lockstep wait). Best effort: on failure the default slack stays. Async-signal-safe (a
+/// single prctl), so it may run between fork and exec.
+pub fn set_timer_slack(ns: u64) {
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument (ns) and only changes this thread's
+    // timer slack; the other arguments are ignored.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0);
+    }
+}
+
 /// Waits between polls for a message that another process sends soon (the lockstep hand-offs of
 /// plant, daemon and teacher), without burning a core under SCHED_OTHER for long.
 ///

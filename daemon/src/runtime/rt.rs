@@ -33,9 +33,8 @@ impl RtReport {
 pub fn apply_to_current_thread(config: &RealtimeConfig) -> RtReport {
     let mut report = RtReport::default();
     let mut refused = Vec::new();
-    // SAFETY: prctl(PR_SET_TIMERSLACK) only changes this thread's timer slack; 1 ns makes the
-    // kernel wake absolute-deadline sleeps as close to the deadline as it can.
-    unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
+    // 1 ns: the kernel wakes absolute-deadline sleeps as close to the deadline as it can.
+    shared_types::time::set_timer_slack(1);
     if let Some(cpu) = config.cpu {
         match pin_to_cpu(cpu) {
             Ok(()) => report.pinned = true,

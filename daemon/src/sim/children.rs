@@ -23,15 +23,6 @@ pub fn stop_requested() -> Option<i32> {
     shared_types::signals::received()
 }
 
-/// Sets this thread's timer slack to 1 us (best effort), so that its short sleeps are not
-/// stretched by the default 50 us.
-pub fn tight_timer_slack() {
-    // SAFETY: PR_SET_TIMERSLACK takes an integer and touches no memory of ours.
-    unsafe {
-        libc::prctl(libc::PR_SET_TIMERSLACK, 1000 as libc::c_ulong);
-    }
-}
-
 pub use shared_types::signals::signal_name;
 
 /// How a process ended, in words.
@@ -98,7 +89,7 @@ impl Supervisor {
                     return Err(std::io::Error::last_os_error());
                 }
                 // Best effort: a refused slack only makes the simulation slower.
-                libc::prctl(libc::PR_SET_TIMERSLACK, 1000 as libc::c_ulong);
+                shared_types::time::set_timer_slack(1_000);
                 if libc::getppid() == 1 {
                     return Err(std::io::Error::other("the parent has already exited"));
                 }

@@ -22,7 +22,7 @@ use sim_plant::model::Model;
 use sim_plant::rnea::rnea;
 use sim_plant::simulator::{SimOptions, Simulator, State};
 
-use super::children::{Supervisor, catch_stop_signals, sibling, tight_timer_slack};
+use super::children::{Supervisor, catch_stop_signals, sibling};
 use super::metrics::{Errors, Motion, digest, normalised_mean, normalised_rms};
 use super::plots::{PlotData, Track, hand_figure, joints_figure};
 use super::report::{CycleCost, DemoNote, Report, Summary};
@@ -257,7 +257,7 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
         &plant_config(robot, options.clock, &plant_instance, &root, &task.start()),
     )?;
     catch_stop_signals()?;
-    tight_timer_slack();
+    shared_types::time::set_timer_slack(1_000);
 
     let mut notes = Vec::new();
     let mut children = Supervisor::new();

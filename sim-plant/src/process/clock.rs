@@ -23,17 +23,6 @@ pub fn sleep_until(deadline_ns: u64) {
     }
 }
 
-/// Asks the kernel to wake this thread within 1 us of its timers instead of the default 50 us
-/// slack of SCHED_OTHER threads (the slack delays every absolute deadline and every short sleep
-/// of the lockstep wait). Best effort: on failure the default slack stays.
-pub fn tighten_timer_slack() {
-    // SAFETY: PR_SET_TIMERSLACK takes one integer argument (ns) and only changes this thread's
-    // timer slack; the other arguments are ignored.
-    unsafe {
-        libc::prctl(libc::PR_SET_TIMERSLACK, 1_000 as libc::c_ulong, 0, 0, 0);
-    }
-}
-
 /// Lateness statistics of the realtime loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Lateness {

@@ -56,7 +56,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let config = PlantConfig::load(&args.config, args.instance.as_deref(), args.clock)
         .map_err(|e| e.to_string())?;
     signals::install()?;
-    clock::tighten_timer_slack();
+    shared_types::time::set_timer_slack(1_000);
     let settings =
         IpcSettings::new(&config.instance, &config.root_path).map_err(|e| e.to_string())?;
     let ipc = Ipc::new(&settings, "exoteach-plant").map_err(|e| e.to_string())?;
