@@ -32,14 +32,18 @@ pub fn set_timer_slack(ns: u64) {
 /// Waits between polls for a message that another process sends soon (the lockstep hand-offs of
 /// plant, daemon and teacher), without burning a core under SCHED_OTHER for long.
 ///
-/// The schedule, from the first `wait` after a `reset`: `SPINS` polls spin (a reply usually comes
-/// within microseconds); then, until `YIELD_FOR_NS` have passed, each poll yields the CPU (other
-/// runnable threads go first, an idle CPU keeps polling: a sleeping thread takes about 50 us to
-/// wake on the machines measured, a yielding one about 1 us); then sleeps growing from 10 us to
-/// 200 us; after `IDLE_AFTER_NS` (the other side is gone or busy training) 1 ms sleeps, which
-/// cost no CPU. The schedule changes only how fast a wait ends, never its outcome. Measured on
-/// `exoteach sim` (three processes on 2 cores): yielding for 200 us gives 23x real time, 1 ms
-/// 17-22x (the pollers crowd the worker), 20 us 5x (wake-ups from sleep dominate).
+/// The schedule, from the first `wait` after a `reset`: until `YIELD_FOR_NS` have passed, each
+/// poll yields the CPU (other runnable threads go first, an idle CPU keeps polling: a sleeping
+/// thread takes about 50 us to wake on the machines measured, a yielding one about 1 us); then
+/// sleeps growing from 10 us to 200 us; after `IDLE_AFTER_NS` (the other side is gone or busy
+/// training) 1 ms sleeps, which cost no CPU. The schedule changes only how fast a wait ends,
+/// never its outcome.
+///
+/// There is no spinning phase: when the sender shares the waiter's CPU (as the plant and the
+/// teacher of `exoteach sim` do on 2 cores), every spin keeps the sender off the CPU. Measured on
+/// `exoteach sim` (three processes on 2 cores, pinned): 64 polls of spinning first gave 34x real
+/// time, none 60x. Unpinned, yielding for 200 us gave 23x, 1 ms 17-22x (the pollers crowd the
+/// worker), 20 us 5x (wake-ups from sleep dominate).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Backoff {
     started_ns: u64,
@@ -48,8 +52,6 @@ pub struct Backoff {
 }
 
 impl Backoff {
-    /// Polls that spin before the first yield.
-    pub const SPINS: u32 = 64;
     /// How long polls yield before they sleep.
     pub const YIELD_FOR_NS: u64 = 200_000;
     /// The first sleep; each later one doubles, up to `MAX_SLEEP_US`.
@@ -75,10 +77,6 @@ impl Backoff {
             self.started_ns = monotonic_ns();
         }
         self.polls = self.polls.saturating_add(1);
-        if self.polls <= Self::SPINS {
-            std::hint::spin_loop();
-            return;
-        }
         let waited = monotonic_ns().saturating_sub(self.started_ns);
         if waited < Self::YIELD_FOR_NS {
             std::thread::yield_now();
@@ -151,17 +149,11 @@ mod tests {
     }
 
     #[test]
-    fn backoff_spins_then_yields_then_sleeps() {
+    fn backoff_yields_then_sleeps() {
         let mut b = Backoff::new();
         let start = monotonic_ns();
-        for _ in 0..Backoff::SPINS {
-            b.wait();
-        }
-        // Spinning costs far less than one sleep.
-        assert!(
-            monotonic_ns() - start < Backoff::YIELD_FOR_NS,
-            "spins took too long"
-        );
+        // The first poll yields; it does not sleep.
+        b.wait();
         assert_eq!(b.sleeps, 0);
         // Yields until YIELD_FOR_NS, then sleeps at least the first step.
         while b.sleeps == 0 {

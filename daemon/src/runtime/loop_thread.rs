@@ -200,9 +200,9 @@ pub fn run(
                         silent = true;
                         break;
                     }
-                    // The plant answers within microseconds while it runs: spin, then yield,
-                    // then sleep ever longer (1 ms once it has been silent for 5 ms: no plant
-                    // yet, a dead one, or a paused simulation), so that waiting costs no CPU.
+                    // The plant answers within microseconds while it runs: yield (no spinning:
+                    // the plant may share this CPU), then sleep ever longer (1 ms once it has
+                    // been silent for 5 ms: no plant yet, a dead one, or a paused simulation).
                     backoff.wait();
                 }
                 if shared.stop.load(Ordering::Relaxed) {

@@ -169,9 +169,9 @@ impl Report {
             let _ = writeln!(out, "## Where a lockstep cycle's time goes\n");
             let _ = writeln!(
                 out,
-                "Waiting is mostly neither computation nor the teacher: it is the other process's \
-                 wake-up after its polling sleep and the shared-memory hand-offs ({:.1} us per \
-                 cycle in all).\n",
+                "Waiting is mostly neither computation nor the teacher: it is the hand-offs between \
+                 the three polling processes on the machine's cores (context switches and \
+                 shared-memory reads and writes, {:.1} us per cycle in all).\n",
                 c.handoffs_us()
             );
             let _ = writeln!(out, "| part | us per cycle | share |\n|---|---:|---:|");

@@ -193,7 +193,11 @@ fn daemon_config(robot: &str, clock: Clock, instance: &str, root: &Path) -> Stri
                 "\n# A simulation on a machine that is not real-time: 100 ms instead of the\n\
                                 # exoskeleton's 20 ms, so that a stall of the machine is not a fault.\n\
                                 [safety]\nwatchdog_ms = 100.0\n",
-            Clock::Lockstep => "",
+            Clock::Lockstep =>
+                "\n# Lockstep: simulated time gains nothing from real-time priority or locked memory,\n\
+                                # and a SCHED_FIFO poller yields only to real-time threads, so the\n\
+                                # plant and the teacher would wait behind it on a shared CPU.\n\
+                                [realtime]\nfifo_priority = 0\nmlockall = false\n",
         },
         clock = clock.name(),
         root = root.display().to_string(),

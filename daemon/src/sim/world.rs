@@ -343,7 +343,7 @@ fn watch(
 }
 
 /// Polls `receive` until it gives a message, waiting between polls with the lockstep
-/// [`Backoff`] (spin, yield, then sleep); children and signals are checked every CHECK_EVERY.
+/// [`Backoff`] (yield, then sleep); children and signals are checked every CHECK_EVERY.
 fn wait_for<T>(
     children: &mut Supervisor,
     what: &'static str,

@@ -6,8 +6,8 @@
 //! - realtime: steps on absolute deadlines every `dt` (`clock_nanosleep(TIMER_ABSTIME)`); a wake-up
 //!   later than a whole period counts the missed periods as overruns and the simulation skips
 //!   them (it does not burst to catch up).
-//! - lockstep: publishes state k, waits for the command with `state_seq == k` (spinning briefly,
-//!   then yielding and sleeping in microsecond steps), integrates one step, publishes state k+1.
+//! - lockstep: publishes state k, waits for the command with `state_seq == k` (yielding, then
+//!   sleeping in microsecond steps), integrates one step, publishes state k+1.
 //!   Same configuration and commands give bit-identical states on any machine load.
 //!
 //! The process asks for a 1 us timer slack (instead of SCHED_OTHER's 50 us), which tightens both
