@@ -143,6 +143,7 @@ fn teach_records_what_the_teacher_does_under_gravity_compensation() {
         let push = |seq: u64, tau: f64| InteractionTorque {
             seq,
             stamp_ns: 0,
+            state_seq: 0,
             count: 4,
             pad0: 0,
             tau: [tau, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],

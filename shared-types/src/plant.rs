@@ -104,6 +104,10 @@ pub struct InteractionTorque {
     pub seq: u64,
     /// `CLOCK_MONOTONIC` when written, ns.
     pub stamp_ns: u64,
+    /// The `JointState::seq` the hand reacted to (lockstep, with the plant's
+    /// `wait_for_interaction`: the plant integrates step k only with a torque whose `state_seq`
+    /// is k; otherwise informative).
+    pub state_seq: u64,
     /// Number of joints used.
     pub count: u32,
     /// Padding (write 0).
@@ -124,6 +128,7 @@ impl Default for InteractionTorque {
         Self {
             seq: 0,
             stamp_ns: 0,
+            state_seq: 0,
             count: 0,
             pad0: 0,
             tau: [0.0; MAX_JOINTS],

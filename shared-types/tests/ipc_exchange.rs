@@ -237,6 +237,7 @@ fn client(settings: IpcSettings) {
         .send(&InteractionTorque {
             seq: 2,
             stamp_ns: monotonic_ns(),
+            state_seq: s.seq,
             count,
             pad0: 0,
             tau,

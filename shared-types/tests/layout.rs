@@ -65,8 +65,9 @@ fn joint_command_layout() {
 
 #[test]
 fn interaction_torque_layout() {
-    layout!(InteractionTorque, name "exoteach::InteractionTorque", size 88, align 8, [
-        (seq, 0, 8), (stamp_ns, 8, 8), (count, 16, 4), (pad0, 20, 4), (tau, 24, 64),
+    layout!(InteractionTorque, name "exoteach::InteractionTorque", size 96, align 8, [
+        (seq, 0, 8), (stamp_ns, 8, 8), (state_seq, 16, 8), (count, 24, 4), (pad0, 28, 4),
+        (tau, 32, 64),
     ]);
 }
 

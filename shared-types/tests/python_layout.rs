@@ -104,7 +104,11 @@ fn rust_message_facts() -> Vec<String> {
         JointCommand,
         [seq, stamp_ns, state_seq, count, pad0, tau]
     );
-    rust_layout!(out, InteractionTorque, [seq, stamp_ns, count, pad0, tau]);
+    rust_layout!(
+        out,
+        InteractionTorque,
+        [seq, stamp_ns, state_seq, count, pad0, tau]
+    );
     rust_layout!(
         out,
         ControlRequest,

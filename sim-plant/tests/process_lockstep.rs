@@ -267,6 +267,7 @@ fn lockstep_interaction_torque_adds_to_the_command() {
                 .send(&InteractionTorque {
                     seq: 0,
                     stamp_ns: monotonic_ns(),
+                    state_seq: 0,
                     count,
                     pad0: 0,
                     tau,
@@ -288,6 +289,69 @@ fn lockstep_interaction_torque_adds_to_the_command() {
         let tau: Vec<f64> = (0..4)
             .map(|j| cmd[j] + if k <= 50 { push[j] } else { 0.0 })
             .collect();
+        sim.step(&mut s, &tau).unwrap();
+    }
+}
+
+#[test]
+fn with_the_hand_in_the_loop_each_step_waits_for_the_torque_answering_its_state() {
+    use sim_plant::model::Model;
+    use sim_plant::simulator::{SimOptions, Simulator, State};
+
+    let scratch = Scratch::new("handloop");
+    let daemon = DaemonSide::new(&scratch.settings);
+    let (states, commands) = (&daemon.states, &daemon.commands);
+    let human = daemon.interaction.publisher().unwrap();
+    let mut plant = spawn_plant(&config(
+        &scratch,
+        "connect_timeout = 5.0\nwait_for_interaction = true\n",
+    ));
+    let hand = |state_seq: u64, push: &[f64; 4]| {
+        let (tau, count) = joint_array(push).unwrap();
+        InteractionTorque {
+            seq: state_seq,
+            stamp_ns: monotonic_ns(),
+            state_seq,
+            count,
+            pad0: 0,
+            tau,
+        }
+    };
+    // A different push every step: only the torque answering state k may drive step k.
+    let push = |k: u64| [0.01 * k as f64, -0.02, 0.005 * (k % 7) as f64, 0.0];
+    let steps = 120u64;
+    let cmd = [1.0, 2.0, -0.5, 0.5];
+    let mut seen = Vec::new();
+    for k in 0..=steps {
+        seen.push(state(states, k, &mut plant));
+        if k == steps {
+            break;
+        }
+        commands.send(&command(k, &cmd)).unwrap();
+        if k == 30 {
+            // The command alone does not move the world on.
+            std::thread::sleep(Duration::from_millis(50));
+            assert!(
+                !states.has_samples().unwrap(),
+                "the plant stepped without the hand's torque"
+            );
+            // A torque answering the previous state is stale, not taken.
+            human.send(&hand(k - 1, &[5.0; 4])).unwrap();
+        }
+        human.send(&hand(k, &push(k))).unwrap();
+    }
+    let report = stop(plant);
+    assert_eq!(report_value(&report, "interactions"), steps, "{report}");
+    assert_eq!(report_value(&report, "stale_interactions"), 1, "{report}");
+
+    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
+    let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
+    let mut s = State::at_rest(Q0.to_vec());
+    for (k, msg) in seen.iter().enumerate() {
+        assert_eq!(msg.q[..4], s.q[..], "q at step {k}");
+        assert_eq!(msg.dq[..4], s.dq[..], "dq at step {k}");
+        let p = push(k as u64);
+        let tau: Vec<f64> = (0..4).map(|j| cmd[j] + p[j]).collect();
         sim.step(&mut s, &tau).unwrap();
     }
 }

@@ -14,7 +14,7 @@
 //! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
-//! - [`world`]: the shared-memory side of the session (lockstep relay, realtime loop).
+//! - [`world`]: the shared-memory side of the session (the lockstep and realtime loops).
 //! - [`session`]: one run from start to end, and what it writes.
 
 pub mod children;

@@ -71,13 +71,12 @@ pub struct DemoNote {
 pub struct CycleCost {
     /// Wall-clock time per simulated cycle over the whole session (training included).
     pub total_us: f64,
-    /// Waiting for the plant's next state after passing it the command: its wake-up, one
-    /// integration step, and the hand-off.
-    pub plant_us: f64,
-    /// Waiting for the daemon's command and tracking sample after passing it the state: its
-    /// wake-up, one control update, and the hand-offs.
-    pub daemon_us: f64,
-    /// The teacher's own work: script, hand torque, requests, relaying.
+    /// Waiting for the next state after passing the hand's torque: the daemon's control update
+    /// (which ran meanwhile) and the plant's integration step, with their hand-offs.
+    pub state_us: f64,
+    /// Waiting for the daemon's tracking sample of the previous cycle.
+    pub tracking_us: f64,
+    /// The teacher's own work: script, hand torque.
     pub teacher_us: f64,
     /// One integration step of the plant's dynamics, measured in this process on the same model.
     pub dynamics_us: f64,
@@ -88,12 +87,12 @@ pub struct CycleCost {
 impl CycleCost {
     /// What is neither computation nor the teacher: shared-memory hand-offs, wake-ups and waiting.
     pub fn handoffs_us(&self) -> f64 {
-        (self.plant_us - self.dynamics_us).max(0.0) + (self.daemon_us - self.control_us).max(0.0)
+        (self.state_us - self.dynamics_us - self.control_us).max(0.0) + self.tracking_us
     }
 
     /// Whatever the session spent outside the cycles (the daemon's training, start-up).
     pub fn other_us(&self) -> f64 {
-        (self.total_us - self.plant_us - self.daemon_us - self.teacher_us).max(0.0)
+        (self.total_us - self.state_us - self.tracking_us - self.teacher_us).max(0.0)
     }
 }
 
@@ -165,7 +164,7 @@ impl Report {
             s.digest
         );
         let c = &self.cost;
-        if c.plant_us > 0.0 {
+        if c.state_us > 0.0 {
             let _ = writeln!(out, "## Where a lockstep cycle's time goes\n");
             let _ = writeln!(
                 out,
@@ -176,20 +175,20 @@ impl Report {
             );
             let _ = writeln!(out, "| part | us per cycle | share |\n|---|---:|---:|");
             for (name, value) in [
-                ("waiting for the plant's next state", c.plant_us),
                 (
-                    "- of which one RK4 step of the dynamics (measured alone)",
-                    c.dynamics_us,
-                ),
-                (
-                    "waiting for the daemon's command and tracking sample",
-                    c.daemon_us,
+                    "waiting for the next state (the daemon's command, then the plant's step)",
+                    c.state_us,
                 ),
                 (
                     "- of which q*(t), inverse dynamics and PD (measured alone)",
                     c.control_us,
                 ),
-                ("teacher: script, hand torque, relaying", c.teacher_us),
+                (
+                    "- of which one RK4 step of the dynamics (measured alone)",
+                    c.dynamics_us,
+                ),
+                ("waiting for the daemon's tracking sample", c.tracking_us),
+                ("teacher: script, hand torque", c.teacher_us),
                 (
                     "outside the cycles (requests, training, start-up)",
                     c.other_us(),
@@ -314,8 +313,8 @@ mod tests {
             playback_seconds: 3.5,
             cost: CycleCost {
                 total_us: 100.0,
-                plant_us: 40.0,
-                daemon_us: 50.0,
+                state_us: 40.0,
+                tracking_us: 50.0,
                 teacher_us: 5.0,
                 dynamics_us: 3.0,
                 control_us: 1.0,
@@ -326,9 +325,11 @@ mod tests {
         };
         let text = report.to_markdown();
         assert!(text.contains("| tracking error, RMS | 0.00100 | 0.057 |"));
-        // Hand-offs: (40 - 3) + (50 - 1) = 86 us; outside the cycles: 100 - 95 = 5 us.
-        assert!(text.contains("hand-offs (86.0 us per cycle in all)"));
-        assert!(text.contains("| waiting for the plant's next state | 40.00 | 40 % |"));
+        // Hand-offs: (40 - 3 - 1) + 50 = 86 us; outside the cycles: 100 - 95 = 5 us.
+        assert!(text.contains("86.0 us per cycle in all"));
+        assert!(text.contains(
+            "| waiting for the next state (the daemon's command, then the plant's step) | 40.00 | 40 % |"
+        ));
         assert!(
             text.contains("| outside the cycles (requests, training, start-up) | 5.00 | 5 % |")
         );

@@ -56,7 +56,7 @@ pub enum Ask {
 pub struct Tick {
     /// The hand's torque on the joints.
     pub tau: [f64; MAX_JOINTS],
-    /// A request to make before this cycle's state reaches the daemon.
+    /// A request to make now (the daemon applies it from the next cycle on).
     pub ask: Option<Ask>,
     /// Waiting for the training to finish (the driver reports it with [`Script::trained`]).
     pub awaiting_training: bool,

@@ -29,7 +29,7 @@ use super::report::{CycleCost, DemoNote, Report, Summary};
 use super::script::Script;
 use super::task::{Task, TaskKind};
 use super::world::{
-    Daemon, Outcome, Relay, SessionError, World, private_instances, run_lockstep, run_realtime,
+    Daemon, Hand, Outcome, SessionError, private_instance, run_lockstep, run_realtime,
 };
 
 /// The shipped robot descriptions, written into the output folder so a run needs no checkout.
@@ -125,15 +125,13 @@ fn program(name: &str, role: &str) -> Result<Program, String> {
     }
 }
 
-/// Removes the instances' files and root folder when dropped (after the children stopped).
-struct InstanceFiles(Vec<IpcSettings>);
+/// Removes the instance's files and root folder when dropped (after the children stopped).
+struct InstanceFiles(IpcSettings);
 
 impl Drop for InstanceFiles {
     fn drop(&mut self) {
-        for settings in &self.0 {
-            let _ = remove_instance_files(settings);
-            let _ = std::fs::remove_dir_all(settings.root_path());
-        }
+        let _ = remove_instance_files(&self.0);
+        let _ = std::fs::remove_dir_all(self.0.root_path());
     }
 }
 
@@ -213,8 +211,15 @@ fn plant_config(robot: &str, clock: Clock, instance: &str, root: &Path, q0: &[f6
          clock = {clock:?}\n\
          dt = {DT:?}\n\
          q0 = {}\n\
+         {}\
          \n[ipc]\nroot_path = {root:?}\n",
         list(q0),
+        match clock {
+            Clock::Lockstep =>
+                "# Lockstep: the simulated human is in the loop (step k waits for its torque).\n\
+                                wait_for_interaction = true\n",
+            Clock::Realtime => "",
+        },
         clock = clock.name(),
         root = root.display().to_string(),
     )
@@ -243,22 +248,18 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
             EXO4_URDF
         },
     )?;
-    let (daemon_ipc, world_ipc) = private_instances()?;
-    let _files = InstanceFiles(vec![daemon_ipc.clone(), world_ipc.clone()]);
-    let root = daemon_ipc.root_path().to_path_buf();
-    let plant_instance = match options.clock {
-        Clock::Lockstep => world_ipc.instance().to_string(),
-        Clock::Realtime => daemon_ipc.instance().to_string(),
-    };
+    let ipc = private_instance()?;
+    let _files = InstanceFiles(ipc.clone());
+    let root = ipc.root_path().to_path_buf();
     let daemon_toml = config_dir.join("exoteachd.toml");
     let plant_toml = config_dir.join("exoteach-plant.toml");
     write(
         &daemon_toml,
-        &daemon_config(robot, options.clock, daemon_ipc.instance(), &root),
+        &daemon_config(robot, options.clock, ipc.instance(), &root),
     )?;
     write(
         &plant_toml,
-        &plant_config(robot, options.clock, &plant_instance, &root, &task.start()),
+        &plant_config(robot, options.clock, ipc.instance(), &root, &task.start()),
     )?;
     catch_stop_signals()?;
     shared_types::time::set_timer_slack(1_000);
@@ -267,23 +268,19 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     let mut children = Supervisor::new();
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
-    // Lockstep: the world's services exist before the plant opens them.
-    let world_node = Ipc::new(&world_ipc, "exoteach-sim-world")?;
-    let world = match options.clock {
-        Clock::Lockstep => Some(World::create(&world_node)?),
-        Clock::Realtime => None,
-    };
     let mut daemon = program("exoteachd", "daemon")?;
     daemon.command.arg("--config").arg(&daemon_toml);
     notes.push(format!("ran {}", daemon.how));
     children.spawn("exoteachd", daemon.command, &logs.join("exoteachd.log"))?;
     announce(&children, "exoteachd");
-    let node = Ipc::new(&daemon_ipc, "exoteach-sim")?;
+    let node = Ipc::new(&ipc, "exoteach-sim")?;
     eprintln!(
         "exoteach sim: starting the daemon and the plant ({robot}, {} clock)",
         options.clock.name()
     );
     let mut link = Daemon::connect(&node, &skill, &mut children)?;
+    // Before the plant starts, so that the teacher sees its first state.
+    let hand = Hand::open(&node)?;
     let mut plant = program("exoteach-plant", "plant")?;
     plant.command.arg("run").arg("--config").arg(&plant_toml);
     notes.push(format!("ran {}", plant.how));
@@ -296,22 +293,14 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
 
     let mut script = Script::new(task.clone(), options.demos, options.seed, DT);
     let mut progress = |p: &str| eprintln!("exoteach sim: {p}");
-    let outcome = match (&world, options.clock) {
-        (Some(world), Clock::Lockstep) => {
-            let relay = Relay::open(&node)?;
-            run_lockstep(
-                &mut script,
-                &mut link,
-                world,
-                &relay,
-                &mut children,
-                &mut progress,
-            )?
+    let outcome = match options.clock {
+        Clock::Lockstep => {
+            run_lockstep(&mut script, &mut link, &hand, &mut children, &mut progress)?
         }
-        _ => run_realtime(
+        Clock::Realtime => run_realtime(
             &mut script,
             &mut link,
-            &node,
+            &hand,
             Duration::from_secs_f64(DT),
             &mut children,
             &mut progress,
@@ -319,25 +308,18 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     };
     eprintln!("exoteach sim: stopping");
     drop(link);
-    drop(world);
+    drop(hand);
     for (name, how) in children.stop_all(Duration::from_secs(5)) {
         if how != "exited with code 0" {
             notes.push(format!("{name} {how} when asked to stop"));
         }
     }
     drop(node);
-    drop(world_node);
-    for settings in [&daemon_ipc, &world_ipc] {
-        remove_instance_files(settings).map_err(|e| {
-            format!(
-                "cannot remove the shared memory of {}: {e}",
-                settings.instance()
-            )
-        })?;
-        let left = instance_files(settings);
-        if !left.is_empty() {
-            notes.push(format!("files left behind: {left:?}"));
-        }
+    remove_instance_files(&ipc)
+        .map_err(|e| format!("cannot remove the shared memory of {}: {e}", ipc.instance()))?;
+    let left = instance_files(&ipc);
+    if !left.is_empty() {
+        notes.push(format!("files left behind: {left:?}"));
     }
 
     eprintln!("exoteach sim: writing {}", out.display());
@@ -563,8 +545,8 @@ fn finish(
     let cycles = outcome.cycles.max(1) as f64;
     let cost = CycleCost {
         total_us: outcome.wall_seconds * 1e6 / cycles,
-        plant_us: outcome.wait_plant_us,
-        daemon_us: outcome.wait_daemon_us,
+        state_us: outcome.wait_state_us,
+        tracking_us: outcome.wait_tracking_us,
         teacher_us: outcome.teacher_us,
         dynamics_us,
         control_us,

@@ -1,26 +1,23 @@
 //! The teacher's side of the shared memory: the daemon's services (requests, status, tracking)
 //! and the two ways the session runs.
 //!
-//! - realtime: plant and daemon share one instance; the teacher wakes every millisecond on an
-//!   absolute deadline, reads the newest state, publishes its hand's torque and drains the
-//!   tracking samples.
-//! - lockstep: the simulated world (the plant and the human's hand) advances as one. The plant
-//!   runs on a world instance whose services `sim` creates; `sim` passes each state k to the
-//!   daemon's instance only after the hand's torque for k is published and any request due at k
-//!   is answered, and passes the daemon's command k back to the plant only after the daemon's
-//!   tracking sample k arrived. So every mode change happens at a fixed cycle, no tracking sample
+//! Plant, daemon and teacher share one private instance, the plant and the teacher as clients of
+//! the daemon's services, as on the real exoskeleton.
+//! - realtime: the teacher wakes every millisecond on an absolute deadline, reads the newest
+//!   state, publishes its hand's torque and drains the tracking samples.
+//! - lockstep: the plant waits for the daemon's command and the teacher's torque answering each
+//!   state (see [`run_lockstep`]). Every mode change happens at a fixed cycle, no tracking sample
 //!   is lost, and the same command gives bit-identical runs on any machine load.
 
 use std::time::{Duration, Instant};
 
 use shared_types::ipc::{
-    CommandPublisher, CommandSubscriber, ControlClient, InteractionPublisher, Ipc, IpcError,
-    IpcSettings, PlantCommandService, PlantInteractionService, PlantStateService, StatePublisher,
-    StateSubscriber, StatusSubscriber, TrackingSubscriber,
+    ControlClient, InteractionPublisher, Ipc, IpcError, IpcSettings, StateSubscriber,
+    StatusSubscriber, TrackingSubscriber,
 };
 use shared_types::time::{Backoff, monotonic_ns};
 use shared_types::{
-    ControlRequest, DaemonStatus, InteractionTorque, JointCommand, MAX_JOINTS, ModeCode, Request,
+    ControlRequest, DaemonStatus, InteractionTorque, JointState, MAX_JOINTS, ModeCode, Request,
     ResponseCode, TrackingSample, TrainingState,
 };
 
@@ -92,10 +89,11 @@ pub struct Outcome {
     pub teacher_overruns: u64,
     /// Wall time training took, seconds.
     pub training_seconds: f64,
-    /// Lockstep: mean wall time per cycle waiting for the plant's state, us.
-    pub wait_plant_us: f64,
-    /// Lockstep: mean wall time per cycle waiting for the daemon's command and sample, us.
-    pub wait_daemon_us: f64,
+    /// Lockstep: mean wall time per cycle waiting for the next state (the daemon's command for
+    /// the previous one, then the plant's step), us.
+    pub wait_state_us: f64,
+    /// Lockstep: mean wall time per cycle waiting for the daemon's tracking sample, us.
+    pub wait_tracking_us: f64,
     /// Mean wall time per cycle of the teacher's own work (script, sends, requests), us.
     pub teacher_us: f64,
     /// The cycles at which each demonstration began and ended (daemon's recording).
@@ -365,120 +363,153 @@ fn wait_for<T>(
     }
 }
 
-/// The world's instance in lockstep: `sim` creates the plant's services there and relays.
-pub struct World {
-    _state_service: PlantStateService,
-    _command_service: PlantCommandService,
-    _interaction_service: PlantInteractionService,
+/// The plant's services as the teacher uses them: it reads every state and pushes the hand.
+pub struct Hand {
     states: StateSubscriber,
-    commands: CommandPublisher,
     interaction: InteractionPublisher,
 }
 
-impl World {
-    /// Creates the plant's services on the world instance (before the plant starts).
-    pub fn create(ipc: &Ipc) -> Result<World, SessionError> {
-        let state_service = ipc.create_plant_state()?;
-        let command_service = ipc.create_plant_command()?;
-        let interaction_service = ipc.create_plant_interaction()?;
-        Ok(World {
-            states: state_service.subscriber()?,
-            commands: command_service.publisher()?,
-            interaction: interaction_service.publisher()?,
-            _state_service: state_service,
-            _command_service: command_service,
-            _interaction_service: interaction_service,
+impl Hand {
+    /// Opens plant/state (to read) and plant/interaction (to publish) on the daemon's instance,
+    /// before the plant starts, so that no state is missed.
+    pub fn open(ipc: &Ipc) -> Result<Hand, SessionError> {
+        Ok(Hand {
+            states: ipc.open_plant_state()?.subscriber()?,
+            interaction: ipc.open_plant_interaction()?.publisher()?,
         })
+    }
+
+    /// The next state, validated.
+    fn receive(&self) -> Result<Option<JointState>, SessionError> {
+        self.states
+            .receive()?
+            .map(|s| {
+                s.map_err(|error| SessionError::Invalid {
+                    what: "joint state",
+                    error,
+                })
+            })
+            .transpose()
     }
 }
 
-/// The daemon's plant services as the relay uses them (lockstep).
-pub struct Relay {
-    states: StatePublisher,
-    commands: CommandSubscriber,
-}
-
-impl Relay {
-    /// Opens the daemon's plant/state (to publish) and plant/command (to receive).
-    pub fn open(ipc: &Ipc) -> Result<Relay, SessionError> {
-        Ok(Relay {
-            states: ipc.open_plant_state()?.publisher()?,
-            commands: ipc.open_plant_command()?.subscriber()?,
-        })
-    }
-}
-
-fn interaction_message(seq: u64, count: usize, tau: &[f64; MAX_JOINTS]) -> InteractionTorque {
+fn interaction_message(
+    seq: u64,
+    state_seq: u64,
+    count: usize,
+    tau: &[f64; MAX_JOINTS],
+) -> InteractionTorque {
     InteractionTorque {
         seq,
         stamp_ns: monotonic_ns(),
+        state_seq,
         count: count as u32,
         pad0: 0,
         tau: *tau,
     }
 }
 
+/// Waits for the daemon's tracking sample of `cycle` (older ones are skipped).
+fn tracking_sample(
+    daemon: &mut Daemon,
+    cycle: u64,
+    children: &mut Supervisor,
+) -> Result<TrackingSample, SessionError> {
+    wait_for(children, "exoteachd (tracking sample)", || {
+        loop {
+            match daemon.tracking.receive()? {
+                Some(Ok(s)) if s.state_seq == cycle => return Ok(Some(s)),
+                Some(Ok(_)) => continue,
+                Some(Err(error)) => {
+                    return Err(SessionError::Invalid {
+                        what: "tracking sample",
+                        error,
+                    });
+                }
+                None => return Ok(None),
+            }
+        }
+    })
+}
+
 /// Runs the session in lockstep until the playback ends.
+///
+/// The plant (configured with `wait_for_interaction`) integrates step k only once both the
+/// daemon's command and the teacher's torque answering state k arrived, so daemon and teacher
+/// work on state k side by side. The teacher's tick k sees the daemon's mode of cycle k-1 (its
+/// tracking sample k-1, published before its command k-1, so before state k exists). A request
+/// made at tick k is sent only after the daemon's sample k arrived (the daemon is done with k) and
+/// answered before the torque k goes out (the plant cannot publish k+1): it takes effect at cycle
+/// k+1 exactly, on any machine load. Training holds the torque back, so simulated time stops.
 pub fn run_lockstep(
     script: &mut Script,
     daemon: &mut Daemon,
-    world: &World,
-    relay: &Relay,
+    hand: &Hand,
     children: &mut Supervisor,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Outcome, SessionError> {
     let n = script.task().n_joints();
     let mut outcome = Outcome::default();
     let started = Instant::now();
-    let (mut wait_plant, mut wait_daemon, mut teacher) =
+    let (mut wait_state, mut wait_tracking, mut teacher) =
         (Duration::ZERO, Duration::ZERO, Duration::ZERO);
     let mut mode = None;
     let mut shown = String::new();
     let mut demo_start = None;
+    // The daemon's sample of the previous cycle when already read (before a request), and
+    // whether the previous tick recorded.
+    let mut early_sample: Option<TrackingSample> = None;
+    let mut previous: Option<(u64, bool)> = None;
     let last_state = loop {
-        // 1. The plant's state k.
+        // 1. State k (the daemon's command k-1 and the plant's step made it).
         let t0 = Instant::now();
         let mut polls: u32 = 0;
         let state = wait_for(children, "exoteach-plant (next state)", || {
             polls = polls.wrapping_add(1);
             if polls.is_multiple_of(64) {
-                world.commands.update_connections()?;
-                world.interaction.update_connections()?;
+                hand.interaction.update_connections()?;
             }
-            Ok(world.states.receive()?.map(|s| {
-                s.map_err(|error| SessionError::Invalid {
-                    what: "joint state",
-                    error,
-                })
-            }))
-        })??;
+            hand.receive()
+        })?;
         let k = state.seq;
         let t1 = Instant::now();
-        wait_plant += t1 - t0;
-        // 2. The hand, and the requests due at k, before the daemon sees k.
+        wait_state += t1 - t0;
+        // 2. The daemon's sample k-1: its mode, and the playback's record.
+        if let Some((cycle, recording)) = previous {
+            let sample = match early_sample.take() {
+                Some(sample) => sample,
+                None => tracking_sample(daemon, cycle, children)?,
+            };
+            mode = daemon_mode(sample.mode);
+            if recording {
+                outcome.tracking.push(sample);
+            }
+        }
+        let t2 = Instant::now();
+        wait_tracking += t2 - t1;
+        // 3. The hand for k, and the requests made at k (effective at k+1).
         let tick = script
             .tick(k, &state.q[..n], &state.dq[..n], mode)
             .map_err(|e| explained(e, daemon))?;
-        world
-            .interaction
-            .send(&interaction_message(k, n, &tick.tau))?;
-        // The teacher's own work; requests and training count outside the cycles.
-        teacher += t1.elapsed();
+        teacher += t2.elapsed();
+        if tick.ask.is_some() || tick.awaiting_training {
+            early_sample = Some(tracking_sample(daemon, k, children)?);
+        }
         if let Some(ask) = tick.ask {
             if ask == Ask::Train {
                 daemon.await_demos(outcome.demo_cycles.len() as u32, children)?;
             }
             let answer = daemon.ask(ask, children)?;
             match ask {
-                Ask::Teach if answer.is_ok() => demo_start = Some(k),
+                Ask::Teach if answer.is_ok() => demo_start = Some(k + 1),
                 Ask::TeachStop if answer.is_ok() => {
                     if let Some(from) = demo_start.take() {
-                        outcome.demo_cycles.push((from, k));
+                        outcome.demo_cycles.push((from, k + 1));
                     }
                 }
                 _ => {}
             }
-            script.answered(k, &state.q[..n], answer)?;
+            script.answered(k + 1, &state.q[..n], answer)?;
         }
         if tick.awaiting_training {
             let training = Instant::now();
@@ -486,7 +517,7 @@ pub fn run_lockstep(
             outcome.training_seconds += training.elapsed().as_secs_f64();
             let ask = script.trained(result)?;
             let answer = daemon.ask(ask, children)?;
-            script.answered(k, &state.q[..n], answer)?;
+            script.answered(k + 1, &state.q[..n], answer)?;
         }
         if tick.done {
             break state;
@@ -496,53 +527,12 @@ pub fn run_lockstep(
             progress(&p);
             shown = p;
         }
-        // 3. Pass k to the daemon; its command and tracking sample for k come back.
-        let t2 = Instant::now();
-        relay.states.send(&state)?;
-        let mut polls: u32 = 0;
-        let command: JointCommand = wait_for(children, "exoteachd (command)", || {
-            loop {
-                // A subscriber that connects late (the daemon's, at start) gets the state from the
-                // history only when the publisher looks for new connections.
-                polls = polls.wrapping_add(1);
-                if polls.is_multiple_of(64) {
-                    relay.states.update_connections()?;
-                }
-                match relay.commands.receive()? {
-                    Some(Ok(c)) if c.state_seq == k => return Ok(Some(c)),
-                    Some(Ok(_)) => continue,
-                    Some(Err(error)) => {
-                        return Err(SessionError::Invalid {
-                            what: "joint command",
-                            error,
-                        });
-                    }
-                    None => return Ok(None),
-                }
-            }
-        })?;
-        let sample = wait_for(children, "exoteachd (tracking sample)", || {
-            loop {
-                match daemon.tracking.receive()? {
-                    Some(Ok(s)) if s.state_seq == k => return Ok(Some(s)),
-                    Some(Ok(_)) => continue,
-                    Some(Err(error)) => {
-                        return Err(SessionError::Invalid {
-                            what: "tracking sample",
-                            error,
-                        });
-                    }
-                    None => return Ok(None),
-                }
-            }
-        })?;
-        mode = daemon_mode(sample.mode);
-        if tick.recording {
-            outcome.tracking.push(sample);
-        }
-        // 4. The command back to the plant, which then integrates step k.
-        world.commands.send(&command)?;
-        wait_daemon += t2.elapsed();
+        // 4. The torque k: with the daemon's command k the plant integrates step k.
+        let t3 = Instant::now();
+        hand.interaction
+            .send(&interaction_message(k, k, n, &tick.tau))?;
+        teacher += t3.elapsed();
+        previous = Some((k, tick.recording));
         outcome.cycles += 1;
         if outcome.cycles.is_multiple_of(256) {
             watch_children(children)?;
@@ -553,8 +543,8 @@ pub fn run_lockstep(
     outcome.sim_seconds = last_state.sim_time_ns as f64 * 1e-9;
     outcome.plant_overruns = u64::from(last_state.overruns);
     outcome.daemon_overruns = daemon.status()?.map_or(0, |s| s.overruns);
-    outcome.wait_plant_us = wait_plant.as_secs_f64() * 1e6 / cycles;
-    outcome.wait_daemon_us = wait_daemon.as_secs_f64() * 1e6 / cycles;
+    outcome.wait_state_us = wait_state.as_secs_f64() * 1e6 / cycles;
+    outcome.wait_tracking_us = wait_tracking.as_secs_f64() * 1e6 / cycles;
     outcome.teacher_us = teacher.as_secs_f64() * 1e6 / cycles;
     Ok(outcome)
 }
@@ -564,24 +554,15 @@ pub fn run_lockstep(
 pub fn run_realtime(
     script: &mut Script,
     daemon: &mut Daemon,
-    ipc: &Ipc,
+    hand: &Hand,
     period: Duration,
     children: &mut Supervisor,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Outcome, SessionError> {
     let n = script.task().n_joints();
-    let states = ipc.open_plant_state()?.subscriber()?;
-    let interaction = ipc.open_plant_interaction()?.publisher()?;
     let mut outcome = Outcome::default();
     // The first state: the plant is up.
-    let mut state = wait_for(children, "exoteach-plant (first state)", || {
-        Ok(states.receive()?.map(|s| {
-            s.map_err(|error| SessionError::Invalid {
-                what: "joint state",
-                error,
-            })
-        }))
-    })??;
+    let mut state = wait_for(children, "exoteach-plant (first state)", || hand.receive())?;
     let started = Instant::now();
     let mut teacher = Duration::ZERO;
     let mut mode = None;
@@ -604,7 +585,7 @@ pub fn run_realtime(
             }
         }
         let t0 = Instant::now();
-        while let Some(received) = states.receive()? {
+        while let Some(received) = hand.states.receive()? {
             if let Ok(s) = received {
                 state = s;
             }
@@ -622,7 +603,8 @@ pub fn run_realtime(
         let tick = script
             .tick(cycle, &state.q[..n], &state.dq[..n], mode)
             .map_err(|e| explained(e, daemon))?;
-        interaction.send(&interaction_message(tick_index, n, &tick.tau))?;
+        hand.interaction
+            .send(&interaction_message(tick_index, state.seq, n, &tick.tau))?;
         if let Some(ask) = tick.ask {
             if ask == Ask::Train {
                 daemon.await_demos(outcome.demo_cycles.len() as u32, children)?;
@@ -674,17 +656,14 @@ pub fn run_realtime(
     Ok(outcome)
 }
 
-/// Settings of the private instances of one `sim` run: the daemon's and the world's (lockstep),
-/// with unique names (process id and clock) and their own root path.
-pub fn private_instances() -> Result<(IpcSettings, IpcSettings), IpcError> {
+/// Settings of the private instance of one `sim` run, with a unique name (process id and clock)
+/// and its own root path.
+pub fn private_instance() -> Result<IpcSettings, IpcError> {
     let name = format!(
         "sim{}n{}",
         std::process::id(),
         monotonic_ns() % 1_000_000_000
     );
     let root = std::env::temp_dir().join(format!("exoteach-{name}"));
-    Ok((
-        IpcSettings::new(&name, &root)?,
-        IpcSettings::new(&format!("{name}w"), &root)?,
-    ))
+    IpcSettings::new(&name, &root)
 }

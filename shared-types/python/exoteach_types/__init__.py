@@ -195,7 +195,8 @@ JointCommand = _message("JointCommand", [
 ], "A torque command from the daemon (plant/command).")
 
 InteractionTorque = _message("InteractionTorque", [
-    ("seq", _u64), ("stamp_ns", _u64), ("count", _u32), ("pad0", _u32), ("tau", _Joints),
+    ("seq", _u64), ("stamp_ns", _u64), ("state_seq", _u64), ("count", _u32), ("pad0", _u32),
+    ("tau", _Joints),
 ], "The human's hand on the exoskeleton, as joint torques (plant/interaction).")
 
 ControlRequest = _message("ControlRequest", [

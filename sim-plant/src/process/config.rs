@@ -76,6 +76,10 @@ pub struct PlantFile {
     /// Initial joint angles, rad, one per URDF joint; default the middle of every joint's limits.
     #[serde(default)]
     pub q0: Option<Vec<f64>>,
+    /// Lockstep: integrate step k only once an interaction torque answering state k arrived too
+    /// (a simulated human in the loop, as `exoteach sim` runs it). No effect in realtime.
+    #[serde(default)]
+    pub wait_for_interaction: bool,
     /// Sensor noise on the published state.
     #[serde(default)]
     pub noise: NoiseFile,
@@ -179,6 +183,8 @@ pub struct PlantConfig {
     pub connect_timeout: f64,
     /// Initial joint angles, one per joint.
     pub q0: Vec<f64>,
+    /// Lockstep: wait for the interaction torque of every step as well as the command.
+    pub wait_for_interaction: bool,
     /// The noise seed.
     pub noise_seed: u64,
     /// Position noise std per joint (zeros: none).
@@ -381,6 +387,7 @@ impl PlantConfig {
             command_timeout_ns: (parsed.command_timeout * 1e9).round() as u64,
             command_timeout_steps: ((parsed.command_timeout / parsed.dt).round() as u64).max(1),
             connect_timeout: parsed.connect_timeout,
+            wait_for_interaction: parsed.wait_for_interaction,
             q0,
             noise_seed: parsed.noise.seed,
             position_std,
@@ -457,6 +464,7 @@ mod tests {
         assert_eq!(c.options.friction, FrictionMode::Full);
         assert!(c.options.limits);
         assert_eq!(c.root_path, PathBuf::from("/tmp/iceoryx2"));
+        assert!(!c.wait_for_interaction, "no hand in the loop unless asked");
         assert!(
             matches!(load_text("dt = 0.001\n"), Err(ConfigError::Parse { .. })),
             "urdf is required"

@@ -6,6 +6,10 @@
 //! its `stamp_ns`, an interaction's its `stamp_ns`); lockstep in steps (a command's `at` is its
 //! `state_seq`, an interaction's the step at which it was received), so that lockstep results do
 //! not depend on the wall clock.
+//!
+//! With the hand in the loop ([`Drive::with_hand_in_loop`], lockstep only) an interaction torque
+//! is checked like a command: it must answer the current state (`state_seq` = the step), an older
+//! one is stale and one from a later state is invalid.
 
 use shared_types::ipc::Checked;
 use shared_types::{InteractionTorque, JointCommand, MAX_JOINTS};
@@ -37,6 +41,8 @@ pub struct DriveCounters {
     pub interactions: u64,
     /// Interaction torques dropped as invalid.
     pub invalid_interactions: u64,
+    /// Interaction torques dropped as answering an older state (lockstep, hand in the loop).
+    pub stale_interactions: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -52,6 +58,7 @@ pub struct Drive {
     effort: [f64; MAX_JOINTS],
     timeout: u64,
     realtime: bool,
+    hand_in_loop: bool,
     command: Option<Held>,
     interaction: Option<Held>,
     /// What the drive saw.
@@ -73,10 +80,23 @@ impl Drive {
             effort: limits,
             timeout,
             realtime,
+            hand_in_loop: false,
             command: None,
             interaction: None,
             counters: DriveCounters::default(),
         }
+    }
+
+    /// Lockstep: the interaction torque must answer the current state, as a command does (the
+    /// plant waits for both before it integrates a step). No effect in realtime.
+    pub fn with_hand_in_loop(mut self) -> Self {
+        self.hand_in_loop = !self.realtime;
+        self
+    }
+
+    /// Whether interaction torques must answer the current state (see [`Drive::with_hand_in_loop`]).
+    pub fn hand_in_loop(&self) -> bool {
+        self.hand_in_loop
     }
 
     fn usable(&self, count: u32, stamp_ns: u64, now: u64) -> bool {
@@ -129,7 +149,14 @@ impl Drive {
         now: u64,
     ) -> Result<(), Rejection> {
         match msg {
-            Ok(h) if self.usable(h.count, h.stamp_ns, now) => {
+            Ok(h) if self.hand_in_loop && h.state_seq < now && h.count as usize == self.n => {
+                self.counters.stale_interactions += 1;
+                Err(Rejection::Stale)
+            }
+            Ok(h)
+                if self.usable(h.count, h.stamp_ns, now)
+                    && !(self.hand_in_loop && h.state_seq > now) =>
+            {
                 let at = if self.realtime { h.stamp_ns } else { now };
                 // Any local process can write this port: bound the push to the joint's effort
                 // limit, so that a wild value cannot blow the integration up.
@@ -253,11 +280,9 @@ mod tests {
         let (tau, count) = joint_array(&[0.5, -0.5]).unwrap();
         d.offer_interaction(
             Ok(InteractionTorque {
-                seq: 0,
-                stamp_ns: 0,
                 count,
-                pad0: 0,
                 tau,
+                ..InteractionTorque::default()
             }),
             0,
         )
@@ -270,10 +295,9 @@ mod tests {
         d.offer_interaction(
             Ok(InteractionTorque {
                 seq: 1,
-                stamp_ns: 0,
                 count,
-                pad0: 0,
                 tau,
+                ..InteractionTorque::default()
             }),
             0,
         )
@@ -291,5 +315,46 @@ mod tests {
             Err(Rejection::Invalid)
         );
         assert_eq!(d.counters.invalid_interactions, 1);
+    }
+
+    fn hand(tau: f64, state_seq: u64) -> Checked<InteractionTorque> {
+        let (tau, count) = joint_array(&[tau]).unwrap();
+        Ok(InteractionTorque {
+            state_seq,
+            count,
+            tau,
+            ..InteractionTorque::default()
+        })
+    }
+
+    #[test]
+    fn a_hand_in_the_loop_must_answer_the_current_state() {
+        let mut d = Drive::new(&[10.0], 50, false).with_hand_in_loop();
+        assert!(d.hand_in_loop());
+        assert_eq!(d.offer_interaction(hand(1.0, 4), 5), Err(Rejection::Stale));
+        assert_eq!(
+            d.offer_interaction(hand(1.0, 6), 5),
+            Err(Rejection::Invalid),
+            "a torque for a state not yet published"
+        );
+        assert_eq!(torques(&mut d, 5).1, [0.0], "neither was taken");
+        assert_eq!(d.offer_interaction(hand(3.0, 5), 5), Ok(()));
+        assert_eq!(torques(&mut d, 5).1, [3.0]);
+        assert_eq!(
+            (
+                d.counters.stale_interactions,
+                d.counters.invalid_interactions,
+                d.counters.interactions
+            ),
+            (1, 1, 1)
+        );
+        // Without the hand in the loop any state_seq is taken; realtime never has it.
+        let mut d = Drive::new(&[10.0], 50, false);
+        assert_eq!(d.offer_interaction(hand(1.0, 99), 5), Ok(()));
+        assert!(
+            !Drive::new(&[10.0], 50, true)
+                .with_hand_in_loop()
+                .hand_in_loop()
+        );
     }
 }

@@ -7,7 +7,8 @@
 //!   later than a whole period counts the missed periods as overruns and the simulation skips
 //!   them (it does not burst to catch up).
 //! - lockstep: publishes state k, waits for the command with `state_seq == k` (yielding, then
-//!   sleeping in microsecond steps), integrates one step, publishes state k+1.
+//!   sleeping in microsecond steps), integrates one step, publishes state k+1. With
+//!   `wait_for_interaction` it also waits for the interaction torque with `state_seq == k`.
 //!   Same configuration and commands give bit-identical states on any machine load.
 //!
 //! The process asks for a 1 us timer slack (instead of SCHED_OTHER's 50 us), which tightens both
@@ -162,7 +163,11 @@ impl Plant {
                 config.velocity_std.clone(),
                 config.encoder_resolution.clone(),
             ),
-            drive: Drive::new(&effort, timeout, realtime),
+            drive: if config.wait_for_interaction {
+                Drive::new(&effort, timeout, realtime).with_hand_in_loop()
+            } else {
+                Drive::new(&effort, timeout, realtime)
+            },
             dt_ns: (config.options.dt * 1e9).round() as u64,
             step: 0,
             tau_command: vec![0.0; n],
@@ -240,35 +245,49 @@ impl Plant {
         Ok(())
     }
 
-    /// The lockstep loop, until SIGTERM/SIGINT.
+    /// The lockstep loop, until SIGTERM/SIGINT: after publishing state k, waits for the command
+    /// answering k (and, with the hand in the loop, the interaction torque answering k), then
+    /// integrates step k.
     pub fn run_lockstep(&mut self, ports: &Ports) -> Result<(), String> {
         self.started = Some(Instant::now());
         self.publish(ports)?;
         let mut backoff = Backoff::default();
         let mut last_connect = Instant::now();
+        let (mut commanded, mut handled) = (false, false);
         while !signals::requested() {
-            match ports.command.receive().map_err(|e| e.to_string())? {
-                Some(msg) => {
-                    if self.drive.offer_command(msg, 0, self.step).is_ok() {
-                        let step = self.step;
-                        self.drain_interactions(ports, step)?;
-                        self.integrate(step)?;
-                        self.publish(ports)?;
-                        backoff.reset();
-                    }
+            let step = self.step;
+            let mut received = false;
+            if !commanded && let Some(msg) = ports.command.receive().map_err(|e| e.to_string())? {
+                received = true;
+                commanded = self.drive.offer_command(msg, 0, step).is_ok();
+            }
+            if self.drive.hand_in_loop() {
+                while !handled
+                    && let Some(msg) = ports.interaction.receive().map_err(|e| e.to_string())?
+                {
+                    received = true;
+                    handled = self.drive.offer_interaction(msg, step).is_ok();
                 }
-                None => {
-                    // Late subscribers get the current state (history) only when the publisher
-                    // updates its connections.
-                    if last_connect.elapsed() > Duration::from_millis(10) {
-                        ports
-                            .state
-                            .update_connections()
-                            .map_err(|e| e.to_string())?;
-                        last_connect = Instant::now();
-                    }
-                    backoff.wait();
+            } else if commanded {
+                self.drain_interactions(ports, step)?;
+                handled = true;
+            }
+            if commanded && handled {
+                self.integrate(step)?;
+                self.publish(ports)?;
+                (commanded, handled) = (false, false);
+                backoff.reset();
+            } else if !received {
+                // Late subscribers get the current state (history) only when the publisher
+                // updates its connections.
+                if last_connect.elapsed() > Duration::from_millis(10) {
+                    ports
+                        .state
+                        .update_connections()
+                        .map_err(|e| e.to_string())?;
+                    last_connect = Instant::now();
                 }
+                backoff.wait();
             }
         }
         Ok(())
@@ -280,7 +299,7 @@ impl Plant {
         let wall = self.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
         format!(
             "stopped steps={} sim_time_s={:.3} wall_s={wall:.3} overruns={} max_lateness_us={} mean_lateness_us={} \
-             commands={} invalid_commands={} stale_commands={} command_timeouts={} interactions={} invalid_interactions={}",
+             commands={} invalid_commands={} stale_commands={} command_timeouts={} interactions={} invalid_interactions={} stale_interactions={}",
             self.step,
             self.step as f64 * self.dt_ns as f64 * 1e-9,
             self.lateness.overruns,
@@ -292,6 +311,7 @@ impl Plant {
             c.command_timeouts,
             c.interactions,
             c.invalid_interactions,
+            c.stale_interactions,
         )
     }
 }
