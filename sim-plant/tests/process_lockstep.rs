@@ -239,11 +239,36 @@ fn lockstep_plant_reproduces_offline_simulate_bit_for_bit() {
     );
 }
 
-#[test]
-fn lockstep_interaction_torque_adds_to_the_command() {
+/// The hand's torque answering state `state_seq`.
+fn hand(state_seq: u64, push: &[f64; 4]) -> InteractionTorque {
+    let (tau, count) = joint_array(push).unwrap();
+    InteractionTorque {
+        seq: state_seq,
+        stamp_ns: monotonic_ns(),
+        state_seq,
+        count,
+        pad0: 0,
+        tau,
+    }
+}
+
+/// Checks every state seen against the offline simulation driven by `tau(k)` at step k.
+fn assert_offline(seen: &[JointState], tau: impl Fn(usize) -> [f64; 4]) {
     use sim_plant::model::Model;
     use sim_plant::simulator::{SimOptions, Simulator, State};
 
+    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
+    let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
+    let mut s = State::at_rest(Q0.to_vec());
+    for (k, msg) in seen.iter().enumerate() {
+        assert_eq!(msg.q[..4], s.q[..], "q at step {k}");
+        assert_eq!(msg.dq[..4], s.dq[..], "dq at step {k}");
+        sim.step(&mut s, &tau(k)).unwrap();
+    }
+}
+
+#[test]
+fn lockstep_interaction_torque_adds_to_the_command() {
     let scratch = Scratch::new("interaction");
     let daemon = DaemonSide::new(&scratch.settings);
     let (states, commands) = (&daemon.states, &daemon.commands);
@@ -262,42 +287,20 @@ fn lockstep_interaction_torque_adds_to_the_command() {
         if k == 0 {
             // Sent before the command of step 0: the plant takes it with that command, and keeps
             // it for command_timeout = 50 steps of simulated time.
-            let (tau, count) = joint_array(&push).unwrap();
-            human
-                .send(&InteractionTorque {
-                    seq: 0,
-                    stamp_ns: monotonic_ns(),
-                    state_seq: 0,
-                    count,
-                    pad0: 0,
-                    tau,
-                })
-                .unwrap();
+            human.send(&hand(0, &push)).unwrap();
         }
         commands.send(&command(k, &cmd)).unwrap();
     }
     let report = stop(plant);
     assert_eq!(report_value(&report, "interactions"), 1, "{report}");
-
-    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
-    let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
-    let mut s = State::at_rest(Q0.to_vec());
-    for (k, msg) in seen.iter().enumerate() {
-        assert_eq!(msg.q[..4], s.q[..], "q at step {k}");
-        assert_eq!(msg.dq[..4], s.dq[..], "dq at step {k}");
-        // Age in steps at step k is k: the push applies while k <= 50.
-        let tau: Vec<f64> = (0..4)
-            .map(|j| cmd[j] + if k <= 50 { push[j] } else { 0.0 })
-            .collect();
-        sim.step(&mut s, &tau).unwrap();
-    }
+    // Age in steps at step k is k: the push applies while k <= 50.
+    assert_offline(&seen, |k| {
+        std::array::from_fn(|j| cmd[j] + if k <= 50 { push[j] } else { 0.0 })
+    });
 }
 
 #[test]
 fn with_the_hand_in_the_loop_each_step_waits_for_the_torque_answering_its_state() {
-    use sim_plant::model::Model;
-    use sim_plant::simulator::{SimOptions, Simulator, State};
-
     let scratch = Scratch::new("handloop");
     let daemon = DaemonSide::new(&scratch.settings);
     let (states, commands) = (&daemon.states, &daemon.commands);
@@ -306,17 +309,6 @@ fn with_the_hand_in_the_loop_each_step_waits_for_the_torque_answering_its_state(
         &scratch,
         "connect_timeout = 5.0\nwait_for_interaction = true\n",
     ));
-    let hand = |state_seq: u64, push: &[f64; 4]| {
-        let (tau, count) = joint_array(push).unwrap();
-        InteractionTorque {
-            seq: state_seq,
-            stamp_ns: monotonic_ns(),
-            state_seq,
-            count,
-            pad0: 0,
-            tau,
-        }
-    };
     // A different push every step: only the torque answering state k may drive step k.
     let push = |k: u64| [0.01 * k as f64, -0.02, 0.005 * (k % 7) as f64, 0.0];
     let steps = 120u64;
@@ -343,17 +335,10 @@ fn with_the_hand_in_the_loop_each_step_waits_for_the_torque_answering_its_state(
     let report = stop(plant);
     assert_eq!(report_value(&report, "interactions"), steps, "{report}");
     assert_eq!(report_value(&report, "stale_interactions"), 1, "{report}");
-
-    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
-    let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
-    let mut s = State::at_rest(Q0.to_vec());
-    for (k, msg) in seen.iter().enumerate() {
-        assert_eq!(msg.q[..4], s.q[..], "q at step {k}");
-        assert_eq!(msg.dq[..4], s.dq[..], "dq at step {k}");
+    assert_offline(&seen, |k| {
         let p = push(k as u64);
-        let tau: Vec<f64> = (0..4).map(|j| cmd[j] + p[j]).collect();
-        sim.step(&mut s, &tau).unwrap();
-    }
+        std::array::from_fn(|j| cmd[j] + p[j])
+    });
 }
 
 #[test]
