@@ -1,12 +1,14 @@
 //! Faults with real processes, in lockstep: the plant killed during playback, bad uploads, a
-//! flooding client, SIGTERM, and a restarted daemon that still has its skills.
+//! flooding client, SIGTERM, and a restarted daemon that still has its skills; in realtime: a plant
+//! whose clock runs ahead cannot hide from the watchdog.
 
 use std::time::{Duration, Instant};
 
-use exoteach_system_tests::{EXO4_JOINTS, System, rms_error_deg};
+use exoteach_system_tests::{EXO4_JOINTS, Q0, System, rms_error_deg};
 use shared_types::ipc::Ipc;
+use shared_types::time::monotonic_ns;
 use shared_types::{
-    ControlRequest, DemoAck, DemoChunk, MAX_JOINTS, ModeCode, Request, ResponseCode,
+    ControlRequest, DemoAck, DemoChunk, JointState, MAX_JOINTS, ModeCode, Request, ResponseCode,
 };
 
 /// A daemon with the trained skill `reach` (3 demonstrations).
@@ -330,4 +332,41 @@ fn sigterm_exits_zero_and_a_restarted_daemon_has_its_skills() {
         "{}",
         system.logs()
     );
+}
+
+#[test]
+fn a_state_stamped_in_the_future_cannot_keep_the_realtime_watchdog_quiet() {
+    let mut system = System::with_clock("future-stamp", "realtime");
+    system.start_daemon();
+    // A plant whose clock runs an hour ahead publishes for a while, then falls silent.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let plant = {
+        let (settings, stop) = (system.settings.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let ipc = Ipc::new(&settings, "test-fast-clock-plant").expect("node");
+            let states = ipc
+                .open_plant_state()
+                .and_then(|s| s.publisher())
+                .expect("state publisher");
+            let mut state = JointState {
+                count: 4,
+                ..JointState::default()
+            };
+            state.q[..4].copy_from_slice(&Q0);
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                state.seq += 1;
+                state.sim_time_ns = state.seq * 1_000_000;
+                state.stamp_ns = monotonic_ns() + 3_600_000_000_000;
+                states.send(&state).expect("send");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        })
+    };
+    system.cli_ok(&["hold"]);
+    system.wait_mode("hold", Duration::from_secs(10));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    plant.join().expect("the plant thread");
+    // The watchdog (1.5 s in the tests' configuration) counts from the arrival of the last state.
+    let status = system.wait_mode("fault", Duration::from_secs(20));
+    assert_eq!(status["fault_rule"], "state_timeout", "{status}");
 }

@@ -232,9 +232,12 @@ pub fn run(
                 last_state.sim_time_ns as f64 * 1e-9,
                 if fresh { 0 } else { now - last_state_ns },
             ),
+            // Realtime: from the plant's stamp (which includes the hand-off), but never younger
+            // than the moment the state arrived: a stamp in the future (a wrong clock, a bug, any
+            // local process) must not switch the watchdog off.
             ClockKind::Realtime => (
                 (now - start_ns) as f64 * 1e-9,
-                now.saturating_sub(last_state.stamp_ns),
+                now.saturating_sub(last_state.stamp_ns.min(last_state_ns)),
             ),
         };
         let motion = if invalid.is_some() {
