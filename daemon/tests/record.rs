@@ -214,3 +214,32 @@ fn record_without_a_daemon_says_so_and_fails() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_duration_beyond_the_clock_is_refused_before_anything_is_opened() {
+    let instance = Instance::new("toolong");
+    let out_file = instance.dir.join("never.csv");
+    for seconds in ["1e300", "inf", "0", "-0.5"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_exoteach"))
+            .args(["record", "--config"])
+            .arg(&instance.config)
+            .arg(format!("--seconds={seconds}"))
+            .arg("--out")
+            .arg(&out_file)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{seconds}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains(&format!("--seconds {:?}", seconds.parse::<f64>().unwrap()))
+                && stderr.contains("at most 1e9"),
+            "{seconds}: {stderr}"
+        );
+    }
+    let left: Vec<_> = std::fs::read_dir(&instance.dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("never"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

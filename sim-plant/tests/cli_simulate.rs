@@ -184,6 +184,21 @@ fn bad_torque_files_name_the_file_line_and_rule() {
             "--dt: must be a positive number",
             &["--dt", "-1"],
         ),
+        (
+            "t,shoulder,elbow\n0,0,0\n0.1,0,0\n",
+            "is 100000000000 steps, more than the 100000000 this command writes",
+            &["--dt", "1e-12"],
+        ),
+        (
+            "t,shoulder,elbow\n0,0,0\n0.1,0,0\n",
+            "more than the 100000000 this command writes",
+            &["--duration", "1e15"],
+        ),
+        (
+            "t,shoulder,elbow\n0,0,0\n1e12,0,0\n",
+            "the duration comes from the last row of",
+            &[],
+        ),
     ];
     for (k, (tau, message, extra)) in cases.iter().enumerate() {
         let (ok, stderr, exists) = run_with_tau(&format!("bad{k}"), tau, extra);

@@ -271,13 +271,18 @@ fn target(args: &Args) -> Result<(IpcSettings, Option<PathBuf>), CliError> {
     }
 }
 
+/// The longest `--seconds` (about 30 years: any longer is a mistake, and would overflow the clock).
+const MAX_SECONDS: f64 = 1e9;
+
 /// Runs `exoteach record`.
 pub fn run(args: Args) -> CliResult {
     if let Some(s) = args.seconds
-        && !(s.is_finite() && s > 0.0)
+        && !(s.is_finite() && s > 0.0 && s <= MAX_SECONDS)
     {
         return Err(CliError {
-            message: format!("--seconds {s}: must be a positive number of seconds"),
+            message: format!(
+                "--seconds {s:?}: must be a positive number of seconds, at most {MAX_SECONDS:e}"
+            ),
         });
     }
     let (settings, robot) = target(&args)?;

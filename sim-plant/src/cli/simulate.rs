@@ -14,6 +14,9 @@ use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::simulator::{SimOptions, Simulator, State};
 
+/// The most steps one run writes (about 10 GB of CSV at 4 joints).
+const MAX_STEPS: f64 = 1e8;
+
 /// The integrator on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum IntegratorArg {
@@ -137,7 +140,16 @@ pub fn run(args: Args) -> Result<(), String> {
     };
     let names = model.joint_names().to_vec();
     let mut simulator = Simulator::new(model, options).map_err(|e| format!("--dt: {e}"))?;
-    let steps = (duration / args.dt).round() as usize;
+    let steps = (duration / args.dt).round();
+    if steps > MAX_STEPS {
+        return Err(format!(
+            "--duration {duration} s at --dt {} s is {steps} steps, more than the {MAX_STEPS} this \
+             command writes (a longer step or a shorter run; the duration comes from the last row \
+             of {tau_file} unless --duration is given)",
+            args.dt
+        ));
+    }
+    let steps = steps as usize;
 
     let mut out = String::with_capacity((steps + 2) * 24 * (2 * names.len() + 1));
     out.push('t');
