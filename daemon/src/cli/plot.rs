@@ -9,6 +9,7 @@ use sim_plant::data::Data;
 use sim_plant::kinematics::tip_position;
 use sim_plant::model::Model;
 
+use super::train::write_atomically;
 use super::{CliError, CliResult};
 use crate::runtime::config::{DaemonConfig, Overrides};
 use crate::sim::plots::{PlotData, Track, hand_figure, joints_figure};
@@ -126,10 +127,19 @@ pub fn read_log(path: &Path, text: &str, mode: Option<&str>) -> Result<Log, CliE
         };
         let t = number_at(t_col)?;
         let start = *t0.get_or_insert(t);
+        // Equal times are fine (a realtime cycle may reuse the plant's last state); time going
+        // back means the plant restarted.
         if let Some(&last) = desired.t.last()
-            && t - start <= last
+            && t - start < last
         {
-            return Err(err(path, number, "time must increase from row to row"));
+            return Err(err(
+                path,
+                number,
+                format!(
+                    "time goes back from {} to {t} s (the plant restarted?): split the file there",
+                    last + start
+                ),
+            ));
         }
         desired.t.push(t - start);
         measured.t.push(t - start);
@@ -155,16 +165,6 @@ pub fn read_log(path: &Path, text: &str, mode: Option<&str>) -> Result<Log, CliE
         desired,
         measured,
     })
-}
-
-/// Writes `text` to `path` through a temporary file in the same folder.
-fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
-    let temp = path.with_extension("svg.partial");
-    std::fs::write(&temp, text)
-        .and_then(|()| std::fs::rename(&temp, path))
-        .map_err(|e| CliError {
-            message: format!("{}: {e}", path.display()),
-        })
 }
 
 /// The robot for the hand's path, if one is given.
@@ -207,7 +207,7 @@ pub fn run(args: Args) -> CliResult {
         tracked: &log.measured,
     };
     let joints_svg = out.join(format!("{stem}-joints.svg"));
-    write_atomic(&joints_svg, &joints_figure(&plot).to_svg())?;
+    write_atomically(&joints_svg, joints_figure(&plot).to_svg().as_bytes())?;
     println!("{}", joints_svg.display());
 
     let Some(urdf) = robot(&args)? else {
@@ -239,7 +239,10 @@ pub fn run(args: Args) -> CliResult {
         &[("side view (x-z)", 0, 2), ("top view (x-y)", 0, 1)]
     };
     let hand_svg = out.join(format!("{stem}-hand.svg"));
-    write_atomic(&hand_svg, &hand_figure(&plot, views, &mut tip).to_svg())?;
+    write_atomically(
+        &hand_svg,
+        hand_figure(&plot, views, &mut tip).to_svg().as_bytes(),
+    )?;
     println!("{}", hand_svg.display());
     Ok(())
 }
@@ -263,6 +266,10 @@ mod tests {
         assert!((log.desired.t[1] - 0.001).abs() < 1e-12);
         let all = read_log(Path::new("x.csv"), LOG, None).unwrap();
         assert_eq!(all.desired.t.len(), 3);
+        // A realtime cycle that reused the plant's state repeats its time.
+        let repeated = "t,a.q_des,a.q\n0,1,1\n0.001,1,1\n0.001,1.5,1\n0.002,1,1\n";
+        let log = read_log(Path::new("x.csv"), repeated, None).unwrap();
+        assert_eq!(log.desired.t, vec![0.0, 0.001, 0.001, 0.002]);
     }
 
     #[test]
@@ -278,9 +285,9 @@ mod tests {
         check("t,a.q_des,a.q\n0,1\n", None, "line 2: 2 fields");
         check("t,a.q_des,a.q\n0,x,1\n", None, "line 2: column `a.q_des`");
         check(
-            "t,a.q_des,a.q\n0,1,1\n0,1,1\n",
+            "t,a.q_des,a.q\n0,1,1\n0.5,1,1\n0.25,1,1\n",
             None,
-            "line 3: time must increase",
+            "line 4: time goes back from 0.5 to 0.25 s",
         );
         check("t,a.q_des,a.q\n0,1,inf\n", None, "not finite");
         check(LOG, Some("hold"), "no rows in mode hold");

@@ -1,6 +1,5 @@
 //! `exoteach train DEMO.csv... --out MODEL.toml [--codebook N] [--robot URDF] [--config FILE]`.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::{CliError, CliResult};
@@ -83,30 +82,8 @@ pub(crate) fn read(path: &Path) -> Result<String, CliError> {
         .map_err(|e| format!("{}: cannot read: {e}", path.display()).into())
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename, fsync
-/// of the folder. On failure the temporary file is removed and `path` is untouched.
+/// Writes `bytes` to `path` atomically ([`crate::runtime::storage::write_atomic`]: a temporary
+/// file in the same folder, fsync, rename, fsync of the folder). On failure `path` is untouched.
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let tmp = dir.join(format!(
-        ".{}.tmp.{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        std::fs::File::open(&dir)?.sync_all()
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("{}: cannot write: {e}", path.display()).into()
-    })
+    crate::runtime::storage::write_atomic(path, bytes).map_err(|e| e.to_string().into())
 }
