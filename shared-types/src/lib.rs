@@ -13,7 +13,9 @@
 //! - Joint data is a fixed `[f64; MAX_JOINTS]` array plus the `count` of joints used; entries at
 //!   and beyond `count` are ignored (writers set them to 0).
 //! - `seq` counts the messages of one sender (starting at 0 or 1, +1 per message) and `stamp_ns` is
-//!   `CLOCK_MONOTONIC` in nanoseconds ([`time::monotonic_ns`]) when the message was written.
+//!   `CLOCK_MONOTONIC` in nanoseconds ([`time::monotonic_ns`]) when the message was written. The
+//!   daemon's command and tracking sample in lockstep are the exception: they carry the simulated
+//!   time of the state they answer, so that a lockstep run is bit-identical on any machine.
 //!
 //! Layout tests (`tests/layout.rs`) pin the size, alignment and field offsets of every message.
 

@@ -62,7 +62,8 @@ pub struct JointCommand {
     /// The daemon's command counter.
     pub seq: u64,
     /// `CLOCK_MONOTONIC` when the command was written, ns (the plant's realtime command timeout
-    /// measures the age from it).
+    /// measures the age from it); in lockstep the simulated time of the state it answers, so
+    /// that lockstep runs are bit-identical.
     pub stamp_ns: u64,
     /// The `JointState::seq` this command answers (lockstep: the plant integrates step k only
     /// with a command whose `state_seq` is k).

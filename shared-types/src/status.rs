@@ -155,7 +155,8 @@ impl Default for DaemonStatus {
 pub struct TrackingSample {
     /// The control cycle.
     pub seq: u64,
-    /// `CLOCK_MONOTONIC` when written, ns.
+    /// `CLOCK_MONOTONIC` when written, ns; in lockstep the simulated time of the joint state
+    /// used (= `sim_time_ns`), so that lockstep runs are bit-identical.
     pub stamp_ns: u64,
     /// Simulated time of the joint state used, ns.
     pub sim_time_ns: u64,

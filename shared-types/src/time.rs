@@ -39,11 +39,12 @@ pub fn set_timer_slack(ns: u64) {
 /// training) 1 ms sleeps, which cost no CPU. The schedule changes only how fast a wait ends,
 /// never its outcome.
 ///
-/// There is no spinning phase: when the sender shares the waiter's CPU (as the plant and the
-/// teacher of `exoteach sim` do on 2 cores), every spin keeps the sender off the CPU. Measured on
-/// `exoteach sim` (three processes on 2 cores, pinned): 64 polls of spinning first gave 34x real
-/// time, none 60x. Unpinned, yielding for 200 us gave 23x, 1 ms 17-22x (the pollers crowd the
-/// worker), 20 us 5x (wake-ups from sleep dominate).
+/// There is no spinning phase: with three pollers on two cores the sender often shares the
+/// waiter's CPU, and every spin keeps it off. Measured on `exoteach sim` (plant, daemon and
+/// teacher on a 2-vCPU VM, 2026-12, when sim still relayed between two instances): 64 polls of
+/// spinning before the first yield gave 29-31x real time, none 52-56x; yielding for 200 us before
+/// sleeping gave 23x against 17-22x for 1 ms (the pollers crowd the worker) and 5x for 20 us
+/// (wake-ups from sleep dominate).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Backoff {
     started_ns: u64,

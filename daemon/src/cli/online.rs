@@ -89,9 +89,20 @@ pub struct PlayArgs {
     connection: Connection,
     /// The trained skill to play.
     skill: String,
-    /// Speed as a fraction of the taught speed.
-    #[arg(long, default_value_t = 1.0)]
+    /// Speed as a fraction of the taught speed, from 0.05 to 4.
+    #[arg(long, default_value_t = 1.0, value_parser = play_speed)]
     speed: f64,
+}
+
+/// `--speed`: a number in `PLAY_SPEED_MIN..=PLAY_SPEED_MAX`.
+fn play_speed(text: &str) -> Result<f64, String> {
+    let (min, max) = (shared_types::PLAY_SPEED_MIN, shared_types::PLAY_SPEED_MAX);
+    match text.parse::<f64>() {
+        Ok(speed) if (min..=max).contains(&speed) => Ok(speed),
+        _ => Err(format!(
+            "must be a number from {min} to {max} (a fraction of the taught speed)"
+        )),
+    }
 }
 
 /// `exoteach hold | stop | reset | skills`.
@@ -565,5 +576,25 @@ pub fn train_skill(args: TrainSkillArgs) -> CliResult {
             TrainingState::Running | TrainingState::Idle => {}
         }
         std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::play_speed;
+
+    #[test]
+    fn play_speed_takes_the_wire_range_and_names_it() {
+        assert_eq!(play_speed("0.05"), Ok(0.05));
+        assert_eq!(play_speed("4"), Ok(4.0));
+        for bad in ["5", "0.01", "-1", "NaN", "fast"] {
+            let error = play_speed(bad).expect_err(bad);
+            assert!(error.contains("from 0.05 to 4"), "{bad}: {error}");
+        }
+        // The range is the one the daemon checks on the wire.
+        assert_eq!(
+            (shared_types::PLAY_SPEED_MIN, shared_types::PLAY_SPEED_MAX),
+            (0.05, 4.0)
+        );
     }
 }

@@ -13,7 +13,8 @@
 //! example `elbow_flexion.q_des`), then `state_seq,stamp_ns`. `cycle` is the sample's `seq` (the
 //! control cycle), `t` the simulated time of the joint state used in seconds (the exact decimal
 //! of its nanoseconds), `mode` the mode's name, `state_seq` the joint state's number and
-//! `stamp_ns` the daemon's `CLOCK_MONOTONIC` when it wrote the sample. Values are in rad, rad/s
+//! `stamp_ns` the daemon's `CLOCK_MONOTONIC` when it wrote the sample (in lockstep the simulated
+//! time, as in the message). Values are in rad, rad/s
 //! and N m, printed as the shortest decimals that read back exactly. `exoteach plot` reads it.
 
 use std::io::{BufWriter, Write};

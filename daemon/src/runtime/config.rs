@@ -322,6 +322,19 @@ impl DaemonConfig {
                 ),
             ));
         }
+        // Spinning for a whole period would busy-wait the core (see the iceoryx2 notes).
+        let period_us = 1e6 / file.rate_hz;
+        if f64::from(file.realtime.spin_us) >= 0.5 * period_us {
+            return Err(invalid(
+                "realtime.spin_us",
+                format!(
+                    "must be less than half the period ({} us at {} Hz), is {}",
+                    0.5 * period_us,
+                    file.rate_hz,
+                    file.realtime.spin_us
+                ),
+            ));
+        }
         for (field, value) in [
             ("lockstep_timeout_ms", file.lockstep_timeout_ms),
             ("teach.max_seconds", file.teach.max_seconds),
@@ -454,6 +467,15 @@ mod tests {
             .expect_err("relative root")
             .to_string();
         assert!(error.contains("field `ipc.root_path`"), "{error}");
+        let error = load("[realtime]\nspin_us = 4000000000\n[control]\nkp = [1.0]\nkd = [1.0]\n")
+            .expect_err("spinning for ever")
+            .to_string();
+        assert!(
+            error.contains("field `realtime.spin_us`")
+                && error.contains("less than half the period (500 us at 1000 Hz)"),
+            "{error}"
+        );
+        load("[realtime]\nspin_us = 499\n[control]\nkp = [1.0]\nkd = [1.0]\n").expect("below half");
     }
 
     #[test]

@@ -78,19 +78,22 @@ impl Supervisor {
             .stdout(out)
             .stderr(err)
             .process_group(0);
+        // The parent's pid, taken here: comparing the child's parent with 1 would refuse every
+        // child when `sim` itself is pid 1 (in a container).
+        let parent = std::process::id() as libc::pid_t;
         // SAFETY: the closure runs in the child between fork and exec, where only
         // async-signal-safe calls are allowed: prctl and getppid are. It asks the kernel to send
         // SIGTERM when the parent dies, then closes the race where the parent died before that.
         // It also sets a 1 us timer slack: the children's short polling sleeps (tens of
         // microseconds in lockstep) would otherwise be stretched by the default 50 us slack.
         unsafe {
-            command.pre_exec(|| {
+            command.pre_exec(move || {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }
                 // Best effort: a refused slack only makes the simulation slower.
                 shared_types::time::set_timer_slack(1_000);
-                if libc::getppid() == 1 {
+                if libc::getppid() != parent {
                     return Err(std::io::Error::other("the parent has already exited"));
                 }
                 Ok(())

@@ -14,11 +14,12 @@
 //! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
-//! - [`world`]: the shared-memory side of the session (the lockstep and realtime loops).
+//! - [`link`]: the teacher's side of the shared memory (the lockstep and realtime loops).
 //! - [`session`]: one run from start to end, and what it writes.
 
 pub mod children;
 pub mod human;
+pub mod link;
 pub mod metrics;
 pub mod plots;
 pub mod prng;
@@ -28,4 +29,3 @@ pub mod session;
 pub mod svg;
 pub mod task;
 pub mod teacher;
-pub mod world;

@@ -23,14 +23,14 @@ use sim_plant::rnea::rnea;
 use sim_plant::simulator::{SimOptions, Simulator, State};
 
 use super::children::{Supervisor, catch_stop_signals, sibling};
+use super::link::{
+    Daemon, Hand, Outcome, SessionError, private_instance, run_lockstep, run_realtime,
+};
 use super::metrics::{Errors, Motion, digest, normalised_mean, normalised_rms};
 use super::plots::{PlotData, Track, hand_figure, joints_figure};
 use super::report::{CycleCost, DemoNote, Report, Summary};
 use super::script::Script;
 use super::task::{Task, TaskKind};
-use super::world::{
-    Daemon, Hand, Outcome, SessionError, private_instance, run_lockstep, run_realtime,
-};
 
 /// The shipped robot descriptions, written into the output folder so a run needs no checkout.
 const EXO4_URDF: &str = include_str!("../../../config/robots/exo4.urdf");
@@ -177,8 +177,8 @@ fn daemon_config(robot: &str, clock: Clock, instance: &str, root: &Path) -> Stri
          rate_hz = 1000.0\n\
          robot = \"robots/{robot}.urdf\"\n\
          idle = \"gravity\"\n\
-         # Lockstep: `sim` holds the world still while the daemon trains (simulated time stops),\n\
-         # so the loop must wait for the next state for that long without faulting.\n\
+         # Lockstep: the teacher holds the simulation still while the daemon trains (simulated\n\
+         # time stops), so the loop must wait for the next state for that long without faulting.\n\
          lockstep_timeout_ms = 600000.0\n\
          \n[ipc]\nroot_path = {root:?}\n\
          \n[control]\nkp = {}\nkd = {}\nderivative_cutoff_hz = 200.0\nmodel = \"inverse-dynamics\"\n{}",

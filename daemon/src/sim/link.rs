@@ -94,7 +94,7 @@ pub struct Outcome {
     pub wait_state_us: f64,
     /// Lockstep: mean wall time per cycle waiting for the daemon's tracking sample, us.
     pub wait_tracking_us: f64,
-    /// Mean wall time per cycle of the teacher's own work (script, sends, requests), us.
+    /// Mean wall time per cycle of the teacher's own work (script, hand torque), us.
     pub teacher_us: f64,
     /// The cycles at which each demonstration began and ended (daemon's recording).
     pub demo_cycles: Vec<(u64, u64)>,
