@@ -1,10 +1,14 @@
-//! The control loop's step allocates nothing: a counting allocator watches this thread while the
-//! loop runs idle, hold, teach (recording into its preallocated buffer), play (approach, track,
-//! hold the end) and fault for many cycles.
+//! The control loop allocates nothing: a counting allocator watches
+//! - the loop's step on this thread while it runs idle, hold, teach (recording into its
+//!   preallocated buffer), play (approach, track, hold the end) and fault for many cycles;
+//! - the whole control thread (`loop_thread::run`: iceoryx2 ports, hand-offs, the step) in
+//!   lockstep against a plant played by the test, through idle, hold, teach and play: there the
+//!   only allocations are iceoryx2's own, one per published message (see the assertion).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use exoteach::control::Motion;
 use exoteach::learn::config::LearnConfig;
@@ -18,26 +22,38 @@ use exoteach_system_tests::{Q0, reach_csv, workspace};
 
 thread_local! {
     static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    /// Set on the control thread: its allocations also count in WATCHED.
+    static IS_WATCHED: Cell<bool> = const { Cell::new(false) };
+}
+
+/// The allocations of the watched control thread.
+static WATCHED: AtomicU64 = AtomicU64::new(0);
+
+fn count() {
+    ALLOCATIONS.with(|c| c.set(c.get() + 1));
+    if IS_WATCHED.with(Cell::get) {
+        WATCHED.fetch_add(1, Ordering::Relaxed);
+    }
 }
 
 /// Counts the allocations of each thread, then lets the system allocator do them.
 struct Counting;
 
-// SAFETY: every call is forwarded unchanged to the system allocator; the counter is a
-// const-initialised thread-local Cell, whose access never allocates.
+// SAFETY: every call is forwarded unchanged to the system allocator; the counters are
+// const-initialised thread-local Cells and a static atomic, whose access never allocates.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        count();
         // SAFETY: forwarded with the caller's layout.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        count();
         // SAFETY: forwarded with the caller's pointer and layout.
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        count();
         // SAFETY: forwarded unchanged.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -136,4 +152,190 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
     assert_eq!(recording.map(|r| r.len()), Some(20_000));
     assert_eq!(retired.len(), 1);
     assert_eq!(counted, 0, "the loop allocated or freed {counted} times");
+}
+
+/// The test's side of the lockstep: it plays the plant (a perfect one that moves to wherever the
+/// loop asked last) and the request thread.
+struct Plant {
+    states: shared_types::ipc::StatePublisher,
+    commands: shared_types::ipc::CommandSubscriber,
+    tracking: shared_types::ipc::TrackingSubscriber,
+    seq: u64,
+    q: [f64; 4],
+    last_mode: u32,
+}
+
+impl Plant {
+    /// Publishes state `seq` and waits for the loop's command and tracking sample for it.
+    fn cycle(&mut self) {
+        let mut state = shared_types::JointState {
+            seq: self.seq,
+            stamp_ns: shared_types::time::monotonic_ns(),
+            sim_time_ns: self.seq * 1_000_000,
+            count: 4,
+            ..shared_types::JointState::default()
+        };
+        state.q[..4].copy_from_slice(&self.q);
+        self.states.send(&state).expect("send state");
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        let mut answered = false;
+        let mut sampled = false;
+        while !(answered && sampled) {
+            if let Some(c) = self.commands.receive().expect("receive") {
+                answered |= c.expect("valid command").state_seq == self.seq;
+            }
+            if let Some(t) = self.tracking.receive().expect("receive") {
+                let t = t.expect("valid sample");
+                if t.state_seq == self.seq {
+                    sampled = true;
+                    self.q.copy_from_slice(&t.q_des[..4]);
+                    self.last_mode = t.mode;
+                }
+            }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "no answer to state {}",
+                self.seq
+            );
+            // A subscriber that connected after the send gets the state (history) here.
+            self.states.update_connections().expect("connections");
+            std::thread::yield_now();
+        }
+        self.seq += 1;
+    }
+}
+
+#[test]
+fn the_whole_control_thread_allocates_nothing_once_running() {
+    use exoteach::runtime::config::{ClockKind, RealtimeConfig};
+    use exoteach::runtime::handoff::queue;
+    use exoteach::runtime::loop_thread::{Envelope, LoopOptions, LoopPorts, LoopShared, run};
+    use shared_types::ModeCode;
+    use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
+
+    let (core, trajectory) = exo4();
+    let name = format!("noalloc-{}", std::process::id());
+    let root = std::env::temp_dir().join(format!("exoteach-{name}"));
+    let settings = IpcSettings::new(&name, &root).expect("settings");
+    /// Removes the instance's files also when an assertion fails.
+    struct Cleanup(IpcSettings);
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            let _ = remove_instance_files(&self.0);
+            let _ = std::fs::remove_dir_all(self.0.root_path());
+        }
+    }
+    let _cleanup = Cleanup(settings.clone());
+    let ipc = Ipc::new(&settings, "test-plant").expect("node");
+    let services = (
+        ipc.create_plant_state().expect("state service"),
+        ipc.create_plant_command().expect("command service"),
+        ipc.create_tracking().expect("tracking service"),
+    );
+    let mut plant = Plant {
+        states: services.0.publisher().expect("publisher"),
+        commands: services.1.subscriber().expect("subscriber"),
+        tracking: services.2.subscriber().expect("subscriber"),
+        seq: 0,
+        q: Q0,
+        last_mode: 0,
+    };
+    let (commands_out, commands_in) = queue(8);
+    let (replies_out, replies_in) = queue(8);
+    let (faults_out, _faults_in) = queue(16);
+    let (finished_out, finished_in) = queue(2);
+    let (_buffers_out, buffers_in) = queue(2);
+    let (retired_out, retired_in) = queue(16);
+    let ports = LoopPorts {
+        commands: commands_in,
+        replies: replies_out,
+        faults: faults_out,
+        finished: finished_out,
+        buffers: buffers_in,
+        retired: retired_out,
+    };
+    let shared = Arc::new(LoopShared::default());
+    let options = LoopOptions {
+        ipc: settings.clone(),
+        clock: ClockKind::Lockstep,
+        period_ns: 1_000_000,
+        lockstep_timeout_ns: 60_000_000_000,
+        realtime: RealtimeConfig {
+            fifo_priority: 0,
+            mlockall: false,
+            cpu: None,
+            spin_us: 0,
+        },
+    };
+    let loop_shared = Arc::clone(&shared);
+    let control = std::thread::spawn(move || {
+        IS_WATCHED.with(|w| w.set(true));
+        run(core, ports, loop_shared, options, |_| {})
+    });
+    let request = |id: u64, command: Command, plant: &mut Plant| {
+        assert!(commands_out.offer(Envelope { id, command }).is_ok());
+        // The loop applies it at its next cycle.
+        plant.cycle();
+        let reply = replies_in.take().expect("a reply");
+        assert_eq!(reply.id, id);
+        reply.result.expect("accepted")
+    };
+    // Start-up (the node, the ports, the first connections) may allocate.
+    for _ in 0..500 {
+        plant.cycle();
+    }
+    let before = WATCHED.load(Ordering::Relaxed);
+    assert_eq!(request(1, Command::Hold, &mut plant), Mode::Hold);
+    for _ in 0..1000 {
+        plant.cycle();
+    }
+    assert_eq!(request(2, Command::Teach, &mut plant), Mode::Teach);
+    for k in 0..3000 {
+        plant.q[0] = 0.3 + 0.3 * (k as f64 * 1e-3).sin();
+        plant.cycle();
+    }
+    assert_eq!(request(3, Command::TeachStop, &mut plant), Mode::Hold);
+    let play = Command::Play {
+        reference: Arc::clone(&trajectory),
+        speed: 1.0,
+    };
+    assert_eq!(request(4, play, &mut plant), Mode::Play);
+    let mut played = 0;
+    while plant.last_mode == ModeCode::Play.as_u32() && played < 20_000 {
+        plant.cycle();
+        played += 1;
+    }
+    for _ in 0..500 {
+        plant.cycle();
+    }
+    let counted = WATCHED.load(Ordering::Relaxed) - before;
+    let cycles = plant.seq - 500;
+    assert!(played > 2000, "{played} play cycles");
+    assert_eq!(
+        plant.last_mode,
+        ModeCode::Hold.as_u32(),
+        "the skill played to its end"
+    );
+    // The cycle that applied Teach recorded too.
+    assert_eq!(finished_in.take().map(|r| r.len()), Some(3001));
+    assert!(
+        retired_in.take().is_some(),
+        "the played trajectory was handed back"
+    );
+    // iceoryx2 0.10 allocates one small shared state per loaned sample inside
+    // `Publisher::send_copy` (an `Rc` in `ChunkMutSharedState::new`) and frees it when the sample
+    // is sent; the loop publishes two messages a cycle (command and tracking sample). Beyond
+    // those two allocations and two frees, nothing on the control thread allocates: receiving,
+    // the hand-offs with the request thread, recording, playing.
+    assert_eq!(
+        counted,
+        4 * cycles,
+        "the control thread allocated or freed {counted} times in {cycles} cycles"
+    );
+
+    shared.stop.store(true, Ordering::SeqCst);
+    control.join().expect("the control thread").expect("it ran");
+    drop(plant);
+    drop(services);
+    ipc.close();
 }
