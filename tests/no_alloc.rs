@@ -2,8 +2,9 @@
 //! - the loop's step on this thread while it runs idle, hold, teach (recording into its
 //!   preallocated buffer), play (approach, track, hold the end) and fault for many cycles;
 //! - the whole control thread (`loop_thread::run`: iceoryx2 ports, hand-offs, the step) in
-//!   lockstep against a plant played by the test, through idle, hold, teach and play: there the
-//!   only allocations are iceoryx2's own, one per published message (see the assertion).
+//!   lockstep against a plant played by the test, through idle, hold, teach and play, with the
+//!   daemon's allocator: iceoryx2's own small allocations (one per published message) come from
+//!   its static pool, and nothing reaches the system allocator.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -18,6 +19,7 @@ use exoteach::runtime::config::{DaemonConfig, Overrides};
 use exoteach::runtime::control_loop::{Command, ControlLoop, Sensed, SharedReference};
 use exoteach::runtime::daemon::build_loop;
 use exoteach::runtime::modes::Mode;
+use exoteach::runtime::rt_alloc::{self, RtAllocator};
 use exoteach_system_tests::{Q0, reach_csv, workspace};
 
 thread_local! {
@@ -26,7 +28,7 @@ thread_local! {
     static IS_WATCHED: Cell<bool> = const { Cell::new(false) };
 }
 
-/// The allocations of the watched control thread.
+/// The control thread's calls of the system allocator.
 static WATCHED: AtomicU64 = AtomicU64::new(0);
 
 fn count() {
@@ -36,7 +38,7 @@ fn count() {
     }
 }
 
-/// Counts the allocations of each thread, then lets the system allocator do them.
+/// Counts the allocations of each thread that reach it, then lets the system allocator do them.
 struct Counting;
 
 // SAFETY: every call is forwarded unchanged to the system allocator; the counters are
@@ -59,8 +61,9 @@ unsafe impl GlobalAlloc for Counting {
     }
 }
 
+/// The daemon's allocator (its pool in front), counting what reaches the system allocator.
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: RtAllocator<Counting> = RtAllocator::new(Counting);
 
 fn allocations() -> u64 {
     ALLOCATIONS.with(Cell::get)
@@ -285,6 +288,11 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
         plant.cycle();
     }
     let before = WATCHED.load(Ordering::Relaxed);
+    assert!(
+        before > 0,
+        "the watch sees the control thread (its start-up allocates)"
+    );
+    let misses = rt_alloc::misses();
     assert_eq!(request(1, Command::Hold, &mut plant), Mode::Hold);
     for _ in 0..1000 {
         plant.cycle();
@@ -324,13 +332,16 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     );
     // iceoryx2 0.10 allocates one small shared state per loaned sample inside
     // `Publisher::send_copy` (an `Rc` in `ChunkMutSharedState::new`) and frees it when the sample
-    // is sent; the loop publishes two messages a cycle (command and tracking sample). Beyond
-    // those two allocations and two frees, nothing on the control thread allocates: receiving,
-    // the hand-offs with the request thread, recording, playing.
+    // is sent: two of each a cycle (command and tracking sample). The daemon's allocator serves
+    // them from its pool, so nothing reaches the system allocator.
     assert_eq!(
-        counted,
-        4 * cycles,
-        "the control thread allocated or freed {counted} times in {cycles} cycles"
+        counted, 0,
+        "the control thread called the system allocator {counted} times in {cycles} cycles"
+    );
+    assert_eq!(
+        rt_alloc::misses(),
+        misses,
+        "the pool served every allocation"
     );
 
     shared.stop.store(true, Ordering::SeqCst);

@@ -4,6 +4,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use exoteach::cli;
+use exoteach::runtime::rt_alloc::RtAllocator;
+
+/// As in exoteachd: `exoteach sim` may run the daemon in this program (`sim --child daemon`).
+#[global_allocator]
+static GLOBAL: RtAllocator<std::alloc::System> = RtAllocator::new(std::alloc::System);
 
 /// exoteach: learn joint-space motions from human demonstrations and replay them.
 #[derive(Debug, Parser)]

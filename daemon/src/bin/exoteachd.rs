@@ -4,6 +4,11 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use exoteach::runtime::daemon::{Args, run};
+use exoteach::runtime::rt_alloc::RtAllocator;
+
+/// The control thread's small allocations (iceoryx2's, per published sample) from a static pool.
+#[global_allocator]
+static GLOBAL: RtAllocator<std::alloc::System> = RtAllocator::new(std::alloc::System);
 
 fn main() -> ExitCode {
     match run(Args::parse()) {

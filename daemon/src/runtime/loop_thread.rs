@@ -129,6 +129,9 @@ pub fn run(
     options: LoopOptions,
     on_rt: impl FnOnce(RtReport),
 ) -> Result<(), String> {
+    // Small allocations of this thread (iceoryx2's, one per published sample) come from the
+    // daemon's static pool from now on (see rt_alloc).
+    super::rt_alloc::pool_this_thread();
     let report = apply_to_current_thread(&options.realtime);
     shared.fifo.store(u32::from(report.fifo), Ordering::Relaxed);
     shared

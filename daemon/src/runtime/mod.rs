@@ -11,6 +11,7 @@ pub mod notify;
 pub mod recording;
 pub mod requests;
 pub mod rt;
+pub mod rt_alloc;
 pub mod skills;
 pub mod storage;
 pub mod training;
