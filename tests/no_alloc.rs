@@ -211,8 +211,8 @@ impl Plant {
 #[test]
 fn the_whole_control_thread_allocates_nothing_once_running() {
     use exoteach::runtime::config::{ClockKind, RealtimeConfig};
-    use exoteach::runtime::handoff::queue;
-    use exoteach::runtime::loop_thread::{Envelope, LoopOptions, LoopPorts, LoopShared, run};
+    use exoteach::runtime::loop_thread::{Envelope, LoopOptions, LoopShared, run};
+    use exoteach::runtime::requests::connect;
     use shared_types::ModeCode;
     use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
 
@@ -243,20 +243,9 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
         q: Q0,
         last_mode: 0,
     };
-    let (commands_out, commands_in) = queue(8);
-    let (replies_out, replies_in) = queue(8);
-    let (faults_out, _faults_in) = queue(16);
-    let (finished_out, finished_in) = queue(2);
-    let (_buffers_out, buffers_in) = queue(2);
-    let (retired_out, retired_in) = queue(16);
-    let ports = LoopPorts {
-        commands: commands_in,
-        replies: replies_out,
-        faults: faults_out,
-        finished: finished_out,
-        buffers: buffers_in,
-        retired: retired_out,
-    };
+    let (ports, requests) = connect();
+    let (commands_out, replies_in) = (requests.commands, requests.replies);
+    let (finished_in, retired_in) = (requests.finished, requests.retired);
     let shared = Arc::new(LoopShared::default());
     let options = LoopOptions {
         ipc: settings.clone(),

@@ -13,9 +13,8 @@ use sim_plant::model::Model;
 
 use super::config::{ClockKind, DaemonConfig, Overrides};
 use super::control_loop::{ControlLoop, LoopSetup};
-use super::handoff::queue;
-use super::loop_thread::{self, COMMAND_QUEUE, LoopOptions, LoopPorts, LoopShared};
-use super::requests::{RequestPorts, RequestSetup, Requests};
+use super::loop_thread::{self, LoopOptions, LoopShared};
+use super::requests::{RequestSetup, Requests, connect};
 use super::skills::SkillBook;
 use crate::control::minjerk::MinJerk;
 use crate::control::pid::{Gains, Pid};
@@ -161,12 +160,7 @@ pub fn run(args: Args) -> Result<(), String> {
     for problem in &problems {
         eprintln!("exoteachd: {problem}");
     }
-    let (commands_out, commands_in) = queue(COMMAND_QUEUE);
-    let (replies_out, replies_in) = queue(COMMAND_QUEUE);
-    let (faults_out, faults_in) = queue(16);
-    let (finished_out, finished_in) = queue(2);
-    let (buffers_out, buffers_in) = queue(2);
-    let (retired_out, retired_in) = queue(16);
+    let (ports, request_ports) = connect();
     let shared = Arc::new(LoopShared::default());
     let options = LoopOptions {
         ipc: settings.clone(),
@@ -174,14 +168,6 @@ pub fn run(args: Args) -> Result<(), String> {
         period_ns: config.period_ns(),
         lockstep_timeout_ns: (config.file.lockstep_timeout_ms * 1e6) as u64,
         realtime: config.file.realtime.clone(),
-    };
-    let ports = LoopPorts {
-        commands: commands_in,
-        replies: replies_out,
-        faults: faults_out,
-        finished: finished_out,
-        buffers: buffers_in,
-        retired: retired_out,
     };
     let (rt_out, rt_in) = std::sync::mpsc::channel();
     let loop_shared = Arc::clone(&shared);
@@ -217,14 +203,7 @@ pub fn run(args: Args) -> Result<(), String> {
             clock: config.clock,
             fifo: report.fifo,
         },
-        RequestPorts {
-            commands: commands_out,
-            replies: replies_in,
-            faults: faults_in,
-            finished: finished_in,
-            buffers: buffers_out,
-            retired: retired_in,
-        },
+        request_ports,
         Arc::clone(&shared),
         book,
     )?;

@@ -17,8 +17,8 @@ use shared_types::{
 use super::clock::monotonic_ns;
 use super::config::ClockKind;
 use super::control_loop::{Command, SharedReference};
-use super::handoff::{Inbox, Outbox};
-use super::loop_thread::{Envelope, LoopShared, Reply};
+use super::handoff::{Inbox, Outbox, queue};
+use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopPorts, LoopShared, Reply};
 use super::modes::Mode;
 use super::recording::Recording;
 use super::skills::SkillBook;
@@ -50,6 +50,34 @@ pub struct RequestPorts {
     pub buffers: Outbox<Box<Recording>>,
     /// Trajectories the loop stopped playing.
     pub retired: Inbox<SharedReference>,
+}
+
+/// The queues between the control thread and the request thread, both ends.
+pub fn connect() -> (LoopPorts, RequestPorts) {
+    let (commands_out, commands_in) = queue(COMMAND_QUEUE);
+    let (replies_out, replies_in) = queue(COMMAND_QUEUE);
+    let (faults_out, faults_in) = queue(16);
+    let (finished_out, finished_in) = queue(2);
+    let (buffers_out, buffers_in) = queue(2);
+    let (retired_out, retired_in) = queue(16);
+    (
+        LoopPorts {
+            commands: commands_in,
+            replies: replies_out,
+            faults: faults_out,
+            finished: finished_out,
+            buffers: buffers_in,
+            retired: retired_out,
+        },
+        RequestPorts {
+            commands: commands_out,
+            replies: replies_in,
+            faults: faults_in,
+            finished: finished_in,
+            buffers: buffers_out,
+            retired: retired_in,
+        },
+    )
 }
 
 /// What the request thread is set up with.
