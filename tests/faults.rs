@@ -220,39 +220,57 @@ fn bad_uploads_are_refused_with_reasons_and_change_nothing() {
 
 #[test]
 fn a_flooding_client_does_not_stall_the_loop() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
     let mut system = trained("flood");
     let tracking = system.tracking();
     system.start_plant();
-    system.cli_ok(&["play", "reach"]);
     let settings = system.settings.clone();
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let flag = std::sync::Arc::clone(&stop);
-    let flooder = std::thread::spawn(move || {
-        let ipc = Ipc::new(&settings, "test-flood").expect("node");
-        let client = ipc.open_control().and_then(|s| s.client()).expect("client");
-        let mut sent = 0u64;
-        let mut pending = Vec::new();
-        while !flag.load(std::sync::atomic::Ordering::Relaxed) {
-            let request =
-                ControlRequest::encode(sent, 0, &Request::SkillInfo { index: 0 }).expect("request");
-            if let Ok(p) = client.send(&request) {
-                pending.push(p);
-                sent += 1;
+    let stop = Arc::new(AtomicBool::new(false));
+    let sent = Arc::new(AtomicU64::new(0));
+    let flooder = {
+        let (stop, sent) = (Arc::clone(&stop), Arc::clone(&sent));
+        std::thread::spawn(move || {
+            let ipc = Ipc::new(&settings, "test-flood").expect("node");
+            let client = ipc.open_control().and_then(|s| s.client()).expect("client");
+            let mut pending = Vec::new();
+            while !stop.load(Ordering::Relaxed) {
+                let n = sent.load(Ordering::Relaxed);
+                let request = ControlRequest::encode(n, 0, &Request::SkillInfo { index: 0 })
+                    .expect("request");
+                if let Ok(p) = client.send(&request) {
+                    pending.push(p);
+                    sent.fetch_add(1, Ordering::Relaxed);
+                }
+                if pending.len() >= 4 {
+                    pending.remove(0);
+                }
+                // As fast as it can, but leaving the CPU to whoever else is runnable.
+                std::thread::yield_now();
             }
-            if pending.len() >= 4 {
-                pending.remove(0);
-            }
-        }
-        sent
-    });
+        })
+    };
+    // The flood is on before the playback starts, whatever the machine's speed.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while sent.load(Ordering::Relaxed) < 1000 {
+        assert!(
+            Instant::now() < deadline,
+            "the flooder could not send 1000 requests"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let before = sent.load(Ordering::Relaxed);
+    system.cli_ok(&["play", "reach"]);
     let mut seen_play = false;
     let samples = tracking.collect(Duration::from_secs(120), |s| {
         seen_play |= s.mode == ModeCode::Play.as_u32();
         seen_play && s.mode == ModeCode::Hold.as_u32()
     });
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let sent = flooder.join().expect("flooder");
-    assert!(sent > 1000, "the client flooded ({sent} requests)");
+    let during = sent.load(Ordering::Relaxed) - before;
+    stop.store(true, Ordering::Relaxed);
+    flooder.join().expect("flooder");
+    assert!(during > 0, "the flood went on during the playback");
     let play: Vec<_> = samples
         .iter()
         .filter(|s| s.mode == ModeCode::Play.as_u32())

@@ -511,7 +511,14 @@ impl Tracking {
     ) -> Vec<TrackingSample> {
         let deadline = Instant::now() + timeout;
         let mut samples: Vec<TrackingSample> = Vec::new();
+        // Polled like the lockstep processes poll (yield, then sleep): a lockstep daemon writes
+        // a sample every ~10 us, and a reader that sleeps on a busy machine can fall a whole
+        // buffer (4096 samples) behind.
+        let mut backoff = shared_types::time::Backoff::new();
         loop {
+            if self.subscriber.has_samples().expect("poll") {
+                backoff.reset();
+            }
             while let Some(sample) = self.subscriber.receive().expect("receive") {
                 let sample = sample.expect("valid tracking sample");
                 if let Some(last) = samples.last() {
@@ -528,7 +535,7 @@ impl Tracking {
                 "tracking: condition not met after {} samples",
                 samples.len()
             );
-            std::thread::sleep(Duration::from_micros(100));
+            backoff.wait();
         }
     }
 }
