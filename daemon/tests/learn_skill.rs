@@ -44,9 +44,11 @@ fn round_trip_is_exact() {
 }
 
 /// The HMM's transition matrix is stored as its band (a left-right model's rows are mostly
-/// zeros): a fraction of the dense size, the same model, and dense files are still read.
+/// zeros) and its emission matrix as a base value per row plus the other entries (after the
+/// floor most of a row is one value): a fraction of the dense size, the same model, and dense
+/// files are still read.
 #[test]
-fn transitions_stored_as_band_exactly_and_dense_still_read() {
+fn matrices_stored_compactly_exactly_and_dense_still_read() {
     let skill = skill();
     let text = skill.to_toml_string().unwrap();
     let table: toml::Table = toml::from_str(&text).unwrap();
@@ -74,15 +76,46 @@ fn transitions_stored_as_band_exactly_and_dense_still_read() {
                 toml::Value::Array(row)
             })
             .collect();
+        let m = skill.joint[j].hmm.n_symbols();
+        assert_eq!(hmm["b_width"].as_integer(), Some(m as i64));
+        let (base, columns, values) = (
+            hmm["b_base"].as_array().unwrap().clone(),
+            hmm["b_columns"].as_array().unwrap().clone(),
+            hmm["b_values"].as_array().unwrap().clone(),
+        );
+        let mut stored = 0;
+        let dense_b: Vec<toml::Value> = (0..n)
+            .map(|i| {
+                let mut row = vec![base[i].clone(); m];
+                let cols = columns[i].as_array().unwrap();
+                stored += cols.len();
+                for (c, v) in cols.iter().zip(values[i].as_array().unwrap()) {
+                    row[c.as_integer().unwrap() as usize] = v.clone();
+                }
+                for (v, x) in row.iter().enumerate() {
+                    assert_eq!(
+                        x.as_float().map(f64::to_bits),
+                        Some(skill.joint[j].hmm.b(i, v).to_bits())
+                    );
+                }
+                toml::Value::Array(row)
+            })
+            .collect();
+        // Most of each row is its base value.
+        assert!(stored * 4 < n * m, "{stored} of {} entries stored", n * m);
         let hmm = hmm.as_table_mut().unwrap();
         hmm.remove("a_band");
         hmm.remove("a_first");
         hmm.insert("a".into(), toml::Value::Array(dense));
+        for key in ["b_width", "b_base", "b_columns", "b_values"] {
+            hmm.remove(key);
+        }
+        hmm.insert("b".into(), toml::Value::Array(dense_b));
     }
     let dense_text = toml::to_string(&dense_table).unwrap();
     assert!(dense_text.len() > text.len());
     println!(
-        "skill file: {} bytes with banded transitions, {} dense",
+        "skill file: {} bytes with compact matrices, {} dense",
         text.len(),
         dense_text.len()
     );
@@ -153,6 +186,41 @@ fn inconsistent_contents_refused() {
         e.contains("a[0]: sums to 1.75, but a row of probabilities must sum to 1"),
         "{e}"
     );
+
+    // Emission entries in a column past the symbols, or out of order.
+    for (columns, wanted) in [
+        (
+            "[99]",
+            "hmm.b_columns[0]: columns must increase and lie below b_width",
+        ),
+        (
+            "[3, 1]",
+            "hmm.b_columns[0]: columns must increase and lie below b_width",
+        ),
+        ("[1]", "hmm.b_columns[0]: 1 columns for 2 values"),
+    ] {
+        let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
+        let hmm = table["joint"].as_array_mut().unwrap()[0]
+            .as_table_mut()
+            .unwrap()["hmm"]
+            .as_table_mut()
+            .unwrap();
+        hmm["b_columns"].as_array_mut().unwrap()[0] =
+            toml::from_str::<toml::Table>(&format!("x = {columns}")).unwrap()["x"].clone();
+        let two = toml::Value::Array(vec![toml::Value::Float(0.1), toml::Value::Float(0.2)]);
+        hmm["b_values"].as_array_mut().unwrap()[0] = if columns == "[99]" {
+            toml::Value::Array(vec![toml::Value::Float(0.1)])
+        } else {
+            two
+        };
+        let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("s.toml: ") && e.contains(wanted),
+            "{columns}: {e}"
+        );
+    }
 
     let mut s = skill();
     s.joint[0].knots.swap(1, 2);

@@ -83,11 +83,17 @@ pub struct JointModel {
     /// The absolute hysteresis floor used (rad): `hysteresis_noise` times the estimated white noise.
     pub hysteresis_margin: f64,
     /// The trained HMM (`learn::hmm`'s serialised form, checked on load: `a[i][j] = P(j next | i)`,
-    /// `b[i][v] = P(symbol v | state i)`, `end_state`), except that `a` is written as its band:
-    /// `a_first[i]` is the column of row i's first stored entry and `a_band[i]` the entries from
-    /// there to its last non-zero one (a left-right model's rows have band + 1 of N entries).
-    /// A dense `a` is read too. Exact: the zeros left out are exact zeros.
-    #[serde(with = "band")]
+    /// `b[i][v] = P(symbol v | state i)`, `end_state`), except that both matrices are written
+    /// compactly, exactly (what is left out is bit for bit what the reader puts back):
+    /// - `a` as its band: `a_first[i]` is the column of row i's first stored entry and
+    ///   `a_band[i]` the entries from there to its last non-zero one (a left-right model's rows
+    ///   have band + 1 of N entries);
+    /// - `b` as `b_width` symbols per row, each row's most common value `b_base[i]` (after the
+    ///   floor, about 98 % of a row) and the other entries as columns `b_columns[i]` (increasing)
+    ///   with values `b_values[i]`.
+    ///
+    /// Dense `a` and `b` are read too.
+    #[serde(with = "compact")]
     pub hmm: Hmm,
     /// Auxiliary output per state.
     pub states: Vec<StateOutput>,
@@ -110,7 +116,7 @@ impl Skill {
     /// The TOML text (an error only if the skill cannot be represented, which training never
     /// produces).
     pub fn to_toml_string(&self) -> Result<String, toml::ser::Error> {
-        toml::to_string(self)
+        toml::to_string(self).map(|text| shorten_floats(&text))
     }
 
     /// Parses and checks a skill file; `source` names it in errors. The version is checked first,
@@ -210,8 +216,75 @@ impl JointModel {
     }
 }
 
-/// The HMM with `a` stored as one band per row (see [`JointModel::hmm`]).
-mod band {
+/// Rewrites the floats the TOML writer spelled out in full (it writes `5.6e-300` as `0.` and 300
+/// digits) in exponent form, where that is shorter and reads back to the same bits; strings are
+/// left alone. Text with multi-line strings (never written for a skill) is returned unchanged.
+fn shorten_floats(text: &str) -> String {
+    if text.contains("\"\"\"") || text.contains("'''") {
+        return text.to_string();
+    }
+    let bytes = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let (mut i, mut copied) = (0, 0);
+    let mut quote: Option<u8> = None;
+    while i < bytes.len() {
+        let c = bytes[i];
+        if let Some(q) = quote {
+            if q == b'"' && c == b'\\' {
+                i += 2;
+                continue;
+            }
+            if c == q {
+                quote = None;
+            }
+            i += 1;
+            continue;
+        }
+        if c == b'"' || c == b'\'' {
+            quote = Some(c);
+            i += 1;
+            continue;
+        }
+        let after_word = i > 0 && (bytes[i - 1].is_ascii_alphanumeric() || bytes[i - 1] == b'_');
+        let starts_number =
+            c.is_ascii_digit() || (c == b'-' && bytes.get(i + 1).is_some_and(u8::is_ascii_digit));
+        if !starts_number || after_word {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        i += 1;
+        while i < bytes.len()
+            && matches!(
+                bytes[i],
+                b'0'..=b'9' | b'.' | b'e' | b'E' | b'-' | b'+' | b'_'
+            )
+        {
+            i += 1;
+        }
+        let token = &text[start..i];
+        if token.len() <= 20 || !token.contains('.') || token.contains(['e', 'E', '_']) {
+            continue;
+        }
+        let Ok(value) = token.parse::<f64>() else {
+            continue;
+        };
+        let short = format!("{value:e}");
+        if short.len() < token.len()
+            && short.parse::<f64>().map(f64::to_bits) == Ok(value.to_bits())
+        {
+            out.push_str(&text[copied..start]);
+            out.push_str(&short);
+            copied = i;
+        }
+    }
+    out.push_str(&text[copied..]);
+    out
+}
+
+/// The HMM with `a` stored as one band per row and `b` as a base value per row plus its other
+/// entries (see [`JointModel::hmm`]).
+mod compact {
     use serde::de::Error as _;
     use serde::ser::Error as _;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -242,7 +315,109 @@ mod band {
         }
         table.insert("a_first".into(), toml::Value::Array(first));
         table.insert("a_band".into(), toml::Value::Array(band));
+        let Some(toml::Value::Array(rows)) = table.remove("b") else {
+            return Err(S::Error::custom("hmm: no `b`"));
+        };
+        let mut width = 0;
+        let (mut base, mut columns, mut values) = (Vec::new(), Vec::new(), Vec::new());
+        for row in rows {
+            let Some(row) = row.as_array().and_then(|r| {
+                r.iter()
+                    .map(toml::Value::as_float)
+                    .collect::<Option<Vec<_>>>()
+            }) else {
+                return Err(S::Error::custom("hmm: `b` row is not an array of numbers"));
+            };
+            width = row.len();
+            // The most common value, compared bit for bit (the smallest bits on a tie).
+            let mut bits: Vec<u64> = row.iter().map(|v| v.to_bits()).collect();
+            bits.sort_unstable();
+            let common = bits
+                .chunk_by(|x, y| x == y)
+                .max_by_key(|run| (run.len(), std::cmp::Reverse(run[0])))
+                .map_or(0, |run| run[0]);
+            let (mut cols, mut vals) = (Vec::new(), Vec::new());
+            for (v, x) in row.iter().enumerate() {
+                if x.to_bits() != common {
+                    cols.push(toml::Value::Integer(v as i64));
+                    vals.push(toml::Value::Float(*x));
+                }
+            }
+            base.push(toml::Value::Float(f64::from_bits(common)));
+            columns.push(toml::Value::Array(cols));
+            values.push(toml::Value::Array(vals));
+        }
+        table.insert("b_width".into(), toml::Value::Integer(width as i64));
+        table.insert("b_base".into(), toml::Value::Array(base));
+        table.insert("b_columns".into(), toml::Value::Array(columns));
+        table.insert("b_values".into(), toml::Value::Array(values));
         table.serialize(serializer)
+    }
+
+    /// Rebuilds the dense `b` from `b_width`, `b_base`, `b_columns` and `b_values`.
+    fn dense_b<E: serde::de::Error>(table: &mut toml::Table) -> Result<toml::Value, E> {
+        let mut take = |key: &str| {
+            table
+                .remove(key)
+                .ok_or_else(|| E::custom(format!("hmm: expected `b`, or `b_width`, `b_base`, `b_columns` and `b_values` (no `{key}`)")))
+        };
+        let (width, base, columns, values) = (
+            take("b_width")?,
+            take("b_base")?,
+            take("b_columns")?,
+            take("b_values")?,
+        );
+        let width = width
+            .as_integer()
+            .and_then(|w| usize::try_from(w).ok())
+            .ok_or_else(|| E::custom("hmm.b_width: not a number of symbols"))?;
+        let (Some(base), Some(columns), Some(values)) =
+            (base.as_array(), columns.as_array(), values.as_array())
+        else {
+            return Err(E::custom(
+                "hmm: b_base, b_columns and b_values must be arrays",
+            ));
+        };
+        let n = base.len();
+        if columns.len() != n || values.len() != n {
+            return Err(E::custom(format!(
+                "hmm: b_base has {n} rows, b_columns {} and b_values {}",
+                columns.len(),
+                values.len()
+            )));
+        }
+        let mut rows = Vec::with_capacity(n);
+        for i in 0..n {
+            let (Some(cols), Some(vals)) = (columns[i].as_array(), values[i].as_array()) else {
+                return Err(E::custom(format!(
+                    "hmm.b_columns[{i}], hmm.b_values[{i}]: must be arrays"
+                )));
+            };
+            if cols.len() != vals.len() {
+                return Err(E::custom(format!(
+                    "hmm.b_columns[{i}]: {} columns for {} values",
+                    cols.len(),
+                    vals.len()
+                )));
+            }
+            let mut row = vec![base[i].clone(); width];
+            let mut previous = None;
+            for (c, v) in cols.iter().zip(vals) {
+                let c = c
+                    .as_integer()
+                    .and_then(|c| usize::try_from(c).ok())
+                    .filter(|&c| c < width && previous.is_none_or(|p| c > p))
+                    .ok_or_else(|| {
+                        E::custom(format!(
+                            "hmm.b_columns[{i}]: columns must increase and lie below b_width = {width}"
+                        ))
+                    })?;
+                previous = Some(c);
+                row[c] = v.clone();
+            }
+            rows.push(toml::Value::Array(row));
+        }
+        Ok(toml::Value::Array(rows))
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Hmm, D::Error> {
@@ -286,8 +461,53 @@ mod band {
             }
             table.insert("a".into(), toml::Value::Array(rows));
         }
+        if !table.contains_key("b") {
+            let b = dense_b::<D::Error>(&mut table)?;
+            table.insert("b".into(), b);
+        }
         toml::Value::Table(table)
             .try_into()
             .map_err(|e: toml::de::Error| D::Error::custom(e.message().to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shorten_floats;
+
+    #[test]
+    fn long_floats_get_exponents_exactly_and_strings_stay() {
+        let tiny = 5.65290506787796e-301_f64;
+        let huge = 1.25e300_f64;
+        let text = toml::to_string(&toml::toml! {
+            source = "0.000000000000000000000000000000001 stays"
+            values = [0.15012256581948516, 0.25]
+        })
+        .expect("toml");
+        // As the TOML writer spells them: in full, an integral value with ".0".
+        let values = format!("x = [{tiny}, {huge}.0, -{tiny}]\n");
+        assert!(
+            values.len() > 600,
+            "the writer's spelling: {} bytes",
+            values.len()
+        );
+        let short = shorten_floats(&format!("{text}{values}"));
+        assert!(
+            short.contains("\"0.000000000000000000000000000000001 stays\""),
+            "{short}"
+        );
+        assert!(short.contains("0.15012256581948516"), "{short}");
+        assert!(
+            short.ends_with("x = [5.65290506787796e-301, 1.25e300, -5.65290506787796e-301]\n"),
+            "{short}"
+        );
+        let back: toml::Table = toml::from_str(&short).expect("still TOML");
+        let x: Vec<u64> = back["x"]
+            .as_array()
+            .expect("x")
+            .iter()
+            .map(|v| v.as_float().expect("float").to_bits())
+            .collect();
+        assert_eq!(x, [tiny.to_bits(), huge.to_bits(), (-tiny).to_bits()]);
     }
 }
