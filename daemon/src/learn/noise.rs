@@ -22,27 +22,45 @@ pub fn white_noise(q: &[f64]) -> f64 {
     *median / (0.674_489_75 * 6f64.sqrt())
 }
 
-/// The range (max - min) of `q` after a centred moving mean over `window` samples (odd, at least
-/// 1): the noise of one sample no longer counts as motion.
-pub fn smoothed_range(q: &[f64], window: usize) -> (f64, f64) {
+/// The longest moving mean used against noise (s): short against a human motion (a
+/// minimum-jerk reach of 0.6 s changes little over 50 ms), long enough to average many samples at
+/// high rates.
+pub const SMOOTHING_SECONDS: f64 = 0.05;
+
+/// The odd number of samples of `t` (sampled about uniformly) that spans `seconds` (at least 1).
+pub fn window(t: &[f64], seconds: f64) -> usize {
+    if t.len() < 2 {
+        return 1;
+    }
+    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    ((seconds / dt).round() as usize).max(1) | 1
+}
+
+/// A centred moving mean of `q` over `window` samples (odd, at least 1), truncated at the ends.
+pub fn moving_mean(q: &[f64], window: usize) -> Vec<f64> {
     let half = window / 2;
     let n = q.len();
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    if n == 0 {
-        return (lo, hi);
-    }
     let mut prefix = Vec::with_capacity(n + 1);
     prefix.push(0.0);
     for &x in q {
         prefix.push(prefix[prefix.len() - 1] + x);
     }
-    for l in 0..n {
-        let (a, b) = (l.saturating_sub(half), (l + half + 1).min(n));
-        let m = (prefix[b] - prefix[a]) / (b - a) as f64;
-        lo = lo.min(m);
-        hi = hi.max(m);
-    }
-    (lo, hi)
+    (0..n)
+        .map(|l| {
+            let (a, b) = (l.saturating_sub(half), (l + half + 1).min(n));
+            (prefix[b] - prefix[a]) / (b - a) as f64
+        })
+        .collect()
+}
+
+/// The range (min, max) of `q` after a centred moving mean over `window` samples (odd, at least
+/// 1): the noise of one sample no longer counts as motion.
+pub fn smoothed_range(q: &[f64], window: usize) -> (f64, f64) {
+    moving_mean(q, window)
+        .into_iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), m| {
+            (lo.min(m), hi.max(m))
+        })
 }
 
 #[cfg(test)]

@@ -20,8 +20,22 @@ use super::trim;
 /// spike.
 const MIN_KNOT_SAMPLES: f64 = 2.0;
 
-/// Per demonstration, (key-point time, its state's mean time) pairs: the registration landmarks.
-type Landmarks = Vec<Vec<[f64; 2]>>;
+/// The first and last interior knots of registered generation are at least this many (mean)
+/// sample periods, and [`END_KNOT_SECONDS`], from the ends. The end knots are the rest postures,
+/// and the trimmed range starts up to the onset band (`trim_onset` of the threshold, at least 2.5
+/// times the noise) into the motion: an interior knot two samples in would make the trajectory
+/// cover that band in two samples. Measured: a 500 Hz circle (daemon/tests/learn_cli.rs) starts
+/// with 180 rad/s^2 with two samples, 35 rad/s^2 with eight (the same as from the first kept
+/// sample); the exo4 10x 1 kHz IMU-grade set of daemon/tests/learn_human.rs 450 -> 44 rad/s^2 at
+/// the ends with 30 ms; the distances of daemon/tests/learn_human.rs change by under 0.5 %.
+const END_KNOT_SAMPLES: f64 = 8.0;
+
+/// See [`END_KNOT_SAMPLES`] (s).
+const END_KNOT_SECONDS: f64 = 0.03;
+
+/// Per demonstration, (key-point time, its state's mean time, weight) triples: the registration
+/// landmarks (`register::warp`).
+type Landmarks = Vec<Vec<[f64; 3]>>;
 
 /// Registration uses the landmarks of joints whose range is at least this fraction of the largest.
 const LANDMARK_RANGE_FRACTION: f64 = 0.2;
@@ -277,7 +291,7 @@ pub fn train(
     let duration = records.iter().map(|r| r.duration).sum::<f64>() / records.len() as f64;
 
     let mut models = Vec::with_capacity(n);
-    let mut landmarks: Vec<Vec<[f64; 2]>> = vec![Vec::new(); demos.len()];
+    let mut landmarks: Landmarks = vec![Vec::new(); demos.len()];
     let max_range = pooled_range.iter().copied().fold(0.0, f64::max);
     for (i, name) in joints.iter().enumerate() {
         let range = ranges.as_ref().map(|r| &r[i]);
@@ -324,7 +338,10 @@ pub fn train(
                 i,
                 bins,
                 ends,
-                MIN_KNOT_SAMPLES / samples,
+                (
+                    MIN_KNOT_SAMPLES / samples,
+                    (END_KNOT_SAMPLES / samples).max(END_KNOT_SECONDS / duration),
+                ),
             )
             .into_iter()
             .map(|[u, q]| [u, range.map_or(q, |r| r.clamp(q))])
@@ -546,8 +563,8 @@ fn train_joint(
     });
 
     let mut acc = vec![Accumulator::default(); n_states];
-    // Per demonstration: (key-point time, most likely state) for registration.
-    let mut decoded: Vec<Vec<(f64, usize)>> = Vec::with_capacity(demos.len());
+    // Per demonstration: (key-point time, most likely state, timing weight) for registration.
+    let mut decoded: Vec<Vec<(f64, usize, f64)>> = Vec::with_capacity(demos.len());
     for (r, (seq, pts)) in sequences.iter().zip(&points).enumerate() {
         let post = hmm::posteriors(&model, seq).map_err(|e| TrainError::ZeroProbability {
             file: demos[r].source().to_string(),
@@ -555,6 +572,7 @@ fn train_joint(
             regions: seq.len(),
             reason: e.to_string(),
         })?;
+        let period = 1.0 / (kept[r].len().max(2) - 1) as f64;
         decoded.push(
             pts.iter()
                 .enumerate()
@@ -562,7 +580,7 @@ fn train_joint(
                     let best = (0..n_states)
                         .max_by(|&u, &v| post.gamma[k][u].total_cmp(&post.gamma[k][v]))
                         .unwrap_or(0);
-                    (point.time, best)
+                    (point.time, best, timing_weight(pts, k, noise, period))
                 })
                 .collect(),
         );
@@ -598,8 +616,18 @@ fn train_joint(
         })
         .collect();
 
-    let start = mean(demos.iter().zip(kept).map(|(d, r)| d.q(i)[r.start]));
-    let end = mean(demos.iter().zip(kept).map(|(d, r)| d.q(i)[r.end - 1]));
+    let start = mean(
+        demos
+            .iter()
+            .zip(kept)
+            .map(|(d, r)| rest_postures(d, r, i).0),
+    );
+    let end = mean(
+        demos
+            .iter()
+            .zip(kept)
+            .map(|(d, r)| rest_postures(d, r, i).1),
+    );
     let knots = if is_static {
         // Exactly constant: the one codeword at both ends, nothing in between.
         let c = codebook.codewords()[0];
@@ -622,8 +650,8 @@ fn train_joint(
             .iter()
             .map(|d| {
                 d.iter()
-                    .filter(|&&(_, j)| states[j].occupancy >= config.min_occupancy)
-                    .map(|&(x, j)| [x, states[j].tau])
+                    .filter(|&&(_, j, _)| states[j].occupancy >= config.min_occupancy)
+                    .map(|&(x, j, w)| [x, states[j].tau, w])
                     .collect()
             })
             .collect()
@@ -641,6 +669,20 @@ fn train_joint(
         knots,
     };
     Ok((model, landmarks))
+}
+
+/// How precisely key-point `k` of `points` is placed in time, as an inverse variance (1 /
+/// normalised time^2): the noise `sigma` shifts a crossing by about sigma / |speed|, and the
+/// sampling `period` (normalised) by up to a period. The speed is the slope of the key-point
+/// angles around `k`. A joint moving slowly, or barely, gives landmarks that its noise places,
+/// which would otherwise pull the shared warp of the fast joints apart.
+fn timing_weight(points: &[KeyPoint], k: usize, sigma: f64, period: f64) -> f64 {
+    let (a, b) = (k.saturating_sub(1), (k + 1).min(points.len() - 1));
+    let dt = points[b].time - points[a].time;
+    let dq = (points[b].angle - points[a].angle).abs();
+    let speed = if dt > 0.0 { dq / dt } else { f64::INFINITY };
+    let spread = sigma / speed;
+    1.0 / (spread * spread + period * period / 12.0)
 }
 
 /// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
@@ -718,20 +760,12 @@ fn joint_noise(demos: &[Demo], i: usize) -> f64 {
     0.5 * (v[(m - 1) / 2] + v[m / 2])
 }
 
-/// The moving mean's window: this many seconds of samples (at least 1, odd).
-const SMOOTHING_SECONDS: f64 = 0.05;
-
-/// The range of joint `i` over all demonstrations after a moving mean of [`SMOOTHING_SECONDS`]:
-/// what the joint moves, not what its noise spreads.
+/// The range of joint `i` over all demonstrations after a moving mean of
+/// [`noise::SMOOTHING_SECONDS`]: what the joint moves, not what its noise spreads.
 fn smoothed_pooled_range(demos: &[Demo], i: usize) -> f64 {
     let (lo, hi) = demos
         .iter()
-        .map(|d| {
-            let t = d.t();
-            let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-            let window = ((SMOOTHING_SECONDS / dt).round() as usize).max(1) | 1;
-            noise::smoothed_range(d.q(i), window)
-        })
+        .map(|d| noise::smoothed_range(d.q(i), noise::window(d.t(), noise::SMOOTHING_SECONDS)))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
             (lo.min(a), hi.max(b))
         });
