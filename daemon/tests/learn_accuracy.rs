@@ -80,9 +80,10 @@ fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
     (rms, max, knots)
 }
 
-/// The default configuration: within 1 mm RMS (3 mm worst) of the true circle and broken line.
+/// The default configuration: within 0.1 mm RMS (0.3 mm worst) of the true circle and broken line
+/// (measured 0.021 mm / 0.090 mm and 0.007 mm / 0.036 mm).
 #[test]
-fn default_config_tracks_circle_and_broken_line_within_a_millimetre_rms() {
+fn default_config_tracks_circle_and_broken_line_within_a_tenth_of_a_millimetre_rms() {
     for path in [Path::Circle, Path::BrokenLine] {
         let (rms, max, knots) = task_error(path, &LearnConfig::default());
         println!(
@@ -90,8 +91,8 @@ fn default_config_tracks_circle_and_broken_line_within_a_millimetre_rms() {
             rms * 1e3,
             max * 1e3
         );
-        assert!(rms < 1.0e-3, "{path:?}: RMS {rms} m");
-        assert!(max < 3.0e-3, "{path:?}: max {max} m");
+        assert!(rms < 1.0e-4, "{path:?}: RMS {rms} m");
+        assert!(max < 3.0e-4, "{path:?}: max {max} m");
     }
 }
 

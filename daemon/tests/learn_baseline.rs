@@ -5,12 +5,12 @@
 //!
 //! Distance (the same for every method, each method's curve given as 401 points, 400 for DBA):
 //! the RMS joint-space error after DTW alignment with each demonstration (squared Euclidean local
-//! cost, averaged along the optimal alignment path), as an RMS over the demonstrations. This is
-//! the measure asserted. A second, timing-free figure is printed too: the symmetric path distance
-//! (the root of the mean of the two directed mean squared closest-point distances between the
-//! polylines); on it DBA, whose points are averages of aligned samples, can be closer than the
-//! interpolated trajectory (the broken line's corners), and the test only asserts that the
-//! generated path beats the linear mean by a factor of ten.
+//! cost, averaged along the optimal alignment path), as an RMS over the demonstrations; and the
+//! timing-free symmetric path distance (the root of the mean of the two directed mean squared
+//! closest-point distances between the polylines). Both are asserted: the generated path is at
+//! most three quarters of DBA's DTW RMS and half its path distance (measured DTW RMS 1.77 vs 9.66
+//! mrad on the circle, 1.70 vs 2.75 on the broken line; path distance 0.20 vs 1.92 and 0.18 vs
+//! 0.51 mrad).
 //!
 //! Data: `daemon/tests/data/baseline/<path>_demo<r>.csv` are these demonstrations (the test checks
 //! the committed files are exactly what this code generates; `EXOTEACH_WRITE_BASELINE=1 cargo test
@@ -241,8 +241,14 @@ fn generated_path_beats_the_linear_mean_and_matches_dba() {
             ours < linear,
             "{path:?}: DTW RMS {ours} vs linear mean {linear}"
         );
-        assert!(ours <= dba, "{path:?}: DTW RMS {ours} vs DBA {dba}");
-        // On the timing-free path distance the generated path also beats the linear mean by far.
-        assert!(figures[0].1 < 0.1 * figures[1].1);
+        assert!(ours <= 0.75 * dba, "{path:?}: DTW RMS {ours} vs DBA {dba}");
+        // On the timing-free path distance the generated path beats the linear mean by far, and
+        // DBA by a factor of two.
+        let (ours_path, linear_path, dba_path) = (figures[0].1, figures[1].1, figures[2].1);
+        assert!(ours_path < 0.1 * linear_path);
+        assert!(
+            ours_path <= 0.5 * dba_path,
+            "{path:?}: path distance {ours_path} vs DBA {dba_path}"
+        );
     }
 }

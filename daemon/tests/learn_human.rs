@@ -2,9 +2,12 @@
 //! (exo4 reach-and-drink with a joint that barely moves, planar reach), 3 and 10 demonstrations,
 //! 50 Hz to 1 kHz, encoder-like to IMU-like noise with wander, rests with drift, hesitations, pace
 //! 0.6x-1.6x and different postures. Every case trains; the trajectory is finite, within the
-//! joint limits and the demonstrated range, and within 30 mrad DTW-aligned joint RMS of the
-//! demonstrations, and at least as close as the linear time-normalised mean (2 % slack). tslearn's
-//! DBA is still closer on the two committed cases (bounded at 1.4x; see the assertions).
+//! joint limits and the demonstrated range, within 25 mrad DTW-aligned joint RMS of the
+//! demonstrations, at least as close as the linear time-normalised mean (2 % slack), and its path
+//! is as long as the motion's. On the two committed cases tslearn's DBA is closer to the
+//! demonstrations themselves (1.04x and 1.22x on DTW RMS, bounded per case), because its
+//! barycenter tours the demonstrations' individual postures; to the motion as meant (the
+//! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's.
 
 mod learn_support;
 
@@ -76,9 +79,32 @@ fn cases() -> Vec<Case> {
     ]
 }
 
-/// Cases whose demonstrations are committed with tslearn's DBA of them
-/// (daemon/tests/data/baseline/human_<case>_*.csv).
-const DBA_CASES: [(&str, usize); 2] = [("exo4_50hz_imu", 2), ("planar_50hz_imu", 6)];
+/// A case whose demonstrations are committed with tslearn's DBA of them
+/// (daemon/tests/data/baseline/human_<file>_*.csv), and how far (at most, as a ratio to DBA's) the
+/// generated trajectory is allowed to be from its demonstrations on DTW RMS and path distance.
+struct DbaCase {
+    file: &'static str,
+    index: usize,
+    dtw: f64,
+    path: f64,
+}
+
+/// Measured: exo4 19.65 vs 18.83 mrad DTW RMS (1.04x), 15.15 vs 12.26 mrad path (1.24x);
+/// planar 12.24 vs 10.01 (1.22x), 9.10 vs 6.25 (1.46x). The bounds leave 3-4 % for a libm.
+const DBA_CASES: [DbaCase; 2] = [
+    DbaCase {
+        file: "exo4_50hz_imu",
+        index: 2,
+        dtw: 1.08,
+        path: 1.28,
+    },
+    DbaCase {
+        file: "planar_50hz_imu",
+        index: 6,
+        dtw: 1.26,
+        path: 1.5,
+    },
+];
 
 fn data(file: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -95,12 +121,22 @@ fn read_curve(file: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// Distances (rad) of one curve: DTW RMS and path distance to the demonstrations, the same to the
+/// motion as meant ([`nominal_path`]), and its path length.
+#[derive(Clone, Copy)]
+struct Distances {
+    dtw: f64,
+    path: f64,
+    dtw_motion: f64,
+    path_motion: f64,
+    length: f64,
+}
+
 struct Figures {
-    ours: f64,
-    linear: f64,
-    ours_path: f64,
-    linear_path: f64,
-    dba: Option<(f64, f64)>,
+    ours: Distances,
+    linear: Distances,
+    dba: Option<Distances>,
+    nominal_length: f64,
 }
 
 fn run(case: &Case, dba: Option<&str>) -> Figures {
@@ -160,43 +196,48 @@ fn run(case: &Case, dba: Option<&str>) -> Figures {
         .iter()
         .map(|d| points(d, (d.len() / 400).max(1)))
         .collect();
-    let dba = dba.map(|file| {
-        let c = read_curve(file);
-        (dtw_distance(&c, &pts), path_distance_to(&c, &pts))
-    });
+    let nominal = vec![nominal_path(&case.motion, 100)];
+    let distances = |c: &[Vec<f64>]| Distances {
+        dtw: dtw_distance(c, &pts),
+        path: path_distance_to(c, &pts),
+        dtw_motion: dtw_distance(c, &nominal),
+        path_motion: path_distance_to(c, &nominal),
+        length: path_length(c),
+    };
     let f = Figures {
-        ours: dtw_distance(&ours, &pts),
-        linear: dtw_distance(&linear, &pts),
-        ours_path: path_distance_to(&ours, &pts),
-        linear_path: path_distance_to(&linear, &pts),
-        dba,
+        ours: distances(&ours),
+        linear: distances(&linear),
+        dba: dba.map(|file| distances(&read_curve(file))),
+        nominal_length: path_length(&nominal[0]),
     };
     let knots: Vec<usize> = skill.joint.iter().map(|j| j.knots.len()).collect();
-    print!(
-        "{:<26} DTW RMS ours {:.3} linear {:.3}",
-        case.name,
-        f.ours * 1e3,
-        f.linear * 1e3
+    println!(
+        "{} (knots {knots:?}; nominal path length {:.3} rad):",
+        case.name, f.nominal_length
     );
-    if let Some((d, _)) = f.dba {
-        print!(" DBA {:.3}", d * 1e3);
+    for (label, d) in [
+        ("ours", Some(f.ours)),
+        ("linear", Some(f.linear)),
+        ("DBA", f.dba),
+    ] {
+        if let Some(d) = d {
+            println!(
+                "  {label:<7} to the demonstrations: DTW RMS {:7.3} path {:7.3} mrad; to the motion: DTW RMS {:7.3} path {:7.3} mrad; length {:.3} rad",
+                d.dtw * 1e3,
+                d.path * 1e3,
+                d.dtw_motion * 1e3,
+                d.path_motion * 1e3,
+                d.length
+            );
+        }
     }
-    print!(
-        " mrad; path ours {:.3} linear {:.3}",
-        f.ours_path * 1e3,
-        f.linear_path * 1e3
-    );
-    if let Some((_, p)) = f.dba {
-        print!(" DBA {:.3}", p * 1e3);
-    }
-    println!(" mrad; knots {knots:?}");
     f
 }
 
 #[test]
 fn committed_human_demonstrations_are_the_generated_ones() {
     let cases = cases();
-    for (file, index) in DBA_CASES {
+    for DbaCase { file, index, .. } in DBA_CASES {
         for d in demos(&cases[index].motion, &cases[index].human) {
             let path = data(&format!("human_{file}_{}.csv", d.source()));
             if std::env::var_os("EXOTEACH_WRITE_BASELINE").is_some() {
@@ -221,34 +262,63 @@ fn committed_human_demonstrations_are_the_generated_ones() {
 fn human_like_matrix() {
     let cases = cases();
     for (index, case) in cases.iter().enumerate() {
-        let dba = DBA_CASES
-            .iter()
-            .find(|c| c.1 == index)
-            .map(|c| format!("human_{}_dba.csv", c.0));
+        let bounds = DBA_CASES.iter().find(|c| c.index == index);
+        let dba = bounds.map(|c| format!("human_{}_dba.csv", c.file));
         let f = run(case, dba.as_deref());
+        let (ours, linear) = (f.ours, f.linear);
         // X: the generated trajectory is within 25 mrad DTW RMS of the demonstrations (their
-        // own spread: 10 mrad per joint and via-point, plus the noise; measured 7.9-20.6 mrad).
-        assert!(f.ours < 0.025, "{}: DTW RMS {}", case.name, f.ours);
+        // own spread: 10 mrad per joint and via-point, plus the noise; measured 7.8-19.7 mrad).
+        assert!(ours.dtw < 0.025, "{}: DTW RMS {}", case.name, ours.dtw);
         // At least as close as the linear time-normalised mean over the learner's trims (2 %
-        // slack: on the cases with the least timing variation the two are within 1 %; measured
-        // 0.14-0.93x the linear mean's distance with registered generation; 0.88-1.30x with the
-        // states' own knots, which is why registration is the default).
+        // slack: on the cases with the least timing variation the two are within 2 %; measured
+        // 0.15-1.017x the linear mean's distance).
         assert!(
-            f.ours <= 1.02 * f.linear,
+            ours.dtw <= 1.02 * linear.dtw,
             "{}: DTW RMS {} vs linear {}",
             case.name,
-            f.ours,
-            f.linear
+            ours.dtw,
+            linear.dtw
         );
-        // DBA (tslearn): on both committed IMU-grade cases DBA is still closer (exo4 20.6 vs
-        // 18.8 mrad, planar 13.3 vs 10.0 mrad): a known gap, bounded so that it does not grow.
-        if let Some((dba, _)) = f.dba {
-            assert!(
-                f.ours <= 1.4 * dba,
-                "{}: DTW RMS {} vs DBA {dba}",
-                case.name,
-                f.ours
-            );
-        }
+        // Its path is as long as the motion's (within 5 %; measured within 1 %): no detour, no
+        // noise left in it.
+        assert!(
+            (ours.length / f.nominal_length - 1.0).abs() < 0.05,
+            "{}: path length {} vs the motion's {}",
+            case.name,
+            ours.length,
+            f.nominal_length
+        );
+        let (Some(dba), Some(bound)) = (f.dba, bounds) else {
+            continue;
+        };
+        // DBA (tslearn) is closer to these demonstrations: its barycenter visits each
+        // demonstration's own postures (its path is over 10 % longer than ours: measured +21 % and
+        // +24 %), which a single trackable path cannot. Bounded so that it does not grow.
+        assert!(
+            ours.dtw <= bound.dtw * dba.dtw && ours.path <= bound.path * dba.path,
+            "{}: DTW RMS {} path {} vs DBA {} {}",
+            case.name,
+            ours.dtw,
+            ours.path,
+            dba.dtw,
+            dba.path
+        );
+        assert!(
+            dba.length > 1.1 * ours.length,
+            "{}: DBA length {}",
+            case.name,
+            dba.length
+        );
+        // To the motion the person meant, the generated path is closer than DBA's (measured DTW
+        // RMS 8.5 vs 17.0 and 3.3 vs 6.1 mrad; path distance 6.5 vs 7.2 and 1.7 vs 2.8 mrad).
+        assert!(
+            ours.dtw_motion <= 0.8 * dba.dtw_motion && ours.path_motion <= 0.95 * dba.path_motion,
+            "{}: to the motion DTW RMS {} path {} vs DBA {} {}",
+            case.name,
+            ours.dtw_motion,
+            ours.path_motion,
+            dba.dtw_motion,
+            dba.path_motion
+        );
     }
 }

@@ -70,7 +70,8 @@ pub struct LearnConfig {
     pub trim_fraction: f64,
     /// Trimming keeps back to the last sample within this fraction of that threshold of the rest
     /// posture (default 0.1: the start of the motion is kept; 1.0 is METHOD.md's literal rule,
-    /// which cuts the first `trim_fraction` of every excursion off the path).
+    /// which cuts the first `trim_fraction` of every excursion off the path). The trajectory
+    /// starts and ends in the mean rest postures whatever this is.
     pub trim_onset: f64,
     /// A joint whose pooled range is at most this (rad, default 1e-3) never moves: it gets one
     /// codeword and a constant trajectory, whatever `codebook_size` says.
@@ -122,8 +123,8 @@ pub struct LearnConfig {
     pub turning_points: TurningPoints,
     /// Interpolation between knots (default `pchip`; `clamped_spline`).
     pub interpolation: Interpolation,
-    /// How knots are generated (default `registered`: on the two-link circle 0.066 mm task-space
-    /// RMS against 0.13 mm for `states`, and closer on the human-like matrix of
+    /// How knots are generated (default `registered`: on the two-link circle 0.021 mm task-space
+    /// RMS against 0.093 mm for `states`, and closer on the human-like matrix of
     /// daemon/tests/learn_human.rs; `states` is METHOD.md step 6).
     pub generation: Generation,
 }

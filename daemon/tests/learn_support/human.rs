@@ -203,6 +203,40 @@ pub fn demo(motion: &Motion, h: &Human, r: usize) -> Demo {
     Demo::new(format!("demo{r}"), motion.joints.clone(), t, q).expect("valid demo")
 }
 
+/// The motion as meant: the nominal via-points joined by minimum-jerk segments, `per_segment`
+/// points each, without the noise, the wander, the drift and the per-demonstration postures,
+/// holds and pace. The demonstrations' postures scatter around these via-points with zero mean,
+/// so this is the path an estimate of "the motion" should be close to.
+pub fn nominal_path(motion: &Motion, per_segment: usize) -> Vec<Vec<f64>> {
+    let mut out = vec![motion.via[0].clone()];
+    for w in motion.via.windows(2) {
+        for k in 1..=per_segment {
+            let s = minjerk(k as f64 / per_segment as f64);
+            out.push(
+                w[0].iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| a + s * (b - a))
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
+/// The length of a joint-space polyline (rad).
+pub fn path_length(curve: &[Vec<f64>]) -> f64 {
+    curve
+        .windows(2)
+        .map(|w| {
+            w[0].iter()
+                .zip(&w[1])
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .sum()
+}
+
 /// The joint-space points of a demonstration (every `step`-th sample, and the last).
 pub fn points(demo: &Demo, step: usize) -> Vec<Vec<f64>> {
     let n = demo.joints().len();
