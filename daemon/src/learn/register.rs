@@ -29,11 +29,7 @@ const TUKEY: f64 = 4.685;
 /// forth) gives such a run; the landmarks of the other joints, which agree among themselves and
 /// are surer where they move fast, outvote it.
 pub fn warp(landmarks: &[[f64; 3]]) -> Vec<[f64; 2]> {
-    let mut points: Vec<[f64; 3]> = landmarks
-        .iter()
-        .filter(|p| p[0] > 0.0 && p[0] < 1.0 && p[1].is_finite() && p[2] > 0.0 && p[2].is_finite())
-        .copied()
-        .collect();
+    let mut points: Vec<[f64; 3]> = landmarks.iter().filter(|p| usable(p)).copied().collect();
     points.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]));
     let mut window: Vec<(f64, f64)> = Vec::new();
     let residuals: Vec<f64> = points
@@ -70,6 +66,11 @@ pub fn warp(landmarks: &[[f64; 3]]) -> Vec<[f64; 2]> {
     isotonic(&points)
 }
 
+/// A landmark inside (0, 1) with a finite time and a positive finite weight.
+fn usable(p: &[f64; 3]) -> bool {
+    p[0] > 0.0 && p[0] < 1.0 && p[1].is_finite() && p[2] > 0.0 && p[2].is_finite()
+}
+
 /// The weighted median of `(value, weight)` pairs (sorts them); `None` when empty.
 fn weighted_median(pairs: &mut [(f64, f64)]) -> Option<f64> {
     pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
@@ -88,11 +89,7 @@ fn weighted_median(pairs: &mut [(f64, f64)]) -> Option<f64> {
 /// pool-adjacent-violators (a pooled block sits at the weighted means of its x and y), ends
 /// pinned at (0, 0) and (1, 1).
 fn isotonic(landmarks: &[[f64; 3]]) -> Vec<[f64; 2]> {
-    let mut points: Vec<[f64; 3]> = landmarks
-        .iter()
-        .filter(|p| p[0] > 0.0 && p[0] < 1.0 && p[1].is_finite() && p[2] > 0.0 && p[2].is_finite())
-        .copied()
-        .collect();
+    let mut points: Vec<[f64; 3]> = landmarks.iter().filter(|p| usable(p)).copied().collect();
     points.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]));
     // Blocks of (weight, sum x, sum y).
     let mut blocks: Vec<(f64, f64, f64)> = Vec::with_capacity(points.len() + 2);
@@ -215,8 +212,7 @@ mod tests {
 
     #[test]
     fn weights_pull_pooled_blocks() {
-        // The same violation, the first landmark three times as sure: the block sits at
-        // (0.25, 0.2875).
+        // A violation, the first landmark three times as sure: the block sits at (0.225, 0.2875).
         let w = isotonic(&[[0.2, 0.3, 3.0], [0.3, 0.25, 1.0]]);
         assert!(
             (w[1][0] - 0.225).abs() < 1e-12 && (w[1][1] - 0.2875).abs() < 1e-12,
