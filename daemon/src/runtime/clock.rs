@@ -71,8 +71,14 @@ impl Ticker {
         } else {
             sleep_until_ns(deadline);
         }
-        let now = monotonic_ns();
-        let lateness_ns = now.saturating_sub(deadline);
+        self.woke_at(monotonic_ns())
+    }
+
+    /// The tick of a wake-up at `now_ns` for the pending deadline, and the deadline after it:
+    /// the next multiple of the period after `now_ns` (the clock's part of [`Ticker::wait`]).
+    fn woke_at(&mut self, now_ns: u64) -> Tick {
+        let deadline = self.next_ns;
+        let lateness_ns = now_ns.saturating_sub(deadline);
         let missed = lateness_ns / self.period_ns;
         self.next_ns = deadline + (missed + 1) * self.period_ns;
         Tick {
@@ -172,17 +178,34 @@ mod tests {
 
     #[test]
     fn ticker_deadlines_are_absolute_multiples_of_the_period() {
+        // The arithmetic, on given wake-up times.
+        let mut ticker = Ticker::new(10_000, 1_000, 0);
+        let on_time = ticker.woke_at(11_020);
+        assert_eq!(
+            (on_time.deadline_ns, on_time.lateness_ns, on_time.missed),
+            (11_000, 20, 0)
+        );
+        // Woken 3.5 periods late: the three deadlines slept through are skipped and counted, not
+        // run in a burst, and the next deadline stays on the grid.
+        let late = ticker.woke_at(15_500);
+        assert_eq!(
+            (late.deadline_ns, late.lateness_ns, late.missed),
+            (12_000, 3_500, 3)
+        );
+        assert_eq!(ticker.woke_at(16_000).deadline_ns, 16_000);
+        assert_eq!(ticker.next_ns, 17_000);
+        // On the real clock: whatever the machine's load, every deadline is on the grid and
+        // after the previous one, and a wake-up is never earlier than its deadline.
         let start = monotonic_ns();
         let mut ticker = Ticker::new(start, 1_000_000, 0);
-        let first = ticker.wait();
-        assert_eq!(first.deadline_ns, start + 1_000_000);
-        // Run past two whole deadlines: they are skipped and counted, not run in a burst.
-        sleep_until_ns(first.deadline_ns + 3_500_000);
-        let late = ticker.wait();
-        assert_eq!(late.deadline_ns, start + 2_000_000);
-        assert!(late.missed >= 2, "{late:?}");
-        let next = ticker.wait();
-        assert_eq!(next.deadline_ns, start + (2 + late.missed + 1) * 1_000_000);
+        let mut previous = start;
+        for _ in 0..5 {
+            let tick = ticker.wait();
+            assert_eq!((tick.deadline_ns - start) % 1_000_000, 0, "{tick:?}");
+            assert!(tick.deadline_ns > previous, "{tick:?}");
+            assert_eq!(tick.missed, tick.lateness_ns / 1_000_000);
+            previous = tick.deadline_ns;
+        }
     }
 
     #[test]
