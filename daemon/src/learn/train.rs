@@ -293,19 +293,66 @@ pub fn train(
     let mut models = Vec::with_capacity(n);
     let mut landmarks: Landmarks = vec![Vec::new(); demos.len()];
     let max_range = pooled_range.iter().copied().fold(0.0, f64::max);
-    for (i, name) in joints.iter().enumerate() {
+    // The joints train independently, on as many threads as the machine has (a joint's model is
+    // the same whichever thread trains it); their progress is reported in joint order.
+    let one = |i: usize, events: &mut dyn FnMut(&Progress)| {
         let range = ranges.as_ref().map(|r| &r[i]);
-        let (model, joint_landmarks) = train_joint(
+        train_joint(
             demos,
             &kept,
             i,
-            name,
+            &joints[i],
             is_static[i],
             noise[i],
             config,
             range,
-            progress,
-        )?;
+            events,
+        )
+    };
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .min(n);
+    let here = |i: usize| {
+        let mut events = Vec::new();
+        let result = one(i, &mut |p| events.push(p.clone()));
+        (result, events)
+    };
+    let trained: Vec<JointOutcome> = if threads <= 1 {
+        (0..n).map(here).collect()
+    } else {
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let slots: Vec<std::sync::Mutex<Option<JointOutcome>>> =
+            (0..n).map(|_| std::sync::Mutex::new(None)).collect();
+        std::thread::scope(|scope| {
+            for _ in 0..threads {
+                scope.spawn(|| {
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= n {
+                            break;
+                        }
+                        let outcome = here(i);
+                        *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
+                    }
+                });
+            }
+        });
+        // (A slot is empty only if its thread panicked, which the scope would have re-raised.)
+        slots
+            .into_iter()
+            .enumerate()
+            .map(|(i, slot)| {
+                slot.into_inner()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .unwrap_or_else(|| here(i))
+            })
+            .collect()
+    };
+    for (i, (result, events)) in trained.into_iter().enumerate() {
+        for event in &events {
+            progress(event);
+        }
+        let (model, joint_landmarks) = result?;
         // Landmarks only from joints that move a good part of the most moving joint's range: the
         // key-points of a joint that barely moves are placed by its noise, not by the motion.
         if pooled_range[i] >= LANDMARK_RANGE_FRACTION * max_range {
@@ -409,6 +456,9 @@ struct Accumulator {
     time: f64,
     dwell: f64,
 }
+
+/// One joint's training: its model and landmarks (or why not), and its progress reports.
+type JointOutcome = (Result<(JointModel, Landmarks), TrainError>, Vec<Progress>);
 
 #[allow(clippy::too_many_arguments)]
 fn train_joint(

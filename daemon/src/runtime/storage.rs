@@ -17,7 +17,7 @@
 //! [`Codec`]s, one for demonstrations and one for skills, which parse (validate) and render the
 //! contents. The runtime plugs in the learner's formats like this:
 //!
-//! ```ignore
+//! ```text
 //! struct DemoCsv;
 //! impl Codec for DemoCsv {
 //!     type Value = exoteach::learn::demo::Demo;
