@@ -81,7 +81,8 @@ fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
 }
 
 /// The default configuration: within 0.1 mm RMS (0.3 mm worst) of the true circle and broken line
-/// (measured 0.021 mm / 0.090 mm and 0.007 mm / 0.036 mm).
+/// (measured 0.020 mm / 0.063 mm and 0.007 mm / 0.022 mm; with PCHIP 0.021 / 0.090 and 0.007 /
+/// 0.036).
 #[test]
 fn default_config_tracks_circle_and_broken_line_within_a_tenth_of_a_millimetre_rms() {
     for path in [Path::Circle, Path::BrokenLine] {
@@ -97,8 +98,8 @@ fn default_config_tracks_circle_and_broken_line_within_a_tenth_of_a_millimetre_r
 }
 
 /// The turning-point extremum (this project's default) beats the plain run mean (METHOD.md's
-/// reading, still reachable with `turning_points = "mean"`) where codebooks are coarse, and the
-/// clamped spline is also within a millimetre.
+/// reading, still reachable with `turning_points = "mean"`) where codebooks are coarse, and PCHIP
+/// (METHOD.md's default interpolation) is also within a millimetre.
 #[test]
 fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
     for path in [Path::Circle, Path::BrokenLine] {
@@ -122,13 +123,13 @@ fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
             max_mean * 1e3
         );
         assert!(rms_extremum < rms_mean);
-        let spline = LearnConfig {
-            interpolation: Interpolation::ClampedSpline,
+        let pchip = LearnConfig {
+            interpolation: Interpolation::Pchip,
             ..LearnConfig::default()
         };
-        let (rms, max, _) = task_error(path, &spline);
+        let (rms, max, _) = task_error(path, &pchip);
         println!(
-            "{path:?} clamped spline: RMS {:.3} mm, max {:.3} mm",
+            "{path:?} PCHIP: RMS {:.3} mm, max {:.3} mm",
             rms * 1e3,
             max * 1e3
         );
@@ -138,8 +139,9 @@ fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
 
 /// METHOD.md's literal readings stay reachable and are measured: run means for every region
 /// (`region_value = "mean"`, `turning_points = "mean"`), the literal trimming (`trim_onset = 1`),
-/// and the state's codeword instead of its mean angle (`state_value = "codeword"`). Each is worse
-/// than the default on the same data.
+/// state generation with PCHIP (`generation = "states"`, `interpolation = "pchip"`), and the
+/// state's codeword instead of its mean angle (`state_value = "codeword"`). Each is worse than the
+/// default on the same data.
 #[test]
 fn method_literal_readings_are_reachable_and_worse() {
     for path in [Path::Circle, Path::BrokenLine] {
@@ -150,11 +152,13 @@ fn method_literal_readings_are_reachable_and_worse() {
             trim_onset: 1.0,
             hysteresis_noise: 0.0,
             generation: Generation::States,
+            interpolation: Interpolation::Pchip,
             ..LearnConfig::default()
         };
         let codeword = LearnConfig {
             state_value: StateValue::Codeword,
             generation: Generation::States,
+            interpolation: Interpolation::Pchip,
             ..LearnConfig::default()
         };
         let (literal_rms, literal_max, _) = task_error(path, &literal);

@@ -3,8 +3,9 @@
 //! 50 Hz to 1 kHz, encoder-like to IMU-like noise with wander, rests with drift, hesitations, pace
 //! 0.6x-1.6x and different postures. Every case trains; the trajectory is finite, within the
 //! joint limits and the demonstrated range, within 25 mrad DTW-aligned joint RMS of the
-//! demonstrations, at least as close as the linear time-normalised mean (2 % slack), and its path
-//! is as long as the motion's. On the two committed cases tslearn's DBA is closer to the
+//! demonstrations, at least as close as the linear time-normalised mean (2 % slack), its path
+//! is as long as the motion's, and its peak acceleration is within a per-case bound (at most
+//! 2.6x) of the true, noise-free motion's. On the two committed cases tslearn's DBA is closer to the
 //! demonstrations themselves (1.04x and 1.22x on DTW RMS, bounded per case), because its
 //! barycenter tours the demonstrations' individual postures; to the motion as meant (the
 //! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's.
@@ -24,9 +25,12 @@ struct Case {
     name: &'static str,
     motion: Motion,
     human: Human,
+    /// Bound on the generated trajectory's peak |d2q*/dt2| over the true motion's.
+    peak: f64,
 }
 
 fn cases() -> Vec<Case> {
+    // Peak bounds: the measured ratio (see `human_like_matrix`) plus 10-25 %.
     let h = |demos, rate, white, wander, seed| Human {
         demos,
         rate,
@@ -40,41 +44,49 @@ fn cases() -> Vec<Case> {
             name: "exo4 3x 1kHz encoder",
             motion: exo4_drink(),
             human: h(3, 1000.0, 1e-4, 2e-4, 1),
+            peak: 1.25,
         },
         Case {
             name: "exo4 10x 100Hz encoder",
             motion: exo4_drink(),
             human: h(10, 100.0, 5e-4, 1e-3, 2),
+            peak: 1.0,
         },
         Case {
             name: "exo4 5x 50Hz imu",
             motion: exo4_drink(),
             human: h(5, 50.0, 5e-3, 3e-3, 3),
+            peak: 2.6,
         },
         Case {
             name: "exo4 3x 200Hz imu",
             motion: exo4_drink(),
             human: h(3, 200.0, 3e-3, 3e-3, 4),
+            peak: 1.5,
         },
         Case {
             name: "exo4 10x 1kHz imu",
             motion: exo4_drink(),
             human: h(10, 1000.0, 5e-3, 2e-3, 5),
+            peak: 2.0,
         },
         Case {
             name: "planar 3x 200Hz encoder",
             motion: planar2_reach(),
             human: h(3, 200.0, 2e-4, 5e-4, 6),
+            peak: 1.35,
         },
         Case {
             name: "planar 10x 50Hz imu",
             motion: planar2_reach(),
             human: h(10, 50.0, 5e-3, 3e-3, 7),
+            peak: 1.25,
         },
         Case {
             name: "planar 5x 1kHz encoder",
             motion: planar2_reach(),
             human: h(5, 1000.0, 1e-4, 1e-4, 8),
+            peak: 1.55,
         },
     ]
 }
@@ -137,6 +149,10 @@ struct Figures {
     linear: Distances,
     dba: Option<Distances>,
     nominal_length: f64,
+    /// Peak |d2q*/dt2| of the generated trajectory (rad/s^2).
+    peak: f64,
+    /// The mean over the demonstrations of their noise-free motion's peak |q''| (rad/s^2).
+    true_peak: f64,
 }
 
 fn run(case: &Case, dba: Option<&str>) -> Figures {
@@ -209,11 +225,20 @@ fn run(case: &Case, dba: Option<&str>) -> Figures {
         linear: distances(&linear),
         dba: dba.map(|file| distances(&read_curve(file))),
         nominal_length: path_length(&nominal[0]),
+        peak: peak_acceleration(&traj, 20_000),
+        true_peak: (0..case.human.demos)
+            .map(|r| true_peak_acceleration(&case.motion, &case.human, r))
+            .sum::<f64>()
+            / case.human.demos as f64,
     };
     let knots: Vec<usize> = skill.joint.iter().map(|j| j.knots.len()).collect();
     println!(
-        "{} (knots {knots:?}; nominal path length {:.3} rad):",
-        case.name, f.nominal_length
+        "{} (knots {knots:?}; nominal path length {:.3} rad; peak |ddq*| {:.1} rad/s^2, true {:.1}, ratio {:.2}):",
+        case.name,
+        f.nominal_length,
+        f.peak,
+        f.true_peak,
+        f.peak / f.true_peak
     );
     for (label, d) in [
         ("ours", Some(f.ours)),
@@ -266,6 +291,19 @@ fn human_like_matrix() {
         let dba = bounds.map(|c| format!("human_{}_dba.csv", c.file));
         let f = run(case, dba.as_deref());
         let (ours, linear) = (f.ours, f.linear);
+        // The daemon plays d2q*/dt2 through the inverse dynamics: its peak is a torque peak.
+        // Within the case's bound of the true motion's (the noise-free motion of each
+        // demonstration, its peak |q''| averaged over them; measured 0.78-2.28x, against 1.2-9.7x
+        // with PCHIP and the most detailed joint's bins for every joint).
+        assert!(
+            f.peak <= case.peak * f.true_peak,
+            "{}: peak |ddq*| {} rad/s^2, true motion {} ({:.2}x, bound {}x)",
+            case.name,
+            f.peak,
+            f.true_peak,
+            f.peak / f.true_peak,
+            case.peak
+        );
         // X: the generated trajectory is within 25 mrad DTW RMS of the demonstrations (their
         // own spread: 10 mrad per joint and via-point, plus the noise; measured 7.8-19.7 mrad).
         assert!(ours.dtw < 0.025, "{}: DTW RMS {}", case.name, ours.dtw);

@@ -121,12 +121,36 @@ pub struct LearnConfig {
     pub region_value: RegionValue,
     /// Key-point of a region around a turning point (default `extremum`; `mean`).
     pub turning_points: TurningPoints,
-    /// Interpolation between knots (default `pchip`; `clamped_spline`).
+    /// Interpolation between knots (default `clamped_spline`; `pchip` is METHOD.md's default).
+    /// The daemon feeds d2q*/dt2 forward through the inverse dynamics, so its peaks are torque
+    /// peaks. PCHIP's slopes (harmonic means of the neighbouring secants) lag where the secants
+    /// of registered knots change quickly, and its acceleration jumps at every knot; the C2
+    /// spline spreads the same change over several segments. Measured on the human-like matrix
+    /// of daemon/tests/learn_human.rs (peak |d2q*/dt2| over the true motion's, with the
+    /// `noise_bins` cap): IMU-grade sets 2.3x, 1.3x, 1.8x, 1.1x with the spline against 5.7x,
+    /// 3.4x, 2.1x, 1.6x with PCHIP; the distances change by under 1 % to the demonstrations and
+    /// under 2 % to the motion, and the two-link circle and broken line are 0.020 and 0.007 mm
+    /// RMS with either (daemon/tests/learn_accuracy.rs; max 0.063 against 0.090 mm). Both go through every knot with zero end
+    /// velocity; the spline may overshoot between knots (within the demonstrated range on that
+    /// matrix), PCHIP never does.
     pub interpolation: Interpolation,
-    /// How knots are generated (default `registered`: on the two-link circle 0.021 mm task-space
-    /// RMS against 0.093 mm for `states`, and closer on the human-like matrix of
+    /// How knots are generated (default `registered`: on the two-link circle, with PCHIP, 0.021
+    /// mm task-space RMS against 0.093 mm for `states`, and closer on the human-like matrix of
     /// daemon/tests/learn_human.rs; `states` is METHOD.md step 6).
     pub generation: Generation,
+    /// Registered generation: a joint that moves a range R under estimated white noise sigma
+    /// gets at most sqrt(noise_bins R / sigma) knots (default 5; 0 turns the cap off), never
+    /// fewer than 8 and never more than the most detailed joint's state knots. A knot's
+    /// registered time is uncertain by about sigma / speed, i.e. its angle by about sigma, and
+    /// B knots over the motion turn that into an acceleration of order B^2 sigma / R times the
+    /// motion's: the cap bounds that ratio. Noise-free and encoder-grade data keep their detail
+    /// (the two-link circle: 0.2 mrad over 0.64 rad caps at 126 against its 119 bins);
+    /// IMU-grade data (5 mrad over 1.85 rad: 43) get fewer, better averaged knots. Measured on
+    /// daemon/tests/learn_human.rs, peak |d2q*/dt2| over the true motion's with the spline: the
+    /// 10x 1 kHz IMU set 4.5x without the cap, 1.8x with it (200 Hz: 2.0x, 1.3x); the cost is
+    /// under 1 % of distance to the demonstrations and up to 11 % to the motion (1 kHz set: path
+    /// distance 3.29 -> 3.64 mrad).
+    pub noise_bins: f64,
 }
 
 impl Default for LearnConfig {
@@ -152,8 +176,9 @@ impl Default for LearnConfig {
             state_value: StateValue::Mean,
             region_value: RegionValue::Entry,
             turning_points: TurningPoints::Extremum,
-            interpolation: Interpolation::Pchip,
+            interpolation: Interpolation::ClampedSpline,
             generation: Generation::Registered,
+            noise_bins: 5.0,
         }
     }
 }
@@ -255,6 +280,11 @@ impl LearnConfig {
             "min_occupancy",
             "must be finite and >= 0",
         )?;
+        check(
+            self.noise_bins.is_finite() && self.noise_bins >= 0.0,
+            "noise_bins",
+            "must be finite and >= 0",
+        )?;
         Ok(())
     }
 
@@ -290,17 +320,27 @@ mod tests {
             (c.hmm_max_iterations, c.hmm_tolerance, c.hmm_b_floor),
             (100, 1e-6, 1e-4)
         );
-        assert_eq!(c.interpolation, Interpolation::Pchip);
+        // The spline is measured to be better (see `interpolation`); PCHIP stays reachable.
+        assert_eq!(c.interpolation, Interpolation::ClampedSpline);
         c.validate().unwrap();
+        let pchip = LearnConfig::from_daemon_config_str(
+            "[learn]\ninterpolation = \"pchip\"\nnoise_bins = 0\n",
+            "d.toml",
+        )
+        .unwrap();
+        assert_eq!(pchip.interpolation, Interpolation::Pchip);
+        assert_eq!(pchip.noise_bins, 0.0);
+        let e = LearnConfig::from_daemon_config_str("[learn]\nnoise_bins = -1\n", "d.toml")
+            .unwrap_err();
+        assert!(e.contains("learn.noise_bins"), "{e}");
     }
 
     #[test]
     fn learn_table_read_other_tables_ignored() {
-        let text =
-            "[control]\nrate = 1000\n[learn]\nband = 3\ninterpolation = \"clamped_spline\"\n";
+        let text = "[control]\nrate = 1000\n[learn]\nband = 3\ninterpolation = \"pchip\"\n";
         let c = LearnConfig::from_daemon_config_str(text, "d.toml").unwrap();
         assert_eq!(c.band, 3);
-        assert_eq!(c.interpolation, Interpolation::ClampedSpline);
+        assert_eq!(c.interpolation, Interpolation::Pchip);
         assert_eq!(c.hysteresis, 0.25);
         let none = LearnConfig::from_daemon_config_str("[control]\nx = 1\n", "d.toml").unwrap();
         assert_eq!(none, LearnConfig::default());

@@ -383,7 +383,7 @@ pub fn train(
                 &kept,
                 &warps,
                 i,
-                bins,
+                noise_bins(bins, pooled_range[i], noise[i], config.noise_bins),
                 ends,
                 (
                     MIN_KNOT_SAMPLES / samples,
@@ -403,6 +403,21 @@ pub fn train(
         demos: records,
         joint: models,
     })
+}
+
+/// The bins of registered generation for a joint that moves `range` (rad) under white noise
+/// `sigma` (rad): at most sqrt(`c` range / sigma), at least [`MIN_REGISTERED_BINS`], never more
+/// than `bins` (the detail of the most detailed joint). A knot's registered time is uncertain by
+/// about sigma / speed, which moves its angle by about sigma whatever the speed; knots h apart in
+/// time with errors of sigma make an acceleration of order sigma / h^2 against the motion's range /
+/// T^2, so with B = T / h bins the ratio is of order B^2 sigma / range. `c` = 0 turns the cap off.
+fn noise_bins(bins: usize, range: f64, sigma: f64, c: f64) -> usize {
+    let cap = (c * range / sigma).sqrt();
+    if c > 0.0 && cap < bins as f64 {
+        (cap as usize).max(MIN_REGISTERED_BINS)
+    } else {
+        bins
+    }
 }
 
 /// The robot's range of every demonstrated joint, in the demonstrations' order.
@@ -906,6 +921,17 @@ mod tests {
             occupancy,
             codeword: mu,
         }
+    }
+
+    #[test]
+    fn noise_caps_the_registered_bins() {
+        // 1 rad under 5 mrad: sqrt(5 * 200) = 31.6 bins; under 0.1 mrad sqrt(50 000) = 223.
+        assert_eq!(noise_bins(100, 1.0, 5e-3, 5.0), 31);
+        assert_eq!(noise_bins(100, 1.0, 1e-4, 5.0), 100);
+        // Never below the floor, never capped without noise or with the cap off.
+        assert_eq!(noise_bins(100, 1e-3, 5e-3, 5.0), MIN_REGISTERED_BINS);
+        assert_eq!(noise_bins(100, 1.0, 0.0, 5.0), 100);
+        assert_eq!(noise_bins(100, 1.0, 5e-3, 0.0), 100);
     }
 
     #[test]

@@ -91,6 +91,11 @@ pub fn demos(motion: &Motion, h: &Human) -> Vec<Demo> {
 
 /// Demonstration `r` of a set.
 pub fn demo(motion: &Motion, h: &Human, r: usize) -> Demo {
+    demo_of(motion, h, r, false)
+}
+
+/// Demonstration `r` of a set, or (`clean`) its motion alone: no white noise, wander or drift.
+fn demo_of(motion: &Motion, h: &Human, r: usize, clean: bool) -> Demo {
     let mut rng = Noise::new(h.seed * 1000 + r as u64 + 1);
     let uni =
         |lo: f64, hi: f64, rng: &mut Noise| lo + (hi - lo) * (rng.gauss(1.0).tanh() * 0.5 + 0.5);
@@ -188,6 +193,10 @@ pub fn demo(motion: &Motion, h: &Human, r: usize) -> Demo {
         for i in 0..n {
             let mut v = posture[i];
             // Slow drift during the rests: away from the posture as the rest goes on (the arm sags).
+            if clean {
+                q[i].push(v);
+                continue;
+            }
             if let Some((end, phase)) = resting {
                 v += drift[i][end] * phase;
             }
@@ -201,6 +210,41 @@ pub fn demo(motion: &Motion, h: &Human, r: usize) -> Demo {
         }
     }
     Demo::new(format!("demo{r}"), motion.joints.clone(), t, q).expect("valid demo")
+}
+
+/// The peak |q''| (rad/s^2, over the joints and the motion) of demonstration `r` of a set without
+/// its sensor noise, wander and rest drift: the same postures, pace, warps, holds and rests,
+/// sampled at 2 kHz and differentiated twice (central differences; the motion is C2, so the error
+/// is O(dt^2)).
+pub fn true_peak_acceleration(motion: &Motion, h: &Human, r: usize) -> f64 {
+    let clean = Human { rate: 2000.0, ..*h };
+    let d = demo_of(motion, &clean, r, true);
+    let dt = 1.0 / clean.rate;
+    (0..d.joints().len())
+        .flat_map(|i| {
+            d.q(i)
+                .windows(3)
+                .map(|w| ((w[2] - 2.0 * w[1] + w[0]) / (dt * dt)).abs())
+                .collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The peak |d2q*/dt2| (rad/s^2, over the joints) of a trajectory, at `k + 1` evenly spaced times.
+pub fn peak_acceleration(traj: &Trajectory, k: usize) -> f64 {
+    let n = traj.n_joints();
+    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    (0..=k)
+        .map(|l| {
+            traj.evaluate(
+                traj.duration() * l as f64 / k as f64,
+                &mut q,
+                &mut dq,
+                &mut ddq,
+            );
+            ddq.iter().fold(0.0f64, |m, a| m.max(a.abs()))
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The motion as meant: the nominal via-points joined by minimum-jerk segments, `per_segment`
