@@ -101,8 +101,8 @@ struct DbaCase {
     path: f64,
 }
 
-/// Measured: exo4 19.65 vs 18.83 mrad DTW RMS (1.04x), 15.15 vs 12.26 mrad path (1.24x);
-/// planar 12.24 vs 10.01 (1.22x), 9.10 vs 6.25 (1.46x). The bounds leave 3-4 % for a libm.
+/// Measured: exo4 19.74 vs 18.83 mrad DTW RMS (1.05x), 15.26 vs 12.26 mrad path (1.24x);
+/// planar 12.26 vs 10.01 (1.22x), 9.06 vs 6.25 (1.45x). The bounds leave 3-4 % for a libm.
 const DBA_CASES: [DbaCase; 2] = [
     DbaCase {
         file: "exo4_50hz_imu",
@@ -348,7 +348,7 @@ fn human_like_matrix() {
             dba.length
         );
         // To the motion the person meant, the generated path is closer than DBA's (measured DTW
-        // RMS 8.5 vs 17.0 and 3.3 vs 6.1 mrad; path distance 6.5 vs 7.2 and 1.7 vs 2.8 mrad).
+        // RMS 8.5 vs 17.0 and 3.4 vs 6.1 mrad; path distance 6.3 vs 7.2 and 1.6 vs 2.8 mrad).
         assert!(
             ours.dtw_motion <= 0.8 * dba.dtw_motion && ours.path_motion <= 0.95 * dba.path_motion,
             "{}: to the motion DTW RMS {} path {} vs DBA {} {}",
