@@ -81,8 +81,8 @@ fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
 }
 
 /// The default configuration: within 0.1 mm RMS (0.3 mm worst) of the true circle and broken line
-/// (measured 0.020 mm / 0.063 mm and 0.007 mm / 0.022 mm; with PCHIP 0.021 / 0.090 and 0.007 /
-/// 0.036).
+/// (measured with PCHIP 0.021 mm / 0.090 mm and 0.007 mm / 0.036 mm; with the clamped spline
+/// 0.020 / 0.063 and 0.007 / 0.022).
 #[test]
 fn default_config_tracks_circle_and_broken_line_within_a_tenth_of_a_millimetre_rms() {
     for path in [Path::Circle, Path::BrokenLine] {
@@ -98,8 +98,8 @@ fn default_config_tracks_circle_and_broken_line_within_a_tenth_of_a_millimetre_r
 }
 
 /// The turning-point extremum (this project's default) beats the plain run mean (METHOD.md's
-/// reading, still reachable with `turning_points = "mean"`) where codebooks are coarse, and PCHIP
-/// (METHOD.md's default interpolation) is also within a millimetre.
+/// reading, still reachable with `turning_points = "mean"`) where codebooks are coarse, and the
+/// clamped spline (the option to PCHIP) is also within a millimetre.
 #[test]
 fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
     for path in [Path::Circle, Path::BrokenLine] {
@@ -123,13 +123,13 @@ fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
             max_mean * 1e3
         );
         assert!(rms_extremum < rms_mean);
-        let pchip = LearnConfig {
-            interpolation: Interpolation::Pchip,
+        let spline = LearnConfig {
+            interpolation: Interpolation::ClampedSpline,
             ..LearnConfig::default()
         };
-        let (rms, max, _) = task_error(path, &pchip);
+        let (rms, max, _) = task_error(path, &spline);
         println!(
-            "{path:?} PCHIP: RMS {:.3} mm, max {:.3} mm",
+            "{path:?} clamped spline: RMS {:.3} mm, max {:.3} mm",
             rms * 1e3,
             max * 1e3
         );

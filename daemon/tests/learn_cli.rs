@@ -127,8 +127,8 @@ fn train_generate_inspect() {
         .collect();
     assert_eq!(rows.len(), 4001);
     assert_eq!(rows[4000][0], 2.0);
-    // The angles are the integrals of the velocities (trapezoids over 0.5 ms; the default
-    // clamped spline is C2, its acceleration piecewise linear, checked in learn::interp).
+    // The angles are the integrals of the velocities (trapezoids over 0.5 ms; the curve is C1,
+    // its acceleration piecewise linear with jumps at the knots, checked in learn::interp).
     let h = 0.0005;
     let mut peak_acc: f64 = 0.0;
     for k in 0..4000 {
@@ -148,11 +148,7 @@ fn train_generate_inspect() {
 
     // A [learn] table from a daemon configuration, other tables ignored; --codebook wins.
     let config = dir.path("exoteachd.toml");
-    std::fs::write(
-        &config,
-        "[control]\nrate_hz = 1000\n[learn]\ninterpolation = \"pchip\"\ncodebook_size = 9\n",
-    )
-    .unwrap();
+    std::fs::write(&config, "[control]\nrate_hz = 1000\n[learn]\ninterpolation = \"clamped_spline\"\ncodebook_size = 9\n").unwrap();
     let model2 = s(&dir.path("model2.toml"));
     let mut args = vec!["train"];
     args.extend(demos.iter().map(String::as_str));
@@ -167,7 +163,7 @@ fn train_generate_inspect() {
     let o = exoteach(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&model2).unwrap();
-    assert!(text.contains("interpolation = \"pchip\""));
+    assert!(text.contains("interpolation = \"clamped_spline\""));
     assert!(
         stderr(&o).contains("joint shoulder: codebook of 7,"),
         "{}",

@@ -5,8 +5,8 @@
 //! joint limits and the demonstrated range, within 25 mrad DTW-aligned joint RMS of the
 //! demonstrations, at least as close as the linear time-normalised mean (2 % slack), its path
 //! is as long as the motion's, and its peak acceleration is within a per-case bound (at most
-//! 2.6x) of the true, noise-free motion's. On the two committed cases tslearn's DBA is closer to the
-//! demonstrations themselves (1.04x and 1.22x on DTW RMS, bounded per case), because its
+//! 6.5x, with the default PCHIP) of the true, noise-free motion's. On the two committed cases tslearn's DBA is closer to the
+//! demonstrations themselves (1.05x and 1.23x on DTW RMS, bounded per case), because its
 //! barycenter tours the demonstrations' individual postures; to the motion as meant (the
 //! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's.
 
@@ -44,49 +44,49 @@ fn cases() -> Vec<Case> {
             name: "exo4 3x 1kHz encoder",
             motion: exo4_drink(),
             human: h(3, 1000.0, 1e-4, 2e-4, 1),
-            peak: 1.25,
+            peak: 2.1,
         },
         Case {
             name: "exo4 10x 100Hz encoder",
             motion: exo4_drink(),
             human: h(10, 100.0, 5e-4, 1e-3, 2),
-            peak: 1.0,
+            peak: 1.45,
         },
         Case {
             name: "exo4 5x 50Hz imu",
             motion: exo4_drink(),
             human: h(5, 50.0, 5e-3, 3e-3, 3),
-            peak: 2.6,
+            peak: 6.5,
         },
         Case {
             name: "exo4 3x 200Hz imu",
             motion: exo4_drink(),
             human: h(3, 200.0, 3e-3, 3e-3, 4),
-            peak: 1.5,
+            peak: 3.9,
         },
         Case {
             name: "exo4 10x 1kHz imu",
             motion: exo4_drink(),
             human: h(10, 1000.0, 5e-3, 2e-3, 5),
-            peak: 2.0,
+            peak: 2.45,
         },
         Case {
             name: "planar 3x 200Hz encoder",
             motion: planar2_reach(),
             human: h(3, 200.0, 2e-4, 5e-4, 6),
-            peak: 1.35,
+            peak: 2.15,
         },
         Case {
             name: "planar 10x 50Hz imu",
             motion: planar2_reach(),
             human: h(10, 50.0, 5e-3, 3e-3, 7),
-            peak: 1.25,
+            peak: 1.85,
         },
         Case {
             name: "planar 5x 1kHz encoder",
             motion: planar2_reach(),
             human: h(5, 1000.0, 1e-4, 1e-4, 8),
-            peak: 1.55,
+            peak: 2.6,
         },
     ]
 }
@@ -293,8 +293,9 @@ fn human_like_matrix() {
         let (ours, linear) = (f.ours, f.linear);
         // The daemon plays d2q*/dt2 through the inverse dynamics: its peak is a torque peak.
         // Within the case's bound of the true motion's (the noise-free motion of each
-        // demonstration, its peak |q''| averaged over them; measured 0.78-2.28x, against 1.2-9.7x
-        // with PCHIP and the most detailed joint's bins for every joint).
+        // demonstration, its peak |q''| averaged over them). Measured with the default PCHIP and
+        // the noise cap on the bins: 1.23-5.68x (without the cap: 1.23-9.71x); with
+        // `interpolation = "clamped_spline"` 0.78-2.28x.
         assert!(
             f.peak <= case.peak * f.true_peak,
             "{}: peak |ddq*| {} rad/s^2, true motion {} ({:.2}x, bound {}x)",

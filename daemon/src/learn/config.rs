@@ -121,7 +121,8 @@ pub struct LearnConfig {
     pub region_value: RegionValue,
     /// Key-point of a region around a turning point (default `extremum`; `mean`).
     pub turning_points: TurningPoints,
-    /// Interpolation between knots (default `clamped_spline`; `pchip` is METHOD.md's default).
+    /// Interpolation between knots (default `pchip`, as the issue and METHOD.md ask: shape
+    /// preserving, it never overshoots between knots; `clamped_spline` is the option).
     /// The daemon feeds d2q*/dt2 forward through the inverse dynamics, so its peaks are torque
     /// peaks. PCHIP's slopes (harmonic means of the neighbouring secants) lag where the secants
     /// of registered knots change quickly, and its acceleration jumps at every knot; the C2
@@ -130,9 +131,10 @@ pub struct LearnConfig {
     /// `noise_bins` cap): IMU-grade sets 2.3x, 1.3x, 1.8x, 1.1x with the spline against 5.7x,
     /// 3.4x, 2.1x, 1.6x with PCHIP; the distances change by under 1 % to the demonstrations and
     /// under 2 % to the motion, and the two-link circle and broken line are 0.020 and 0.007 mm
-    /// RMS with either (daemon/tests/learn_accuracy.rs; max 0.063 against 0.090 mm). Both go through every knot with zero end
-    /// velocity; the spline may overshoot between knots (within the demonstrated range on that
-    /// matrix), PCHIP never does.
+    /// RMS with either (daemon/tests/learn_accuracy.rs; max 0.063 against 0.090 mm). So with
+    /// IMU-grade sensors `interpolation = "clamped_spline"` is the better choice. Both go through
+    /// every knot with zero end velocity; the spline may overshoot between knots (it stayed
+    /// within the demonstrated range on that matrix).
     pub interpolation: Interpolation,
     /// How knots are generated (default `registered`: on the two-link circle, with PCHIP, 0.021
     /// mm task-space RMS against 0.093 mm for `states`, and closer on the human-like matrix of
@@ -147,7 +149,9 @@ pub struct LearnConfig {
     /// (the two-link circle: 0.2 mrad over 0.64 rad caps at 126 against its 119 bins);
     /// IMU-grade data (5 mrad over 1.85 rad: 43) get fewer, better averaged knots. Measured on
     /// daemon/tests/learn_human.rs, peak |d2q*/dt2| over the true motion's with the spline: the
-    /// 10x 1 kHz IMU set 4.5x without the cap, 1.8x with it (200 Hz: 2.0x, 1.3x); the cost is
+    /// 10x 1 kHz IMU set 4.5x without the cap, 1.8x with it (200 Hz: 2.0x, 1.3x); with PCHIP
+    /// 9.7x and 2.1x (200 Hz: 3.8x, 3.4x; the 50 Hz sets lose: 3.8x -> 5.7x, 1.3x -> 1.6x, the
+    /// worst case improves from 9.7x to 5.7x); the cost is
     /// under 1 % of distance to the demonstrations and up to 11 % to the motion (1 kHz set: path
     /// distance 3.29 -> 3.64 mrad).
     pub noise_bins: f64,
@@ -176,7 +180,7 @@ impl Default for LearnConfig {
             state_value: StateValue::Mean,
             region_value: RegionValue::Entry,
             turning_points: TurningPoints::Extremum,
-            interpolation: Interpolation::ClampedSpline,
+            interpolation: Interpolation::Pchip,
             generation: Generation::Registered,
             noise_bins: 5.0,
         }
@@ -320,16 +324,16 @@ mod tests {
             (c.hmm_max_iterations, c.hmm_tolerance, c.hmm_b_floor),
             (100, 1e-6, 1e-4)
         );
-        // The spline is measured to be better (see `interpolation`); PCHIP stays reachable.
-        assert_eq!(c.interpolation, Interpolation::ClampedSpline);
+        // PCHIP by default (the issue's and METHOD.md's); the spline is one line away.
+        assert_eq!(c.interpolation, Interpolation::Pchip);
         c.validate().unwrap();
-        let pchip = LearnConfig::from_daemon_config_str(
-            "[learn]\ninterpolation = \"pchip\"\nnoise_bins = 0\n",
+        let spline = LearnConfig::from_daemon_config_str(
+            "[learn]\ninterpolation = \"clamped_spline\"\nnoise_bins = 0\n",
             "d.toml",
         )
         .unwrap();
-        assert_eq!(pchip.interpolation, Interpolation::Pchip);
-        assert_eq!(pchip.noise_bins, 0.0);
+        assert_eq!(spline.interpolation, Interpolation::ClampedSpline);
+        assert_eq!(spline.noise_bins, 0.0);
         let e = LearnConfig::from_daemon_config_str("[learn]\nnoise_bins = -1\n", "d.toml")
             .unwrap_err();
         assert!(e.contains("learn.noise_bins"), "{e}");
