@@ -232,6 +232,15 @@ pub fn true_peak_acceleration(motion: &Motion, h: &Human, r: usize) -> f64 {
 
 /// The peak |d2q*/dt2| (rad/s^2, over the joints) of a trajectory, at `k + 1` evenly spaced times.
 pub fn peak_acceleration(traj: &Trajectory, k: usize) -> f64 {
+    evaluate_at(traj, k, |_, ddq| {
+        ddq.iter().fold(0.0f64, |m, a| m.max(a.abs()))
+    })
+    .into_iter()
+    .fold(0.0, f64::max)
+}
+
+/// `f(q, ddq)` of a trajectory at `k + 1` evenly spaced times.
+fn evaluate_at<T>(traj: &Trajectory, k: usize, mut f: impl FnMut(&[f64], &[f64]) -> T) -> Vec<T> {
     let n = traj.n_joints();
     let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     (0..=k)
@@ -242,9 +251,9 @@ pub fn peak_acceleration(traj: &Trajectory, k: usize) -> f64 {
                 &mut dq,
                 &mut ddq,
             );
-            ddq.iter().fold(0.0f64, |m, a| m.max(a.abs()))
+            f(&q, &ddq)
         })
-        .fold(0.0, f64::max)
+        .collect()
 }
 
 /// The motion as meant: the nominal via-points joined by minimum-jerk segments, `per_segment`
@@ -294,19 +303,7 @@ pub fn points(demo: &Demo, step: usize) -> Vec<Vec<f64>> {
 
 /// A trajectory at `k + 1` evenly spaced times.
 pub fn sample(traj: &Trajectory, k: usize) -> Vec<Vec<f64>> {
-    let n = traj.n_joints();
-    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    (0..=k)
-        .map(|l| {
-            traj.evaluate(
-                traj.duration() * l as f64 / k as f64,
-                &mut q,
-                &mut dq,
-                &mut ddq,
-            );
-            q.clone()
-        })
-        .collect()
+    evaluate_at(traj, k, |q, _| q.to_vec())
 }
 
 /// The linear time-normalised mean of the demonstrations over their kept (trimmed) ranges
