@@ -222,6 +222,37 @@ fn inconsistent_contents_refused() {
         );
     }
 
+    // Sizes a damaged file claims are refused before any matrix of that size is built.
+    let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
+    table["joint"].as_array_mut().unwrap()[0]
+        .as_table_mut()
+        .unwrap()["hmm"]
+        .as_table_mut()
+        .unwrap()
+        .insert("b_width".into(), toml::Value::Integer(100_000_000_000));
+    let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("hmm.b_width: 100000000000 symbols, more than the 4096 a skill may have"),
+        "{e}"
+    );
+    let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
+    let hmm = table["joint"].as_array_mut().unwrap()[0]
+        .as_table_mut()
+        .unwrap()["hmm"]
+        .as_table_mut()
+        .unwrap();
+    let many = vec![toml::Value::Float(0.0); 50_000];
+    hmm.insert("pi".into(), toml::Value::Array(many));
+    let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("hmm.pi: 50000 states, more than the 4096 a skill may have"),
+        "{e}"
+    );
+
     let mut s = skill();
     s.joint[0].knots.swap(1, 2);
     let e = Skill::from_toml_str(&s.to_toml_string().unwrap(), "s.toml")

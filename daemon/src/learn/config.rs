@@ -229,9 +229,10 @@ impl LearnConfig {
             "must be finite and >= 0",
         )?;
         check(
-            self.codebook_size != Some(0),
+            self.codebook_size
+                .is_none_or(|n| (1..=super::skill::MAX_SYMBOLS).contains(&n)),
             "codebook_size",
-            "must be at least 1",
+            "must be from 1 to 4096 (skill::MAX_SYMBOLS)",
         )?;
         check(
             unit(self.codebook_rms_fraction),
@@ -239,9 +240,9 @@ impl LearnConfig {
             "must be in (0, 1)",
         )?;
         check(
-            self.codebook_max_size >= 1,
+            (1..=super::skill::MAX_SYMBOLS).contains(&self.codebook_max_size),
             "codebook_max_size",
-            "must be at least 1",
+            "must be from 1 to 4096 (skill::MAX_SYMBOLS)",
         )?;
         check(
             self.lloyd_tolerance.is_finite() && self.lloyd_tolerance >= 0.0,

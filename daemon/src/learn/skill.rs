@@ -10,6 +10,13 @@ use super::hmm::Hmm;
 /// The format version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// The most HMM states per joint a skill may have (training caps its models here; a file
+/// claiming more is refused before its matrices are built).
+pub const MAX_STATES: usize = 4096;
+
+/// The most observation symbols (codewords) per joint a skill may have.
+pub const MAX_SYMBOLS: usize = 4096;
+
 /// A trained skill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -289,7 +296,7 @@ mod compact {
     use serde::ser::Error as _;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-    use super::Hmm;
+    use super::{Hmm, MAX_STATES, MAX_SYMBOLS};
 
     pub fn serialize<S: Serializer>(hmm: &Hmm, serializer: S) -> Result<S::Ok, S::Error> {
         let mut table = match toml::Value::try_from(hmm).map_err(S::Error::custom)? {
@@ -354,120 +361,132 @@ mod compact {
         table.serialize(serializer)
     }
 
-    /// Rebuilds the dense `b` from `b_width`, `b_base`, `b_columns` and `b_values`.
-    fn dense_b<E: serde::de::Error>(table: &mut toml::Table) -> Result<toml::Value, E> {
-        let mut take = |key: &str| {
-            table
-                .remove(key)
-                .ok_or_else(|| E::custom(format!("hmm: expected `b`, or `b_width`, `b_base`, `b_columns` and `b_values` (no `{key}`)")))
-        };
-        let (width, base, columns, values) = (
-            take("b_width")?,
-            take("b_base")?,
-            take("b_columns")?,
-            take("b_values")?,
-        );
-        let width = width
-            .as_integer()
-            .and_then(|w| usize::try_from(w).ok())
-            .ok_or_else(|| E::custom("hmm.b_width: not a number of symbols"))?;
-        let (Some(base), Some(columns), Some(values)) =
-            (base.as_array(), columns.as_array(), values.as_array())
-        else {
-            return Err(E::custom(
-                "hmm: b_base, b_columns and b_values must be arrays",
-            ));
-        };
-        let n = base.len();
-        if columns.len() != n || values.len() != n {
-            return Err(E::custom(format!(
-                "hmm: b_base has {n} rows, b_columns {} and b_values {}",
-                columns.len(),
-                values.len()
-            )));
-        }
-        let mut rows = Vec::with_capacity(n);
-        for i in 0..n {
-            let (Some(cols), Some(vals)) = (columns[i].as_array(), values[i].as_array()) else {
-                return Err(E::custom(format!(
-                    "hmm.b_columns[{i}], hmm.b_values[{i}]: must be arrays"
-                )));
-            };
-            if cols.len() != vals.len() {
-                return Err(E::custom(format!(
-                    "hmm.b_columns[{i}]: {} columns for {} values",
-                    cols.len(),
-                    vals.len()
-                )));
-            }
-            let mut row = vec![base[i].clone(); width];
-            let mut previous = None;
-            for (c, v) in cols.iter().zip(vals) {
-                let c = c
-                    .as_integer()
-                    .and_then(|c| usize::try_from(c).ok())
-                    .filter(|&c| c < width && previous.is_none_or(|p| c > p))
-                    .ok_or_else(|| {
-                        E::custom(format!(
-                            "hmm.b_columns[{i}]: columns must increase and lie below b_width = {width}"
-                        ))
-                    })?;
-                previous = Some(c);
-                row[c] = v.clone();
-            }
-            rows.push(toml::Value::Array(row));
-        }
-        Ok(toml::Value::Array(rows))
+    /// The HMM as stored: `a` dense or as its band, `b` dense or as base values and exceptions.
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Stored {
+        pi: Vec<f64>,
+        a: Option<Vec<Vec<f64>>>,
+        a_first: Option<Vec<usize>>,
+        a_band: Option<Vec<Vec<f64>>>,
+        b: Option<Vec<Vec<f64>>>,
+        b_width: Option<usize>,
+        b_base: Option<Vec<f64>>,
+        b_columns: Option<Vec<Vec<usize>>>,
+        b_values: Option<Vec<Vec<f64>>>,
+        end_state: Option<usize>,
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Hmm, D::Error> {
-        let mut table = toml::Table::deserialize(deserializer)?;
-        if !table.contains_key("a") {
-            let first = table.remove("a_first");
-            let band = table.remove("a_band");
-            let (Some(toml::Value::Array(first)), Some(toml::Value::Array(band))) = (first, band)
-            else {
+        let stored = Stored::deserialize(deserializer)?;
+        let n = stored.pi.len();
+        // Bounded before anything of size n x n or n x width is allocated: a damaged file must
+        // be an error, not an allocation that aborts the daemon.
+        if n > MAX_STATES {
+            return Err(D::Error::custom(format!(
+                "hmm.pi: {n} states, more than the {MAX_STATES} a skill may have"
+            )));
+        }
+        let a = match (stored.a, stored.a_first, stored.a_band) {
+            (Some(a), None, None) => a,
+            (None, Some(first), Some(band)) => {
+                banded_a(n, &first, band).map_err(D::Error::custom)?
+            }
+            _ => {
                 return Err(D::Error::custom(
                     "hmm: expected `a`, or `a_first` and `a_band`",
                 ));
-            };
-            let n = band.len();
-            if first.len() != n {
-                return Err(D::Error::custom(format!(
-                    "hmm.a_first: expected {n} entries (one per row of a_band), found {}",
-                    first.len()
-                )));
             }
-            let mut rows = Vec::with_capacity(n);
-            for (i, (f, b)) in first.iter().zip(band).enumerate() {
-                let start = f
-                    .as_integer()
-                    .and_then(|x| usize::try_from(x).ok())
-                    .ok_or_else(|| D::Error::custom(format!("hmm.a_first[{i}]: not a column")))?;
-                let toml::Value::Array(b) = b else {
-                    return Err(D::Error::custom(format!("hmm.a_band[{i}]: not an array")));
-                };
-                if start + b.len() > n {
-                    return Err(D::Error::custom(format!(
-                        "hmm.a_band[{i}]: {} entries from column {start} go past the {n} states",
-                        b.len()
-                    )));
-                }
-                let mut row = vec![toml::Value::Float(0.0); n];
-                for (k, v) in b.into_iter().enumerate() {
-                    row[start + k] = v;
-                }
-                rows.push(toml::Value::Array(row));
+        };
+        let b = match (
+            stored.b,
+            stored.b_width,
+            stored.b_base,
+            stored.b_columns,
+            stored.b_values,
+        ) {
+            (Some(b), None, None, None, None) => b,
+            (None, Some(width), Some(base), Some(columns), Some(values)) => {
+                compact_b(width, &base, &columns, &values).map_err(D::Error::custom)?
             }
-            table.insert("a".into(), toml::Value::Array(rows));
+            _ => {
+                return Err(D::Error::custom(
+                    "hmm: expected `b`, or `b_width`, `b_base`, `b_columns` and `b_values`",
+                ));
+            }
+        };
+        Hmm::new(stored.pi, a, b)
+            .and_then(|hmm| hmm.with_end_state(stored.end_state))
+            .map_err(|e| D::Error::custom(e.to_string()))
+    }
+
+    /// The dense `a` of `n` states from its band rows.
+    fn banded_a(n: usize, first: &[usize], band: Vec<Vec<f64>>) -> Result<Vec<Vec<f64>>, String> {
+        if band.len() != n || first.len() != n {
+            return Err(format!(
+                "hmm.a_first and hmm.a_band: expected {n} rows (one per state), found {} and {}",
+                first.len(),
+                band.len()
+            ));
         }
-        if !table.contains_key("b") {
-            let b = dense_b::<D::Error>(&mut table)?;
-            table.insert("b".into(), b);
+        let mut rows = Vec::with_capacity(n);
+        for (i, (&start, entries)) in first.iter().zip(band).enumerate() {
+            if start.saturating_add(entries.len()) > n {
+                return Err(format!(
+                    "hmm.a_band[{i}]: {} entries from column {start} go past the {n} states",
+                    entries.len()
+                ));
+            }
+            let mut row = vec![0.0; n];
+            row[start..start + entries.len()].copy_from_slice(&entries);
+            rows.push(row);
         }
-        toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| D::Error::custom(e.message().to_string()))
+        Ok(rows)
+    }
+
+    /// The dense `b` from each row's base value and its other entries.
+    fn compact_b(
+        width: usize,
+        base: &[f64],
+        columns: &[Vec<usize>],
+        values: &[Vec<f64>],
+    ) -> Result<Vec<Vec<f64>>, String> {
+        if width > MAX_SYMBOLS {
+            return Err(format!(
+                "hmm.b_width: {width} symbols, more than the {MAX_SYMBOLS} a skill may have"
+            ));
+        }
+        let n = base.len();
+        if columns.len() != n || values.len() != n {
+            return Err(format!(
+                "hmm: b_base has {n} rows, b_columns {} and b_values {}",
+                columns.len(),
+                values.len()
+            ));
+        }
+        let mut rows = Vec::with_capacity(n);
+        for (i, ((&base, cols), vals)) in base.iter().zip(columns).zip(values).enumerate() {
+            if cols.len() != vals.len() {
+                return Err(format!(
+                    "hmm.b_columns[{i}]: {} columns for {} values",
+                    cols.len(),
+                    vals.len()
+                ));
+            }
+            let mut row = vec![base; width];
+            let mut previous = None;
+            for (&c, &v) in cols.iter().zip(vals) {
+                if c >= width || previous.is_some_and(|p| c <= p) {
+                    return Err(format!(
+                        "hmm.b_columns[{i}]: columns must increase and lie below b_width = {width}"
+                    ));
+                }
+                previous = Some(c);
+                row[c] = v;
+            }
+            rows.push(row);
+        }
+        Ok(rows)
     }
 }
 
