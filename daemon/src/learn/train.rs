@@ -317,41 +317,47 @@ pub fn train(
         let result = one(i, &mut |p| events.push(p.clone()));
         (result, events)
     };
-    let trained: Vec<JointOutcome> = if threads <= 1 {
-        (0..n).map(here).collect()
+    // Each joint's outcome, in joint order; its progress is reported as soon as it and every
+    // joint before it are done.
+    let mut trained: Vec<JointOutcome> = Vec::with_capacity(n);
+    let mut report = |outcome: JointOutcome, trained: &mut Vec<JointOutcome>| {
+        for event in &outcome.1 {
+            progress(event);
+        }
+        trained.push(outcome);
+    };
+    if threads <= 1 {
+        for i in 0..n {
+            report(here(i), &mut trained);
+        }
     } else {
         let next = std::sync::atomic::AtomicUsize::new(0);
-        let slots: Vec<std::sync::Mutex<Option<JointOutcome>>> =
-            (0..n).map(|_| std::sync::Mutex::new(None)).collect();
         std::thread::scope(|scope| {
+            let (done, finished) = std::sync::mpsc::channel();
             for _ in 0..threads {
-                scope.spawn(|| {
+                let done = done.clone();
+                let (next, here) = (&next, &here);
+                scope.spawn(move || {
                     loop {
                         let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if i >= n {
+                        if i >= n || done.send((i, here(i))).is_err() {
                             break;
                         }
-                        let outcome = here(i);
-                        *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
                     }
                 });
             }
+            drop(done);
+            // (A worker that panicked ends the loop early; the scope then re-raises its panic.)
+            let mut waiting: Vec<Option<JointOutcome>> = (0..n).map(|_| None).collect();
+            for (i, outcome) in finished {
+                waiting[i] = Some(outcome);
+                while let Some(outcome) = waiting.get_mut(trained.len()).and_then(Option::take) {
+                    report(outcome, &mut trained);
+                }
+            }
         });
-        // (A slot is empty only if its thread panicked, which the scope would have re-raised.)
-        slots
-            .into_iter()
-            .enumerate()
-            .map(|(i, slot)| {
-                slot.into_inner()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .unwrap_or_else(|| here(i))
-            })
-            .collect()
-    };
-    for (i, (result, events)) in trained.into_iter().enumerate() {
-        for event in &events {
-            progress(event);
-        }
+    }
+    for (i, (result, _)) in trained.into_iter().enumerate() {
         let (model, joint_landmarks) = result?;
         // Landmarks only from joints that move a good part of the most moving joint's range: the
         // key-points of a joint that barely moves are placed by its noise, not by the motion.
@@ -560,7 +566,11 @@ fn train_joint(
     // fewer than [`MIN_REGION_RATIO`] of the median over the same span is refused.
     let median_regions = median(&regions);
     let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
-    let n_states = median_regions.min(1 + config.band * (fewest - 1));
+    // At most skill::MAX_STATES, which a skill file may hold (a left-right model with fewer states
+    // than regions is still well defined: regions share states).
+    let n_states = median_regions
+        .min(1 + config.band * (fewest - 1))
+        .min(super::skill::MAX_STATES);
     // The span of a demonstration's key-point angles: covering the same span as the others with
     // far fewer regions is a different motion (fewer swings); a demonstration in which this joint
     // barely moves has few regions and a small span, and is fine.

@@ -46,6 +46,17 @@ pub struct Finished {
     pub result: Result<Skill, String>,
 }
 
+/// Gives the calling thread (and the threads it starts: training runs the joints in parallel)
+/// the lowest normal priority, nice 19, so that training never competes on equal terms with the
+/// control thread when that runs without SCHED_FIFO. Best effort: a refusal changes nothing.
+fn yield_to_the_loop() {
+    // SAFETY: setpriority takes plain integers; with PRIO_PROCESS and who = 0 Linux changes the
+    // calling thread's nice value only (nice is per thread), which threads it starts inherit.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 19);
+    }
+}
+
 impl Trainer {
     /// Starts the worker thread.
     pub fn spawn() -> Result<Trainer, String> {
@@ -56,6 +67,7 @@ impl Trainer {
         std::thread::Builder::new()
             .name("exoteachd-train".into())
             .spawn(move || {
+                yield_to_the_loop();
                 while let Ok(job) = job_inbox.recv() {
                     let steps = (job.demos.len() + 3 * job.ranges.len()).max(1) as f64;
                     let mut done = 0.0;
@@ -151,5 +163,34 @@ impl Trainer {
     /// Why the last training failed.
     pub fn last_error(&self) -> Option<&str> {
         self.last_error.as_deref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::yield_to_the_loop;
+
+    /// The calling thread's nice value (getpriority of the thread: nice is per thread on Linux).
+    fn nice() -> i32 {
+        // SAFETY: getpriority takes plain integers; errno is cleared first so that a return of
+        // -1 can be told from an error (none is possible for the calling thread).
+        unsafe {
+            *libc::__errno_location() = 0;
+            libc::getpriority(libc::PRIO_PROCESS, 0)
+        }
+    }
+
+    #[test]
+    fn the_worker_and_the_threads_it_starts_run_at_nice_19() {
+        let before = nice();
+        let (worker, child) = std::thread::spawn(|| {
+            yield_to_the_loop();
+            let child = std::thread::spawn(nice).join().expect("child");
+            (nice(), child)
+        })
+        .join()
+        .expect("worker");
+        assert_eq!((worker, child), (19, 19));
+        assert_eq!(nice(), before, "only the worker's own threads");
     }
 }
