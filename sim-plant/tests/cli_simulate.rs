@@ -186,12 +186,12 @@ fn bad_torque_files_name_the_file_line_and_rule() {
         ),
         (
             "t,shoulder,elbow\n0,0,0\n0.1,0,0\n",
-            "is 100000000000 steps, more than the 100000000 this command writes",
+            "is 100000000000 steps, more than the 10000000 this command writes",
             &["--dt", "1e-12"],
         ),
         (
             "t,shoulder,elbow\n0,0,0\n0.1,0,0\n",
-            "more than the 100000000 this command writes",
+            "more than the 10000000 this command writes",
             &["--duration", "1e15"],
         ),
         (

@@ -324,14 +324,15 @@ impl DaemonConfig {
         }
         // Spinning for a whole period would busy-wait the core (see the iceoryx2 notes).
         let period_us = 1e6 / file.rate_hz;
-        if f64::from(file.realtime.spin_us) >= 0.5 * period_us {
+        if f64::from(file.realtime.spin_us) >= period_us {
             return Err(invalid(
                 "realtime.spin_us",
                 format!(
-                    "must be less than half the period ({} us at {} Hz), is {}",
-                    0.5 * period_us,
+                    "must be less than the period ({period_us} us at {} Hz), is {} (the default \
+                     is {} us: set a smaller one for this rate)",
                     file.rate_hz,
-                    file.realtime.spin_us
+                    file.realtime.spin_us,
+                    defaults::spin_us()
                 ),
             ));
         }
@@ -472,10 +473,13 @@ mod tests {
             .to_string();
         assert!(
             error.contains("field `realtime.spin_us`")
-                && error.contains("less than half the period (500 us at 1000 Hz)"),
+                && error.contains("less than the period (1000 us at 1000 Hz)"),
             "{error}"
         );
-        load("[realtime]\nspin_us = 499\n[control]\nkp = [1.0]\nkd = [1.0]\n").expect("below half");
+        load("[realtime]\nspin_us = 999\n[control]\nkp = [1.0]\nkd = [1.0]\n")
+            .expect("below the period");
+        // The default spin suits rates up to 6.6 kHz.
+        load("rate_hz = 6000.0\n[control]\nkp = [1.0]\nkd = [1.0]\n").expect("default spin");
     }
 
     #[test]

@@ -436,8 +436,10 @@ fn tracking_sample(
 ///
 /// The plant (configured with `wait_for_interaction`) integrates step k only once both the
 /// daemon's command and the teacher's torque answering state k arrived, so daemon and teacher
-/// work on state k side by side. The teacher's tick k sees the daemon's mode of cycle k-1 (its
-/// tracking sample k-1, published before its command k-1, so before state k exists). A request
+/// work on state k side by side. The teacher's tick k sees the daemon's mode of cycle k-1: it
+/// waits for the tracking sample whose `state_seq` is k-1, which the daemon publishes right after
+/// its command k-1 (so it may arrive just after state k; waiting for it by number makes the order
+/// irrelevant). A request
 /// made at tick k is sent only after the daemon's sample k arrived (the daemon is done with k) and
 /// answered before the torque k goes out (the plant cannot publish k+1): it takes effect at cycle
 /// k+1 exactly, on any machine load. Training holds the torque back, so simulated time stops.

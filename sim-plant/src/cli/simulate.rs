@@ -14,8 +14,8 @@ use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::simulator::{SimOptions, Simulator, State};
 
-/// The most steps one run writes (about 10 GB of CSV at 4 joints).
-const MAX_STEPS: f64 = 1e8;
+/// The most steps one run writes (the CSV is built in memory: about 2 GB at 4 joints).
+const MAX_STEPS: f64 = 1e7;
 
 /// The integrator on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -151,7 +151,8 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let steps = steps as usize;
 
-    let mut out = String::with_capacity((steps + 2) * 24 * (2 * names.len() + 1));
+    // Reserved up front up to 64 MiB; a longer run grows the buffer as it goes.
+    let mut out = String::with_capacity(((steps + 2) * 24 * (2 * names.len() + 1)).min(64 << 20));
     out.push('t');
     for n in &names {
         let _ = write!(out, ",{n}");
