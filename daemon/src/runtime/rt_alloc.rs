@@ -110,6 +110,22 @@ unsafe impl<A: GlobalAlloc> GlobalAlloc for RtAllocator<A> {
         unsafe { self.inner.alloc(layout) }
     }
 
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if POOLED.with(Cell::get) {
+            if fits(&layout)
+                && let Some(ptr) = take()
+            {
+                // SAFETY: a slot of SLOT_BYTES >= layout.size() bytes, owned by this caller.
+                unsafe { std::ptr::write_bytes(ptr, 0, layout.size()) };
+                return ptr;
+            }
+            MISSES.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded with the caller's layout (the inner allocator's calloc keeps large
+        // zeroed blocks lazy).
+        unsafe { self.inner.alloc_zeroed(layout) }
+    }
+
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         match slot_of(ptr) {
             Some(i) => {
@@ -121,6 +137,10 @@ unsafe impl<A: GlobalAlloc> GlobalAlloc for RtAllocator<A> {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if slot_of(ptr).is_some() && new_size <= SLOT_BYTES {
+            // The slot holds SLOT_BYTES bytes at SLOT_ALIGN: the block already fits.
+            return ptr;
+        }
         if slot_of(ptr).is_none() && !POOLED.with(Cell::get) {
             // SAFETY: the inner allocator's pointer, forwarded unchanged.
             return unsafe { self.inner.realloc(ptr, layout, new_size) };
@@ -193,15 +213,21 @@ mod tests {
         for w in workers {
             w.join().expect("worker");
         }
-        // Large blocks bypass the pool, and a pooled block can grow out of it.
+        // Large blocks bypass the pool, a pooled block grows in place within its slot and out of
+        // it beyond, and zeroed blocks are zero.
         pool_this_thread();
         let small = Layout::from_size_align(32, 8).expect("layout");
         // SAFETY: blocks of the given layouts, filled, grown with realloc, checked, freed once.
         unsafe {
+            let z = allocator.alloc_zeroed(small);
+            assert!(slot_of(z).is_some() && (0..32).all(|k| *z.add(k) == 0));
+            allocator.dealloc(z, small);
             let p = allocator.alloc(small);
             assert!(slot_of(p).is_some());
             std::ptr::write_bytes(p, 7, 32);
-            let q = allocator.realloc(p, small, 4096);
+            let p = allocator.realloc(p, small, 200);
+            assert!(slot_of(p).is_some(), "grown within its slot");
+            let q = allocator.realloc(p, Layout::from_size_align(200, 8).expect("layout"), 4096);
             assert!(slot_of(q).is_none());
             assert!((0..32).all(|k| *q.add(k) == 7));
             allocator.dealloc(q, Layout::from_size_align(4096, 8).expect("layout"));
