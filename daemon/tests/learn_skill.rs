@@ -164,6 +164,20 @@ fn other_version_missing_or_unknown_field_refused() {
     assert!(e.starts_with("s.toml: "), "{e}");
 }
 
+/// The error reading the test skill after `edit` changed its first joint's `[joint.hmm]` table.
+fn error_with_hmm(edit: impl FnOnce(&mut toml::Table)) -> String {
+    let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
+    let hmm = table["joint"].as_array_mut().unwrap()[0]
+        .as_table_mut()
+        .unwrap()["hmm"]
+        .as_table_mut()
+        .unwrap();
+    edit(hmm);
+    Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
+        .unwrap_err()
+        .to_string()
+}
+
 #[test]
 fn inconsistent_contents_refused() {
     // An HMM row that does not sum to 1 (edited in the text, as a corrupted file would be).
@@ -199,23 +213,16 @@ fn inconsistent_contents_refused() {
         ),
         ("[1]", "hmm.b_columns[0]: 1 columns for 2 values"),
     ] {
-        let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
-        let hmm = table["joint"].as_array_mut().unwrap()[0]
-            .as_table_mut()
-            .unwrap()["hmm"]
-            .as_table_mut()
-            .unwrap();
-        hmm["b_columns"].as_array_mut().unwrap()[0] =
-            toml::from_str::<toml::Table>(&format!("x = {columns}")).unwrap()["x"].clone();
-        let two = toml::Value::Array(vec![toml::Value::Float(0.1), toml::Value::Float(0.2)]);
-        hmm["b_values"].as_array_mut().unwrap()[0] = if columns == "[99]" {
-            toml::Value::Array(vec![toml::Value::Float(0.1)])
-        } else {
-            two
-        };
-        let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
-            .unwrap_err()
-            .to_string();
+        let e = error_with_hmm(|hmm| {
+            hmm["b_columns"].as_array_mut().unwrap()[0] =
+                toml::from_str::<toml::Table>(&format!("x = {columns}")).unwrap()["x"].clone();
+            let two = toml::Value::Array(vec![toml::Value::Float(0.1), toml::Value::Float(0.2)]);
+            hmm["b_values"].as_array_mut().unwrap()[0] = if columns == "[99]" {
+                toml::Value::Array(vec![toml::Value::Float(0.1)])
+            } else {
+                two
+            };
+        });
         assert!(
             e.starts_with("s.toml: ") && e.contains(wanted),
             "{columns}: {e}"
@@ -223,31 +230,17 @@ fn inconsistent_contents_refused() {
     }
 
     // Sizes a damaged file claims are refused before any matrix of that size is built.
-    let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
-    table["joint"].as_array_mut().unwrap()[0]
-        .as_table_mut()
-        .unwrap()["hmm"]
-        .as_table_mut()
-        .unwrap()
-        .insert("b_width".into(), toml::Value::Integer(100_000_000_000));
-    let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
-        .unwrap_err()
-        .to_string();
+    let e = error_with_hmm(|hmm| {
+        hmm.insert("b_width".into(), toml::Value::Integer(100_000_000_000));
+    });
     assert!(
         e.contains("hmm.b_width: 100000000000 symbols, more than the 4096 a skill may have"),
         "{e}"
     );
-    let mut table: toml::Table = toml::from_str(&skill().to_toml_string().unwrap()).unwrap();
-    let hmm = table["joint"].as_array_mut().unwrap()[0]
-        .as_table_mut()
-        .unwrap()["hmm"]
-        .as_table_mut()
-        .unwrap();
-    let many = vec![toml::Value::Float(0.0); 50_000];
-    hmm.insert("pi".into(), toml::Value::Array(many));
-    let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
-        .unwrap_err()
-        .to_string();
+    let e = error_with_hmm(|hmm| {
+        let many = vec![toml::Value::Float(0.0); 50_000];
+        hmm.insert("pi".into(), toml::Value::Array(many));
+    });
     assert!(
         e.contains("hmm.pi: 50000 states, more than the 4096 a skill may have"),
         "{e}"
