@@ -234,6 +234,16 @@ mod tests {
         Codebook::new(vec![0.0, 1.0, 2.0]).unwrap()
     }
 
+    /// The key-points on codewords 0, 1, 2 with hysteresis 0.25 and rests `rests`.
+    fn points(t: &[f64], q: &[f64], rests: (f64, f64), config: &LearnConfig) -> Vec<KeyPoint> {
+        key_points(&cb(), t, q, rests, h(0.25, 0.0), config)
+    }
+
+    /// Their symbols.
+    fn symbols_of(k: &[KeyPoint]) -> Vec<usize> {
+        k.iter().map(|k| k.symbol).collect()
+    }
+
     #[test]
     fn hysteresis_suppresses_chatter_at_a_border() {
         // Around the 0.5 border: nearest symbols would chatter 0 1 0 1; with hysteresis 0.25 the
@@ -257,7 +267,7 @@ mod tests {
             region_value: RegionValue::Mean,
             ..LearnConfig::default()
         };
-        let k = key_points(&cb(), &t, &q, (q[0], q[q.len() - 1]), h(0.25, 0.0), &mean);
+        let k = points(&t, &q, (q[0], q[q.len() - 1]), &mean);
         assert_eq!(k.len(), 3);
         assert_eq!((k[0].symbol, k[0].start, k[0].len), (0, 0, 2));
         assert_eq!((k[1].symbol, k[1].start, k[1].len), (1, 2, 3));
@@ -266,14 +276,7 @@ mod tests {
         assert!((k[1].dwell - 0.5).abs() < 1e-12);
         assert!(!k[1].turning);
         // Entry: the threshold 0.5 + 0.125 crossed between samples 1 (0.1) and 2 (1.0).
-        let k = key_points(
-            &cb(),
-            &t,
-            &q,
-            (q[0], q[q.len() - 1]),
-            h(0.25, 0.0),
-            &LearnConfig::default(),
-        );
+        let k = points(&t, &q, (q[0], q[q.len() - 1]), &LearnConfig::default());
         assert!((k[1].angle - 0.625).abs() < 1e-12);
         assert!((k[1].time - (1.0 + 0.525 / 0.9) / 5.0).abs() < 1e-12);
         assert_eq!((k[0].angle, k[0].time), (0.0, 0.0));
@@ -287,16 +290,8 @@ mod tests {
         // crossing of 0.625 (interpolated); the region of 2 is entered at 1.625.
         let t = [0.0, 1.0, 2.0, 3.0, 4.0];
         let q = [0.0, 0.0, 2.0, 2.0, 2.0];
-        let k = key_points(
-            &cb(),
-            &t,
-            &q,
-            (q[0], q[q.len() - 1]),
-            h(0.25, 0.0),
-            &LearnConfig::default(),
-        );
-        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
-        assert_eq!(symbols, vec![0, 1, 2]);
+        let k = points(&t, &q, (q[0], q[q.len() - 1]), &LearnConfig::default());
+        assert_eq!(symbols_of(&k), vec![0, 1, 2]);
         assert_eq!((k[1].len, k[1].start), (0, 2));
         assert!((k[1].angle - 0.625).abs() < 1e-12);
         assert!((k[1].time - (1.0 + 0.3125) / 4.0).abs() < 1e-12);
@@ -310,42 +305,18 @@ mod tests {
         // Ends just past the 0.5 border of codewords 0 and 1, inside the hysteresis band: the
         // last symbol stays 1; an end rest at 0.45 (nearest 0) appends the region of 0.
         let q = [2.0, 1.9, 1.5, 1.1, 0.9, 0.6, 0.47, 0.46];
-        let k = key_points(
-            &cb(),
-            &t,
-            &q,
-            (2.0, 0.45),
-            h(0.25, 0.0),
-            &LearnConfig::default(),
-        );
-        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
-        assert_eq!(symbols, vec![2, 1, 0]);
+        let k = points(&t, &q, (2.0, 0.45), &LearnConfig::default());
+        assert_eq!(symbols_of(&k), vec![2, 1, 0]);
         assert_eq!((k[2].len, k[2].angle, k[2].time), (0, 0.46, 1.0));
         // A last excursion into 0 with the rest nearest to 1 is given back to 1.
         let q = [2.0, 1.9, 1.5, 1.1, 0.9, 0.6, 0.2, 0.56];
-        let k = key_points(
-            &cb(),
-            &t,
-            &q,
-            (2.0, 0.55),
-            h(0.25, 0.0),
-            &LearnConfig::default(),
-        );
-        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
-        assert_eq!(symbols, vec![2, 1]);
+        let k = points(&t, &q, (2.0, 0.55), &LearnConfig::default());
+        assert_eq!(symbols_of(&k), vec![2, 1]);
         assert_eq!(k[1].len, 5);
         // The first kept sample is already past the threshold from the rest's cell.
         let q = [0.7, 0.9, 1.3, 1.9, 2.0, 2.0, 2.0, 2.0];
-        let k = key_points(
-            &cb(),
-            &t,
-            &q,
-            (0.45, 2.0),
-            h(0.25, 0.0),
-            &LearnConfig::default(),
-        );
-        let symbols: Vec<usize> = k.iter().map(|k| k.symbol).collect();
-        assert_eq!(symbols, vec![0, 1, 2]);
+        let k = points(&t, &q, (0.45, 2.0), &LearnConfig::default());
+        assert_eq!(symbols_of(&k), vec![0, 1, 2]);
         assert_eq!((k[0].len, k[0].time, k[1].time), (0, 0.0, 0.0));
     }
 
@@ -360,14 +331,7 @@ mod tests {
             .iter()
             .map(|&u| 1.8 - 8.0 * (u - 0.5) * (u - 0.5))
             .collect();
-        let k = key_points(
-            &cb(),
-            &t,
-            &q,
-            (q[0], q[q.len() - 1]),
-            h(0.25, 0.0),
-            &LearnConfig::default(),
-        );
+        let k = points(&t, &q, (q[0], q[q.len() - 1]), &LearnConfig::default());
         let peak = k.iter().find(|k| k.turning).unwrap();
         assert_eq!(peak.symbol, 2);
         assert!((peak.angle - 1.8).abs() < 1e-9, "{}", peak.angle);
@@ -376,7 +340,7 @@ mod tests {
             turning_points: TurningPoints::Mean,
             ..LearnConfig::default()
         };
-        let mean = key_points(&cb(), &t, &q, (q[0], q[q.len() - 1]), h(0.25, 0.0), &plain);
+        let mean = points(&t, &q, (q[0], q[q.len() - 1]), &plain);
         let flat = mean.iter().find(|k| k.turning).unwrap();
         assert!(
             flat.angle < 1.75,
