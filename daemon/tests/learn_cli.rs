@@ -146,6 +146,57 @@ fn train_generate_inspect() {
     // At rest at both ends.
     assert!(rows[0][3].abs() < 1e-12 && rows[4000][4].abs() < 1e-12);
 
+    // Without --rate and --duration: the demonstrations' rate (500 Hz) over the skill's duration,
+    // so that the trajectory compares sample for sample with them.
+    let skill_text = std::fs::read_to_string(&model).unwrap();
+    let duration: f64 = skill_text
+        .lines()
+        .find_map(|l| l.strip_prefix("duration = "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let o = exoteach(&["generate", &model, "--out", &traj]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t: Vec<f64> = std::fs::read_to_string(&traj)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(t.len(), (duration * 500.0 + 1e-9).floor() as usize + 1);
+    for w in t.windows(2) {
+        assert!((w[1] - w[0] - 0.002).abs() < 1e-9, "{w:?}");
+    }
+    let o = exoteach(&["inspect", &model]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains(" s, 500 Hz)"));
+    // A skill that records no demonstration has no rate of its own: --rate is needed.
+    let bare = dir.path("bare.toml");
+    let mut text = String::new();
+    let mut in_demos = false;
+    for line in skill_text.lines() {
+        if line.starts_with('[') {
+            in_demos = line == "[[demos]]";
+        }
+        if !in_demos {
+            text.push_str(line);
+            text.push('\n');
+        }
+        if line.starts_with("interpolation = ") {
+            text.push_str("demos = []\n");
+        }
+    }
+    std::fs::write(&bare, text).unwrap();
+    let o = exoteach(&["generate", &s(&bare), "--out", &traj]);
+    assert!(
+        stderr(&o).contains(
+            "bare.toml: records no demonstration with a sample rate (demos): give --rate"
+        ),
+        "{}",
+        stderr(&o)
+    );
+    let o = exoteach(&["generate", &s(&bare), "--out", &traj, "--rate", "100"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
     // A [learn] table from a daemon configuration, other tables ignored; --codebook wins.
     let config = dir.path("exoteachd.toml");
     std::fs::write(&config, "[control]\nrate_hz = 1000\n[learn]\ninterpolation = \"clamped_spline\"\ncodebook_size = 9\n").unwrap();

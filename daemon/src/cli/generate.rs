@@ -19,9 +19,11 @@ pub struct Args {
     /// Where to write the trajectory (CSV: t, angles, velocities, accelerations).
     #[arg(long)]
     pub out: PathBuf,
-    /// Samples per second.
-    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
-    pub rate: f64,
+    /// Samples per second (default: the demonstrations' rate, the median of their kept samples
+    /// per second, so that the trajectory compares sample for sample with them; the daemon
+    /// evaluates q*(t) at its own rate whatever this is).
+    #[arg(long, allow_negative_numbers = true)]
+    pub rate: Option<f64>,
     /// Duration in seconds (default: the skill's own duration).
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
@@ -30,8 +32,10 @@ pub struct Args {
 /// Runs `exoteach generate`: header `t,<joints>,<joint>.vel...,<joint>.acc...`, samples every
 /// 1/rate s from 0, and a last one at the duration.
 pub fn run(args: Args) -> CliResult {
-    if !(args.rate.is_finite() && args.rate > 0.0) {
-        return Err(format!("--rate {}: must be finite and > 0", args.rate).into());
+    if let Some(rate) = args.rate
+        && !(rate.is_finite() && rate > 0.0)
+    {
+        return Err(format!("--rate {rate}: must be finite and > 0").into());
     }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
@@ -40,6 +44,12 @@ pub fn run(args: Args) -> CliResult {
     }
     let source = args.model.display().to_string();
     let skill = Skill::from_toml_str(&read(&args.model)?, &source)?;
+    let Some(rate) = args.rate.or_else(|| skill.sample_rate()) else {
+        return Err(format!(
+            "{source}: records no demonstration with a sample rate (demos): give --rate"
+        )
+        .into());
+    };
     let traj =
         Trajectory::from_skill(&skill, args.duration).map_err(|e| format!("{source}: {e}"))?;
     let n = skill.joints.len();
@@ -52,16 +62,15 @@ pub fn run(args: Args) -> CliResult {
     out.push('\n');
     let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let duration = traj.duration();
-    let steps = (duration * args.rate + 1e-9).floor();
+    let steps = (duration * rate + 1e-9).floor();
     if steps > MAX_SAMPLES {
         return Err(format!(
-            "--rate {} over {duration} s: {steps} samples, more than the {MAX_SAMPLES} this command writes",
-            args.rate
+            "rate {rate} Hz over {duration} s: {steps} samples, more than the {MAX_SAMPLES} this command writes"
         )
         .into());
     }
     let steps = steps as u64;
-    let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / args.rate).collect();
+    let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / rate).collect();
     if times.last().is_some_and(|&t| t < duration - 1e-9) {
         times.push(duration);
     }

@@ -35,13 +35,14 @@ pub fn summary(skill: &Skill) -> String {
     for d in &skill.demos {
         let _ = writeln!(
             s,
-            "  {}  sha256 {}  {} samples, kept {}..={} ({:.3} s)",
+            "  {}  sha256 {}  {} samples, kept {}..={} ({:.3} s, {:.0} Hz)",
             d.source,
             d.sha256.chars().take(16).collect::<String>(),
             d.samples,
             d.trimmed[0],
             d.trimmed[1],
-            d.duration
+            d.duration,
+            d.sample_rate()
         );
     }
     for j in &skill.joint {

@@ -51,6 +51,14 @@ pub struct DemoRecord {
     pub duration: f64,
 }
 
+impl DemoRecord {
+    /// Kept samples per second: the intervals between its first and last kept sample over the
+    /// time between them (not finite when that time is zero).
+    pub fn sample_rate(&self) -> f64 {
+        self.trimmed[1].saturating_sub(self.trimmed[0]) as f64 / self.duration
+    }
+}
+
 /// The auxiliary output of one HMM state (posterior-weighted over all key-points).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -146,6 +154,24 @@ impl Skill {
         let skill: Skill = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         skill.check().map_err(err)?;
         Ok(skill)
+    }
+
+    /// The demonstrations' sample rate (Hz): the median over the recorded demonstrations of
+    /// their kept samples per second; `None` when no record has a usable rate (a hand-made
+    /// skill with no demonstrations, or a zero duration).
+    pub fn sample_rate(&self) -> Option<f64> {
+        let mut rates: Vec<f64> = self
+            .demos
+            .iter()
+            .map(DemoRecord::sample_rate)
+            .filter(|r| r.is_finite() && *r > 0.0)
+            .collect();
+        if rates.is_empty() {
+            return None;
+        }
+        rates.sort_unstable_by(f64::total_cmp);
+        let m = rates.len();
+        Some(0.5 * (rates[(m - 1) / 2] + rates[m / 2]))
     }
 
     /// Consistency of everything the trajectory and the HMM rely on.
