@@ -8,7 +8,10 @@
 //! 6.5x, with the default PCHIP) of the true, noise-free motion's. On the two committed cases tslearn's DBA is closer to the
 //! demonstrations themselves (1.05x and 1.23x on DTW RMS, bounded per case), because its
 //! barycenter tours the demonstrations' individual postures; to the motion as meant (the
-//! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's.
+//! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's. Measured as a
+//! user comparing the two commands' outputs would (tslearn's `dtw` of `exoteach generate`'s
+//! output, at its default rate, and of DBA with tslearn's defaults, to every whole
+//! demonstration), the generated trajectory is 0.87x and 1.04x DBA's.
 
 mod learn_support;
 
@@ -99,22 +102,30 @@ struct DbaCase {
     index: usize,
     dtw: f64,
     path: f64,
+    /// Bound on tslearn's `dtw` (root of the summed squares) of `exoteach generate`'s output
+    /// (the demonstrations' rate) over that of DBA with tslearn's defaults, against every whole
+    /// demonstration, as a user comparing the two commands' outputs would measure.
+    raw: f64,
 }
 
 /// Measured: exo4 19.74 vs 18.83 mrad DTW RMS (1.05x), 15.26 vs 12.26 mrad path (1.24x);
-/// planar 12.26 vs 10.01 (1.22x), 9.06 vs 6.25 (1.45x). The bounds leave 3-4 % for a libm.
+/// planar 12.26 vs 10.01 (1.22x), 9.06 vs 6.25 (1.45x). As the commands give them (tslearn's
+/// `dtw`, `generate`'s default rate, DBA's defaults): exo4 0.403 vs 0.465 (0.87x), planar 0.224
+/// vs 0.216 (1.04x). The bounds leave 3-4 % for a libm.
 const DBA_CASES: [DbaCase; 2] = [
     DbaCase {
         file: "exo4_50hz_imu",
         index: 2,
         dtw: 1.08,
         path: 1.28,
+        raw: 0.9,
     },
     DbaCase {
         file: "planar_50hz_imu",
         index: 6,
         dtw: 1.26,
         path: 1.5,
+        raw: 1.08,
     },
 ];
 
@@ -153,9 +164,12 @@ struct Figures {
     peak: f64,
     /// The mean over the demonstrations of their noise-free motion's peak |q''| (rad/s^2).
     true_peak: f64,
+    /// tslearn's `dtw` to each whole demonstration, averaged: `exoteach generate`'s output at its
+    /// default rate, and DBA with tslearn's defaults (`_dba_default.csv`).
+    raw: Option<(f64, f64)>,
 }
 
-fn run(case: &Case, dba: Option<&str>) -> Figures {
+fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
     let demos = demos(&case.motion, &case.human);
     let limits: Vec<JointRange> = case
         .motion
@@ -213,6 +227,26 @@ fn run(case: &Case, dba: Option<&str>) -> Figures {
         .map(|d| points(d, (d.len() / 400).max(1)))
         .collect();
     let nominal = vec![nominal_path(&case.motion, 100)];
+    let raw = dba_default.map(|file| {
+        // What `exoteach generate` writes by default, against every sample of every demonstration.
+        let rate = skill.sample_rate().unwrap();
+        let n = case.motion.joints.len();
+        let (mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n]);
+        let generated: Vec<Vec<f64>> = traj
+            .sample_times(rate)
+            .into_iter()
+            .map(|t| {
+                let mut q = vec![0.0; n];
+                traj.evaluate(t, &mut q, &mut dq, &mut ddq);
+                q
+            })
+            .collect();
+        let whole: Vec<Vec<Vec<f64>>> = demos.iter().map(|d| points(d, 1)).collect();
+        let mean = |c: &[Vec<f64>]| {
+            whole.iter().map(|d| dtw_root_sum(c, d)).sum::<f64>() / whole.len() as f64
+        };
+        (mean(&generated), mean(&read_curve(file)))
+    });
     let distances = |c: &[Vec<f64>]| Distances {
         dtw: dtw_distance(c, &pts),
         path: path_distance_to(c, &pts),
@@ -230,6 +264,7 @@ fn run(case: &Case, dba: Option<&str>) -> Figures {
             .map(|r| true_peak_acceleration(&case.motion, &case.human, r))
             .sum::<f64>()
             / case.human.demos as f64,
+        raw,
     };
     let knots: Vec<usize> = skill.joint.iter().map(|j| j.knots.len()).collect();
     println!(
@@ -240,6 +275,12 @@ fn run(case: &Case, dba: Option<&str>) -> Figures {
         f.true_peak,
         f.peak / f.true_peak
     );
+    if let Some((ours, dba)) = f.raw {
+        println!(
+            "  as the commands give them, tslearn's dtw to the demonstrations: generate {ours:.4}, DBA (defaults) {dba:.4} ({:.2}x)",
+            ours / dba
+        );
+    }
     for (label, d) in [
         ("ours", Some(f.ours)),
         ("linear", Some(f.linear)),
@@ -289,7 +330,8 @@ fn human_like_matrix() {
     for (index, case) in cases.iter().enumerate() {
         let bounds = DBA_CASES.iter().find(|c| c.index == index);
         let dba = bounds.map(|c| format!("human_{}_dba.csv", c.file));
-        let f = run(case, dba.as_deref());
+        let dba_default = bounds.map(|c| format!("human_{}_dba_default.csv", c.file));
+        let f = run(case, dba.as_deref(), dba_default.as_deref());
         let (ours, linear) = (f.ours, f.linear);
         // The daemon plays d2q*/dt2 through the inverse dynamics: its peak is a torque peak.
         // Within the case's bound of the true motion's (the noise-free motion of each
@@ -327,9 +369,16 @@ fn human_like_matrix() {
             ours.length,
             f.nominal_length
         );
-        let (Some(dba), Some(bound)) = (f.dba, bounds) else {
+        let (Some(dba), Some(bound), Some((raw, raw_dba))) = (f.dba, bounds, f.raw) else {
             continue;
         };
+        // As a user comparing `exoteach generate` with tslearn's DBA would measure it.
+        assert!(
+            raw <= bound.raw * raw_dba,
+            "{}: tslearn dtw {raw} vs DBA {raw_dba} (bound {}x)",
+            case.name,
+            bound.raw
+        );
         // DBA (tslearn) is closer to these demonstrations: its barycenter visits each
         // demonstration's own postures (its path is over 10 % longer than ours: measured +21 % and
         // +24 %), which a single trackable path cannot. Bounded so that it does not grow.

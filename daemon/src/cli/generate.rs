@@ -62,18 +62,14 @@ pub fn run(args: Args) -> CliResult {
     out.push('\n');
     let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let duration = traj.duration();
-    let steps = (duration * rate + 1e-9).floor();
+    let steps = traj.sample_steps(rate);
     if steps > MAX_SAMPLES {
         return Err(format!(
             "rate {rate} Hz over {duration} s: {steps} samples, more than the {MAX_SAMPLES} this command writes"
         )
         .into());
     }
-    let steps = steps as u64;
-    let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / rate).collect();
-    if times.last().is_some_and(|&t| t < duration - 1e-9) {
-        times.push(duration);
-    }
+    let times = traj.sample_times(rate);
     for t in times {
         traj.evaluate(t, &mut q, &mut dq, &mut ddq);
         let _ = write!(out, "{t}");

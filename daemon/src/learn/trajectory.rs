@@ -156,6 +156,23 @@ impl Trajectory {
         self.duration
     }
 
+    /// The whole sampling intervals of 1/`rate` s (Hz) the duration holds (a float: it may be
+    /// too many to sample).
+    pub fn sample_steps(&self, rate: f64) -> f64 {
+        (self.duration * rate + 1e-9).floor()
+    }
+
+    /// The times `exoteach generate` samples at `rate` (Hz): every 1/rate s from 0, and the
+    /// duration last.
+    pub fn sample_times(&self, rate: f64) -> Vec<f64> {
+        let steps = self.sample_steps(rate) as u64;
+        let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / rate).collect();
+        if times.last().is_some_and(|&t| t < self.duration - 1e-9) {
+            times.push(self.duration);
+        }
+        times
+    }
+
     /// Number of joints.
     pub fn n_joints(&self) -> usize {
         self.n

@@ -332,6 +332,19 @@ pub fn linear_mean(demos: &[Demo], kept: &[[usize; 2]], k: usize) -> Vec<Vec<f64
 /// Mean squared joint-space error along the optimal DTW alignment of `x` and `y` (squared
 /// Euclidean local cost, averaged over the alignment path).
 pub fn dtw_mean_square(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
+    let (total, len) = dtw_alignment(x, y);
+    total / len as f64
+}
+
+/// tslearn's `dtw(x, y)`: the root of the summed squared joint-space error along the optimal
+/// alignment (not divided by its length, so it grows with the number of samples).
+pub fn dtw_root_sum(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
+    dtw_alignment(x, y).0.sqrt()
+}
+
+/// The optimal DTW alignment of `x` and `y` under the squared Euclidean local cost: its summed
+/// cost and its length (steps).
+fn dtw_alignment(x: &[Vec<f64>], y: &[Vec<f64>]) -> (f64, usize) {
     let (n, m) = (x.len(), y.len());
     let cost = |i: usize, j: usize| {
         x[i].iter()
@@ -363,8 +376,7 @@ pub fn dtw_mean_square(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
         }
         std::mem::swap(&mut prev, &mut row);
     }
-    let (total, len) = prev[m - 1];
-    total / len as f64
+    prev[m - 1]
 }
 
 /// RMS over the demonstrations of the DTW-aligned RMS error.
