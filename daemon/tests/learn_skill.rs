@@ -234,7 +234,7 @@ fn inconsistent_contents_refused() {
         hmm.insert("b_width".into(), toml::Value::Integer(100_000_000_000));
     });
     assert!(
-        e.contains("hmm.b_width: 100000000000 symbols, more than the 4096 a skill may have"),
+        e.contains("hmm.b_width: 100000000000 symbols, more than the 1024 a skill may have"),
         "{e}"
     );
     let e = error_with_hmm(|hmm| {
@@ -242,7 +242,7 @@ fn inconsistent_contents_refused() {
         hmm.insert("pi".into(), toml::Value::Array(many));
     });
     assert!(
-        e.contains("hmm.pi: 50000 states, more than the 4096 a skill may have"),
+        e.contains("hmm.pi: 50000 states, more than the 1024 a skill may have"),
         "{e}"
     );
 

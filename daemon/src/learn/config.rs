@@ -232,7 +232,7 @@ impl LearnConfig {
             self.codebook_size
                 .is_none_or(|n| (1..=super::skill::MAX_SYMBOLS).contains(&n)),
             "codebook_size",
-            "must be from 1 to 4096 (skill::MAX_SYMBOLS)",
+            "must be from 1 to 1024 (skill::MAX_SYMBOLS)",
         )?;
         check(
             unit(self.codebook_rms_fraction),
@@ -242,7 +242,7 @@ impl LearnConfig {
         check(
             (1..=super::skill::MAX_SYMBOLS).contains(&self.codebook_max_size),
             "codebook_max_size",
-            "must be from 1 to 4096 (skill::MAX_SYMBOLS)",
+            "must be from 1 to 1024 (skill::MAX_SYMBOLS)",
         )?;
         check(
             self.lloyd_tolerance.is_finite() && self.lloyd_tolerance >= 0.0,

@@ -11,11 +11,14 @@ use super::hmm::Hmm;
 pub const FORMAT_VERSION: u32 = 1;
 
 /// The most HMM states per joint a skill may have (training caps its models here; a file
-/// claiming more is refused before its matrices are built).
-pub const MAX_STATES: usize = 4096;
+/// claiming more is refused before its matrices are built). The matrices are dense in memory:
+/// with [`MAX_SYMBOLS`], at most 8 MiB each, 16 MiB a joint and 128 MiB for the most joints a
+/// message carries, so a damaged or hostile skill file cannot exhaust the daemon's memory.
+/// A 30 s demonstration at 1 kHz of four swings per joint gives about 330 states.
+pub const MAX_STATES: usize = 1024;
 
 /// The most observation symbols (codewords) per joint a skill may have.
-pub const MAX_SYMBOLS: usize = 4096;
+pub const MAX_SYMBOLS: usize = 1024;
 
 /// A trained skill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

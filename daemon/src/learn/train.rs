@@ -934,6 +934,31 @@ mod tests {
     }
 
     #[test]
+    fn states_are_capped_where_a_skill_file_can_hold_them() {
+        use crate::learn::skill::MAX_STATES;
+        // 24 swings over a 64-codeword codebook: about 3000 regions a demonstration, more than
+        // skill::MAX_STATES. The models are capped there, and the skill written reads back.
+        let demo = |name: &str, cycles: f64, samples: usize| {
+            let t: Vec<f64> = (0..samples).map(|l| l as f64 * 1e-3).collect();
+            let q: Vec<f64> = (0..samples)
+                .map(|l| (std::f64::consts::TAU * cycles * l as f64 / (samples - 1) as f64).sin())
+                .collect();
+            Demo::new(name, vec!["j".to_string()], t, vec![q]).unwrap()
+        };
+        let demos = [demo("a", 24.0, 12_000), demo("b", 24.0, 13_000)];
+        let config = LearnConfig {
+            codebook_size: Some(64),
+            hmm_max_iterations: 3,
+            ..LearnConfig::default()
+        };
+        let skill = train(&demos, &config, None, &mut |_| {}).unwrap();
+        let n = skill.joint[0].hmm.n_states();
+        assert_eq!(n, MAX_STATES);
+        let text = skill.to_toml_string().unwrap();
+        assert_eq!(Skill::from_toml_str(&text, "capped").unwrap(), skill);
+    }
+
+    #[test]
     fn noise_caps_the_registered_bins() {
         // 1 rad under 5 mrad: sqrt(5 * 200) = 31.6 bins; under 0.1 mrad sqrt(50 000) = 223.
         assert_eq!(noise_bins(100, 1.0, 5e-3, 5.0), 31);
