@@ -105,20 +105,7 @@ fn a_daemon_killed_during_playback_restarts_on_the_live_plant_in_lockstep() {
     // the last process of the instance removes iceoryx2's global segment.
     drop(tracking);
     drop(states);
-    assert_eq!(
-        system.signal_plant(libc::SIGTERM),
-        Some(0),
-        "{}",
-        system.logs()
-    );
-    assert_eq!(
-        system.signal_daemon(libc::SIGTERM),
-        Some(0),
-        "{}",
-        system.logs()
-    );
-    let left = instance_files(&system.settings);
-    assert!(left.is_empty(), "left behind: {left:?}");
+    stop_cleanly(&mut system);
 }
 
 #[test]
@@ -203,20 +190,7 @@ fn a_killed_daemon_leaves_the_realtime_plant_at_zero_torque_and_a_new_one_takes_
     );
     drop(commands);
     drop(states);
-    assert_eq!(
-        system.signal_plant(libc::SIGTERM),
-        Some(0),
-        "{}",
-        system.logs()
-    );
-    assert_eq!(
-        system.signal_daemon(libc::SIGTERM),
-        Some(0),
-        "{}",
-        system.logs()
-    );
-    let left = instance_files(&system.settings);
-    assert!(left.is_empty(), "left behind: {left:?}");
+    stop_cleanly(&mut system);
 }
 
 #[test]
@@ -241,4 +215,22 @@ fn clients_and_nodes_leave_nothing_behind() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no exoteachd"), "{stderr}");
     assert_eq!(instance_files(&system.settings), Vec::<PathBuf>::new());
+}
+
+/// SIGTERM to the plant and then the daemon: both exit 0 and leave no file of the instance.
+fn stop_cleanly(system: &mut System) {
+    assert_eq!(
+        system.signal_plant(libc::SIGTERM),
+        Some(0),
+        "{}",
+        system.logs()
+    );
+    assert_eq!(
+        system.signal_daemon(libc::SIGTERM),
+        Some(0),
+        "{}",
+        system.logs()
+    );
+    let left = instance_files(&system.settings);
+    assert!(left.is_empty(), "left behind: {left:?}");
 }
