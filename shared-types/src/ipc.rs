@@ -29,16 +29,25 @@ use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::prelude::{
     CallbackProgression, FileName, NodeName, PortFactory, SemanticString, ServiceName,
     SignalHandlingMode,
 };
-use iceoryx2::service::builder::publish_subscribe::Builder as PubSubBuilder;
-use iceoryx2::service::builder::request_response::Builder as ReqRespBuilder;
+use iceoryx2::service::builder::Builder as ServiceBuilder;
+use iceoryx2::service::builder::publish_subscribe::{
+    Builder as PubSubBuilder, PublishSubscribeCreateError, PublishSubscribeOpenError,
+};
+use iceoryx2::service::builder::request_response::{
+    Builder as ReqRespBuilder, RequestResponseCreateError, RequestResponseOpenError,
+};
+use iceoryx2::service::port_factory::client::ClientCreateError;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::service::port_factory::{publish_subscribe, request_response};
 
 use crate::services::{self, InstanceError, PubSubQos, ReqRespQos, ServiceNames};
@@ -114,6 +123,46 @@ fn failed(operation: &'static str, subject: &str, detail: impl core::fmt::Debug)
         subject: subject.to_owned(),
         detail: format!("{detail:?}"),
     }
+}
+
+/// iceoryx2's error of creating or opening a service or creating a port, as an [`IpcError`].
+trait IntoIpcError {
+    /// The error of the operation on the service `service`.
+    fn into_ipc_error(self, service: &str) -> IpcError;
+}
+
+/// Implements [`IntoIpcError`] for iceoryx2's error enums, one row each:
+/// `Enum::Case => Variant { fields }, "operation";` where `Case` is the one failure with an
+/// [`IpcError`] variant of its own (its `service` filled in) and any other failure is
+/// [`IpcError::Failed`] of `operation`.
+macro_rules! into_ipc_error {
+    ($($error:ident::$case:ident => $variant:ident { $($field:ident: $value:expr),* }, $operation:literal;)+) => {$(
+        impl IntoIpcError for $error {
+            fn into_ipc_error(self, service: &str) -> IpcError {
+                if self == $error::$case {
+                    IpcError::$variant { service: service.to_owned(), $($field: $value),* }
+                } else {
+                    failed($operation, service, self)
+                }
+            }
+        }
+    )+};
+}
+
+into_ipc_error! {
+    PublishSubscribeCreateError::AlreadyExists => AlreadyExists {}, "create service";
+    RequestResponseCreateError::AlreadyExists => AlreadyExists {}, "create service";
+    PublishSubscribeOpenError::DoesNotExist => DoesNotExist {}, "open service";
+    RequestResponseOpenError::DoesNotExist => DoesNotExist {}, "open service";
+    PublisherCreateError::ExceedsMaxSupportedPublishers => PortLimit { port: "publisher" }, "create publisher";
+    SubscriberCreateError::ExceedsMaxSupportedSubscribers => PortLimit { port: "subscriber" }, "create subscriber";
+    ClientCreateError::ExceedsMaxSupportedClients => PortLimit { port: "client" }, "create client";
+    ServerCreateError::ExceedsMaxSupportedServers => PortLimit { port: "server" }, "create server";
+}
+
+/// A message as read: `msg` if it passes `validate`, else the rule it broke.
+fn checked<T: Validate>(msg: T) -> Checked<T> {
+    msg.validate().map(|()| msg)
 }
 
 /// Which iceoryx2 instance to join: the instance name and the root path of its files.
@@ -288,8 +337,10 @@ impl Ipc {
             .unwrap_or(false)
     }
 
-    fn service_name(name: &str) -> Result<ServiceName, IpcError> {
-        ServiceName::new(name).map_err(|e| failed("name service", name, e))
+    /// The builder of the service `name`.
+    fn service_builder(&self, name: &str) -> Result<ServiceBuilder<Service>, IpcError> {
+        let name = ServiceName::new(name).map_err(|e| failed("name service", name, e))?;
+        Ok(self.node.service_builder(&name))
     }
 }
 
@@ -353,18 +404,11 @@ macro_rules! pub_sub {
                 let name = self.settings.names.$names_fn();
                 let qos = $qos;
                 let factory = with_pub_sub_qos(
-                    self.node
-                        .service_builder(&Self::service_name(&name)?)
-                        .publish_subscribe::<$msg>(),
+                    self.service_builder(&name)?.publish_subscribe::<$msg>(),
                     qos,
                 )
                 .create()
-                .map_err(|e| match e {
-                    iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError::AlreadyExists => {
-                        IpcError::AlreadyExists { service: name.clone() }
-                    }
-                    other => failed("create service", &name, other),
-                })?;
+                .map_err(|e| e.into_ipc_error(&name))?;
                 Ok($service { factory, name, qos })
             }
 
@@ -373,9 +417,7 @@ macro_rules! pub_sub {
                 let name = self.settings.names.$names_fn();
                 let qos = $qos;
                 let factory = with_pub_sub_qos(
-                    self.node
-                        .service_builder(&Self::service_name(&name)?)
-                        .publish_subscribe::<$msg>(),
+                    self.service_builder(&name)?.publish_subscribe::<$msg>(),
                     qos,
                 )
                 .open_or_create()
@@ -387,16 +429,10 @@ macro_rules! pub_sub {
             pub fn $open(&self) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
                 let factory = self
-                    .node
-                    .service_builder(&Self::service_name(&name)?)
+                    .service_builder(&name)?
                     .publish_subscribe::<$msg>()
                     .open()
-                    .map_err(|e| match e {
-                        iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError::DoesNotExist => {
-                            IpcError::DoesNotExist { service: name.clone() }
-                        }
-                        other => failed("open service", &name, other),
-                    })?;
+                    .map_err(|e| e.into_ipc_error(&name))?;
                 let static_config = factory.static_config();
                 let qos = PubSubQos {
                     history: static_config.history_size(),
@@ -427,12 +463,7 @@ macro_rules! pub_sub {
                     .factory
                     .publisher_builder()
                     .create()
-                    .map_err(|e| match e {
-                        iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
-                            IpcError::PortLimit { service: self.name.clone(), port: "publisher" }
-                        }
-                        other => failed("create publisher", &self.name, other),
-                    })?;
+                    .map_err(|e| e.into_ipc_error(&self.name))?;
                 Ok($publisher { inner, name: self.name.clone() })
             }
 
@@ -443,12 +474,7 @@ macro_rules! pub_sub {
                     .subscriber_builder()
                     .buffer_size(self.qos.subscriber_buffer)
                     .create()
-                    .map_err(|e| match e {
-                        iceoryx2::port::subscriber::SubscriberCreateError::ExceedsMaxSupportedSubscribers => {
-                            IpcError::PortLimit { service: self.name.clone(), port: "subscriber" }
-                        }
-                        other => failed("create subscriber", &self.name, other),
-                    })?;
+                    .map_err(|e| e.into_ipc_error(&self.name))?;
                 Ok($subscriber { inner, name: self.name.clone() })
             }
         }
@@ -472,10 +498,7 @@ macro_rules! pub_sub {
             /// The oldest message not yet received, copied out and validated.
             pub fn receive(&self) -> Result<Option<Checked<$msg>>, IpcError> {
                 match self.inner.receive() {
-                    Ok(Some(sample)) => {
-                        let msg: $msg = *sample.payload();
-                        Ok(Some(msg.validate().map(|()| msg)))
-                    }
+                    Ok(Some(sample)) => Ok(Some(checked(*sample.payload()))),
                     Ok(None) => Ok(None),
                     Err(e) => Err(failed("receive", &self.name, e)),
                 }
@@ -590,18 +613,11 @@ macro_rules! req_resp {
             pub fn $create(&self) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
                 let factory = with_req_resp_qos(
-                    self.node
-                        .service_builder(&Self::service_name(&name)?)
-                        .request_response::<$req, $resp>(),
+                    self.service_builder(&name)?.request_response::<$req, $resp>(),
                     $qos,
                 )
                 .create()
-                .map_err(|e| match e {
-                    iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
-                        IpcError::AlreadyExists { service: name.clone() }
-                    }
-                    other => failed("create service", &name, other),
-                })?;
+                .map_err(|e| e.into_ipc_error(&name))?;
                 Ok($service { factory, name })
             }
 
@@ -609,9 +625,7 @@ macro_rules! req_resp {
             pub fn $ensure(&self) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
                 let factory = with_req_resp_qos(
-                    self.node
-                        .service_builder(&Self::service_name(&name)?)
-                        .request_response::<$req, $resp>(),
+                    self.service_builder(&name)?.request_response::<$req, $resp>(),
                     $qos,
                 )
                 .open_or_create()
@@ -623,16 +637,10 @@ macro_rules! req_resp {
             pub fn $open(&self) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
                 let factory = self
-                    .node
-                    .service_builder(&Self::service_name(&name)?)
+                    .service_builder(&name)?
                     .request_response::<$req, $resp>()
                     .open()
-                    .map_err(|e| match e {
-                        iceoryx2::service::builder::request_response::RequestResponseOpenError::DoesNotExist => {
-                            IpcError::DoesNotExist { service: name.clone() }
-                        }
-                        other => failed("open service", &name, other),
-                    })?;
+                    .map_err(|e| e.into_ipc_error(&name))?;
                 Ok($service { factory, name })
             }
         }
@@ -649,12 +657,7 @@ macro_rules! req_resp {
                     .factory
                     .client_builder()
                     .create()
-                    .map_err(|e| match e {
-                        iceoryx2::service::port_factory::client::ClientCreateError::ExceedsMaxSupportedClients => {
-                            IpcError::PortLimit { service: self.name.clone(), port: "client" }
-                        }
-                        other => failed("create client", &self.name, other),
-                    })?;
+                    .map_err(|e| e.into_ipc_error(&self.name))?;
                 Ok($client { inner, name: self.name.clone() })
             }
 
@@ -664,12 +667,7 @@ macro_rules! req_resp {
                     .factory
                     .server_builder()
                     .create()
-                    .map_err(|e| match e {
-                        iceoryx2::service::port_factory::server::ServerCreateError::ExceedsMaxSupportedServers => {
-                            IpcError::PortLimit { service: self.name.clone(), port: "server" }
-                        }
-                        other => failed("create server", &self.name, other),
-                    })?;
+                    .map_err(|e| e.into_ipc_error(&self.name))?;
                 Ok($server { inner, name: self.name.clone() })
             }
         }
@@ -686,10 +684,7 @@ macro_rules! req_resp {
             /// The next response, copied out and validated.
             pub fn receive(&self) -> Result<Option<Checked<$resp>>, IpcError> {
                 match self.inner.receive() {
-                    Ok(Some(response)) => {
-                        let msg: $resp = *response.payload();
-                        Ok(Some(msg.validate().map(|()| msg)))
-                    }
+                    Ok(Some(response)) => Ok(Some(checked(*response.payload()))),
                     Ok(None) => Ok(None),
                     Err(e) => Err(failed("receive response", &self.name, e)),
                 }
@@ -715,8 +710,7 @@ macro_rules! req_resp {
         impl $active {
             /// The request, copied out and validated.
             pub fn request(&self) -> Checked<$req> {
-                let msg: $req = *self.inner.payload();
-                msg.validate().map(|()| msg)
+                checked(*self.inner.payload())
             }
 
             /// The request as received, not validated (to echo ids in an answer to an invalid one).
@@ -825,4 +819,102 @@ fn remove_empty_dirs(dir: &Path) {
         }
     }
     let _ = std::fs::remove_dir(dir);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The failure of each iceoryx2 operation that has a variant of its own maps to it, naming
+    /// the service (and the port); any other is `Failed` with the operation in its message.
+    #[test]
+    fn iceoryx2_errors_map_to_their_own_variant_or_to_failed() {
+        let s = "inst/plant/state";
+        let exists = || IpcError::AlreadyExists { service: s.into() };
+        let missing = || IpcError::DoesNotExist { service: s.into() };
+        let limit = |port| IpcError::PortLimit {
+            service: s.into(),
+            port,
+        };
+        let own = [
+            (
+                PublishSubscribeCreateError::AlreadyExists.into_ipc_error(s),
+                exists(),
+            ),
+            (
+                RequestResponseCreateError::AlreadyExists.into_ipc_error(s),
+                exists(),
+            ),
+            (
+                PublishSubscribeOpenError::DoesNotExist.into_ipc_error(s),
+                missing(),
+            ),
+            (
+                RequestResponseOpenError::DoesNotExist.into_ipc_error(s),
+                missing(),
+            ),
+            (
+                PublisherCreateError::ExceedsMaxSupportedPublishers.into_ipc_error(s),
+                limit("publisher"),
+            ),
+            (
+                SubscriberCreateError::ExceedsMaxSupportedSubscribers.into_ipc_error(s),
+                limit("subscriber"),
+            ),
+            (
+                ClientCreateError::ExceedsMaxSupportedClients.into_ipc_error(s),
+                limit("client"),
+            ),
+            (
+                ServerCreateError::ExceedsMaxSupportedServers.into_ipc_error(s),
+                limit("server"),
+            ),
+        ];
+        for (got, expected) in own {
+            assert_eq!(got, expected);
+        }
+        let other = [
+            (
+                PublishSubscribeCreateError::Interrupt.into_ipc_error(s),
+                "create service \"inst/plant/state\" failed: Interrupt",
+            ),
+            (
+                RequestResponseCreateError::InternalFailure.into_ipc_error(s),
+                "create service \"inst/plant/state\" failed: InternalFailure",
+            ),
+            (
+                PublishSubscribeOpenError::IncompatibleTypes.into_ipc_error(s),
+                "open service \"inst/plant/state\" failed: IncompatibleTypes",
+            ),
+            (
+                RequestResponseOpenError::Interrupt.into_ipc_error(s),
+                "open service \"inst/plant/state\" failed: Interrupt",
+            ),
+            (
+                PublisherCreateError::UnableToCreateDataSegment.into_ipc_error(s),
+                "create publisher \"inst/plant/state\" failed: UnableToCreateDataSegment",
+            ),
+            (
+                SubscriberCreateError::UnableToCreatePortTag.into_ipc_error(s),
+                "create subscriber \"inst/plant/state\" failed: UnableToCreatePortTag",
+            ),
+            (
+                ClientCreateError::UnableToCreateDataSegment.into_ipc_error(s),
+                "create client \"inst/plant/state\" failed: UnableToCreateDataSegment",
+            ),
+            (
+                ServerCreateError::UnableToCreatePortTag.into_ipc_error(s),
+                "create server \"inst/plant/state\" failed: UnableToCreatePortTag",
+            ),
+        ];
+        for (got, message) in other {
+            assert!(matches!(got, IpcError::Failed { .. }), "{got:?}");
+            assert_eq!(got.to_string(), message);
+        }
+        assert_eq!(
+            limit("client").to_string(),
+            "service \"inst/plant/state\" already has its maximum number of clients (is another \
+             process of this role running on the instance?)"
+        );
+    }
 }
