@@ -825,92 +825,89 @@ fn remove_empty_dirs(dir: &Path) {
 mod tests {
     use super::*;
 
+    const SERVICE: &str = "inst/plant/state";
+
+    /// `case` maps to `own`; `other` to `Failed`, whose message names `operation`, the service and
+    /// iceoryx2's error.
+    fn check<E: IntoIpcError + core::fmt::Debug + Copy>(
+        case: E,
+        own: IpcError,
+        other: E,
+        operation: &str,
+    ) {
+        assert_eq!(case.into_ipc_error(SERVICE), own);
+        let failed = other.into_ipc_error(SERVICE);
+        assert!(matches!(failed, IpcError::Failed { .. }), "{failed:?}");
+        let message = format!("{operation} \"{SERVICE}\" failed: {other:?}");
+        assert_eq!(failed.to_string(), message);
+    }
+
     /// The failure of each iceoryx2 operation that has a variant of its own maps to it, naming
     /// the service (and the port); any other is `Failed` with the operation in its message.
     #[test]
     fn iceoryx2_errors_map_to_their_own_variant_or_to_failed() {
-        let s = "inst/plant/state";
-        let exists = || IpcError::AlreadyExists { service: s.into() };
-        let missing = || IpcError::DoesNotExist { service: s.into() };
+        let exists = || IpcError::AlreadyExists {
+            service: SERVICE.into(),
+        };
+        let missing = || IpcError::DoesNotExist {
+            service: SERVICE.into(),
+        };
         let limit = |port| IpcError::PortLimit {
-            service: s.into(),
+            service: SERVICE.into(),
             port,
         };
-        let own = [
-            (
-                PublishSubscribeCreateError::AlreadyExists.into_ipc_error(s),
-                exists(),
-            ),
-            (
-                RequestResponseCreateError::AlreadyExists.into_ipc_error(s),
-                exists(),
-            ),
-            (
-                PublishSubscribeOpenError::DoesNotExist.into_ipc_error(s),
-                missing(),
-            ),
-            (
-                RequestResponseOpenError::DoesNotExist.into_ipc_error(s),
-                missing(),
-            ),
-            (
-                PublisherCreateError::ExceedsMaxSupportedPublishers.into_ipc_error(s),
-                limit("publisher"),
-            ),
-            (
-                SubscriberCreateError::ExceedsMaxSupportedSubscribers.into_ipc_error(s),
-                limit("subscriber"),
-            ),
-            (
-                ClientCreateError::ExceedsMaxSupportedClients.into_ipc_error(s),
-                limit("client"),
-            ),
-            (
-                ServerCreateError::ExceedsMaxSupportedServers.into_ipc_error(s),
-                limit("server"),
-            ),
-        ];
-        for (got, expected) in own {
-            assert_eq!(got, expected);
-        }
-        let other = [
-            (
-                PublishSubscribeCreateError::Interrupt.into_ipc_error(s),
-                "create service \"inst/plant/state\" failed: Interrupt",
-            ),
-            (
-                RequestResponseCreateError::InternalFailure.into_ipc_error(s),
-                "create service \"inst/plant/state\" failed: InternalFailure",
-            ),
-            (
-                PublishSubscribeOpenError::IncompatibleTypes.into_ipc_error(s),
-                "open service \"inst/plant/state\" failed: IncompatibleTypes",
-            ),
-            (
-                RequestResponseOpenError::Interrupt.into_ipc_error(s),
-                "open service \"inst/plant/state\" failed: Interrupt",
-            ),
-            (
-                PublisherCreateError::UnableToCreateDataSegment.into_ipc_error(s),
-                "create publisher \"inst/plant/state\" failed: UnableToCreateDataSegment",
-            ),
-            (
-                SubscriberCreateError::UnableToCreatePortTag.into_ipc_error(s),
-                "create subscriber \"inst/plant/state\" failed: UnableToCreatePortTag",
-            ),
-            (
-                ClientCreateError::UnableToCreateDataSegment.into_ipc_error(s),
-                "create client \"inst/plant/state\" failed: UnableToCreateDataSegment",
-            ),
-            (
-                ServerCreateError::UnableToCreatePortTag.into_ipc_error(s),
-                "create server \"inst/plant/state\" failed: UnableToCreatePortTag",
-            ),
-        ];
-        for (got, message) in other {
-            assert!(matches!(got, IpcError::Failed { .. }), "{got:?}");
-            assert_eq!(got.to_string(), message);
-        }
+        use PublishSubscribeCreateError as PsCreate;
+        use PublishSubscribeOpenError as PsOpen;
+        use RequestResponseCreateError as RrCreate;
+        use RequestResponseOpenError as RrOpen;
+        check(
+            PsCreate::AlreadyExists,
+            exists(),
+            PsCreate::Interrupt,
+            "create service",
+        );
+        check(
+            RrCreate::AlreadyExists,
+            exists(),
+            RrCreate::InternalFailure,
+            "create service",
+        );
+        check(
+            PsOpen::DoesNotExist,
+            missing(),
+            PsOpen::IncompatibleTypes,
+            "open service",
+        );
+        check(
+            RrOpen::DoesNotExist,
+            missing(),
+            RrOpen::Interrupt,
+            "open service",
+        );
+        check(
+            PublisherCreateError::ExceedsMaxSupportedPublishers,
+            limit("publisher"),
+            PublisherCreateError::UnableToCreateDataSegment,
+            "create publisher",
+        );
+        check(
+            SubscriberCreateError::ExceedsMaxSupportedSubscribers,
+            limit("subscriber"),
+            SubscriberCreateError::UnableToCreatePortTag,
+            "create subscriber",
+        );
+        check(
+            ClientCreateError::ExceedsMaxSupportedClients,
+            limit("client"),
+            ClientCreateError::UnableToCreateDataSegment,
+            "create client",
+        );
+        check(
+            ServerCreateError::ExceedsMaxSupportedServers,
+            limit("server"),
+            ServerCreateError::UnableToCreatePortTag,
+            "create server",
+        );
         assert_eq!(
             limit("client").to_string(),
             "service \"inst/plant/state\" already has its maximum number of clients (is another \
