@@ -856,32 +856,28 @@ mod tests {
             service: SERVICE.into(),
             port,
         };
-        use PublishSubscribeCreateError as PsCreate;
-        use PublishSubscribeOpenError as PsOpen;
-        use RequestResponseCreateError as RrCreate;
-        use RequestResponseOpenError as RrOpen;
         check(
-            PsCreate::AlreadyExists,
+            PublishSubscribeCreateError::AlreadyExists,
             exists(),
-            PsCreate::Interrupt,
+            PublishSubscribeCreateError::Interrupt,
             "create service",
         );
         check(
-            RrCreate::AlreadyExists,
+            RequestResponseCreateError::AlreadyExists,
             exists(),
-            RrCreate::InternalFailure,
+            RequestResponseCreateError::InternalFailure,
             "create service",
         );
         check(
-            PsOpen::DoesNotExist,
+            PublishSubscribeOpenError::DoesNotExist,
             missing(),
-            PsOpen::IncompatibleTypes,
+            PublishSubscribeOpenError::IncompatibleTypes,
             "open service",
         );
         check(
-            RrOpen::DoesNotExist,
+            RequestResponseOpenError::DoesNotExist,
             missing(),
-            RrOpen::Interrupt,
+            RequestResponseOpenError::Interrupt,
             "open service",
         );
         check(
