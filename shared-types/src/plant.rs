@@ -7,7 +7,7 @@ use crate::MAX_JOINTS;
 use crate::validate::{Validate, ValidationError, finite, joint_count};
 
 /// The plant's state after a step, published every step on `plant/state`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("exoteach::JointState")]
 pub struct JointState {
@@ -39,101 +39,73 @@ impl Validate for JointState {
     }
 }
 
-impl Default for JointState {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            stamp_ns: 0,
-            sim_time_ns: 0,
-            count: 0,
-            overruns: 0,
-            q: [0.0; MAX_JOINTS],
-            dq: [0.0; MAX_JOINTS],
-            tau_applied: [0.0; MAX_JOINTS],
+/// Declares a message of joint torques for the plant. [`JointCommand`] and [`InteractionTorque`]
+/// share one layout and one rule (`count` in 1..=[`MAX_JOINTS`], `tau` finite within `count`)
+/// but are two services' types, each with its own iceoryx2 type name; the docs of `seq`,
+/// `stamp_ns` and `state_seq` say what each sender puts there.
+macro_rules! torque_message {
+    (
+        $(#[$doc:meta])*
+        $name:ident as $type_name:literal {
+            $(#[$seq:meta])* seq,
+            $(#[$stamp_ns:meta])* stamp_ns,
+            $(#[$state_seq:meta])* state_seq,
         }
-    }
-}
-
-/// A torque command from the daemon, on `plant/command`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("exoteach::JointCommand")]
-pub struct JointCommand {
-    /// The daemon's command counter.
-    pub seq: u64,
-    /// `CLOCK_MONOTONIC` when the command was written, ns (the plant's realtime command timeout
-    /// measures the age from it); in lockstep the simulated time of the state it answers, so
-    /// that lockstep runs are bit-identical.
-    pub stamp_ns: u64,
-    /// The `JointState::seq` this command answers (lockstep: the plant integrates step k only
-    /// with a command whose `state_seq` is k).
-    pub state_seq: u64,
-    /// Number of joints used.
-    pub count: u32,
-    /// Padding (write 0).
-    pub pad0: u32,
-    /// Joint torques, N m.
-    pub tau: [f64; MAX_JOINTS],
-}
-
-impl Validate for JointCommand {
-    fn validate(&self) -> Result<(), ValidationError> {
-        let n = joint_count(self.count, "count")?;
-        finite(&self.tau[..n], "tau")
-    }
-}
-
-impl Default for JointCommand {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            stamp_ns: 0,
-            state_seq: 0,
-            count: 0,
-            pad0: 0,
-            tau: [0.0; MAX_JOINTS],
+    ) => {
+        $(#[$doc])*
+        #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+        #[repr(C)]
+        #[type_name($type_name)]
+        pub struct $name {
+            $(#[$seq])*
+            pub seq: u64,
+            $(#[$stamp_ns])*
+            pub stamp_ns: u64,
+            $(#[$state_seq])*
+            pub state_seq: u64,
+            /// Number of joints used.
+            pub count: u32,
+            /// Padding (write 0).
+            pub pad0: u32,
+            /// Joint torques, N m.
+            pub tau: [f64; MAX_JOINTS],
         }
-    }
-}
 
-/// The human's hand on the exoskeleton, as joint torques, on `plant/interaction`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("exoteach::InteractionTorque")]
-pub struct InteractionTorque {
-    /// The teacher's message counter.
-    pub seq: u64,
-    /// `CLOCK_MONOTONIC` when written, ns.
-    pub stamp_ns: u64,
-    /// The `JointState::seq` the hand reacted to (lockstep, with the plant's
-    /// `wait_for_interaction`: the plant integrates step k only with a torque whose `state_seq`
-    /// is k; otherwise informative).
-    pub state_seq: u64,
-    /// Number of joints used.
-    pub count: u32,
-    /// Padding (write 0).
-    pub pad0: u32,
-    /// Joint torques, N m.
-    pub tau: [f64; MAX_JOINTS],
-}
-
-impl Validate for InteractionTorque {
-    fn validate(&self) -> Result<(), ValidationError> {
-        let n = joint_count(self.count, "count")?;
-        finite(&self.tau[..n], "tau")
-    }
-}
-
-impl Default for InteractionTorque {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            stamp_ns: 0,
-            state_seq: 0,
-            count: 0,
-            pad0: 0,
-            tau: [0.0; MAX_JOINTS],
+        impl Validate for $name {
+            fn validate(&self) -> Result<(), ValidationError> {
+                let n = joint_count(self.count, "count")?;
+                finite(&self.tau[..n], "tau")
+            }
         }
+    };
+}
+
+torque_message! {
+    /// A torque command from the daemon, on `plant/command`.
+    JointCommand as "exoteach::JointCommand" {
+        /// The daemon's command counter.
+        seq,
+        /// `CLOCK_MONOTONIC` when the command was written, ns (the plant's realtime command timeout
+        /// measures the age from it); in lockstep the simulated time of the state it answers, so
+        /// that lockstep runs are bit-identical.
+        stamp_ns,
+        /// The `JointState::seq` this command answers (lockstep: the plant integrates step k only
+        /// with a command whose `state_seq` is k).
+        state_seq,
+    }
+}
+
+torque_message! {
+    /// The human's hand on the exoskeleton, as joint torques, on `plant/interaction`.
+    InteractionTorque as "exoteach::InteractionTorque" {
+        /// The teacher's message counter.
+        seq,
+        /// `CLOCK_MONOTONIC` when written, ns.
+        stamp_ns,
+        /// The `JointState::seq` the hand reacted to (lockstep, with the plant's
+        /// `wait_for_interaction`: the plant integrates step k only with a torque whose `state_seq`
+        /// is k; otherwise informative).
+        state_seq,
     }
 }
 
