@@ -3,39 +3,24 @@
 //! recorded data rely on it). The expected numbers are written out by hand from the field list;
 //! a change here is a change of the wire contract and needs the mirror and the docs to follow.
 
-use core::mem::{align_of, offset_of, size_of};
+mod measure;
 
-use iceoryx2::prelude::ZeroCopySend;
+use core::mem::{align_of, size_of};
+
 use shared_types::*;
 
-/// Size of a field of a type, without a value.
-macro_rules! field_size {
-    ($ty:ty, $field:ident) => {{
-        fn size<T>(_: *const T) -> usize {
-            size_of::<T>()
-        }
-        let value = core::mem::MaybeUninit::<$ty>::uninit();
-        // SAFETY: only the address of the field is formed (addr_of!), nothing is read.
-        size(unsafe { core::ptr::addr_of!((*value.as_ptr()).$field) })
-    }};
-}
-
-/// Checks size, alignment, the type name and each `(field, offset, size)` in order, and that the
-/// fields tile the struct exactly.
+/// Checks size, alignment, the type name and each `(field, offset, size)` in order; the fields
+/// must tile the struct exactly ([`measure::fields`]).
 macro_rules! layout {
     ($ty:ty, name $name:literal, size $size:literal, align $align:literal, [$(($field:ident, $off:literal, $fsize:literal)),+ $(,)?]) => {{
         assert_eq!(size_of::<$ty>(), $size, "size of {}", stringify!($ty));
         assert_eq!(align_of::<$ty>(), $align, "align of {}", stringify!($ty));
-        // SAFETY: type_name only returns a constant string.
-        assert_eq!(unsafe { <$ty as ZeroCopySend>::type_name() }, $name);
-        let mut end = 0usize;
-        $(
-            assert_eq!(offset_of!($ty, $field), $off, "offset of {}::{}", stringify!($ty), stringify!($field));
-            assert_eq!(field_size!($ty, $field), $fsize, "size of {}::{}", stringify!($ty), stringify!($field));
-            assert_eq!($off, end, "implicit padding before {}::{}", stringify!($ty), stringify!($field));
-            end = $off + $fsize;
-        )+
-        assert_eq!(end, $size, "implicit padding at the end of {}", stringify!($ty));
+        assert_eq!(measure::type_name::<$ty>(), $name);
+        assert_eq!(
+            measure::fields!($ty, [$($field),+]),
+            [$((stringify!($field), $off, $fsize)),+],
+            "(field, offset, size) of {}", stringify!($ty)
+        );
     }};
 }
 

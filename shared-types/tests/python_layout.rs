@@ -9,14 +9,14 @@
 //! or "0"), where a missing interpreter fails them: the mirror must be checked there.
 
 mod common;
+mod measure;
 
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::process::{Command, Stdio};
 
-use core::mem::{align_of, offset_of, size_of};
+use core::mem::{align_of, size_of};
 
-use iceoryx2::prelude::ZeroCopySend;
 use shared_types::*;
 
 /// Runs `python3 <args>` with the mirror importable and `stdin` as its input; `None` (after
@@ -51,35 +51,17 @@ fn python(args: &[&str], stdin: &[u8]) -> Option<Vec<u8>> {
     Some(out.stdout)
 }
 
-/// Size of a field of a type, without a value.
-macro_rules! field_size {
-    ($ty:ty, $field:ident) => {{
-        fn size<T>(_: *const T) -> usize {
-            size_of::<T>()
-        }
-        let value = core::mem::MaybeUninit::<$ty>::uninit();
-        // SAFETY: only the address of the field is formed (addr_of!), nothing is read.
-        size(unsafe { core::ptr::addr_of!((*value.as_ptr()).$field) })
-    }};
-}
-
 /// The facts Python must print about a message, from the compiler. The fields must tile the
-/// struct (checked here), so a Rust field missing from the list fails the test instead of going
-/// unchecked.
+/// struct ([`measure::fields`]), so a Rust field missing from the list fails the test instead of
+/// going unchecked.
 macro_rules! rust_layout {
     ($out:ident, $ty:ident, [$($field:ident),+ $(,)?]) => {{
         let name = stringify!($ty);
-        // SAFETY: type_name only returns a constant string.
-        let type_name = unsafe { <$ty as ZeroCopySend>::type_name() };
+        let type_name = measure::type_name::<$ty>();
         $out.push(format!("message {name} {type_name} {} {}", size_of::<$ty>(), align_of::<$ty>()));
-        let mut end = 0;
-        $(
-            let (offset, size) = (offset_of!($ty, $field), field_size!($ty, $field));
-            assert_eq!(offset, end, "{name}::{} does not follow the previous field", stringify!($field));
-            end = offset + size;
-            $out.push(format!("field {name} {} {offset} {size}", stringify!($field)));
-        )+
-        assert_eq!(end, size_of::<$ty>(), "the fields listed for {name} do not cover it");
+        for (field, offset, size) in measure::fields!($ty, [$($field),+]) {
+            $out.push(format!("field {name} {field} {offset} {size}"));
+        }
     }};
 }
 
