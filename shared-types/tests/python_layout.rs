@@ -198,40 +198,25 @@ fn rust_message_facts() -> Vec<String> {
 }
 
 fn rust_code_facts() -> Vec<String> {
-    fn codes<T: Copy>(
-        out: &mut Vec<String>,
-        name: &str,
-        all: &[T],
-        f: impl Fn(T) -> (&'static str, u32),
-    ) {
-        for &code in all {
-            let (text, value) = f(code);
-            out.push(format!("code {name} {text} {value}"));
-        }
+    /// `code <enum> <name> <value>` for every value of each wire code enum.
+    macro_rules! codes {
+        ($($code:ident),+) => {{
+            let mut out = Vec::new();
+            $(for code in $code::ALL {
+                out.push(format!("code {} {} {}", stringify!($code), code.name(), code.as_u32()));
+            })+
+            out
+        }};
     }
-    let mut out = Vec::new();
-    codes(&mut out, "RequestKind", RequestKind::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    codes(&mut out, "ResponseCode", ResponseCode::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    codes(&mut out, "ModeCode", ModeCode::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    codes(&mut out, "FaultRule", FaultRule::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    codes(&mut out, "ClockMode", ClockMode::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    codes(&mut out, "SchedMode", SchedMode::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    codes(&mut out, "TrainingState", TrainingState::ALL, |c| {
-        (c.name(), c.as_u32())
-    });
-    out
+    codes!(
+        RequestKind,
+        ResponseCode,
+        ModeCode,
+        FaultRule,
+        ClockMode,
+        SchedMode,
+        TrainingState
+    )
 }
 
 /// The Python facts, by kind ("message", "field", "constant", "code").
