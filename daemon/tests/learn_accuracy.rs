@@ -17,56 +17,17 @@ use exoteach::learn::train::train;
 use exoteach::learn::trajectory::Trajectory;
 use learn_support::*;
 
-pub fn warped_timings() -> [Timing; 5] {
-    [
-        Timing {
-            motion: 2.0,
-            rest: (0.3, 0.5),
-            warp: 0.0,
-            pause: None,
-        },
-        Timing {
-            motion: 2.6,
-            rest: (0.1, 0.2),
-            warp: 0.3,
-            pause: None,
-        },
-        Timing {
-            motion: 3.0,
-            rest: (0.5, 0.1),
-            warp: -0.3,
-            pause: Some((0.4, 0.5)),
-        },
-        Timing {
-            motion: 2.3,
-            rest: (0.2, 0.4),
-            warp: 0.5,
-            pause: None,
-        },
-        Timing {
-            motion: 2.8,
-            rest: (0.4, 0.3),
-            warp: -0.5,
-            pause: Some((0.7, 0.3)),
-        },
-    ]
-}
+/// The five demonstrations' timings: (motion s, rests s, warp, pause (path parameter, s)).
+const TIMINGS: [Timing; 5] = [
+    Timing::new(2.0, (0.3, 0.5), 0.0, None),
+    Timing::new(2.6, (0.1, 0.2), 0.3, None),
+    Timing::new(3.0, (0.5, 0.1), -0.3, Some((0.4, 0.5))),
+    Timing::new(2.3, (0.2, 0.4), 0.5, None),
+    Timing::new(2.8, (0.4, 0.3), -0.5, Some((0.7, 0.3))),
+];
 
 fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
-    let demos: Vec<_> = warped_timings()
-        .iter()
-        .enumerate()
-        .map(|(r, &timing)| {
-            demo(
-                path,
-                timing,
-                1000.0,
-                2e-4,
-                r as u64 + 1,
-                &format!("demo{r}"),
-            )
-        })
-        .collect();
+    let demos = demos(path, &TIMINGS, 1000.0, 2e-4, 1);
     let skill = train(&demos, config, None, &mut |_| {}).expect("trains");
     let traj = Trajectory::from_skill(&skill, None).unwrap();
     let tip: Vec<[f64; 2]> = sample(&traj, 2000).into_iter().map(fk).collect();

@@ -15,14 +15,13 @@
 
 mod learn_support;
 
-use std::path::PathBuf;
-
 use exoteach::learn::config::LearnConfig;
-use exoteach::learn::demo::Demo;
 use exoteach::learn::limits::JointRange;
 use exoteach::learn::train::train;
 use exoteach::learn::trajectory::Trajectory;
+use learn_support::committed::{assert_committed, baseline_data, read_curve};
 use learn_support::human::*;
+use learn_support::measure::*;
 
 struct Case {
     name: &'static str,
@@ -129,21 +128,6 @@ const DBA_CASES: [DbaCase; 2] = [
     },
 ];
 
-fn data(file: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/baseline")
-        .join(file)
-}
-
-/// Reads a committed `k,<joints>` curve.
-fn read_curve(file: &str) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(data(file)).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').skip(1).map(|x| x.parse().unwrap()).collect())
-        .collect()
-}
-
 /// Distances (rad) of one curve: DTW RMS and path distance to the demonstrations, the same to the
 /// motion as meant ([`nominal_path`]), and its path length.
 #[derive(Clone, Copy)]
@@ -222,10 +206,7 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
     }
     let kept: Vec<[usize; 2]> = skill.demos.iter().map(|r| r.trimmed).collect();
     let linear = linear_mean(&demos, &kept, 400);
-    let pts: Vec<Vec<Vec<f64>>> = demos
-        .iter()
-        .map(|d| points(d, (d.len() / 400).max(1)))
-        .collect();
+    let pts: Vec<Vec<Vec<f64>>> = demos.iter().map(|d| decimate(&points(d), 400)).collect();
     let nominal = vec![nominal_path(&case.motion, 100)];
     let raw = dba_default.map(|file| {
         // What `exoteach generate` writes by default, against every sample of every demonstration.
@@ -241,11 +222,15 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
                 q
             })
             .collect();
-        let whole: Vec<Vec<Vec<f64>>> = demos.iter().map(|d| points(d, 1)).collect();
+        // Every sample (decimated by one: the last counted twice, as the figures were measured).
+        let whole: Vec<Vec<Vec<f64>>> = demos
+            .iter()
+            .map(|d| decimate(&points(d), d.len()))
+            .collect();
         let mean = |c: &[Vec<f64>]| {
             whole.iter().map(|d| dtw_root_sum(c, d)).sum::<f64>() / whole.len() as f64
         };
-        (mean(&generated), mean(&read_curve(file)))
+        (mean(&generated), mean(&read_curve(file, demos[0].joints())))
     });
     let distances = |c: &[Vec<f64>]| Distances {
         dtw: dtw_distance(c, &pts),
@@ -257,7 +242,7 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
     let f = Figures {
         ours: distances(&ours),
         linear: distances(&linear),
-        dba: dba.map(|file| distances(&read_curve(file))),
+        dba: dba.map(|file| distances(&read_curve(file, demos[0].joints()))),
         nominal_length: path_length(&nominal[0]),
         peak: peak_acceleration(&traj, 20_000),
         true_peak: (0..case.human.demos)
@@ -305,21 +290,10 @@ fn committed_human_demonstrations_are_the_generated_ones() {
     let cases = cases();
     for DbaCase { file, index, .. } in DBA_CASES {
         for d in demos(&cases[index].motion, &cases[index].human) {
-            let path = data(&format!("human_{file}_{}.csv", d.source()));
-            if std::env::var_os("EXOTEACH_WRITE_BASELINE").is_some() {
-                std::fs::write(&path, d.to_csv()).unwrap();
-            }
-            let committed = Demo::read_csv(&path).unwrap();
-            assert_eq!(committed.t(), d.t(), "{} is stale", path.display());
-            for i in 0..d.joints().len() {
-                let worst = committed
-                    .q(i)
-                    .iter()
-                    .zip(d.q(i))
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                assert!(worst < 1e-12, "{} is stale ({worst})", path.display());
-            }
+            assert_committed(
+                &baseline_data(&format!("human_{file}_{}.csv", d.source())),
+                &d,
+            );
         }
     }
 }

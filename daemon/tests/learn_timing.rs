@@ -13,51 +13,21 @@ use exoteach::learn::train::{rest_postures, train};
 use exoteach::learn::trajectory::Trajectory;
 use learn_support::*;
 
-fn warped() -> [Timing; 5] {
-    [
-        Timing {
-            motion: 1.6,
-            rest: (0.3, 0.6),
-            warp: 0.0,
-            pause: None,
-        },
-        Timing {
-            motion: 2.6,
-            rest: (0.05, 0.2),
-            warp: 0.4,
-            pause: None,
-        },
-        Timing {
-            motion: 3.2,
-            rest: (0.6, 0.05),
-            warp: -0.3,
-            pause: Some((0.45, 0.6)),
-        },
-        Timing {
-            motion: 2.2,
-            rest: (0.2, 0.4),
-            warp: 0.6,
-            pause: None,
-        },
-        Timing {
-            motion: 2.9,
-            rest: (0.4, 0.3),
-            warp: -0.6,
-            pause: Some((0.75, 0.3)),
-        },
-    ]
-}
+/// The five warped demonstrations' timings: (motion s, rests s, warp, pause (path parameter, s)).
+const WARPED: [Timing; 5] = [
+    Timing::new(1.6, (0.3, 0.6), 0.0, None),
+    Timing::new(2.6, (0.05, 0.2), 0.4, None),
+    Timing::new(3.2, (0.6, 0.05), -0.3, Some((0.45, 0.6))),
+    Timing::new(2.2, (0.2, 0.4), 0.6, None),
+    Timing::new(2.9, (0.4, 0.3), -0.6, Some((0.75, 0.3))),
+];
 
-fn demos(path: Path, timings: &[Timing], sigma: f64) -> Vec<Demo> {
-    timings
-        .iter()
-        .enumerate()
-        .map(|(r, &t)| demo(path, t, 1000.0, sigma, 11 + r as u64, &format!("d{r}")))
-        .collect()
-}
+/// Five uniformly timed demonstrations.
+const UNIFORM: [Timing; 5] = [Timing::uniform(2.5); 5];
 
-fn uniform() -> [Timing; 5] {
-    [Timing::uniform(2.5); 5]
+/// The demonstrations of `path` with `timings` at 1 kHz, joint noise `sigma` (rad).
+fn timed_demos(path: Path, timings: &[Timing], sigma: f64) -> Vec<Demo> {
+    demos(path, timings, 1000.0, sigma, 11)
 }
 
 /// Symbol sequences of every demonstration of joint `i`, quantised with `codebook`, on the ranges
@@ -104,8 +74,8 @@ fn same_symbols_whatever_the_timing() {
     for path in [Path::Circle, Path::BrokenLine] {
         for sigma in [0.0, 2e-4] {
             let config = LearnConfig::default();
-            let warped_demos = demos(path, &warped(), sigma);
-            let uniform_demos = demos(path, &uniform(), sigma);
+            let warped_demos = timed_demos(path, &WARPED, sigma);
+            let uniform_demos = timed_demos(path, &UNIFORM, sigma);
             let warped_skill = train(&warped_demos, &config, None, &mut |_| {}).unwrap();
             let uniform_skill = train(&uniform_demos, &config, None, &mut |_| {}).unwrap();
             for i in 0..2 {
@@ -145,10 +115,20 @@ fn same_symbols_whatever_the_timing() {
 fn same_generated_path_whatever_the_timing() {
     for path in [Path::Circle, Path::BrokenLine] {
         let config = LearnConfig::default();
-        let warped_skill =
-            train(&demos(path, &warped(), 2e-4), &config, None, &mut |_| {}).unwrap();
-        let uniform_skill =
-            train(&demos(path, &uniform(), 2e-4), &config, None, &mut |_| {}).unwrap();
+        let warped_skill = train(
+            &timed_demos(path, &WARPED, 2e-4),
+            &config,
+            None,
+            &mut |_| {},
+        )
+        .unwrap();
+        let uniform_skill = train(
+            &timed_demos(path, &UNIFORM, 2e-4),
+            &config,
+            None,
+            &mut |_| {},
+        )
+        .unwrap();
         let a = tip_path(&warped_skill);
         let b = tip_path(&uniform_skill);
         let d = symmetric_path_distance(&a, &b);

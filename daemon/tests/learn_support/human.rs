@@ -2,12 +2,13 @@
 //! hand stops at each via-point, as in reach, grasp, drink), a smooth random time warp and a pace
 //! of 0.6x-1.6x per demonstration, hesitations, rests of different lengths with a slow drift,
 //! white sensor noise plus a low-frequency wander, slightly different start and end postures and
-//! via-points, any sampling rate; and the joint-space measures the tests compare methods with.
+//! via-points, any sampling rate; the motion as meant, and the peak accelerations the tests
+//! bound.
 
 use exoteach::learn::demo::Demo;
 use exoteach::learn::trajectory::Trajectory;
 
-use super::Noise;
+use super::{Noise, evaluate_at};
 
 /// A motion: joints, limits, via-points (postures, rad) and nominal segment durations (s).
 #[derive(Clone, Debug)]
@@ -239,23 +240,6 @@ pub fn peak_acceleration(traj: &Trajectory, k: usize) -> f64 {
     .fold(0.0, f64::max)
 }
 
-/// `f(q, ddq)` of a trajectory at `k + 1` evenly spaced times.
-fn evaluate_at<T>(traj: &Trajectory, k: usize, mut f: impl FnMut(&[f64], &[f64]) -> T) -> Vec<T> {
-    let n = traj.n_joints();
-    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    (0..=k)
-        .map(|l| {
-            traj.evaluate(
-                traj.duration() * l as f64 / k as f64,
-                &mut q,
-                &mut dq,
-                &mut ddq,
-            );
-            f(&q, &ddq)
-        })
-        .collect()
-}
-
 /// The motion as meant: the nominal via-points joined by minimum-jerk segments, `per_segment`
 /// points each, without the noise, the wander, the drift and the per-demonstration postures,
 /// holds and pace. The demonstrations' postures scatter around these via-points with zero mean,
@@ -274,151 +258,4 @@ pub fn nominal_path(motion: &Motion, per_segment: usize) -> Vec<Vec<f64>> {
         }
     }
     out
-}
-
-/// The length of a joint-space polyline (rad).
-pub fn path_length(curve: &[Vec<f64>]) -> f64 {
-    curve
-        .windows(2)
-        .map(|w| {
-            w[0].iter()
-                .zip(&w[1])
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .sum()
-}
-
-/// The joint-space points of a demonstration (every `step`-th sample, and the last).
-pub fn points(demo: &Demo, step: usize) -> Vec<Vec<f64>> {
-    let n = demo.joints().len();
-    let mut out: Vec<Vec<f64>> = (0..demo.len())
-        .step_by(step.max(1))
-        .map(|l| (0..n).map(|i| demo.q(i)[l]).collect())
-        .collect();
-    out.push((0..n).map(|i| demo.q(i)[demo.len() - 1]).collect());
-    out
-}
-
-/// A trajectory at `k + 1` evenly spaced times.
-pub fn sample(traj: &Trajectory, k: usize) -> Vec<Vec<f64>> {
-    evaluate_at(traj, k, |q, _| q.to_vec())
-}
-
-/// The linear time-normalised mean of the demonstrations over their kept (trimmed) ranges
-/// `[first, last]`, at `k + 1` normalised times.
-pub fn linear_mean(demos: &[Demo], kept: &[[usize; 2]], k: usize) -> Vec<Vec<f64>> {
-    let n = demos[0].joints().len();
-    (0..=k)
-        .map(|s| {
-            let u = s as f64 / k as f64;
-            let mut sum = vec![0.0; n];
-            for (d, r) in demos.iter().zip(kept) {
-                let (t0, t1) = (d.t()[r[0]], d.t()[r[1]]);
-                let t = t0 + u * (t1 - t0);
-                let l =
-                    (d.t()[r[0]..=r[1]].partition_point(|&x| x <= t) + r[0]).clamp(r[0] + 1, r[1]);
-                let h = (t - d.t()[l - 1]) / (d.t()[l] - d.t()[l - 1]);
-                for (i, v) in sum.iter_mut().enumerate() {
-                    *v += d.q(i)[l - 1] + h * (d.q(i)[l] - d.q(i)[l - 1]);
-                }
-            }
-            sum.iter().map(|v| v / demos.len() as f64).collect()
-        })
-        .collect()
-}
-
-/// Mean squared joint-space error along the optimal DTW alignment of `x` and `y` (squared
-/// Euclidean local cost, averaged over the alignment path).
-pub fn dtw_mean_square(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
-    let (total, len) = dtw_alignment(x, y);
-    total / len as f64
-}
-
-/// tslearn's `dtw(x, y)`: the root of the summed squared joint-space error along the optimal
-/// alignment (not divided by its length, so it grows with the number of samples).
-pub fn dtw_root_sum(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
-    dtw_alignment(x, y).0.sqrt()
-}
-
-/// The optimal DTW alignment of `x` and `y` under the squared Euclidean local cost: its summed
-/// cost and its length (steps).
-fn dtw_alignment(x: &[Vec<f64>], y: &[Vec<f64>]) -> (f64, usize) {
-    let (n, m) = (x.len(), y.len());
-    let cost = |i: usize, j: usize| {
-        x[i].iter()
-            .zip(&y[j])
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f64>()
-    };
-    let mut prev = vec![(f64::INFINITY, 0usize); m];
-    let mut row = vec![(f64::INFINITY, 0usize); m];
-    for i in 0..n {
-        for j in 0..m {
-            let c = cost(i, j);
-            let best = if i == 0 && j == 0 {
-                (0.0, 0)
-            } else {
-                let mut b = (f64::INFINITY, 0);
-                if i > 0 && prev[j].0 < b.0 {
-                    b = prev[j];
-                }
-                if j > 0 && row[j - 1].0 < b.0 {
-                    b = row[j - 1];
-                }
-                if i > 0 && j > 0 && prev[j - 1].0 < b.0 {
-                    b = prev[j - 1];
-                }
-                b
-            };
-            row[j] = (best.0 + c, best.1 + 1);
-        }
-        std::mem::swap(&mut prev, &mut row);
-    }
-    prev[m - 1]
-}
-
-/// RMS over the demonstrations of the DTW-aligned RMS error.
-pub fn dtw_distance(curve: &[Vec<f64>], demos: &[Vec<Vec<f64>>]) -> f64 {
-    let s: f64 = demos.iter().map(|d| dtw_mean_square(curve, d)).sum();
-    (s / demos.len() as f64).sqrt()
-}
-
-fn segment_distance2(p: &[f64], a: &[f64], b: &[f64]) -> f64 {
-    let (mut ab, mut ap) = (0.0, 0.0);
-    for i in 0..p.len() {
-        ab += (b[i] - a[i]) * (b[i] - a[i]);
-        ap += (p[i] - a[i]) * (b[i] - a[i]);
-    }
-    let h = if ab > 0.0 {
-        (ap / ab).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (0..p.len())
-        .map(|i| (a[i] + h * (b[i] - a[i]) - p[i]).powi(2))
-        .sum()
-}
-
-/// Symmetric timing-free path distance between polylines (root of the mean of the two directed
-/// mean squared closest-point distances).
-pub fn path_distance(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
-    let directed = |a: &[Vec<f64>], b: &[Vec<f64>]| {
-        a.iter()
-            .map(|p| {
-                b.windows(2)
-                    .map(|w| segment_distance2(p, &w[0], &w[1]))
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .sum::<f64>()
-            / a.len() as f64
-    };
-    (0.5 * (directed(x, y) + directed(y, x))).sqrt()
-}
-
-/// RMS over the demonstrations of the path distance.
-pub fn path_distance_to(curve: &[Vec<f64>], demos: &[Vec<Vec<f64>>]) -> f64 {
-    let s: f64 = demos.iter().map(|d| path_distance(curve, d).powi(2)).sum();
-    (s / demos.len() as f64).sqrt()
 }

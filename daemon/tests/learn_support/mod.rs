@@ -1,12 +1,16 @@
 //! Shared by the learner's integration tests: a two-link planar arm (l1 = l2 = 0.26 m, like
 //! config/robots/planar2.urdf), task-space paths, deterministic demonstrations with time warps,
-//! pauses, rests and sensor noise, and path distances.
+//! pauses, rests and sensor noise; the curves and distances the tests compare ([`measure`]) and
+//! the committed baseline data ([`committed`]).
 #![allow(dead_code)]
 
 use exoteach::learn::demo::Demo;
-use exoteach::learn::trajectory::Trajectory;
 
+pub mod committed;
 pub mod human;
+pub mod measure;
+
+pub use measure::*;
 
 /// Link lengths (m).
 pub const L1: f64 = 0.26;
@@ -14,7 +18,8 @@ pub const L1: f64 = 0.26;
 pub const L2: f64 = 0.26;
 
 /// Forward kinematics in the arm's plane: q = 0 hangs straight down.
-pub fn fk(q: [f64; 2]) -> [f64; 2] {
+pub fn fk(q: impl AsRef<[f64]>) -> [f64; 2] {
+    let q = q.as_ref();
     [
         L1 * q[0].sin() + L2 * (q[0] + q[1]).sin(),
         -L1 * q[0].cos() - L2 * (q[0] + q[1]).cos(),
@@ -86,8 +91,23 @@ pub struct Timing {
 }
 
 impl Timing {
+    /// A timing: motion duration, rests and warp as in the fields, an optional pause.
+    pub const fn new(
+        motion: f64,
+        rest: (f64, f64),
+        warp: f64,
+        pause: Option<(f64, f64)>,
+    ) -> Timing {
+        Timing {
+            motion,
+            rest,
+            warp,
+            pause,
+        }
+    }
+
     /// Uniform timing: no warp, no pause, the given rests.
-    pub fn uniform(motion: f64) -> Timing {
+    pub const fn uniform(motion: f64) -> Timing {
         Timing {
             motion,
             rest: (0.2, 0.2),
@@ -158,70 +178,12 @@ pub fn demo(path: Path, timing: Timing, rate: f64, sigma: f64, seed: u64, name: 
     Demo::new(name, vec!["shoulder".into(), "elbow".into()], t, q.to_vec()).expect("valid demo")
 }
 
-/// Samples a trajectory at `n + 1` evenly spaced times: joint-space points.
-pub fn sample(traj: &Trajectory, n: usize) -> Vec<[f64; 2]> {
-    let (mut q, mut dq, mut ddq) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-    (0..=n)
-        .map(|l| {
-            traj.evaluate(
-                traj.duration() * l as f64 / n as f64,
-                &mut q,
-                &mut dq,
-                &mut ddq,
-            );
-            q
-        })
+/// Demonstrations of `path`, one per timing, sampled at `rate` Hz with joint noise `sigma` (rad):
+/// demonstration `r` is named `demo<r>` and seeded with `seed + r`.
+pub fn demos(path: Path, timings: &[Timing], rate: f64, sigma: f64, seed: u64) -> Vec<Demo> {
+    timings
+        .iter()
+        .enumerate()
+        .map(|(r, &t)| demo(path, t, rate, sigma, seed + r as u64, &format!("demo{r}")))
         .collect()
-}
-
-/// The joint-space points of a demonstration.
-pub fn points(demo: &Demo) -> Vec<[f64; 2]> {
-    (0..demo.len())
-        .map(|l| [demo.q(0)[l], demo.q(1)[l]])
-        .collect()
-}
-
-fn segment_distance2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let h = if len2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let (ex, ey) = (a[0] + h * dx - p[0], a[1] + h * dy - p[1]);
-    ex * ex + ey * ey
-}
-
-/// Squared distance from `p` to the polyline `line`.
-pub fn distance2_to(p: [f64; 2], line: &[[f64; 2]]) -> f64 {
-    line.windows(2)
-        .map(|w| segment_distance2(p, w[0], w[1]))
-        .fold(f64::INFINITY, f64::min)
-}
-
-/// RMS and maximum distance from the points `x` to the polyline `line`.
-pub fn path_error(x: &[[f64; 2]], line: &[[f64; 2]]) -> (f64, f64) {
-    let d: Vec<f64> = x.iter().map(|&p| distance2_to(p, line)).collect();
-    let rms = (d.iter().sum::<f64>() / d.len() as f64).sqrt();
-    (rms, d.iter().fold(0.0f64, |m, &v| m.max(v)).sqrt())
-}
-
-/// The symmetric path distance: sqrt of the mean of the two directed mean squared closest-point
-/// distances between polylines `x` and `y`. Timing-free: it compares paths, not time courses.
-pub fn symmetric_path_distance(x: &[[f64; 2]], y: &[[f64; 2]]) -> f64 {
-    let directed = |a: &[[f64; 2]], b: &[[f64; 2]]| {
-        a.iter().map(|&p| distance2_to(p, b)).sum::<f64>() / a.len() as f64
-    };
-    (0.5 * (directed(x, y) + directed(y, x))).sqrt()
-}
-
-/// Decimates a long polyline to at most about `n` points (for the quadratic distance loops).
-pub fn decimate(x: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
-    let step = (x.len() / n).max(1);
-    let mut out: Vec<[f64; 2]> = x.iter().step_by(step).copied().collect();
-    if let Some(&last) = x.last() {
-        out.push(last);
-    }
-    out
 }
