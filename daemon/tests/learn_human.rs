@@ -32,65 +32,39 @@ struct Case {
 }
 
 fn cases() -> Vec<Case> {
-    // Peak bounds: the measured ratio (see `human_like_matrix`) plus 10-25 %.
-    let h = |demos, rate, white, wander, seed| Human {
-        demos,
-        rate,
-        white,
-        wander,
-        posture: 0.01,
-        seed,
-    };
-    vec![
-        Case {
-            name: "exo4 3x 1kHz encoder",
-            motion: exo4_drink(),
-            human: h(3, 1000.0, 1e-4, 2e-4, 1),
-            peak: 2.1,
-        },
-        Case {
-            name: "exo4 10x 100Hz encoder",
-            motion: exo4_drink(),
-            human: h(10, 100.0, 5e-4, 1e-3, 2),
-            peak: 1.45,
-        },
-        Case {
-            name: "exo4 5x 50Hz imu",
-            motion: exo4_drink(),
-            human: h(5, 50.0, 5e-3, 3e-3, 3),
-            peak: 6.5,
-        },
-        Case {
-            name: "exo4 3x 200Hz imu",
-            motion: exo4_drink(),
-            human: h(3, 200.0, 3e-3, 3e-3, 4),
-            peak: 3.9,
-        },
-        Case {
-            name: "exo4 10x 1kHz imu",
-            motion: exo4_drink(),
-            human: h(10, 1000.0, 5e-3, 2e-3, 5),
-            peak: 2.45,
-        },
-        Case {
-            name: "planar 3x 200Hz encoder",
-            motion: planar2_reach(),
-            human: h(3, 200.0, 2e-4, 5e-4, 6),
-            peak: 2.15,
-        },
-        Case {
-            name: "planar 10x 50Hz imu",
-            motion: planar2_reach(),
-            human: h(10, 50.0, 5e-3, 3e-3, 7),
-            peak: 1.85,
-        },
-        Case {
-            name: "planar 5x 1kHz encoder",
-            motion: planar2_reach(),
-            human: h(5, 1000.0, 1e-4, 1e-4, 8),
-            peak: 2.6,
-        },
-    ]
+    let (exo4, planar) = (exo4_drink(), planar2_reach());
+    // White noise and wander in rad. Peak bounds: the measured ratio (see `human_like_matrix`)
+    // plus 10-25 %.
+    #[rustfmt::skip]
+    let table = [
+        // name                     motion   demos rate (Hz) white  wander seed peak bound
+        ("exo4 3x 1kHz encoder",    &exo4,   3,    1000.0,   1e-4,  2e-4,  1,   2.1),
+        ("exo4 10x 100Hz encoder",  &exo4,   10,   100.0,    5e-4,  1e-3,  2,   1.45),
+        ("exo4 5x 50Hz imu",        &exo4,   5,    50.0,     5e-3,  3e-3,  3,   6.5),
+        ("exo4 3x 200Hz imu",       &exo4,   3,    200.0,    3e-3,  3e-3,  4,   3.9),
+        ("exo4 10x 1kHz imu",       &exo4,   10,   1000.0,   5e-3,  2e-3,  5,   2.45),
+        ("planar 3x 200Hz encoder", &planar, 3,    200.0,    2e-4,  5e-4,  6,   2.15),
+        ("planar 10x 50Hz imu",     &planar, 10,   50.0,     5e-3,  3e-3,  7,   1.85),
+        ("planar 5x 1kHz encoder",  &planar, 5,    1000.0,   1e-4,  1e-4,  8,   2.6),
+    ];
+    table
+        .into_iter()
+        .map(
+            |(name, motion, demos, rate, white, wander, seed, peak)| Case {
+                name,
+                motion: motion.clone(),
+                human: Human {
+                    demos,
+                    rate,
+                    white,
+                    wander,
+                    posture: 0.01,
+                    seed,
+                },
+                peak,
+            },
+        )
+        .collect()
 }
 
 /// A case whose demonstrations are committed with tslearn's DBA of them
