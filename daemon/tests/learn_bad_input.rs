@@ -6,6 +6,7 @@ mod learn_support;
 use exoteach::learn::config::LearnConfig;
 use exoteach::learn::demo::{Demo, DemoRule, Location};
 use exoteach::learn::limits::JointRange;
+use exoteach::learn::skill::Skill;
 use exoteach::learn::train::{TrainError, train};
 use exoteach::learn::trajectory::Trajectory;
 use learn_support::*;
@@ -25,6 +26,19 @@ fn swing(name: &str, swings: f64, n: usize) -> Demo {
     let a = (0..n).map(|l| 0.5 * (1.0 - phase(l).cos())).collect();
     let b = (0..n).map(|l| 0.3 * phase(l).sin()).collect();
     Demo::new(name, vec!["shoulder".into(), "elbow".into()], t, vec![a, b]).unwrap()
+}
+
+fn range(name: &str, lower: f64, upper: f64) -> JointRange {
+    JointRange {
+        name: name.into(),
+        lower,
+        upper,
+    }
+}
+
+/// Trains with the default configuration within the robot's joint `limits`.
+fn train_within(demos: &[Demo], limits: &[JointRange]) -> Result<Skill, TrainError> {
+    train(demos, &LearnConfig::default(), Some(limits), &mut |_| {})
 }
 
 fn message(e: impl std::fmt::Display) -> String {
@@ -148,25 +162,8 @@ fn angles_outside_the_robots_limits_name_file_line_and_joint() {
     // The same motion read from text, so that errors can name a line.
     let text = swing("b.csv", 2.0, 800).to_csv();
     let b = Demo::parse_csv(&text, "b.csv").unwrap();
-    let limits = [
-        JointRange {
-            name: "shoulder".into(),
-            lower: -1.0,
-            upper: 0.9,
-        },
-        JointRange {
-            name: "elbow".into(),
-            lower: -1.0,
-            upper: 1.0,
-        },
-    ];
-    let e = train(
-        &[good.clone(), b.clone()],
-        &LearnConfig::default(),
-        Some(&limits),
-        &mut |_| {},
-    )
-    .unwrap_err();
+    let limits = [range("shoulder", -1.0, 0.9), range("elbow", -1.0, 1.0)];
+    let e = train_within(&[good.clone(), b.clone()], &limits).unwrap_err();
     let m = message(&e);
     // The first demonstration breaks it first, at its first sample above 0.9.
     let first = good.q(0).iter().position(|&x| x > 0.9).unwrap();
@@ -175,49 +172,20 @@ fn angles_outside_the_robots_limits_name_file_line_and_joint() {
         "{m}"
     );
     assert!(m.contains("outside the robot's limits [-1, 0.9]"), "{m}");
-    let e = train(
-        &[b.clone(), good.clone()],
-        &LearnConfig::default(),
-        Some(&limits),
-        &mut |_| {},
-    )
-    .unwrap_err();
+    let e = train_within(&[b.clone(), good.clone()], &limits).unwrap_err();
     assert!(
         message(&e).starts_with(&format!("b.csv: line {}: joint `shoulder`", first + 2)),
         "{e}"
     );
     // Within limits it trains, and the limits are kept for clamping.
-    let wide = [
-        JointRange {
-            name: "shoulder".into(),
-            lower: -1.0,
-            upper: 1.5,
-        },
-        JointRange {
-            name: "elbow".into(),
-            lower: -1.0,
-            upper: 1.0,
-        },
-    ];
-    let skill = train(
-        &[good.clone(), b.clone()],
-        &LearnConfig::default(),
-        Some(&wide),
-        &mut |_| {},
-    )
-    .unwrap();
+    let wide = [range("shoulder", -1.0, 1.5), range("elbow", -1.0, 1.0)];
+    let skill = train_within(&[good.clone(), b.clone()], &wide).unwrap();
     assert_eq!(
         (skill.joint[0].lower, skill.joint[0].upper),
         (Some(-1.0), Some(1.5))
     );
     // A joint the robot does not have.
-    let e = train(
-        &[good, b],
-        &LearnConfig::default(),
-        Some(&wide[..1]),
-        &mut |_| {},
-    )
-    .unwrap_err();
+    let e = train_within(&[good, b], &wide[..1]).unwrap_err();
     assert_eq!(
         message(&e),
         "joint `elbow` of the demonstrations is not a joint of the robot"
@@ -396,18 +364,8 @@ fn degrees_are_refused_with_a_hint() {
         ],
     )
     .unwrap();
-    let limits = ["shoulder", "elbow"].map(|name| JointRange {
-        name: name.into(),
-        lower: -1.5,
-        upper: 1.5,
-    });
-    let e = train(
-        &[good, deg],
-        &LearnConfig::default(),
-        Some(&limits),
-        &mut |_| {},
-    )
-    .unwrap_err();
+    let limits = ["shoulder", "elbow"].map(|name| range(name, -1.5, 1.5));
+    let e = train_within(&[good, deg], &limits).unwrap_err();
     let m = message(&e);
     assert!(m.starts_with("deg.csv: sample "), "{m}");
     assert!(m.contains("within the limits in degrees"), "{m}");

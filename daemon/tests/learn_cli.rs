@@ -310,30 +310,24 @@ fn generate_refuses_bad_arguments_and_files() {
     let model = dir.path("m.toml");
     std::fs::write(&model, "format_version = 7\n").unwrap();
     let out = s(&dir.path("t.csv"));
-    let o = exoteach(&["generate", model.to_str().unwrap(), "--out", &out]);
-    assert!(
-        stderr(&o).contains("format_version = 7: unsupported"),
-        "{}",
-        stderr(&o)
-    );
-    let o = exoteach(&[
-        "generate",
-        model.to_str().unwrap(),
-        "--out",
-        &out,
-        "--rate",
-        "0",
-    ]);
-    assert!(stderr(&o).contains("--rate 0: must be finite and > 0"));
-    let o = exoteach(&[
-        "generate",
-        model.to_str().unwrap(),
-        "--out",
-        &out,
-        "--duration",
-        "-2",
-    ]);
-    assert!(stderr(&o).contains("--duration -2: must be finite and > 0"));
+    // An unsupported skill file, and arguments out of range.
+    for (extra, rule) in [
+        (&[][..], "format_version = 7: unsupported"),
+        (&["--rate", "0"][..], "--rate 0: must be finite and > 0"),
+        (
+            &["--duration", "-2"][..],
+            "--duration -2: must be finite and > 0",
+        ),
+    ] {
+        let mut args = vec!["generate", model.to_str().unwrap(), "--out", &out];
+        args.extend(extra);
+        let o = exoteach(&args);
+        assert!(
+            !o.status.success() && stderr(&o).contains(rule),
+            "{extra:?}: {}",
+            stderr(&o)
+        );
+    }
     // A valid skill, but an absurd number of samples.
     let demos = write_demos(&dir);
     let good = s(&dir.path("good.toml"));
