@@ -6,50 +6,19 @@
 //! Without `python3` or its `iceoryx2` package the test says why and skips, except under CI
 //! (`CI` set), where it fails: CI installs them from tests/python/requirements.txt.
 
-use std::path::PathBuf;
 use std::process::Command;
 
-fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0")
-}
+#[path = "../../shared-types/tests/common/mod.rs"]
+mod python_support;
 
-fn python_path() -> String {
-    let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    format!(
-        "{}:{}",
-        w.join("shared-types/python").display(),
-        w.join("python").display()
-    )
-}
-
-/// Whether python3 can import the client; outside CI, a missing one skips.
-fn python_ready() -> bool {
-    let probe = Command::new("python3")
-        .args(["-c", "import iceoryx2, exoteach_client"])
-        .env("PYTHONPATH", python_path())
-        .output();
-    let why = match probe {
-        Ok(out) if out.status.success() => return true,
-        Ok(out) => format!(
-            "python3 cannot import iceoryx2 or exoteach_client: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ),
-        Err(e) => format!("python3 cannot run: {e}"),
-    };
-    assert!(
-        !in_ci(),
-        "{why} (CI installs tests/python/requirements.txt)"
-    );
-    eprintln!("SKIPPED: {why}");
-    false
-}
+use python_support::{python_path, python_ready};
 
 /// Python reads a demonstration CSV as the daemon's reader does (`learn::demo::Demo`): the same
 /// files accepted, with bit-identical values (so an upload from Python stores the same file as
 /// one from `exoteach upload`), and the same files refused, naming the same line.
 #[test]
 fn python_reads_demonstration_csv_exactly_as_the_daemon() {
-    if !python_ready() {
+    if !python_ready(&["iceoryx2", "exoteach_client"]) {
         return;
     }
     let cases: &[(&str, &str)] = &[

@@ -22,25 +22,7 @@ use shared_types::text::{skill_name, write_text_truncated};
 use shared_types::time::monotonic_ns;
 use shared_types::*;
 
-use common::python_path;
-
-/// Whether python3 with the iceoryx2 bindings is there; outside CI, a missing one skips.
-fn python_ready() -> bool {
-    let probe = Command::new("python3")
-        .args(["-c", "import iceoryx2, exoteach_client"])
-        .env("PYTHONPATH", python_path())
-        .output();
-    let why = match probe {
-        Ok(out) if out.status.success() => return true,
-        Ok(out) => format!(
-            "python3 cannot import iceoryx2 or exoteach_client: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ),
-        Err(e) => format!("python3 cannot run: {e}"),
-    };
-    common::skip(&why);
-    false
-}
+use common::{python_path, python_ready};
 
 const SESSION: &str = r#"
 import sys
@@ -93,7 +75,7 @@ fn parse(text: &str) -> (Vec<f64>, Vec<Vec<f64>>) {
 
 #[test]
 fn the_python_client_talks_to_rust_ports() {
-    if !python_ready() {
+    if !python_ready(&["iceoryx2", "exoteach_client"]) {
         return;
     }
     let instance = format!("pyclient_{}", std::process::id());

@@ -12,40 +12,10 @@ use std::process::Command;
 
 use exoteach_system_tests::{System, workspace};
 
-fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0")
-}
+#[path = "../../shared-types/tests/common/mod.rs"]
+mod python_support;
 
-fn python_path() -> String {
-    let w = workspace();
-    format!(
-        "{}:{}",
-        w.join("shared-types/python").display(),
-        w.join("python").display()
-    )
-}
-
-/// Whether python3 with the iceoryx2 bindings is there; outside CI, a missing one skips.
-fn python_ready() -> bool {
-    let probe = Command::new("python3")
-        .args(["-c", "import iceoryx2, numpy, exoteach_client"])
-        .env("PYTHONPATH", python_path())
-        .output();
-    let why = match probe {
-        Ok(out) if out.status.success() => return true,
-        Ok(out) => format!(
-            "python3 cannot import iceoryx2, numpy or exoteach_client: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ),
-        Err(e) => format!("python3 cannot run: {e}"),
-    };
-    assert!(
-        !in_ci(),
-        "{why} (CI installs tests/python/requirements.txt)"
-    );
-    eprintln!("SKIPPED: {why}");
-    false
-}
+use python_support::{python_path, python_ready};
 
 fn python(system: &System, args: &[&std::ffi::OsStr]) -> String {
     let out = Command::new("python3")
@@ -79,7 +49,7 @@ fn without_sources(text: &str) -> String {
 
 #[test]
 fn the_python_client_stores_what_the_rust_cli_stores_and_trains_and_plays() {
-    if !python_ready() {
+    if !python_ready(&["iceoryx2", "numpy", "exoteach_client"]) {
         return;
     }
     let mut system = System::new("python-client");

@@ -1,7 +1,12 @@
-//! What the Python tests of this crate share: where the Python packages are, and the rule for a
-//! missing interpreter (skip with the reason, except under CI, where it fails).
+//! What the workspace's Python tests share: where the Python packages are, whether python3 can
+//! import what a test needs, and the rule for a missing interpreter (skip with the reason, except
+//! under CI, where it fails). daemon/tests/python_demo_csv.rs and tests/tests/python_client.rs
+//! include this file by path (`#[path]`), so no crate depends on another for it; every crate
+//! that does sits one folder below the workspace root.
+#![allow(dead_code)]
 
 use std::path::PathBuf;
+use std::process::Command;
 
 /// Whether this runs under CI (`CI` set, and not "false" or "0").
 pub fn in_ci() -> bool {
@@ -10,11 +15,11 @@ pub fn in_ci() -> bool {
 
 /// `PYTHONPATH` for the ctypes mirror (`shared-types/python`) and the client (`python`).
 pub fn python_path() -> String {
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     format!(
         "{}:{}",
-        here.join("python").display(),
-        here.join("../python").display()
+        root.join("shared-types/python").display(),
+        root.join("python").display()
     )
 }
 
@@ -25,4 +30,23 @@ pub fn skip(why: &str) {
         "{why}: CI must run this test (it installs tests/python/requirements.txt)"
     );
     eprintln!("SKIPPED: {why}");
+}
+
+/// Whether python3 can import `modules` (on [`python_path`]); if not, [`skip`]s with the reason.
+pub fn python_ready(modules: &[&str]) -> bool {
+    let probe = Command::new("python3")
+        .args(["-c", &format!("import {}", modules.join(", "))])
+        .env("PYTHONPATH", python_path())
+        .output();
+    let why = match probe {
+        Ok(out) if out.status.success() => return true,
+        Ok(out) => format!(
+            "python3 cannot import {}: {}",
+            modules.join(", "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ),
+        Err(e) => format!("python3 cannot run: {e}"),
+    };
+    skip(&why);
+    false
 }
