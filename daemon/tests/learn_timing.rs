@@ -114,23 +114,12 @@ fn same_symbols_whatever_the_timing() {
 #[test]
 fn same_generated_path_whatever_the_timing() {
     for path in [Path::Circle, Path::BrokenLine] {
-        let config = LearnConfig::default();
-        let warped_skill = train(
-            &timed_demos(path, &WARPED, 2e-4),
-            &config,
-            None,
-            &mut |_| {},
-        )
-        .unwrap();
-        let uniform_skill = train(
-            &timed_demos(path, &UNIFORM, 2e-4),
-            &config,
-            None,
-            &mut |_| {},
-        )
-        .unwrap();
-        let a = tip_path(&warped_skill);
-        let b = tip_path(&uniform_skill);
+        // The generated tip path of a skill trained on demonstrations with `timings`.
+        let tips = |timings: &[Timing]| {
+            let demos = timed_demos(path, timings, 2e-4);
+            tip_path(&train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap())
+        };
+        let (a, b) = (tips(&WARPED), tips(&UNIFORM));
         let d = symmetric_path_distance(&a, &b);
         let (_, max) = path_error(&a, &b);
         println!(
