@@ -15,14 +15,13 @@
 
 mod learn_support;
 
-use std::path::PathBuf;
-
 use exoteach::learn::config::LearnConfig;
-use exoteach::learn::demo::Demo;
 use exoteach::learn::limits::JointRange;
 use exoteach::learn::train::train;
 use exoteach::learn::trajectory::Trajectory;
+use learn_support::committed::{assert_committed, baseline_data, read_curve};
 use learn_support::human::*;
+use learn_support::measure::*;
 
 struct Case {
     name: &'static str,
@@ -33,65 +32,39 @@ struct Case {
 }
 
 fn cases() -> Vec<Case> {
-    // Peak bounds: the measured ratio (see `human_like_matrix`) plus 10-25 %.
-    let h = |demos, rate, white, wander, seed| Human {
-        demos,
-        rate,
-        white,
-        wander,
-        posture: 0.01,
-        seed,
-    };
-    vec![
-        Case {
-            name: "exo4 3x 1kHz encoder",
-            motion: exo4_drink(),
-            human: h(3, 1000.0, 1e-4, 2e-4, 1),
-            peak: 2.1,
-        },
-        Case {
-            name: "exo4 10x 100Hz encoder",
-            motion: exo4_drink(),
-            human: h(10, 100.0, 5e-4, 1e-3, 2),
-            peak: 1.45,
-        },
-        Case {
-            name: "exo4 5x 50Hz imu",
-            motion: exo4_drink(),
-            human: h(5, 50.0, 5e-3, 3e-3, 3),
-            peak: 6.5,
-        },
-        Case {
-            name: "exo4 3x 200Hz imu",
-            motion: exo4_drink(),
-            human: h(3, 200.0, 3e-3, 3e-3, 4),
-            peak: 3.9,
-        },
-        Case {
-            name: "exo4 10x 1kHz imu",
-            motion: exo4_drink(),
-            human: h(10, 1000.0, 5e-3, 2e-3, 5),
-            peak: 2.45,
-        },
-        Case {
-            name: "planar 3x 200Hz encoder",
-            motion: planar2_reach(),
-            human: h(3, 200.0, 2e-4, 5e-4, 6),
-            peak: 2.15,
-        },
-        Case {
-            name: "planar 10x 50Hz imu",
-            motion: planar2_reach(),
-            human: h(10, 50.0, 5e-3, 3e-3, 7),
-            peak: 1.85,
-        },
-        Case {
-            name: "planar 5x 1kHz encoder",
-            motion: planar2_reach(),
-            human: h(5, 1000.0, 1e-4, 1e-4, 8),
-            peak: 2.6,
-        },
-    ]
+    let (exo4, planar) = (exo4_drink(), planar2_reach());
+    // White noise and wander in rad. Peak bounds: the measured ratio (see `human_like_matrix`)
+    // plus 10-25 %.
+    #[rustfmt::skip]
+    let table = [
+        // name                     motion   demos rate (Hz) white  wander seed peak bound
+        ("exo4 3x 1kHz encoder",    &exo4,   3,    1000.0,   1e-4,  2e-4,  1,   2.1),
+        ("exo4 10x 100Hz encoder",  &exo4,   10,   100.0,    5e-4,  1e-3,  2,   1.45),
+        ("exo4 5x 50Hz imu",        &exo4,   5,    50.0,     5e-3,  3e-3,  3,   6.5),
+        ("exo4 3x 200Hz imu",       &exo4,   3,    200.0,    3e-3,  3e-3,  4,   3.9),
+        ("exo4 10x 1kHz imu",       &exo4,   10,   1000.0,   5e-3,  2e-3,  5,   2.45),
+        ("planar 3x 200Hz encoder", &planar, 3,    200.0,    2e-4,  5e-4,  6,   2.15),
+        ("planar 10x 50Hz imu",     &planar, 10,   50.0,     5e-3,  3e-3,  7,   1.85),
+        ("planar 5x 1kHz encoder",  &planar, 5,    1000.0,   1e-4,  1e-4,  8,   2.6),
+    ];
+    table
+        .into_iter()
+        .map(
+            |(name, motion, demos, rate, white, wander, seed, peak)| Case {
+                name,
+                motion: motion.clone(),
+                human: Human {
+                    demos,
+                    rate,
+                    white,
+                    wander,
+                    posture: 0.01,
+                    seed,
+                },
+                peak,
+            },
+        )
+        .collect()
 }
 
 /// A case whose demonstrations are committed with tslearn's DBA of them
@@ -128,21 +101,6 @@ const DBA_CASES: [DbaCase; 2] = [
         raw: 1.08,
     },
 ];
-
-fn data(file: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/baseline")
-        .join(file)
-}
-
-/// Reads a committed `k,<joints>` curve.
-fn read_curve(file: &str) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(data(file)).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').skip(1).map(|x| x.parse().unwrap()).collect())
-        .collect()
-}
 
 /// Distances (rad) of one curve: DTW RMS and path distance to the demonstrations, the same to the
 /// motion as meant ([`nominal_path`]), and its path length.
@@ -222,10 +180,7 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
     }
     let kept: Vec<[usize; 2]> = skill.demos.iter().map(|r| r.trimmed).collect();
     let linear = linear_mean(&demos, &kept, 400);
-    let pts: Vec<Vec<Vec<f64>>> = demos
-        .iter()
-        .map(|d| points(d, (d.len() / 400).max(1)))
-        .collect();
+    let pts: Vec<Vec<Vec<f64>>> = demos.iter().map(|d| decimate(&points(d), 400)).collect();
     let nominal = vec![nominal_path(&case.motion, 100)];
     let raw = dba_default.map(|file| {
         // What `exoteach generate` writes by default, against every sample of every demonstration.
@@ -241,11 +196,15 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
                 q
             })
             .collect();
-        let whole: Vec<Vec<Vec<f64>>> = demos.iter().map(|d| points(d, 1)).collect();
+        // Every sample (decimated by one: the last counted twice, as the figures were measured).
+        let whole: Vec<Vec<Vec<f64>>> = demos
+            .iter()
+            .map(|d| decimate(&points(d), d.len()))
+            .collect();
         let mean = |c: &[Vec<f64>]| {
             whole.iter().map(|d| dtw_root_sum(c, d)).sum::<f64>() / whole.len() as f64
         };
-        (mean(&generated), mean(&read_curve(file)))
+        (mean(&generated), mean(&read_curve(file, demos[0].joints())))
     });
     let distances = |c: &[Vec<f64>]| Distances {
         dtw: dtw_distance(c, &pts),
@@ -257,7 +216,7 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
     let f = Figures {
         ours: distances(&ours),
         linear: distances(&linear),
-        dba: dba.map(|file| distances(&read_curve(file))),
+        dba: dba.map(|file| distances(&read_curve(file, demos[0].joints()))),
         nominal_length: path_length(&nominal[0]),
         peak: peak_acceleration(&traj, 20_000),
         true_peak: (0..case.human.demos)
@@ -305,21 +264,10 @@ fn committed_human_demonstrations_are_the_generated_ones() {
     let cases = cases();
     for DbaCase { file, index, .. } in DBA_CASES {
         for d in demos(&cases[index].motion, &cases[index].human) {
-            let path = data(&format!("human_{file}_{}.csv", d.source()));
-            if std::env::var_os("EXOTEACH_WRITE_BASELINE").is_some() {
-                std::fs::write(&path, d.to_csv()).unwrap();
-            }
-            let committed = Demo::read_csv(&path).unwrap();
-            assert_eq!(committed.t(), d.t(), "{} is stale", path.display());
-            for i in 0..d.joints().len() {
-                let worst = committed
-                    .q(i)
-                    .iter()
-                    .zip(d.q(i))
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                assert!(worst < 1e-12, "{} is stale ({worst})", path.display());
-            }
+            assert_committed(
+                &baseline_data(&format!("human_{file}_{}.csv", d.source())),
+                &d,
+            );
         }
     }
 }
