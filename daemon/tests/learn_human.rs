@@ -196,11 +196,7 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
                 q
             })
             .collect();
-        // Every sample (decimated by one: the last counted twice, as the figures were measured).
-        let whole: Vec<Vec<Vec<f64>>> = demos
-            .iter()
-            .map(|d| decimate(&points(d), d.len()))
-            .collect();
+        let whole: Vec<Vec<Vec<f64>>> = demos.iter().map(points).collect();
         let mean = |c: &[Vec<f64>]| {
             whole.iter().map(|d| dtw_root_sum(c, d)).sum::<f64>() / whole.len() as f64
         };

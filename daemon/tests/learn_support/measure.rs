@@ -40,11 +40,13 @@ pub fn points(demo: &Demo) -> Vec<Vec<f64>> {
 }
 
 /// Decimates a long polyline to about `n` points (for the quadratic distance loops): every
-/// `len / n`-th point, and the last (again, when the step lands on it).
+/// `len / n`-th point, and the last (once, also when the step lands on it).
 pub fn decimate<P: Clone>(x: &[P], n: usize) -> Vec<P> {
     let step = (x.len() / n).max(1);
     let mut out: Vec<P> = x.iter().step_by(step).cloned().collect();
-    if let Some(last) = x.last() {
+    if let Some(last) = x.last()
+        && !(x.len() - 1).is_multiple_of(step)
+    {
         out.push(last.clone());
     }
     out
