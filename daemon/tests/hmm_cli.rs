@@ -311,3 +311,32 @@ fn fit_writes_a_bare_file_name_into_the_current_folder() {
     assert_eq!(fitted.n_states(), golden_case().3.n_states());
     assert_eq!(dir.entries(), ["fit.json", "init.json", "seqs.json"]);
 }
+
+#[test]
+fn a_reader_that_goes_away_ends_score_quietly() {
+    // 20 000 lines of output (over 500 KB): far more than a pipe holds, so with the reading end
+    // closed before anything is read the command's writes fail with a broken pipe, whatever the
+    // timing. It stops without a message (and without a panic), with a failure status.
+    let dir = TempDir::new("pipe");
+    let model = dir.write("m.json", r#"{"pi":[1.0],"a":[[1.0]],"b":[[0.5,0.5]]}"#);
+    let sequences = format!("[{}]", vec!["[0, 1, 1]"; 20_000].join(","));
+    let sequences = dir.write("s.json", &sequences);
+    let mut child = Command::new(EXE)
+        .args([
+            "hmm",
+            "score",
+            "--model",
+            s(&model),
+            "--sequences",
+            s(&sequences),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.is_empty(), "{err}");
+}

@@ -78,7 +78,9 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("exoteach: {}", error.message);
+            if !error.message.is_empty() {
+                eprintln!("exoteach: {}", error.message);
+            }
             ExitCode::FAILURE
         }
     }

@@ -3,7 +3,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use super::CliResult;
+use super::{CliError, CliResult, outln};
 use crate::learn::hmm::{self, FitError, FitOptions, Hmm};
 use crate::runtime::storage;
 
@@ -97,7 +97,7 @@ fn score_all(
     model_path: &Path,
     sequences_path: &Path,
     print_each: bool,
-) -> Result<f64, String> {
+) -> Result<f64, CliError> {
     let mut total = 0.0;
     for (index, obs) in sequences.iter().enumerate() {
         let log_likelihood = hmm::score(model, obs).map_err(|e| {
@@ -108,7 +108,7 @@ fn score_all(
             )
         })?;
         if print_each {
-            println!("sequence {index} log_likelihood {log_likelihood}");
+            outln!("sequence {index} log_likelihood {log_likelihood}");
         }
         total += log_likelihood;
     }
@@ -119,7 +119,7 @@ fn run_score(model_path: &Path, sequences_path: &Path) -> CliResult {
     let model = read_model(model_path)?;
     let sequences = read_sequences(sequences_path, &model)?;
     let total = score_all(&model, &sequences, model_path, sequences_path, true)?;
-    println!("log_likelihood {total}");
+    outln!("log_likelihood {total}");
     Ok(())
 }
 
@@ -137,7 +137,7 @@ fn run_fit(model_path: &Path, sequences_path: &Path, iterations: usize, out: &Pa
         },
     )?;
     for (k, log_likelihood) in report.log_likelihoods.iter().enumerate() {
-        println!("iteration {k} log_likelihood {log_likelihood}");
+        outln!("iteration {k} log_likelihood {log_likelihood}");
     }
     let total = score_all(&model, &sequences, out, sequences_path, false)?;
     let mut json = serde_json::to_string_pretty(&model)?;
@@ -146,6 +146,6 @@ fn run_fit(model_path: &Path, sequences_path: &Path, iterations: usize, out: &Pa
     // one, never a part; on failure nothing changes.
     storage::write_atomic(out, json.as_bytes())
         .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
-    println!("log_likelihood {total}");
+    outln!("log_likelihood {total}");
     Ok(())
 }

@@ -3,8 +3,8 @@
 use std::fmt::Write;
 use std::path::PathBuf;
 
-use super::CliResult;
 use super::train::read;
+use super::{CliResult, out};
 use crate::learn::skill::Skill;
 
 /// Arguments of `exoteach inspect`.
@@ -17,7 +17,7 @@ pub struct Args {
 /// Runs `exoteach inspect`: prints the summary on stdout.
 pub fn run(args: Args) -> CliResult {
     let skill = Skill::from_toml_str(&read(&args.model)?, &args.model.display().to_string())?;
-    print!("{}", summary(&skill));
+    out!("{}", summary(&skill));
     Ok(())
 }
 

@@ -13,7 +13,7 @@ use shared_types::{
     Request, ResponseCode, SchedMode, TrainingState,
 };
 
-use super::{CliError, CliResult};
+use super::{CliError, CliResult, out, outln};
 use crate::learn::demo::Demo;
 use crate::runtime::clock::monotonic_ns;
 use crate::runtime::config::{DaemonConfig, Overrides};
@@ -401,9 +401,9 @@ pub fn status(args: StatusArgs) -> CliResult {
         let status = client.status_after(&subscriber, 0)?;
         let skills = client.skills()?;
         if args.json {
-            println!("{}", status_json(&status, &skills));
+            outln!("{}", status_json(&status, &skills));
         } else {
-            print!("{}", status_text(&status, &skills));
+            out!("{}", status_text(&status, &skills));
         }
         if !args.watch {
             return Ok(());
@@ -431,7 +431,7 @@ pub fn upload(args: UploadArgs) -> CliResult {
                     message: format!("{}: {}", path.display(), e.message),
                 }
             })?;
-        println!("{}: {message}", path.display());
+        outln!("{}: {message}", path.display());
     }
     Ok(())
 }
@@ -483,9 +483,9 @@ fn print_mode(response: &ControlResponse) -> CliResult {
     let reason = response.reason_text()?;
     let mode = name::<ModeCode>(response.mode, "unknown");
     if reason.is_empty() {
-        println!("mode {mode}");
+        outln!("mode {mode}");
     } else {
-        println!("mode {mode}: {reason}");
+        outln!("mode {mode}: {reason}");
     }
     Ok(())
 }
@@ -532,7 +532,7 @@ pub fn reset(args: PlainArgs) -> CliResult {
 pub fn skills(args: PlainArgs) -> CliResult {
     let mut client = Client::connect(&args.connection)?;
     for skill in client.skills()? {
-        println!("{}", skill_line(&skill));
+        outln!("{}", skill_line(&skill));
     }
     Ok(())
 }
@@ -544,7 +544,7 @@ pub fn train_skill(args: TrainSkillArgs) -> CliResult {
     client.request(&Request::Train { skill: &args.skill })?;
     let started = monotonic_ns();
     if args.no_wait {
-        println!("training {} started", args.skill);
+        outln!("training {} started", args.skill);
         return Ok(());
     }
     let mut shown = -1.0;
@@ -564,7 +564,7 @@ pub fn train_skill(args: TrainSkillArgs) -> CliResult {
                     .find(|s| s.name == args.skill)
                     .map(skill_line)
                     .unwrap_or_else(|| args.skill.clone());
-                println!("trained: {line}");
+                outln!("trained: {line}");
                 return Ok(());
             }
             TrainingState::Failed => {

@@ -10,7 +10,7 @@ use sim_plant::kinematics::tip_position;
 use sim_plant::model::Model;
 
 use super::train::write_atomically;
-use super::{CliError, CliResult};
+use super::{CliError, CliResult, outln};
 use crate::runtime::config::{DaemonConfig, Overrides};
 use crate::sim::plots::{PlotData, Track, hand_figure, joints_figure};
 
@@ -208,7 +208,7 @@ pub fn run(args: Args) -> CliResult {
     };
     let joints_svg = out.join(format!("{stem}-joints.svg"));
     write_atomically(&joints_svg, joints_figure(&plot).to_svg().as_bytes())?;
-    println!("{}", joints_svg.display());
+    outln!("{}", joints_svg.display());
 
     let Some(urdf) = robot(&args)? else {
         return Ok(());
@@ -243,7 +243,7 @@ pub fn run(args: Args) -> CliResult {
         &hand_svg,
         hand_figure(&plot, views, &mut tip).to_svg().as_bytes(),
     )?;
-    println!("{}", hand_svg.display());
+    outln!("{}", hand_svg.display());
     Ok(())
 }
 

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use super::{CliError, CliResult};
+use super::{CliError, CliResult, outln};
 use crate::sim::session::{self, Clock, Options};
 use crate::sim::task::TaskKind;
 
@@ -103,7 +103,7 @@ pub fn run(args: Args) -> CliResult {
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
     };
     let summary = session::run(&options)?;
-    println!("{}", summary.line());
+    outln!("{}", summary.line());
     Ok(())
 }
 
