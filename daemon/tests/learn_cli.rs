@@ -163,10 +163,15 @@ fn train_generate_inspect() {
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
-    assert_eq!(t.len(), (duration * 500.0 + 1e-9).floor() as usize + 1);
-    for w in t.windows(2) {
-        assert!((w[1] - w[0] - 0.002).abs() < 1e-9, "{w:?}");
+    // Every 2 ms from 0, and the duration last (at most 2 ms after the one before).
+    assert_eq!(t[0], 0.0);
+    assert_eq!(t[t.len() - 1], duration);
+    let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    for (k, dt) in steps[..steps.len() - 1].iter().enumerate() {
+        assert!((dt - 0.002).abs() < 1e-9, "step {k}: {dt}");
     }
+    let last = steps[steps.len() - 1];
+    assert!(last > 0.0 && last < 0.002 + 1e-9, "last step {last}");
     let o = exoteach(&["inspect", &model]);
     assert!(String::from_utf8_lossy(&o.stdout).contains(" s, 500 Hz)"));
     // A skill that records no demonstration has no rate of its own: --rate is needed.

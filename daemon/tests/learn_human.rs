@@ -10,8 +10,9 @@
 //! barycenter tours the demonstrations' individual postures; to the motion as meant (the
 //! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's. Measured as a
 //! user comparing the two commands' outputs would (tslearn's `dtw` of `exoteach generate`'s
-//! output, at its default rate, and of DBA with tslearn's defaults, to every whole
-//! demonstration), the generated trajectory is 0.87x and 1.04x DBA's.
+//! output and of DBA with tslearn's defaults, to every whole demonstration), the generated
+//! trajectory is 0.87x and 1.04x DBA's at generate's default rate, which gives it half DBA's
+//! points, and 0.99x and 1.20x at DBA's number of points (the sum grows with it).
 
 mod learn_support;
 
@@ -75,16 +76,19 @@ struct DbaCase {
     index: usize,
     dtw: f64,
     path: f64,
-    /// Bound on tslearn's `dtw` (root of the summed squares) of `exoteach generate`'s output
-    /// (the demonstrations' rate) over that of DBA with tslearn's defaults, against every whole
-    /// demonstration, as a user comparing the two commands' outputs would measure.
+    /// Bounds on tslearn's `dtw` (root of the summed squares) of `exoteach generate`'s output
+    /// over that of DBA with tslearn's defaults, against every whole demonstration, as a user
+    /// comparing the two commands' outputs would measure: at generate's default rate (the
+    /// demonstrations'), and sampled to DBA's number of points (the sum grows with it).
     raw: f64,
+    raw_equal: f64,
 }
 
-/// Measured: exo4 19.74 vs 18.83 mrad DTW RMS (1.05x), 15.26 vs 12.26 mrad path (1.24x);
-/// planar 12.26 vs 10.01 (1.22x), 9.06 vs 6.25 (1.45x). As the commands give them (tslearn's
-/// `dtw`, `generate`'s default rate, DBA's defaults): exo4 0.403 vs 0.465 (0.87x), planar 0.224
-/// vs 0.216 (1.04x). The bounds leave 3-4 % for a libm.
+/// Measured: exo4 19.80 vs 18.84 mrad DTW RMS (1.05x), 15.29 vs 12.27 mrad path (1.25x);
+/// planar 12.28 vs 10.01 (1.23x), 9.08 vs 6.25 (1.45x). As the commands give them (tslearn's
+/// `dtw`, DBA's defaults): at `generate`'s default rate (223 and 148 samples against DBA's 435
+/// and 327) exo4 0.403 vs 0.465 (0.87x), planar 0.224 vs 0.216 (1.04x); at DBA's number of
+/// samples 0.99x and 1.20x. The bounds leave 3-4 % for a libm.
 const DBA_CASES: [DbaCase; 2] = [
     DbaCase {
         file: "exo4_50hz_imu",
@@ -92,6 +96,7 @@ const DBA_CASES: [DbaCase; 2] = [
         dtw: 1.08,
         path: 1.28,
         raw: 0.9,
+        raw_equal: 1.03,
     },
     DbaCase {
         file: "planar_50hz_imu",
@@ -99,6 +104,7 @@ const DBA_CASES: [DbaCase; 2] = [
         dtw: 1.26,
         path: 1.5,
         raw: 1.08,
+        raw_equal: 1.24,
     },
 ];
 
@@ -122,9 +128,19 @@ struct Figures {
     peak: f64,
     /// The mean over the demonstrations of their noise-free motion's peak |q''| (rad/s^2).
     true_peak: f64,
-    /// tslearn's `dtw` to each whole demonstration, averaged: `exoteach generate`'s output at its
-    /// default rate, and DBA with tslearn's defaults (`_dba_default.csv`).
-    raw: Option<(f64, f64)>,
+    /// tslearn's `dtw` to each whole demonstration, averaged.
+    raw: Option<AsCommands>,
+}
+
+/// tslearn's `dtw` to each whole demonstration, averaged, of what `exoteach generate` writes and
+/// of DBA with tslearn's defaults (`_dba_default.csv`).
+struct AsCommands {
+    /// `generate` at its default rate, and its number of samples.
+    ours: (f64, usize),
+    /// The trajectory at DBA's number of samples.
+    equal: f64,
+    /// DBA, and its number of points.
+    dba: (f64, usize),
 }
 
 fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
@@ -200,7 +216,12 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
         let mean = |c: &[Vec<f64>]| {
             whole.iter().map(|d| dtw_root_sum(c, d)).sum::<f64>() / whole.len() as f64
         };
-        (mean(&generated), mean(&read_curve(file, demos[0].joints())))
+        let dba = read_curve(file, demos[0].joints());
+        AsCommands {
+            ours: (mean(&generated), generated.len()),
+            equal: mean(&sample(&traj, dba.len() - 1)),
+            dba: (mean(&dba), dba.len()),
+        }
     });
     let distances = |c: &[Vec<f64>]| Distances {
         dtw: dtw_distance(c, &pts),
@@ -230,10 +251,16 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
         f.true_peak,
         f.peak / f.true_peak
     );
-    if let Some((ours, dba)) = f.raw {
+    if let Some(AsCommands {
+        ours: (ours, n),
+        equal,
+        dba: (dba, m),
+    }) = f.raw
+    {
         println!(
-            "  as the commands give them, tslearn's dtw to the demonstrations: generate {ours:.4}, DBA (defaults) {dba:.4} ({:.2}x)",
-            ours / dba
+            "  as the commands give them, tslearn's dtw to the demonstrations: generate {ours:.4} ({n} samples, {:.2}x), at DBA's {m} samples {equal:.4} ({:.2}x), DBA (defaults) {dba:.4}",
+            ours / dba,
+            equal / dba
         );
     }
     for (label, d) in [
@@ -313,15 +340,22 @@ fn human_like_matrix() {
             ours.length,
             f.nominal_length
         );
-        let (Some(dba), Some(bound), Some((raw, raw_dba))) = (f.dba, bounds, f.raw) else {
+        let (Some(dba), Some(bound), Some(raw)) = (f.dba, bounds, f.raw.as_ref()) else {
             continue;
         };
-        // As a user comparing `exoteach generate` with tslearn's DBA would measure it.
+        // As a user comparing `exoteach generate` with tslearn's DBA would measure it; the sum
+        // favours the curve with fewer points, so also at DBA's number of points.
+        let raw_dba = raw.dba.0;
         assert!(
-            raw <= bound.raw * raw_dba,
-            "{}: tslearn dtw {raw} vs DBA {raw_dba} (bound {}x)",
+            raw.ours.0 <= bound.raw * raw_dba && raw.equal <= bound.raw_equal * raw_dba,
+            "{}: tslearn dtw {} ({} samples), {} at DBA's {} samples, vs DBA {raw_dba} (bounds {}x, {}x)",
             case.name,
-            bound.raw
+            raw.ours.0,
+            raw.ours.1,
+            raw.equal,
+            raw.dba.1,
+            bound.raw,
+            bound.raw_equal
         );
         // DBA (tslearn) is closer to these demonstrations: its barycenter visits each
         // demonstration's own postures (its path is over 10 % longer than ours: measured +21 % and

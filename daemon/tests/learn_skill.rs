@@ -273,3 +273,60 @@ fn inconsistent_contents_refused() {
         .to_string();
     assert_eq!(e, "s.toml: duration = -1: must be finite and > 0");
 }
+
+/// The demonstration records set `generate`'s default rate: each is checked on reading, and the
+/// rate is their median, to 9 significant digits.
+#[test]
+fn demonstration_records_checked_and_their_median_rate() {
+    let skill = skill();
+    // Recorded at 500 Hz: 500, not 499.99999999999994 or so.
+    assert_eq!(skill.sample_rate(), Some(500.0));
+    for (edit, wanted) in [
+        (
+            "duration = 0.0",
+            "demos[1].duration = 0: must be finite and > 0",
+        ),
+        (
+            "duration = -2.0",
+            "demos[1].duration = -2: must be finite and > 0",
+        ),
+        (
+            "duration = nan",
+            "demos[1].duration = NaN: must be finite and > 0",
+        ),
+        (
+            "trimmed = [40, 40]",
+            "demos[1].trimmed = [40, 40]: must be increasing and within its",
+        ),
+        (
+            "trimmed = [40, 100000]",
+            "demos[1].trimmed = [40, 100000]: must be increasing and within its",
+        ),
+    ] {
+        let (key, value) = edit.split_once(" = ").unwrap();
+        let mut table: toml::Table = toml::from_str(&skill.to_toml_string().unwrap()).unwrap();
+        let demo = table["demos"].as_array_mut().unwrap()[1]
+            .as_table_mut()
+            .unwrap();
+        demo[key] = toml::from_str::<toml::Table>(&format!("x = {value}")).unwrap()["x"].clone();
+        let e = Skill::from_toml_str(&toml::to_string(&table).unwrap(), "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("s.toml: ") && e.contains(wanted),
+            "{edit}: {e}"
+        );
+    }
+    // The median: with rates 500, 250 and 1000 it is 500; with a fourth at 2000, the mean of
+    // 500 and 1000; with no record, none.
+    let mut s = skill;
+    s.demos[1].duration *= 2.0;
+    s.demos[2].duration /= 2.0;
+    assert_eq!(s.sample_rate(), Some(500.0));
+    let mut fourth = s.demos[2].clone();
+    fourth.duration /= 2.0;
+    s.demos.push(fourth);
+    assert_eq!(s.sample_rate(), Some(750.0));
+    s.demos.clear();
+    assert_eq!(s.sample_rate(), None);
+}

@@ -6,8 +6,9 @@ barycenter averaging (tslearn's `dtw_barycenter_averaging`, default settings) of
     cargo build --release
     python3 tests/python/compare_with_dba.py DEMO.csv DEMO.csv ... [--exoteach target/release/exoteach]
 
-Prints, for the generated trajectory (at `generate`'s default rate, the demonstrations') and for
-DBA, averaged over the demonstrations (each used whole, as recorded):
+Prints, for the generated trajectory (at `generate`'s default rate, the demonstrations', and
+resampled to DBA's number of points) and for DBA, averaged over the demonstrations (each used
+whole, as recorded):
   dtw      tslearn's `dtw`: the root of the summed squared joint-space error along the optimal
            alignment (grows with the number of samples of both curves);
   dtw_rms  the same alignment's root mean squared error per step;
@@ -84,13 +85,18 @@ def main():
     barycenter = barycenter[~np.isnan(barycenter).any(axis=1)]
     own = np.mean([figures(d, [d])["length"] for d in demos])
     print(f"{len(demos)} demonstrations of {', '.join(joints)}; their mean path length {own:.3f} rad")
-    ours, dba = figures(generated, demos), figures(barycenter, demos)
-    for label, f, n in (("generate", ours, len(generated)), ("DBA", dba, len(barycenter))):
+    # The generated trajectory at DBA's number of points, linear between its samples (the
+    # summed dtw grows with the number of points of either curve).
+    u, v = np.linspace(0, 1, len(generated)), np.linspace(0, 1, len(barycenter))
+    equal = np.column_stack([np.interp(v, u, generated[:, k]) for k in range(len(joints))])
+    dba = figures(barycenter, demos)
+    for label, curve in (("generate", generated), ("resampled", equal), ("DBA", barycenter)):
+        f = figures(curve, demos)
         print(
-            f"{label:<9} {n:6d} samples  dtw {f['dtw']:.4f}  dtw_rms {1e3 * f['dtw_rms']:.3f} mrad"
+            f"{label:<10} {len(curve):6d} samples  dtw {f['dtw']:.4f} ({f['dtw'] / dba['dtw']:.2f}x)"
+            f"  dtw_rms {1e3 * f['dtw_rms']:.3f} mrad ({f['dtw_rms'] / dba['dtw_rms']:.2f}x)"
             f"  length {f['length']:.3f} rad"
         )
-    print(f"ratio     dtw {ours['dtw'] / dba['dtw']:.2f}x  dtw_rms {ours['dtw_rms'] / dba['dtw_rms']:.2f}x")
 
 
 if __name__ == "__main__":

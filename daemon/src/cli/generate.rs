@@ -64,8 +64,13 @@ pub fn run(args: Args) -> CliResult {
     let duration = traj.duration();
     let steps = traj.sample_steps(rate);
     if steps > MAX_SAMPLES {
+        let whose = if args.rate.is_some() {
+            "--rate"
+        } else {
+            "the demonstrations' rate (give --rate)"
+        };
         return Err(format!(
-            "rate {rate} Hz over {duration} s: {steps} samples, more than the {MAX_SAMPLES} this command writes"
+            "{whose} {rate} Hz over {duration} s: {steps:e} samples, more than the {MAX_SAMPLES} this command writes"
         )
         .into());
     }

@@ -35,7 +35,7 @@ pub fn summary(skill: &Skill) -> String {
     for d in &skill.demos {
         let _ = writeln!(
             s,
-            "  {}  sha256 {}  {} samples, kept {}..={} ({:.3} s, {:.0} Hz)",
+            "  {}  sha256 {}  {} samples, kept {}..={} ({:.3} s, {} Hz)",
             d.source,
             d.sha256.chars().take(16).collect::<String>(),
             d.samples,

@@ -12,13 +12,25 @@ pub const FORMAT_VERSION: u32 = 1;
 
 /// The most HMM states per joint a skill may have (training caps its models here; a file
 /// claiming more is refused before its matrices are built). The matrices are dense in memory:
-/// with [`MAX_SYMBOLS`], at most 8 MiB each, 16 MiB a joint and 128 MiB for the most joints a
-/// message carries, so a damaged or hostile skill file cannot exhaust the daemon's memory.
-/// A 30 s demonstration at 1 kHz of four swings per joint gives about 330 states.
+/// with [`MAX_SYMBOLS`], at most 8 MiB each and 16 MiB a joint. A 30 s demonstration at 1 kHz
+/// of four swings per joint gives about 330 states.
 pub const MAX_STATES: usize = 1024;
 
 /// The most observation symbols (codewords) per joint a skill may have.
 pub const MAX_SYMBOLS: usize = 1024;
+
+/// The most HMM matrix entries (N^2 + N M over its joints) a skill may hold: 128 MiB, eight
+/// joints at [`MAX_STATES`] and [`MAX_SYMBOLS`]. A file is refused at the joint that passes it,
+/// so a damaged or hostile skill file cannot exhaust the daemon's memory whatever its number of
+/// joints; training refuses to make a larger skill. Four joints of 330 states and 64 symbols
+/// hold 0.5 M.
+pub const MAX_HMM_ENTRIES: usize = 1 << 24;
+
+/// The HMM matrix entries of one joint's model.
+pub fn hmm_entries(hmm: &Hmm) -> usize {
+    let n = hmm.n_states();
+    n * (n + hmm.n_symbols())
+}
 
 /// A trained skill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,8 +46,45 @@ pub struct Skill {
     pub interpolation: Interpolation,
     /// The demonstrations it was trained on.
     pub demos: Vec<DemoRecord>,
-    /// One model per joint, in [`Skill::joints`] order.
+    /// One model per joint, in [`Skill::joints`] order (at most [`MAX_HMM_ENTRIES`] in all).
+    #[serde(deserialize_with = "bounded_joints")]
     pub joint: Vec<JointModel>,
+}
+
+/// Reads the `[[joint]]` tables, refusing the one that takes the skill past [`MAX_HMM_ENTRIES`]
+/// before the next is built.
+fn bounded_joints<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Vec<JointModel>, D::Error> {
+    struct Joints;
+    impl<'de> serde::de::Visitor<'de> for Joints {
+        type Value = Vec<JointModel>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an array of [[joint]] tables")
+        }
+
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut joints = Vec::new();
+            let mut entries = 0usize;
+            while let Some(joint) = seq.next_element::<JointModel>()? {
+                entries += hmm_entries(&joint.hmm);
+                if entries > MAX_HMM_ENTRIES {
+                    return Err(serde::de::Error::custom(format!(
+                        "joint[{}] (`{}`): the HMMs up to it hold {entries} matrix entries, more than the {MAX_HMM_ENTRIES} a skill may have",
+                        joints.len(),
+                        joint.name
+                    )));
+                }
+                joints.push(joint);
+            }
+            Ok(joints)
+        }
+    }
+    deserializer.deserialize_seq(Joints)
 }
 
 /// A demonstration the skill was trained on.
@@ -56,10 +105,16 @@ pub struct DemoRecord {
 
 impl DemoRecord {
     /// Kept samples per second: the intervals between its first and last kept sample over the
-    /// time between them (not finite when that time is zero).
+    /// time between them, to 9 significant digits (not finite when that time is zero).
     pub fn sample_rate(&self) -> f64 {
-        self.trimmed[1].saturating_sub(self.trimmed[0]) as f64 / self.duration
+        significant(self.trimmed[1].saturating_sub(self.trimmed[0]) as f64 / self.duration)
     }
+}
+
+/// `x` rounded to 9 significant digits: a rate from sample counts and float durations, without
+/// the last bits of rounding noise.
+fn significant(x: f64) -> f64 {
+    format!("{x:.8e}").parse().unwrap_or(x)
 }
 
 /// The auxiliary output of one HMM state (posterior-weighted over all key-points).
@@ -160,8 +215,9 @@ impl Skill {
     }
 
     /// The demonstrations' sample rate (Hz): the median over the recorded demonstrations of
-    /// their kept samples per second; `None` when no record has a usable rate (a hand-made
-    /// skill with no demonstrations, or a zero duration).
+    /// their kept samples per second, to 9 significant digits (so that 50 Hz recordings give
+    /// 50, not 49.99999999999999, and a trajectory sampled at it lands on 0.02 s steps); `None`
+    /// when the skill records no demonstration (a hand-made one) or none with a usable rate.
     pub fn sample_rate(&self) -> Option<f64> {
         let mut rates: Vec<f64> = self
             .demos
@@ -174,7 +230,7 @@ impl Skill {
         }
         rates.sort_unstable_by(f64::total_cmp);
         let m = rates.len();
-        Some(0.5 * (rates[(m - 1) / 2] + rates[m / 2]))
+        Some(significant(0.5 * (rates[(m - 1) / 2] + rates[m / 2])))
     }
 
     /// Consistency of everything the trajectory and the HMM rely on.
@@ -187,6 +243,21 @@ impl Skill {
         }
         if self.joints.is_empty() {
             return Err("joints: must name at least one joint".into());
+        }
+        for (k, d) in self.demos.iter().enumerate() {
+            if !(d.duration.is_finite() && d.duration > 0.0) {
+                return Err(format!(
+                    "demos[{k}].duration = {}: must be finite and > 0",
+                    d.duration
+                ));
+            }
+            let [first, last] = d.trimmed;
+            if !(first < last && last < d.samples) {
+                return Err(format!(
+                    "demos[{k}].trimmed = [{first}, {last}]: must be increasing and within its {} samples",
+                    d.samples
+                ));
+            }
         }
         if self.joint.len() != self.joints.len() {
             return Err(format!(

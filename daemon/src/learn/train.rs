@@ -12,7 +12,7 @@ use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::limits::JointRange;
 use super::noise;
 use super::register;
-use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
+use super::skill::{self, DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
 /// Knots closer in time than this many (mean) sample periods are merged: closer knots carry no
@@ -108,6 +108,16 @@ pub enum TrainError {
     TooFewDemos {
         /// Demonstrations given.
         found: usize,
+    },
+    /// The joints' models together exceed what a skill file may hold.
+    #[error(
+        "the joints' HMMs would hold {entries} matrix entries, more than the {max} a skill may have (skill::MAX_HMM_ENTRIES): fewer joints, or a smaller codebook_size"
+    )]
+    TooLarge {
+        /// Matrix entries of all the joints' models.
+        entries: usize,
+        /// [`super::skill::MAX_HMM_ENTRIES`].
+        max: usize,
     },
     /// A demonstration's joints differ from the first's (names or order).
     #[error("{file}: joints [{found}] differ from [{expected}] of {first} (same joints, same order)", found = .found.join(", "), expected = .expected.join(", "))]
@@ -401,6 +411,13 @@ pub fn train(
             .collect();
         }
     }
+    let entries: usize = models.iter().map(|m| skill::hmm_entries(&m.hmm)).sum();
+    if entries > skill::MAX_HMM_ENTRIES {
+        return Err(TrainError::TooLarge {
+            entries,
+            max: skill::MAX_HMM_ENTRIES,
+        });
+    }
     Ok(Skill {
         format_version: FORMAT_VERSION,
         joints,
@@ -570,7 +587,7 @@ fn train_joint(
     // than regions is still well defined: regions share states).
     let n_states = median_regions
         .min(1 + config.band * (fewest - 1))
-        .min(super::skill::MAX_STATES);
+        .min(skill::MAX_STATES);
     // The span of a demonstration's key-point angles: covering the same span as the others with
     // far fewer regions is a different motion (fewer swings); a demonstration in which this joint
     // barely moves has few regions and a small span, and is fine.
@@ -956,6 +973,30 @@ mod tests {
         assert_eq!(n, MAX_STATES);
         let text = skill.to_toml_string().unwrap();
         assert_eq!(Skill::from_toml_str(&text, "capped").unwrap(), skill);
+
+        // As many copies of the joint as pass skill::MAX_HMM_ENTRIES: refused at the copy that
+        // passes it, before any further matrix is built.
+        let per_joint = skill::hmm_entries(&skill.joint[0].hmm);
+        let copies = skill::MAX_HMM_ENTRIES / per_joint + 1;
+        let at = text.find("[[joint]]").unwrap();
+        let names: Vec<String> = (0..copies).map(|k| format!("\"j{k}\"")).collect();
+        let mut many = text[..at].replace(
+            "joints = [\"j\"]",
+            &format!("joints = [{}]", names.join(", ")),
+        );
+        for k in 0..copies {
+            many.push_str(&text[at..].replace("name = \"j\"", &format!("name = \"j{k}\"")));
+        }
+        let e = Skill::from_toml_str(&many, "many").unwrap_err().to_string();
+        let last = copies - 1;
+        assert!(
+            e.contains(&format!(
+                "joint[{last}] (`j{last}`): the HMMs up to it hold {} matrix entries, more than the {} a skill may have",
+                copies * per_joint,
+                skill::MAX_HMM_ENTRIES
+            )),
+            "{e}"
+        );
     }
 
     #[test]

@@ -163,7 +163,8 @@ impl Trajectory {
     }
 
     /// The times `exoteach generate` samples at `rate` (Hz): every 1/rate s from 0, and the
-    /// duration last.
+    /// duration last. `rate` must be finite and > 0 and [`Trajectory::sample_steps`] small
+    /// enough to hold in memory (`generate` checks both); a NaN rate gives the two ends.
     pub fn sample_times(&self, rate: f64) -> Vec<f64> {
         let steps = self.sample_steps(rate) as u64;
         let mut times: Vec<f64> = (0..=steps).map(|k| k as f64 / rate).collect();

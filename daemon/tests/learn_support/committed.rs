@@ -22,7 +22,12 @@ pub fn assert_committed(file: &Path, demo: &Demo) {
     }
     let committed = Demo::read_csv(file).unwrap();
     assert_eq!(committed.joints(), demo.joints(), "{}", file.display());
-    assert_eq!(committed.t(), demo.t(), "{} is stale", file.display());
+    assert_eq!(
+        committed.t(),
+        demo.t(),
+        "{} is stale: regenerate it and DBA's curves as tests/python/dba_baseline.py says",
+        file.display()
+    );
     for i in 0..demo.joints().len() {
         let worst = committed
             .q(i)
@@ -32,7 +37,7 @@ pub fn assert_committed(file: &Path, demo: &Demo) {
             .fold(0.0, f64::max);
         assert!(
             worst < 1e-12,
-            "{} is stale ({worst}): regenerate (see the test's module docs)",
+            "{} is stale ({worst}): regenerate it and DBA's curves as tests/python/dba_baseline.py says",
             file.display()
         );
     }
