@@ -77,6 +77,22 @@ macro_rules! torque_message {
                 finite(&self.tau[..n], "tau")
             }
         }
+
+        impl $name {
+            /// A message carrying the torques `tau` (N m, one per joint: `count` is its
+            /// length); `None` for more than [`MAX_JOINTS`].
+            pub fn new(seq: u64, stamp_ns: u64, state_seq: u64, tau: &[f64]) -> Option<Self> {
+                let (tau, count) = joint_array(tau)?;
+                Some(Self {
+                    seq,
+                    stamp_ns,
+                    state_seq,
+                    count,
+                    pad0: 0,
+                    tau,
+                })
+            }
+        }
     };
 }
 
@@ -196,5 +212,11 @@ mod tests {
         assert_eq!(n, 2);
         assert_eq!(&a[..3], &[1.0, 2.0, 0.0]);
         assert!(joint_array(&[0.0; MAX_JOINTS + 1]).is_none());
+        // The torque messages' constructor: count from the slice, the rest zero, bounded alike.
+        let c = JointCommand::new(7, 8, 9, &[1.5, -2.5]).unwrap();
+        assert_eq!((c.seq, c.stamp_ns, c.state_seq, c.count), (7, 8, 9, 2));
+        assert_eq!(&c.tau[..3], &[1.5, -2.5, 0.0]);
+        assert!(c.validate().is_ok());
+        assert!(InteractionTorque::new(0, 0, 0, &[0.0; MAX_JOINTS + 1]).is_none());
     }
 }

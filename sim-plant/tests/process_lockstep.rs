@@ -11,7 +11,6 @@ use std::time::{Duration, Instant};
 
 use common::process::{DaemonSide, PLANT, Plant, Scratch};
 use shared_types::ipc::{Ipc, StateSubscriber};
-use shared_types::plant::joint_array;
 use shared_types::time::monotonic_ns;
 use shared_types::{InteractionTorque, JointCommand, JointState};
 
@@ -98,15 +97,7 @@ fn state(sub: &StateSubscriber, k: u64, plant: &mut Plant) -> JointState {
 }
 
 fn command(state_seq: u64, tau: &[f64]) -> JointCommand {
-    let (tau, count) = joint_array(tau).unwrap();
-    JointCommand {
-        seq: state_seq,
-        stamp_ns: monotonic_ns(),
-        state_seq,
-        count,
-        pad0: 0,
-        tau,
-    }
+    JointCommand::new(state_seq, monotonic_ns(), state_seq, tau).unwrap()
 }
 
 /// Stops the plant with SIGTERM and returns its report line.
@@ -241,15 +232,7 @@ fn lockstep_plant_reproduces_offline_simulate_bit_for_bit() {
 
 /// The hand's torque answering state `state_seq`.
 fn hand(state_seq: u64, push: &[f64; 4]) -> InteractionTorque {
-    let (tau, count) = joint_array(push).unwrap();
-    InteractionTorque {
-        seq: state_seq,
-        stamp_ns: monotonic_ns(),
-        state_seq,
-        count,
-        pad0: 0,
-        tau,
-    }
+    InteractionTorque::new(state_seq, monotonic_ns(), state_seq, push).unwrap()
 }
 
 /// Checks every state seen against the offline simulation driven by `tau(k)` at step k.

@@ -205,15 +205,7 @@ mod tests {
     use shared_types::plant::joint_array;
 
     fn cmd(tau: &[f64], stamp_ns: u64, state_seq: u64) -> Checked<JointCommand> {
-        let (tau, count) = joint_array(tau).unwrap();
-        Ok(JointCommand {
-            seq: 0,
-            stamp_ns,
-            state_seq,
-            count,
-            pad0: 0,
-            tau,
-        })
+        Ok(JointCommand::new(0, stamp_ns, state_seq, tau).unwrap())
     }
 
     fn torques(d: &mut Drive, now: u64) -> (Vec<f64>, Vec<f64>) {
