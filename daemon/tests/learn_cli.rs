@@ -43,6 +43,15 @@ fn exoteach(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `exoteach train DEMOS... --out OUT EXTRA...`.
+fn train(demos: &[impl AsRef<str>], out: &str, extra: &[&str]) -> Output {
+    let mut args = vec!["train"];
+    args.extend(demos.iter().map(AsRef::as_ref));
+    args.extend(["--out", out]);
+    args.extend(extra);
+    exoteach(&args)
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -73,10 +82,7 @@ fn train_generate_inspect() {
     let dir = TempDir::new("ok");
     let demos = write_demos(&dir);
     let model = s(&dir.path("model.toml"));
-    let mut args = vec!["train"];
-    args.extend(demos.iter().map(String::as_str));
-    args.extend(["--out", &model]);
-    let o = exoteach(&args);
+    let o = train(&demos, &model, &[]);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     for joint in ["shoulder", "elbow"] {
@@ -206,17 +212,11 @@ fn train_generate_inspect() {
     let config = dir.path("exoteachd.toml");
     std::fs::write(&config, "[control]\nrate_hz = 1000\n[learn]\ninterpolation = \"clamped_spline\"\ncodebook_size = 9\n").unwrap();
     let model2 = s(&dir.path("model2.toml"));
-    let mut args = vec!["train"];
-    args.extend(demos.iter().map(String::as_str));
-    args.extend([
-        "--out",
+    let o = train(
+        &demos,
         &model2,
-        "--config",
-        config.to_str().unwrap(),
-        "--codebook",
-        "7",
-    ]);
-    let o = exoteach(&args);
+        &["--config", config.to_str().unwrap(), "--codebook", "7"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&model2).unwrap();
     assert!(text.contains("interpolation = \"clamped_spline\""));
@@ -240,11 +240,7 @@ fn train_writes_nothing_on_failure() {
     lines[6] = format!("{},NaN,0.5", lines[6].split(',').next().unwrap());
     std::fs::write(bad, lines.join("\n") + "\n").unwrap();
     let before = dir.files();
-    let mut args = vec!["train"];
-    args.extend(demos.iter().map(String::as_str));
-    let m = s(&model);
-    args.extend(["--out", &m]);
-    let o = exoteach(&args);
+    let o = train(&demos, &s(&model), &[]);
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(
@@ -258,7 +254,7 @@ fn train_writes_nothing_on_failure() {
 
     // Fewer than two demonstrations; a new output is not created.
     let fresh = s(&dir.path("fresh.toml"));
-    let o = exoteach(&["train", &demos[0], "--out", &fresh]);
+    let o = train(&demos[..1], &fresh, &[]);
     assert!(
         !o.status.success() && stderr(&o).contains("at least 2"),
         "{}",
@@ -269,32 +265,16 @@ fn train_writes_nothing_on_failure() {
     // An unknown key in [learn] names the file and the key.
     let config = dir.path("c.toml");
     std::fs::write(&config, "[learn]\nhysterisis = 0.3\n").unwrap();
-    let o = exoteach(&[
-        "train",
-        &demos[0],
-        &demos[1],
-        "--out",
-        &fresh,
-        "--config",
-        config.to_str().unwrap(),
-    ]);
+    let o = train(&demos[..2], &fresh, &["--config", config.to_str().unwrap()]);
     let err = stderr(&o);
     assert!(
         !o.status.success() && err.contains("c.toml") && err.contains("hysterisis"),
         "{err}"
     );
     // --codebook 0 and a missing file.
-    let o = exoteach(&[
-        "train",
-        &demos[0],
-        &demos[1],
-        "--out",
-        &fresh,
-        "--codebook",
-        "0",
-    ]);
+    let o = train(&demos[..2], &fresh, &["--codebook", "0"]);
     assert!(!o.status.success() && stderr(&o).contains("--codebook 0"));
-    let o = exoteach(&["train", &demos[0], "missing.csv", "--out", &fresh]);
+    let o = train(&[demos[0].as_str(), "missing.csv"], &fresh, &[]);
     assert!(
         !o.status.success() && stderr(&o).contains("missing.csv: cannot read"),
         "{}",
@@ -336,7 +316,7 @@ fn generate_refuses_bad_arguments_and_files() {
     // A valid skill, but an absurd number of samples.
     let demos = write_demos(&dir);
     let good = s(&dir.path("good.toml"));
-    let o = exoteach(&["train", &demos[0], &demos[1], "--out", &good]);
+    let o = train(&demos[..2], &good, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = exoteach(&[
         "generate",
@@ -369,9 +349,7 @@ fn robot_limits_checked_and_kept() {
     let demos = write_demos(&dir);
     let model = s(&dir.path("m.toml"));
     let planar2 = robot("planar2.urdf");
-    let o = exoteach(&[
-        "train", &demos[0], &demos[1], "--out", &model, "--robot", &planar2,
-    ]);
+    let o = train(&demos[..2], &model, &["--robot", &planar2]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&model).unwrap();
     // config/robots/planar2.urdf: shoulder [-3, 3], elbow [-2.8, 2.8].
@@ -392,9 +370,7 @@ fn robot_limits_checked_and_kept() {
     lines[8] = format!("{},{},2.9", fields[0], fields[1]);
     std::fs::write(bad, lines.join("\n") + "\n").unwrap();
     let fresh = s(&dir.path("fresh.toml"));
-    let o = exoteach(&[
-        "train", &demos[0], bad, "--out", &fresh, "--robot", &planar2,
-    ]);
+    let o = train(&[&demos[0], bad], &fresh, &["--robot", &planar2]);
     let err = stderr(&o);
     assert!(!o.status.success());
     assert!(
@@ -406,23 +382,13 @@ fn robot_limits_checked_and_kept() {
     assert!(!dir.path("fresh.toml").exists());
 
     // A robot without the demonstrations' joints, and a file that is not a robot.
-    let o = exoteach(&[
-        "train",
-        &demos[0],
-        &demos[1],
-        "--out",
-        &fresh,
-        "--robot",
-        &robot("exo4.urdf"),
-    ]);
+    let o = train(&demos[..2], &fresh, &["--robot", &robot("exo4.urdf")]);
     assert!(
         stderr(&o).contains("joint `shoulder` of the demonstrations is not a joint of the robot"),
         "{}",
         stderr(&o)
     );
-    let o = exoteach(&[
-        "train", &demos[0], &demos[1], "--out", &fresh, "--robot", &demos[0],
-    ]);
+    let o = train(&demos[..2], &fresh, &["--robot", &demos[0]]);
     assert!(
         !o.status.success() && stderr(&o).contains("--robot: "),
         "{}",
