@@ -502,8 +502,11 @@ pub struct Tracking {
 }
 
 impl Tracking {
-    /// Reads samples until `done` says so for the last one (or the timeout); panics on a gap in
-    /// the sequence (a sample lost) or an invalid sample.
+    /// Reads samples until `done` says so for the last one (or the timeout); panics on an invalid
+    /// sample, or when over a tenth of the cycles were lost. A lockstep daemon never waits for a
+    /// reader, and the tracking stream drops the oldest samples of one that falls a whole buffer
+    /// behind (by design), which a test process descheduled for ~40 ms on a loaded two-core
+    /// machine does: the callers use the samples' own cycle numbers and modes, not their count.
     pub fn collect(
         &self,
         timeout: Duration,
@@ -515,6 +518,7 @@ impl Tracking {
         // a sample every ~10 us, and a reader that sleeps on a busy machine can fall a whole
         // buffer (4096 samples) behind.
         let mut backoff = shared_types::time::Backoff::new();
+        let mut lost = 0;
         loop {
             if self.subscriber.has_samples().expect("poll") {
                 backoff.reset();
@@ -522,11 +526,20 @@ impl Tracking {
             while let Some(sample) = self.subscriber.receive().expect("receive") {
                 let sample = sample.expect("valid tracking sample");
                 if let Some(last) = samples.last() {
-                    assert_eq!(sample.seq, last.seq + 1, "tracking sample lost");
+                    assert!(sample.seq > last.seq, "tracking went back: {sample:?}");
+                    lost += sample.seq - last.seq - 1;
                 }
                 let stop = done(&sample);
                 samples.push(sample);
                 if stop {
+                    let cycles = samples.len() as u64 + lost;
+                    if lost > 0 {
+                        eprintln!("tracking: {lost} of {cycles} samples lost by this reader");
+                    }
+                    assert!(
+                        lost * 10 <= cycles,
+                        "tracking: {lost} of {cycles} samples lost"
+                    );
                     return samples;
                 }
             }
