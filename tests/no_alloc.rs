@@ -6,68 +6,25 @@
 //!   daemon's allocator: iceoryx2's own small allocations (one per published message) come from
 //!   its static pool, and nothing reaches the system allocator.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 
-use exoteach::control::Motion;
-use exoteach::learn::config::LearnConfig;
-use exoteach::learn::demo::Demo;
-use exoteach::learn::trajectory::Trajectory;
-use exoteach::runtime::config::{DaemonConfig, Overrides};
-use exoteach::runtime::control_loop::{Command, ControlLoop, Sensed, SharedReference};
-use exoteach::runtime::daemon::build_loop;
-use exoteach::runtime::modes::Mode;
-use exoteach::runtime::rt_alloc::{self, RtAllocator};
+use exoteach_control::Motion;
+use exoteach_control::control_loop::{Command, ControlLoop, Sensed, SharedReference};
+use exoteach_control::modes::Mode;
+use exoteach_learn::config::LearnConfig;
+use exoteach_learn::demo::Demo;
+use exoteach_learn::trajectory::Trajectory;
 use exoteach_system_tests::{Q0, reach_csv, workspace};
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-    /// Set on the control thread: its allocations also count in WATCHED.
-    static IS_WATCHED: Cell<bool> = const { Cell::new(false) };
-}
-
-/// The control thread's calls of the system allocator.
-static WATCHED: AtomicU64 = AtomicU64::new(0);
-
-fn count() {
-    ALLOCATIONS.with(|c| c.set(c.get() + 1));
-    if IS_WATCHED.with(Cell::get) {
-        WATCHED.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-/// Counts the allocations of each thread that reach it, then lets the system allocator do them.
-struct Counting;
-
-// SAFETY: every call is forwarded unchanged to the system allocator; the counters are
-// const-initialised thread-local Cells and a static atomic, whose access never allocates.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: forwarded with the caller's layout.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        count();
-        // SAFETY: forwarded with the caller's pointer and layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use exoteach_test_support::alloc::{self, Counting, allocations};
+use exoteachd::config::{DaemonConfig, Overrides};
+use exoteachd::daemon::build_loop;
+use exoteachd::rt_alloc::{self, RtAllocator};
+use exoteachd::skills::Playable;
 
 /// The daemon's allocator (its pool in front), counting what reaches the system allocator.
 #[global_allocator]
 static GLOBAL: RtAllocator<Counting> = RtAllocator::new(Counting);
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
 
 /// The loop as the shipped configuration sets it up, and a skill trained on three reaches.
 fn exo4() -> (ControlLoop, SharedReference) {
@@ -83,10 +40,11 @@ fn exo4() -> (ControlLoop, SharedReference) {
                 .expect("demo")
         })
         .collect();
-    let skill = exoteach::learn::train::train(&demos, &LearnConfig::default(), None, &mut |_| {})
+    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, &mut |_| {})
         .expect("train");
-    let trajectory: SharedReference =
-        Arc::new(Trajectory::from_skill(&skill, None).expect("trajectory"));
+    let trajectory: SharedReference = Arc::new(Playable(
+        Trajectory::from_skill(&skill, None).expect("trajectory"),
+    ));
     (core, trajectory)
 }
 
@@ -210,9 +168,9 @@ impl Plant {
 
 #[test]
 fn the_whole_control_thread_allocates_nothing_once_running() {
-    use exoteach::runtime::config::{ClockKind, RealtimeConfig};
-    use exoteach::runtime::loop_thread::{Envelope, LoopOptions, LoopShared, run};
-    use exoteach::runtime::requests::connect;
+    use exoteachd::config::{ClockKind, RealtimeConfig};
+    use exoteachd::loop_thread::{Envelope, LoopOptions, LoopShared, run};
+    use exoteachd::requests::connect;
     use shared_types::ModeCode;
     use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
 
@@ -261,7 +219,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     };
     let loop_shared = Arc::clone(&shared);
     let control = std::thread::spawn(move || {
-        IS_WATCHED.with(|w| w.set(true));
+        alloc::watch_this_thread();
         run(core, ports, loop_shared, options, |_| {})
     });
     let request = |id: u64, command: Command, plant: &mut Plant| {
@@ -276,7 +234,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     for _ in 0..500 {
         plant.cycle();
     }
-    let before = WATCHED.load(Ordering::Relaxed);
+    let before = alloc::watched();
     assert!(
         before > 0,
         "the watch sees the control thread (its start-up allocates)"
@@ -305,7 +263,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     for _ in 0..500 {
         plant.cycle();
     }
-    let counted = WATCHED.load(Ordering::Relaxed) - before;
+    let counted = alloc::watched() - before;
     let cycles = plant.seq - 500;
     assert!(played > 2000, "{played} play cycles");
     assert_eq!(

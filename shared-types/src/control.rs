@@ -6,6 +6,7 @@
 //! that skill's name, its number of demonstrations, whether it is trained and its duration, and the
 //! current `skill_count`. An index at or beyond the count is answered `NotFound`.
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{ModeCode, RequestKind, ResponseCode};
@@ -14,9 +15,13 @@ use crate::validate::{Validate, ValidationError, flag};
 use crate::{PLAY_SPEED_MAX, PLAY_SPEED_MIN, REASON_CAP, SKILL_NAME_CAP};
 
 /// A request to the daemon (client -> daemon).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("exoteach::ControlRequest")
+)]
 #[repr(C)]
-#[type_name("exoteach::ControlRequest")]
 pub struct ControlRequest {
     /// The client's request counter (echoed as `ControlResponse::request_seq`).
     pub seq: u64,
@@ -200,9 +205,13 @@ impl Validate for ControlRequest {
 }
 
 /// The daemon's answer to a [`ControlRequest`] (daemon -> client).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("exoteach::ControlResponse")
+)]
 #[repr(C)]
-#[type_name("exoteach::ControlResponse")]
 pub struct ControlResponse {
     /// The daemon's response counter.
     pub seq: u64,

@@ -17,6 +17,7 @@
 //! exactly `total_samples` samples received; otherwise nothing of it becomes visible.
 //! [`UploadTracker`] implements these rules for the server.
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::ResponseCode;
@@ -29,9 +30,13 @@ use crate::{
 };
 
 /// One chunk of a demonstration upload (client -> daemon).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("exoteach::DemoChunk")
+)]
 #[repr(C)]
-#[type_name("exoteach::DemoChunk")]
 pub struct DemoChunk {
     /// The client's message counter.
     pub seq: u64,
@@ -241,9 +246,9 @@ impl Validate for DemoChunk {
 }
 
 /// The daemon's answer to a [`DemoChunk`] (daemon -> client).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("exoteach::DemoAck"))]
 #[repr(C)]
-#[type_name("exoteach::DemoAck")]
 pub struct DemoAck {
     /// The daemon's message counter.
     pub seq: u64,

@@ -21,15 +21,21 @@
 
 #![warn(missing_docs)]
 
+// Without the `ipc` and `os` features this crate is plain data: the messages, codes, limits
+// and validation, for the pure libraries (control) that must not depend on iceoryx2 or libc.
+
 pub mod codes;
 pub mod control;
 pub mod demo;
+#[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod plant;
 pub mod services;
+#[cfg(feature = "os")]
 pub mod signals;
 pub mod status;
 pub mod text;
+#[cfg(feature = "os")]
 pub mod time;
 pub mod validate;
 

@@ -1,15 +1,20 @@
 //! The plant's messages: joint states (plant -> daemon), joint commands (daemon -> plant) and the
 //! human's interaction torques (teacher -> plant).
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::MAX_JOINTS;
 use crate::validate::{Validate, ValidationError, finite, joint_count};
 
 /// The plant's state after a step, published every step on `plant/state`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("exoteach::JointState")
+)]
 #[repr(C)]
-#[type_name("exoteach::JointState")]
 pub struct JointState {
     /// Step number k (0 = the initial state before any step).
     pub seq: u64,
@@ -53,9 +58,9 @@ macro_rules! torque_message {
         }
     ) => {
         $(#[$doc])*
-        #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+        #[derive(Debug, Default, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name($type_name))]
         #[repr(C)]
-        #[type_name($type_name)]
         pub struct $name {
             $(#[$seq])*
             pub seq: u64,

@@ -1,6 +1,7 @@
 //! The daemon's published state: its status (about 50 Hz, history 1) and a tracking sample every
 //! control cycle.
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{ClockMode, FaultRule, ModeCode, SchedMode, TrainingState};
@@ -9,9 +10,13 @@ use crate::validate::{Validate, ValidationError, finite, flag, joint_count};
 use crate::{MAX_JOINTS, REASON_CAP, SKILL_NAME_CAP};
 
 /// The daemon's status, on `status`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("exoteach::DaemonStatus")
+)]
 #[repr(C)]
-#[type_name("exoteach::DaemonStatus")]
 pub struct DaemonStatus {
     /// The status counter.
     pub seq: u64,
@@ -149,9 +154,13 @@ impl Default for DaemonStatus {
 }
 
 /// What the control loop did in one cycle, on `tracking`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("exoteach::TrackingSample")
+)]
 #[repr(C)]
-#[type_name("exoteach::TrackingSample")]
 pub struct TrackingSample {
     /// The control cycle.
     pub seq: u64,

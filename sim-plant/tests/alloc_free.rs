@@ -3,49 +3,29 @@
 //! a joint is pressed into its stop), `rnea`, `gravity`, `nonlinear_effects`, `crba`, `aba`, the
 //! Cholesky forward dynamics, energies and kinematics.
 
-mod common;
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use exoteach_test_support::alloc::{Counting, allocations};
 use sim_plant::data::Data;
 use sim_plant::friction::FrictionMode;
 use sim_plant::integrator::Integrator;
+use sim_plant::model::Model;
 use sim_plant::simulator::{SimOptions, Simulator, State};
 use sim_plant::{aba, cholesky, crba, energy, kinematics, rnea};
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts (in a const
-// thread-local Cell, which itself never allocates).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn allocations_in(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(Cell::get);
+fn allocations_in(f: impl FnOnce()) -> u64 {
+    let before = allocations();
     f();
-    ALLOCATIONS.with(Cell::get) - before
+    allocations() - before
+}
+
+/// A robot of tests/data.
+fn robot(name: &str) -> Model {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name);
+    Model::from_urdf_file(&path).expect("test robot")
 }
 
 #[test]
@@ -53,7 +33,7 @@ fn hot_paths_allocate_nothing() {
     // The counter works.
     assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) >= 1);
     for name in ["exo4.urdf", "general5.urdf"] {
-        let model = common::robot(name);
+        let model = robot(name);
         let n = model.nv();
         let mut data = Data::new(&model);
         let q: Vec<f64> = (0..n).map(|i| 0.3 + 0.1 * i as f64).collect();

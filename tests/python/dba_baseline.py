@@ -1,17 +1,17 @@
 #!/usr/bin/env python3
 """DTW barycenter averaging (tslearn) of the learner's baseline demonstrations.
 
-Reads daemon/tests/data/baseline/<path>_demo<r>.csv and human_<case>_demo<r>.csv (written by the Rust test
-daemon/tests/learn_baseline.rs, header `t,shoulder,elbow`) and writes
-daemon/tests/data/baseline/<path>_dba.csv (header `k,shoulder,elbow`, 400 points, 50 iterations),
+Reads daemon/learn/tests/data/baseline/<path>_demo<r>.csv and human_<case>_demo<r>.csv (written by the Rust test
+daemon/learn/tests/it/learn_baseline.rs, header `t,shoulder,elbow`) and writes
+daemon/learn/tests/data/baseline/<path>_dba.csv (header `k,shoulder,elbow`, 400 points, 50 iterations),
 the reference the Rust test compares the learner with, and for the human-like sets also
 human_<case>_dba_default.csv, DBA with tslearn's default settings. The demonstrations are used as recorded (with their rests), as a user
 of DBA would; DBA needs no trimming.
 
 Regenerate (from the repository root):
     pip install tslearn
-    EXOTEACH_WRITE_BASELINE=1 cargo test -p exoteach --test learn_baseline committed   # only if the demos change
-    EXOTEACH_WRITE_BASELINE=1 cargo test -p exoteach --test learn_human committed
+    EXOTEACH_WRITE_BASELINE=1 cargo test -p exoteach-learn --test it learn_baseline::committed   # only if the demos change
+    EXOTEACH_WRITE_BASELINE=1 cargo test -p exoteach-learn --test it learn_human::committed
     python3 tests/python/dba_baseline.py
 """
 
@@ -26,7 +26,7 @@ from tslearn.utils import to_time_series_dataset
 DATA = pathlib.Path(__file__).resolve().parents[2] / "daemon" / "tests" / "data" / "baseline"
 PATHS = ("circle", "broken_line")
 DEMOS = 5
-# Human-like sets of daemon/tests/learn_human.rs: (name, demonstrations).
+# Human-like sets of daemon/learn/tests/it/learn_human.rs: (name, demonstrations).
 HUMAN = (("human_exo4_50hz_imu", 5), ("human_planar_50hz_imu", 10))
 BARYCENTER_SIZE = 400
 MAX_ITER = 50

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Times one Baum-Welch iteration of hmmlearn 0.3.3's CategoricalHMM on the data of
-daemon/benches/hmm.rs (the same models and sequences, read from the JSON file that bench writes).
+daemon/learn/benches/hmm.rs (the same models and sequences, read from the JSON file that bench writes).
 
-    cargo bench -p exoteach --bench hmm          # writes target/hmm_bench_data.json
+    cargo bench -p exoteach-learn --bench hmm          # writes target/hmm_bench_data.json
     python3 tests/python/hmmlearn_bench.py [target/hmm_bench_data.json] [--repeats 15]
 
 Prints, per case, the median time of `fit` with n_iter=1 (one E-step over all sequences, each of its
@@ -48,7 +48,7 @@ def main():
     try:
         data = json.loads(Path(args.data).read_text())
     except (OSError, ValueError) as error:
-        sys.exit(f"{args.data}: cannot read the bench data ({error}); run `cargo bench -p exoteach --bench hmm` first")
+        sys.exit(f"{args.data}: cannot read the bench data ({error}); run `cargo bench -p exoteach-learn --bench hmm` first")
 
     import hmmlearn
     print(f"hmmlearn {hmmlearn.__version__}, numpy {np.__version__}")

@@ -1,0 +1,106 @@
+//! `exoteach sim [--robot exo4|planar2] [--task reach|line|circle] [--demos N]
+//! [--clock lockstep|realtime] [--out DIR] [--seed S]`: the whole system on the simulated
+//! exoskeleton, in one command (see [`exoteach_sim`]).
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+
+use super::{CliError, CliResult, outln};
+use exoteach_sim::session::{self, Clock, Options};
+use exoteach_sim::task::TaskKind;
+
+/// The simulated robots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Robot {
+    /// The 4-joint upper-limb exoskeleton (config/robots/exo4.urdf).
+    Exo4,
+    /// The two-link planar arm of the paper (config/robots/planar2.urdf).
+    Planar2,
+}
+
+/// Arguments of `exoteach sim`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The robot.
+    #[arg(long, value_enum, default_value_t = Robot::Exo4)]
+    pub robot: Robot,
+    /// The task (default: reach on exo4, line on planar2).
+    #[arg(long, value_enum)]
+    pub task: Option<TaskKind>,
+    /// Number of demonstrations.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(2..=50))]
+    pub demos: u16,
+    /// lockstep: simulated time, as fast as possible, the same result every run; realtime: 1 kHz
+    /// on the wall clock.
+    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    pub clock: Clock,
+    /// Output folder (default: a new sim-out-<UTC time> in the current folder).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seed of the teacher's variations.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Runs `exoteach sim`.
+pub fn run(args: Args) -> CliResult {
+    let task = match (args.robot, args.task) {
+        (Robot::Exo4, None) => TaskKind::Reach,
+        (Robot::Planar2, None) => TaskKind::Line,
+        (Robot::Exo4, Some(TaskKind::Reach)) => TaskKind::Reach,
+        (Robot::Planar2, Some(task @ (TaskKind::Line | TaskKind::Circle))) => task,
+        (robot, Some(task)) => {
+            return Err(CliError {
+                message: format!(
+                    "--task {task} is not a task of --robot {}: exo4 has reach, planar2 has line and circle",
+                    robot
+                        .to_possible_value()
+                        .map_or("?".into(), |v| v.get_name().to_string())
+                ),
+            });
+        }
+    };
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("sim-out-{}", utc_stamp(unix_seconds()))));
+    let options = Options {
+        task,
+        demos: usize::from(args.demos),
+        clock: args.clock,
+        out,
+        seed: args.seed,
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+    };
+    let summary = session::run(&options)?;
+    outln!("{}", summary.line());
+    Ok(())
+}
+
+fn unix_seconds() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC for seconds since 1970.
+pub fn utc_stamp(seconds: u64) -> String {
+    let t = shared_types::time::UtcTime::from_unix_seconds(seconds);
+    format!(
+        "{:04}{:02}{:02}-{:02}{:02}{:02}",
+        t.year, t.month, t.day, t.hour, t.minute, t.second
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_match_known_dates() {
+        assert_eq!(utc_stamp(0), "19700101-000000");
+        // 2000-02-29 12:34:56 UTC (a leap day) and 2026-12-12 06:07:40 UTC.
+        assert_eq!(utc_stamp(951_827_696), "20000229-123456");
+        assert_eq!(utc_stamp(1_797_055_660), "20261212-060740");
+    }
+}

@@ -1,0 +1,839 @@
+//! The control loop's step: the thin, allocation-free `update(time, period)` that reads the measured
+//! state, checks safety, runs the mode logic, evaluates the reference, runs the controller and
+//! writes the torque command (ros2_control style: configuration happens in [`ControlLoop::new`],
+//! activation in [`ControlLoop::apply`], and the real-time call only reads and writes).
+//!
+//! Nothing here allocates, locks, does I/O or panics. The thread around it (the daemon's loop thread)
+//! moves messages between shared memory and this step.
+
+use std::sync::Arc;
+
+use shared_types::{FaultRule, MAX_JOINTS, ValidationError};
+use sim_plant::data::Data;
+use sim_plant::model::Model;
+
+use crate::minjerk::{ApproachConfig, MinJerk};
+use crate::modes::{Event, Mode, Refusal, transition};
+use crate::pid::{ModelTorque, Pid};
+use crate::recording::Recording;
+use crate::safety::{PositionBounds, Rule, SafetyLimits, Violation};
+use crate::{JointVec, Motion};
+
+/// Something the loop can play: a joint trajectory with analytic derivatives, evaluated in O(log K)
+/// without allocating (the learner's `Trajectory`).
+pub trait Reference: Send + Sync {
+    /// Length in seconds at speed 1.
+    fn duration(&self) -> f64;
+    /// Number of joints.
+    fn n_joints(&self) -> usize;
+    /// q*(t), dq*(t), ddq*(t) of the first `n_joints()` entries; `t` clamped to the duration.
+    fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]);
+}
+
+/// A shared trajectory handed to the loop; the loop hands it back instead of dropping it.
+pub type SharedReference = Arc<dyn Reference>;
+
+/// A request the loop acts on (from the request thread, through a preallocated queue).
+pub enum Command {
+    /// Hold the current posture.
+    Hold,
+    /// Go idle.
+    Stop,
+    /// Leave fault.
+    Reset,
+    /// Start recording a demonstration.
+    Teach,
+    /// Finish the recording (the loop then offers it to the request thread).
+    TeachStop,
+    /// Approach the start of `reference`, then track it at `speed` times its speed.
+    Play {
+        /// The trajectory.
+        reference: SharedReference,
+        /// Time scale (1 = as taught).
+        speed: f64,
+    },
+}
+
+/// The measured state the loop reads each cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensed {
+    /// Positions and velocities.
+    pub motion: Motion,
+    /// Age of this state (realtime: wall clock; lockstep: 0, or how long the plant kept silent).
+    pub age_ns: u64,
+}
+
+/// Why the loop is in fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fault {
+    /// A safety rule, with the joint.
+    Safety(Violation),
+    /// A joint state that breaks a field rule (for example NaN, or the wrong joint count).
+    Message(ValidationError),
+}
+
+impl Fault {
+    /// The joint as the status carries it, -1 for none.
+    pub fn joint_code(&self) -> i32 {
+        match self {
+            Fault::Safety(violation) => violation.joint_code(),
+            Fault::Message(_) => -1,
+        }
+    }
+
+    /// The rule as the status carries it.
+    pub fn rule(&self) -> FaultRule {
+        match self {
+            Fault::Safety(violation) => match violation.rule {
+                Rule::Watchdog { .. } => FaultRule::StateTimeout,
+                Rule::NonFinitePosition(_) | Rule::NonFiniteVelocity(_) => FaultRule::NonFinite,
+                Rule::BelowLowerLimit { .. } | Rule::AboveUpperLimit { .. } => {
+                    FaultRule::PositionLimit
+                }
+                Rule::Velocity { .. } => FaultRule::VelocityLimit,
+            },
+            Fault::Message(ValidationError::NonFinite { .. }) => FaultRule::NonFinite,
+            Fault::Message(_) => FaultRule::InvalidMessage,
+        }
+    }
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Safety(violation) => write!(f, "{} ({violation})", self.rule()),
+            Fault::Message(error) => write!(f, "{}: plant state {error}", self.rule()),
+        }
+    }
+}
+
+/// What the idle mode commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IdleTorque {
+    /// No torque at all: the arm hangs.
+    Zero,
+    /// The model's gravity torque: the arm floats where it is put.
+    Gravity,
+}
+
+/// The static set-up of the loop: the robot model, limits, gains and options.
+pub struct LoopSetup {
+    /// The controller's model of the robot.
+    pub model: Model,
+    /// The safety limits.
+    pub limits: SafetyLimits,
+    /// The controller (gains and filter), not yet active.
+    pub pid: Pid,
+    /// What the controller adds as model torque.
+    pub model_torque: ModelTorque,
+    /// How playback approaches the first posture.
+    pub approach: ApproachConfig,
+    /// What idle commands.
+    pub idle: IdleTorque,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Approach,
+    Track,
+}
+
+/// The control loop's state.
+pub struct ControlLoop {
+    n: usize,
+    model: Model,
+    data: Data,
+    limits: SafetyLimits,
+    /// The position bounds checked: the soft limits, or a recovery bound after a reset.
+    bounds: PositionBounds,
+    pid: Pid,
+    model_torque: ModelTorque,
+    approach_config: ApproachConfig,
+    idle: IdleTorque,
+    velocity_limits: JointVec,
+    mode: Mode,
+    fault: Option<Fault>,
+    sensed: Option<Motion>,
+    // The posture hold and play's end hold track.
+    hold: Motion,
+    // Playback.
+    reference: Option<SharedReference>,
+    speed: f64,
+    phase: Phase,
+    approach: Option<MinJerk>,
+    play_start: Option<f64>,
+    retired: [Option<SharedReference>; 2],
+    // Teaching.
+    recording: Option<Box<Recording>>,
+    teach_start: Option<f64>,
+    finished: Option<Box<Recording>>,
+    // The outputs of the last update.
+    desired: Motion,
+    desired_ddq: JointVec,
+    model_tau: JointVec,
+    tau: JointVec,
+    new_fault: bool,
+    entering: bool,
+}
+
+impl ControlLoop {
+    /// A loop in idle, with an empty teach recording of `teach_capacity` samples (allocated now).
+    pub fn new(setup: LoopSetup, teach_capacity: usize) -> ControlLoop {
+        let n = setup.model.nv().min(MAX_JOINTS);
+        let data = Data::new(&setup.model);
+        let mut velocity_limits = [0.0; MAX_JOINTS];
+        for (i, v) in velocity_limits.iter_mut().enumerate().take(n) {
+            *v = setup.limits.velocity()[i];
+        }
+        ControlLoop {
+            n,
+            data,
+            model: setup.model,
+            limits: setup.limits,
+            bounds: setup.limits.soft_bounds(),
+            pid: setup.pid,
+            model_torque: setup.model_torque,
+            approach_config: setup.approach,
+            idle: setup.idle,
+            velocity_limits,
+            mode: Mode::Idle,
+            fault: None,
+            sensed: None,
+            hold: Motion::ZERO,
+            reference: None,
+            speed: 1.0,
+            phase: Phase::Approach,
+            approach: None,
+            play_start: None,
+            retired: [None, None],
+            recording: Some(Box::new(Recording::with_capacity(teach_capacity))),
+            teach_start: None,
+            finished: None,
+            desired: Motion::ZERO,
+            desired_ddq: [0.0; MAX_JOINTS],
+            model_tau: [0.0; MAX_JOINTS],
+            tau: [0.0; MAX_JOINTS],
+            new_fault: false,
+            entering: false,
+        }
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.n
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The latched fault, if in fault.
+    pub fn fault(&self) -> Option<Fault> {
+        self.fault
+    }
+
+    /// Whether a state has been read (hold and play start at the first one).
+    pub fn ready(&self) -> bool {
+        self.sensed.is_some()
+    }
+
+    /// The torque of the last update.
+    pub fn tau(&self) -> &JointVec {
+        &self.tau
+    }
+
+    /// The reference of the last update (zero in idle, teach and fault: the measured state).
+    pub fn desired(&self) -> &Motion {
+        &self.desired
+    }
+
+    /// Samples recorded by the teaching in progress.
+    pub fn recorded(&self) -> usize {
+        match (self.mode, &self.recording) {
+            (Mode::Teach, Some(recording)) => recording.len(),
+            _ => 0,
+        }
+    }
+
+    /// The fault raised by the last update, once (for the status and log).
+    pub fn take_new_fault(&mut self) -> Option<Fault> {
+        if std::mem::take(&mut self.new_fault) {
+            self.fault
+        } else {
+            None
+        }
+    }
+
+    /// A finished demonstration, once, to be stored off the loop.
+    pub fn take_finished(&mut self) -> Option<Box<Recording>> {
+        self.finished.take()
+    }
+
+    /// Gives the loop back an (emptied) recording buffer; returns it if the loop has one already.
+    pub fn give_buffer(&mut self, buffer: Box<Recording>) -> Option<Box<Recording>> {
+        if self.recording.is_some() {
+            Some(buffer)
+        } else {
+            self.recording = Some(buffer);
+            None
+        }
+    }
+
+    /// A trajectory the loop no longer plays (or refused), once, to be dropped off the loop.
+    pub fn take_retired(&mut self) -> Option<SharedReference> {
+        self.retired.iter_mut().find_map(Option::take)
+    }
+
+    /// Acts on a request between two updates: the mode table decides, then the new mode is entered
+    /// from the last measured state. Refusals leave everything unchanged. Allocation-free.
+    pub fn apply(&mut self, command: Command) -> Result<Mode, Refusal> {
+        let event = match &command {
+            Command::Hold => Event::Hold,
+            Command::Stop => Event::Stop,
+            Command::Reset => Event::Reset,
+            Command::Teach => Event::Teach,
+            Command::TeachStop => Event::TeachStop,
+            Command::Play { .. } => Event::Play,
+        };
+        let mode = self.mode;
+        let refusal = |reason| Refusal {
+            mode,
+            event,
+            reason,
+        };
+        let next = match transition(self.mode, event) {
+            Ok(next) => next,
+            Err(refused) => {
+                if let Command::Play { reference, .. } = command {
+                    self.retire(reference);
+                }
+                return Err(refused);
+            }
+        };
+        match command {
+            Command::Hold => self.entering = true,
+            Command::Teach => {
+                let Some(recording) = self.recording.as_mut() else {
+                    return Err(refusal("the previous demonstration is still being stored"));
+                };
+                recording.clear(self.n);
+                self.teach_start = None;
+            }
+            Command::TeachStop => {
+                self.finished = self.recording.take();
+                self.entering = true;
+            }
+            Command::Play { reference, speed } => {
+                let problem = if reference.n_joints() != self.n {
+                    Some("the skill's joints are not the robot's")
+                } else if !(speed.is_finite() && speed > 0.0) {
+                    Some("the speed must be positive")
+                } else {
+                    None
+                };
+                if let Some(reason) = problem {
+                    self.retire(reference);
+                    return Err(refusal(reason));
+                }
+                self.retire_reference();
+                self.reference = Some(reference);
+                self.speed = speed;
+                self.phase = Phase::Approach;
+                self.play_start = None;
+                self.entering = true;
+            }
+            Command::Stop => {}
+            Command::Reset => {
+                self.fault = None;
+                // A joint that sank outside its soft limits (onto a stop, while the daemon was
+                // down or in fault) may come back from where it is; never go further out.
+                self.bounds = match &self.sensed {
+                    Some(sensed) => self.limits.recovery_bounds(&sensed.q),
+                    None => self.limits.soft_bounds(),
+                };
+            }
+        }
+        self.switch(next);
+        Ok(next)
+    }
+
+    /// Enters `next`, cleaning up what the current mode leaves behind.
+    fn switch(&mut self, next: Mode) {
+        if self.mode == Mode::Play && next != Mode::Play {
+            self.retire_reference();
+        }
+        if self.mode == Mode::Teach && next != Mode::Teach {
+            // Unless teach-stop took it, the recording is abandoned and its buffer kept.
+            self.teach_start = None;
+        }
+        self.mode = next;
+    }
+
+    fn retire_reference(&mut self) {
+        self.approach = None;
+        if let Some(old) = self.reference.take() {
+            self.retire(old);
+        }
+    }
+
+    /// Keeps a trajectory the loop is done with for the request thread to drop. The loop thread
+    /// hands these over after every apply and update, so a slot is always free; were none, the
+    /// drop here would only decrement a count: the request thread keeps its own reference to
+    /// every trajectory it sent until it gets it back.
+    fn retire(&mut self, old: SharedReference) {
+        if let Some(slot) = self.retired.iter_mut().find(|slot| slot.is_none()) {
+            *slot = Some(old);
+        }
+    }
+
+    /// One control cycle at loop time `time` (s) over `period` (s): returns the torque to command.
+    pub fn update(&mut self, time: f64, period: f64, sensed: &Sensed) -> &JointVec {
+        let n = self.n;
+        let measured = sensed.motion;
+        if self.mode != Mode::Fault
+            && let Err(violation) =
+                self.limits
+                    .check_within(&measured, sensed.age_ns, &mut self.bounds)
+        {
+            self.enter_fault(Fault::Safety(violation));
+        }
+        if self.mode != Mode::Fault || measured.q[..n].iter().all(|q| q.is_finite()) {
+            self.sensed = Some(measured);
+        }
+        self.desired = measured;
+        self.desired_ddq = [0.0; MAX_JOINTS];
+        if std::mem::take(&mut self.entering) {
+            self.enter(&measured);
+        }
+        match self.mode {
+            Mode::Fault => {
+                self.limits.fault_torque(&measured.dq, &mut self.tau);
+                return &self.tau;
+            }
+            Mode::Idle => {
+                match self.idle {
+                    IdleTorque::Zero => self.tau = [0.0; MAX_JOINTS],
+                    IdleTorque::Gravity => {
+                        self.gravity(&measured.q);
+                        self.tau = self.model_tau;
+                    }
+                }
+                self.saturate();
+                return &self.tau;
+            }
+            Mode::Teach => {
+                self.gravity(&measured.q);
+                self.tau = self.model_tau;
+                self.saturate();
+                let start = *self.teach_start.get_or_insert(time);
+                if let Some(recording) = self.recording.as_mut()
+                    && !recording.push(time - start, &measured.q)
+                {
+                    // Full: the demonstration ends here, as if teach --stop had come.
+                    let _ = self.apply(Command::TeachStop);
+                }
+                return &self.tau;
+            }
+            Mode::Hold => self.desired = self.hold,
+            Mode::Play => self.play_reference(time),
+        }
+        match self.model_torque {
+            ModelTorque::Gravity => self.gravity(&measured.q),
+            ModelTorque::InverseDynamics => {
+                let tau = sim_plant::rnea::rnea(
+                    &self.model,
+                    &mut self.data,
+                    &self.desired.q[..n],
+                    &self.desired.dq[..n],
+                    &self.desired_ddq[..n],
+                );
+                self.model_tau[..n].copy_from_slice(tau);
+            }
+            ModelTorque::None => self.model_tau = [0.0; MAX_JOINTS],
+        }
+        self.pid.update(
+            &self.desired,
+            &measured,
+            &self.model_tau,
+            period,
+            &mut self.tau,
+        );
+        &self.tau
+    }
+
+    /// Enters hold or play from the first state measured after the request: hold keeps this
+    /// posture; play approaches the trajectory's first posture from it on a minimum-jerk segment.
+    fn enter(&mut self, measured: &Motion) {
+        let n = self.n;
+        self.pid.activate(measured);
+        self.hold = Motion {
+            q: measured.q,
+            dq: [0.0; MAX_JOINTS],
+        };
+        // Hold pulls a joint that is outside its soft limits (in recovery) back inside.
+        let (lower, upper) = (self.limits.lower(), self.limits.upper());
+        for i in 0..n {
+            self.hold.q[i] = self.hold.q[i].clamp(lower[i], upper[i]);
+        }
+        if self.mode != Mode::Play {
+            return;
+        }
+        let Some(reference) = &self.reference else {
+            return;
+        };
+        let mut start = [0.0; MAX_JOINTS];
+        let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        reference.evaluate(0.0, &mut start[..n], &mut dq[..n], &mut ddq[..n]);
+        match MinJerk::approach(
+            &measured.q[..n],
+            &start[..n],
+            &self.velocity_limits[..n],
+            &self.approach_config,
+        ) {
+            Ok(approach) => self.approach = Some(approach),
+            // Only a posture that is not finite fails here (safety has faulted already): hold.
+            Err(_) => self.switch(Mode::Hold),
+        }
+    }
+
+    /// The reference of play at `time`: the approach, then the trajectory, then its end (hold).
+    fn play_reference(&mut self, time: f64) {
+        let n = self.n;
+        let start = *self.play_start.get_or_insert(time);
+        let mut elapsed = time - start;
+        if self.phase == Phase::Approach {
+            match &self.approach {
+                Some(approach) if elapsed < approach.duration() => {
+                    approach.evaluate(
+                        elapsed,
+                        &mut self.desired.q,
+                        &mut self.desired.dq,
+                        &mut self.desired_ddq,
+                    );
+                    return;
+                }
+                Some(approach) => {
+                    self.phase = Phase::Track;
+                    self.play_start = Some(start + approach.duration());
+                    elapsed -= approach.duration();
+                }
+                None => {
+                    self.desired = self.hold;
+                    return;
+                }
+            }
+        }
+        let Some(reference) = &self.reference else {
+            self.desired = self.hold;
+            return;
+        };
+        let s = elapsed * self.speed;
+        let t = s.min(reference.duration());
+        self.desired = Motion::ZERO;
+        self.desired_ddq = [0.0; MAX_JOINTS];
+        reference.evaluate(
+            t,
+            &mut self.desired.q[..n],
+            &mut self.desired.dq[..n],
+            &mut self.desired_ddq[..n],
+        );
+        for i in 0..n {
+            self.desired.dq[i] *= self.speed;
+            self.desired_ddq[i] *= self.speed * self.speed;
+        }
+        if s >= reference.duration() {
+            // The end: hold it (the mode table's play-finished).
+            if let Ok(next) = transition(self.mode, Event::PlayFinished) {
+                let end = self.desired.q;
+                self.switch(next);
+                self.hold = Motion {
+                    q: end,
+                    dq: [0.0; MAX_JOINTS],
+                };
+                self.desired = self.hold;
+                self.desired_ddq = [0.0; MAX_JOINTS];
+            }
+        }
+    }
+
+    /// Faults on a joint state that cannot be used (the next update then commands damping on
+    /// the last good state).
+    pub fn reject(&mut self, error: ValidationError) {
+        if self.mode != Mode::Fault {
+            self.enter_fault(Fault::Message(error));
+        }
+    }
+
+    /// The last state read that could be used, if any.
+    pub fn last_sensed(&self) -> Option<Motion> {
+        self.sensed
+    }
+
+    fn enter_fault(&mut self, fault: Fault) {
+        if let Ok(next) = transition(self.mode, Event::SafetyViolation) {
+            // A demonstration cut by a fault is discarded; its buffer stays for the next one.
+            self.switch(next);
+            self.fault = Some(fault);
+            self.new_fault = true;
+        }
+    }
+
+    fn gravity(&mut self, q: &JointVec) {
+        let n = self.n;
+        let g = sim_plant::rnea::gravity(&self.model, &mut self.data, &q[..n]);
+        self.model_tau = [0.0; MAX_JOINTS];
+        self.model_tau[..n].copy_from_slice(g);
+    }
+
+    fn saturate(&mut self) {
+        let effort = self.limits.effort();
+        for (tau, &limit) in self.tau.iter_mut().zip(effort).take(self.n) {
+            *tau = if tau.is_finite() {
+                tau.clamp(-limit, limit)
+            } else {
+                0.0
+            };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pid::{Gains, PidConfig};
+    use crate::safety::SafetyConfig;
+
+    const KP: f64 = 100.0;
+    const DT: f64 = 0.001;
+
+    fn model() -> Model {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots/exo4.urdf");
+        Model::from_urdf_file(std::path::Path::new(path)).expect("exo4")
+    }
+
+    fn exo4(model_torque: ModelTorque) -> ControlLoop {
+        let model = model();
+        let limits = crate::safety::joint_limits(&model);
+        let effort: Vec<f64> = limits.iter().map(|l| l.effort).collect();
+        let mut pid = PidConfig::pd(&[KP; 4], &[2.0; 4]);
+        pid.derivative_cutoff_hz = f64::INFINITY;
+        let gains = Gains::new(&pid, &effort).expect("gains");
+        let safety = SafetyLimits::new(&limits, &SafetyConfig::default()).expect("limits");
+        ControlLoop::new(
+            LoopSetup {
+                model,
+                limits: safety,
+                pid: Pid::new(gains),
+                model_torque,
+                approach: ApproachConfig::default(),
+                idle: IdleTorque::Gravity,
+            },
+            1000,
+        )
+    }
+
+    fn at(q: [f64; 4]) -> Sensed {
+        Sensed {
+            motion: Motion::at_rest(&q),
+            age_ns: 0,
+        }
+    }
+
+    fn gravity(q: [f64; 4]) -> [f64; 4] {
+        let model = model();
+        let mut data = Data::new(&model);
+        let g = sim_plant::rnea::gravity(&model, &mut data, &q);
+        [g[0], g[1], g[2], g[3]]
+    }
+
+    /// A minimum-jerk move as a playable reference.
+    struct Move(MinJerk);
+
+    impl Reference for Move {
+        fn duration(&self) -> f64 {
+            self.0.duration()
+        }
+        fn n_joints(&self) -> usize {
+            self.0.count()
+        }
+        fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+            let (mut a, mut b, mut c) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+            self.0.evaluate(t, &mut a, &mut b, &mut c);
+            let n = q.len();
+            q.copy_from_slice(&a[..n]);
+            dq.copy_from_slice(&b[..n]);
+            ddq.copy_from_slice(&c[..n]);
+        }
+    }
+
+    const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
+    const Q1: [f64; 4] = [0.8, 0.4, 0.2, 1.2];
+
+    #[test]
+    fn idle_commands_the_models_gravity_and_hold_is_pd_around_the_posture() {
+        let mut core = exo4(ModelTorque::Gravity);
+        let tau = *core.update(0.0, DT, &at(Q0));
+        let g = gravity(Q0);
+        assert_eq!(&tau[..4], &g[..]);
+        assert_eq!(core.apply(Command::Hold), Ok(Mode::Hold));
+        core.update(DT, DT, &at(Q0));
+        // 0.01 rad below the held posture on joint 3: Kp * 0.01 more torque there.
+        let mut moved = Q0;
+        moved[3] -= 0.01;
+        let tau = *core.update(2.0 * DT, DT, &at(moved));
+        let g = gravity(moved);
+        assert!((tau[3] - (g[3] + KP * 0.01)).abs() < 1e-9, "{tau:?} {g:?}");
+        assert!((tau[0] - g[0]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn play_approaches_from_the_posture_tracks_then_holds_the_end() {
+        let mut core = exo4(ModelTorque::InverseDynamics);
+        let segment = MinJerk::new(&Q0, &Q1, 1.0).expect("segment");
+        let start = [0.1, 0.1, 0.1, 0.4];
+        core.update(0.0, DT, &at(start));
+        let reference: SharedReference = Arc::new(Move(segment));
+        assert_eq!(
+            core.apply(Command::Play {
+                reference,
+                speed: 2.0
+            }),
+            Ok(Mode::Play)
+        );
+        core.update(DT, DT, &at(start));
+        // The first play cycle's reference is the measured posture, at rest.
+        assert_eq!(&core.desired().q[..4], &start[..]);
+        let mut t = DT;
+        let mut reached_start = false;
+        while core.mode() == Mode::Play && t < 10.0 {
+            t += DT;
+            core.update(t, DT, &at(start));
+            if (0..4).all(|i| (core.desired().q[i] - Q0[i]).abs() < 1e-12) {
+                reached_start = true;
+            }
+        }
+        assert!(reached_start, "the approach ends at q*(0)");
+        assert_eq!(core.mode(), Mode::Hold, "play-finished holds");
+        for (q, goal) in core.desired().q.iter().zip(Q1) {
+            assert!((q - goal).abs() < 1e-12);
+        }
+        // At speed 2 the 1 s move takes 0.5 s after the approach (at least 0.5 s).
+        assert!(t > 1.0 && t < 3.0, "{t}");
+        assert!(
+            core.take_retired().is_some(),
+            "the trajectory is handed back"
+        );
+    }
+
+    #[test]
+    fn a_violation_latches_fault_with_damping_until_reset() {
+        let mut core = exo4(ModelTorque::Gravity);
+        core.update(0.0, DT, &at(Q0));
+        let mut beyond = Motion::at_rest(&Q0);
+        beyond.q[3] = 2.5; // elbow upper limit 2.4
+        beyond.dq[3] = 1.0;
+        let tau = *core.update(
+            DT,
+            DT,
+            &Sensed {
+                motion: beyond,
+                age_ns: 0,
+            },
+        );
+        assert_eq!(core.mode(), Mode::Fault);
+        let fault = core.take_new_fault().expect("new fault");
+        assert_eq!(fault.joint_code(), 3);
+        assert_eq!(fault.rule(), FaultRule::PositionLimit);
+        assert_eq!(tau[3], -2.0 * 1.0, "damping only");
+        assert_eq!(tau[0], 0.0);
+        assert!(core.apply(Command::Hold).is_err());
+        core.update(2.0 * DT, DT, &at(Q0));
+        assert_eq!(
+            core.mode(),
+            Mode::Fault,
+            "latched even when the state is good again"
+        );
+        assert_eq!(core.apply(Command::Reset), Ok(Mode::Idle));
+        assert!(core.fault().is_none());
+    }
+
+    #[test]
+    fn reset_outside_the_soft_limits_recovers_but_never_further_out() {
+        let mut core = exo4(ModelTorque::Gravity);
+        let mut sunk = Q0;
+        sunk[3] = -0.02; // on the elbow's stop, below its lower limit 0.0
+        core.update(0.0, DT, &at(sunk));
+        assert_eq!(core.mode(), Mode::Fault);
+        assert_eq!(core.apply(Command::Reset), Ok(Mode::Idle));
+        core.update(DT, DT, &at(sunk));
+        assert_eq!(core.mode(), Mode::Idle, "accepted where it is after reset");
+        assert_eq!(core.apply(Command::Hold), Ok(Mode::Hold));
+        let tau = *core.update(2.0 * DT, DT, &at(sunk));
+        assert!(
+            tau[3] - gravity(sunk)[3] > 0.05 * KP,
+            "hold pulls the elbow back inside its soft limits: {}",
+            tau[3]
+        );
+        let mut back = sunk;
+        back[3] = 0.0;
+        core.update(3.0 * DT, DT, &at(back));
+        assert_eq!(core.mode(), Mode::Hold);
+        let mut out_again = back;
+        out_again[3] = -0.011; // further out than the tolerance from where it came back to
+        core.update(4.0 * DT, DT, &at(out_again));
+        assert_eq!(core.mode(), Mode::Fault, "the bound followed it inwards");
+    }
+
+    #[test]
+    fn a_stale_state_and_an_invalid_message_fault() {
+        let mut core = exo4(ModelTorque::Gravity);
+        core.update(
+            0.0,
+            DT,
+            &Sensed {
+                motion: Motion::at_rest(&Q0),
+                age_ns: 21_000_000,
+            },
+        );
+        assert_eq!(
+            core.fault().map(|f| f.rule()),
+            Some(FaultRule::StateTimeout)
+        );
+        let mut core = exo4(ModelTorque::Gravity);
+        core.reject(ValidationError::NonFinite {
+            field: "q",
+            index: 2,
+        });
+        assert_eq!(core.mode(), Mode::Fault);
+        assert_eq!(core.fault().map(|f| f.rule()), Some(FaultRule::NonFinite));
+    }
+
+    #[test]
+    fn teach_records_at_the_loop_rate_and_hands_over_the_demonstration() {
+        let mut core = exo4(ModelTorque::Gravity);
+        core.update(0.0, DT, &at(Q0));
+        assert_eq!(core.apply(Command::Teach), Ok(Mode::Teach));
+        for k in 0..100 {
+            let mut q = Q0;
+            q[0] = k as f64 * 0.001;
+            let tau = *core.update(1.0 + k as f64 * DT, DT, &at(q));
+            assert_eq!(&tau[..4], &gravity(q)[..], "gravity compensation");
+        }
+        assert_eq!(core.recorded(), 100);
+        assert_eq!(core.apply(Command::TeachStop), Ok(Mode::Hold));
+        let recording = core.take_finished().expect("recording");
+        assert_eq!(recording.len(), 100);
+        assert!((recording.times()[99] - 0.099).abs() < 1e-9);
+        let last: Vec<&[f64]> = recording.joint_angles().collect();
+        assert_eq!(last[99][0], 0.099);
+        assert!(
+            core.apply(Command::Teach).is_err(),
+            "no buffer until the request thread gives it back"
+        );
+        assert!(core.give_buffer(recording).is_none());
+        core.update(2.0, DT, &at(Q0));
+        assert_eq!(core.apply(Command::Teach), Ok(Mode::Teach));
+    }
+}

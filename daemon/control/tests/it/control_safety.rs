@@ -1,0 +1,254 @@
+//! The safety rules, each at and just past its edge, the order in which they are checked, the
+//! messages, and the fault torque.
+
+use exoteach_control::safety::{
+    JointLimits, LimitsError, Rule, SafetyConfig, SafetyLimits, Violation,
+};
+use exoteach_control::{Motion, joint_vec};
+use shared_types::MAX_JOINTS;
+
+const URDF: [JointLimits; 2] = [
+    JointLimits {
+        lower: -1.0,
+        upper: 2.0,
+        velocity: 3.0,
+        effort: 40.0,
+    },
+    JointLimits {
+        lower: 0.0,
+        upper: 2.5,
+        velocity: 4.0,
+        effort: 20.0,
+    },
+];
+
+fn config() -> SafetyConfig {
+    SafetyConfig {
+        position_margin_rad: 0.1,
+        velocity_scale: 0.5,
+        watchdog_ms: 5.0,
+        fault_damping: 10.0,
+    }
+}
+
+fn limits() -> SafetyLimits {
+    SafetyLimits::new(&URDF, &config()).unwrap()
+}
+
+fn state(q: [f64; 2], dq: [f64; 2]) -> Motion {
+    Motion {
+        q: joint_vec(&q),
+        dq: joint_vec(&dq),
+    }
+}
+
+fn check(q: [f64; 2], dq: [f64; 2]) -> Result<(), Violation> {
+    limits().check(&state(q, dq), 0)
+}
+
+/// The smallest step past `x` towards `dir` (+1 or -1).
+fn past(x: f64, dir: f64) -> f64 {
+    let next = if dir > 0.0 {
+        x.next_up()
+    } else {
+        x.next_down()
+    };
+    assert_ne!(next, x);
+    next
+}
+
+#[test]
+fn soft_limits_lie_inside_the_urdf_limits_by_the_margin() {
+    let l = limits();
+    assert_eq!(&l.lower()[..2], &[-1.0 + 0.1, 0.1]);
+    assert_eq!(&l.upper()[..2], &[2.0 - 0.1, 2.4]);
+    assert_eq!(&l.velocity()[..2], &[1.5, 2.0]);
+    assert_eq!(&l.effort()[..2], &[40.0, 20.0]);
+    assert_eq!(l.watchdog_ns(), 5_000_000);
+}
+
+#[test]
+fn position_limits_pass_at_the_edge_and_fail_just_past_it() {
+    let l = limits();
+    for joint in 0..2 {
+        for (edge, dir) in [(l.lower()[joint], -1.0), (l.upper()[joint], 1.0)] {
+            let mut q = [0.5, 0.5];
+            q[joint] = edge;
+            assert_eq!(check(q, [0.0; 2]), Ok(()), "joint {joint} at {edge}");
+            q[joint] = past(edge, dir);
+            let v = check(q, [0.0; 2]).unwrap_err();
+            assert_eq!(v.joint, Some(joint));
+            let expected = if dir < 0.0 {
+                Rule::BelowLowerLimit {
+                    q: q[joint],
+                    limit: edge,
+                }
+            } else {
+                Rule::AboveUpperLimit {
+                    q: q[joint],
+                    limit: edge,
+                }
+            };
+            assert_eq!(v.rule, expected);
+        }
+    }
+}
+
+#[test]
+fn velocity_limits_pass_at_the_edge_in_both_directions_and_fail_past_it() {
+    for joint in 0..2 {
+        let limit = limits().velocity()[joint];
+        for dir in [1.0, -1.0] {
+            let mut dq = [0.0, 0.0];
+            dq[joint] = dir * limit;
+            assert_eq!(check([0.5, 0.5], dq), Ok(()));
+            dq[joint] = past(dir * limit, dir);
+            let v = check([0.5, 0.5], dq).unwrap_err();
+            assert_eq!(
+                v,
+                Violation {
+                    joint: Some(joint),
+                    rule: Rule::Velocity {
+                        dq: dq[joint],
+                        limit
+                    }
+                }
+            );
+        }
+    }
+}
+
+#[test]
+fn non_finite_values_are_caught_before_any_limit() {
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        // A non-finite velocity on joint 1 is reported even though joint 0 is out of range.
+        let v = check([5.0, 0.5], [0.0, bad]).unwrap_err();
+        assert_eq!(v.joint, Some(1));
+        assert!(matches!(v.rule, Rule::NonFiniteVelocity(x) if x.to_bits() == bad.to_bits()));
+        let v = check([0.5, bad], [0.0, 0.0]).unwrap_err();
+        assert_eq!(v.joint, Some(1));
+        assert!(matches!(v.rule, Rule::NonFinitePosition(_)));
+    }
+    // Entries past the joint count are not read.
+    let mut s = state([0.5, 0.5], [0.0, 0.0]);
+    s.q[2] = f64::NAN;
+    s.dq[MAX_JOINTS - 1] = f64::INFINITY;
+    assert_eq!(limits().check(&s, 0), Ok(()));
+}
+
+#[test]
+fn watchdog_passes_at_its_limit_and_fails_one_nanosecond_later_before_anything_else() {
+    let l = limits();
+    let ok = state([0.5, 0.5], [0.0, 0.0]);
+    assert_eq!(l.check(&ok, 5_000_000), Ok(()));
+    let stale = l.check(&ok, 5_000_001).unwrap_err();
+    assert_eq!(stale.joint, None);
+    assert_eq!(
+        stale.rule,
+        Rule::Watchdog {
+            age_ns: 5_000_001,
+            limit_ns: 5_000_000
+        }
+    );
+    // A stale state is reported as stale, not as whatever it contains.
+    let bad = state([f64::NAN, 9.0], [0.0, 0.0]);
+    assert!(matches!(
+        l.check(&bad, u64::MAX).unwrap_err().rule,
+        Rule::Watchdog { .. }
+    ));
+}
+
+#[test]
+fn violations_name_the_joint_and_the_rule() {
+    let v = check([0.5, 2.45], [0.0, 0.0]).unwrap_err();
+    assert_eq!(
+        v.to_string(),
+        "joint 1: position 2.450000 rad above the soft upper limit 2.400000 rad"
+    );
+    assert_eq!((v.joint_code(), v.rule.code()), (1, 5));
+    let v = check([0.5, 0.5], [-1.75, 0.0]).unwrap_err();
+    assert_eq!(
+        v.to_string(),
+        "joint 0: speed 1.750000 rad/s above the limit 1.500000 rad/s"
+    );
+    let v = limits()
+        .check(&state([0.5, 0.5], [0.0; 2]), 7_500_000)
+        .unwrap_err();
+    assert_eq!(
+        v.to_string(),
+        "watchdog: newest state is 7.500 ms old, limit 5.000 ms"
+    );
+    assert_eq!(v.joint_code(), -1);
+    let v = check([f64::NAN, 0.5], [0.0, 0.0]).unwrap_err();
+    assert_eq!(v.to_string(), "joint 0: position is NaN, not finite");
+    // Every rule has its own code.
+    let codes = [
+        Rule::Watchdog {
+            age_ns: 0,
+            limit_ns: 0,
+        }
+        .code(),
+        Rule::NonFinitePosition(0.0).code(),
+        Rule::NonFiniteVelocity(0.0).code(),
+        Rule::BelowLowerLimit { q: 0.0, limit: 0.0 }.code(),
+        Rule::AboveUpperLimit { q: 0.0, limit: 0.0 }.code(),
+        Rule::Velocity {
+            dq: 0.0,
+            limit: 0.0,
+        }
+        .code(),
+    ];
+    assert_eq!(codes, [1, 2, 3, 4, 5, 6]);
+}
+
+#[test]
+fn fault_torque_is_damping_only_and_saturated() {
+    let l = limits();
+    let mut out = [f64::NAN; MAX_JOINTS];
+    l.fault_torque(&joint_vec(&[0.5, -1.0]), &mut out);
+    assert_eq!(&out[..2], &[-5.0, 10.0]);
+    assert!(out[2..].iter().all(|v| *v == 0.0));
+    // Saturated at each joint's effort: 10 * 100 > 40, 10 * 50 > 20.
+    l.fault_torque(&joint_vec(&[100.0, -50.0]), &mut out);
+    assert_eq!(&out[..2], &[-40.0, 20.0]);
+    // At rest, no torque at all; a non-finite velocity gives zero, not NaN.
+    l.fault_torque(&joint_vec(&[0.0, f64::NAN]), &mut out);
+    assert_eq!(&out[..2], &[0.0, 0.0]);
+}
+
+#[test]
+fn unusable_limits_and_configuration_are_refused_by_name() {
+    assert_eq!(
+        SafetyLimits::new(&[], &config()),
+        Err(LimitsError::JointCount(0))
+    );
+    let mut c = config();
+    c.watchdog_ms = 0.0;
+    assert!(
+        SafetyLimits::new(&URDF, &c)
+            .unwrap_err()
+            .to_string()
+            .contains("safety.watchdog_ms")
+    );
+    let mut c = config();
+    c.position_margin_rad = 1.25; // joint 1's range is exactly 2.5 rad
+    let e = SafetyLimits::new(&URDF, &c).unwrap_err();
+    assert!(matches!(e, LimitsError::Joint { joint: 1, .. }), "{e}");
+    let mut urdf = URDF;
+    urdf[0].velocity = 0.0;
+    assert!(matches!(
+        SafetyLimits::new(&urdf, &config()),
+        Err(LimitsError::Joint { joint: 0, .. })
+    ));
+    // A continuous joint (no position limits) is fine: only its velocity is checked.
+    let mut urdf = URDF;
+    urdf[1].lower = f64::NEG_INFINITY;
+    urdf[1].upper = f64::INFINITY;
+    let l = SafetyLimits::new(&urdf, &config()).unwrap();
+    assert_eq!(l.check(&state([0.5, 1e6], [0.0, 0.0]), 0), Ok(()));
+    // Strict configuration parsing.
+    let e = toml::from_str::<SafetyConfig>("watchdog_ms = 5.0\nmargin = 0.1\n").unwrap_err();
+    assert!(e.to_string().contains("margin"));
+    let d: SafetyConfig = toml::from_str("").unwrap();
+    assert_eq!(d, SafetyConfig::default());
+}

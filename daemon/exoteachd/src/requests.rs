@@ -1,0 +1,540 @@
+//! The request thread: serves `control` and `demos`, publishes `status` at about 50 Hz, stores
+//! what the loop recorded, runs the training worker's results into storage, and feeds the loop
+//! through its queues. It may allocate, block on disk and take its time: the loop never waits for
+//! it.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcSettings};
+use shared_types::text::write_text_truncated;
+use shared_types::{
+    ClockMode, ControlResponse, DaemonStatus, DemoAck, FaultRule, ModeCode, Request, ResponseCode,
+    SchedMode, TrainingState,
+};
+
+use super::clock::monotonic_ns;
+use super::config::ClockKind;
+use super::handoff::{Inbox, Outbox, queue};
+use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopPorts, LoopShared, Reply};
+use super::skills::SkillBook;
+use super::storage::validate_skill_name;
+use super::training::{Job, Trainer};
+use super::upload::{ChunkOutcome, Uploads};
+use exoteach_control::control_loop::{Command, SharedReference};
+use exoteach_control::modes::Mode;
+use exoteach_control::recording::Recording;
+use exoteach_learn::config::LearnConfig;
+use exoteach_learn::demo::Demo;
+use exoteach_learn::limits::JointRange;
+
+/// Status publications per second.
+pub const STATUS_HZ: u64 = 50;
+/// Requests of each service handled per pass at most, so that a flood cannot starve the status.
+const REQUESTS_PER_PASS: usize = 32;
+/// How long the request thread waits for the loop to act on a request.
+const LOOP_ANSWER: Duration = Duration::from_millis(500);
+
+/// The request thread's ends of the loop's queues.
+pub struct RequestPorts {
+    /// Requests to the loop.
+    pub commands: Outbox<Envelope>,
+    /// The loop's answers.
+    pub replies: Inbox<Reply>,
+    /// Faults raised by the loop.
+    pub faults: Inbox<exoteach_control::control_loop::Fault>,
+    /// Finished demonstrations.
+    pub finished: Inbox<Box<Recording>>,
+    /// Empty buffers back to the loop.
+    pub buffers: Outbox<Box<Recording>>,
+    /// Trajectories the loop stopped playing.
+    pub retired: Inbox<SharedReference>,
+}
+
+/// The queues between the control thread and the request thread, both ends.
+pub fn connect() -> (LoopPorts, RequestPorts) {
+    let (commands_out, commands_in) = queue(COMMAND_QUEUE);
+    let (replies_out, replies_in) = queue(COMMAND_QUEUE);
+    let (faults_out, faults_in) = queue(16);
+    let (finished_out, finished_in) = queue(2);
+    let (buffers_out, buffers_in) = queue(2);
+    let (retired_out, retired_in) = queue(16);
+    (
+        LoopPorts {
+            commands: commands_in,
+            replies: replies_out,
+            faults: faults_out,
+            finished: finished_out,
+            buffers: buffers_in,
+            retired: retired_out,
+        },
+        RequestPorts {
+            commands: commands_out,
+            replies: replies_in,
+            faults: faults_in,
+            finished: finished_in,
+            buffers: buffers_out,
+            retired: retired_in,
+        },
+    )
+}
+
+/// What the request thread is set up with.
+pub struct RequestSetup {
+    /// Shared-memory instance.
+    pub ipc: IpcSettings,
+    /// The robot's joints.
+    pub joints: Vec<String>,
+    /// Their position ranges (for training).
+    pub ranges: Vec<JointRange>,
+    /// The learner's settings.
+    pub learn: LearnConfig,
+    /// The loop's clock.
+    pub clock: ClockKind,
+    /// Whether the loop obtained SCHED_FIFO.
+    pub fifo: bool,
+}
+
+/// The request thread's state.
+pub struct Requests {
+    setup: RequestSetup,
+    ports: RequestPorts,
+    shared: Arc<LoopShared>,
+    book: SkillBook,
+    uploads: Uploads,
+    trainer: Trainer,
+    next_id: u64,
+    sent: Vec<SharedReference>,
+    fault_reason: String,
+    teach_skill: Option<String>,
+    active_skill: String,
+    response_seq: u64,
+    status_seq: u64,
+}
+
+impl Requests {
+    /// Ready to serve.
+    pub fn new(
+        setup: RequestSetup,
+        ports: RequestPorts,
+        shared: Arc<LoopShared>,
+        book: SkillBook,
+    ) -> Result<Requests, String> {
+        Ok(Requests {
+            uploads: Uploads::new(&setup.joints),
+            trainer: Trainer::spawn()?,
+            setup,
+            ports,
+            shared,
+            book,
+            next_id: 0,
+            sent: Vec::new(),
+            fault_reason: String::new(),
+            teach_skill: None,
+            active_skill: String::new(),
+            response_seq: 0,
+            status_seq: 0,
+        })
+    }
+
+    /// Serves until `stop` is set or the control thread ends.
+    pub fn run<T>(
+        &mut self,
+        stop: &AtomicBool,
+        loop_thread: &std::thread::JoinHandle<T>,
+    ) -> Result<(), String> {
+        let ipc = Ipc::new(&self.setup.ipc, "exoteachd-requests").map_err(|e| e.to_string())?;
+        let control = ipc
+            .open_control()
+            .and_then(|s| s.server())
+            .map_err(|e| e.to_string())?;
+        let demos = ipc
+            .open_demos()
+            .and_then(|s| s.server())
+            .map_err(|e| e.to_string())?;
+        let status = ipc
+            .open_status()
+            .and_then(|s| s.publisher())
+            .map_err(|e| e.to_string())?;
+        let status_period = Duration::from_nanos(1_000_000_000 / STATUS_HZ);
+        let mut next_status = Instant::now();
+        while !stop.load(Ordering::Relaxed) && !loop_thread.is_finished() {
+            for _ in 0..REQUESTS_PER_PASS {
+                match control.receive() {
+                    Ok(Some(active)) => self.serve_control(&active),
+                    Ok(None) | Err(_) => break,
+                }
+            }
+            for _ in 0..REQUESTS_PER_PASS {
+                match demos.receive() {
+                    Ok(Some(active)) => self.serve_demo(&active),
+                    Ok(None) | Err(_) => break,
+                }
+            }
+            self.collect();
+            let now = Instant::now();
+            if now >= next_status {
+                let _ = status.send(&self.status());
+                next_status += status_period;
+                if next_status < now {
+                    next_status = now + status_period;
+                }
+                self.uploads.expire(now);
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        Ok(())
+    }
+
+    /// Takes what the loop and the trainer handed over.
+    fn collect(&mut self) {
+        while let Some(old) = self.ports.retired.take() {
+            self.sent.retain(|sent| !Arc::ptr_eq(sent, &old));
+        }
+        while let Some(fault) = self.ports.faults.take() {
+            let joint = usize::try_from(fault.joint_code())
+                .ok()
+                .and_then(|j| self.setup.joints.get(j));
+            self.fault_reason = match joint {
+                Some(name) => format!("{name}: {fault}"),
+                None => fault.to_string(),
+            };
+            eprintln!("exoteachd: fault: {}", self.fault_reason);
+        }
+        // A recording can arrive without teach --stop: when the buffer filled up.
+        if let Some(recording) = self.ports.finished.take() {
+            let _ = self.store_recording(recording);
+        }
+        if let Some(finished) = self.trainer.poll() {
+            let outcome = finished
+                .result
+                .and_then(|skill| self.book.put_skill(&finished.skill, skill));
+            match &outcome {
+                Ok(()) => eprintln!("exoteachd: skill {:?} trained and stored", finished.skill),
+                Err(reason) => eprintln!(
+                    "exoteachd: training skill {:?} failed: {reason}",
+                    finished.skill
+                ),
+            }
+            self.trainer.conclude(outcome);
+        }
+    }
+
+    fn mode(&self) -> ModeCode {
+        ModeCode::try_from(self.shared.mode.load(Ordering::Relaxed)).unwrap_or(ModeCode::Fault)
+    }
+
+    fn response(&mut self, request_seq: u64, code: ResponseCode, reason: &str) -> ControlResponse {
+        self.response_seq += 1;
+        ControlResponse::new(
+            self.response_seq,
+            monotonic_ns(),
+            request_seq,
+            code,
+            self.mode(),
+            reason,
+        )
+    }
+
+    fn serve_control(&mut self, active: &ControlActiveRequest) {
+        let raw = active.raw();
+        let response = match active.request() {
+            Err(error) => self.response(raw.seq, ResponseCode::InvalidRequest, &error.to_string()),
+            Ok(checked) => match checked.decode() {
+                Err(error) => {
+                    self.response(raw.seq, ResponseCode::InvalidRequest, &error.to_string())
+                }
+                Ok(request) => self.handle(raw.seq, request),
+            },
+        };
+        let _ = active.respond(&response);
+    }
+
+    fn handle(&mut self, seq: u64, request: Request<'_>) -> ControlResponse {
+        match request {
+            Request::Status => {
+                let reason = match (self.mode(), self.trainer.last_error()) {
+                    (ModeCode::Fault, _) => self.fault_reason.clone(),
+                    (_, Some(error)) if self.trainer.state() == TrainingState::Failed => {
+                        format!("last training failed: {error}")
+                    }
+                    _ => String::new(),
+                };
+                self.response(seq, ResponseCode::Ok, &reason)
+            }
+            Request::Hold => self.through_loop(seq, Command::Hold, None),
+            Request::Stop => self.through_loop(seq, Command::Stop, None),
+            Request::Reset => self.through_loop(seq, Command::Reset, None),
+            Request::Teach { skill } => {
+                if let Err(error) = validate_skill_name(skill) {
+                    return self.response(seq, ResponseCode::InvalidRequest, &error.to_string());
+                }
+                let response = self.through_loop(seq, Command::Teach, Some(skill));
+                if response.code == ResponseCode::Ok.as_u32() {
+                    self.teach_skill = Some(skill.to_owned());
+                }
+                response
+            }
+            Request::TeachStop => {
+                let response = self.through_loop(seq, Command::TeachStop, None);
+                if response.code != ResponseCode::Ok.as_u32() {
+                    return response;
+                }
+                let deadline = Instant::now() + LOOP_ANSWER;
+                let recording = loop {
+                    if let Some(recording) = self.ports.finished.take() {
+                        break Some(recording);
+                    }
+                    if Instant::now() > deadline {
+                        break None;
+                    }
+                    std::thread::sleep(Duration::from_micros(100));
+                };
+                let Some(recording) = recording else {
+                    return self.response(
+                        seq,
+                        ResponseCode::InternalError,
+                        "the loop did not hand over the recording",
+                    );
+                };
+                match self.store_recording(recording) {
+                    Ok(message) => self.response(seq, ResponseCode::Ok, &message),
+                    Err(reason) => self.response(seq, ResponseCode::Refused, &reason),
+                }
+            }
+            Request::Play { skill, speed } => {
+                let Some((reference, _)) = self.book.trajectory(skill) else {
+                    let reason = if self.book.demo_count(skill) > 0 {
+                        format!("skill {skill:?} is not trained; run train-skill {skill}")
+                    } else {
+                        format!("no skill {skill:?}")
+                    };
+                    return self.response(seq, ResponseCode::NotFound, &reason);
+                };
+                self.sent.push(Arc::clone(&reference));
+                self.through_loop(seq, Command::Play { reference, speed }, Some(skill))
+            }
+            Request::Train { skill } => {
+                let demos = self.book.demos(skill);
+                if demos.is_empty() {
+                    return self.response(
+                        seq,
+                        ResponseCode::NotFound,
+                        &format!("skill {skill:?} has no demonstrations"),
+                    );
+                }
+                let job = Job {
+                    skill: skill.to_owned(),
+                    demos,
+                    config: self.setup.learn.clone(),
+                    ranges: self.setup.ranges.clone(),
+                };
+                match self.trainer.start(job) {
+                    Ok(()) => {
+                        let mut response = self.response(seq, ResponseCode::Ok, "training started");
+                        response.skill = write_text_truncated(skill);
+                        response
+                    }
+                    Err(reason) => self.response(seq, ResponseCode::Busy, &reason),
+                }
+            }
+            Request::SkillInfo { index } => {
+                let names = self.book.names();
+                let count = names.len() as u32;
+                let Some(name) = usize::try_from(index).ok().and_then(|i| names.get(i)) else {
+                    let mut response = self.response(
+                        seq,
+                        ResponseCode::NotFound,
+                        &format!("no skill number {index}; there are {count}"),
+                    );
+                    response.skill_count = count;
+                    return response;
+                };
+                let name = name.clone();
+                let mut response = self.response(seq, ResponseCode::Ok, "");
+                response.skill_index = index as u32;
+                response.skill_count = count;
+                response.skill_demos = self.book.demo_count(&name) as u32;
+                if let Some((_, duration)) = self.book.trajectory(&name) {
+                    response.skill_trained = 1;
+                    response.value = duration;
+                }
+                response.skill = write_text_truncated(&name);
+                response
+            }
+            Request::CancelUpload { upload_id: id } => {
+                if self.uploads.cancel(id) {
+                    self.response(
+                        seq,
+                        ResponseCode::Ok,
+                        "upload abandoned; nothing was stored",
+                    )
+                } else {
+                    self.response(seq, ResponseCode::NotFound, &format!("no upload {id}"))
+                }
+            }
+        }
+    }
+
+    /// Sends a command to the loop and waits for its answer.
+    fn through_loop(&mut self, seq: u64, command: Command, skill: Option<&str>) -> ControlResponse {
+        self.next_id += 1;
+        let id = self.next_id;
+        if self.ports.commands.offer(Envelope { id, command }).is_err() {
+            return self.response(seq, ResponseCode::Busy, "the control loop's queue is full");
+        }
+        let deadline = Instant::now() + LOOP_ANSWER;
+        loop {
+            while let Some(reply) = self.ports.replies.take() {
+                if reply.id != id {
+                    continue;
+                }
+                return match reply.result {
+                    Ok(mode) => {
+                        self.shared
+                            .mode
+                            .store(mode.wire().as_u32(), Ordering::Relaxed);
+                        if matches!(mode, Mode::Play | Mode::Teach) {
+                            self.active_skill = skill.unwrap_or_default().to_owned();
+                        }
+                        let mut response = self.response(seq, ResponseCode::Ok, "");
+                        response.mode = mode.wire().as_u32();
+                        response
+                    }
+                    Err(refusal) => {
+                        let reason = refusal.to_string();
+                        self.response(seq, ResponseCode::Refused, &reason)
+                    }
+                };
+            }
+            if Instant::now() > deadline {
+                return self.response(
+                    seq,
+                    ResponseCode::InternalError,
+                    "the control loop did not answer in time",
+                );
+            }
+            std::thread::sleep(Duration::from_micros(100));
+        }
+    }
+
+    /// Stores a finished recording as the next demonstration of the skill taught, and gives the
+    /// buffer back to the loop.
+    fn store_recording(&mut self, mut recording: Box<Recording>) -> Result<String, String> {
+        let skill = self.teach_skill.take();
+        let result = match skill {
+            None => Err("no skill was being taught".to_string()),
+            Some(skill) => {
+                let joints = self.setup.joints.clone();
+                let n = recording.joints();
+                let mut q = vec![Vec::with_capacity(recording.len()); n];
+                for row in recording.joint_angles() {
+                    for (column, &value) in q.iter_mut().zip(row) {
+                        column.push(value);
+                    }
+                }
+                let t = recording.times().to_vec();
+                Demo::new(format!("teach {skill}"), joints, t, q)
+                    .map_err(|e| format!("the demonstration was not stored: {e}"))
+                    .and_then(|demo| {
+                        let samples = demo.len();
+                        self.book.add_demo(&skill, demo).map(|n| {
+                            format!("stored demonstration {n} of {skill:?} ({samples} samples)")
+                        })
+                    })
+            }
+        };
+        recording.clear(0);
+        let _ = self.ports.buffers.offer(recording);
+        match &result {
+            Ok(message) => eprintln!("exoteachd: {message}"),
+            Err(reason) => eprintln!("exoteachd: {reason}"),
+        }
+        result
+    }
+
+    fn serve_demo(&mut self, active: &DemosActiveRequest) {
+        let raw = active.raw();
+        let outcome = self.uploads.accept(active.request(), &raw);
+        let (code, received, reason) = match outcome {
+            ChunkOutcome::Accepted { received } => (ResponseCode::Ok, received, String::new()),
+            ChunkOutcome::Complete {
+                skill,
+                demo,
+                received,
+            } => match self.book.add_demo(&skill, demo) {
+                Ok(n) => (
+                    ResponseCode::Ok,
+                    received,
+                    format!("stored as demonstration {n} of {skill:?}"),
+                ),
+                Err(reason) => (ResponseCode::InternalError, received, reason),
+            },
+            ChunkOutcome::Refused { code, reason } => (code, 0, reason),
+        };
+        self.response_seq += 1;
+        let mut ack = DemoAck::new(&raw, code, received, &reason);
+        ack.seq = self.response_seq;
+        ack.stamp_ns = monotonic_ns();
+        let _ = active.respond(&ack);
+    }
+
+    fn status(&mut self) -> DaemonStatus {
+        self.status_seq += 1;
+        let shared = &self.shared;
+        let lateness = shared.lateness.summary();
+        let mode = self.mode();
+        let fault_rule = FaultRule::try_from(shared.fault_rule.load(Ordering::Relaxed))
+            .unwrap_or(FaultRule::None);
+        if !matches!(mode, ModeCode::Play | ModeCode::Teach) {
+            self.active_skill.clear();
+        }
+        DaemonStatus {
+            seq: self.status_seq,
+            stamp_ns: monotonic_ns(),
+            sim_time_ns: shared.sim_time_ns.load(Ordering::Relaxed),
+            cycles: shared.cycles.load(Ordering::Relaxed),
+            overruns: shared.overruns.load(Ordering::Relaxed),
+            lateness_median_ns: lateness.median_ns,
+            lateness_p99_ns: lateness.p99_ns,
+            lateness_max_ns: lateness.max_ns,
+            state_age_ns: shared.state_age_ns.load(Ordering::Relaxed),
+            mode: mode.as_u32(),
+            fault_joint: if mode == ModeCode::Fault {
+                shared.fault_joint.load(Ordering::Relaxed)
+            } else {
+                -1
+            },
+            fault_rule: if mode == ModeCode::Fault {
+                fault_rule.as_u32()
+            } else {
+                FaultRule::None.as_u32()
+            },
+            clock: match self.setup.clock {
+                ClockKind::Realtime => ClockMode::Realtime,
+                ClockKind::Lockstep => ClockMode::Lockstep,
+            }
+            .as_u32(),
+            sched: if self.setup.fifo {
+                SchedMode::Fifo
+            } else {
+                SchedMode::Other
+            }
+            .as_u32(),
+            ready: shared.ready.load(Ordering::Relaxed),
+            training: self.trainer.state().as_u32(),
+            skill_count: self.book.names().len() as u32,
+            count: self.setup.joints.len() as u32,
+            pad0: 0,
+            training_progress: self.trainer.progress().clamp(0.0, 1.0),
+            active_skill: write_text_truncated(&self.active_skill),
+            training_skill: write_text_truncated(self.trainer.skill()),
+            fault_reason: if mode == ModeCode::Fault {
+                write_text_truncated(&self.fault_reason)
+            } else {
+                write_text_truncated("")
+            },
+        }
+    }
+}

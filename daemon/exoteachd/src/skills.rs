@@ -1,0 +1,161 @@
+//! The daemon's demonstrations and skills: the storage (with the learner's file formats plugged
+//! in) and a playable trajectory per trained skill, built once when the skill is loaded or trained.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::sync::Arc;
+
+use super::storage::{Codec, LoadProblem, Storage, StorageError};
+use exoteach_control::control_loop::{Reference, SharedReference};
+use exoteach_learn::demo::{Demo, DemoError};
+use exoteach_learn::skill::{Skill, SkillError};
+use exoteach_learn::trajectory::Trajectory;
+
+/// A learned trajectory as the control loop plays it.
+#[derive(Debug)]
+pub struct Playable(pub Trajectory);
+
+impl Reference for Playable {
+    fn duration(&self) -> f64 {
+        self.0.duration()
+    }
+    fn n_joints(&self) -> usize {
+        self.0.n_joints()
+    }
+    fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+        self.0.evaluate(t, q, dq, ddq)
+    }
+}
+
+/// Demonstrations as CSV (`t,<joints>`).
+#[derive(Debug, Clone, Copy)]
+pub struct DemoCsv;
+
+impl Codec for DemoCsv {
+    type Value = Demo;
+    type Error = DemoError;
+    fn parse(&self, text: &str, path: &Path) -> Result<Demo, DemoError> {
+        Demo::parse_csv(text, &path.display().to_string())
+    }
+    fn render(&self, demo: &Demo) -> String {
+        demo.to_csv()
+    }
+}
+
+/// Skills as TOML.
+#[derive(Debug, Clone, Copy)]
+pub struct SkillToml;
+
+impl Codec for SkillToml {
+    type Value = Skill;
+    type Error = SkillError;
+    fn parse(&self, text: &str, path: &Path) -> Result<Skill, SkillError> {
+        Skill::from_toml_str(text, &path.display().to_string())
+    }
+    fn render(&self, skill: &Skill) -> String {
+        // `SkillBook::put_skill` serialises every skill before storing it and refuses one that
+        // cannot be, so this never renders the empty text of a failed serialisation.
+        skill.to_toml_string().unwrap_or_default()
+    }
+}
+
+/// The stored demonstrations and skills, and the trajectories of the playable skills.
+#[derive(Debug)]
+pub struct SkillBook {
+    store: Storage<DemoCsv, SkillToml>,
+    trajectories: BTreeMap<String, (Arc<Playable>, f64)>,
+    joints: Vec<String>,
+}
+
+impl SkillBook {
+    /// Opens the data folder for a robot with these joints. Returns the problems found (corrupt
+    /// files moved aside, skills that do not fit the robot), one message each.
+    pub fn open(data: &Path, joints: &[String]) -> Result<(SkillBook, Vec<String>), StorageError> {
+        let (store, problems) = Storage::open(data, DemoCsv, SkillToml)?;
+        let mut messages: Vec<String> = problems.iter().map(LoadProblem::to_string).collect();
+        let mut book = SkillBook {
+            store,
+            trajectories: BTreeMap::new(),
+            joints: joints.to_vec(),
+        };
+        let names: Vec<String> = book.store.skill_names().map(str::to_owned).collect();
+        for name in names {
+            if let Err(message) = book.build(&name) {
+                messages.push(message);
+            }
+        }
+        Ok((book, messages))
+    }
+
+    fn build(&mut self, name: &str) -> Result<(), String> {
+        let path = self.store.skill_path(name);
+        let Some(skill) = self.store.skill(name) else {
+            return Err(format!("{}: no such skill", path.display()));
+        };
+        if skill.joints != self.joints {
+            self.trajectories.remove(name);
+            return Err(format!(
+                "{}: joints {:?} are not the robot's {:?}; the skill cannot be played",
+                path.display(),
+                skill.joints,
+                self.joints
+            ));
+        }
+        let trajectory = Trajectory::from_skill(skill, None)
+            .map_err(|e| format!("{}: cannot be played: {e}", path.display()))?;
+        let duration = trajectory.duration();
+        self.trajectories
+            .insert(name.to_owned(), (Arc::new(Playable(trajectory)), duration));
+        Ok(())
+    }
+
+    /// Every skill with demonstrations or a trained model, sorted by name (bytes).
+    pub fn names(&self) -> Vec<String> {
+        let all: BTreeSet<&str> = self
+            .store
+            .demo_skills()
+            .chain(self.store.skill_names())
+            .collect();
+        all.into_iter().map(str::to_owned).collect()
+    }
+
+    /// Number of stored demonstrations of `skill`.
+    pub fn demo_count(&self, skill: &str) -> usize {
+        self.store.demos(skill).count()
+    }
+
+    /// The demonstrations of `skill`, in their numbers' order.
+    pub fn demos(&self, skill: &str) -> Vec<Demo> {
+        self.store.demos(skill).map(|(_, d)| d.clone()).collect()
+    }
+
+    /// The playable trajectory of `skill` and its duration (s), if trained for this robot.
+    pub fn trajectory(&self, skill: &str) -> Option<(SharedReference, f64)> {
+        self.trajectories
+            .get(skill)
+            .map(|(t, d)| (Arc::clone(t) as SharedReference, *d))
+    }
+
+    /// Stores a new demonstration; returns its number.
+    pub fn add_demo(&mut self, skill: &str, demo: Demo) -> Result<u32, String> {
+        if demo.joints() != self.joints.as_slice() {
+            return Err(format!(
+                "joints {:?} are not the robot's {:?}",
+                demo.joints(),
+                self.joints
+            ));
+        }
+        self.store.add_demo(skill, demo).map_err(|e| e.to_string())
+    }
+
+    /// Stores (replaces) a trained skill and makes it playable.
+    pub fn put_skill(&mut self, name: &str, skill: Skill) -> Result<(), String> {
+        skill
+            .to_toml_string()
+            .map_err(|e| format!("skill {name:?} cannot be written as TOML: {e}"))?;
+        self.store
+            .put_skill(name, skill)
+            .map_err(|e| e.to_string())?;
+        self.build(name)
+    }
+}

@@ -1,0 +1,196 @@
+//! The training worker: trains skills on its own thread, so that training never blocks the control
+//! loop or the request thread. Jobs and results travel over channels (neither end is real-time).
+
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+
+use shared_types::TrainingState;
+
+use exoteach_learn::config::LearnConfig;
+use exoteach_learn::demo::Demo;
+use exoteach_learn::limits::JointRange;
+use exoteach_learn::skill::Skill;
+use exoteach_learn::train::{Progress, train};
+
+/// What to train.
+pub struct Job {
+    /// The skill's name.
+    pub skill: String,
+    /// Its demonstrations.
+    pub demos: Vec<Demo>,
+    /// The learner's settings.
+    pub config: LearnConfig,
+    /// The robot's joint ranges (demonstrations outside them are refused, the trajectory clamped).
+    pub ranges: Vec<JointRange>,
+}
+
+enum Event {
+    Progress(f64),
+    Done(String, Result<Skill, String>),
+}
+
+/// The worker and what it last reported.
+pub struct Trainer {
+    jobs: Option<Sender<Job>>,
+    events: Receiver<Event>,
+    state: TrainingState,
+    skill: String,
+    progress: f64,
+    last_error: Option<String>,
+}
+
+/// A finished training.
+pub struct Finished {
+    /// The skill's name.
+    pub skill: String,
+    /// The trained skill or why training failed.
+    pub result: Result<Skill, String>,
+}
+
+/// Gives the calling thread (and the threads it starts: training runs the joints in parallel)
+/// the lowest normal priority, nice 19, so that training never competes on equal terms with the
+/// control thread when that runs without SCHED_FIFO. Best effort: a refusal changes nothing.
+fn yield_to_the_loop() {
+    // SAFETY: setpriority takes plain integers; with PRIO_PROCESS and who = 0 Linux changes the
+    // calling thread's nice value only (nice is per thread), which threads it starts inherit.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 19);
+    }
+}
+
+impl Trainer {
+    /// Starts the worker thread.
+    pub fn spawn() -> Result<Trainer, String> {
+        let (jobs, job_inbox) = channel::<Job>();
+        let (event_outbox, events) = channel();
+        // The worker is detached: at shutdown a training in progress is abandoned (nothing of it
+        // was stored), so the daemon's exit never waits for it.
+        std::thread::Builder::new()
+            .name("exoteachd-train".into())
+            .spawn(move || {
+                yield_to_the_loop();
+                while let Ok(job) = job_inbox.recv() {
+                    let steps = (job.demos.len() + 3 * job.ranges.len()).max(1) as f64;
+                    let mut done = 0.0;
+                    let mut report = |_: &Progress| {
+                        done += 1.0;
+                        let _ = event_outbox.send(Event::Progress((done / steps).min(0.99)));
+                    };
+                    let result = train(&job.demos, &job.config, Some(&job.ranges), &mut report)
+                        .map_err(|e| e.to_string());
+                    if event_outbox.send(Event::Done(job.skill, result)).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| format!("cannot start the training thread: {e}"))?;
+        Ok(Trainer {
+            jobs: Some(jobs),
+            events,
+            state: TrainingState::Idle,
+            skill: String::new(),
+            progress: 0.0,
+            last_error: None,
+        })
+    }
+
+    /// Starts a job, unless one runs.
+    pub fn start(&mut self, job: Job) -> Result<(), String> {
+        if self.state == TrainingState::Running {
+            return Err(format!(
+                "skill {:?} is being trained; retry later",
+                self.skill
+            ));
+        }
+        let skill = job.skill.clone();
+        let sent = self.jobs.as_ref().map(|jobs| jobs.send(job).is_ok());
+        if sent != Some(true) {
+            return Err("the training thread has stopped".into());
+        }
+        self.state = TrainingState::Running;
+        self.skill = skill;
+        self.progress = 0.0;
+        self.last_error = None;
+        Ok(())
+    }
+
+    /// Collects the worker's reports; returns a training that just finished.
+    pub fn poll(&mut self) -> Option<Finished> {
+        loop {
+            match self.events.try_recv() {
+                Ok(Event::Progress(p)) => self.progress = p,
+                Ok(Event::Done(skill, result)) => return Some(Finished { skill, result }),
+                Err(TryRecvError::Empty) => return None,
+                Err(TryRecvError::Disconnected) => {
+                    if self.state == TrainingState::Running {
+                        self.state = TrainingState::Failed;
+                        self.last_error = Some("the training thread stopped".into());
+                    }
+                    return None;
+                }
+            }
+        }
+    }
+
+    /// Records how a finished training ended (after the skill was stored, or not).
+    pub fn conclude(&mut self, outcome: Result<(), String>) {
+        match outcome {
+            Ok(()) => {
+                self.state = TrainingState::Done;
+                self.progress = 1.0;
+            }
+            Err(reason) => {
+                self.state = TrainingState::Failed;
+                self.last_error = Some(reason);
+            }
+        }
+    }
+
+    /// The worker's state.
+    pub fn state(&self) -> TrainingState {
+        self.state
+    }
+
+    /// The skill trained last (or now).
+    pub fn skill(&self) -> &str {
+        &self.skill
+    }
+
+    /// Progress of the running training, 0..=1.
+    pub fn progress(&self) -> f64 {
+        self.progress
+    }
+
+    /// Why the last training failed.
+    pub fn last_error(&self) -> Option<&str> {
+        self.last_error.as_deref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::yield_to_the_loop;
+
+    /// The calling thread's nice value (getpriority of the thread: nice is per thread on Linux).
+    fn nice() -> i32 {
+        // SAFETY: getpriority takes plain integers; errno is cleared first so that a return of
+        // -1 can be told from an error (none is possible for the calling thread).
+        unsafe {
+            *libc::__errno_location() = 0;
+            libc::getpriority(libc::PRIO_PROCESS, 0)
+        }
+    }
+
+    #[test]
+    fn the_worker_and_the_threads_it_starts_run_at_nice_19() {
+        let before = nice();
+        let (worker, child) = std::thread::spawn(|| {
+            yield_to_the_loop();
+            let child = std::thread::spawn(nice).join().expect("child");
+            (nice(), child)
+        })
+        .join()
+        .expect("worker");
+        assert_eq!((worker, child), (19, 19));
+        assert_eq!(nice(), before, "only the worker's own threads");
+    }
+}

@@ -1,0 +1,117 @@
+//! Python's demonstration reader (`exoteach_client.Demo`, python/) against the daemon's
+//! (`learn::demo::Demo`): the same files accepted with bit-identical values, so an upload from
+//! Python stores the same file as one from `exoteach upload`, and the same files refused, naming
+//! the same line.
+//!
+//! Without `python3` or its `iceoryx2` package the test says why and skips, except under CI
+//! (`CI` set), where it fails: CI installs them from tests/python/requirements.txt.
+
+use std::process::Command;
+
+use exoteach_test_support::python::{python_path, python_ready};
+
+/// Python reads a demonstration CSV as the daemon's reader does (`learn::demo::Demo`): the same
+/// files accepted, with bit-identical values (so an upload from Python stores the same file as
+/// one from `exoteach upload`), and the same files refused, naming the same line.
+#[test]
+fn python_reads_demonstration_csv_exactly_as_the_daemon() {
+    if !python_ready(&["iceoryx2", "exoteach_client"]) {
+        return;
+    }
+    let cases: &[(&str, &str)] = &[
+        ("plain", "t,a,b\n0,0.1,0.2\n0.001,1e-310,-0\n"),
+        (
+            "forms",
+            "t,a\n+0.5,.5\n5.,1E+2\n6.25e-1,  2.5 \n7,-.75e-3\n\n\n",
+        ),
+        (
+            "digits",
+            "t,a\n0,0.30000000000000004\n1,123456789012345678901234567890\n",
+        ),
+        ("underscore", "t,a\n0,1_0\n"),
+        ("hex", "t,a\n0,0x10\n"),
+        ("exponent", "t,a\n0,1e\n"),
+        ("dot", "t,a\n0,.\n"),
+        ("nan", "t,a\n0,nan\n"),
+        ("inf", "t,a\n0,-inf\n"),
+        ("fields", "t,a\n0,1,2\n"),
+        ("empty field", "t,a\n0,\n"),
+        ("time", "t,a\n0,1\n0,2\n"),
+        ("header", "x,a\n0,1\n"),
+        ("duplicate", "t,a,a\n0,1,2\n"),
+        ("blank", "t,a\n0,1\n\n1,2\n"),
+    ];
+    let dir = std::env::temp_dir().join(format!("exoteach-pycsv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut script = String::from(
+        "import sys, struct\nfrom exoteach_client import Demo, DemoError\n\
+         for path in sys.argv[1:]:\n\
+         \x20   try:\n\
+         \x20       d = Demo.read_csv(path)\n\
+         \x20       bits = [struct.pack('<d', v).hex() for row in zip(d.t, *zip(*d.q)) for v in row]\n\
+         \x20       print('ok', ' '.join(bits))\n\
+         \x20   except DemoError as e:\n\
+         \x20       print('error', str(e).split(': ')[1])\n",
+    );
+    script.push('\n');
+    let mut paths = Vec::new();
+    for (name, text) in cases {
+        let path = dir.join(format!("{}.csv", name.replace(' ', "_")));
+        std::fs::write(&path, text).unwrap();
+        paths.push(path);
+    }
+    let mut args: Vec<&std::ffi::OsStr> = vec!["-c".as_ref(), script.as_ref()];
+    args.extend(paths.iter().map(|p| p.as_os_str()));
+    let out = Command::new("python3")
+        .args(&args)
+        .env("PYTHONPATH", python_path())
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let answers: Vec<String> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect();
+    assert_eq!(answers.len(), cases.len());
+    for ((name, text), answer) in cases.iter().zip(&answers) {
+        let rust = exoteach_learn::demo::Demo::parse_csv(text, "f.csv");
+        match rust {
+            Ok(demo) => {
+                let mut bits = Vec::new();
+                for l in 0..demo.len() {
+                    bits.push(format!("{:016x}", demo.t()[l].to_bits().swap_bytes()));
+                    for i in 0..demo.joints().len() {
+                        bits.push(format!("{:016x}", demo.q(i)[l].to_bits().swap_bytes()));
+                    }
+                }
+                assert_eq!(answer, &format!("ok {}", bits.join(" ")), "case {name}");
+            }
+            Err(e) => {
+                // Both name the same line ("line N"), whatever their wording of the rule.
+                let line = e
+                    .to_string()
+                    .split("line ")
+                    .nth(1)
+                    .and_then(|rest| rest.split(|c: char| !c.is_ascii_digit()).next())
+                    .map(str::to_owned);
+                assert!(
+                    answer.starts_with("error"),
+                    "case {name}: Rust refuses ({e}), Python: {answer}"
+                );
+                if let Some(line) = line {
+                    assert_eq!(
+                        answer,
+                        &format!("error line {line}"),
+                        "case {name}: Rust says {e}"
+                    );
+                }
+            }
+        }
+    }
+}

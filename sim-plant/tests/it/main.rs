@@ -1,0 +1,13 @@
+//! The simulated plant's tests, one binary: dynamics against Pinocchio and physical laws, the
+//! URDF rules, `exoteach-plant simulate`, and the plant process over iceoryx2.
+
+mod cli_simulate;
+mod common;
+mod equivalence;
+mod invariants;
+mod physics;
+mod pinocchio;
+mod process_lockstep;
+mod process_realtime;
+mod shipped_robots;
+mod urdf_errors;

@@ -1,0 +1,7 @@
+//! The system tests: daemon, plant and clients as real processes, one binary.
+
+mod faults;
+mod python_client;
+mod restart;
+mod system;
+mod systemd_units;
