@@ -5,6 +5,7 @@
 //! files derived from the shipped ones (lockstep clock, no real-time privileges), and the daemon
 //! and plant as child processes. Dropping it kills what still runs, reaps it, removes the
 //! instance's shared-memory files and the folder, so tests run in parallel and leave nothing.
+#![allow(unsafe_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};

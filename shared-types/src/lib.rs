@@ -28,14 +28,17 @@ pub mod codes;
 pub mod control;
 pub mod demo;
 #[cfg(feature = "ipc")]
+#[allow(unsafe_code)]
 pub mod ipc;
 pub mod plant;
 pub mod services;
 #[cfg(feature = "os")]
+#[allow(unsafe_code)]
 pub mod signals;
 pub mod status;
 pub mod text;
 #[cfg(feature = "os")]
+#[allow(unsafe_code)]
 pub mod time;
 pub mod validate;
 

@@ -1,5 +1,6 @@
 //! The daemon's runtime: clock, control loop, shared memory, modes, storage.
 
+#[allow(unsafe_code)]
 pub mod clock;
 pub mod config;
 pub mod daemon;
@@ -7,9 +8,12 @@ pub mod handoff;
 pub mod loop_thread;
 pub mod notify;
 pub mod requests;
+#[allow(unsafe_code)]
 pub mod rt;
+#[allow(unsafe_code)]
 pub mod rt_alloc;
 pub mod skills;
 pub mod storage;
+#[allow(unsafe_code)]
 pub mod training;
 pub mod upload;

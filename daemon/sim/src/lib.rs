@@ -17,6 +17,7 @@
 //! - [`link`]: the teacher's side of the shared memory (the lockstep and realtime loops).
 //! - [`session`]: one run from start to end, and what it writes.
 
+#[allow(unsafe_code)]
 pub mod children;
 pub mod human;
 pub mod link;

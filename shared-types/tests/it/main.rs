@@ -2,7 +2,10 @@
 //! exchange, the Python client.
 
 mod ipc_exchange;
+#[allow(unsafe_code)]
 mod layout;
+#[allow(unsafe_code)]
 mod measure;
 mod python_client;
+#[allow(unsafe_code)]
 mod python_layout;

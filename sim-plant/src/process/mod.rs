@@ -17,6 +17,7 @@
 //! SIGTERM/SIGINT stop it cleanly: the loop ends, the node and its ports are dropped (iceoryx2
 //! removes their resources), a one-line report goes to stderr, and it exits with 0.
 
+#[allow(unsafe_code)]
 pub mod clock;
 pub mod config;
 pub mod drive;

@@ -2,6 +2,7 @@
 //! the allocation-free tests, temporary folders, the Python rule, and the learner's generators
 //! and measures of demonstrations.
 
+#[allow(unsafe_code)]
 pub mod alloc;
 pub mod learn;
 pub mod python;

@@ -2,5 +2,7 @@
 
 mod hmm_cli;
 mod learn_cli;
+#[allow(unsafe_code)]
 mod record;
+#[allow(unsafe_code)]
 mod sim_system;

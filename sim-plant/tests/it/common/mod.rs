@@ -1,5 +1,6 @@
 //! Shared helpers of the sim-plant tests.
 
+#[allow(unsafe_code)]
 pub mod process;
 
 use std::path::PathBuf;
