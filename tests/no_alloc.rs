@@ -11,7 +11,6 @@ use std::sync::atomic::Ordering;
 
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Sensed, SharedReference};
-use exoteach_control::modes::Mode;
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::trajectory::Trajectory;
@@ -21,6 +20,7 @@ use exoteachd::config::{DaemonConfig, Overrides};
 use exoteachd::daemon::build_loop;
 use exoteachd::rt_alloc::{self, RtAllocator};
 use exoteachd::skills::Playable;
+use shared_types::Mode;
 
 /// The daemon's allocator (its pool in front), counting what reaches the system allocator.
 #[global_allocator]
@@ -168,10 +168,11 @@ impl Plant {
 
 #[test]
 fn the_whole_control_thread_allocates_nothing_once_running() {
-    use exoteachd::config::{ClockKind, RealtimeConfig};
+    use exoteachd::config::RealtimeConfig;
     use exoteachd::loop_thread::{Envelope, LoopOptions, LoopShared, run};
     use exoteachd::requests::connect;
-    use shared_types::ModeCode;
+    use shared_types::Clock;
+    use shared_types::Mode;
     use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
 
     let (core, trajectory) = exo4();
@@ -207,7 +208,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     let shared = Arc::new(LoopShared::default());
     let options = LoopOptions {
         ipc: settings.clone(),
-        clock: ClockKind::Lockstep,
+        clock: Clock::Lockstep,
         period_ns: 1_000_000,
         lockstep_timeout_ns: 60_000_000_000,
         realtime: RealtimeConfig {
@@ -256,7 +257,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     };
     assert_eq!(request(4, play, &mut plant), Mode::Play);
     let mut played = 0;
-    while plant.last_mode == ModeCode::Play.as_u32() && played < 20_000 {
+    while plant.last_mode == Mode::Play.as_u32() && played < 20_000 {
         plant.cycle();
         played += 1;
     }
@@ -268,7 +269,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     assert!(played > 2000, "{played} play cycles");
     assert_eq!(
         plant.last_mode,
-        ModeCode::Hold.as_u32(),
+        Mode::Hold.as_u32(),
         "the skill played to its end"
     );
     // The cycle that applied Teach recorded too.

@@ -70,7 +70,7 @@ def main() -> int:
         for sample in daemon.tracking(duration=info.duration_s / args.speed + 2.0):
             gaps.see(sample.seq)
             n = sample.count
-            if sample.mode == 4:  # ModeCode.PLAY
+            if sample.mode == 4:  # Mode.PLAY
                 errors.append(np.array(sample.q_des[:n]) - np.array(sample.q[:n]))
         if errors:
             rms = np.sqrt(np.mean(np.square(errors), axis=0))

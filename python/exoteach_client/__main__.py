@@ -81,7 +81,7 @@ def main(argv=None) -> int:
                     gaps.see(m.seq)
                     values = [*m.q_des[:n], *m.q[:n], *m.tau[:n]]
                     print(f"{m.seq},{m.sim_time_ns * 1e-9!r},"
-                          f"{wire.code_name(wire.ModeCode, m.mode)},"
+                          f"{wire.code_name(wire.Mode, m.mode)},"
                           + ",".join(repr(v) for v in values))
                 print(gaps.summary(), file=sys.stderr)
     except (ExoteachError, DemoError, wire.WireError, OSError) as e:

@@ -25,7 +25,7 @@ import iceoryx2 as iox2
 
 import exoteach_types as wire
 from exoteach_types import (
-    ClockMode, FaultRule, ModeCode, RequestKind, ResponseCode, SchedMode, TrainingState,
+    Clock, FaultRule, Mode, RequestKind, ResponseCode, SchedMode, TrainingState,
 )
 
 from .demo import Demo
@@ -81,8 +81,8 @@ class Status:
     @staticmethod
     def decode(msg: wire.DaemonStatus) -> "Status":
         """Checks the message as ``DaemonStatus::validate`` does and decodes it."""
-        codes = [(ModeCode, msg.mode, "mode"), (FaultRule, msg.fault_rule, "fault_rule"),
-                 (ClockMode, msg.clock, "clock"), (SchedMode, msg.sched, "sched"),
+        codes = [(Mode, msg.mode, "mode"), (FaultRule, msg.fault_rule, "fault_rule"),
+                 (Clock, msg.clock, "clock"), (SchedMode, msg.sched, "sched"),
                  (TrainingState, msg.training, "training")]
         for enum_type, value, field in codes:
             try:
@@ -99,11 +99,11 @@ class Status:
         if not (math.isfinite(msg.training_progress) and 0.0 <= msg.training_progress <= 1.0):
             raise wire.WireError("field `training_progress[0]`: must lie in 0..=1")
         return Status(
-            mode=wire.code_name(ModeCode, msg.mode), ready=msg.ready == 1,
+            mode=wire.code_name(Mode, msg.mode), ready=msg.ready == 1,
             fault_joint=None if msg.fault_joint == -1 else msg.fault_joint,
             fault_rule=wire.code_name(FaultRule, msg.fault_rule),
             fault_reason=wire.read_text(msg.fault_reason, "fault_reason"),
-            clock=wire.code_name(ClockMode, msg.clock),
+            clock=wire.code_name(Clock, msg.clock),
             sched=wire.code_name(SchedMode, msg.sched),
             training=wire.code_name(TrainingState, msg.training),
             training_skill=wire.read_text(msg.training_skill, "training_skill"),
@@ -129,7 +129,7 @@ class SkillInfo:
 def _validate_tracking(msg: wire.TrackingSample) -> None:
     """``TrackingSample::validate``: a known mode, a count in range, finite values."""
     try:
-        ModeCode(msg.mode)
+        Mode(msg.mode)
     except ValueError:
         raise wire.WireError(f"field `mode`: unknown code {msg.mode}") from None
     n = msg.count
@@ -258,7 +258,7 @@ class Client:
         pending.delete()
         try:
             ResponseCode(answer.code)
-            ModeCode(answer.mode)
+            Mode(answer.mode)
         except ValueError:
             raise wire.WireError(f"the daemon's answer has an unknown code {answer.code} or "
                                  f"mode {answer.mode}") from None
@@ -274,7 +274,7 @@ class Client:
         return answer
 
     def _mode(self, kind: RequestKind, skill: str = "", speed: float = 0.0) -> str:
-        return wire.code_name(ModeCode, self.request(kind, skill, speed).mode)
+        return wire.code_name(Mode, self.request(kind, skill, speed).mode)
 
     def hold(self) -> str:
         """Hold the current posture; returns the new mode."""

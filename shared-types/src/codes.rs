@@ -5,12 +5,12 @@ use crate::validate::ValidationError;
 
 /// Declares a wire code enum with explicit `u32` values, `TryFrom<u32>`, `as_u32` and `name`.
 macro_rules! wire_code {
-    ($(#[$meta:meta])* $name:ident { $($(#[$vmeta:meta])* $variant:ident = $value:literal => $text:literal,)+ }) => {
+    ($(#[$meta:meta])* $name:ident { $($(#[doc = $vdoc:literal])* $variant:ident = $value:literal => $text:literal,)+ }) => {
         $(#[$meta])*
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
         #[repr(u32)]
         pub enum $name {
-            $($(#[$vmeta])* $variant = $value,)+
+            $($(#[doc = $vdoc])* $variant = $value,)+
         }
 
         impl $name {
@@ -58,7 +58,67 @@ macro_rules! wire_code {
                 f.write_str(self.name())
             }
         }
+
+        impl core::str::FromStr for $name {
+            type Err = UnknownName;
+
+            /// The variant of that [`name`](Self::name).
+            fn from_str(text: &str) -> Result<Self, UnknownName> {
+                match text {
+                    $($text => Ok($name::$variant),)+
+                    _ => Err(UnknownName {
+                        kind: stringify!($name),
+                        given: text.to_string(),
+                        expected: &[$($text),+],
+                    }),
+                }
+            }
+        }
+
+        /// By name, as in configuration files.
+        #[cfg(feature = "serde")]
+        impl serde::Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                serializer.serialize_str(self.name())
+            }
+        }
+
+        /// By name; an unknown one is an error listing the known ones.
+        #[cfg(feature = "serde")]
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+                let text = <std::borrow::Cow<'de, str>>::deserialize(deserializer)?;
+                text.parse()
+                    .map_err(|_| serde::de::Error::unknown_variant(&text, &[$($text),+]))
+            }
+        }
+
+        /// By name on the command line, each value with its doc line as help.
+        #[cfg(feature = "clap")]
+        impl clap::ValueEnum for $name {
+            fn value_variants<'a>() -> &'a [Self] {
+                Self::ALL
+            }
+            fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+                let help = match self {
+                    $($name::$variant => concat!($($vdoc),*).trim(),)+
+                };
+                Some(clap::builder::PossibleValue::new(self.name()).help(help))
+            }
+        }
     };
+}
+
+/// A name that is none of a code's variants (see each code's `FromStr`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {kind} {given:?}: expected one of {}", expected.join(", "))]
+pub struct UnknownName {
+    /// The code's type name.
+    pub kind: &'static str,
+    /// The name given.
+    pub given: String,
+    /// Its variants' names.
+    pub expected: &'static [&'static str],
 }
 
 wire_code! {
@@ -112,8 +172,9 @@ wire_code! {
 }
 
 wire_code! {
-    /// The daemon's mode (`ControlResponse::mode`, `DaemonStatus::mode`, `TrackingSample::mode`).
-    ModeCode {
+    /// The daemon's mode: what the control loop does (`ControlResponse::mode`,
+    /// `DaemonStatus::mode`, `TrackingSample::mode`). The one mode type of the whole system.
+    Mode {
         /// Zero torque or gravity compensation (configurable).
         Idle = 1 => "idle",
         /// PD on a fixed posture.
@@ -146,11 +207,13 @@ wire_code! {
 }
 
 wire_code! {
-    /// How the control loop is clocked (`DaemonStatus::clock`).
-    ClockMode {
-        /// Absolute wall-clock deadlines.
+    /// Which clock drives the control loop and the plant (`DaemonStatus::clock`, the
+    /// configuration files' `clock`, `--clock`). The one clock type of the whole system.
+    Clock {
+        /// The wall clock: absolute deadlines at the control rate, as on the real exoskeleton.
         Realtime = 1 => "realtime",
-        /// Simulated time: one step per joint state.
+        /// Simulated time: one step per joint state, as fast as the machine allows, bit-identical
+        /// every run.
         Lockstep = 2 => "lockstep",
     }
 }
@@ -202,9 +265,9 @@ mod tests {
     fn codes_round_trip_and_reject_zero_and_unknown_values() {
         check(RequestKind::ALL, RequestKind::as_u32);
         check(ResponseCode::ALL, ResponseCode::as_u32);
-        check(ModeCode::ALL, ModeCode::as_u32);
+        check(Mode::ALL, Mode::as_u32);
         check(FaultRule::ALL, FaultRule::as_u32);
-        check(ClockMode::ALL, ClockMode::as_u32);
+        check(Clock::ALL, Clock::as_u32);
         check(SchedMode::ALL, SchedMode::as_u32);
         check(TrainingState::ALL, TrainingState::as_u32);
     }
@@ -216,16 +279,16 @@ mod tests {
         assert_eq!(RequestKind::SkillInfo.as_u32(), 9);
         assert_eq!(ResponseCode::Ok.as_u32(), 1);
         assert_eq!(ResponseCode::OutOfOrder.as_u32(), 9);
-        assert_eq!(ModeCode::Fault.as_u32(), 5);
+        assert_eq!(Mode::Fault.as_u32(), 5);
         assert_eq!(FaultRule::InvalidMessage.as_u32(), 6);
     }
 
     #[test]
     fn names_are_snake_case_and_decode_names_the_field() {
         assert_eq!(RequestKind::TeachStop.name(), "teach_stop");
-        assert_eq!(ModeCode::Play.to_string(), "play");
+        assert_eq!(Mode::Play.to_string(), "play");
         assert_eq!(ResponseCode::Ok.name(), "ok");
-        let err = ModeCode::decode(77, "mode").unwrap_err();
+        let err = Mode::decode(77, "mode").unwrap_err();
         assert_eq!(
             err,
             ValidationError::UnknownCode {

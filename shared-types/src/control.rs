@@ -9,7 +9,7 @@
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::codes::{ModeCode, RequestKind, ResponseCode};
+use crate::codes::{Mode, RequestKind, ResponseCode};
 use crate::text::{read_skill_name, read_text, skill_name, write_text_truncated};
 use crate::validate::{Validate, ValidationError, flag};
 use crate::{PLAY_SPEED_MAX, PLAY_SPEED_MIN, REASON_CAP, SKILL_NAME_CAP};
@@ -223,7 +223,7 @@ pub struct ControlResponse {
     pub value: f64,
     /// A [`ResponseCode`].
     pub code: u32,
-    /// The daemon's [`ModeCode`] after handling the request.
+    /// The daemon's [`Mode`] after handling the request.
     pub mode: u32,
     /// `SkillInfo`: the index answered; else 0.
     pub skill_index: u32,
@@ -246,7 +246,7 @@ impl ControlResponse {
         stamp_ns: u64,
         request_seq: u64,
         code: ResponseCode,
-        mode: ModeCode,
+        mode: Mode,
         reason: &str,
     ) -> Self {
         ControlResponse {
@@ -271,8 +271,8 @@ impl ControlResponse {
     }
 
     /// The decoded mode (after `validate`, never fails).
-    pub fn mode_code(&self) -> Result<ModeCode, ValidationError> {
-        ModeCode::decode(self.mode, "mode")
+    pub fn mode_code(&self) -> Result<Mode, ValidationError> {
+        Mode::decode(self.mode, "mode")
     }
 
     /// The reason text (after `validate`, never fails).
@@ -439,7 +439,7 @@ mod tests {
             2,
             3,
             ResponseCode::Refused,
-            ModeCode::Fault,
+            Mode::Fault,
             "not in fault mode",
         );
         assert!(r.validate().is_ok());
@@ -447,7 +447,7 @@ mod tests {
         assert_eq!(r.skill_name(), Ok(""));
 
         let long = "x".repeat(500);
-        let r2 = ControlResponse::new(1, 2, 3, ResponseCode::Ok, ModeCode::Idle, &long);
+        let r2 = ControlResponse::new(1, 2, 3, ResponseCode::Ok, Mode::Idle, &long);
         assert_eq!(r2.reason_text().map(str::len), Ok(REASON_CAP - 1));
 
         let mut bad = r;

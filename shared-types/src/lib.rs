@@ -42,9 +42,7 @@ pub mod text;
 pub mod time;
 pub mod validate;
 
-pub use codes::{
-    ClockMode, FaultRule, ModeCode, RequestKind, ResponseCode, SchedMode, TrainingState,
-};
+pub use codes::{Clock, FaultRule, Mode, RequestKind, ResponseCode, SchedMode, TrainingState};
 pub use control::{ControlRequest, ControlResponse, Request};
 pub use demo::{DemoAck, DemoChunk, Fnv1a64};
 pub use plant::{InteractionTorque, JointCommand, JointState};

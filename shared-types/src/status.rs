@@ -4,7 +4,7 @@
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::codes::{ClockMode, FaultRule, ModeCode, SchedMode, TrainingState};
+use crate::codes::{Clock, FaultRule, Mode, SchedMode, TrainingState};
 use crate::text::{read_skill_name, read_text};
 use crate::validate::{Validate, ValidationError, finite, flag, joint_count};
 use crate::{MAX_JOINTS, REASON_CAP, SKILL_NAME_CAP};
@@ -36,13 +36,13 @@ pub struct DaemonStatus {
     pub lateness_max_ns: u64,
     /// Age of the newest joint state when the last cycle ran, ns.
     pub state_age_ns: u64,
-    /// The [`ModeCode`].
+    /// The [`Mode`].
     pub mode: u32,
     /// The joint that caused the fault, or -1 (also -1 when the fault concerns no joint).
     pub fault_joint: i32,
     /// The [`FaultRule`] (`None` when not in fault).
     pub fault_rule: u32,
-    /// The [`ClockMode`].
+    /// The [`Clock`].
     pub clock: u32,
     /// The [`SchedMode`] the control thread obtained.
     pub sched: u32,
@@ -94,9 +94,9 @@ impl DaemonStatus {
 
 impl Validate for DaemonStatus {
     fn validate(&self) -> Result<(), ValidationError> {
-        ModeCode::decode(self.mode, "mode")?;
+        Mode::decode(self.mode, "mode")?;
         FaultRule::decode(self.fault_rule, "fault_rule")?;
-        ClockMode::decode(self.clock, "clock")?;
+        Clock::decode(self.clock, "clock")?;
         SchedMode::decode(self.sched, "sched")?;
         TrainingState::decode(self.training, "training")?;
         flag(self.ready, "ready")?;
@@ -135,10 +135,10 @@ impl Default for DaemonStatus {
             lateness_p99_ns: 0,
             lateness_max_ns: 0,
             state_age_ns: 0,
-            mode: ModeCode::Idle.as_u32(),
+            mode: Mode::Idle.as_u32(),
             fault_joint: -1,
             fault_rule: FaultRule::None.as_u32(),
-            clock: ClockMode::Realtime.as_u32(),
+            clock: Clock::Realtime.as_u32(),
             sched: SchedMode::Other.as_u32(),
             ready: 0,
             training: TrainingState::Idle.as_u32(),
@@ -171,7 +171,7 @@ pub struct TrackingSample {
     pub sim_time_ns: u64,
     /// The `JointState::seq` used.
     pub state_seq: u64,
-    /// The [`ModeCode`] during the cycle.
+    /// The [`Mode`] during the cycle.
     pub mode: u32,
     /// Number of joints used.
     pub count: u32,
@@ -189,7 +189,7 @@ pub struct TrackingSample {
 
 impl Validate for TrackingSample {
     fn validate(&self) -> Result<(), ValidationError> {
-        ModeCode::decode(self.mode, "mode")?;
+        Mode::decode(self.mode, "mode")?;
         let n = joint_count(self.count, "count")?;
         finite(&self.q_des[..n], "q_des")?;
         finite(&self.dq_des[..n], "dq_des")?;
@@ -206,7 +206,7 @@ impl Default for TrackingSample {
             stamp_ns: 0,
             sim_time_ns: 0,
             state_seq: 0,
-            mode: ModeCode::Idle.as_u32(),
+            mode: Mode::Idle.as_u32(),
             count: 1,
             q_des: [0.0; MAX_JOINTS],
             dq_des: [0.0; MAX_JOINTS],

@@ -17,6 +17,31 @@ pub fn monotonic_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// Sleeps until the monotonic clock reaches `deadline_ns`, with `clock_nanosleep(TIMER_ABSTIME)`:
+/// absolute, so no drift accumulates however long the work before it took. A signal does not
+/// end the sleep early (the caller polls its stop flag once the deadline has passed).
+pub fn sleep_until_ns(deadline_ns: u64) {
+    let deadline = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    while monotonic_ns() < deadline_ns {
+        // SAFETY: `deadline` is a valid timespec and the remainder pointer may be null with
+        // TIMER_ABSTIME. EINTR only wakes us early, which this loop handles.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &deadline,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != 0 && rc != libc::EINTR {
+            break;
+        }
+    }
+}
+
 /// Asks the kernel to wake this thread within `ns` of its timers instead of the default 50 us
 /// slack of SCHED_OTHER threads (the slack delays every absolute deadline and every short sleep
 /// of the lockstep wait). Best effort: on failure the default slack stays. Async-signal-safe (a
@@ -136,7 +161,18 @@ impl UtcTime {
 
 #[cfg(test)]
 mod tests {
-    use super::{Backoff, monotonic_ns};
+    use super::{Backoff, monotonic_ns, sleep_until_ns};
+
+    #[test]
+    fn sleep_until_wakes_at_or_after_an_absolute_deadline() {
+        let deadline = monotonic_ns() + 3_000_000;
+        sleep_until_ns(deadline);
+        assert!(monotonic_ns() >= deadline);
+        // A deadline in the past returns at once.
+        let start = monotonic_ns();
+        sleep_until_ns(start - 1_000_000);
+        assert!(monotonic_ns() - start < 1_000_000_000);
+    }
 
     #[test]
     fn monotonic_never_goes_back_and_tracks_std_instant() {

@@ -8,7 +8,7 @@ use exoteach_system_tests::{EXO4_JOINTS, Q0, System, rms_error_deg};
 use shared_types::ipc::Ipc;
 use shared_types::time::monotonic_ns;
 use shared_types::{
-    ControlRequest, DemoAck, DemoChunk, JointState, MAX_JOINTS, ModeCode, Request, ResponseCode,
+    ControlRequest, DemoAck, DemoChunk, JointState, MAX_JOINTS, Mode, Request, ResponseCode,
 };
 
 /// A daemon with the trained skill `reach` (3 demonstrations).
@@ -27,18 +27,16 @@ fn killing_the_plant_during_playback_faults_within_cycles_and_reset_recovers() {
     system.cli_ok(&["play", "reach"]);
     // Let it play a while, then kill the plant mid-motion.
     let before = tracking.collect(Duration::from_secs(60), |s| {
-        s.mode == ModeCode::Play.as_u32() && s.sim_time_ns > 1_200_000_000
+        s.mode == Mode::Play.as_u32() && s.sim_time_ns > 1_200_000_000
     });
     system.kill_plant();
-    let after = tracking.collect(Duration::from_secs(10), |s| {
-        s.mode == ModeCode::Fault.as_u32()
-    });
+    let after = tracking.collect(Duration::from_secs(10), |s| s.mode == Mode::Fault.as_u32());
     // The last cycle played on a state from the plant (the kill lands a few cycles after
     // `before` ends: lockstep keeps running meanwhile), then the fault.
     let last_play = before
         .iter()
         .chain(&after)
-        .rfind(|s| s.mode == ModeCode::Play.as_u32())
+        .rfind(|s| s.mode == Mode::Play.as_u32())
         .expect("samples")
         .seq;
     let fault = after.last().expect("fault sample");
@@ -264,8 +262,8 @@ fn a_flooding_client_does_not_stall_the_loop() {
     system.cli_ok(&["play", "reach"]);
     let mut seen_play = false;
     let samples = tracking.collect(Duration::from_secs(120), |s| {
-        seen_play |= s.mode == ModeCode::Play.as_u32();
-        seen_play && s.mode == ModeCode::Hold.as_u32()
+        seen_play |= s.mode == Mode::Play.as_u32();
+        seen_play && s.mode == Mode::Hold.as_u32()
     });
     let during = sent.load(Ordering::Relaxed) - before;
     stop.store(true, Ordering::Relaxed);
@@ -273,7 +271,7 @@ fn a_flooding_client_does_not_stall_the_loop() {
     assert!(during > 0, "the flood went on during the playback");
     let play: Vec<_> = samples
         .iter()
-        .filter(|s| s.mode == ModeCode::Play.as_u32())
+        .filter(|s| s.mode == Mode::Play.as_u32())
         .copied()
         .collect();
     let rms = rms_error_deg(&play);

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use exoteach_system_tests::{System, rms_error_deg};
-use shared_types::ModeCode;
+use shared_types::Mode;
 use shared_types::ipc::{Ipc, instance_files};
 
 /// Waits until the daemon's loop has run `more` cycles beyond the current count.
@@ -37,7 +37,7 @@ fn a_daemon_killed_during_playback_restarts_on_the_live_plant_in_lockstep() {
     system.start_plant();
     system.cli_ok(&["play", "reach"]);
     let before = tracking.collect(Duration::from_secs(60), |s| {
-        s.mode == ModeCode::Play.as_u32() && s.sim_time_ns > 1_000_000_000
+        s.mode == Mode::Play.as_u32() && s.sim_time_ns > 1_000_000_000
     });
     drop(tracking);
     let last = *before.last().expect("samples");
@@ -87,12 +87,12 @@ fn a_daemon_killed_during_playback_restarts_on_the_live_plant_in_lockstep() {
     system.cli_ok(&["play", "reach"]);
     let mut seen_play = false;
     let samples = tracking.collect(Duration::from_secs(120), |s| {
-        seen_play |= s.mode == ModeCode::Play.as_u32();
-        seen_play && s.mode == ModeCode::Hold.as_u32()
+        seen_play |= s.mode == Mode::Play.as_u32();
+        seen_play && s.mode == Mode::Hold.as_u32()
     });
     let play: Vec<_> = samples
         .iter()
-        .filter(|s| s.mode == ModeCode::Play.as_u32())
+        .filter(|s| s.mode == Mode::Play.as_u32())
         .copied()
         .collect();
     assert!(play.len() > 1000, "{} play cycles", play.len());

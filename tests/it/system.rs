@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use exoteach_system_tests::{System, rms_error_deg};
 use shared_types::ipc::{Ipc, instance_files};
-use shared_types::{ModeCode, TrackingSample};
+use shared_types::{Mode, TrackingSample};
 
 /// One whole run: upload, train, play (requested before the plant starts, so that the run starts
 /// from the plant's first state), until the loop holds the skill's end. Returns the samples.
@@ -33,8 +33,8 @@ fn reach_run(name: &str) -> Vec<TrackingSample> {
     system.start_plant();
     let mut seen_play = false;
     let samples = tracking.collect(Duration::from_secs(120), |s| {
-        seen_play |= s.mode == ModeCode::Play.as_u32();
-        (seen_play && s.mode == ModeCode::Hold.as_u32()) || s.mode == ModeCode::Fault.as_u32()
+        seen_play |= s.mode == Mode::Play.as_u32();
+        (seen_play && s.mode == Mode::Hold.as_u32()) || s.mode == Mode::Fault.as_u32()
     });
     let status = system.status();
     assert_ne!(status["mode"], "fault", "{status}\n{}", system.logs());
@@ -76,7 +76,7 @@ fn lockstep_reach_tracks_within_half_a_degree_and_repeats_bit_for_bit() {
     let first = reach_run("reach-a");
     let play: Vec<TrackingSample> = first
         .iter()
-        .filter(|s| s.mode == ModeCode::Play.as_u32())
+        .filter(|s| s.mode == Mode::Play.as_u32())
         .copied()
         .collect();
     // Approach (>= 0.5 s) plus the skill (about 2.4 s) at 1 kHz.

@@ -9,14 +9,14 @@ use std::time::{Duration, Instant};
 use serde_json::json;
 use shared_types::ipc::{ControlClient, DemosClient, Ipc, IpcError, IpcSettings, StatusSubscriber};
 use shared_types::{
-    ClockMode, ControlRequest, ControlResponse, DaemonStatus, DemoChunk, FaultRule, ModeCode,
-    Request, ResponseCode, SchedMode, TrainingState,
+    Clock, ControlRequest, ControlResponse, DaemonStatus, DemoChunk, FaultRule, Mode, Request,
+    ResponseCode, SchedMode, TrainingState,
 };
 
 use super::{CliError, CliResult, out, outln};
 use exoteach_learn::demo::Demo;
-use exoteachd::clock::monotonic_ns;
 use exoteachd::config::{DaemonConfig, Overrides};
+use shared_types::time::monotonic_ns;
 
 /// What every online subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -314,8 +314,8 @@ fn name<T: TryFrom<u32> + std::fmt::Display>(value: u32, unknown: &str) -> Strin
 }
 
 fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value {
-    let mode = name::<ModeCode>(status.mode, "unknown");
-    let faulted = status.mode == ModeCode::Fault.as_u32();
+    let mode = name::<Mode>(status.mode, "unknown");
+    let faulted = status.mode == Mode::Fault.as_u32();
     let fault = faulted.then(|| status.fault_reason_text().unwrap_or("").to_owned());
     json!({
         "mode": mode,
@@ -332,7 +332,7 @@ fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value
         "overruns": status.overruns,
         "rt": status.sched == SchedMode::Fifo.as_u32(),
         "sched": name::<SchedMode>(status.sched, "unknown"),
-        "clock": name::<ClockMode>(status.clock, "unknown"),
+        "clock": name::<Clock>(status.clock, "unknown"),
         "ready": status.ready == 1,
         "lateness_ns": {
             "median": status.lateness_median_ns,
@@ -353,8 +353,8 @@ fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value
 fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
     let mut out = format!(
         "mode {}{}\ncycles {}  overruns {}  sched {}  clock {}  lateness median/p99/max {:.1}/{:.1}/{:.1} us\n",
-        name::<ModeCode>(status.mode, "unknown"),
-        if status.mode == ModeCode::Fault.as_u32() {
+        name::<Mode>(status.mode, "unknown"),
+        if status.mode == Mode::Fault.as_u32() {
             format!(" ({})", status.fault_reason_text().unwrap_or(""))
         } else {
             String::new()
@@ -362,7 +362,7 @@ fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
         status.cycles,
         status.overruns,
         name::<SchedMode>(status.sched, "unknown"),
-        name::<ClockMode>(status.clock, "unknown"),
+        name::<Clock>(status.clock, "unknown"),
         status.lateness_median_ns as f64 * 1e-3,
         status.lateness_p99_ns as f64 * 1e-3,
         status.lateness_max_ns as f64 * 1e-3,
@@ -481,7 +481,7 @@ fn upload_one(
 
 fn print_mode(response: &ControlResponse) -> CliResult {
     let reason = response.reason_text()?;
-    let mode = name::<ModeCode>(response.mode, "unknown");
+    let mode = name::<Mode>(response.mode, "unknown");
     if reason.is_empty() {
         outln!("mode {mode}");
     } else {

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber};
-use shared_types::{ModeCode, TrackingSample};
+use shared_types::{Mode, TrackingSample};
 
 use super::{CliError, CliResult};
 use exoteachd::config::{DaemonConfig, Overrides};
@@ -192,7 +192,7 @@ impl<W: Write> Recorder<W> {
         self.last_seq = Some(sample.seq);
         self.line.clear();
         use std::fmt::Write as _;
-        let mode = ModeCode::try_from(sample.mode).map_or("unknown", ModeCode::name);
+        let mode = Mode::try_from(sample.mode).map_or("unknown", Mode::name);
         let _ = write!(
             self.line,
             "{},{}.{:09},{mode}",
@@ -379,7 +379,7 @@ mod tests {
             state_seq: seq + 100,
             stamp_ns: 5,
             sim_time_ns: seq * 1_000_000 + 7,
-            mode: ModeCode::Play.as_u32(),
+            mode: Mode::Play.as_u32(),
             count,
             ..TrackingSample::default()
         };

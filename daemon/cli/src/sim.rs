@@ -7,8 +7,9 @@ use std::path::PathBuf;
 use clap::ValueEnum;
 
 use super::{CliError, CliResult, outln};
-use exoteach_sim::session::{self, Clock, Options};
+use exoteach_sim::session::{self, Options};
 use exoteach_sim::task::TaskKind;
+use shared_types::Clock;
 
 /// The simulated robots.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

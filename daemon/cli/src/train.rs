@@ -65,15 +65,7 @@ pub fn run(args: Args) -> CliResult {
 fn robot_limits(path: &Path) -> Result<Vec<JointRange>, CliError> {
     let model =
         sim_plant::model::Model::from_urdf_file(path).map_err(|e| format!("--robot: {e}"))?;
-    Ok(model
-        .joints()
-        .iter()
-        .map(|j| JointRange {
-            name: j.name.clone(),
-            lower: j.limits.lower,
-            upper: j.limits.upper,
-        })
-        .collect())
+    Ok(exoteachd::daemon::joint_ranges(&model))
 }
 
 /// Reads a text file; the error names it.

@@ -9,9 +9,10 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use exoteach_control::minjerk::MinJerk;
 use exoteach_control::pid::{Gains, Pid, PidConfig};
-use exoteach_control::safety::{JointLimits, SafetyConfig, SafetyLimits};
+use exoteach_control::safety::{SafetyConfig, SafetyLimits};
 use exoteach_control::{JointVec, Motion};
 use shared_types::MAX_JOINTS;
+use sim_plant::model::Limits;
 
 struct Cycle {
     segment: MinJerk,
@@ -23,7 +24,7 @@ struct Cycle {
 
 impl Cycle {
     fn new() -> Cycle {
-        let limits = [JointLimits {
+        let limits = [Limits {
             lower: -2.0,
             upper: 2.0,
             velocity: 5.0,

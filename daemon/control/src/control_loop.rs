@@ -13,11 +13,12 @@ use sim_plant::data::Data;
 use sim_plant::model::Model;
 
 use crate::minjerk::{ApproachConfig, MinJerk};
-use crate::modes::{Event, Mode, Refusal, transition};
+use crate::modes::{Event, Refusal, transition};
 use crate::pid::{ModelTorque, Pid};
 use crate::recording::Recording;
 use crate::safety::{PositionBounds, Rule, SafetyLimits, Violation};
 use crate::{JointVec, Motion};
+use shared_types::Mode;
 
 /// Something the loop can play: a joint trajectory with analytic derivatives, evaluated in O(log K)
 /// without allocating (the learner's `Trajectory`).

@@ -78,6 +78,29 @@ pub enum MinJerkError {
     Duration(f64),
 }
 
+/// The minimum-jerk profile at phase `s` and its first two derivatives in `s` (Flash and Hogan).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Profile {
+    /// 10 s^3 - 15 s^4 + 6 s^5: 0 at s = 0, 1 at s = 1.
+    pub position: f64,
+    /// Its derivative in s (peak 1.875 at s = 0.5).
+    pub velocity: f64,
+    /// Its second derivative in s.
+    pub acceleration: f64,
+}
+
+/// The minimum-jerk profile at `s`, clamped to [0, 1] (NaN counts as 0): at rest at both ends.
+pub fn min_jerk(s: f64) -> Profile {
+    let s = if s > 0.0 { s.min(1.0) } else { 0.0 };
+    let s2 = s * s;
+    let s3 = s2 * s;
+    Profile {
+        position: s3 * (10.0 - 15.0 * s + 6.0 * s2),
+        velocity: 30.0 * s2 * (1.0 - 2.0 * s + s2),
+        acceleration: 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2),
+    }
+}
+
 /// A minimum-jerk segment between two postures at rest.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MinJerk {
@@ -188,13 +211,10 @@ impl MinJerk {
     /// Position, velocity and acceleration at time `t` (clamped to `[0, duration]`; NaN counts
     /// as 0) for the first `count` joints; the other entries are set to zero. Allocation-free.
     pub fn evaluate(&self, t: f64, q: &mut JointVec, dq: &mut JointVec, ddq: &mut JointVec) {
-        let t = if t > 0.0 { t.min(self.duration) } else { 0.0 };
-        let s = t / self.duration;
-        let s2 = s * s;
-        let s3 = s2 * s;
-        let p = s3 * (10.0 - 15.0 * s + 6.0 * s2);
-        let v = 30.0 * s2 * (1.0 - 2.0 * s + s2) / self.duration;
-        let a = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (self.duration * self.duration);
+        let profile = min_jerk(t / self.duration);
+        let p = profile.position;
+        let v = profile.velocity / self.duration;
+        let a = profile.acceleration / (self.duration * self.duration);
         *q = [0.0; MAX_JOINTS];
         *dq = [0.0; MAX_JOINTS];
         *ddq = [0.0; MAX_JOINTS];

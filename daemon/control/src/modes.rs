@@ -21,85 +21,7 @@
 
 use std::fmt;
 
-use shared_types::ModeCode;
-
-/// What the control loop does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u32)]
-pub enum Mode {
-    /// Zero torque or gravity compensation (configurable).
-    Idle = 0,
-    /// PD on the posture held when the mode was entered.
-    Hold = 1,
-    /// Gravity compensation while the human moves the arm; the loop records.
-    Teach = 2,
-    /// Approach on a minimum-jerk segment, track the skill, then hold its end.
-    Play = 3,
-    /// Latched: damping only, until an explicit reset.
-    Fault = 4,
-}
-
-impl Mode {
-    /// Every mode, in the order of their codes.
-    pub const ALL: [Mode; 5] = [Mode::Idle, Mode::Hold, Mode::Teach, Mode::Play, Mode::Fault];
-
-    /// The mode's index in [`Mode::ALL`] (0 = idle). Not the number on the wire, which starts
-    /// at 1 so that a zeroed message is invalid: that is [`Mode::wire`].
-    pub fn code(self) -> u32 {
-        self as u32
-    }
-
-    /// The mode with index `code` in [`Mode::ALL`], if any (the inverse of [`Mode::code`]).
-    pub fn from_code(code: u32) -> Option<Mode> {
-        Mode::ALL.get(code as usize).copied()
-    }
-
-    /// The mode's code on the wire (`ControlResponse.mode`, `DaemonStatus.mode`,
-    /// `TrackingSample.mode`).
-    pub fn wire(self) -> ModeCode {
-        match self {
-            Mode::Idle => ModeCode::Idle,
-            Mode::Hold => ModeCode::Hold,
-            Mode::Teach => ModeCode::Teach,
-            Mode::Play => ModeCode::Play,
-            Mode::Fault => ModeCode::Fault,
-        }
-    }
-
-    /// The mode a wire code stands for (the inverse of [`Mode::wire`]).
-    pub fn from_wire(code: ModeCode) -> Mode {
-        match code {
-            ModeCode::Idle => Mode::Idle,
-            ModeCode::Hold => Mode::Hold,
-            ModeCode::Teach => Mode::Teach,
-            ModeCode::Play => Mode::Play,
-            ModeCode::Fault => Mode::Fault,
-        }
-    }
-
-    /// The mode's name as users see it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Idle => "idle",
-            Mode::Hold => "hold",
-            Mode::Teach => "teach",
-            Mode::Play => "play",
-            Mode::Fault => "fault",
-        }
-    }
-}
-
-impl From<Mode> for ModeCode {
-    fn from(mode: Mode) -> ModeCode {
-        mode.wire()
-    }
-}
-
-impl fmt::Display for Mode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
+use shared_types::Mode;
 
 /// A request from a client, or an event raised by the control loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -191,7 +113,7 @@ const NOT_PLAYING: &str = "no skill is playing";
 const TEACHING: &str = "a demonstration is being recorded; finish it with teach-stop, or stop";
 const PLAYING: &str = "a skill is playing; hold or stop it first";
 
-/// The transitions: `TABLE[mode as usize][event as usize]`.
+/// The transitions: `TABLE[row(mode)][event as usize]`, the rows in the order of [`Mode::ALL`].
 #[rustfmt::skip]
 pub const TABLE: [[Outcome; 9]; 5] = [
     //          hold               stop               reset                  teach              teach-stop             play               train      play-finished         safety-violation
@@ -202,9 +124,14 @@ pub const TABLE: [[Outcome; 9]; 5] = [
     /* fault */ [Refused(IN_FAULT), Refused(IN_FAULT), To(Idle),              Refused(IN_FAULT), Refused(IN_FAULT),     Refused(IN_FAULT), To(Fault), Refused(IN_FAULT),    To(Fault)],
 ];
 
+/// The table's row of `mode`: its place in [`Mode::ALL`] (the wire codes count from 1).
+pub fn row(mode: Mode) -> usize {
+    mode.as_u32() as usize - 1
+}
+
 /// The mode after `event` in `mode`, or the refusal (the mode stays `mode`).
 pub fn transition(mode: Mode, event: Event) -> Result<Mode, Refusal> {
-    match TABLE[mode as usize][event as usize] {
+    match TABLE[row(mode)][event as usize] {
         To(next) => Ok(next),
         Refused(reason) => Err(Refusal {
             mode,

@@ -12,35 +12,13 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 use shared_types::MAX_JOINTS;
-use sim_plant::model::Model;
+use sim_plant::model::{Limits, Model};
 
 use super::{JointVec, Motion};
 
-/// The limits of one joint as the robot description (URDF `<limit>`) gives them.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointLimits {
-    /// Lowest position, rad (`-inf` for a continuous joint).
-    pub lower: f64,
-    /// Highest position, rad (`inf` for a continuous joint).
-    pub upper: f64,
-    /// Largest speed, rad/s (`inf` for none).
-    pub velocity: f64,
-    /// Largest torque, N m (`inf` for none).
-    pub effort: f64,
-}
-
 /// Each joint's URDF limits, as the safety checks take them.
-pub fn joint_limits(model: &Model) -> Vec<JointLimits> {
-    model
-        .joints()
-        .iter()
-        .map(|joint| JointLimits {
-            lower: joint.limits.lower,
-            upper: joint.limits.upper,
-            velocity: joint.limits.velocity,
-            effort: joint.limits.effort,
-        })
-        .collect()
+pub fn joint_limits(model: &Model) -> Vec<Limits> {
+    model.joints().iter().map(|joint| joint.limits).collect()
 }
 
 fn default_margin() -> f64 {
@@ -266,7 +244,7 @@ impl SafetyLimits {
     /// Builds the limits from each joint's URDF limits and the configuration. Fails when a
     /// configuration value is out of range or when the margin leaves no room inside a joint's
     /// range.
-    pub fn new(joints: &[JointLimits], config: &SafetyConfig) -> Result<SafetyLimits, LimitsError> {
+    pub fn new(joints: &[Limits], config: &SafetyConfig) -> Result<SafetyLimits, LimitsError> {
         let count = joints.len();
         if count == 0 || count > MAX_JOINTS {
             return Err(LimitsError::JointCount(count));

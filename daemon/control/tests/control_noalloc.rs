@@ -3,10 +3,11 @@
 
 use exoteach_control::minjerk::MinJerk;
 use exoteach_control::pid::{AntiWindup, Gains, Pid, PidConfig, VelocitySource};
-use exoteach_control::safety::{JointLimits, SafetyConfig, SafetyLimits};
+use exoteach_control::safety::{SafetyConfig, SafetyLimits};
 use exoteach_control::{JointVec, Motion};
 use exoteach_test_support::alloc::{Counting, allocations};
 use shared_types::MAX_JOINTS;
+use sim_plant::model::Limits;
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -14,7 +15,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn control_step_allocates_nothing() {
     let n = 4;
-    let limits = [JointLimits {
+    let limits = [Limits {
         lower: -2.0,
         upper: 2.0,
         velocity: 5.0,

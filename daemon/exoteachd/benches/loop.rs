@@ -10,13 +10,13 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Sensed, SharedReference};
-use exoteach_control::modes::Mode;
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::trajectory::Trajectory;
 use exoteachd::config::{DaemonConfig, Overrides};
 use exoteachd::daemon::build_loop;
 use exoteachd::skills::Playable;
+use shared_types::Mode;
 
 const JOINTS: [&str; 4] = [
     "shoulder_flexion",

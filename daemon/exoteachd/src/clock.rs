@@ -3,30 +3,8 @@
 
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
-pub use shared_types::time::monotonic_ns;
-
-/// Sleeps until the monotonic clock reaches `deadline_ns` (absolute, so no drift accumulates).
-pub fn sleep_until_ns(deadline_ns: u64) {
-    let deadline = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `deadline` is a valid timespec and the remainder pointer may be null with
-    // TIMER_ABSTIME. EINTR only wakes us early, which the loop below handles.
-    while monotonic_ns() < deadline_ns {
-        let rc = unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &deadline,
-                std::ptr::null_mut(),
-            )
-        };
-        if rc != 0 && rc != libc::EINTR {
-            break;
-        }
-    }
-}
+use shared_types::time::monotonic_ns;
+use shared_types::time::sleep_until_ns;
 
 /// Wakes a loop on absolute deadlines `start + k * period`, optionally sleeping until `spin_ns`
 /// before each deadline and spinning the rest (only sensible on a SCHED_FIFO thread).
@@ -168,13 +146,6 @@ impl Lateness {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn monotonic_clock_advances_and_sleep_reaches_its_deadline() {
-        let start = monotonic_ns();
-        sleep_until_ns(start + 2_000_000);
-        assert!(monotonic_ns() >= start + 2_000_000);
-    }
 
     #[test]
     fn ticker_deadlines_are_absolute_multiples_of_the_period() {

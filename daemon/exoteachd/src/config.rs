@@ -5,7 +5,6 @@
 //! configuration works from any current directory. Every error names the file, the field (or the
 //! line and column for syntax) and the rule broken.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -15,25 +14,7 @@ use exoteach_control::minjerk::ApproachConfig;
 use exoteach_control::pid::PidConfig;
 use exoteach_control::safety::SafetyConfig;
 use exoteach_learn::config::LearnConfig;
-
-/// Which clock drives the control loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum ClockKind {
-    /// Wall clock: the loop wakes on absolute deadlines and uses the newest state it has.
-    Realtime,
-    /// Simulated time: the loop answers every plant state with exactly one command.
-    Lockstep,
-}
-
-impl fmt::Display for ClockKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            ClockKind::Realtime => "realtime",
-            ClockKind::Lockstep => "lockstep",
-        })
-    }
-}
+use shared_types::Clock;
 
 /// The configuration file exactly as written (before overrides and path resolution).
 #[derive(Debug, Clone, Deserialize)]
@@ -47,7 +28,7 @@ pub struct FileConfig {
     pub data: PathBuf,
     /// Which clock drives the loop.
     #[serde(default = "defaults::clock")]
-    pub clock: ClockKind,
+    pub clock: Clock,
     /// Control rate in hertz (realtime: wake-ups per second; lockstep: the period of one step).
     #[serde(default = "defaults::rate_hz")]
     pub rate_hz: f64,
@@ -148,7 +129,7 @@ impl Default for TeachConfig {
 mod defaults {
     use std::path::PathBuf;
 
-    use super::{ClockKind, IdleTorque};
+    use super::{Clock, IdleTorque};
 
     pub fn instance() -> String {
         "exoteach".into()
@@ -156,8 +137,8 @@ mod defaults {
     pub fn data() -> PathBuf {
         "data".into()
     }
-    pub fn clock() -> ClockKind {
-        ClockKind::Realtime
+    pub fn clock() -> Clock {
+        Clock::Realtime
     }
     pub fn rate_hz() -> f64 {
         1000.0
@@ -196,7 +177,7 @@ pub struct Overrides {
     /// `--data` (relative to the current directory, as usual for a command-line path).
     pub data: Option<PathBuf>,
     /// `--clock`.
-    pub clock: Option<ClockKind>,
+    pub clock: Option<Clock>,
 }
 
 /// The checked configuration, with overrides applied and absolute paths.
@@ -213,7 +194,7 @@ pub struct DaemonConfig {
     /// The robot model's URDF.
     pub robot: PathBuf,
     /// The clock.
-    pub clock: ClockKind,
+    pub clock: Clock,
     /// Control period, s.
     pub period_s: f64,
 }
@@ -426,7 +407,7 @@ mod tests {
     fn a_minimal_file_gives_the_documented_defaults_relative_to_the_file() {
         let config = load("[control]\nkp = [1.0]\nkd = [1.0]\n").expect("defaults");
         assert_eq!(config.instance, "exoteach");
-        assert_eq!(config.clock, ClockKind::Realtime);
+        assert_eq!(config.clock, Clock::Realtime);
         assert_eq!(config.period_ns(), 1_000_000);
         assert_eq!(config.data_dir, Path::new("/etc/exo/data"));
         assert_eq!(config.robot, Path::new("/etc/exo/robots/exo4.urdf"));
@@ -478,14 +459,14 @@ mod tests {
         let overrides = Overrides {
             instance: Some("test-1".into()),
             data: Some("/tmp/d".into()),
-            clock: Some(ClockKind::Lockstep),
+            clock: Some(Clock::Lockstep),
         };
         let text = "clock = \"realtime\"\n[control]\nkp = [10.0]\nkd = [1.0]\n";
         let config =
             DaemonConfig::from_str(text, Path::new("/c/x.toml"), &overrides).expect("valid");
         assert_eq!(config.instance, "test-1");
         assert_eq!(config.data_dir, Path::new("/tmp/d"));
-        assert_eq!(config.clock, ClockKind::Lockstep);
+        assert_eq!(config.clock, Clock::Lockstep);
         assert_eq!(config.file.control.kp, vec![10.0]);
     }
 

@@ -11,7 +11,7 @@ use shared_types::ipc::{Ipc, IpcError, IpcSettings};
 const DAEMON_NODE: &str = "exoteachd";
 use sim_plant::model::Model;
 
-use super::config::{ClockKind, DaemonConfig, Overrides};
+use super::config::{DaemonConfig, Overrides};
 use super::loop_thread::{self, LoopOptions, LoopShared};
 use super::requests::{RequestSetup, Requests, connect};
 use super::skills::SkillBook;
@@ -20,6 +20,7 @@ use exoteach_control::minjerk::MinJerk;
 use exoteach_control::pid::{Gains, Pid};
 use exoteach_control::safety::{SafetyLimits, joint_limits};
 use exoteach_learn::limits::JointRange;
+use shared_types::Clock;
 
 /// The arguments of `exoteachd`.
 #[derive(Debug, clap::Parser)]
@@ -36,7 +37,7 @@ pub struct Args {
     pub data: Option<PathBuf>,
     /// The clock; overrides the file.
     #[arg(long, value_enum)]
-    pub clock: Option<ClockKind>,
+    pub clock: Option<Clock>,
 }
 
 /// The robot as the request thread needs it.
@@ -45,6 +46,20 @@ pub struct Robot {
     pub joints: Vec<String>,
     /// Their position ranges.
     pub ranges: Vec<JointRange>,
+}
+
+/// Each joint's position range as the learner takes it (training clamps to it), from the robot
+/// model's limits.
+pub fn joint_ranges(model: &Model) -> Vec<JointRange> {
+    model
+        .joints()
+        .iter()
+        .map(|joint| JointRange {
+            name: joint.name.clone(),
+            lower: joint.limits.lower,
+            upper: joint.limits.upper,
+        })
+        .collect()
 }
 
 /// Configures the control loop from a checked configuration: loads the robot model, validates
@@ -65,15 +80,7 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), String>
     let rest: Vec<f64> = limits.iter().map(|l| 0.5 * (l.lower + l.upper)).collect();
     MinJerk::approach(&rest, &rest, &velocity, &config.file.approach)
         .map_err(|e| format!("{source}: {e}"))?;
-    let ranges: Vec<JointRange> = joints
-        .iter()
-        .zip(&limits)
-        .map(|(name, l)| JointRange {
-            name: name.clone(),
-            lower: l.lower,
-            upper: l.upper,
-        })
-        .collect();
+    let ranges = joint_ranges(&model);
     let core = ControlLoop::new(
         LoopSetup {
             model,

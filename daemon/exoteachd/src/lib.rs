@@ -1,6 +1,5 @@
 //! The daemon's runtime: clock, control loop, shared memory, modes, storage.
 
-#[allow(unsafe_code)]
 pub mod clock;
 pub mod config;
 pub mod daemon;

@@ -8,16 +8,18 @@ use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU32, AtomicU64, Ordering};
 
 use shared_types::ipc::{Ipc, IpcSettings};
 use shared_types::time::Backoff;
-use shared_types::{FaultRule, JointCommand, JointState, MAX_JOINTS, ModeCode, TrackingSample};
+use shared_types::{FaultRule, JointCommand, JointState, MAX_JOINTS, Mode, TrackingSample};
 
-use super::clock::{Lateness, Ticker, monotonic_ns, sleep_until_ns};
-use super::config::{ClockKind, RealtimeConfig};
+use super::clock::{Lateness, Ticker};
+use super::config::RealtimeConfig;
 use super::handoff::{Inbox, Outbox};
 use super::rt::{RtReport, apply_to_current_thread};
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Fault, Sensed, SharedReference};
-use exoteach_control::modes::{Mode, Refusal};
+use exoteach_control::modes::Refusal;
 use exoteach_control::recording::Recording;
+use shared_types::Clock;
+use shared_types::time::{monotonic_ns, sleep_until_ns};
 
 /// Requests queued to the loop at most (more are refused as busy).
 pub const COMMAND_QUEUE: usize = 16;
@@ -25,7 +27,7 @@ pub const COMMAND_QUEUE: usize = 16;
 /// What the loop publishes for the other threads: single-writer atomics, read without locks.
 #[derive(Debug)]
 pub struct LoopShared {
-    /// The [`ModeCode`] of the current mode.
+    /// The [`Mode`] of the current mode.
     pub mode: AtomicU32,
     /// The fault's joint, -1 for none.
     pub fault_joint: AtomicI32,
@@ -56,7 +58,7 @@ pub struct LoopShared {
 impl Default for LoopShared {
     fn default() -> Self {
         LoopShared {
-            mode: AtomicU32::new(ModeCode::Idle.as_u32()),
+            mode: AtomicU32::new(Mode::Idle.as_u32()),
             fault_joint: AtomicI32::new(-1),
             fault_rule: AtomicU32::new(FaultRule::None.as_u32()),
             cycles: AtomicU64::new(0),
@@ -111,7 +113,7 @@ pub struct LoopOptions {
     /// Shared-memory instance.
     pub ipc: IpcSettings,
     /// Clock.
-    pub clock: ClockKind,
+    pub clock: Clock,
     /// Period, ns.
     pub period_ns: u64,
     /// Lockstep: longest wait for the next state before the loop faults, ns.
@@ -179,7 +181,7 @@ pub fn run(
         let mut invalid = None;
         let mut silent = false;
         match options.clock {
-            ClockKind::Realtime => {
+            Clock::Realtime => {
                 let tick = ticker.wait();
                 shared.lateness.record(tick.lateness_ns);
                 if tick.missed > 0 {
@@ -188,7 +190,7 @@ pub fn run(
                 drain_states(&states, n, &mut last_state, &mut fresh, &mut invalid);
                 serve(&mut core, &ports, &shared);
             }
-            ClockKind::Lockstep => {
+            Clock::Lockstep => {
                 let wait_start = monotonic_ns();
                 let mut backoff = Backoff::new();
                 loop {
@@ -231,14 +233,14 @@ pub fn run(
         let (time, age_ns) = match options.clock {
             // Lockstep: simulated time; a state is either this cycle's (age 0) or the plant fell
             // silent for longer than the timeout (the watchdog sees that time).
-            ClockKind::Lockstep => (
+            Clock::Lockstep => (
                 last_state.sim_time_ns as f64 * 1e-9,
                 if fresh { 0 } else { now - last_state_ns },
             ),
             // Realtime: from the plant's stamp (which includes the hand-off), but never younger
             // than the moment the state arrived: a stamp in the future (a wrong clock, a bug, any
             // local process) must not switch the watchdog off.
-            ClockKind::Realtime => (
+            Clock::Realtime => (
                 (now - start_ns) as f64 * 1e-9,
                 now.saturating_sub(last_state.stamp_ns.min(last_state_ns)),
             ),
@@ -254,8 +256,8 @@ pub fn run(
         let sensed = Sensed { motion, age_ns };
         let tau = *core.update(time, period_s, &sensed);
         let stamp_ns = match options.clock {
-            ClockKind::Lockstep => last_state.sim_time_ns,
-            ClockKind::Realtime => monotonic_ns(),
+            Clock::Lockstep => last_state.sim_time_ns,
+            Clock::Realtime => monotonic_ns(),
         };
         command.seq = cycle;
         command.stamp_ns = stamp_ns;
@@ -268,7 +270,7 @@ pub fn run(
         tracking_sample.stamp_ns = stamp_ns;
         tracking_sample.sim_time_ns = last_state.sim_time_ns;
         tracking_sample.state_seq = last_state.seq;
-        tracking_sample.mode = core.mode().wire().as_u32();
+        tracking_sample.mode = core.mode().as_u32();
         tracking_sample.q_des = desired.q;
         tracking_sample.dq_des = desired.dq;
         tracking_sample.q = motion.q;
@@ -301,7 +303,7 @@ pub fn run(
             sleep_until_ns(monotonic_ns() + 20_000);
         }
     };
-    if options.clock == ClockKind::Lockstep && have_state && answered == Some(last_state.seq) {
+    if options.clock == Clock::Lockstep && have_state && answered == Some(last_state.seq) {
         wait_for_state(&mut last_state);
     }
     command.seq = cycle;
@@ -310,7 +312,7 @@ pub fn run(
     command.tau = [0.0; MAX_JOINTS];
     let _ = commands.send(&command);
     match options.clock {
-        ClockKind::Lockstep if have_state => wait_for_state(&mut last_state),
+        Clock::Lockstep if have_state => wait_for_state(&mut last_state),
         _ => sleep_until_ns(monotonic_ns() + 2 * options.period_ns),
     }
     Ok(())
@@ -367,7 +369,7 @@ fn serve(core: &mut ControlLoop, ports: &LoopPorts, shared: &LoopShared) {
         let _ = ports.faults.offer(fault);
     }
     let mode = core.mode();
-    shared.mode.store(mode.wire().as_u32(), Ordering::Relaxed);
+    shared.mode.store(mode.as_u32(), Ordering::Relaxed);
     let (joint, rule) = core
         .fault()
         .map_or((-1, FaultRule::None), |f| (f.joint_code(), f.rule()));

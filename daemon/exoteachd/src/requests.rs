@@ -10,12 +10,10 @@ use std::time::{Duration, Instant};
 use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcSettings};
 use shared_types::text::write_text_truncated;
 use shared_types::{
-    ClockMode, ControlResponse, DaemonStatus, DemoAck, FaultRule, ModeCode, Request, ResponseCode,
+    Clock, ControlResponse, DaemonStatus, DemoAck, FaultRule, Mode, Request, ResponseCode,
     SchedMode, TrainingState,
 };
 
-use super::clock::monotonic_ns;
-use super::config::ClockKind;
 use super::handoff::{Inbox, Outbox, queue};
 use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopPorts, LoopShared, Reply};
 use super::skills::SkillBook;
@@ -23,11 +21,11 @@ use super::storage::validate_skill_name;
 use super::training::{Job, Trainer};
 use super::upload::{ChunkOutcome, Uploads};
 use exoteach_control::control_loop::{Command, SharedReference};
-use exoteach_control::modes::Mode;
 use exoteach_control::recording::Recording;
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::limits::JointRange;
+use shared_types::time::monotonic_ns;
 
 /// Status publications per second.
 pub const STATUS_HZ: u64 = 50;
@@ -91,7 +89,7 @@ pub struct RequestSetup {
     /// The learner's settings.
     pub learn: LearnConfig,
     /// The loop's clock.
-    pub clock: ClockKind,
+    pub clock: Clock,
     /// Whether the loop obtained SCHED_FIFO.
     pub fifo: bool,
 }
@@ -221,8 +219,8 @@ impl Requests {
         }
     }
 
-    fn mode(&self) -> ModeCode {
-        ModeCode::try_from(self.shared.mode.load(Ordering::Relaxed)).unwrap_or(ModeCode::Fault)
+    fn mode(&self) -> Mode {
+        Mode::try_from(self.shared.mode.load(Ordering::Relaxed)).unwrap_or(Mode::Fault)
     }
 
     fn response(&mut self, request_seq: u64, code: ResponseCode, reason: &str) -> ControlResponse {
@@ -255,7 +253,7 @@ impl Requests {
         match request {
             Request::Status => {
                 let reason = match (self.mode(), self.trainer.last_error()) {
-                    (ModeCode::Fault, _) => self.fault_reason.clone(),
+                    (Mode::Fault, _) => self.fault_reason.clone(),
                     (_, Some(error)) if self.trainer.state() == TrainingState::Failed => {
                         format!("last training failed: {error}")
                     }
@@ -392,14 +390,12 @@ impl Requests {
                 }
                 return match reply.result {
                     Ok(mode) => {
-                        self.shared
-                            .mode
-                            .store(mode.wire().as_u32(), Ordering::Relaxed);
+                        self.shared.mode.store(mode.as_u32(), Ordering::Relaxed);
                         if matches!(mode, Mode::Play | Mode::Teach) {
                             self.active_skill = skill.unwrap_or_default().to_owned();
                         }
                         let mut response = self.response(seq, ResponseCode::Ok, "");
-                        response.mode = mode.wire().as_u32();
+                        response.mode = mode.as_u32();
                         response
                     }
                     Err(refusal) => {
@@ -487,7 +483,7 @@ impl Requests {
         let mode = self.mode();
         let fault_rule = FaultRule::try_from(shared.fault_rule.load(Ordering::Relaxed))
             .unwrap_or(FaultRule::None);
-        if !matches!(mode, ModeCode::Play | ModeCode::Teach) {
+        if !matches!(mode, Mode::Play | Mode::Teach) {
             self.active_skill.clear();
         }
         DaemonStatus {
@@ -501,21 +497,17 @@ impl Requests {
             lateness_max_ns: lateness.max_ns,
             state_age_ns: shared.state_age_ns.load(Ordering::Relaxed),
             mode: mode.as_u32(),
-            fault_joint: if mode == ModeCode::Fault {
+            fault_joint: if mode == Mode::Fault {
                 shared.fault_joint.load(Ordering::Relaxed)
             } else {
                 -1
             },
-            fault_rule: if mode == ModeCode::Fault {
+            fault_rule: if mode == Mode::Fault {
                 fault_rule.as_u32()
             } else {
                 FaultRule::None.as_u32()
             },
-            clock: match self.setup.clock {
-                ClockKind::Realtime => ClockMode::Realtime,
-                ClockKind::Lockstep => ClockMode::Lockstep,
-            }
-            .as_u32(),
+            clock: self.setup.clock.as_u32(),
             sched: if self.setup.fifo {
                 SchedMode::Fifo
             } else {
@@ -530,7 +522,7 @@ impl Requests {
             training_progress: self.trainer.progress().clamp(0.0, 1.0),
             active_skill: write_text_truncated(&self.active_skill),
             training_skill: write_text_truncated(self.trainer.skill()),
-            fault_reason: if mode == ModeCode::Fault {
+            fault_reason: if mode == Mode::Fault {
                 write_text_truncated(&self.fault_reason)
             } else {
                 write_text_truncated("")

@@ -17,12 +17,12 @@ use shared_types::ipc::{
 };
 use shared_types::time::{Backoff, monotonic_ns};
 use shared_types::{
-    ControlRequest, DaemonStatus, InteractionTorque, JointState, MAX_JOINTS, ModeCode, Request,
+    ControlRequest, DaemonStatus, InteractionTorque, JointState, MAX_JOINTS, Mode, Request,
     ResponseCode, TrackingSample, TrainingState,
 };
 
 use super::children::{Supervisor, stop_requested};
-use super::script::{Ask, DaemonMode, Script, ScriptError};
+use super::script::{Ask, Script, ScriptError};
 
 /// How long the teacher waits for any one answer of the daemon or the plant.
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
@@ -306,18 +306,6 @@ fn explained(error: ScriptError, daemon: &mut Daemon) -> SessionError {
     error.into()
 }
 
-/// The mode as the script sees it.
-fn daemon_mode(code: u32) -> Option<DaemonMode> {
-    match ModeCode::try_from(code) {
-        Ok(ModeCode::Idle) => Some(DaemonMode::Idle),
-        Ok(ModeCode::Hold) => Some(DaemonMode::Hold),
-        Ok(ModeCode::Teach) => Some(DaemonMode::Teach),
-        Ok(ModeCode::Play) => Some(DaemonMode::Play),
-        Ok(ModeCode::Fault) => Some(DaemonMode::Fault),
-        Err(_) => None,
-    }
-}
-
 /// Fails when a child ended or a stop signal arrived.
 fn watch_children(children: &mut Supervisor) -> Result<(), SessionError> {
     if let Some(signal) = stop_requested() {
@@ -482,7 +470,7 @@ pub fn run_lockstep(
                 Some(sample) => sample,
                 None => tracking_sample(daemon, cycle, children)?,
             };
-            mode = daemon_mode(sample.mode);
+            mode = Mode::try_from(sample.mode).ok();
             if recording {
                 outcome.tracking.push(sample);
             }
@@ -594,7 +582,7 @@ pub fn run_realtime(
         }
         while let Some(received) = daemon.tracking.receive()? {
             if let Ok(sample) = received {
-                mode = daemon_mode(sample.mode);
+                mode = Mode::try_from(sample.mode).ok();
                 if matches!(script.phase(), super::script::Phase::Playing { .. }) {
                     outcome.tracking.push(sample);
                 }

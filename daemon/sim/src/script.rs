@@ -7,7 +7,7 @@
 //! the last one, hold, let go, ask the daemon to train, wait for it, ask it to play, and watch the
 //! playback until the daemon reports it finished.
 
-use shared_types::MAX_JOINTS;
+use shared_types::{MAX_JOINTS, Mode};
 
 use super::human::{Performance, Variation};
 use super::prng::Rng;
@@ -18,21 +18,6 @@ use super::teacher::{Guide, Impedance, Reposition};
 const REPOSITION_SPEED: f64 = 1.0;
 /// Time the hand keeps still before asking to teach, s.
 const SETTLE_SECONDS: f64 = 0.3;
-
-/// The daemon's mode as the teacher sees it (the driver maps the wire's mode codes to it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DaemonMode {
-    /// Idle: gravity compensation, the arm floats.
-    Idle,
-    /// Holding a posture.
-    Hold,
-    /// Recording a demonstration.
-    Teach,
-    /// Playing a skill.
-    Play,
-    /// Latched fault.
-    Fault,
-}
 
 /// A request the teacher makes to the daemon (the driver adds the skill's name).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -191,7 +176,7 @@ impl Script {
         cycle: u64,
         q: &[f64],
         dq: &[f64],
-        mode: Option<DaemonMode>,
+        mode: Option<Mode>,
     ) -> Result<Tick, ScriptError> {
         let n = self.task.n_joints();
         let mut tick = Tick {
@@ -201,7 +186,7 @@ impl Script {
             recording: false,
             done: false,
         };
-        if mode == Some(DaemonMode::Fault) {
+        if mode == Some(Mode::Fault) {
             return Err(ScriptError::Fault {
                 phase: self.progress(),
             });
@@ -246,7 +231,7 @@ impl Script {
                 hands_on = false;
                 tick.recording = true;
                 match mode {
-                    Some(DaemonMode::Play) => *seen_play = true,
+                    Some(Mode::Play) => *seen_play = true,
                     Some(_) if *seen_play => {
                         self.phase = Phase::Done;
                         tick.recording = false;
@@ -356,7 +341,7 @@ mod tests {
         let q = script.task().start();
         let dq = vec![0.0; 4];
         let mut asks = Vec::new();
-        let mut mode = DaemonMode::Idle;
+        let mut mode = Mode::Idle;
         let mut demo_cycles = Vec::new();
         let mut training_left = 10;
         let mut play_left = 50;
@@ -371,10 +356,10 @@ mod tests {
             }
             if tick.recording {
                 recorded += 1;
-                if mode == DaemonMode::Play {
+                if mode == Mode::Play {
                     play_left -= 1;
                     if play_left == 0 {
-                        mode = DaemonMode::Hold;
+                        mode = Mode::Hold;
                     }
                 }
             }
@@ -383,18 +368,18 @@ mod tests {
                 if training_left == 0 {
                     let ask = script.trained(Ok(())).unwrap();
                     asks.push(ask);
-                    mode = DaemonMode::Play;
+                    mode = Mode::Play;
                     script.answered(cycle + 1, &q, Ok(())).unwrap();
                 }
             }
             if let Some(ask) = tick.ask {
                 asks.push(ask);
                 mode = match ask {
-                    Ask::Stop => DaemonMode::Idle,
-                    Ask::Teach => DaemonMode::Teach,
-                    Ask::TeachStop | Ask::Hold => DaemonMode::Hold,
+                    Ask::Stop => Mode::Idle,
+                    Ask::Teach => Mode::Teach,
+                    Ask::TeachStop | Ask::Hold => Mode::Hold,
                     Ask::Train => mode,
-                    Ask::Play => DaemonMode::Play,
+                    Ask::Play => Mode::Play,
                 };
                 script.answered(cycle + 1, &q, Ok(())).unwrap();
             }
@@ -424,7 +409,7 @@ mod tests {
         let error = script.answered(1, &q, Err("no".into())).unwrap_err();
         assert_eq!(error.to_string(), "the daemon refused Stop: no");
         let error = script
-            .tick(1, &q, &[0.0; 4], Some(DaemonMode::Fault))
+            .tick(1, &q, &[0.0; 4], Some(Mode::Fault))
             .unwrap_err();
         assert!(error.to_string().contains("fault"));
     }
@@ -438,9 +423,7 @@ mod tests {
         // Far from the start: the hand pushes back towards it (sign of the spring).
         let mut away = start.clone();
         away[0] += 0.2;
-        let tick = script
-            .tick(1, &away, &[0.0; 4], Some(DaemonMode::Idle))
-            .unwrap();
+        let tick = script.tick(1, &away, &[0.0; 4], Some(Mode::Idle)).unwrap();
         assert!(tick.tau[0] < -1.0);
         assert!(tick.tau[1..4].iter().all(|t| t.abs() < 1e-9));
     }

@@ -8,7 +8,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use shared_types::ipc::{Ipc, IpcSettings, instance_files, remove_instance_files};
-use shared_types::{MAX_JOINTS, ModeCode, TrackingSample};
+use shared_types::{Clock, MAX_JOINTS, Mode, TrackingSample};
 
 use exoteach_control::Motion as ControlMotion;
 use exoteach_control::pid::{Gains, Pid, PidConfig};
@@ -37,25 +37,6 @@ const EXO4_URDF: &str = include_str!("../../../config/robots/exo4.urdf");
 const PLANAR2_URDF: &str = include_str!("../../../config/robots/planar2.urdf");
 /// Control period, s.
 const DT: f64 = 1e-3;
-
-/// Which clock the run uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Clock {
-    /// Simulated time, as fast as the machine allows, bit-identical every run.
-    Lockstep,
-    /// The wall clock (1 kHz), as on the real exoskeleton.
-    Realtime,
-}
-
-impl Clock {
-    /// The name used in configuration files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Clock::Lockstep => "lockstep",
-            Clock::Realtime => "realtime",
-        }
-    }
-}
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -323,7 +304,7 @@ pub fn tracking_csv(joints: &[String], samples: &[TrackingSample]) -> String {
     }
     out.push('\n');
     for s in samples {
-        let mode = ModeCode::try_from(s.mode).map_or("unknown", |m| m.name());
+        let mode = Mode::try_from(s.mode).map_or("unknown", |m| m.name());
         let (seconds, nanos) = (s.sim_time_ns / 1_000_000_000, s.sim_time_ns % 1_000_000_000);
         let _ = write!(out, "{},{seconds}.{nanos:09},{mode}", s.seq);
         for values in [&s.q_des, &s.q, &s.dq_des, &s.dq, &s.tau] {
@@ -637,7 +618,7 @@ mod tests {
         let mut sample = TrackingSample {
             seq: 7,
             sim_time_ns: 1_500_000,
-            mode: ModeCode::Play.as_u32(),
+            mode: Mode::Play.as_u32(),
             count: 2,
             ..TrackingSample::default()
         };

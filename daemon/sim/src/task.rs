@@ -11,23 +11,10 @@
 
 use std::fmt;
 
+use exoteach_control::minjerk::min_jerk;
+
 /// Length of both links of planar2, metres.
 pub const PLANAR2_LINK: f64 = 0.26;
-
-/// The minimum-jerk profile 10x^3 - 15x^4 + 6x^5 on [0, 1] and its derivative (clamped outside).
-pub fn min_jerk(x: f64) -> (f64, f64) {
-    if x <= 0.0 {
-        (0.0, 0.0)
-    } else if x >= 1.0 {
-        (1.0, 0.0)
-    } else {
-        let x2 = x * x;
-        (
-            x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
-            30.0 * x2 * (1.0 - 2.0 * x + x2),
-        )
-    }
-}
 
 /// Which motion to teach.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -167,7 +154,8 @@ impl Task {
                     *dq = 0.0;
                     for m in subs {
                         let span = m.to - m.from;
-                        let (p, dp) = min_jerk((s - m.from) / span);
+                        let profile = min_jerk((s - m.from) / span);
+                        let (p, dp) = (profile.position, profile.velocity);
                         *q += m.delta * p;
                         *dq += m.delta * dp / span;
                     }
@@ -187,7 +175,8 @@ impl Task {
                     start += length / total;
                 }
                 let span = lengths[segment] / total;
-                let (p, dp) = min_jerk((s - start) / span);
+                let profile = min_jerk((s - start) / span);
+                let (p, dp) = (profile.position, profile.velocity);
                 let (a, b) = (corners[segment], corners[segment + 1]);
                 let point = [a[0] + p * (b[0] - a[0]), a[1] + p * (b[1] - a[1])];
                 let rate = [dp / span * (b[0] - a[0]), dp / span * (b[1] - a[1])];
@@ -198,7 +187,8 @@ impl Task {
                 radius,
                 start,
             } => {
-                let (p, dp) = min_jerk(s);
+                let profile = min_jerk(s);
+                let (p, dp) = (profile.position, profile.velocity);
                 let angle = start + std::f64::consts::TAU * p;
                 let rate = std::f64::consts::TAU * dp;
                 let point = [
@@ -390,13 +380,5 @@ pub(crate) mod tests {
                 .fold(f64::INFINITY, f64::min);
             assert!(nearest < 1e-6, "corner {corner:?}: {nearest}");
         }
-    }
-
-    #[test]
-    fn min_jerk_starts_and_ends_at_rest() {
-        assert_eq!(min_jerk(0.0), (0.0, 0.0));
-        assert_eq!(min_jerk(1.0), (1.0, 0.0));
-        let (p, dp) = min_jerk(0.5);
-        assert!((p - 0.5).abs() < 1e-15 && (dp - 1.875).abs() < 1e-15);
     }
 }

@@ -10,7 +10,8 @@
 use shared_types::MAX_JOINTS;
 
 use super::human::Performance;
-use super::task::{Task, min_jerk};
+use super::task::Task;
+use exoteach_control::minjerk::min_jerk;
 
 /// The impedance of the human's hand at each joint, saturated.
 #[derive(Debug, Clone, PartialEq)]
@@ -121,7 +122,8 @@ impl Reposition {
 
     /// The posture and velocity at time `t` since the segment started (held at the end).
     pub fn reference(&self, t: f64, q: &mut [f64], dq: &mut [f64]) {
-        let (p, dp) = min_jerk(t / self.duration);
+        let profile = min_jerk(t / self.duration);
+        let (p, dp) = (profile.position, profile.velocity);
         for j in 0..self.count {
             let delta = self.to[j] - self.from[j];
             q[j] = self.from[j] + p * delta;

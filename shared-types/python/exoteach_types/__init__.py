@@ -24,7 +24,7 @@ __all__ = [
     "MAX_JOINTS", "SKILL_NAME_CAP", "JOINT_NAME_CAP", "REASON_CAP", "DEMO_CHUNK_SAMPLES",
     "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN", "PLAY_SPEED_MAX", "DEFAULT_INSTANCE",
     "INSTANCE_NAME_MAX", "DEFAULT_ROOT_PATH",
-    "RequestKind", "ResponseCode", "ModeCode", "FaultRule", "ClockMode", "SchedMode",
+    "RequestKind", "ResponseCode", "Mode", "FaultRule", "Clock", "SchedMode",
     "TrainingState",
     "JointState", "JointCommand", "InteractionTorque", "ControlRequest", "ControlResponse",
     "DemoChunk", "DemoAck", "DaemonStatus", "TrackingSample", "MESSAGES", "CODES",
@@ -84,7 +84,7 @@ class ResponseCode(enum.IntEnum):
     OUT_OF_ORDER = 9
 
 
-class ModeCode(enum.IntEnum):
+class Mode(enum.IntEnum):
     """The daemon's mode."""
 
     IDLE = 1
@@ -105,7 +105,7 @@ class FaultRule(enum.IntEnum):
     INVALID_MESSAGE = 6
 
 
-class ClockMode(enum.IntEnum):
+class Clock(enum.IntEnum):
     """How the control loop is clocked (``DaemonStatus.clock``)."""
 
     REALTIME = 1
@@ -128,7 +128,7 @@ class TrainingState(enum.IntEnum):
     DONE = 4
 
 
-CODES = (RequestKind, ResponseCode, ModeCode, FaultRule, ClockMode, SchedMode, TrainingState)
+CODES = (RequestKind, ResponseCode, Mode, FaultRule, Clock, SchedMode, TrainingState)
 
 
 def code_name(enum_type: type[enum.IntEnum], value: int) -> str:

@@ -156,14 +156,8 @@ fn daemon(settings: IpcSettings, ready: mpsc::Sender<usize>, done: mpsc::Receive
             speed: 0.5
         })
     );
-    let mut resp = ControlResponse::new(
-        1,
-        monotonic_ns(),
-        req.seq,
-        ResponseCode::Ok,
-        ModeCode::Play,
-        "",
-    );
+    let mut resp =
+        ControlResponse::new(1, monotonic_ns(), req.seq, ResponseCode::Ok, Mode::Play, "");
     resp.skill = req.skill;
     active.respond(&resp).unwrap();
     drop(active);
@@ -257,7 +251,7 @@ fn client(settings: IpcSettings) {
     let resp = poll("control response", || pending.receive().unwrap()).unwrap();
     assert_eq!(resp.request_seq, 5);
     assert_eq!(resp.response_code(), Ok(ResponseCode::Ok));
-    assert_eq!(resp.mode_code(), Ok(ModeCode::Play));
+    assert_eq!(resp.mode_code(), Ok(Mode::Play));
     assert_eq!(resp.skill_name(), Ok("reach"));
 
     // A 300-sample demonstration in 3 chunks, stop and wait.

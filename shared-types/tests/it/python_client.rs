@@ -13,7 +13,7 @@ use std::io::Read;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use shared_types::codes::{ModeCode, ResponseCode};
+use shared_types::codes::{Mode, ResponseCode};
 use shared_types::demo::UploadTracker;
 use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
 use shared_types::text::{skill_name, write_text_truncated};
@@ -110,7 +110,7 @@ fn serve_one_session(settings: &IpcSettings, csv: &std::path::Path) {
         .spawn()
         .unwrap();
 
-    let mut mode = ModeCode::Idle;
+    let mut mode = Mode::Idle;
     let mut chunks: Vec<DemoChunk> = Vec::new();
     let mut tracker: Option<UploadTracker> = None;
     let mut tracking_seq = 0u64;
@@ -128,7 +128,7 @@ fn serve_one_session(settings: &IpcSettings, csv: &std::path::Path) {
                 mode: mode.as_u32(),
                 count: 2,
                 ready: 1,
-                clock: ClockMode::Lockstep.as_u32(),
+                clock: Clock::Lockstep.as_u32(),
                 skill_count: 1,
                 ..DaemonStatus::default()
             };
@@ -140,7 +140,7 @@ fn serve_one_session(settings: &IpcSettings, csv: &std::path::Path) {
             let request = active.request().expect("the client's request is valid");
             let decoded = request.decode().unwrap();
             if decoded == Request::Hold {
-                mode = ModeCode::Hold;
+                mode = Mode::Hold;
             }
             let answer = |code: ResponseCode, reason: &str| {
                 ControlResponse::new(1, monotonic_ns(), request.seq, code, mode, reason)

@@ -210,9 +210,9 @@ fn rust_code_facts() -> Vec<String> {
     codes!(
         RequestKind,
         ResponseCode,
-        ModeCode,
+        Mode,
         FaultRule,
-        ClockMode,
+        Clock,
         SchedMode,
         TrainingState
     )

@@ -1,27 +1,5 @@
-//! Waiting: absolute deadlines for the realtime clock (the lockstep clock polls with
-//! `shared_types::time::Backoff`).
-
-use shared_types::time::monotonic_ns;
-
-/// Sleeps until `deadline_ns` on CLOCK_MONOTONIC with `clock_nanosleep(TIMER_ABSTIME)` (absolute:
-/// no drift however long the step took). Returns early only when a signal interrupts the sleep.
-pub fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `ts` is a valid timespec and the remainder pointer may be null with TIMER_ABSTIME.
-    // The call returns 0, EINTR (a signal: the caller checks its shutdown flag) or EINVAL (not for
-    // a valid timespec and clock), so its result needs no further handling.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            core::ptr::null_mut(),
-        );
-    }
-}
+//! The realtime loop's lateness (it sleeps with `shared_types::time::sleep_until_ns`; the
+//! lockstep clock polls with `shared_types::time::Backoff`).
 
 /// Lateness statistics of the realtime loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -55,25 +33,9 @@ impl Lateness {
     }
 }
 
-/// Now on CLOCK_MONOTONIC, ns.
-pub fn now_ns() -> u64 {
-    monotonic_ns()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn sleep_until_wakes_at_or_after_an_absolute_deadline() {
-        let deadline = now_ns() + 3_000_000;
-        sleep_until(deadline);
-        assert!(now_ns() >= deadline);
-        // A deadline in the past returns at once.
-        let start = now_ns();
-        sleep_until(start - 1_000_000);
-        assert!(now_ns() - start < 1_000_000_000);
-    }
 
     #[test]
     fn lateness_counts_skipped_periods() {

@@ -3,21 +3,12 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+use shared_types::Clock;
 
 use crate::friction::FrictionMode;
 use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::simulator::SimOptions;
-
-/// How the plant is clocked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum ClockArg {
-    /// Absolute 1/dt deadlines on the wall clock (CLOCK_MONOTONIC).
-    Realtime,
-    /// Simulated time: step k runs when the command answering state k arrives.
-    Lockstep,
-}
 
 /// The integrator, as written in the file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -72,7 +63,7 @@ pub struct PlantFile {
     pub connect_timeout: f64,
     /// The clock; `--clock` overrides it.
     #[serde(default = "default_clock")]
-    pub clock: ClockArg,
+    pub clock: Clock,
     /// Initial joint angles, rad, one per URDF joint; default the middle of every joint's limits.
     #[serde(default)]
     pub q0: Option<Vec<f64>>,
@@ -153,8 +144,8 @@ fn default_command_timeout() -> f64 {
 fn default_connect_timeout() -> f64 {
     10.0
 }
-fn default_clock() -> ClockArg {
-    ClockArg::Realtime
+fn default_clock() -> Clock {
+    Clock::Realtime
 }
 fn default_root_path() -> PathBuf {
     PathBuf::from(shared_types::ipc::DEFAULT_ROOT_PATH)
@@ -174,7 +165,7 @@ pub struct PlantConfig {
     /// The simulator's options.
     pub options: SimOptions,
     /// The clock.
-    pub clock: ClockArg,
+    pub clock: Clock,
     /// The command timeout, ns (realtime).
     pub command_timeout_ns: u64,
     /// The command timeout, steps (lockstep), at least 1.
@@ -241,7 +232,7 @@ impl PlantConfig {
     pub fn load(
         path: &Path,
         instance: Option<&str>,
-        clock: Option<ClockArg>,
+        clock: Option<Clock>,
     ) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
@@ -261,7 +252,7 @@ impl PlantConfig {
         parsed: PlantFile,
         path: &Path,
         instance: Option<&str>,
-        clock: Option<ClockArg>,
+        clock: Option<Clock>,
     ) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
         let field = |field, rule: String| ConfigError::Field {
@@ -437,20 +428,20 @@ mod tests {
         assert_eq!(c.q0, [0.0, 0.2, 0.0, 0.5]);
         assert_eq!(
             (c.clock, c.command_timeout_steps, c.command_timeout_ns),
-            (ClockArg::Realtime, 50, 50_000_000)
+            (Clock::Realtime, 50, 50_000_000)
         );
         assert_eq!(c.options.dt, 1e-3);
         let c = PlantConfig::load(
             &shipped("plant-planar2.toml"),
             Some("other"),
-            Some(ClockArg::Lockstep),
+            Some(Clock::Lockstep),
         )
         .unwrap();
         assert_eq!(c.model.nv(), 2);
         assert_eq!(c.q0, [0.0, 0.0], "the middle of the limits");
         assert_eq!(
             (c.instance.as_str(), c.clock),
-            ("other", ClockArg::Lockstep),
+            ("other", Clock::Lockstep),
             "overrides apply"
         );
         assert_eq!(c.position_std, [0.0, 0.0]);

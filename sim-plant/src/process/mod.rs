@@ -17,7 +17,6 @@
 //! SIGTERM/SIGINT stop it cleanly: the loop ends, the node and its ports are dropped (iceoryx2
 //! removes their resources), a one-line report goes to stderr, and it exits with 0.
 
-#[allow(unsafe_code)]
 pub mod clock;
 pub mod config;
 pub mod drive;
@@ -34,10 +33,11 @@ use shared_types::ipc::{
 
 use crate::simulator::{Simulator, State};
 use clock::Lateness;
-use config::{ClockArg, PlantConfig};
+use config::PlantConfig;
 use drive::Drive;
 use sensor::Sensor;
-use shared_types::time::Backoff;
+use shared_types::Clock;
+use shared_types::time::{Backoff, monotonic_ns, sleep_until_ns};
 
 /// Arguments of `exoteach-plant run`.
 #[derive(Debug, clap::Args)]
@@ -50,7 +50,7 @@ pub struct Args {
     pub instance: Option<String>,
     /// The clock; overrides the configuration.
     #[arg(long, value_enum)]
-    pub clock: Option<ClockArg>,
+    pub clock: Option<Clock>,
 }
 
 /// Runs the plant process; the error is the message for the user.
@@ -76,8 +76,8 @@ fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), String> {
     };
     let mut plant = Plant::new(config)?;
     let result = match config.clock {
-        ClockArg::Realtime => plant.run_realtime(&ports),
-        ClockArg::Lockstep => plant.run_lockstep(&ports),
+        Clock::Realtime => plant.run_realtime(&ports),
+        Clock::Lockstep => plant.run_lockstep(&ports),
     };
     eprintln!("exoteach-plant: {}", plant.report());
     result
@@ -149,7 +149,7 @@ impl Plant {
         let effort: Vec<f64> = (0..n)
             .map(|i| config.model.joint(i).limits.effort)
             .collect();
-        let realtime = config.clock == ClockArg::Realtime;
+        let realtime = config.clock == Clock::Realtime;
         let timeout = if realtime {
             config.command_timeout_ns
         } else {
@@ -195,7 +195,7 @@ impl Plant {
         self.sensor
             .measure(&self.state.q, &self.state.dq, &mut q[..n], &mut dq[..n]);
         tau_applied[..n].copy_from_slice(&self.tau_command);
-        self.msg.stamp_ns = clock::now_ns();
+        self.msg.stamp_ns = monotonic_ns();
         ports
             .state
             .send(&self.msg)
@@ -227,10 +227,10 @@ impl Plant {
         self.started = Some(Instant::now());
         self.publish(ports)?;
         let period = self.dt_ns.max(1);
-        let mut deadline = clock::now_ns() + period;
+        let mut deadline = monotonic_ns() + period;
         while !signals::requested() {
-            clock::sleep_until(deadline);
-            let now = clock::now_ns();
+            sleep_until_ns(deadline);
+            let now = monotonic_ns();
             if now < deadline {
                 continue; // a signal woke us early: check the flag, sleep again
             }

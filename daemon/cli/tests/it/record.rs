@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use shared_types::ipc::{Ipc, IpcSettings, remove_instance_files};
-use shared_types::{ModeCode, TrackingSample};
+use shared_types::{Mode, TrackingSample};
 
 struct Instance {
     settings: IpcSettings,
@@ -59,7 +59,7 @@ fn sample(seq: u64) -> TrackingSample {
         state_seq: seq,
         stamp_ns: 1_000 + seq,
         sim_time_ns: seq * 1_000_000,
-        mode: ModeCode::Play.as_u32(),
+        mode: Mode::Play.as_u32(),
         count: 4,
         ..TrackingSample::default()
     };

@@ -142,3 +142,27 @@ fn bad_segments_are_refused_with_the_joint_and_rule() {
     let e = MinJerk::duration_for(&START, &GOAL, &[1.0, 0.0, 1.0, 1.0], 0.5).unwrap_err();
     assert!(e.to_string().contains("joint 1"));
 }
+
+#[test]
+fn the_profile_is_at_rest_at_both_ends_and_clamped_outside() {
+    use exoteach_control::minjerk::min_jerk;
+    for s in [-1.0, 0.0, f64::NAN] {
+        let p = min_jerk(s);
+        assert_eq!((p.position, p.velocity, p.acceleration), (0.0, 0.0, 0.0));
+    }
+    for s in [1.0, 7.0] {
+        let p = min_jerk(s);
+        assert_eq!((p.position, p.velocity, p.acceleration), (1.0, 0.0, 0.0));
+    }
+    let half = min_jerk(0.5);
+    assert!((half.position - 0.5).abs() < 1e-15);
+    assert!((half.velocity - 1.875).abs() < 1e-15);
+    assert!(half.acceleration.abs() < 1e-15);
+    // The derivatives are those of the position (central differences).
+    let h = 1e-6;
+    for s in [0.1, 0.3, 0.7, 0.9] {
+        let (a, b) = (min_jerk(s - h), min_jerk(s + h));
+        assert!(((b.position - a.position) / (2.0 * h) - min_jerk(s).velocity).abs() < 1e-8);
+        assert!(((b.velocity - a.velocity) / (2.0 * h) - min_jerk(s).acceleration).abs() < 1e-6);
+    }
+}

@@ -1,20 +1,20 @@
 //! The safety rules, each at and just past its edge, the order in which they are checked, the
 //! messages, and the fault torque.
 
-use exoteach_control::safety::{
-    JointLimits, LimitsError, Rule, SafetyConfig, SafetyLimits, Violation,
-};
+use exoteach_control::safety::{LimitsError, Rule, SafetyConfig, SafetyLimits, Violation};
 use exoteach_control::{Motion, joint_vec};
 use shared_types::MAX_JOINTS;
 
-const URDF: [JointLimits; 2] = [
-    JointLimits {
+use sim_plant::model::Limits;
+
+const URDF: [Limits; 2] = [
+    Limits {
         lower: -1.0,
         upper: 2.0,
         velocity: 3.0,
         effort: 40.0,
     },
-    JointLimits {
+    Limits {
         lower: 0.0,
         upper: 2.5,
         velocity: 4.0,

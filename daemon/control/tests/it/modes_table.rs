@@ -1,7 +1,8 @@
 //! Every (mode, event) pair of the daemon's mode machine, allowed and refused, written out here
 //! independently of the table in `runtime::modes`.
 
-use exoteach_control::modes::{Event, Mode, transition};
+use exoteach_control::modes::{Event, row, transition};
+use shared_types::Mode;
 
 use Event as E;
 use Mode as M;
@@ -58,7 +59,7 @@ const EXPECTED: [(Mode, Event, Option<Mode>); 45] = [
 #[test]
 fn every_mode_event_pair_is_allowed_or_refused_as_specified() {
     // The expectation covers each pair exactly once.
-    for mode in Mode::ALL {
+    for &mode in Mode::ALL {
         for event in Event::ALL {
             let n = EXPECTED
                 .iter()
@@ -87,7 +88,7 @@ fn every_mode_event_pair_is_allowed_or_refused_as_specified() {
 
 #[test]
 fn fault_is_latched_until_reset() {
-    for mode in Mode::ALL {
+    for &mode in Mode::ALL {
         assert_eq!(transition(mode, Event::SafetyViolation), Ok(Mode::Fault));
     }
     let leaving: Vec<Event> = Event::ALL
@@ -100,29 +101,13 @@ fn fault_is_latched_until_reset() {
 }
 
 #[test]
-fn mode_codes_round_trip() {
-    for (i, mode) in Mode::ALL.into_iter().enumerate() {
-        assert_eq!(mode.code(), i as u32);
-        assert_eq!(Mode::from_code(mode.code()), Some(mode));
+fn every_mode_has_its_own_row_in_wire_order() {
+    // The table's rows follow Mode::ALL, whose wire codes count from 1 without a gap.
+    for (i, mode) in Mode::ALL.iter().enumerate() {
+        assert_eq!(row(*mode), i, "{mode}");
+        assert_eq!(mode.as_u32(), i as u32 + 1, "{mode}");
     }
-    assert_eq!(Mode::from_code(5), None);
+    assert_eq!(Mode::ALL.len(), 5);
     assert_eq!(Mode::Fault.to_string(), "fault");
     assert_eq!(Event::TeachStop.to_string(), "teach-stop");
-}
-
-#[test]
-fn wire_codes_are_the_shared_types_codes_of_the_same_name() {
-    use shared_types::ModeCode;
-    for mode in Mode::ALL {
-        let wire = mode.wire();
-        assert_eq!(wire.name(), mode.name(), "{mode}");
-        assert_ne!(wire.as_u32(), 0, "0 is never a valid wire code");
-        assert_eq!(ModeCode::from(mode), wire);
-        assert_eq!(Mode::from_wire(wire), mode);
-    }
-    assert_eq!(
-        ModeCode::ALL.len(),
-        Mode::ALL.len(),
-        "every wire mode has a mode"
-    );
 }
