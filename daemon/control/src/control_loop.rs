@@ -109,7 +109,7 @@ impl std::fmt::Display for Fault {
 }
 
 /// What the idle mode commands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum IdleTorque {
     /// No torque at all: the arm hangs.

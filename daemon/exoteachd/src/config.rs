@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use exoteach_control::control_loop::IdleTorque;
 use exoteach_control::minjerk::ApproachConfig;
@@ -17,7 +17,7 @@ use exoteach_learn::config::LearnConfig;
 use shared_types::Clock;
 
 /// The configuration file exactly as written (before overrides and path resolution).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileConfig {
     /// Instance name: the prefix of every iceoryx2 service and shared-memory file.
@@ -64,7 +64,7 @@ pub struct FileConfig {
 }
 
 /// Shared-memory options.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IpcConfig {
     /// iceoryx2's root path (its `nodes/` and `services/` folders live there).
@@ -81,7 +81,7 @@ impl Default for IpcConfig {
 }
 
 /// Real-time options of the control thread; each falls back with one warning when refused.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RealtimeConfig {
     /// SCHED_FIFO priority (1..=99); 0 keeps the normal scheduler.
@@ -110,7 +110,7 @@ impl Default for RealtimeConfig {
 }
 
 /// Teaching options.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TeachConfig {
     /// Longest demonstration recorded, s (the buffer is preallocated for it).

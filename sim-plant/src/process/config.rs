@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use shared_types::Clock;
 
 use crate::friction::FrictionMode;
@@ -11,7 +11,7 @@ use crate::model::Model;
 use crate::simulator::SimOptions;
 
 /// The integrator, as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum IntegratorName {
     /// Classical Runge-Kutta 4.
@@ -21,7 +21,7 @@ pub enum IntegratorName {
 }
 
 /// The friction, as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FrictionName {
     /// URDF damping (viscous) and friction (Coulomb, smoothed).
@@ -33,7 +33,7 @@ pub enum FrictionName {
 }
 
 /// The file as written (see `config/plant.toml` for a commented example).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantFile {
     /// The iceoryx2 instance (service prefix); `--instance` overrides it.
@@ -83,7 +83,7 @@ pub struct PlantFile {
 }
 
 /// `[noise]`: seeded Gaussian noise added to the published state (not to the simulated one).
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NoiseFile {
     /// The generator's seed (same seed, same noise).
@@ -98,7 +98,7 @@ pub struct NoiseFile {
 }
 
 /// `[encoder]`: positions are published as whole multiples of a resolution.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderFile {
     /// Resolution per joint, rad per count (0 for a joint: not quantised; empty: none).
@@ -107,7 +107,7 @@ pub struct EncoderFile {
 }
 
 /// `[ipc]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IpcFile {
     /// The iceoryx2 root path (node and service files).
