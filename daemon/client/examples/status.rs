@@ -1,0 +1,60 @@
+//! Connects to a running daemon and prints its status and skills:
+//! `cargo run -p exoteach-client --example status -- --instance NAME [--root PATH]`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+use exoteach_client::{Client, IpcSettings, Mode};
+
+/// Prints the status of the exoteachd of an instance.
+#[derive(Debug, Parser)]
+struct Args {
+    /// The daemon's instance.
+    #[arg(long, default_value = "exoteach")]
+    instance: String,
+    /// The instance's iceoryx2 root path.
+    #[arg(long, default_value = "/tmp/iceoryx2")]
+    root: PathBuf,
+    /// How long to wait for the daemon, ms.
+    #[arg(long, default_value_t = 2000)]
+    timeout_ms: u64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("status: {error}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    let settings = IpcSettings::new(&args.instance, &args.root)?;
+    let mut client = Client::builder(settings)
+        .timeout(Duration::from_millis(args.timeout_ms))
+        .create()?;
+    let status = client.status()?;
+    let mode = Mode::try_from(status.mode).map_or("unknown", Mode::name);
+    println!(
+        "mode {mode}, {} cycles, {} overruns",
+        status.cycles, status.overruns
+    );
+    for skill in client.skills()? {
+        println!(
+            "{}: {} demonstrations, {}",
+            skill.name,
+            skill.demos,
+            if skill.trained {
+                "trained"
+            } else {
+                "not trained"
+            }
+        );
+    }
+    Ok(())
+}
