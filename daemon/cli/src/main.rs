@@ -52,6 +52,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let parsed = Cli::parse();
+    shared_types::log::init();
     let result = match parsed.command {
         Command::Train(args) => cli::train::run(args),
         Command::Generate(args) => cli::generate::run(args),

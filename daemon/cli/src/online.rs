@@ -3,14 +3,14 @@
 //! | skills`). Every refusal exits non-zero with the daemon's reason; with no daemon a request
 //! times out with a message saying so.
 
-use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
+use exoteach_client::{Client, Demonstration, SkillInfo};
 use serde_json::json;
-use shared_types::ipc::{ControlClient, DemosClient, Ipc, IpcError, IpcSettings, StatusSubscriber};
+use shared_types::ipc::IpcSettings;
 use shared_types::{
-    Clock, ControlRequest, ControlResponse, DaemonStatus, DemoChunk, FaultRule, Mode, Request,
-    ResponseCode, SchedMode, TrainingState,
+    Clock, ControlResponse, DaemonStatus, FaultRule, Mode, Request, SchedMode, TrainingState,
 };
 
 use super::{CliError, CliResult, out, outln};
@@ -112,201 +112,37 @@ pub struct PlainArgs {
     connection: Connection,
 }
 
-/// A connection to a daemon.
-struct Client {
-    control: Option<ControlClient>,
-    timeout: Duration,
-    seq: u64,
-    // Last: fields drop in order, so the ports above are gone before the node closes.
-    ipc: ClientNode,
-}
-
-/// The client's node. Dropping it closes the node and, when no other process of the instance is
-/// left (a client run with no daemon), removes the file iceoryx2 would leave behind
-/// ([`Ipc::close`]).
-struct ClientNode(Option<Ipc>);
-
-impl std::ops::Deref for ClientNode {
-    type Target = Ipc;
-
-    fn deref(&self) -> &Ipc {
-        // Only `drop` takes the node out.
-        self.0.as_ref().expect("the client's node lives until drop")
-    }
-}
-
-impl Drop for ClientNode {
-    fn drop(&mut self) {
-        if let Some(ipc) = self.0.take() {
-            ipc.close();
-        }
-    }
-}
-
-fn no_daemon(settings: &IpcSettings, why: &str) -> CliError {
-    CliError {
-        message: format!(
-            "no exoteachd answers on instance {:?} (root {}): {why}",
-            settings.instance(),
-            settings.root_path().display()
-        ),
-    }
-}
-
-impl Client {
-    fn connect(connection: &Connection) -> Result<Client, CliError> {
-        let settings = settings(connection)?;
-        let ipc = Ipc::new(&settings, &format!("exoteach-{}", std::process::id()))?;
-        Ok(Client {
-            control: None,
-            timeout: Duration::from_millis(connection.timeout_ms.max(1)),
-            seq: 0,
-            ipc: ClientNode(Some(ipc)),
-        })
-    }
-
-    fn open_error(&self, error: IpcError) -> CliError {
-        match error {
-            IpcError::DoesNotExist { .. } => no_daemon(
-                self.ipc.settings(),
-                "its services do not exist (is it running?)",
-            ),
-            other => other.into(),
-        }
-    }
-
-    /// Sends `request` and returns the answer, or an error with the daemon's reason when the
-    /// answer is anything but `Ok`.
-    fn request(&mut self, request: &Request<'_>) -> Result<ControlResponse, CliError> {
-        let response = self.ask(request)?;
-        match response.response_code()? {
-            ResponseCode::Ok => Ok(response),
-            code => Err(CliError {
-                message: format!(
-                    "{} {}: {}",
-                    request.kind(),
-                    code,
-                    response.reason_text().unwrap_or("")
-                ),
-            }),
-        }
-    }
-
-    /// Sends `request` and returns the answer whatever its code.
-    fn ask(&mut self, request: &Request<'_>) -> Result<ControlResponse, CliError> {
-        if self.control.is_none() {
-            let client = self
-                .ipc
-                .open_control()
-                .and_then(|service| service.client())
-                .map_err(|e| self.open_error(e))?;
-            self.control = Some(client);
-        }
-        let Some(client) = &self.control else {
-            return Err(no_daemon(self.ipc.settings(), "no control client"));
-        };
-        self.seq += 1;
-        let message = ControlRequest::encode(self.seq, monotonic_ns(), request)?;
-        let pending = client.send(&message)?;
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            if let Some(answer) = pending.receive()? {
-                return Ok(answer?);
-            }
-            if Instant::now() > deadline {
-                return Err(no_daemon(
-                    self.ipc.settings(),
-                    &format!("no answer within {} ms", self.timeout.as_millis()),
-                ));
-            }
-            std::thread::sleep(Duration::from_micros(200));
-        }
-    }
-
-    fn status_subscriber(&self) -> Result<StatusSubscriber, CliError> {
-        self.ipc
-            .open_status()
-            .and_then(|service| service.subscriber())
-            .map_err(|e| self.open_error(e))
-    }
-
-    /// The newest status published after `after_ns` (monotonic).
-    fn status_after(
-        &self,
-        subscriber: &StatusSubscriber,
-        after_ns: u64,
-    ) -> Result<DaemonStatus, CliError> {
-        let deadline = Instant::now() + self.timeout;
-        let mut newest: Option<DaemonStatus> = None;
-        loop {
-            while let Some(status) = subscriber.receive()? {
-                let status = status?;
-                if status.stamp_ns >= after_ns {
-                    newest = Some(status);
-                }
-            }
-            if let Some(status) = newest {
-                return Ok(status);
-            }
-            if Instant::now() > deadline {
-                return Err(no_daemon(
-                    self.ipc.settings(),
-                    &format!("no status within {} ms", self.timeout.as_millis()),
-                ));
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
-
-    fn skills(&mut self) -> Result<Vec<SkillInfo>, CliError> {
-        let mut skills = Vec::new();
-        for index in 0.. {
-            let response = self.ask(&Request::SkillInfo { index })?;
-            match response.response_code()? {
-                ResponseCode::Ok => skills.push(SkillInfo {
-                    name: response.skill_name()?.to_owned(),
-                    demos: response.skill_demos,
-                    trained: response.skill_trained == 1,
-                    duration_s: response.value,
-                }),
-                ResponseCode::NotFound => break,
-                code => {
-                    return Err(CliError {
-                        message: format!("skill_info {code}: {}", response.reason_text()?),
-                    });
-                }
-            }
-        }
-        Ok(skills)
-    }
-}
-
-struct SkillInfo {
-    name: String,
-    demos: u32,
-    trained: bool,
-    duration_s: f64,
-}
-
-fn settings(connection: &Connection) -> Result<IpcSettings, CliError> {
-    let overrides = Overrides {
-        instance: connection.instance.clone(),
-        ..Overrides::default()
-    };
-    match &connection.config {
+/// The instance named by `--config` (its instance and root path) and `--instance`, and the
+/// configuration when a file is given.
+pub fn instance(
+    config: Option<&Path>,
+    instance: Option<&str>,
+) -> Result<(IpcSettings, Option<DaemonConfig>), CliError> {
+    match config {
         Some(path) => {
+            let overrides = Overrides {
+                instance: instance.map(str::to_owned),
+                ..Overrides::default()
+            };
             let config = DaemonConfig::load(path, &overrides)?;
-            Ok(IpcSettings::new(
-                &config.instance,
-                config.file.ipc.root_path.clone(),
-            )?)
+            let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())?;
+            Ok((settings, Some(config)))
         }
         None => {
             let default = IpcSettings::default_instance();
-            let instance = connection.instance.as_deref().unwrap_or(default.instance());
-            Ok(IpcSettings::new(instance, default.root_path())?)
+            let instance = instance.unwrap_or(default.instance());
+            Ok((IpcSettings::new(instance, default.root_path())?, None))
         }
     }
+}
+
+/// A client of the daemon `connection` names.
+fn connect(connection: &Connection) -> Result<Client, CliError> {
+    let (settings, _) = instance(connection.config.as_deref(), connection.instance.as_deref())?;
+    Ok(Client::builder(settings)
+        .node_name(&format!("exoteach-{}", std::process::id()))
+        .timeout(Duration::from_millis(connection.timeout_ms))
+        .create()?)
 }
 
 fn name<T: TryFrom<u32> + std::fmt::Display>(value: u32, unknown: &str) -> String {
@@ -395,10 +231,10 @@ fn skill_line(s: &SkillInfo) -> String {
 
 /// `exoteach status`.
 pub fn status(args: StatusArgs) -> CliResult {
-    let mut client = Client::connect(&args.connection)?;
-    let subscriber = client.status_subscriber()?;
+    let mut client = connect(&args.connection)?;
+    let mut stream = client.status_stream()?;
     loop {
-        let status = client.status_after(&subscriber, 0)?;
+        let status = stream.after(&client, 0)?;
         let skills = client.skills()?;
         if args.json {
             outln!("{}", status_json(&status, &skills));
@@ -416,67 +252,30 @@ pub fn status(args: StatusArgs) -> CliResult {
 pub fn upload(args: UploadArgs) -> CliResult {
     let mut demos = Vec::with_capacity(args.demos.len());
     for path in &args.demos {
-        demos.push(Demo::read_csv(path)?);
+        demos.push(demonstration(&Demo::read_csv(path)?));
     }
-    let client = Client::connect(&args.connection)?;
-    let uploader = client
-        .ipc
-        .open_demos()
-        .and_then(|service| service.client())
-        .map_err(|e| client.open_error(e))?;
-    for (index, (path, demo)) in args.demos.iter().zip(&demos).enumerate() {
-        let message =
-            upload_one(&client, &uploader, &args.skill, demo, index as u64).map_err(|e| {
-                CliError {
-                    message: format!("{}: {}", path.display(), e.message),
-                }
-            })?;
+    let mut client = connect(&args.connection)?;
+    for (path, demo) in args.demos.iter().zip(&demos) {
+        let message = client.upload(&args.skill, demo).map_err(|e| match e {
+            // Not the file's fault.
+            e if e.is_no_daemon() => CliError::from(e),
+            e => format!("{}: {e}", path.display()).into(),
+        })?;
         outln!("{}: {message}", path.display());
     }
     Ok(())
 }
 
-fn upload_one(
-    client: &Client,
-    uploader: &DemosClient,
-    skill: &str,
-    demo: &Demo,
-    index: u64,
-) -> Result<String, CliError> {
-    let joints: Vec<&str> = demo.joints().iter().map(String::as_str).collect();
-    let rows: Vec<Vec<f64>> = (0..demo.len())
-        .map(|l| (0..joints.len()).map(|i| demo.q(i)[l]).collect())
-        .collect();
-    let rows: Vec<&[f64]> = rows.iter().map(Vec::as_slice).collect();
-    let upload_id = (u64::from(std::process::id()) << 32) ^ (monotonic_ns() & 0xffff_ffff) ^ index;
-    let mut chunks = DemoChunk::split(upload_id, skill, &joints, demo.t(), &rows)?;
-    let mut last_reason = String::new();
-    for (seq, chunk) in chunks.iter_mut().enumerate() {
-        chunk.seq = seq as u64;
-        chunk.stamp_ns = monotonic_ns();
-        let pending = uploader.send(chunk)?;
-        let deadline = Instant::now() + client.timeout;
-        let ack = loop {
-            if let Some(ack) = pending.receive()? {
-                break ack?;
-            }
-            if Instant::now() > deadline {
-                return Err(no_daemon(
-                    client.ipc.settings(),
-                    &format!("no answer within {} ms", client.timeout.as_millis()),
-                ));
-            }
-            std::thread::sleep(Duration::from_micros(200));
-        };
-        let code = ack.response_code()?;
-        last_reason = ack.reason_text()?.to_owned();
-        if code != ResponseCode::Ok {
-            return Err(CliError {
-                message: format!("upload refused ({code}): {last_reason}"),
-            });
-        }
+/// A demonstration read from CSV, as the client uploads it.
+fn demonstration(demo: &Demo) -> Demonstration {
+    let n = demo.joints().len();
+    Demonstration {
+        joints: demo.joints().to_vec(),
+        t: demo.t().to_vec(),
+        q: (0..demo.len())
+            .map(|l| (0..n).map(|i| demo.q(i)[l]).collect())
+            .collect(),
     }
-    Ok(last_reason)
 }
 
 fn print_mode(response: &ControlResponse) -> CliResult {
@@ -490,48 +289,47 @@ fn print_mode(response: &ControlResponse) -> CliResult {
     Ok(())
 }
 
+/// Sends `request` to the daemon `connection` names and prints the mode it answers.
+fn request_mode(connection: &Connection, request: &Request<'_>) -> CliResult {
+    let response = connect(connection)?.request(request)?;
+    print_mode(&response)
+}
+
 /// `exoteach teach`.
 pub fn teach(args: TeachArgs) -> CliResult {
-    let mut client = Client::connect(&args.connection)?;
-    let response = match &args.skill {
-        Some(skill) if !args.stop => client.request(&Request::Teach { skill })?,
-        _ => client.request(&Request::TeachStop)?,
-    };
-    print_mode(&response)
+    match &args.skill {
+        Some(skill) if !args.stop => request_mode(&args.connection, &Request::Teach { skill }),
+        _ => request_mode(&args.connection, &Request::TeachStop),
+    }
 }
 
 /// `exoteach play`.
 pub fn play(args: PlayArgs) -> CliResult {
-    let mut client = Client::connect(&args.connection)?;
-    let response = client.request(&Request::Play {
+    let request = Request::Play {
         skill: &args.skill,
         speed: args.speed,
-    })?;
-    print_mode(&response)
+    };
+    request_mode(&args.connection, &request)
 }
 
 /// `exoteach hold`.
 pub fn hold(args: PlainArgs) -> CliResult {
-    let response = Client::connect(&args.connection)?.request(&Request::Hold)?;
-    print_mode(&response)
+    request_mode(&args.connection, &Request::Hold)
 }
 
 /// `exoteach stop`.
 pub fn stop(args: PlainArgs) -> CliResult {
-    let response = Client::connect(&args.connection)?.request(&Request::Stop)?;
-    print_mode(&response)
+    request_mode(&args.connection, &Request::Stop)
 }
 
 /// `exoteach reset`.
 pub fn reset(args: PlainArgs) -> CliResult {
-    let response = Client::connect(&args.connection)?.request(&Request::Reset)?;
-    print_mode(&response)
+    request_mode(&args.connection, &Request::Reset)
 }
 
 /// `exoteach skills`.
 pub fn skills(args: PlainArgs) -> CliResult {
-    let mut client = Client::connect(&args.connection)?;
-    for skill in client.skills()? {
+    for skill in connect(&args.connection)?.skills()? {
         outln!("{}", skill_line(&skill));
     }
     Ok(())
@@ -539,8 +337,8 @@ pub fn skills(args: PlainArgs) -> CliResult {
 
 /// `exoteach train-skill`.
 pub fn train_skill(args: TrainSkillArgs) -> CliResult {
-    let mut client = Client::connect(&args.connection)?;
-    let subscriber = client.status_subscriber()?;
+    let mut client = connect(&args.connection)?;
+    let mut stream = client.status_stream()?;
     client.request(&Request::Train { skill: &args.skill })?;
     let started = monotonic_ns();
     if args.no_wait {
@@ -549,11 +347,11 @@ pub fn train_skill(args: TrainSkillArgs) -> CliResult {
     }
     let mut shown = -1.0;
     loop {
-        let status = client.status_after(&subscriber, started)?;
+        let status = stream.after(&client, started)?;
         let training = TrainingState::try_from(status.training).unwrap_or(TrainingState::Failed);
         let progress = (status.training_progress * 100.0).floor();
         if training == TrainingState::Running && progress != shown {
-            eprintln!("training {}: {progress:.0}%", args.skill);
+            tracing::info!("training {}: {progress:.0}%", args.skill);
             shown = progress;
         }
         match training {

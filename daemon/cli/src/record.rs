@@ -21,11 +21,10 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber};
+use exoteach_client::{Client, Tracking};
 use shared_types::{Mode, TrackingSample};
 
-use super::{CliError, CliResult};
-use exoteachd::config::{DaemonConfig, Overrides};
+use super::{CliError, CliResult, online};
 
 /// Arguments of `exoteach record`.
 #[derive(Debug, clap::Args)]
@@ -230,12 +229,9 @@ impl<W: Write> Recorder<W> {
 }
 
 /// Receives everything the subscriber holds.
-fn drain<W: Write>(
-    subscriber: &TrackingSubscriber,
-    recorder: &mut Recorder<W>,
-) -> Result<bool, CliError> {
+fn drain<W: Write>(tracking: &Tracking, recorder: &mut Recorder<W>) -> Result<bool, CliError> {
     let mut any = false;
-    while let Some(message) = subscriber.receive()? {
+    while let Some(message) = tracking.receive()? {
         any = true;
         recorder.sample(message.as_ref().map_err(|_| ()))?;
     }
@@ -245,31 +241,6 @@ fn drain<W: Write>(
 fn joint_names(urdf: &Path) -> Result<Vec<String>, CliError> {
     let model = sim_plant::model::Model::from_urdf_file(urdf)?;
     Ok(model.joint_names().to_vec())
-}
-
-/// The instance to record and the robot of its configuration (if a file is given).
-fn target(args: &Args) -> Result<(IpcSettings, Option<PathBuf>), CliError> {
-    match &args.config {
-        Some(path) => {
-            let overrides = Overrides {
-                instance: args.instance.clone(),
-                ..Overrides::default()
-            };
-            let config = DaemonConfig::load(path, &overrides)?;
-            let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())?;
-            Ok((settings, Some(config.robot)))
-        }
-        None => {
-            let instance = args
-                .instance
-                .as_deref()
-                .unwrap_or(shared_types::services::DEFAULT_INSTANCE);
-            Ok((
-                IpcSettings::new(instance, shared_types::ipc::DEFAULT_ROOT_PATH)?,
-                None,
-            ))
-        }
-    }
 }
 
 /// The longest `--seconds` (about 30 years: any longer is a mistake, and would overflow the clock).
@@ -286,33 +257,19 @@ pub fn run(args: Args) -> CliResult {
             ),
         });
     }
-    let (settings, robot) = target(&args)?;
+    let (settings, config) = online::instance(args.config.as_deref(), args.instance.as_deref())?;
     let names = args
         .urdf
         .as_deref()
-        .or(robot.as_deref())
+        .or(config.as_ref().map(|c| c.robot.as_path()))
         .map(joint_names)
         .transpose()?;
     // Before the subscriber exists: a stop request from then on ends the recording cleanly.
     shared_types::signals::catch_stop()?;
-    let ipc = Ipc::new(
-        &settings,
-        &format!("exoteach-record-{}", std::process::id()),
-    )?;
-    let subscriber = ipc
-        .open_tracking()
-        .map_err(|e| match e {
-            shared_types::ipc::IpcError::DoesNotExist { .. } => CliError {
-                message: format!(
-                    "no exoteachd runs instance {:?} (root {}): its tracking service does not \
-                     exist",
-                    settings.instance(),
-                    settings.root_path().display()
-                ),
-            },
-            other => other.into(),
-        })?
-        .subscriber()?;
+    let client = Client::builder(settings)
+        .node_name(&format!("exoteach-record-{}", std::process::id()))
+        .create()?;
+    let tracking = client.tracking()?;
 
     // A file is written under a temporary name and renamed when complete.
     let (out, temp): (Box<dyn Write>, Option<PathBuf>) = match &args.out {
@@ -332,9 +289,9 @@ pub fn run(args: Args) -> CliResult {
     };
     let mut recorder = Recorder::new(BufWriter::with_capacity(1 << 16, out), names);
     recorder.start()?;
-    eprintln!(
+    tracing::info!(
         "exoteach record: recording instance {:?} to {}; Ctrl-C stops",
-        settings.instance(),
+        client.settings().instance(),
         args.out
             .as_ref()
             .map_or("standard output".into(), |p| p.display().to_string())
@@ -345,7 +302,7 @@ pub fn run(args: Args) -> CliResult {
     let mut last_flush = Instant::now();
     while shared_types::signals::received().is_none() && end.is_none_or(|end| Instant::now() < end)
     {
-        if !drain(&subscriber, &mut recorder)? {
+        if !drain(&tracking, &mut recorder)? {
             std::thread::sleep(Duration::from_millis(1));
         }
         if last_flush.elapsed() > Duration::from_millis(200) {
@@ -354,7 +311,7 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     // What arrived before the stop request is still in the buffer: keep it.
-    drain(&subscriber, &mut recorder)?;
+    drain(&tracking, &mut recorder)?;
     let (report, out) = recorder.finish()?;
     let file = out.into_inner().map_err(|e| CliError {
         message: format!("flush: {}", e.error()),

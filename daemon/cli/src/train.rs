@@ -51,7 +51,7 @@ pub fn run(args: Args) -> CliResult {
         .map(|p| Demo::read_csv(p))
         .collect::<Result<Vec<_>, _>>()?;
     let skill = train(&demos, &config, limits.as_deref(), &mut |p| {
-        eprintln!("{p}")
+        tracing::info!("{p}")
     })?;
     let text = skill
         .to_toml_string()
