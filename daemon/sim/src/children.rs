@@ -12,10 +12,66 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+/// Why a child could not be started, located or stopped.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ChildError {
+    /// A stop signal could not be caught (the reason names it).
+    #[error("{0}")]
+    Signals(String),
+    /// The child's log file could not be made.
+    #[error("cannot create {}: {source}", path.display())]
+    Log {
+        /// The log file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The program did not start.
+    #[error("cannot start {name} ({program}): {source}")]
+    Spawn {
+        /// The child.
+        name: String,
+        /// Its program.
+        program: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Waiting for the child failed.
+    #[error("cannot wait for {name}: {source}")]
+    Wait {
+        /// The child.
+        name: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The running program cannot be found (to find its siblings).
+    #[error("cannot locate the running program: {0}")]
+    Locate(std::io::Error),
+    /// A child's program is not next to this one.
+    #[error(
+        "{} does not exist: build the workspace's programs first (cargo build --release)",
+        path.display()
+    )]
+    Missing {
+        /// Where it was looked for.
+        path: PathBuf,
+    },
+    /// `cargo build` of the children did not run or failed.
+    #[error("building {programs}: {how}")]
+    Build {
+        /// The programs built.
+        programs: String,
+        /// What went wrong.
+        how: String,
+    },
+}
+
 /// Makes SIGINT, SIGTERM and SIGHUP set a flag instead of killing the process, so that `sim` can
 /// stop its children and clean up. Returns an error naming the signal that could not be caught.
-pub fn catch_stop_signals() -> Result<(), String> {
+pub fn catch_stop_signals() -> Result<(), ChildError> {
     shared_types::signals::catch(&[libc::SIGINT, libc::SIGTERM, libc::SIGHUP])
+        .map_err(ChildError::Signals)
 }
 
 /// The signal that asked `sim` to stop, if one arrived.
@@ -68,11 +124,18 @@ impl Supervisor {
     }
 
     /// Starts `command` as the child `name`, its stdout and stderr going to `log`.
-    pub fn spawn(&mut self, name: &str, mut command: Command, log: &Path) -> Result<(), String> {
-        let out = File::create(log).map_err(|e| format!("cannot create {}: {e}", log.display()))?;
-        let err = out
-            .try_clone()
-            .map_err(|e| format!("cannot share {}: {e}", log.display()))?;
+    pub fn spawn(
+        &mut self,
+        name: &str,
+        mut command: Command,
+        log: &Path,
+    ) -> Result<(), ChildError> {
+        let log_error = |source| ChildError::Log {
+            path: log.to_path_buf(),
+            source,
+        };
+        let out = File::create(log).map_err(log_error)?;
+        let err = out.try_clone().map_err(log_error)?;
         command
             .stdin(Stdio::null())
             .stdout(out)
@@ -99,9 +162,11 @@ impl Supervisor {
                 Ok(())
             });
         }
-        let child = command
-            .spawn()
-            .map_err(|e| format!("cannot start {name} ({:?}): {e}", command.get_program()))?;
+        let child = command.spawn().map_err(|source| ChildError::Spawn {
+            name: name.to_owned(),
+            program: format!("{:?}", command.get_program()),
+            source,
+        })?;
         self.children.push(Managed {
             name: name.into(),
             child,
@@ -145,7 +210,8 @@ impl Supervisor {
         let mut ended = Vec::new();
         while let Some(mut managed) = self.children.pop() {
             let status = stop(&mut managed, grace);
-            ended.push((managed.name, status.map_or_else(|e| e, describe)));
+            let how = status.map_or_else(|e| e.to_string(), describe);
+            ended.push((managed.name, how));
         }
         ended
     }
@@ -157,7 +223,11 @@ impl Drop for Supervisor {
     }
 }
 
-fn stop(managed: &mut Managed, grace: Duration) -> Result<ExitStatus, String> {
+fn stop(managed: &mut Managed, grace: Duration) -> Result<ExitStatus, ChildError> {
+    let wait_error = |source| ChildError::Wait {
+        name: managed.name.clone(),
+        source,
+    };
     if let Some(status) = managed.status {
         return Ok(status);
     }
@@ -173,14 +243,11 @@ fn stop(managed: &mut Managed, grace: Duration) -> Result<ExitStatus, String> {
         match managed.child.try_wait() {
             Ok(Some(status)) => return Ok(status),
             Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-            Err(e) => return Err(format!("cannot wait for {}: {e}", managed.name)),
+            Err(e) => return Err(wait_error(e)),
         }
     }
     let _ = managed.child.kill(); // SIGKILL
-    managed
-        .child
-        .wait()
-        .map_err(|e| format!("cannot reap {}: {e}", managed.name))
+    managed.child.wait().map_err(wait_error)
 }
 
 /// The last `lines` lines of a log file (at most its last 8 KiB), or nothing.
@@ -203,12 +270,9 @@ pub const CHILD_PROGRAMS: [&str; 2] = ["exoteachd", "exoteach-plant"];
 /// The program `name` next to the running executable. Started by `cargo run` (which builds only
 /// `exoteach`), `sim` first has cargo build [`CHILD_PROGRAMS`] in the same profile, so that they
 /// are never missing nor older than the code.
-pub fn sibling(name: &str) -> Result<PathBuf, String> {
-    let me =
-        std::env::current_exe().map_err(|e| format!("cannot locate the running program: {e}"))?;
-    let folder = me
-        .parent()
-        .ok_or_else(|| format!("{} has no folder", me.display()))?;
+pub fn sibling(name: &str) -> Result<PathBuf, ChildError> {
+    let me = std::env::current_exe().map_err(ChildError::Locate)?;
+    let folder = me.parent().unwrap_or(Path::new("/"));
     if let Some(cargo) = cargo_run() {
         build_siblings(&cargo, folder)?;
     }
@@ -216,10 +280,7 @@ pub fn sibling(name: &str) -> Result<PathBuf, String> {
     if path.is_file() {
         Ok(path)
     } else {
-        Err(format!(
-            "{} does not exist: build the workspace's programs first (cargo build --release)",
-            path.display()
-        ))
+        Err(ChildError::Missing { path })
     }
 }
 
@@ -232,7 +293,11 @@ fn cargo_run() -> Option<std::ffi::OsString> {
 }
 
 /// `cargo build` of [`CHILD_PROGRAMS`] in the profile of the running executable's folder.
-fn build_siblings(cargo: &std::ffi::OsStr, folder: &Path) -> Result<(), String> {
+fn build_siblings(cargo: &std::ffi::OsStr, folder: &Path) -> Result<(), ChildError> {
+    let build_error = |how: String| ChildError::Build {
+        programs: CHILD_PROGRAMS.join(" and "),
+        how,
+    };
     let profile = match folder.file_name().and_then(|n| n.to_str()) {
         Some("debug") => "dev",
         Some(name) => name,
@@ -245,15 +310,11 @@ fn build_siblings(cargo: &std::ffi::OsStr, folder: &Path) -> Result<(), String> 
     }
     let status = command
         .status()
-        .map_err(|e| format!("cannot run {}: {e}", cargo.to_string_lossy()))?;
+        .map_err(|e| build_error(format!("cannot run {}: {e}", cargo.to_string_lossy())))?;
     if status.success() {
         Ok(())
     } else {
-        Err(format!(
-            "building {} {}",
-            CHILD_PROGRAMS.join(" and "),
-            describe(status)
-        ))
+        Err(build_error(describe(status)))
     }
 }
 
@@ -355,7 +416,7 @@ mod tests {
 
     #[test]
     fn a_missing_sibling_is_reported_by_path() {
-        let error = sibling("no-such-program-here").unwrap_err();
+        let error = sibling("no-such-program-here").unwrap_err().to_string();
         assert!(
             error.contains("no-such-program-here does not exist: build"),
             "{error}"

@@ -14,11 +14,13 @@
 //! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
+//! - [`config`]: the children's configurations, from the shipped files.
 //! - [`link`]: the teacher's side of the shared memory (the lockstep and realtime loops).
 //! - [`session`]: one run from start to end, and what it writes.
 
 #[allow(unsafe_code)]
 pub mod children;
+pub mod config;
 pub mod human;
 pub mod link;
 pub mod metrics;
@@ -30,3 +32,11 @@ pub mod session;
 pub mod svg;
 pub mod task;
 pub mod teacher;
+
+pub use children::{ChildDied, ChildError};
+pub use config::ConfigError;
+pub use link::{Outcome, SessionError};
+pub use report::Summary;
+pub use script::ScriptError;
+pub use session::{Options, SimError, run};
+pub use task::TaskKind;

@@ -11,21 +11,19 @@
 
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{
-    ControlClient, InteractionPublisher, Ipc, IpcError, IpcSettings, StateSubscriber,
-    StatusSubscriber, TrackingSubscriber,
-};
+use exoteach_client::{Client, ClientError, SkillInfo, StatusStream, Tracking};
+use shared_types::ipc::{InteractionPublisher, Ipc, IpcError, IpcSettings, StateSubscriber};
 use shared_types::time::{Backoff, monotonic_ns};
 use shared_types::{
-    ControlRequest, DaemonStatus, InteractionTorque, JointState, MAX_JOINTS, Mode, Request,
+    ControlResponse, DaemonStatus, InteractionTorque, JointState, MAX_JOINTS, Mode, Request,
     ResponseCode, TrackingSample, TrainingState,
 };
 
 use super::children::{Supervisor, stop_requested};
-use super::script::{Ask, Script, ScriptError};
+use super::script::{Answer, Ask, Refusal, Script, ScriptError};
 
 /// How long the teacher waits for any one answer of the daemon or the plant.
-const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
+pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the daemon may train.
 const TRAINING_TIMEOUT: Duration = Duration::from_secs(300);
 /// How often children are checked while waiting.
@@ -33,10 +31,14 @@ const CHECK_EVERY: Duration = Duration::from_millis(20);
 
 /// Why the session stopped before its end.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SessionError {
     /// A shared-memory operation failed.
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The daemon's client failed.
+    #[error(transparent)]
+    Client(#[from] ClientError),
     /// A child process ended.
     #[error(transparent)]
     Child(#[from] super::children::ChildDied),
@@ -100,43 +102,38 @@ pub struct Outcome {
     pub demo_cycles: Vec<(u64, u64)>,
 }
 
-/// The daemon's services as the teacher uses them.
+/// The daemon as the teacher uses it: its client, status and tracking samples.
 pub struct Daemon {
-    control: ControlClient,
-    status: StatusSubscriber,
-    tracking: TrackingSubscriber,
+    status: StatusStream,
+    tracking: Tracking,
     skill: String,
-    seq: u64,
-    last_status: Option<DaemonStatus>,
+    // Last: the subscriptions above go before the client's node.
+    client: Client,
 }
 
 impl Daemon {
-    /// Opens the daemon's services on `ipc`, waiting (up to ANSWER_TIMEOUT) for the daemon to
-    /// create them and to be ready.
+    /// Opens the daemon's services with `client`, waiting (up to ANSWER_TIMEOUT) for the daemon
+    /// to create them and to be ready.
     pub fn connect(
-        ipc: &Ipc,
+        client: Client,
         skill: &str,
         children: &mut Supervisor,
     ) -> Result<Daemon, SessionError> {
         let started = Instant::now();
-        let (control, status, tracking) = loop {
-            match (ipc.open_control(), ipc.open_status(), ipc.open_tracking()) {
-                (Ok(c), Ok(s), Ok(t)) => break (c.client()?, s.subscriber()?, t.subscriber()?),
-                (Err(IpcError::DoesNotExist { .. }), _, _)
-                | (_, Err(IpcError::DoesNotExist { .. }), _)
-                | (_, _, Err(IpcError::DoesNotExist { .. })) => {}
-                (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return Err(e.into()),
+        let (status, tracking) = loop {
+            match (client.status_stream(), client.tracking()) {
+                (Ok(status), Ok(tracking)) => break (status, tracking),
+                (Err(e), _) | (_, Err(e)) if !e.is_no_daemon() => return Err(e.into()),
+                _ => {}
             }
             watch(children, started, "exoteachd (creating its services)")?;
             std::thread::sleep(Duration::from_millis(5));
         };
         let mut daemon = Daemon {
-            control,
             status,
             tracking,
             skill: skill.into(),
-            seq: 0,
-            last_status: None,
+            client,
         };
         // The first status says the request thread (which also serves `control`) is up.
         while daemon.status()?.is_none() {
@@ -146,12 +143,13 @@ impl Daemon {
         Ok(daemon)
     }
 
-    /// Sends `ask` and waits for the answer; a refusal is `Ok(Err(reason))`.
-    pub fn ask(
-        &mut self,
-        ask: Ask,
-        children: &mut Supervisor,
-    ) -> Result<Result<(), String>, SessionError> {
+    /// The client's node (the hand opens the plant's services on it).
+    pub fn node(&self) -> &Ipc {
+        self.client.node()
+    }
+
+    /// Sends `ask` and waits for the answer.
+    pub fn ask(&mut self, ask: Ask, children: &mut Supervisor) -> Result<Answer, SessionError> {
         let skill = self.skill.as_str();
         let request = match ask {
             Ask::Stop => Request::Stop,
@@ -161,21 +159,15 @@ impl Daemon {
             Ask::Train => Request::Train { skill },
             Ask::Play => Request::Play { skill, speed: 1.0 },
         };
-        self.seq += 1;
-        let message =
-            ControlRequest::encode(self.seq, monotonic_ns(), &request).map_err(|error| {
-                SessionError::Invalid {
-                    what: "request",
-                    error,
-                }
-            })?;
-        let answer = self.exchange(&message, children)?;
+        let answer = exchange(&mut self.client, &request, children)?;
         Ok(match answer.response_code() {
             Ok(ResponseCode::Ok) => Ok(()),
-            _ => Err(answer
-                .reason_text()
-                .unwrap_or("no reason given")
-                .to_string()),
+            _ => Err(Refusal(
+                answer
+                    .reason_text()
+                    .unwrap_or("no reason given")
+                    .to_string(),
+            )),
         })
     }
 
@@ -183,18 +175,12 @@ impl Daemon {
     fn stored_demos(&mut self, children: &mut Supervisor) -> Result<u32, SessionError> {
         let count = self.status()?.map_or(1, |s| s.skill_count.max(1));
         for index in 0..u64::from(count) {
-            self.seq += 1;
-            let message =
-                ControlRequest::encode(self.seq, monotonic_ns(), &Request::SkillInfo { index })
-                    .map_err(|error| SessionError::Invalid {
-                        what: "request",
-                        error,
-                    })?;
-            let answer = self.exchange(&message, children)?;
-            if answer.response_code() == Ok(ResponseCode::Ok)
-                && answer.skill_name() == Ok(self.skill.as_str())
+            let request = Request::SkillInfo { index };
+            let answer = exchange(&mut self.client, &request, children)?;
+            if let Ok(Some(skill)) = SkillInfo::from_response(&request, &answer)
+                && skill.name == self.skill
             {
-                return Ok(answer.skill_demos);
+                return Ok(skill.demos);
             }
         }
         Ok(0)
@@ -215,51 +201,13 @@ impl Daemon {
         Ok(())
     }
 
-    /// Sends a request and waits for its answer. A request that reached no server (the daemon's
-    /// request thread was not up yet) is sent again; one that reached it never is.
-    fn exchange(
-        &mut self,
-        message: &ControlRequest,
-        children: &mut Supervisor,
-    ) -> Result<shared_types::ControlResponse, SessionError> {
-        let started = Instant::now();
-        let mut pending = self.control.send(message)?;
-        let mut sent = Instant::now();
-        loop {
-            if let Some(answer) = pending.receive()? {
-                let answer = answer.map_err(|error| SessionError::Invalid {
-                    what: "response",
-                    error,
-                })?;
-                if answer.request_seq == message.seq {
-                    return Ok(answer);
-                }
-                continue;
-            }
-            if !pending.is_connected() && sent.elapsed() > Duration::from_millis(5) {
-                pending = self.control.send(message)?;
-                sent = Instant::now();
-            }
-            watch(children, started, "exoteachd (answering a request)")?;
-            std::thread::sleep(Duration::from_micros(20));
-        }
-    }
-
     /// The newest status, if one arrived since the last call (else the one before).
     pub fn status(&mut self) -> Result<Option<DaemonStatus>, SessionError> {
-        while let Some(status) = self.status.receive()? {
-            if let Ok(status) = status {
-                self.last_status = Some(status);
-            }
-        }
-        Ok(self.last_status)
+        Ok(self.status.newest()?)
     }
 
     /// Waits until the training of the skill ends: `Ok(Err(reason))` when it failed.
-    pub fn await_training(
-        &mut self,
-        children: &mut Supervisor,
-    ) -> Result<Result<(), String>, SessionError> {
+    pub fn await_training(&mut self, children: &mut Supervisor) -> Result<Answer, SessionError> {
         let started = Instant::now();
         loop {
             if let Some(result) = self.training_result()? {
@@ -274,7 +222,7 @@ impl Daemon {
     }
 
     /// The training's result once it ended, checked without waiting.
-    pub fn training_result(&mut self) -> Result<Option<Result<(), String>>, SessionError> {
+    pub fn training_result(&mut self) -> Result<Option<Answer>, SessionError> {
         let Some(status) = self.status()? else {
             return Ok(None);
         };
@@ -283,11 +231,28 @@ impl Daemon {
         }
         Ok(match TrainingState::try_from(status.training) {
             Ok(TrainingState::Done) => Some(Ok(())),
-            Ok(TrainingState::Failed) => Some(Err(
+            Ok(TrainingState::Failed) => Some(Err(Refusal(
                 "the daemon's training failed (see logs/daemon.log)".to_string(),
-            )),
+            ))),
             _ => None,
         })
+    }
+}
+
+/// Sends `request` and waits for its answer, watching the children while it waits.
+fn exchange(
+    client: &mut Client,
+    request: &Request<'_>,
+    children: &mut Supervisor,
+) -> Result<ControlResponse, SessionError> {
+    let started = Instant::now();
+    let mut pending = client.send(request)?;
+    loop {
+        if let Some(answer) = pending.poll()? {
+            return Ok(answer);
+        }
+        watch(children, started, "exoteachd (answering a request)")?;
+        std::thread::sleep(Duration::from_micros(20));
     }
 }
 

@@ -104,8 +104,17 @@ pub struct Script {
     hold: [f64; MAX_JOINTS],
 }
 
+/// The daemon's reason when it refused a request or its training failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct Refusal(pub String);
+
+/// The daemon's answer to a request (or the end of its training).
+pub type Answer = Result<(), Refusal>;
+
 /// Why the session cannot go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ScriptError {
     /// The daemon refused a request.
     #[error("the daemon refused {ask:?}: {reason}")]
@@ -256,17 +265,12 @@ impl Script {
     }
 
     /// The daemon's answer to the pending request, given at `cycle` (the cycle whose state the
-    /// daemon sees next) with the arm at `q`: `Err(reason)` when refused.
-    pub fn answered(
-        &mut self,
-        cycle: u64,
-        q: &[f64],
-        result: Result<(), String>,
-    ) -> Result<(), ScriptError> {
+    /// daemon sees next) with the arm at `q`.
+    pub fn answered(&mut self, cycle: u64, q: &[f64], answer: Answer) -> Result<(), ScriptError> {
         let Some(ask) = self.pending.take() else {
             return Ok(());
         };
-        if let Err(reason) = result {
+        if let Err(Refusal(reason)) = answer {
             return Err(ScriptError::Refused { ask, reason });
         }
         let n = self.task.n_joints();
@@ -293,8 +297,8 @@ impl Script {
     }
 
     /// The daemon finished training (`Err`: it failed, with the reason).
-    pub fn trained(&mut self, result: Result<(), String>) -> Result<Ask, ScriptError> {
-        result.map_err(ScriptError::Training)?;
+    pub fn trained(&mut self, result: Answer) -> Result<Ask, ScriptError> {
+        result.map_err(|Refusal(reason)| ScriptError::Training(reason))?;
         self.pending = Some(Ask::Play);
         Ok(Ask::Play)
     }
@@ -406,7 +410,9 @@ mod tests {
         let q = script.task().start();
         let tick = script.tick(0, &q, &[0.0; 4], None).unwrap();
         assert_eq!(tick.ask, Some(Ask::Stop));
-        let error = script.answered(1, &q, Err("no".into())).unwrap_err();
+        let error = script
+            .answered(1, &q, Err(Refusal("no".into())))
+            .unwrap_err();
         assert_eq!(error.to_string(), "the daemon refused Stop: no");
         let error = script
             .tick(1, &q, &[0.0; 4], Some(Mode::Fault))

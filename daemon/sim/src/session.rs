@@ -7,24 +7,28 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{Ipc, IpcSettings, instance_files, remove_instance_files};
+use exoteach_client::Client;
+use shared_types::ipc::{IpcSettings, instance_files, remove_instance_files};
 use shared_types::{Clock, MAX_JOINTS, Mode, TrackingSample};
 
 use exoteach_control::Motion as ControlMotion;
-use exoteach_control::pid::{Gains, Pid, PidConfig};
-use exoteach_learn::demo::Demo;
-use exoteach_learn::skill::Skill;
-use exoteach_learn::trajectory::Trajectory;
+use exoteach_control::pid::{Gains, GainsError, Pid, PidConfig};
+use exoteach_learn::demo::{Demo, DemoError};
+use exoteach_learn::skill::{Skill, SkillError};
+use exoteach_learn::trajectory::{Trajectory, TrajectoryError};
 
 use sim_plant::data::Data;
 use sim_plant::kinematics::tip_position;
 use sim_plant::model::Model;
 use sim_plant::rnea::rnea;
 use sim_plant::simulator::{SimOptions, Simulator, State};
+use sim_plant::urdf::UrdfError;
 
-use super::children::{Supervisor, catch_stop_signals, sibling};
+use super::children::{ChildError, Supervisor, catch_stop_signals, sibling};
+use super::config::{self, ConfigError, Run, Shipped};
 use super::link::{
-    Daemon, Hand, Outcome, SessionError, private_instance, run_lockstep, run_realtime,
+    ANSWER_TIMEOUT, Daemon, Hand, Outcome, SessionError, private_instance, run_lockstep,
+    run_realtime,
 };
 use super::metrics::{Errors, Motion, digest, normalised_mean, normalised_rms};
 use super::plots::{PlotData, Track, hand_figure, joints_figure};
@@ -32,9 +36,6 @@ use super::report::{CycleCost, DemoNote, Report, Summary};
 use super::script::Script;
 use super::task::{Task, TaskKind};
 
-/// The shipped robot descriptions, written into the output folder so a run needs no checkout.
-const EXO4_URDF: &str = include_str!("../../../config/robots/exo4.urdf");
-const PLANAR2_URDF: &str = include_str!("../../../config/robots/planar2.urdf");
 /// Control period, s.
 const DT: f64 = 1e-3;
 
@@ -57,24 +58,83 @@ pub struct Options {
 
 /// Why a run failed; the message says what to do.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SimError {
     /// The session stopped early.
     #[error(transparent)]
     Session(#[from] SessionError),
-    /// Anything else, with its message.
-    #[error("{0}")]
-    Other(String),
-}
-
-impl From<String> for SimError {
-    fn from(message: String) -> Self {
-        SimError::Other(message)
-    }
+    /// A child could not be started or stopped.
+    #[error(transparent)]
+    Child(#[from] ChildError),
+    /// The configuration of the children could not be made.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The output folder already holds something.
+    #[error(
+        "{} exists and is not empty: give a new folder with --out (nothing was changed)",
+        path.display()
+    )]
+    OutNotEmpty {
+        /// The folder.
+        path: PathBuf,
+    },
+    /// A file or folder could not be read or written.
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        /// `read`, `write` or `create`.
+        action: &'static str,
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The instance's shared memory could not be removed.
+    #[error("cannot remove the shared memory of {instance}: {source}")]
+    Cleanup {
+        /// The instance.
+        instance: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A stored demonstration does not read back.
+    #[error(transparent)]
+    Demo(#[from] DemoError),
+    /// The trained skill does not read back.
+    #[error(transparent)]
+    Skill(#[from] SkillError),
+    /// The skill's trajectory cannot be built.
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// The robot description does not load.
+    #[error(transparent)]
+    Urdf(#[from] UrdfError),
+    /// The cost measurement's simulator could not be made.
+    #[error(transparent)]
+    Simulator(#[from] sim_plant::simulator::SimError),
+    /// The cost measurement's gains are refused.
+    #[error(transparent)]
+    Gains(#[from] GainsError),
 }
 
 impl From<shared_types::ipc::IpcError> for SimError {
     fn from(error: shared_types::ipc::IpcError) -> Self {
         SimError::Session(error.into())
+    }
+}
+
+impl From<exoteach_client::ClientError> for SimError {
+    fn from(error: exoteach_client::ClientError) -> Self {
+        SimError::Session(error.into())
+    }
+}
+
+/// The error of `action` on `path`.
+fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> SimError {
+    let path = path.to_path_buf();
+    move |source| SimError::Io {
+        action,
+        path,
+        source,
     }
 }
 
@@ -84,7 +144,7 @@ struct Program {
     how: String,
 }
 
-fn program(name: &str) -> Result<Program, String> {
+fn program(name: &str) -> Result<Program, ChildError> {
     let path = sibling(name)?;
     Ok(Program {
         command: Command::new(&path),
@@ -102,99 +162,29 @@ impl Drop for InstanceFiles {
     }
 }
 
-fn write(path: &Path, text: &str) -> Result<(), String> {
+fn write(path: &Path, text: &str) -> Result<(), SimError> {
     if let Some(parent) = path.parent() {
-        std::fs::create_dir_all(parent)
-            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+        std::fs::create_dir_all(parent).map_err(io("create", parent))?;
     }
-    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    std::fs::write(path, text).map_err(io("write", path))
 }
 
 /// The output folder: created, or accepted if it exists and is empty.
-fn prepare_out(out: &Path) -> Result<(), String> {
+fn prepare_out(out: &Path) -> Result<(), SimError> {
     if out.exists() {
-        let mut entries =
-            std::fs::read_dir(out).map_err(|e| format!("cannot read {}: {e}", out.display()))?;
+        let mut entries = std::fs::read_dir(out).map_err(io("read", out))?;
         if entries.next().is_some() {
-            return Err(format!(
-                "{} exists and is not empty: give a new folder with --out (nothing was changed)",
-                out.display()
-            ));
+            return Err(SimError::OutNotEmpty {
+                path: out.to_path_buf(),
+            });
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))
-}
-
-fn list(values: &[f64]) -> String {
-    let items: Vec<String> = values.iter().map(|v| format!("{v:?}")).collect();
-    format!("[{}]", items.join(", "))
-}
-
-/// The daemon's configuration for this run.
-fn daemon_config(robot: &str, clock: Clock, instance: &str, root: &Path) -> String {
-    let (kp, kd) = match robot {
-        "planar2" => (vec![600.0, 120.0], vec![25.0, 4.0]),
-        _ => (vec![400.0, 400.0, 60.0, 150.0], vec![12.0, 12.0, 1.5, 5.0]),
-    };
-    format!(
-        "# exoteachd for `exoteach sim` (written by it).\n\
-         instance = {instance:?}\n\
-         data = \"../data\"\n\
-         clock = {clock:?}\n\
-         rate_hz = 1000.0\n\
-         robot = \"robots/{robot}.urdf\"\n\
-         idle = \"gravity\"\n\
-         # Lockstep: the teacher holds the simulation still while the daemon trains (simulated\n\
-         # time stops), so the loop must wait for the next state for that long without faulting.\n\
-         lockstep_timeout_ms = 600000.0\n\
-         \n[ipc]\nroot_path = {root:?}\n\
-         \n[control]\nkp = {}\nkd = {}\nderivative_cutoff_hz = 200.0\nmodel = \"inverse-dynamics\"\n{}",
-        list(&kp),
-        list(&kd),
-        match clock {
-            // The simulation runs on an ordinary, shared machine whose stalls of tens of
-            // milliseconds (a VM's pauses) would trip the exoskeleton's 20 ms watchdog.
-            Clock::Realtime =>
-                "\n# A simulation on a machine that is not real-time: 100 ms instead of the\n\
-                                # exoskeleton's 20 ms, so that a stall of the machine is not a fault.\n\
-                                [safety]\nwatchdog_ms = 100.0\n",
-            Clock::Lockstep =>
-                "\n# Lockstep: simulated time gains nothing from real-time priority or locked memory,\n\
-                                # and a SCHED_FIFO poller yields only to real-time threads, so the\n\
-                                # plant and the teacher would wait behind it on a shared CPU.\n\
-                                [realtime]\nfifo_priority = 0\nmlockall = false\n",
-        },
-        clock = clock.name(),
-        root = root.display().to_string(),
-    )
-}
-
-/// The plant's configuration for this run.
-fn plant_config(robot: &str, clock: Clock, instance: &str, root: &Path, q0: &[f64]) -> String {
-    format!(
-        "# exoteach-plant for `exoteach sim` (written by it).\n\
-         instance = {instance:?}\n\
-         urdf = \"robots/{robot}.urdf\"\n\
-         clock = {clock:?}\n\
-         dt = {DT:?}\n\
-         q0 = {}\n\
-         {}\
-         \n[ipc]\nroot_path = {root:?}\n",
-        list(q0),
-        match clock {
-            Clock::Lockstep =>
-                "# Lockstep: the simulated human is in the loop (step k waits for its torque).\n\
-                                wait_for_interaction = true\n",
-            Clock::Realtime => "",
-        },
-        clock = clock.name(),
-        root = root.display().to_string(),
-    )
+    std::fs::create_dir_all(out).map_err(io("create", out))
 }
 
 fn announce(children: &Supervisor, name: &str) {
     if let Some(pid) = children.pid(name) {
-        eprintln!("exoteach sim: started {name} (pid {pid})");
+        tracing::info!("exoteach sim: started {name} (pid {pid})");
     }
 }
 
@@ -207,47 +197,43 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     let out = &options.out;
     prepare_out(out)?;
     let config_dir = out.join("config");
-    write(
-        &config_dir.join("robots").join(format!("{robot}.urdf")),
-        if robot == "planar2" {
-            PLANAR2_URDF
-        } else {
-            EXO4_URDF
-        },
-    )?;
+    let shipped = Shipped::of(robot);
+    write(&config_dir.join(shipped.urdf_path()), shipped.urdf)?;
     let ipc = private_instance()?;
     let _files = InstanceFiles(ipc.clone());
-    let root = ipc.root_path().to_path_buf();
+    let run = Run {
+        instance: ipc.instance(),
+        root: ipc.root_path(),
+        clock: options.clock,
+        q0: &task.start(),
+    };
     let daemon_toml = config_dir.join("exoteachd.toml");
     let plant_toml = config_dir.join("exoteach-plant.toml");
-    write(
-        &daemon_toml,
-        &daemon_config(robot, options.clock, ipc.instance(), &root),
-    )?;
-    write(
-        &plant_toml,
-        &plant_config(robot, options.clock, ipc.instance(), &root, &task.start()),
-    )?;
+    write(&daemon_toml, &config::daemon(&shipped, &run)?)?;
+    write(&plant_toml, &config::plant(&shipped, &run)?)?;
     catch_stop_signals()?;
     shared_types::time::set_timer_slack(1_000);
 
     let mut notes = Vec::new();
     let mut children = Supervisor::new();
     let logs = out.join("logs");
-    std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
+    std::fs::create_dir_all(&logs).map_err(io("create", &logs))?;
     let mut daemon = program("exoteachd")?;
     daemon.command.arg("--config").arg(&daemon_toml);
     notes.push(format!("ran {}", daemon.how));
     children.spawn("exoteachd", daemon.command, &logs.join("exoteachd.log"))?;
     announce(&children, "exoteachd");
-    let node = Ipc::new(&ipc, "exoteach-sim")?;
-    eprintln!(
+    let client = Client::builder(ipc.clone())
+        .node_name("exoteach-sim")
+        .timeout(ANSWER_TIMEOUT)
+        .create()?;
+    tracing::info!(
         "exoteach sim: starting the daemon and the plant ({robot}, {} clock)",
         options.clock.name()
     );
-    let mut link = Daemon::connect(&node, &skill, &mut children)?;
+    let mut link = Daemon::connect(client, &skill, &mut children)?;
     // Before the plant starts, so that the teacher sees its first state.
-    let hand = Hand::open(&node)?;
+    let hand = Hand::open(link.node())?;
     let mut plant = program("exoteach-plant")?;
     plant.command.arg("run").arg("--config").arg(&plant_toml);
     notes.push(format!("ran {}", plant.how));
@@ -259,7 +245,7 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     announce(&children, "exoteach-plant");
 
     let mut script = Script::new(task.clone(), options.demos, options.seed, DT);
-    let mut progress = |p: &str| eprintln!("exoteach sim: {p}");
+    let mut progress = |p: &str| tracing::info!("exoteach sim: {p}");
     let outcome = match options.clock {
         Clock::Lockstep => {
             run_lockstep(&mut script, &mut link, &hand, &mut children, &mut progress)?
@@ -273,23 +259,24 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
             &mut progress,
         )?,
     };
-    eprintln!("exoteach sim: stopping");
-    drop(link);
+    tracing::info!("exoteach sim: stopping");
     drop(hand);
+    drop(link);
     for (name, how) in children.stop_all(Duration::from_secs(5)) {
         if how != "exited with code 0" {
             notes.push(format!("{name} {how} when asked to stop"));
         }
     }
-    drop(node);
-    remove_instance_files(&ipc)
-        .map_err(|e| format!("cannot remove the shared memory of {}: {e}", ipc.instance()))?;
+    remove_instance_files(&ipc).map_err(|source| SimError::Cleanup {
+        instance: ipc.instance().to_owned(),
+        source,
+    })?;
     let left = instance_files(&ipc);
     if !left.is_empty() {
         notes.push(format!("files left behind: {left:?}"));
     }
 
-    eprintln!("exoteach sim: writing {}", out.display());
+    tracing::info!("exoteach sim: writing {}", out.display());
     finish(options, &task, &script, &outcome, notes, wall)
 }
 
@@ -318,10 +305,9 @@ pub fn tracking_csv(joints: &[String], samples: &[TrackingSample]) -> String {
 }
 
 /// The demonstrations the daemon stored, in the order of their numbers.
-fn stored_demos(data: &Path, skill: &str) -> Result<Vec<Demo>, String> {
+fn stored_demos(data: &Path, skill: &str) -> Result<Vec<Demo>, SimError> {
     let folder = data.join("demos").join(skill);
-    let entries =
-        std::fs::read_dir(&folder).map_err(|e| format!("cannot read {}: {e}", folder.display()))?;
+    let entries = std::fs::read_dir(&folder).map_err(io("read", &folder))?;
     let mut files: Vec<(u64, PathBuf)> = entries
         .flatten()
         .map(|e| e.path())
@@ -331,10 +317,10 @@ fn stored_demos(data: &Path, skill: &str) -> Result<Vec<Demo>, String> {
         })
         .collect();
     files.sort();
-    files
+    Ok(files
         .iter()
-        .map(|(_, p)| Demo::read_csv(p).map_err(|e| e.to_string()))
-        .collect()
+        .map(|(_, p)| Demo::read_csv(p))
+        .collect::<Result<_, _>>()?)
 }
 
 /// A demonstration's samples as rows, over `range`.
@@ -364,24 +350,29 @@ fn time_per_call(calls: usize, mut f: impl FnMut(usize)) -> f64 {
     batches[batches.len() / 2]
 }
 
-/// The computation of one cycle, measured here on the same model: one plant step (RK4, friction,
-/// limits) and the controller's work (q*(t), inverse dynamics, PD).
+/// What one cycle's computation costs, measured here on the same model, us.
+struct Computation {
+    /// One plant step (RK4, friction, limits).
+    dynamics_us: f64,
+    /// The controller's work (q*(t), inverse dynamics, PD).
+    control_us: f64,
+}
+
+/// The computation of one cycle, measured on `model` along `trajectory`.
 fn computation_costs(
     model: &Model,
     trajectory: &Trajectory,
     start: &[f64],
-) -> Result<(f64, f64), String> {
+) -> Result<Computation, SimError> {
     let n = model.nv();
-    let mut simulator =
-        Simulator::new(model.clone(), SimOptions::default()).map_err(|e| e.to_string())?;
+    let mut simulator = Simulator::new(model.clone(), SimOptions::default())?;
     let mut state = State::at_rest(start.to_vec());
     let tau = vec![0.0; n];
     let dynamics = time_per_call(500, |_| {
         let _ = simulator.step(&mut state, &tau);
     });
     let effort: Vec<f64> = model.joints().iter().map(|j| j.limits.effort).collect();
-    let gains = Gains::new(&PidConfig::pd(&vec![100.0; n], &vec![5.0; n]), &effort)
-        .map_err(|e| e.to_string())?;
+    let gains = Gains::new(&PidConfig::pd(&vec![100.0; n], &vec![5.0; n]), &effort)?;
     let mut pid = Pid::new(gains);
     let mut data = Data::new(model);
     let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
@@ -399,7 +390,10 @@ fn computation_costs(
         let reference = ControlMotion { q, dq };
         pid.update(&reference, &reference, &feed, 1e-3, &mut out);
     });
-    Ok((dynamics, control))
+    Ok(Computation {
+        dynamics_us: dynamics,
+        control_us: control,
+    })
 }
 
 fn finish(
@@ -430,11 +424,9 @@ fn finish(
 
     // The skill, its trajectory and the demonstrations it was trained on, trimmed as it did.
     let skill_path = data.join("skills").join(format!("{skill_name}.toml"));
-    let text = std::fs::read_to_string(&skill_path)
-        .map_err(|e| format!("cannot read {}: {e}", skill_path.display()))?;
-    let skill = Skill::from_toml_str(&text, &skill_path.display().to_string())
-        .map_err(|e| e.to_string())?;
-    let trajectory = Trajectory::from_skill(&skill, None).map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(&skill_path).map_err(io("read", &skill_path))?;
+    let skill = Skill::from_toml_str(&text, &skill_path.display().to_string())?;
+    let trajectory = Trajectory::from_skill(&skill, None)?;
     let demos = stored_demos(&data, &skill_name)?;
     let mut trimmed = Vec::new();
     for record in &skill.demos {
@@ -486,12 +478,7 @@ fn finish(
         tracked: &tracked,
     };
     write(&out.join("joints.svg"), &joints_figure(&plot).to_svg())?;
-    let urdf = if robot == "planar2" {
-        PLANAR2_URDF
-    } else {
-        EXO4_URDF
-    };
-    let model = Model::from_urdf_str(urdf, robot).map_err(|e| e.to_string())?;
+    let model = Model::from_urdf_str(Shipped::of(robot).urdf, robot)?;
     let mut kinematics = Data::new(&model);
     let mut tip = |q: &[f64]| {
         let p = tip_position(&model, &mut kinematics, q);
@@ -508,15 +495,15 @@ fn finish(
     )?;
 
     // Where a cycle's time goes.
-    let (dynamics_us, control_us) = computation_costs(&model, &trajectory, &task.start())?;
+    let computation = computation_costs(&model, &trajectory, &task.start())?;
     let cycles = outcome.cycles.max(1) as f64;
     let cost = CycleCost {
         total_us: outcome.wall_seconds * 1e6 / cycles,
         state_us: outcome.wait_state_us,
         tracking_us: outcome.wait_tracking_us,
         teacher_us: outcome.teacher_us,
-        dynamics_us,
-        control_us,
+        dynamics_us: computation.dynamics_us,
+        control_us: computation.control_us,
     };
     // The daemon's control-loop overruns (in lockstep: waits for a state that timed out).
     let overruns = outcome.daemon_overruns;
@@ -641,7 +628,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("exoteach-sim-out-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("keep.txt"), "mine").unwrap();
-        let error = prepare_out(&dir).unwrap_err();
+        let error = prepare_out(&dir).unwrap_err().to_string();
         assert!(error.contains("exists and is not empty"), "{error}");
         assert_eq!(
             std::fs::read_to_string(dir.join("keep.txt")).unwrap(),

@@ -147,8 +147,8 @@ fn start_until(out: &Path, marker: &str) -> Started {
             "sim ended early: {lines:?}"
         );
         let line = line.trim_end().to_string();
-        // "exoteach sim: started exoteachd (pid 123)"
-        if let Some(rest) = line.strip_prefix("exoteach sim: started ") {
+        // "<time>  INFO exoteach sim: started exoteachd (pid 123)"
+        if let Some((_, rest)) = line.split_once("exoteach sim: started ") {
             let (name, pid) = rest.split_once(" (pid ").unwrap();
             pids.push((name.to_string(), pid.trim_end_matches(')').parse().unwrap()));
         }
