@@ -2,10 +2,13 @@
 
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{ControlService, DemosClient, DemosService, Ipc, IpcError, IpcSettings};
+use shared_types::ipc::{
+    ControlClient, ControlService, DemosClient, DemosService, Ipc, IpcError, IpcSettings,
+};
 use shared_types::time::monotonic_ns;
 use shared_types::{ControlRequest, ControlResponse, DaemonStatus, Request, ResponseCode};
 
+use super::error::invalid_answer;
 use super::exchange::{Control, Exchange};
 use super::streams::{StatusStream, Tracking};
 use super::{ClientError, SkillInfo};
@@ -55,21 +58,19 @@ impl ClientBuilder {
             control: None,
             demos: None,
             timeout: self.timeout,
-            seq: 0,
             uploads: 0,
             node: Node(Some(ipc)),
         })
     }
 }
 
-/// A client of one daemon. It is `Send`: ports are made per call (or handed out, see
-/// [`Client::tracking`]), so it can move between threads, for example into `spawn_blocking`.
+/// A client of one daemon. It is `Send` (for example into `spawn_blocking`): it keeps no port,
+/// but makes one per call or hands one out ([`Client::requester`], [`Client::tracking`]).
 #[derive(Debug)]
 pub struct Client {
     control: Option<ControlService>,
     demos: Option<DemosService>,
     timeout: Duration,
-    seq: u64,
     uploads: u64,
     // Last: fields drop in order, so the services above are gone before the node closes.
     node: Node,
@@ -97,13 +98,83 @@ impl Drop for Node {
     }
 }
 
-/// A request sent with [`Client::send`], awaiting its answer.
-pub struct PendingAnswer(Exchange<Control>);
+/// Control requests over one port, from the thread that made it (not `Send`): for many
+/// requests in a row, without the port per call that [`Client::ask`] makes.
+pub struct Requester {
+    port: ControlClient,
+    seq: u64,
+    timeout: Duration,
+    settings: IpcSettings,
+}
 
-impl PendingAnswer {
+/// A request sent with [`Requester::send`], awaiting its answer.
+pub struct PendingAnswer<'p>(Exchange<'p, Control>);
+
+impl PendingAnswer<'_> {
     /// The answer, whatever its code, if it arrived; does not wait.
     pub fn poll(&mut self) -> Result<Option<ControlResponse>, ClientError> {
         self.0.poll()
+    }
+}
+
+impl Requester {
+    /// Sends `request` without waiting; [`PendingAnswer::poll`] gives its answer.
+    pub fn send(&mut self, request: &Request<'_>) -> Result<PendingAnswer<'_>, ClientError> {
+        let message = ControlRequest::encode(self.seq + 1, monotonic_ns(), request)
+            .map_err(ClientError::Invalid)?;
+        self.seq += 1;
+        Ok(PendingAnswer(Exchange::start(&self.port, message)?))
+    }
+
+    /// Sends `request` and waits for its answer, whatever its code.
+    pub fn ask(&mut self, request: &Request<'_>) -> Result<ControlResponse, ClientError> {
+        let (settings, timeout) = (self.settings.clone(), self.timeout);
+        let mut pending = self.send(request)?;
+        wait(&settings, timeout, "answer", || pending.poll())
+    }
+
+    /// Sends `request` and waits for its answer: [`ClientError::Refused`] unless it is `Ok`.
+    pub fn request(&mut self, request: &Request<'_>) -> Result<ControlResponse, ClientError> {
+        let response = self.ask(request)?;
+        refused(request, &response)?;
+        Ok(response)
+    }
+
+    /// The daemon's skills, in its order.
+    pub fn skills(&mut self) -> Result<Vec<SkillInfo>, ClientError> {
+        let mut skills = Vec::new();
+        for index in 0.. {
+            let request = Request::SkillInfo { index };
+            match SkillInfo::from_response(&request, &self.ask(&request)?)? {
+                Some(skill) => skills.push(skill),
+                None => break,
+            }
+        }
+        Ok(skills)
+    }
+}
+
+/// Polls `poll` every [`POLL`] until it yields, or fails after `timeout` naming `what`.
+pub(crate) fn wait<T>(
+    settings: &IpcSettings,
+    timeout: Duration,
+    what: &'static str,
+    mut poll: impl FnMut() -> Result<Option<T>, ClientError>,
+) -> Result<T, ClientError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(value) = poll()? {
+            return Ok(value);
+        }
+        if Instant::now() > deadline {
+            return Err(ClientError::Timeout {
+                instance: settings.instance().to_owned(),
+                root: settings.root_path().to_path_buf(),
+                what,
+                timeout,
+            });
+        }
+        std::thread::sleep(POLL);
     }
 }
 
@@ -129,7 +200,7 @@ impl Client {
     }
 
     /// The error for the missing `service`, or `error` itself.
-    pub(crate) fn open_error(&self, service: &'static str, error: IpcError) -> ClientError {
+    fn open_error(&self, service: &'static str, error: IpcError) -> ClientError {
         match error {
             IpcError::DoesNotExist { .. } => ClientError::NoDaemon {
                 instance: self.settings().instance().to_owned(),
@@ -140,42 +211,20 @@ impl Client {
         }
     }
 
-    /// The error for `what` not arriving within the timeout.
-    pub(crate) fn timed_out(&self, what: &'static str) -> ClientError {
-        ClientError::Timeout {
-            instance: self.settings().instance().to_owned(),
-            root: self.settings().root_path().to_path_buf(),
-            what,
-            timeout: self.timeout,
-        }
-    }
-
-    /// Polls `poll` every [`POLL`] until it yields, or fails with a timeout naming `what`.
-    pub(crate) fn wait<T>(
+    /// The service `name`, opened with `open` on the client's node.
+    fn open<S>(
         &self,
-        what: &'static str,
-        mut poll: impl FnMut() -> Result<Option<T>, ClientError>,
-    ) -> Result<T, ClientError> {
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            if let Some(value) = poll()? {
-                return Ok(value);
-            }
-            if Instant::now() > deadline {
-                return Err(self.timed_out(what));
-            }
-            std::thread::sleep(POLL);
-        }
+        name: &'static str,
+        open: fn(&Ipc) -> Result<S, IpcError>,
+    ) -> Result<S, ClientError> {
+        open(&self.node).map_err(|e| self.open_error(name, e))
     }
 
     /// A client port of the `demos` service (the service is opened on first use).
     pub(crate) fn demos_port(&mut self) -> Result<DemosClient, ClientError> {
         let service = match self.demos.take() {
             Some(service) => service,
-            None => self
-                .node
-                .open_demos()
-                .map_err(|e| self.open_error("demos", e))?,
+            None => self.open("demos", Ipc::open_demos)?,
         };
         let port = service.client();
         self.demos = Some(service);
@@ -188,48 +237,35 @@ impl Client {
         (u64::from(std::process::id()) << 32) ^ (monotonic_ns() & 0xffff_ffff) ^ self.uploads
     }
 
-    /// Sends `request` without waiting; [`PendingAnswer::poll`] gives its answer.
-    pub fn send(&mut self, request: &Request<'_>) -> Result<PendingAnswer, ClientError> {
-        let message = ControlRequest::encode(self.seq + 1, monotonic_ns(), request)
-            .map_err(ClientError::Invalid)?;
+    /// A [`Requester`]: a port of its own for many requests from this thread.
+    pub fn requester(&mut self) -> Result<Requester, ClientError> {
         let service = match self.control.take() {
             Some(service) => service,
-            None => self
-                .node
-                .open_control()
-                .map_err(|e| self.open_error("control", e))?,
+            None => self.open("control", Ipc::open_control)?,
         };
         let port = service.client();
         self.control = Some(service);
-        let port = port?;
-        self.seq += 1;
-        Ok(PendingAnswer(Exchange::start(port, message)?))
+        Ok(Requester {
+            port: port?,
+            seq: 0,
+            timeout: self.timeout,
+            settings: self.settings().clone(),
+        })
     }
 
     /// Sends `request` and waits for its answer, whatever its code.
     pub fn ask(&mut self, request: &Request<'_>) -> Result<ControlResponse, ClientError> {
-        let mut pending = self.send(request)?;
-        self.wait("answer", || pending.poll())
+        self.requester()?.ask(request)
     }
 
     /// Sends `request` and waits for its answer: [`ClientError::Refused`] unless it is `Ok`.
     pub fn request(&mut self, request: &Request<'_>) -> Result<ControlResponse, ClientError> {
-        let response = self.ask(request)?;
-        refused(request, &response)?;
-        Ok(response)
+        self.requester()?.request(request)
     }
 
     /// The daemon's skills, in its order.
     pub fn skills(&mut self) -> Result<Vec<SkillInfo>, ClientError> {
-        let mut skills = Vec::new();
-        for index in 0.. {
-            let request = Request::SkillInfo { index };
-            match SkillInfo::from_response(&request, &self.ask(&request)?)? {
-                Some(skill) => skills.push(skill),
-                None => break,
-            }
-        }
-        Ok(skills)
+        self.requester()?.skills()
     }
 
     /// The daemon's newest status (it publishes one about every 20 ms).
@@ -239,22 +275,14 @@ impl Client {
 
     /// A subscription to the daemon's status (a port: use it on the thread that made it).
     pub fn status_stream(&self) -> Result<StatusStream, ClientError> {
-        let subscriber = self
-            .node
-            .open_status()
-            .and_then(|service| service.subscriber())
-            .map_err(|e| self.open_error("status", e))?;
+        let subscriber = self.open("status", Ipc::open_status)?.subscriber()?;
         Ok(StatusStream::new(subscriber))
     }
 
     /// A subscription to the tracking samples, one per control cycle from now on (a port: use it
     /// on the thread that made it).
     pub fn tracking(&self) -> Result<Tracking, ClientError> {
-        let subscriber = self
-            .node
-            .open_tracking()
-            .and_then(|service| service.subscriber())
-            .map_err(|e| self.open_error("tracking", e))?;
+        let subscriber = self.open("tracking", Ipc::open_tracking)?.subscriber()?;
         Ok(Tracking::new(subscriber))
     }
 }
@@ -263,10 +291,7 @@ impl Client {
 pub fn refused(request: &Request<'_>, response: &ControlResponse) -> Result<(), ClientError> {
     let code = response
         .response_code()
-        .map_err(|error| ClientError::InvalidAnswer {
-            what: "control response",
-            error,
-        })?;
+        .map_err(invalid_answer("control response"))?;
     if code == ResponseCode::Ok {
         return Ok(());
     }

@@ -79,3 +79,8 @@ impl ClientError {
         matches!(self, ClientError::NoDaemon { .. })
     }
 }
+
+/// [`ClientError::InvalidAnswer`] for the daemon's message `what`.
+pub(crate) fn invalid_answer(what: &'static str) -> impl Fn(ValidationError) -> ClientError {
+    move |error| ClientError::InvalidAnswer { what, error }
+}

@@ -10,6 +10,7 @@ use shared_types::ipc::{
 use shared_types::{ControlRequest, ControlResponse, DemoAck, DemoChunk};
 
 use super::ClientError;
+use super::error::invalid_answer;
 
 /// How long a request that reached no server waits before it is sent again.
 pub const RESEND_AFTER: Duration = Duration::from_millis(5);
@@ -37,67 +38,62 @@ pub(crate) trait Service {
     fn answers(request: &Self::Request, response: &Self::Response) -> bool;
 }
 
-/// The `control` service: [`ControlResponse::request_seq`] names the request answered.
-pub(crate) struct Control;
+/// Declares a [`Service`]: its types, the answer's name and whether a response answers a request.
+macro_rules! service {
+    ($(#[$doc:meta])* $name:ident: $request:ty => $response:ty, $port:ty, $pending:ty, $answer:literal,
+     |$req:ident, $resp:ident| $answers:expr) => {
+        $(#[$doc])*
+        pub(crate) struct $name;
 
-impl Service for Control {
-    type Request = ControlRequest;
-    type Response = ControlResponse;
-    type Port = ControlClient;
-    type Pending = ControlPending;
-    const ANSWER: &'static str = "control response";
+        impl Service for $name {
+            type Request = $request;
+            type Response = $response;
+            type Port = $port;
+            type Pending = $pending;
+            const ANSWER: &'static str = $answer;
 
-    fn send(port: &ControlClient, request: &ControlRequest) -> Result<ControlPending, IpcError> {
-        port.send(request)
-    }
-    fn receive(pending: &ControlPending) -> Result<Option<Checked<ControlResponse>>, IpcError> {
-        pending.receive()
-    }
-    fn is_connected(pending: &ControlPending) -> bool {
-        pending.is_connected()
-    }
-    fn answers(request: &ControlRequest, response: &ControlResponse) -> bool {
-        response.request_seq == request.seq
-    }
+            fn send(port: &$port, request: &$request) -> Result<$pending, IpcError> {
+                port.send(request)
+            }
+            fn receive(pending: &$pending) -> Result<Option<Checked<$response>>, IpcError> {
+                pending.receive()
+            }
+            fn is_connected(pending: &$pending) -> bool {
+                pending.is_connected()
+            }
+            fn answers($req: &$request, $resp: &$response) -> bool {
+                $answers
+            }
+        }
+    };
 }
 
-/// The `demos` service: an ack names its upload and chunk.
-pub(crate) struct Demos;
-
-impl Service for Demos {
-    type Request = DemoChunk;
-    type Response = DemoAck;
-    type Port = DemosClient;
-    type Pending = DemosPending;
-    const ANSWER: &'static str = "upload ack";
-
-    fn send(port: &DemosClient, request: &DemoChunk) -> Result<DemosPending, IpcError> {
-        port.send(request)
-    }
-    fn receive(pending: &DemosPending) -> Result<Option<Checked<DemoAck>>, IpcError> {
-        pending.receive()
-    }
-    fn is_connected(pending: &DemosPending) -> bool {
-        pending.is_connected()
-    }
-    fn answers(request: &DemoChunk, response: &DemoAck) -> bool {
+service!(
+    /// The `control` service: [`ControlResponse::request_seq`] names the request answered.
+    Control: ControlRequest => ControlResponse, ControlClient, ControlPending, "control response",
+    |request, response| response.request_seq == request.seq
+);
+service!(
+    /// The `demos` service: an ack names its upload and chunk.
+    Demos: DemoChunk => DemoAck, DemosClient, DemosPending, "upload ack",
+    |request, response| {
         response.upload_id == request.upload_id && response.chunk_index == request.chunk_index
     }
-}
+);
 
 /// One request on its way: sent, resent while no server holds it, until its own answer arrives.
-pub(crate) struct Exchange<S: Service> {
-    port: S::Port,
+pub(crate) struct Exchange<'p, S: Service> {
+    port: &'p S::Port,
     request: S::Request,
     pending: S::Pending,
     sent: Instant,
     reached: bool,
 }
 
-impl<S: Service> Exchange<S> {
+impl<'p, S: Service> Exchange<'p, S> {
     /// Sends `request` on `port`.
-    pub(crate) fn start(port: S::Port, request: S::Request) -> Result<Self, ClientError> {
-        let pending = S::send(&port, &request)?;
+    pub(crate) fn start(port: &'p S::Port, request: S::Request) -> Result<Self, ClientError> {
+        let pending = S::send(port, &request)?;
         Ok(Exchange {
             port,
             request,
@@ -113,23 +109,15 @@ impl<S: Service> Exchange<S> {
         // given before this reading is received below.
         self.reached |= S::is_connected(&self.pending);
         while let Some(answer) = S::receive(&self.pending)? {
-            let answer = answer.map_err(|error| ClientError::InvalidAnswer {
-                what: S::ANSWER,
-                error,
-            })?;
+            let answer = answer.map_err(invalid_answer(S::ANSWER))?;
             if S::answers(&self.request, &answer) {
                 return Ok(Some(answer));
             }
         }
         if !self.reached && self.sent.elapsed() >= RESEND_AFTER {
-            self.pending = S::send(&self.port, &self.request)?;
+            self.pending = S::send(self.port, &self.request)?;
             self.sent = Instant::now();
         }
         Ok(None)
-    }
-
-    /// The port, for the next request.
-    pub(crate) fn into_port(self) -> S::Port {
-        self.port
     }
 }

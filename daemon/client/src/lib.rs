@@ -9,7 +9,7 @@ mod exchange;
 mod streams;
 mod upload;
 
-pub use client::{Client, ClientBuilder, DEFAULT_TIMEOUT, PendingAnswer, refused};
+pub use client::{Client, ClientBuilder, DEFAULT_TIMEOUT, PendingAnswer, Requester, refused};
 pub use error::ClientError;
 pub use exchange::RESEND_AFTER;
 pub use shared_types::ipc::IpcSettings;
@@ -38,13 +38,10 @@ impl SkillInfo {
         request: &Request<'_>,
         response: &ControlResponse,
     ) -> Result<Option<SkillInfo>, ClientError> {
-        let invalid = |error| ClientError::InvalidAnswer {
-            what: "control response",
-            error,
-        };
-        match response.response_code().map_err(invalid)? {
+        let invalid = error::invalid_answer("control response");
+        match response.response_code().map_err(&invalid)? {
             ResponseCode::Ok => Ok(Some(SkillInfo {
-                name: response.skill_name().map_err(invalid)?.to_owned(),
+                name: response.skill_name().map_err(&invalid)?.to_owned(),
                 demos: response.skill_demos,
                 trained: response.skill_trained == 1,
                 duration_s: response.value,

@@ -3,6 +3,8 @@
 use shared_types::ipc::{Checked, StatusSubscriber, TrackingSubscriber};
 use shared_types::{DaemonStatus, TrackingSample};
 
+use super::client::wait;
+use super::error::invalid_answer;
 use super::{Client, ClientError};
 
 /// A subscription to the daemon's status; it remembers the newest one seen.
@@ -23,10 +25,7 @@ impl StatusStream {
     /// The newest status received so far (the service keeps the last one for a new subscriber).
     pub fn newest(&mut self) -> Result<Option<DaemonStatus>, ClientError> {
         while let Some(status) = self.subscriber.receive()? {
-            let status = status.map_err(|error| ClientError::InvalidAnswer {
-                what: "status",
-                error,
-            })?;
+            let status = status.map_err(invalid_answer("status"))?;
             self.newest = Some(status);
         }
         Ok(self.newest)
@@ -35,7 +34,7 @@ impl StatusStream {
     /// The newest status stamped at or after `after_ns` (`CLOCK_MONOTONIC`), waiting up to
     /// `client`'s timeout for it.
     pub fn after(&mut self, client: &Client, after_ns: u64) -> Result<DaemonStatus, ClientError> {
-        client.wait("status", || {
+        wait(client.settings(), client.timeout(), "status", || {
             Ok(self.newest()?.filter(|status| status.stamp_ns >= after_ns))
         })
     }

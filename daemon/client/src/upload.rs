@@ -3,6 +3,8 @@
 use shared_types::time::monotonic_ns;
 use shared_types::{DemoChunk, ResponseCode};
 
+use super::client::wait;
+use super::error::invalid_answer;
 use super::exchange::{Demos, Exchange};
 use super::{Client, ClientError};
 
@@ -27,20 +29,16 @@ impl Client {
         let upload_id = self.next_upload_id();
         let chunks = DemoChunk::split(upload_id, skill, &joints, &demo.t, &rows)
             .map_err(ClientError::Invalid)?;
-        let mut port = self.demos_port()?;
+        let port = self.demos_port()?;
         let mut reason = String::new();
         for (seq, mut chunk) in chunks.into_iter().enumerate() {
             chunk.seq = seq as u64;
             chunk.stamp_ns = monotonic_ns();
-            let mut exchange = Exchange::<Demos>::start(port, chunk)?;
-            let ack = self.wait("answer", || exchange.poll())?;
-            port = exchange.into_port();
-            let code = ack
-                .response_code()
-                .map_err(|error| ClientError::InvalidAnswer {
-                    what: "upload ack",
-                    error,
-                })?;
+            let mut exchange = Exchange::<Demos>::start(&port, chunk)?;
+            let ack = wait(self.settings(), self.timeout(), "answer", || {
+                exchange.poll()
+            })?;
+            let code = ack.response_code().map_err(invalid_answer("upload ack"))?;
             ack.reason_text().unwrap_or("").clone_into(&mut reason);
             if code != ResponseCode::Ok {
                 return Err(ClientError::UploadRefused { code, reason });

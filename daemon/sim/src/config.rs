@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use exoteachd::config::FileConfig;
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 use shared_types::Clock;
 use sim_plant::process::config::PlantFile;
 
@@ -92,12 +93,7 @@ pub enum ConfigError {
 
 /// The daemon's configuration of the run, as TOML.
 pub fn daemon(shipped: &Shipped, run: &Run<'_>) -> Result<String, ConfigError> {
-    let mut file: FileConfig =
-        toml::from_str(shipped.daemon).map_err(|source| ConfigError::Shipped {
-            robot: shipped.robot,
-            what: "daemon",
-            source,
-        })?;
+    let mut file: FileConfig = parse(shipped, "daemon", shipped.daemon)?;
     file.instance = run.instance.to_owned();
     file.data = PathBuf::from("../data");
     file.clock = run.clock;
@@ -126,12 +122,7 @@ pub fn daemon(shipped: &Shipped, run: &Run<'_>) -> Result<String, ConfigError> {
 
 /// The plant's configuration of the run, as TOML.
 pub fn plant(shipped: &Shipped, run: &Run<'_>) -> Result<String, ConfigError> {
-    let mut file: PlantFile =
-        toml::from_str(shipped.plant).map_err(|source| ConfigError::Shipped {
-            robot: shipped.robot,
-            what: "plant",
-            source,
-        })?;
+    let mut file: PlantFile = parse(shipped, "plant", shipped.plant)?;
     file.instance = run.instance.to_owned();
     file.urdf = shipped.urdf_path();
     file.clock = run.clock;
@@ -144,6 +135,19 @@ pub fn plant(shipped: &Shipped, run: &Run<'_>) -> Result<String, ConfigError> {
         "exoteach-plant for `exoteach sim`: the shipped configuration with this run's instance, clock and start",
         &file,
     )
+}
+
+/// The shipped file `text` (the `what` configuration of `shipped`), parsed.
+fn parse<T: DeserializeOwned>(
+    shipped: &Shipped,
+    what: &'static str,
+    text: &str,
+) -> Result<T, ConfigError> {
+    toml::from_str(text).map_err(|source| ConfigError::Shipped {
+        robot: shipped.robot,
+        what,
+        source,
+    })
 }
 
 /// `file` as TOML under a comment line saying what it is.

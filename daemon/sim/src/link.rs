@@ -102,12 +102,13 @@ pub struct Outcome {
     pub demo_cycles: Vec<(u64, u64)>,
 }
 
-/// The daemon as the teacher uses it: its client, status and tracking samples.
+/// The daemon as the teacher uses it: its client, one port for requests, status and tracking.
 pub struct Daemon {
+    requests: Requester,
     status: StatusStream,
     tracking: Tracking,
     skill: String,
-    // Last: the subscriptions above go before the client's node.
+    // Last: the ports above go before the client's node.
     client: Client,
 }
 
@@ -115,7 +116,7 @@ impl Daemon {
     /// Opens the daemon's services with `client`, waiting (up to ANSWER_TIMEOUT) for the daemon
     /// to create them and to be ready.
     pub fn connect(
-        client: Client,
+        mut client: Client,
         skill: &str,
         children: &mut Supervisor,
     ) -> Result<Daemon, SessionError> {
@@ -129,18 +130,19 @@ impl Daemon {
             watch(children, started, "exoteachd (creating its services)")?;
             std::thread::sleep(Duration::from_millis(5));
         };
-        let mut daemon = Daemon {
+        let mut status = status;
+        // The first status says the request thread (which also serves `control`) is up.
+        while status.newest()?.is_none() {
+            watch(children, started, "exoteachd (its first status)")?;
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Ok(Daemon {
+            requests: client.requester()?,
             status,
             tracking,
             skill: skill.into(),
             client,
-        };
-        // The first status says the request thread (which also serves `control`) is up.
-        while daemon.status()?.is_none() {
-            watch(children, started, "exoteachd (its first status)")?;
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        Ok(daemon)
+        })
     }
 
     /// The client's node (the hand opens the plant's services on it).
@@ -159,7 +161,7 @@ impl Daemon {
             Ask::Train => Request::Train { skill },
             Ask::Play => Request::Play { skill, speed: 1.0 },
         };
-        let answer = exchange(&mut self.client, &request, children)?;
+        let answer = exchange(&mut self.requests, &request, children)?;
         Ok(match answer.response_code() {
             Ok(ResponseCode::Ok) => Ok(()),
             _ => Err(Refusal(
@@ -176,7 +178,7 @@ impl Daemon {
         let count = self.status()?.map_or(1, |s| s.skill_count.max(1));
         for index in 0..u64::from(count) {
             let request = Request::SkillInfo { index };
-            let answer = exchange(&mut self.client, &request, children)?;
+            let answer = exchange(&mut self.requests, &request, children)?;
             if let Ok(Some(skill)) = SkillInfo::from_response(&request, &answer)
                 && skill.name == self.skill
             {
@@ -241,12 +243,12 @@ impl Daemon {
 
 /// Sends `request` and waits for its answer, watching the children while it waits.
 fn exchange(
-    client: &mut Client,
+    requests: &mut Requester,
     request: &Request<'_>,
     children: &mut Supervisor,
 ) -> Result<ControlResponse, SessionError> {
     let started = Instant::now();
-    let mut pending = client.send(request)?;
+    let mut pending = requests.send(request)?;
     loop {
         if let Some(answer) = pending.poll()? {
             return Ok(answer);

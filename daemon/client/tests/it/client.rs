@@ -108,8 +108,8 @@ fn a_request_that_reached_no_server_is_sent_again_once_one_serves() {
         std::thread::sleep(10 * RESEND_AFTER);
         server.receive().expect("receive").is_none()
     });
-    let mut client = client(&instance, 5000);
-    let mut pending = client.send(&Request::Hold).expect("send");
+    let mut requests = client(&instance, 5000).requester().expect("requester");
+    let mut pending = requests.send(&Request::Hold).expect("send");
     // No server yet: nothing answers, however long the client looks.
     for _ in 0..5 {
         assert_eq!(pending.poll().expect("poll"), None);
@@ -183,11 +183,21 @@ fn without_a_daemon_each_call_names_the_missing_service() {
 #[test]
 fn a_bad_skill_name_is_refused_before_anything_is_sent() {
     let instance = Instance::new("badname");
+    let (checked, check) = mpsc::channel::<()>();
+    let daemon = stand_in(&instance.0, move |services: &Services| {
+        let server = services.control.server().expect("server");
+        check.recv().expect("the test says when");
+        std::thread::sleep(10 * RESEND_AFTER);
+        server.receive().expect("receive").is_none()
+    });
     let mut client = client(&instance, 100);
     let error = client
         .request(&Request::Teach { skill: "a/b" })
         .expect_err("bad name");
     assert!(matches!(error, ClientError::Invalid(_)), "{error:?}");
+    assert!(error.to_string().contains("skill"), "{error}");
+    checked.send(()).expect("the stand-in waits");
+    assert!(daemon.join().expect("stand-in"), "a request went out");
 }
 
 #[test]
