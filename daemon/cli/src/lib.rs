@@ -11,10 +11,8 @@ pub mod record;
 pub mod sim;
 pub mod train;
 
-/// A failed subcommand: the message printed to stderr, after `exoteach: `, before a non-zero exit.
-///
-/// Any error that can be displayed converts into it, so subcommands use `?` and the error's own
-/// message (which names the file, line or field and the rule) reaches the user unchanged.
+/// A failed subcommand: the message printed to stderr after `exoteach: `, then a non-zero exit.
+/// Any displayable error converts into it, so its own message reaches the user unchanged.
 #[derive(Debug)]
 pub struct CliError {
     /// What failed, and why; empty when there is nothing to tell: the reader of standard output

@@ -1,7 +1,6 @@
-//! The online subcommands: they talk to a running `exoteachd` over its `control`, `demos` and
-//! `status` services (`exoteach status | upload | teach | train-skill | play | hold | stop | reset
-//! | skills`). Every refusal exits non-zero with the daemon's reason; with no daemon a request
-//! times out with a message saying so.
+//! The online subcommands (`status | upload | teach | train-skill | play | hold | stop | reset |
+//! skills`), through [`exoteach_client`]: a refusal exits non-zero with the daemon's reason, and
+//! without a daemon the message says so.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -1,7 +1,6 @@
-//! `exoteach plot TRACKING.csv`: the figures `exoteach sim` draws, for any tracking log (the CSV
-//! of `exoteach record`, or `exoteach sim`'s `tracking.csv`): every joint over time (desired q*
-//! dashed, measured q solid) and, given the robot, the hand's path through forward kinematics.
-//! The drawing is the sim's own plot module ([`exoteach_sim::plots`]).
+//! `exoteach plot TRACKING.csv`: the sim's figures ([`exoteach_sim::plots`]) for any tracking log
+//! (`exoteach record`, `exoteach sim`): each joint over time (q* dashed, q solid) and, given the
+//! robot, the hand's path through forward kinematics.
 
 use std::path::{Path, PathBuf};
 

@@ -1,21 +1,6 @@
-//! `exoteach record [--out FILE]`: the daemon's tracking stream (one sample per control cycle) to
-//! CSV until SIGINT or SIGTERM (or `--seconds`), then a report of what was lost on stderr.
-//!
-//! The tracking service keeps `TRACKING_QOS.subscriber_buffer` samples per subscriber (4096, 4 s
-//! at 1 kHz) and drops the oldest when a subscriber falls behind; the recorder drains it every
-//! millisecond, so at 1 kHz it loses nothing unless it is stalled for seconds. Every sample's
-//! `seq` is the control cycle, so what was lost shows as gaps in `seq`, which the report lists. On a stop request the recorder drains
-//! what the buffer still holds before it closes the file.
-//!
-//! # The tracking CSV
-//! The columns of `exoteach sim`'s `tracking.csv`, then two more: `cycle,t,mode`, for each of
-//! `q_des`, `q`, `dq_des`, `dq`, `tau` one column per joint named `<joint>.<quantity>` (for
-//! example `elbow_flexion.q_des`), then `state_seq,stamp_ns`. `cycle` is the sample's `seq` (the
-//! control cycle), `t` the simulated time of the joint state used in seconds (the exact decimal
-//! of its nanoseconds), `mode` the mode's name, `state_seq` the joint state's number and
-//! `stamp_ns` the daemon's `CLOCK_MONOTONIC` when it wrote the sample (in lockstep the simulated
-//! time, as in the message). Values are in rad, rad/s
-//! and N m, printed as the shortest decimals that read back exactly. `exoteach plot` reads it.
+//! `exoteach record [--out FILE]`: the tracking stream to CSV until SIGINT, SIGTERM or
+//! `--seconds`, then on stderr what was lost (gaps in `seq`, the control cycle). The CSV is
+//! `exoteach sim`'s `tracking.csv` plus `state_seq,stamp_ns` (columns: [`Recorder`]).
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -105,7 +90,8 @@ impl Report {
     }
 }
 
-/// Writes tracking samples as CSV rows and accounts for gaps.
+/// Writes tracking samples as CSV rows (`cycle,t,mode`, `<joint>.<q_des|q|dq_des|dq|tau>` per
+/// joint, `state_seq,stamp_ns`; SI units, shortest decimals that read back exactly) and counts gaps.
 pub struct Recorder<W: Write> {
     out: W,
     names: Option<Vec<String>>,

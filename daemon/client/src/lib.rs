@@ -1,6 +1,5 @@
-//! A client of a running `exoteachd`: control requests, demonstration uploads, the status and the
-//! tracking samples, over the daemon's iceoryx2 services. Blocking calls with explicit timeouts;
-//! the [`Client`] is `Send` (from async code, call it in `spawn_blocking`).
+//! A client of a running `exoteachd` (requests, uploads, status, tracking): blocking calls with
+//! explicit timeouts, and a [`Client`] that is `Send` (from async code, use `spawn_blocking`).
 //! `cargo run -p exoteach-client --example status -- --instance NAME` shows the calls.
 
 mod client;

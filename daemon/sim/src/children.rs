@@ -1,9 +1,6 @@
-//! Child processes of `exoteach sim`: spawning them with their output in log files, noticing when
-//! one dies (and saying which and why), stopping them in order, reaping every one, and Ctrl-C.
-//!
-//! Children run in their own process group, so a Ctrl-C in the terminal reaches only `sim`, which
-//! then stops them in order (SIGTERM, a grace period, SIGKILL) and waits for each: no zombie, no
-//! orphan. Each child also asks the kernel for SIGTERM should `sim` itself die (PR_SET_PDEATHSIG).
+//! Child processes of `exoteach sim`, in their own process group (Ctrl-C reaches only `sim`):
+//! logs, noticing one that died, stopping them in order (SIGTERM, grace, SIGKILL) and reaping
+//! each; each child gets SIGTERM should `sim` itself die (PR_SET_PDEATHSIG).
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};

@@ -1,11 +1,6 @@
-//! How a simulated human performs one demonstration: its timing (overall pace, a smooth random
-//! time warp, a hesitation, rests at the start and the end) and its tremor.
-//!
-//! The path the human has in mind is a function of a phase s in [0, 1] (see [`super::task`]). A
-//! [`Performance`] maps the demonstration's time t to that phase: a rest at the start, the motion,
-//! a rest at the end. Inside the motion the phase advances at a speed that changes smoothly (two
-//! random harmonics) and dips once (the hesitation), so that no two demonstrations have the same
-//! timing while every one follows the same path, which is the variation the learner must remove.
+//! How a simulated human performs one demonstration: a [`Performance`] maps time to the phase of
+//! the intended path (rest, motion, rest), with an overall pace, a smooth random time warp, one
+//! hesitation and a tremor, so that no two demonstrations share their timing but all one path.
 
 use super::prng::Rng;
 

@@ -1,9 +1,5 @@
-//! `exoteach sim`: the whole system on the simulated exoskeleton, in one command.
-//!
-//! It starts the plant and the daemon as child processes on a private iceoryx2 instance, plays a
-//! simulated human teacher who guides the arm through a task a few times (kinesthetic teaching),
-//! has the daemon learn the skill and play it back, and writes what happened: the demonstrations,
-//! the skill, the tracking log, SVG plots, a short report and a one-line JSON summary.
+//! `exoteach sim`: plant and daemon as children on a private instance, a simulated human who
+//! teaches a task a few times, the daemon's training and playback, and what happened on disk.
 //!
 //! - [`prng`]: the seeded generator every variation comes from.
 //! - [`task`]: the motions the human has in mind (joint space, or task space through IK).

@@ -1,17 +1,10 @@
-//! The teacher's side of the shared memory: the daemon's services (requests, status, tracking)
-//! and the two ways the session runs.
-//!
-//! Plant, daemon and teacher share one private instance, the plant and the teacher as clients of
-//! the daemon's services, as on the real exoskeleton.
-//! - realtime: the teacher wakes every millisecond on an absolute deadline, reads the newest
-//!   state, publishes its hand's torque and drains the tracking samples.
-//! - lockstep: the plant waits for the daemon's command and the teacher's torque answering each
-//!   state (see [`run_lockstep`]). Every mode change happens at a fixed cycle, no tracking sample
-//!   is lost, and the same command gives bit-identical runs on any machine load.
+//! The teacher's side of the shared memory: the daemon through its client, the plant's state
+//! and interaction ports, and the two loops of a session: [`run_realtime`] (a 1 kHz teacher on
+//! the wall clock) and [`run_lockstep`] (bit-identical runs on any machine load).
 
 use std::time::{Duration, Instant};
 
-use exoteach_client::{Client, ClientError, SkillInfo, StatusStream, Tracking};
+use exoteach_client::{Client, ClientError, Requester, SkillInfo, StatusStream, Tracking};
 use shared_types::ipc::{InteractionPublisher, Ipc, IpcError, IpcSettings, StateSubscriber};
 use shared_types::time::{Backoff, monotonic_ns};
 use shared_types::{
@@ -387,17 +380,9 @@ fn tracking_sample(
     })
 }
 
-/// Runs the session in lockstep until the playback ends.
-///
-/// The plant (configured with `wait_for_interaction`) integrates step k only once both the
-/// daemon's command and the teacher's torque answering state k arrived, so daemon and teacher
-/// work on state k side by side. The teacher's tick k sees the daemon's mode of cycle k-1: it
-/// waits for the tracking sample whose `state_seq` is k-1, which the daemon publishes right after
-/// its command k-1 (so it may arrive just after state k; waiting for it by number makes the order
-/// irrelevant). A request
-/// made at tick k is sent only after the daemon's sample k arrived (the daemon is done with k) and
-/// answered before the torque k goes out (the plant cannot publish k+1): it takes effect at cycle
-/// k+1 exactly, on any machine load. Training holds the torque back, so simulated time stops.
+/// Runs the session in lockstep until the playback ends: the plant integrates step k once the
+/// daemon's command and the teacher's torque for state k arrived, and a request made at tick k
+/// takes effect at cycle k+1 exactly (docs/decisions.md, "Simulation and clients").
 pub fn run_lockstep(
     script: &mut Script,
     daemon: &mut Daemon,

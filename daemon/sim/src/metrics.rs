@@ -65,10 +65,9 @@ impl Motion<'_> {
     }
 }
 
-/// RMS over demonstrations, joints and `points` evenly spaced normalised times of the difference
-/// between `reference(u)` and each demonstration linearly normalised to [0, 1]. With `reference`
-/// the generated trajectory this is `generated_vs_demos_rms_rad`; with the demonstrations' own
-/// normalised mean it is the floor a time-normalised average reaches (the METHOD's baseline).
+/// RMS over demonstrations, joints and `points` normalised times of `reference(u)` minus each
+/// demonstration normalised to [0, 1] (the generated trajectory's `generated_vs_demos_rms_rad`,
+/// or, with the demonstrations' normalised mean, the baseline a time-normalised average reaches).
 pub fn normalised_rms(
     demos: &[Motion<'_>],
     points: usize,

@@ -1,9 +1,5 @@
 //! A small seeded pseudo-random generator: xoshiro256++ seeded through SplitMix64
-//! (`sim_plant::rng`, the project's one SplitMix64).
-//!
-//! `exoteach sim` must be reproducible from `--seed` alone, on every platform and in every future
-//! version of the dependencies, so it carries its own generator (a few lines, public-domain
-//! algorithms by Blackman and Vigna) instead of depending on a crate's stream guarantees.
+//! (`sim_plant::rng`), our own so that `--seed` gives the same run in every future version.
 
 use sim_plant::rng::SplitMix64;
 

@@ -1,11 +1,6 @@
-//! The teacher's script: what the simulated human does at every control cycle, as a pure state
-//! machine (no clock, no I/O) that the driver feeds with the arm's state and asks what to do.
-//!
-//! The session: go idle (the daemon compensates gravity, the arm floats); for each
-//! demonstration, guide the arm to the task's start, ask the daemon to teach, perform the
-//! demonstration, ask it to stop teaching (it stores the demonstration and holds), go idle; after
-//! the last one, hold, let go, ask the daemon to train, wait for it, ask it to play, and watch the
-//! playback until the daemon reports it finished.
+//! The teacher's script, a pure state machine (no clock, no I/O): per demonstration, guide the
+//! arm to the start, teach, perform, stop teaching, go idle; then hold, train, play and watch the
+//! playback to its end. The driver feeds it the arm's state and asks what to do.
 
 use shared_types::{MAX_JOINTS, Mode};
 

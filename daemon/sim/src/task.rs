@@ -1,13 +1,6 @@
-//! The motions the simulated human has in mind: a path q(s) in joint space over a phase s in [0, 1].
-//!
-//! - exo4 `reach`: reach forward and return, as overlapping minimum-jerk submovements per joint
-//!   (Flash and Hogan's model of human reaching): the elbow lifts the hand first, the shoulder
-//!   flexes and abducts, the elbow extends to reach, and everything returns to the rest posture.
-//! - planar2 `line` (the paper's broken line) and `circle`: paths in the arm's x-z plane, mapped to
-//!   joint space by the arm's closed-form inverse kinematics (l1 = l2 = 0.26 m, elbow branch q2 > 0).
-//!
-//! Timing inside the path is human-like too: every submovement and every line segment follows a
-//! minimum-jerk profile, so the hand starts and stops smoothly.
+//! The motions the simulated human has in mind, a path q(s) in joint space over a phase s in
+//! [0, 1]: exo4 `reach` (minimum-jerk submovements per joint), planar2 `line` and `circle` (task
+//! space paths through the arm's inverse kinematics).
 
 use std::fmt;
 

@@ -1,11 +1,6 @@
 //! The simulated human teacher: where the hand wants the arm to be (a [`Guide`]) and the torque
-//! the hand applies to get it there (an [`Impedance`]).
-//!
-//! A person guiding an exoskeleton does not impose positions: their arm is a spring and damper
-//! pulling towards the posture they have in mind, tau_h = K (q_h(t) - q) + D (dq_h(t) - dq), with
-//! stiffness and damping a relaxed-to-moderately-stiff human arm produces and a saturation at the
-//! torque a guiding hand comfortably applies. The daemon, in teach mode, only compensates gravity;
-//! what it records is the arm's actual motion, not the intention.
+//! it applies to get it there (an [`Impedance`]: a saturated spring and damper, tau_h =
+//! K (q_h(t) - q) + D (dq_h(t) - dq)). The daemon records the arm's motion, not the intention.
 
 use shared_types::MAX_JOINTS;
 
@@ -25,10 +20,8 @@ pub struct Impedance {
 }
 
 impl Impedance {
-    /// Gains for the robot of `task`. Human joint stiffness in slow voluntary motion is of the order
-    /// of 10-100 N m / rad at the shoulder and a few tens at the elbow (Mussa-Ivaldi et al. 1985;
-    /// Perreault et al. 2001); the damping gives a damping ratio near 0.7-1 on the exoskeleton's
-    /// inertia; the limits are well below the URDF effort limits.
+    /// Gains of a human arm for the robot of `task`, below the URDF effort limits (the sources
+    /// of the figures: docs/decisions.md, "Simulation and clients").
     pub fn for_robot(robot: &str) -> Self {
         match robot {
             "planar2" => Impedance {
