@@ -114,7 +114,7 @@ impl Daemon {
         children: &mut Supervisor,
     ) -> Result<Daemon, SessionError> {
         let started = Instant::now();
-        let (status, tracking) = loop {
+        let (mut status, tracking) = loop {
             match (client.status_stream(), client.tracking()) {
                 (Ok(status), Ok(tracking)) => break (status, tracking),
                 (Err(e), _) | (_, Err(e)) if !e.is_no_daemon() => return Err(e.into()),
@@ -123,7 +123,6 @@ impl Daemon {
             watch(children, started, "exoteachd (creating its services)")?;
             std::thread::sleep(Duration::from_millis(5));
         };
-        let mut status = status;
         // The first status says the request thread (which also serves `control`) is up.
         while status.newest()?.is_none() {
             watch(children, started, "exoteachd (its first status)")?;
