@@ -1,31 +1,15 @@
-//! `exoteach record [--out FILE]`: the daemon's tracking stream (one sample per control cycle) to
-//! CSV until SIGINT or SIGTERM (or `--seconds`), then a report of what was lost on stderr.
-//!
-//! The tracking service keeps `TRACKING_QOS.subscriber_buffer` samples per subscriber (4096, 4 s
-//! at 1 kHz) and drops the oldest when a subscriber falls behind; the recorder drains it every
-//! millisecond, so at 1 kHz it loses nothing unless it is stalled for seconds. Every sample's
-//! `seq` is the control cycle, so what was lost shows as gaps in `seq`, which the report lists. On a stop request the recorder drains
-//! what the buffer still holds before it closes the file.
-//!
-//! # The tracking CSV
-//! The columns of `exoteach sim`'s `tracking.csv`, then two more: `cycle,t,mode`, for each of
-//! `q_des`, `q`, `dq_des`, `dq`, `tau` one column per joint named `<joint>.<quantity>` (for
-//! example `elbow_flexion.q_des`), then `state_seq,stamp_ns`. `cycle` is the sample's `seq` (the
-//! control cycle), `t` the simulated time of the joint state used in seconds (the exact decimal
-//! of its nanoseconds), `mode` the mode's name, `state_seq` the joint state's number and
-//! `stamp_ns` the daemon's `CLOCK_MONOTONIC` when it wrote the sample (in lockstep the simulated
-//! time, as in the message). Values are in rad, rad/s
-//! and N m, printed as the shortest decimals that read back exactly. `exoteach plot` reads it.
+//! `exoteach record [--out FILE]`: the tracking stream to CSV until SIGINT, SIGTERM or
+//! `--seconds`, then on stderr what was lost (gaps in `seq`, the control cycle). The CSV is
+//! `exoteach sim`'s `tracking.csv` plus `state_seq,stamp_ns` (columns: [`Recorder`]).
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{Ipc, IpcSettings, TrackingSubscriber};
+use exoteach_client::{Client, Tracking};
 use shared_types::{Mode, TrackingSample};
 
-use super::{CliError, CliResult};
-use exoteachd::config::{DaemonConfig, Overrides};
+use super::{CliError, CliResult, online};
 
 /// Arguments of `exoteach record`.
 #[derive(Debug, clap::Args)]
@@ -106,7 +90,8 @@ impl Report {
     }
 }
 
-/// Writes tracking samples as CSV rows and accounts for gaps.
+/// Writes tracking samples as CSV rows (`cycle,t,mode`, `<joint>.<q_des|q|dq_des|dq|tau>` per
+/// joint, `state_seq,stamp_ns`; SI units, shortest decimals that read back exactly) and counts gaps.
 pub struct Recorder<W: Write> {
     out: W,
     names: Option<Vec<String>>,
@@ -230,12 +215,9 @@ impl<W: Write> Recorder<W> {
 }
 
 /// Receives everything the subscriber holds.
-fn drain<W: Write>(
-    subscriber: &TrackingSubscriber,
-    recorder: &mut Recorder<W>,
-) -> Result<bool, CliError> {
+fn drain<W: Write>(tracking: &Tracking, recorder: &mut Recorder<W>) -> Result<bool, CliError> {
     let mut any = false;
-    while let Some(message) = subscriber.receive()? {
+    while let Some(message) = tracking.receive()? {
         any = true;
         recorder.sample(message.as_ref().map_err(|_| ()))?;
     }
@@ -245,31 +227,6 @@ fn drain<W: Write>(
 fn joint_names(urdf: &Path) -> Result<Vec<String>, CliError> {
     let model = sim_plant::model::Model::from_urdf_file(urdf)?;
     Ok(model.joint_names().to_vec())
-}
-
-/// The instance to record and the robot of its configuration (if a file is given).
-fn target(args: &Args) -> Result<(IpcSettings, Option<PathBuf>), CliError> {
-    match &args.config {
-        Some(path) => {
-            let overrides = Overrides {
-                instance: args.instance.clone(),
-                ..Overrides::default()
-            };
-            let config = DaemonConfig::load(path, &overrides)?;
-            let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())?;
-            Ok((settings, Some(config.robot)))
-        }
-        None => {
-            let instance = args
-                .instance
-                .as_deref()
-                .unwrap_or(shared_types::services::DEFAULT_INSTANCE);
-            Ok((
-                IpcSettings::new(instance, shared_types::ipc::DEFAULT_ROOT_PATH)?,
-                None,
-            ))
-        }
-    }
 }
 
 /// The longest `--seconds` (about 30 years: any longer is a mistake, and would overflow the clock).
@@ -286,33 +243,19 @@ pub fn run(args: Args) -> CliResult {
             ),
         });
     }
-    let (settings, robot) = target(&args)?;
+    let (settings, config) = online::instance(args.config.as_deref(), args.instance.as_deref())?;
     let names = args
         .urdf
         .as_deref()
-        .or(robot.as_deref())
+        .or(config.as_ref().map(|c| c.robot.as_path()))
         .map(joint_names)
         .transpose()?;
     // Before the subscriber exists: a stop request from then on ends the recording cleanly.
     shared_types::signals::catch_stop()?;
-    let ipc = Ipc::new(
-        &settings,
-        &format!("exoteach-record-{}", std::process::id()),
-    )?;
-    let subscriber = ipc
-        .open_tracking()
-        .map_err(|e| match e {
-            shared_types::ipc::IpcError::DoesNotExist { .. } => CliError {
-                message: format!(
-                    "no exoteachd runs instance {:?} (root {}): its tracking service does not \
-                     exist",
-                    settings.instance(),
-                    settings.root_path().display()
-                ),
-            },
-            other => other.into(),
-        })?
-        .subscriber()?;
+    let client = Client::builder(settings)
+        .node_name(&format!("exoteach-record-{}", std::process::id()))
+        .create()?;
+    let tracking = client.tracking()?;
 
     // A file is written under a temporary name and renamed when complete.
     let (out, temp): (Box<dyn Write>, Option<PathBuf>) = match &args.out {
@@ -332,9 +275,9 @@ pub fn run(args: Args) -> CliResult {
     };
     let mut recorder = Recorder::new(BufWriter::with_capacity(1 << 16, out), names);
     recorder.start()?;
-    eprintln!(
+    tracing::info!(
         "exoteach record: recording instance {:?} to {}; Ctrl-C stops",
-        settings.instance(),
+        client.settings().instance(),
         args.out
             .as_ref()
             .map_or("standard output".into(), |p| p.display().to_string())
@@ -345,7 +288,7 @@ pub fn run(args: Args) -> CliResult {
     let mut last_flush = Instant::now();
     while shared_types::signals::received().is_none() && end.is_none_or(|end| Instant::now() < end)
     {
-        if !drain(&subscriber, &mut recorder)? {
+        if !drain(&tracking, &mut recorder)? {
             std::thread::sleep(Duration::from_millis(1));
         }
         if last_flush.elapsed() > Duration::from_millis(200) {
@@ -354,7 +297,7 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     // What arrived before the stop request is still in the buffer: keep it.
-    drain(&subscriber, &mut recorder)?;
+    drain(&tracking, &mut recorder)?;
     let (report, out) = recorder.finish()?;
     let file = out.into_inner().map_err(|e| CliError {
         message: format!("flush: {}", e.error()),

@@ -1,9 +1,5 @@
-//! `exoteach sim`: the whole system on the simulated exoskeleton, in one command.
-//!
-//! It starts the plant and the daemon as child processes on a private iceoryx2 instance, plays a
-//! simulated human teacher who guides the arm through a task a few times (kinesthetic teaching),
-//! has the daemon learn the skill and play it back, and writes what happened: the demonstrations,
-//! the skill, the tracking log, SVG plots, a short report and a one-line JSON summary.
+//! `exoteach sim`: plant and daemon as children on a private instance, a simulated human who
+//! teaches a task a few times, the daemon's training and playback, and what happened on disk.
 //!
 //! - [`prng`]: the seeded generator every variation comes from.
 //! - [`task`]: the motions the human has in mind (joint space, or task space through IK).
@@ -14,11 +10,13 @@
 //! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
 //! - [`children`]: child processes, Ctrl-C, cleanup.
+//! - [`config`]: the children's configurations, from the shipped files.
 //! - [`link`]: the teacher's side of the shared memory (the lockstep and realtime loops).
 //! - [`session`]: one run from start to end, and what it writes.
 
 #[allow(unsafe_code)]
 pub mod children;
+pub mod config;
 pub mod human;
 pub mod link;
 pub mod metrics;
@@ -30,3 +28,11 @@ pub mod session;
 pub mod svg;
 pub mod task;
 pub mod teacher;
+
+pub use children::{ChildDied, ChildError};
+pub use config::ConfigError;
+pub use link::{Outcome, SessionError};
+pub use report::Summary;
+pub use script::ScriptError;
+pub use session::{Options, SimError, run};
+pub use task::TaskKind;
