@@ -17,7 +17,7 @@ fn robot(name: &str) -> Model {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data")
         .join(name);
-    Model::from_urdf_file(&path).expect("robot")
+    sim_plant::urdf::from_file(&path).expect("robot")
 }
 
 fn dynamics(c: &mut Criterion) {

@@ -88,6 +88,15 @@ pub(crate) fn factorize(m: &nalgebra::DMatrix<f64>, l: &mut nalgebra::DMatrix<f6
     }
 }
 
+/// The first `j` whose pivot `L_jj^2` in the factor `l` is not above `min_pivot` (or is NaN: the
+/// matrix was not positive definite there).
+pub(crate) fn first_small_pivot(l: &nalgebra::DMatrix<f64>, min_pivot: f64) -> Option<usize> {
+    (0..l.nrows()).find(|&j| {
+        let pivot = l[(j, j)] * l[(j, j)];
+        pivot.is_nan() || pivot <= min_pivot
+    })
+}
+
 /// The diagonal of `M^-1` from its Cholesky factor `l`, using `y` (length n) as scratch:
 /// `(M^-1)_ii = |L^-1 e_i|^2`.
 pub(crate) fn inverse_diagonal(l: &nalgebra::DMatrix<f64>, y: &mut [f64], out: &mut [f64]) {
@@ -131,37 +140,5 @@ pub fn effective_inertia(
         } else {
             data.mass[(i, i)]
         };
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::rng::SplitMix64;
-
-    #[test]
-    fn the_factor_left_by_effective_inertia_gives_bit_identical_forward_dynamics() {
-        for robot in ["exo4.urdf", "general5.urdf", "planar2.urdf"] {
-            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("tests/data")
-                .join(robot);
-            let model = Model::from_urdf_file(&path).unwrap();
-            let n = model.nv();
-            let (mut fresh, mut reused) = (Data::new(&model), Data::new(&model));
-            let (mut scratch, mut inertia) = (vec![0.0; n], vec![0.0; n]);
-            let mut rng = SplitMix64::new(3);
-            for _ in 0..50 {
-                let mut draw = |scale: f64| -> Vec<f64> {
-                    (0..n).map(|_| rng.uniform(-scale, scale)).collect()
-                };
-                let (q, dq, tau) = (draw(2.0), draw(3.0), draw(5.0));
-                let want = forward_dynamics(&model, &mut fresh, &q, &dq, &tau).to_vec();
-                effective_inertia(&model, &mut reused, &q, &mut scratch, &mut inertia);
-                let got = forward_dynamics_factored(&model, &mut reused, &q, &dq, &tau);
-                for i in 0..n {
-                    assert_eq!(got[i].to_bits(), want[i].to_bits(), "{robot} ddq[{i}]");
-                }
-            }
-        }
     }
 }

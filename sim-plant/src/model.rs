@@ -1,15 +1,10 @@
 //! The immutable robot model: a serial chain of revolute joints, one rigid body per joint.
-//!
-//! Body `i` is the body moved by joint `i`; its frame is joint `i`'s frame (the child link's frame,
-//! rotated by `q[i]` about the joint axis). Links attached by fixed joints are merged into the body
-//! they hang from; a fixed chain after the last revolute joint defines the tip frame.
-
-use std::path::Path;
+//! Body `i` is moved by joint `i` and its frame is joint `i`'s frame at angle `q[i]`; parsers
+//! (the URDF reader) build it with [`Model::new`].
 
 use nalgebra::{Matrix3, Vector3};
 
 use crate::spatial::{Inertia, Placement, skew};
-use crate::urdf::{self, UrdfError};
 
 /// Standard gravity along the base's -z (m/s^2).
 pub const STANDARD_GRAVITY: f64 = 9.81;
@@ -57,7 +52,7 @@ pub struct Joint {
 
 impl Joint {
     /// Builds a joint; `axis` must be a unit vector.
-    pub(crate) fn new(
+    pub fn new(
         name: String,
         placement: Placement,
         axis: Vector3<f64>,
@@ -88,41 +83,42 @@ impl Joint {
     }
 }
 
+/// A rigid body of the chain and the revolute joint that moves it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    /// The joint between the previous body (or the base) and this one.
+    pub joint: Joint,
+    /// The body's inertia in its frame, every link fixed to it merged in.
+    pub inertia: Inertia,
+}
+
+/// The tip frame: a link's frame, fixed to the last body.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tip {
+    /// The name of the link whose frame is the tip.
+    pub link: String,
+    /// The tip frame's placement in the last body's frame.
+    pub placement: Placement,
+}
+
 /// The robot: a fixed-base serial chain of revolute joints.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
-    /// The URDF robot name.
+    /// The robot's name.
     pub name: String,
     /// Gravity in the base frame (m/s^2): (0, 0, -9.81).
     pub gravity: Vector3<f64>,
     joints: Vec<Joint>,
     joint_names: Vec<String>,
     bodies: Vec<Inertia>,
-    tip: Placement,
-    tip_link: String,
+    tip: Tip,
 }
 
 impl Model {
-    /// Reads a URDF file.
-    pub fn from_urdf_file(path: &Path) -> Result<Model, UrdfError> {
-        let file = path.display().to_string();
-        let xml = std::fs::read_to_string(path).map_err(|e| UrdfError::io(&file, &e))?;
-        Self::from_urdf_str(&xml, &file)
-    }
-
-    /// Parses URDF text; `source` names it in errors (a file name).
-    pub fn from_urdf_str(xml: &str, source: &str) -> Result<Model, UrdfError> {
-        urdf::parse(xml, source)
-    }
-
-    /// Assembles a model from its parts (used by the URDF reader).
-    pub(crate) fn from_parts(
-        name: String,
-        joints: Vec<Joint>,
-        bodies: Vec<Inertia>,
-        tip: Placement,
-        tip_link: String,
-    ) -> Self {
+    /// The chain of `bodies` (base to tip) ending at `tip`, under standard gravity.
+    pub fn new(name: String, bodies: Vec<Body>, tip: Tip) -> Self {
+        let (joints, bodies): (Vec<Joint>, Vec<Inertia>) =
+            bodies.into_iter().map(|b| (b.joint, b.inertia)).unzip();
         let joint_names = joints.iter().map(|j| j.name.clone()).collect();
         Self {
             name,
@@ -131,7 +127,6 @@ impl Model {
             joint_names,
             bodies,
             tip,
-            tip_link,
         }
     }
 
@@ -163,12 +158,12 @@ impl Model {
 
     /// The tip frame's placement in the last body's frame.
     pub fn tip_placement(&self) -> &Placement {
-        &self.tip
+        &self.tip.placement
     }
 
-    /// The name of the URDF link whose frame is the tip.
+    /// The name of the link whose frame is the tip.
     pub fn tip_link(&self) -> &str {
-        &self.tip_link
+        &self.tip.link
     }
 
     /// The middle of every joint's limits (the default initial posture).

@@ -301,3 +301,37 @@ fn accelerations(
     };
     ddq.copy_from_slice(solved);
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::cholesky::{effective_inertia, forward_dynamics, forward_dynamics_factored};
+    use crate::data::Data;
+    use crate::rng::SplitMix64;
+
+    /// [`super::Simulator::step`] reuses the factor of the posture update in its first stage.
+    #[test]
+    fn the_factor_left_by_effective_inertia_gives_bit_identical_forward_dynamics() {
+        for robot in ["exo4.urdf", "general5.urdf", "planar2.urdf"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data")
+                .join(robot);
+            let model = crate::urdf::from_file(&path).unwrap();
+            let n = model.nv();
+            let (mut fresh, mut reused) = (Data::new(&model), Data::new(&model));
+            let (mut scratch, mut inertia) = (vec![0.0; n], vec![0.0; n]);
+            let mut rng = SplitMix64::new(3);
+            for _ in 0..50 {
+                let mut draw = |scale: f64| -> Vec<f64> {
+                    (0..n).map(|_| rng.uniform(-scale, scale)).collect()
+                };
+                let (q, dq, tau) = (draw(2.0), draw(3.0), draw(5.0));
+                let want = forward_dynamics(&model, &mut fresh, &q, &dq, &tau).to_vec();
+                effective_inertia(&model, &mut reused, &q, &mut scratch, &mut inertia);
+                let got = forward_dynamics_factored(&model, &mut reused, &q, &dq, &tau);
+                for i in 0..n {
+                    assert_eq!(got[i].to_bits(), want[i].to_bits(), "{robot} ddq[{i}]");
+                }
+            }
+        }
+    }
+}

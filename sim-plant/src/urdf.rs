@@ -1,31 +1,30 @@
-//! The URDF reader: a serial chain of revolute joints, fixed joints anywhere.
-//!
-//! Supported: `<link>` with an optional `<inertial>` (`<origin xyz rpy>`, `<mass value>`, full
-//! `<inertia>`), `<joint type="revolute|fixed">` with `<origin xyz rpy>` (URDF convention
-//! `R = Rz(yaw) Ry(pitch) Rx(roll)`), `<axis xyz>` (normalised; default x), `<limit lower upper
-//! effort velocity>` (required for revolute joints) and `<dynamics damping friction>`. Visual,
-//! collision, material, transmission and gazebo elements are ignored. Anything else that changes
-//! the dynamics (other joint types, mimic joints, branches, loops, several roots) is an error that
-//! names the element, its line and the rule.
+//! The URDF reader: fills a [`Model`] from a serial chain of revolute joints, fixed joints
+//! anywhere. What it reads and what it rejects (naming the file, line, element and rule):
+//! `sim-plant/README.md`.
 
 use std::collections::HashMap;
+use std::path::Path;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use roxmltree::{Document, Node};
 
-use crate::model::{Joint, Limits, Model};
+use crate::cholesky;
+use crate::crba::crba;
+use crate::data::Data;
+use crate::model::{Body, Joint, Limits, Model, Tip};
 use crate::spatial::{Inertia, Placement};
 
 /// Why a URDF was rejected.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum UrdfError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {error}")]
+    #[error("{file}: cannot read: {source}")]
     Io {
         /// The file.
         file: String,
-        /// The operating system's message.
-        error: String,
+        /// The operating system's error.
+        source: std::io::Error,
     },
     /// The text is not well-formed XML.
     #[error("{file}:{line}:{column}: not well-formed XML: {message}")]
@@ -53,12 +52,12 @@ pub enum UrdfError {
     },
 }
 
-impl UrdfError {
-    pub(crate) fn io(file: &str, error: &std::io::Error) -> Self {
-        UrdfError::Io {
-            file: file.to_string(),
-            error: error.to_string(),
-        }
+/// Reads and parses a URDF file (named in errors as given).
+pub fn from_file(path: &Path) -> Result<Model, UrdfError> {
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(xml) => parse(&xml, &file),
+        Err(source) => Err(UrdfError::Io { file, source }),
     }
 }
 
@@ -459,8 +458,7 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
     };
 
     // Walk the chain from the root, merging fixed joints.
-    let mut model_joints: Vec<Joint> = Vec::new();
-    let mut bodies: Vec<Inertia> = Vec::new();
+    let mut bodies: Vec<Body> = Vec::new();
     let mut acc = Placement::identity();
     let mut link = root.clone();
     let mut visited = 1usize;
@@ -469,13 +467,15 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
         let frame = acc.compose(&j.origin);
         let child_inertia = links[j.child.as_str()].inertia;
         if j.revolute {
-            model_joints.push(r.revolute(j, frame)?);
-            bodies.push(child_inertia);
+            bodies.push(Body {
+                joint: r.revolute(j, frame)?,
+                inertia: child_inertia,
+            });
             acc = Placement::identity();
         } else {
             acc = frame;
             if let Some(body) = bodies.last_mut() {
-                *body = body.add(&child_inertia.to_parent(&acc));
+                body.inertia = body.inertia.add(&child_inertia.to_parent(&acc));
             }
         }
         link = j.child.clone();
@@ -497,53 +497,40 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
         let node = stray.map_or(robot, |s| links[s.as_str()].node);
         return Err(r.err(node, "this link is not connected to the root (closed loop)"));
     }
-    if model_joints.is_empty() {
+    if bodies.is_empty() {
         return Err(r.err(robot, "the robot has no revolute joint"));
     }
-    let model = Model::from_parts(robot_name, model_joints, bodies, acc, link);
+    let tip = Tip {
+        link,
+        placement: acc,
+    };
+    let model = Model::new(robot_name, bodies, tip);
     check_inertia_about_axes(&model, &r, &joints)?;
     Ok(model)
 }
 
 /// Every joint must move some inertia about its axis that the joints before it do not already
-/// move (otherwise the mass matrix is singular): the first vanishing Cholesky pivot of `M` at the
+/// move (else the mass matrix is singular): the first vanishing Cholesky pivot of `M` at the
 /// middle posture names the joint.
 fn check_inertia_about_axes(
     model: &Model,
     r: &Reader,
     joints: &[JointInfo],
 ) -> Result<(), UrdfError> {
-    let mut data = crate::data::Data::new(model);
-    let q = model.middle_posture();
-    crate::crba::crba(model, &mut data, &q);
-    let m = data.mass_matrix();
-    let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
-    let mut l = nalgebra::DMatrix::<f64>::zeros(model.nv(), model.nv());
-    for j in 0..model.nv() {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if d.is_nan() || d <= 1e-12 * scale {
-            let name = &model.joint(j).name;
-            let node = joints
-                .iter()
-                .find(|info| &info.name == name)
-                .map_or(r.doc.root_element(), |info| info.node);
-            return Err(r.err(
-                node,
-                "the bodies this joint moves have no inertia about its axis (add an <inertial>)",
-            ));
-        }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..model.nv() {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / d;
-        }
-    }
-    Ok(())
+    let mut data = Data::new(model);
+    crba(model, &mut data, &model.middle_posture());
+    let scale = data.mass.diagonal().amax().max(f64::MIN_POSITIVE);
+    cholesky::factorize(&data.mass, &mut data.chol);
+    let Some(j) = cholesky::first_small_pivot(&data.chol, 1e-12 * scale) else {
+        return Ok(());
+    };
+    let name = &model.joint(j).name;
+    let node = joints
+        .iter()
+        .find(|info| &info.name == name)
+        .map_or(r.doc.root_element(), |info| info.node);
+    Err(r.err(
+        node,
+        "the bodies this joint moves have no inertia about its axis (add an <inertial>)",
+    ))
 }

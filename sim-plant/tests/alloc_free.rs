@@ -25,7 +25,7 @@ fn robot(name: &str) -> Model {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data")
         .join(name);
-    Model::from_urdf_file(&path).expect("test robot")
+    sim_plant::urdf::from_file(&path).expect("test robot")
 }
 
 #[test]

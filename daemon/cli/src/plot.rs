@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use sim_plant::data::Data;
 use sim_plant::kinematics::tip_position;
-use sim_plant::model::Model;
 
 use super::train::write_atomically;
 use super::{CliError, CliResult, outln};
@@ -213,7 +212,7 @@ pub fn run(args: Args) -> CliResult {
     let Some(urdf) = robot(&args)? else {
         return Ok(());
     };
-    let model = Model::from_urdf_file(&urdf)?;
+    let model = sim_plant::urdf::from_file(&urdf)?;
     if model.joint_names() != log.joints.as_slice() {
         return Err(CliError {
             message: format!(

@@ -243,7 +243,7 @@ fn drain<W: Write>(
 }
 
 fn joint_names(urdf: &Path) -> Result<Vec<String>, CliError> {
-    let model = sim_plant::model::Model::from_urdf_file(urdf)?;
+    let model = sim_plant::urdf::from_file(urdf)?;
     Ok(model.joint_names().to_vec())
 }
 

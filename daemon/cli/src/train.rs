@@ -63,8 +63,7 @@ pub fn run(args: Args) -> CliResult {
 
 /// The joint position limits of a robot description (URDF), through the plant's model reader.
 fn robot_limits(path: &Path) -> Result<Vec<JointRange>, CliError> {
-    let model =
-        sim_plant::model::Model::from_urdf_file(path).map_err(|e| format!("--robot: {e}"))?;
+    let model = sim_plant::urdf::from_file(path).map_err(|e| format!("--robot: {e}"))?;
     Ok(exoteachd::daemon::joint_ranges(&model))
 }
 

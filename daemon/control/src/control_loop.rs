@@ -611,7 +611,7 @@ mod tests {
 
     fn model() -> Model {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots/exo4.urdf");
-        Model::from_urdf_file(std::path::Path::new(path)).expect("exo4")
+        sim_plant::urdf::from_file(std::path::Path::new(path)).expect("exo4")
     }
 
     fn exo4(model_torque: ModelTorque) -> ControlLoop {

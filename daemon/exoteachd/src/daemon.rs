@@ -67,7 +67,7 @@ pub fn joint_ranges(model: &Model) -> Vec<JointRange> {
 /// the teach recording.
 pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), String> {
     let source = config.source.display().to_string();
-    let model = Model::from_urdf_file(&config.robot)
+    let model = sim_plant::urdf::from_file(&config.robot)
         .map_err(|e| format!("{source}: field `robot`: {e}"))?;
     let joints: Vec<String> = model.joint_names().to_vec();
     let limits = joint_limits(&model);

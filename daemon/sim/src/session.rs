@@ -491,7 +491,7 @@ fn finish(
     } else {
         EXO4_URDF
     };
-    let model = Model::from_urdf_str(urdf, robot).map_err(|e| e.to_string())?;
+    let model = sim_plant::urdf::parse(urdf, robot).map_err(|e| e.to_string())?;
     let mut kinematics = Data::new(&model);
     let mut tip = |q: &[f64]| {
         let p = tip_position(&model, &mut kinematics, q);

@@ -95,7 +95,7 @@ fn parse_q0(text: &str, model: &Model) -> Result<Vec<f64>, String> {
 
 /// Runs `exoteach-plant simulate`; the error is the message for the user.
 pub fn run(args: Args) -> Result<(), String> {
-    let model = Model::from_urdf_file(&args.urdf).map_err(|e| e.to_string())?;
+    let model = crate::urdf::from_file(&args.urdf).map_err(|e| e.to_string())?;
     let tau_file = args.torques.display().to_string();
     let text = std::fs::read_to_string(&args.torques)
         .map_err(|e| format!("{tau_file}: cannot read: {e}"))?;

@@ -289,7 +289,7 @@ impl PlantConfig {
         }
         let folder = path.parent().unwrap_or(Path::new("."));
         let urdf = folder.join(&parsed.urdf);
-        let model = Model::from_urdf_file(&urdf).map_err(|e| ConfigError::Urdf {
+        let model = crate::urdf::from_file(&urdf).map_err(|e| ConfigError::Urdf {
             file: file.clone(),
             error: e.to_string(),
         })?;

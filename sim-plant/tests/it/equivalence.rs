@@ -284,22 +284,22 @@ fn assert_same_dynamics(a: &Model, b: &Model, what: &str) {
 #[test]
 fn a_mid_chain_fixed_joint_splitting_a_link_changes_nothing() {
     let s = spec();
-    let a = Model::from_urdf_str(&plain(&s), "plain").unwrap();
-    let b = Model::from_urdf_str(&split(&s), "split").unwrap();
+    let a = sim_plant::urdf::parse(&plain(&s), "plain").unwrap();
+    let b = sim_plant::urdf::parse(&split(&s), "split").unwrap();
     assert_same_dynamics(&a, &b, "split link");
 }
 
 #[test]
 fn a_rotated_joint_frame_with_compensating_axis_changes_nothing() {
     let s = spec();
-    let a = Model::from_urdf_str(&plain(&s), "plain").unwrap();
+    let a = sim_plant::urdf::parse(&plain(&s), "plain").unwrap();
     for rpy in [
         [0.0, 0.0, std::f64::consts::FRAC_PI_2],
         [0.4, -1.1, 2.3],
         [3.0, 0.2, -0.5],
     ] {
         let q = Frame::new([0.0; 3], rpy);
-        let b = Model::from_urdf_str(&rotated(&s, &q), "rotated").unwrap();
+        let b = sim_plant::urdf::parse(&rotated(&s, &q), "rotated").unwrap();
         assert_same_dynamics(&a, &b, &format!("rotated by rpy {rpy:?}"));
     }
 }
@@ -308,10 +308,10 @@ fn a_rotated_joint_frame_with_compensating_axis_changes_nothing() {
 fn the_equivalence_check_detects_a_wrong_split() {
     // Sanity of the check itself: a split whose downstream origin is NOT compensated differs.
     let s = spec();
-    let a = Model::from_urdf_str(&plain(&s), "plain").unwrap();
+    let a = sim_plant::urdf::parse(&plain(&s), "plain").unwrap();
     let mut s2 = spec();
     s2.o3 = s.split.compose(&s.o3); // now j3 sits at split * split * o3 in the split robot
-    let c = Model::from_urdf_str(&split(&s2), "wrong split").unwrap();
+    let c = sim_plant::urdf::parse(&split(&s2), "wrong split").unwrap();
     let (mut da, mut dc) = (Data::new(&a), Data::new(&c));
     let q = [0.3, -0.4, 0.5];
     crba::crba(&a, &mut da, &q);

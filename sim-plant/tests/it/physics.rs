@@ -402,7 +402,7 @@ fn coulomb_friction_on_a_light_link_stays_stable_at_1_khz() {
             r#"<dynamics damping="0.05" friction="0.05"/>"#,
             r#"<dynamics damping="0.0" friction="0.1"/>"#,
         );
-    let model = Model::from_urdf_str(&xml, "light.urdf").unwrap();
+    let model = sim_plant::urdf::parse(&xml, "light.urdf").unwrap();
     assert!(
         (model.body_inertia(1).mass - 0.05).abs() < 1e-15,
         "the light link was substituted"

@@ -235,10 +235,9 @@ fn hand(state_seq: u64, push: &[f64; 4]) -> InteractionTorque {
 
 /// Checks every state seen against the offline simulation driven by `tau(k)` at step k.
 fn assert_offline(seen: &[JointState], tau: impl Fn(usize) -> [f64; 4]) {
-    use sim_plant::model::Model;
     use sim_plant::simulator::{SimOptions, Simulator, State};
 
-    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
+    let model = sim_plant::urdf::from_file(&data("exo4.urdf")).unwrap();
     let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
     let mut s = State::at_rest(Q0.to_vec());
     for (k, msg) in seen.iter().enumerate() {

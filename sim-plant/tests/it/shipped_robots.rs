@@ -12,7 +12,7 @@ fn shipped_robots_are_the_tested_ones() {
             shipped, tested,
             "{name}: config/robots and sim-plant/tests/data differ"
         );
-        let model = sim_plant::model::Model::from_urdf_str(&shipped, name).expect("loads");
+        let model = sim_plant::urdf::parse(&shipped, name).expect("loads");
         assert!(model.nv() >= 2);
     }
 }

@@ -1,6 +1,6 @@
 //! Bad URDFs: every rejection names the file, the element's line, the element and the rule.
 
-use sim_plant::model::Model;
+use sim_plant::urdf;
 use sim_plant::urdf::UrdfError;
 
 const LINK: &str = r#"<link name="a"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/></inertial></link>"#;
@@ -30,7 +30,7 @@ fn good() -> String {
 }
 
 fn expect(xml: &str, line: u32, element: &str, rule: &str) {
-    match Model::from_urdf_str(xml, "bad.urdf") {
+    match urdf::parse(xml, "bad.urdf") {
         Ok(_) => panic!("accepted:\n{xml}"),
         Err(e) => {
             let text = e.to_string();
@@ -49,13 +49,13 @@ fn expect(xml: &str, line: u32, element: &str, rule: &str) {
 
 #[test]
 fn the_good_robot_is_accepted() {
-    let model = Model::from_urdf_str(&good(), "good.urdf").unwrap();
+    let model = urdf::parse(&good(), "good.urdf").unwrap();
     assert_eq!(model.joint_names(), ["j1", "j2"]);
 }
 
 #[test]
 fn malformed_xml_gives_line_and_column() {
-    let err = Model::from_urdf_str("<robot>\n<link name=\"a\">\n</robot>", "bad.urdf").unwrap_err();
+    let err = urdf::parse("<robot>\n<link name=\"a\">\n</robot>", "bad.urdf").unwrap_err();
     assert!(matches!(err, UrdfError::Xml { line: 3, .. }), "{err}");
     assert!(err.to_string().starts_with("bad.urdf:3:"));
     expect("<model/>", 1, "<model>", "the root element must be <robot>");
@@ -229,6 +229,43 @@ fn non_physical_inertia_is_named() {
 }
 
 #[test]
+fn the_first_joint_without_inertia_of_its_own_is_named() {
+    // j2 turns about j1's axis with nothing between them: it moves nothing j1 does not (a
+    // singular mass matrix); j3, after it, is sound.
+    let body = |name: &str| {
+        format!(
+            r#"<link name="{name}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/></inertial></link>"#
+        )
+    };
+    let joint = |name: &str, parent: &str, child: &str, axis: &str| {
+        revolute(
+            name,
+            parent,
+            child,
+            &format!(r#"<origin xyz="0 0 0.2"/><axis xyz="{axis}"/>{LIMIT}"#),
+        )
+    };
+    let xml = format!(
+        "<robot name=\"r\">\n<link name=\"base\"/>\n<link name=\"a\"/>\n{}\n{}\n{}\n{}\n{}\n</robot>\n",
+        body("b"),
+        body("c"),
+        joint("j1", "base", "a", "0 0 1"),
+        joint("j2", "a", "b", "0 0 1"),
+        joint("j3", "b", "c", "0 1 0"),
+    );
+    expect(&xml, 7, "<joint name=\"j2\">", "no inertia about its axis");
+    let sound = xml.replace(
+        r#"<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint>
+<joint name="j3""#,
+        r#"<axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint>
+<joint name="j3""#,
+    );
+    assert_ne!(sound, xml);
+    let model = urdf::parse(&sound, "sound.urdf").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(model.joint_names(), ["j1", "j2", "j3"]);
+}
+
+#[test]
 fn bad_joint_parameters_are_named() {
     let j2 = |inner: &str| {
         robot_with(
@@ -301,7 +338,7 @@ fn bad_joint_parameters_are_named() {
 
 #[test]
 fn a_missing_file_is_named() {
-    let err = Model::from_urdf_file(std::path::Path::new("/nonexistent/robot.urdf")).unwrap_err();
+    let err = urdf::from_file(std::path::Path::new("/nonexistent/robot.urdf")).unwrap_err();
     assert!(
         err.to_string()
             .starts_with("/nonexistent/robot.urdf: cannot read"),

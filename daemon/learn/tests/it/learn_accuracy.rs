@@ -139,7 +139,7 @@ fn method_literal_readings_are_reachable_and_worse() {
 fn forward_kinematics_is_planar2s() {
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../config/robots/planar2.urdf");
-    let model = sim_plant::model::Model::from_urdf_file(&path).unwrap();
+    let model = sim_plant::urdf::from_file(&path).unwrap();
     let mut data = sim_plant::data::Data::new(&model);
     for k in 0..50 {
         let q = [-2.0 + 0.08 * k as f64, 2.5 - 0.09 * k as f64];

@@ -8,7 +8,6 @@ use exoteach_sim::prng::Rng;
 use exoteach_sim::task::{Task, TaskKind};
 use exoteach_sim::teacher::{Guide, Impedance};
 use sim_plant::data::Data;
-use sim_plant::model::Model;
 use sim_plant::rnea::gravity;
 use sim_plant::simulator::{SimOptions, Simulator, State};
 
@@ -31,7 +30,7 @@ fn demonstrate(kind: TaskKind, seed: u64) -> Run {
         env!("CARGO_MANIFEST_DIR"),
         task.robot()
     );
-    let model = Model::from_urdf_file(std::path::Path::new(&path)).unwrap();
+    let model = sim_plant::urdf::from_file(std::path::Path::new(&path)).unwrap();
     let n = model.nv();
     let mut data = Data::new(&model);
     let mut sim = Simulator::new(model.clone(), SimOptions::default()).unwrap();

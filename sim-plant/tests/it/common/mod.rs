@@ -21,7 +21,7 @@ pub fn data_path(name: &str) -> PathBuf {
 /// Loads a robot from tests/data.
 pub fn robot(name: &str) -> Model {
     let path = data_path(name);
-    Model::from_urdf_file(&path).unwrap_or_else(|e| panic!("{e}"))
+    sim_plant::urdf::from_file(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Max absolute difference of two slices.
