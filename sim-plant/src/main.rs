@@ -22,15 +22,16 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    shared_types::log::init();
     let parsed = Cli::parse();
-    let result = match parsed.command {
-        Command::Simulate(args) => cli::simulate::run(args),
-        Command::Run(args) => process::run(args),
+    let result: Result<(), Box<dyn std::error::Error>> = match parsed.command {
+        Command::Simulate(args) => cli::simulate::run(args).map_err(Into::into),
+        Command::Run(args) => process::run(args).map_err(Into::into),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("exoteach-plant: {message}");
+        Err(error) => {
+            tracing::error!("{error}");
             ExitCode::FAILURE
         }
     }

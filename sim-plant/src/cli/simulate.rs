@@ -8,11 +8,12 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use crate::cli::atomic::write_atomic;
-use crate::cli::torques::TorqueProfile;
+use crate::cli::torques::{CsvError, TorqueProfile};
 use crate::friction::FrictionMode;
 use crate::integrator::Integrator;
 use crate::model::Model;
-use crate::simulator::{SimOptions, Simulator, State};
+use crate::simulator::{SimError, SimOptions, Simulator, State, StepError};
+use crate::urdf::{self, UrdfError};
 
 /// The most steps one run writes (the CSV is built in memory: about 2 GB at 4 joints).
 const MAX_STEPS: f64 = 1e7;
@@ -35,6 +36,77 @@ pub enum FrictionArg {
     Viscous,
     /// No friction.
     None,
+}
+
+/// Why `exoteach-plant simulate` stopped; nothing was written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimulateError {
+    /// The robot cannot be loaded.
+    #[error(transparent)]
+    Urdf(#[from] UrdfError),
+    /// The torque file cannot be read.
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        /// The torque file.
+        file: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The torque file breaks a rule.
+    #[error(transparent)]
+    Torques(#[from] CsvError),
+    /// An option's value breaks a rule.
+    #[error("--{option}: {rule}")]
+    Option {
+        /// The option, without its dashes.
+        option: &'static str,
+        /// The rule broken.
+        rule: String,
+    },
+    /// The step is refused by the simulator.
+    #[error("--dt: {0}")]
+    Step(#[from] SimError),
+    /// Without `--duration`, the torque file has a single row.
+    #[error("{file}: a single row at t = 0 gives no duration: add rows or --duration")]
+    NoDuration {
+        /// The torque file.
+        file: String,
+    },
+    /// The run would write more rows than this command does.
+    #[error(
+        "--duration {duration} s at --dt {dt} s is {steps} steps, more than the {MAX_STEPS} this \
+         command writes (a longer step or a shorter run; the duration comes from the last row \
+         of {file} unless --duration is given)"
+    )]
+    TooLong {
+        /// The run's duration, s.
+        duration: f64,
+        /// The step, s.
+        dt: f64,
+        /// The steps it would take.
+        steps: f64,
+        /// The torque file.
+        file: String,
+    },
+    /// The integration diverged.
+    #[error("step {step} (t = {t} s): the simulation diverged: {source}")]
+    Diverged {
+        /// The step.
+        step: usize,
+        /// Its time, s.
+        t: f64,
+        /// What was not finite.
+        source: StepError,
+    },
+    /// The states cannot be written.
+    #[error("{file}: cannot write: {source}")]
+    Write {
+        /// The output file.
+        file: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
 }
 
 /// Arguments of `exoteach-plant simulate`.
@@ -70,56 +142,53 @@ pub struct Args {
     pub duration: Option<f64>,
 }
 
-fn parse_q0(text: &str, model: &Model) -> Result<Vec<f64>, String> {
+fn parse_q0(text: &str, model: &Model) -> Result<Vec<f64>, SimulateError> {
     let names = model.joint_names();
     let values: Vec<&str> = text.split(',').map(str::trim).collect();
+    let q0 = |rule: String| SimulateError::Option { option: "q0", rule };
     if values.len() != names.len() {
-        return Err(format!(
-            "--q0: expected {} comma-separated angles ({}), got {}",
+        return Err(q0(format!(
+            "expected {} comma-separated angles ({}), got {}",
             names.len(),
             names.join(", "),
             values.len()
-        ));
+        )));
     }
     values
         .iter()
         .zip(names)
         .map(|(v, name)| match v.parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(x),
-            _ => Err(format!(
-                "--q0: `{v}` for joint `{name}` is not a finite number"
-            )),
+            _ => Err(q0(format!(
+                "`{v}` for joint `{name}` is not a finite number"
+            ))),
         })
         .collect()
 }
 
-/// Runs `exoteach-plant simulate`; the error is the message for the user.
-pub fn run(args: Args) -> Result<(), String> {
-    let model = crate::urdf::from_file(&args.urdf).map_err(|e| e.to_string())?;
+/// Runs `exoteach-plant simulate`.
+pub fn run(args: Args) -> Result<(), SimulateError> {
+    let model = urdf::from_file(&args.urdf)?;
     let tau_file = args.torques.display().to_string();
-    let text = std::fs::read_to_string(&args.torques)
-        .map_err(|e| format!("{tau_file}: cannot read: {e}"))?;
-    let profile =
-        TorqueProfile::parse(&text, &tau_file, model.joint_names()).map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(&args.torques).map_err(|source| SimulateError::Read {
+        file: tau_file.clone(),
+        source,
+    })?;
+    let profile = TorqueProfile::parse(&text, &tau_file, model.joint_names())?;
+    let positive = |option: &'static str, value: f64| SimulateError::Option {
+        option,
+        rule: format!("must be a positive number of seconds, got {value}"),
+    };
     if !(args.dt.is_finite() && args.dt > 0.0) {
-        return Err(format!(
-            "--dt: must be a positive number of seconds, got {}",
-            args.dt
-        ));
+        return Err(positive("dt", args.dt));
     }
     let duration = match args.duration {
-        Some(d) if !(d.is_finite() && d > 0.0) => {
-            return Err(format!(
-                "--duration: must be a positive number of seconds, got {d}"
-            ));
-        }
+        Some(d) if !(d.is_finite() && d > 0.0) => return Err(positive("duration", d)),
         Some(d) => d,
         None => *profile.t.last().unwrap_or(&0.0),
     };
     if duration <= 0.0 {
-        return Err(format!(
-            "{tau_file}: a single row at t = 0 gives no duration: add rows or --duration"
-        ));
+        return Err(SimulateError::NoDuration { file: tau_file });
     }
     let q0 = match &args.q0 {
         Some(text) => parse_q0(text, &model)?,
@@ -139,15 +208,15 @@ pub fn run(args: Args) -> Result<(), String> {
         limits: !args.no_limits,
     };
     let names = model.joint_names().to_vec();
-    let mut simulator = Simulator::new(model, options).map_err(|e| format!("--dt: {e}"))?;
+    let mut simulator = Simulator::new(model, options)?;
     let steps = (duration / args.dt).round();
     if steps > MAX_STEPS {
-        return Err(format!(
-            "--duration {duration} s at --dt {} s is {steps} steps, more than the {MAX_STEPS} this \
-             command writes (a longer step or a shorter run; the duration comes from the last row \
-             of {tau_file} unless --duration is given)",
-            args.dt
-        ));
+        return Err(SimulateError::TooLong {
+            duration,
+            dt: args.dt,
+            steps,
+            file: tau_file,
+        });
     }
     let steps = steps as usize;
 
@@ -176,10 +245,12 @@ pub fn run(args: Args) -> Result<(), String> {
         }
         simulator
             .step(&mut state, &profile.tau[row])
-            .map_err(|e| format!("step {k} (t = {t} s): the simulation diverged: {e}"))?;
+            .map_err(|source| SimulateError::Diverged { step: k, t, source })?;
     }
-    write_atomic(&args.out, out.as_bytes())
-        .map_err(|e| format!("{}: cannot write: {e}", args.out.display()))
+    write_atomic(&args.out, out.as_bytes()).map_err(|source| SimulateError::Write {
+        file: args.out.display().to_string(),
+        source,
+    })
 }
 
 fn write_row(out: &mut String, t: f64, state: &State) {

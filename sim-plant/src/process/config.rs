@@ -9,6 +9,7 @@ use crate::friction::FrictionMode;
 use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::simulator::SimOptions;
+use crate::urdf::{self, UrdfError};
 
 /// The integrator, as written in the file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -189,23 +190,24 @@ pub struct PlantConfig {
 }
 
 /// A configuration problem, naming the file and the field.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {error}")]
+    #[error("{file}: cannot read: {source}")]
     Io {
         /// The file.
         file: String,
-        /// The OS error.
-        error: String,
+        /// The operating system's error.
+        source: std::io::Error,
     },
     /// The TOML is malformed, has an unknown key or a value of the wrong type.
-    #[error("{file}: {error}")]
+    #[error("{file}: {source}")]
     Parse {
         /// The file.
         file: String,
-        /// The parser's message (with line and column).
-        error: String,
+        /// The parser's error (with line and column).
+        source: toml::de::Error,
     },
     /// A field breaks a rule.
     #[error("{file}: field `{field}`: {rule}")]
@@ -218,12 +220,26 @@ pub enum ConfigError {
         rule: String,
     },
     /// The robot could not be loaded.
-    #[error("{file}: field `urdf`: {error}")]
+    #[error("{file}: field `urdf`: {source}")]
     Urdf {
         /// The configuration file.
         file: String,
-        /// The URDF loader's message (naming the URDF file and line).
-        error: String,
+        /// Why the URDF was rejected (naming its file and line).
+        source: UrdfError,
+    },
+    /// The robot has more joints than a message carries.
+    #[error(
+        "{file}: field `urdf`: {}: the robot has {joints} joints, the wire carries at most {}",
+        urdf.display(),
+        shared_types::MAX_JOINTS
+    )]
+    TooManyJoints {
+        /// The configuration file.
+        file: String,
+        /// The URDF.
+        urdf: PathBuf,
+        /// The robot's joints.
+        joints: usize,
     },
 }
 
@@ -235,13 +251,13 @@ impl PlantConfig {
         clock: Option<Clock>,
     ) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
             file: file.clone(),
-            error: e.to_string(),
+            source,
         })?;
-        let parsed: PlantFile = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        let parsed: PlantFile = toml::from_str(&text).map_err(|source| ConfigError::Parse {
             file: file.clone(),
-            error: e.to_string(),
+            source,
         })?;
         Self::resolve(parsed, path, instance, clock)
     }
@@ -288,20 +304,17 @@ impl PlantConfig {
             ));
         }
         let folder = path.parent().unwrap_or(Path::new("."));
-        let urdf = folder.join(&parsed.urdf);
-        let model = crate::urdf::from_file(&urdf).map_err(|e| ConfigError::Urdf {
+        let urdf_path = folder.join(&parsed.urdf);
+        let model = urdf::from_file(&urdf_path).map_err(|source| ConfigError::Urdf {
             file: file.clone(),
-            error: e.to_string(),
+            source,
         })?;
         let n = model.nv();
         if n > shared_types::MAX_JOINTS {
-            return Err(ConfigError::Urdf {
+            return Err(ConfigError::TooManyJoints {
                 file: file.clone(),
-                error: format!(
-                    "{}: the robot has {n} joints, the wire carries at most {}",
-                    urdf.display(),
-                    shared_types::MAX_JOINTS
-                ),
+                urdf: urdf_path,
+                joints: n,
             });
         }
         let names = model.joint_names().join(", ");
@@ -371,7 +384,7 @@ impl PlantConfig {
         Ok(PlantConfig {
             source: path.to_owned(),
             instance,
-            urdf,
+            urdf: urdf_path,
             model,
             options,
             clock: clock.unwrap_or(parsed.clock),

@@ -21,7 +21,6 @@ pub mod clock;
 pub mod config;
 pub mod drive;
 pub mod sensor;
-pub mod signals;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -30,10 +29,11 @@ use shared_types::JointState;
 use shared_types::ipc::{
     CommandSubscriber, InteractionSubscriber, Ipc, IpcError, IpcSettings, StatePublisher,
 };
+use shared_types::signals;
 
-use crate::simulator::{Simulator, State};
+use crate::simulator::{SimError, Simulator, State, StepError};
 use clock::Lateness;
-use config::PlantConfig;
+use config::{ConfigError, PlantConfig};
 use drive::Drive;
 use sensor::Sensor;
 use shared_types::Clock;
@@ -53,15 +53,52 @@ pub struct Args {
     pub clock: Option<Clock>,
 }
 
-/// Runs the plant process; the error is the message for the user.
-pub fn run(args: Args) -> Result<(), String> {
-    let config = PlantConfig::load(&args.config, args.instance.as_deref(), args.clock)
-        .map_err(|e| e.to_string())?;
-    signals::install()?;
+/// Why the plant process stopped with an error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlantError {
+    /// The configuration cannot be used.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// SIGTERM or SIGINT cannot be caught (the message names the signal).
+    #[error("{0}")]
+    Signals(String),
+    /// An iceoryx2 operation failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The daemon did not create its services in time.
+    #[error(
+        "service {service:?} still does not exist after {timeout} s (connect_timeout): \
+         start exoteachd on instance {instance:?} first"
+    )]
+    NoDaemon {
+        /// The first service missing.
+        service: String,
+        /// How long the plant waited, s.
+        timeout: f64,
+        /// The iceoryx2 instance.
+        instance: String,
+    },
+    /// The simulator cannot be built.
+    #[error(transparent)]
+    Simulator(#[from] SimError),
+    /// A step was refused: a torque or the integrated state is not finite.
+    #[error("the simulation failed at step {step}: {source}")]
+    Step {
+        /// The step.
+        step: u64,
+        /// What was not finite.
+        source: StepError,
+    },
+}
+
+/// Runs the plant process until SIGTERM or SIGINT.
+pub fn run(args: Args) -> Result<(), PlantError> {
+    let config = PlantConfig::load(&args.config, args.instance.as_deref(), args.clock)?;
+    signals::catch_stop().map_err(PlantError::Signals)?;
     shared_types::time::set_timer_slack(1_000);
-    let settings =
-        IpcSettings::new(&config.instance, &config.root_path).map_err(|e| e.to_string())?;
-    let ipc = Ipc::new(&settings, "exoteach-plant").map_err(|e| e.to_string())?;
+    let settings = IpcSettings::new(&config.instance, &config.root_path)?;
+    let ipc = Ipc::new(&settings, "exoteach-plant")?;
     let result = serve(&ipc, &config);
     // The last process of an instance removes iceoryx2's leftover global segment: the plant is
     // usually the last to stop.
@@ -70,7 +107,7 @@ pub fn run(args: Args) -> Result<(), String> {
 }
 
 /// Opens the ports and runs the clock's loop until asked to stop.
-fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), String> {
+fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), PlantError> {
     let Some(ports) = Ports::open(ipc, config.connect_timeout)? else {
         return Ok(()); // asked to stop while waiting for the daemon
     };
@@ -79,7 +116,7 @@ fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), String> {
         Clock::Realtime => plant.run_realtime(&ports),
         Clock::Lockstep => plant.run_lockstep(&ports),
     };
-    eprintln!("exoteach-plant: {}", plant.report());
+    tracing::info!("{}", plant.report());
     result
 }
 
@@ -93,25 +130,25 @@ pub struct Ports {
 impl Ports {
     /// Opens the plant's services, retrying every 10 ms for up to `timeout` s; `None` if a
     /// shutdown was requested meanwhile.
-    pub fn open(ipc: &Ipc, timeout: f64) -> Result<Option<Ports>, String> {
+    pub fn open(ipc: &Ipc, timeout: f64) -> Result<Option<Ports>, PlantError> {
         let start = Instant::now();
         loop {
             match Self::try_open(ipc) {
                 Ok(ports) => return Ok(Some(ports)),
                 Err(IpcError::DoesNotExist { service }) => {
-                    if signals::requested() {
+                    if stop_requested() {
                         return Ok(None);
                     }
                     if start.elapsed().as_secs_f64() >= timeout {
-                        return Err(format!(
-                            "service {service:?} still does not exist after {timeout} s (connect_timeout): \
-                             start exoteachd on instance {:?} first",
-                            ipc.settings().instance()
-                        ));
+                        return Err(PlantError::NoDaemon {
+                            service,
+                            timeout,
+                            instance: ipc.settings().instance().to_owned(),
+                        });
                     }
                     std::thread::sleep(Duration::from_millis(10));
                 }
-                Err(e) => return Err(e.to_string()),
+                Err(e) => return Err(e.into()),
             }
         }
     }
@@ -142,9 +179,8 @@ pub struct Plant {
 
 impl Plant {
     /// A plant at rest at the configured initial posture.
-    pub fn new(config: &PlantConfig) -> Result<Plant, String> {
-        let sim =
-            Simulator::new(config.model.clone(), config.options).map_err(|e| e.to_string())?;
+    pub fn new(config: &PlantConfig) -> Result<Plant, PlantError> {
+        let sim = Simulator::new(config.model.clone(), config.options)?;
         let n = config.model.nv();
         let effort: Vec<f64> = (0..n)
             .map(|i| config.model.joint(i).limits.effort)
@@ -184,7 +220,7 @@ impl Plant {
 
     /// Publishes the measured state of the current step (`tau_applied`: the command torque of the
     /// step that led to it).
-    fn publish(&mut self, ports: &Ports) -> Result<(), String> {
+    fn publish(&mut self, ports: &Ports) -> Result<(), PlantError> {
         let n = self.tau_command.len();
         self.msg.seq = self.step;
         self.msg.sim_time_ns = self.step.saturating_mul(self.dt_ns);
@@ -196,39 +232,39 @@ impl Plant {
             .measure(&self.state.q, &self.state.dq, &mut q[..n], &mut dq[..n]);
         tau_applied[..n].copy_from_slice(&self.tau_command);
         self.msg.stamp_ns = monotonic_ns();
-        ports
-            .state
-            .send(&self.msg)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+        ports.state.send(&self.msg)?;
+        Ok(())
     }
 
     /// One integration step under the drive's torques for `now` (ns or step).
-    fn integrate(&mut self, now: u64) -> Result<(), String> {
+    fn integrate(&mut self, now: u64) -> Result<(), PlantError> {
         self.drive
             .torques(now, &mut self.tau_command, &mut self.tau_total);
         self.sim
             .step(&mut self.state, &self.tau_total)
-            .map_err(|e| format!("the simulation failed at step {}: {e}", self.step))?;
+            .map_err(|source| PlantError::Step {
+                step: self.step,
+                source,
+            })?;
         self.step += 1;
         Ok(())
     }
 
     /// Offers every interaction torque received so far to the drive.
-    fn drain_interactions(&mut self, ports: &Ports, now: u64) -> Result<(), String> {
-        while let Some(msg) = ports.interaction.receive().map_err(|e| e.to_string())? {
+    fn drain_interactions(&mut self, ports: &Ports, now: u64) -> Result<(), PlantError> {
+        while let Some(msg) = ports.interaction.receive()? {
             let _ = self.drive.offer_interaction(msg, now);
         }
         Ok(())
     }
 
     /// The realtime loop, until SIGTERM/SIGINT.
-    pub fn run_realtime(&mut self, ports: &Ports) -> Result<(), String> {
+    pub fn run_realtime(&mut self, ports: &Ports) -> Result<(), PlantError> {
         self.started = Some(Instant::now());
         self.publish(ports)?;
         let period = self.dt_ns.max(1);
         let mut deadline = monotonic_ns() + period;
-        while !signals::requested() {
+        while !stop_requested() {
             sleep_until_ns(deadline);
             let now = monotonic_ns();
             if now < deadline {
@@ -236,7 +272,7 @@ impl Plant {
             }
             let skipped = self.lateness.record(deadline, now, period);
             deadline += period * (1 + skipped);
-            while let Some(msg) = ports.command.receive().map_err(|e| e.to_string())? {
+            while let Some(msg) = ports.command.receive()? {
                 let _ = self.drive.offer_command(msg, now, self.step);
             }
             self.drain_interactions(ports, now)?;
@@ -249,23 +285,21 @@ impl Plant {
     /// The lockstep loop, until SIGTERM/SIGINT: after publishing state k, waits for the command
     /// answering k (and, with the hand in the loop, the interaction torque answering k), then
     /// integrates step k.
-    pub fn run_lockstep(&mut self, ports: &Ports) -> Result<(), String> {
+    pub fn run_lockstep(&mut self, ports: &Ports) -> Result<(), PlantError> {
         self.started = Some(Instant::now());
         self.publish(ports)?;
         let mut backoff = Backoff::default();
         let mut last_connect = Instant::now();
         let (mut commanded, mut handled) = (false, false);
-        while !signals::requested() {
+        while !stop_requested() {
             let step = self.step;
             let mut received = false;
-            if !commanded && let Some(msg) = ports.command.receive().map_err(|e| e.to_string())? {
+            if !commanded && let Some(msg) = ports.command.receive()? {
                 received = true;
                 commanded = self.drive.offer_command(msg, 0, step).is_ok();
             }
             if self.drive.hand_in_loop() {
-                while !handled
-                    && let Some(msg) = ports.interaction.receive().map_err(|e| e.to_string())?
-                {
+                while !handled && let Some(msg) = ports.interaction.receive()? {
                     received = true;
                     handled = self.drive.offer_interaction(msg, step).is_ok();
                 }
@@ -282,10 +316,7 @@ impl Plant {
                 // Late subscribers get the current state (history) only when the publisher
                 // updates its connections.
                 if last_connect.elapsed() > Duration::from_millis(10) {
-                    ports
-                        .state
-                        .update_connections()
-                        .map_err(|e| e.to_string())?;
+                    ports.state.update_connections()?;
                     last_connect = Instant::now();
                 }
                 backoff.wait();
@@ -315,4 +346,9 @@ impl Plant {
             c.stale_interactions,
         )
     }
+}
+
+/// Whether SIGTERM or SIGINT arrived.
+fn stop_requested() -> bool {
+    signals::received().is_some()
 }
