@@ -1,6 +1,6 @@
 //! Dynamics speed on exo4 (and general5, a 5-joint robot with nothing aligned):
 //! `cargo bench -p sim-plant --bench dynamics`.
-//! Pinocchio's C++ reference on a 4-joint arm: ABA about 1.0 us, RNEA about 0.5 us.
+//! Pinocchio's C++ on the same inputs: benches/pinocchio/run.sh (figures: docs/decisions.md, Plant).
 
 use std::hint::black_box;
 use std::path::PathBuf;

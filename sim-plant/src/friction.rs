@@ -1,14 +1,6 @@
-//! Joint friction: viscous damping plus smoothed Coulomb friction, from the URDF `<dynamics>`.
-//!
-//! `tau_f = -damping * dq - friction * tanh(dq / eps)`. The `tanh` replaces the discontinuous
-//! `sign(dq)`: below about `eps` the friction acts like a viscous damper of `friction / eps`, which
-//! an explicit integrator only takes if `dt * friction / (eps * I) < 2` or so (`I` the joint's
-//! effective inertia). `eps` is therefore [`COULOMB_SMOOTHING`] (0.01 rad/s), raised where needed to
-//! `friction * dt / (STABILITY_MARGIN * I(q))` ([`smoothing`]): the simulator re-evaluates it at
-//! the start of every step from the posture's `I(q)`, so a light wrist link or a singular posture
-//! gets a softer friction instead of a chattering or exploding one. The torque is always
-//! dissipative (`tau_f * dq <= 0`). Below breakaway the joint creeps at about
-//! `eps * atanh(tau / friction)` instead of sticking.
+//! Joint friction from the URDF `<dynamics>`: `tau_f = -damping dq - friction tanh(dq / eps)`,
+//! always dissipative, with `eps` ([`smoothing`]) widened where the joint is light at the current
+//! posture (why: docs/decisions.md, Plant).
 
 use crate::model::Model;
 

@@ -1,17 +1,6 @@
-//! Joint limits as a stiff, damped, one-sided contact.
-//!
-//! Past a limit the joint meets a spring-damper `k * penetration - d * velocity` that only pushes
-//! the joint back into its range (the torque is clamped so it never pulls). Each joint has a contact
-//! natural frequency `w`: the larger of [`CONTACT_FREQUENCY`] and the frequency at which its full
-//! effort penetrates only [`STATIC_PENETRATION`] (at the middle posture), capped at
-//! [`MAX_FREQUENCY_STEPS`]` / dt`. The spring and damper follow the joint's effective inertia at
-//! the current posture, `I(q) = 1 / (M(q)^-1)_ii` (critical damping: `k = I w^2`, `d = 2 I w`),
-//! re-evaluated at the start of every step that may touch a limit: near a singular posture
-//! (exo4's shoulder with the arm abducted 90 degrees, where flexion and rotation share an axis)
-//! `I(q)` falls by orders of magnitude, and a fixed stiffness would make the explicit integrators
-//! unstable. With `w dt <= 0.35` the contact stays inside the stability regions of RK4
-//! (`w dt < 2.8`) and semi-implicit Euler (about 1.2 with critical damping), also with several
-//! joints in contact at once. The price: near such a posture the stop is softer.
+//! Joint limits as a stiff, critically damped, one-sided contact that only pushes a joint back into
+//! its range; spring and damper follow the joint's effective inertia at the current posture (why,
+//! and the frequencies: docs/decisions.md, Plant).
 
 use crate::data::Data;
 use crate::model::Model;

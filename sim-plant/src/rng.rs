@@ -1,7 +1,6 @@
-//! SplitMix64 (Steele, Lea, Flood 2014; Vigna's `splitmix64.c`): a small, fast, seedable
-//! pseudo-random generator with no dependency. The same seed gives the same sequence on every
-//! machine, so the plant's sensor noise, the benchmarks' data and the tests' inputs are
-//! reproducible. Not for cryptography.
+//! SplitMix64 (Steele, Lea, Flood 2014; Vigna's `splitmix64.c`): a small seedable generator with
+//! the same sequence on every machine (sensor noise, benchmark data, test inputs). Not for
+//! cryptography.
 
 /// The SplitMix64 generator: 64 bits of state, one output per [`SplitMix64::next_u64`].
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -291,8 +291,7 @@ fn accelerations(
     if options.limits {
         contact.add_torques(model, q, dq, tau_total);
     }
-    // CRBA + Cholesky measured faster than ABA for these chain lengths (benches/dynamics.rs:
-    // exo4 and general5); both agree with Pinocchio to 1e-9.
+    // CRBA + Cholesky rather than ABA, and the reused factor: docs/decisions.md, Plant.
     // `factored`: data holds the Cholesky factor of M at this q (from the posture update).
     let solved = if factored {
         cholesky::forward_dynamics_factored(model, data, q, dq, tau_total)

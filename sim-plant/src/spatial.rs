@@ -1,8 +1,6 @@
-//! Spatial algebra for the hot paths, in 3-vector blocks (Featherstone's notation).
-//!
-//! A motion is (angular, linear) expressed at a frame's origin in that frame's axes; a force is
-//! (moment about the origin, force). A [`Placement`] of a child frame in its parent gives the child's
-//! orientation (`rotation`, child axes in parent coordinates) and origin (`translation`).
+//! Spatial algebra in 3-vector blocks (Featherstone): a motion is (angular, linear) and a force
+//! (moment, force), both at a frame's origin in its axes; a [`Placement`] is a child frame's
+//! orientation (`rotation`, its axes in parent coordinates) and origin in its parent.
 
 use nalgebra::{Matrix3, Vector3};
 

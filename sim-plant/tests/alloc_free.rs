@@ -1,7 +1,6 @@
 //! A counting global allocator proves that the hot paths allocate nothing after set-up:
-//! `Simulator::step` (RK4 and semi-implicit Euler, with friction and the limit contact, also while
-//! a joint is pressed into its stop), `rnea`, `gravity`, `nonlinear_effects`, `crba`, `aba`, the
-//! Cholesky forward dynamics, energies and kinematics.
+//! `Simulator::step` (both integrators, friction, a joint pressed into its stop), `rnea`,
+//! `gravity`, `nonlinear_effects`, `crba`, `aba`, Cholesky forward dynamics, energies, kinematics.
 
 use exoteach_test_support::alloc::{Counting, allocations};
 use sim_plant::data::Data;

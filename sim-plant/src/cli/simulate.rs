@@ -1,8 +1,5 @@
 //! `exoteach-plant simulate --urdf ROBOT.urdf --torques TAU.csv --out STATES.csv [..]`: integrates
-//! the dynamics offline under a piecewise-constant torque profile.
-//!
-//! The run lasts until the last torque row (or `--duration`); STATES.csv has the initial state at
-//! t = 0 and one row after every step, with shortest round-trip floats (full precision).
+//! the dynamics offline under a piecewise-constant torque profile (sim-plant/README.md).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;

@@ -1,9 +1,5 @@
-//! The torque profile of `exoteach-plant simulate`: CSV `t,<joint names>`, each row held until the
-//! next.
-//!
-//! Rules: a header `t,<names>` naming every URDF joint exactly once (any order); one number per
-//! column on every row, all finite; the first row at t = 0; t strictly increasing. Blank lines are
-//! skipped. Each error names the file, the line and the rule.
+//! The torque profile of `exoteach-plant simulate`: CSV `t,<joint names>`, each row held until
+//! the next; its rules are in sim-plant/README.md, and each error names the file, line and rule.
 
 /// Why a torque file was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

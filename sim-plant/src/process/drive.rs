@@ -1,15 +1,6 @@
-//! The plant's drive: which torque to apply, like a real motor drive. It takes the newest valid
-//! command and interaction torque, drops and counts invalid ones, replaces anything older than
-//! the timeout by zero torque, and saturates the command to the joints' effort limits.
-//!
-//! Ages are measured on one axis per clock: realtime in CLOCK_MONOTONIC ns (a command's `at` is
-//! its `stamp_ns`, an interaction's its `stamp_ns`); lockstep in steps (a command's `at` is its
-//! `state_seq`, an interaction's the step at which it was received), so that lockstep results do
-//! not depend on the wall clock.
-//!
-//! With the hand in the loop ([`Drive::with_hand_in_loop`], lockstep only) an interaction torque
-//! is checked like a command: it must answer the current state (`state_seq` = the step), an older
-//! one is stale and one from a later state is invalid.
+//! The plant's drive, like a real motor drive: the newest valid command and interaction torque,
+//! invalid ones dropped and counted, anything older than the timeout replaced by zero torque, the
+//! torques saturated at the effort limits (ages per clock: sim-plant/README.md).
 
 use shared_types::ipc::Checked;
 use shared_types::{InteractionTorque, JointCommand, MAX_JOINTS};

@@ -1,21 +1,6 @@
-//! The plant process: `exoteach-plant run`, the simulated exoskeleton on iceoryx2.
-//!
-//! It opens the services the daemon created (waiting up to `connect_timeout` for them), publishes
-//! a `JointState` every step and applies the newest valid `JointCommand` plus the newest valid
-//! `InteractionTorque` ([`drive`]). Two clocks:
-//! - realtime: steps on absolute deadlines every `dt` (`clock_nanosleep(TIMER_ABSTIME)`); a wake-up
-//!   later than a whole period counts the missed periods as overruns and the simulation skips
-//!   them (it does not burst to catch up).
-//! - lockstep: publishes state k, waits for the command with `state_seq == k` (yielding, then
-//!   sleeping in microsecond steps), integrates one step, publishes state k+1. With
-//!   `wait_for_interaction` it also waits for the interaction torque with `state_seq == k`.
-//!   Same configuration and commands give bit-identical states on any machine load.
-//!
-//! The process asks for a 1 us timer slack (instead of SCHED_OTHER's 50 us), which tightens both
-//! the realtime deadlines and the lockstep sleeps.
-//!
-//! SIGTERM/SIGINT stop it cleanly: the loop ends, the node and its ports are dropped (iceoryx2
-//! removes their resources), a one-line report goes to stderr, and it exits with 0.
+//! The plant process, `exoteach-plant run`: publishes a `JointState` every step and applies the
+//! newest valid command and interaction torque ([`drive`]) on the realtime or the lockstep clock
+//! (sim-plant/README.md); SIGTERM or SIGINT stops it cleanly with a one-line report.
 
 pub mod clock;
 pub mod config;

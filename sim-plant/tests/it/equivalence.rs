@@ -1,8 +1,6 @@
-//! The same physical robot written three ways gives the same dynamics: as plain links, with a link
-//! split in two by a mid-chain fixed joint (inertia shared between the halves), and with a rotated
-//! joint frame whose axis, inertial frame and downstream origins compensate the rotation.
-//! The URDFs are generated here; the combined inertia comes from the parallel-axis theorem written
-//! out below, and frames are converted to rpy with nalgebra's Euler angles.
+//! The same physical robot written three ways gives the same dynamics: plain links, a link split by
+//! a mid-chain fixed joint, and a rotated joint frame whose axis, inertial frame and downstream
+//! origins compensate (URDFs generated here; the parallel-axis theorem written out below).
 
 use crate::common::{Rng, max_diff};
 use nalgebra::{Matrix3, Rotation3, Vector3};

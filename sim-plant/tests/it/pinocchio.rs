@@ -1,7 +1,6 @@
-//! Agreement with Pinocchio 4.1.0 on every recorded robot: tests/data/dynamics_pinocchio.json (the
-//! project's golden vectors: planar2, exo4) and tests/data/general5_pinocchio.json (recorded by
-//! tests/data/make_general_pinocchio.py from general5.urdf: rotated joint frames, unaligned axes,
-//! full inertia tensors, fixed joints before, inside and after the chain).
+//! Agreement with Pinocchio 4.1.0 on every recorded robot: tests/data/dynamics_pinocchio.json
+//! (planar2, exo4) and tests/data/general5_pinocchio.json (recorded by make_general_pinocchio.py:
+//! rotated frames, unaligned axes, full tensors, fixed joints before, inside and after the chain).
 
 use crate::common::{golden_torque, max_diff, robot};
 use serde_json::Value;

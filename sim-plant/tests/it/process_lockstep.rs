@@ -1,7 +1,6 @@
-//! The plant process in lockstep, driven by this test in the daemon's role over real iceoryx2
-//! services, reproduces the offline `exoteach-plant simulate` result bit for bit, while invalid and
-//! stale commands sent in between are dropped and counted. Each test uses its own instance and
-//! root path and leaves nothing behind.
+//! The plant process in lockstep, driven by this test in the daemon's role over iceoryx2, reproduces
+//! the offline `exoteach-plant simulate` result bit for bit while it drops and counts invalid and
+//! stale commands. Each test uses its own instance and root path and leaves nothing behind.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -1,7 +1,6 @@
-//! The plant process on its realtime clock: it steps on its own (1 kHz deadlines), applies a
-//! command only while it is younger than `command_timeout` (then zero torque, like a drive), and
-//! stops cleanly on SIGINT. Timing is checked only with wide margins (no timed assertions); the
-//! exact results are the lockstep tests' job.
+//! The plant process on its realtime clock steps on its own, applies a command only while it is
+//! younger than `command_timeout` (then zero torque) and stops cleanly on SIGINT; timing only with
+//! wide margins (the exact results are the lockstep tests' job).
 
 use std::time::{Duration, Instant};
 
