@@ -22,8 +22,14 @@ pub fn smoothing(friction: f64, inertia: f64, dt: f64) -> f64 {
     }
 }
 
-/// Which friction the simulator applies.
+/// Which friction the simulator applies (by name, `full`, `viscous` or `none`, in files and on the
+/// command line).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "process",
+    derive(serde::Serialize, serde::Deserialize, clap::ValueEnum),
+    serde(rename_all = "kebab-case")
+)]
 pub enum FrictionMode {
     /// Viscous damping and (smoothed) Coulomb friction.
     #[default]

@@ -1,12 +1,22 @@
 //! Fixed-step integrators of `ddq = f(q, dq)` with preallocated stage buffers.
 
-/// The integration scheme.
+/// The integration scheme (by name, `rk4` or `semi-implicit`, in files and on the command line).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "process",
+    derive(serde::Serialize, serde::Deserialize, clap::ValueEnum),
+    serde(rename_all = "kebab-case")
+)]
 pub enum Integrator {
     /// Classical fourth-order Runge-Kutta on the state (q, dq).
     #[default]
     Rk4,
     /// Semi-implicit (symplectic) Euler: `dq += dt f(q, dq)`, then `q += dt dq`.
+    #[cfg_attr(
+        feature = "process",
+        serde(rename = "semi-implicit"),
+        value(name = "semi-implicit")
+    )]
     SemiImplicitEuler,
 }
 

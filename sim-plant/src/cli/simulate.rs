@@ -15,26 +15,6 @@ use crate::urdf::{self, UrdfError};
 /// The most steps one run writes (the CSV is built in memory: about 2 GB at 4 joints).
 const MAX_STEPS: f64 = 1e7;
 
-/// The integrator on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum IntegratorArg {
-    /// Classical Runge-Kutta 4.
-    Rk4,
-    /// Semi-implicit (symplectic) Euler.
-    SemiImplicit,
-}
-
-/// The friction on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum FrictionArg {
-    /// URDF damping (viscous) and friction (Coulomb, smoothed).
-    Full,
-    /// URDF damping only.
-    Viscous,
-    /// No friction.
-    None,
-}
-
 /// Why `exoteach-plant simulate` stopped; nothing was written.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -126,11 +106,11 @@ pub struct Args {
     #[arg(long, default_value_t = 0.001, allow_hyphen_values = true)]
     pub dt: f64,
     /// Integration scheme.
-    #[arg(long, value_enum, default_value_t = IntegratorArg::Rk4)]
-    pub integrator: IntegratorArg,
+    #[arg(long, value_enum, default_value_t = Integrator::Rk4)]
+    pub integrator: Integrator,
     /// Joint friction.
-    #[arg(long, value_enum, default_value_t = FrictionArg::Full)]
-    pub friction: FrictionArg,
+    #[arg(long, value_enum, default_value_t = FrictionMode::Full)]
+    pub friction: FrictionMode,
     /// Do not apply the joint limits (no limit contact).
     #[arg(long)]
     pub no_limits: bool,
@@ -193,15 +173,8 @@ pub fn run(args: Args) -> Result<(), SimulateError> {
     };
     let options = SimOptions {
         dt: args.dt,
-        integrator: match args.integrator {
-            IntegratorArg::Rk4 => Integrator::Rk4,
-            IntegratorArg::SemiImplicit => Integrator::SemiImplicitEuler,
-        },
-        friction: match args.friction {
-            FrictionArg::Full => FrictionMode::Full,
-            FrictionArg::Viscous => FrictionMode::Viscous,
-            FrictionArg::None => FrictionMode::None,
-        },
+        integrator: args.integrator,
+        friction: args.friction,
         limits: !args.no_limits,
     };
     let names = model.joint_names().to_vec();

@@ -11,28 +11,6 @@ use crate::model::Model;
 use crate::simulator::SimOptions;
 use crate::urdf::{self, UrdfError};
 
-/// The integrator, as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum IntegratorName {
-    /// Classical Runge-Kutta 4.
-    Rk4,
-    /// Semi-implicit (symplectic) Euler.
-    SemiImplicit,
-}
-
-/// The friction, as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FrictionName {
-    /// URDF damping (viscous) and friction (Coulomb, smoothed).
-    Full,
-    /// URDF damping only.
-    Viscous,
-    /// No friction.
-    None,
-}
-
 /// The file as written (see `config/plant.toml` for a commented example).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,11 +24,11 @@ pub struct PlantFile {
     #[serde(default = "default_dt")]
     pub dt: f64,
     /// Integration scheme.
-    #[serde(default = "default_integrator")]
-    pub integrator: IntegratorName,
+    #[serde(default)]
+    pub integrator: Integrator,
     /// Joint friction.
-    #[serde(default = "default_friction")]
-    pub friction: FrictionName,
+    #[serde(default)]
+    pub friction: FrictionMode,
     /// Whether the joint limits push back.
     #[serde(default = "default_true")]
     pub limits: bool,
@@ -129,12 +107,6 @@ fn default_instance() -> String {
 }
 fn default_dt() -> f64 {
     1e-3
-}
-fn default_integrator() -> IntegratorName {
-    IntegratorName::Rk4
-}
-fn default_friction() -> FrictionName {
-    FrictionName::Full
 }
 fn default_true() -> bool {
     true
@@ -370,15 +342,8 @@ impl PlantConfig {
         }
         let options = SimOptions {
             dt: parsed.dt,
-            integrator: match parsed.integrator {
-                IntegratorName::Rk4 => Integrator::Rk4,
-                IntegratorName::SemiImplicit => Integrator::SemiImplicitEuler,
-            },
-            friction: match parsed.friction {
-                FrictionName::Full => FrictionMode::Full,
-                FrictionName::Viscous => FrictionMode::Viscous,
-                FrictionName::None => FrictionMode::None,
-            },
+            integrator: parsed.integrator,
+            friction: parsed.friction,
             limits: parsed.limits,
         };
         Ok(PlantConfig {
@@ -473,6 +438,39 @@ mod tests {
             matches!(load_text("dt = 0.001\n"), Err(ConfigError::Parse { .. })),
             "urdf is required"
         );
+    }
+
+    #[test]
+    fn integrator_and_friction_are_read_and_written_by_name() {
+        let integrators = [
+            (Integrator::Rk4, "rk4"),
+            (Integrator::SemiImplicitEuler, "semi-implicit"),
+        ];
+        let frictions = [
+            (FrictionMode::Full, "full"),
+            (FrictionMode::Viscous, "viscous"),
+            (FrictionMode::None, "none"),
+        ];
+        for (integrator, i_name) in integrators {
+            for (friction, f_name) in frictions {
+                let text = format!(
+                    "{}integrator = \"{i_name}\"\nfriction = \"{f_name}\"\n",
+                    exo4()
+                );
+                let c = load_text(&text).unwrap();
+                assert_eq!(
+                    (c.options.integrator, c.options.friction),
+                    (integrator, friction)
+                );
+                let file: PlantFile = toml::from_str(&text).unwrap();
+                let written = toml::to_string(&file).unwrap();
+                assert!(
+                    written.contains(&format!("integrator = \"{i_name}\""))
+                        && written.contains(&format!("friction = \"{f_name}\"")),
+                    "{written}"
+                );
+            }
+        }
     }
 
     #[test]
