@@ -52,6 +52,7 @@ impl State {
 
 /// Why a simulator could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SimError {
     /// The step is not a positive finite number.
     #[error("dt must be a positive finite number of seconds, got {0}")]
@@ -60,6 +61,7 @@ pub enum SimError {
 
 /// Why a step was refused; the state is left unchanged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum StepError {
     /// A vector does not have one entry per joint.
     #[error("{what} has {got} entries, the robot has {expected} joints")]
