@@ -52,6 +52,7 @@ impl State {
 
 /// Why a simulator could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SimError {
     /// The step is not a positive finite number.
     #[error("dt must be a positive finite number of seconds, got {0}")]
@@ -60,6 +61,7 @@ pub enum SimError {
 
 /// Why a step was refused; the state is left unchanged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum StepError {
     /// A vector does not have one entry per joint.
     #[error("{what} has {got} entries, the robot has {expected} joints")]
@@ -291,8 +293,7 @@ fn accelerations(
     if options.limits {
         contact.add_torques(model, q, dq, tau_total);
     }
-    // CRBA + Cholesky measured faster than ABA for these chain lengths (benches/dynamics.rs:
-    // exo4 and general5); both agree with Pinocchio to 1e-9.
+    // CRBA + Cholesky rather than ABA, and the reused factor: docs/decisions.md, Plant.
     // `factored`: data holds the Cholesky factor of M at this q (from the posture update).
     let solved = if factored {
         cholesky::forward_dynamics_factored(model, data, q, dq, tau_total)
@@ -300,4 +301,38 @@ fn accelerations(
         cholesky::forward_dynamics(model, data, q, dq, tau_total)
     };
     ddq.copy_from_slice(solved);
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::cholesky::{effective_inertia, forward_dynamics, forward_dynamics_factored};
+    use crate::data::Data;
+    use crate::rng::SplitMix64;
+
+    /// [`super::Simulator::step`] reuses the factor of the posture update in its first stage.
+    #[test]
+    fn the_factor_left_by_effective_inertia_gives_bit_identical_forward_dynamics() {
+        for robot in ["exo4.urdf", "general5.urdf", "planar2.urdf"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data")
+                .join(robot);
+            let model = crate::urdf::from_file(&path).unwrap();
+            let n = model.nv();
+            let (mut fresh, mut reused) = (Data::new(&model), Data::new(&model));
+            let (mut scratch, mut inertia) = (vec![0.0; n], vec![0.0; n]);
+            let mut rng = SplitMix64::new(3);
+            for _ in 0..50 {
+                let mut draw = |scale: f64| -> Vec<f64> {
+                    (0..n).map(|_| rng.uniform(-scale, scale)).collect()
+                };
+                let (q, dq, tau) = (draw(2.0), draw(3.0), draw(5.0));
+                let want = forward_dynamics(&model, &mut fresh, &q, &dq, &tau).to_vec();
+                effective_inertia(&model, &mut reused, &q, &mut scratch, &mut inertia);
+                let got = forward_dynamics_factored(&model, &mut reused, &q, &dq, &tau);
+                for i in 0..n {
+                    assert_eq!(got[i].to_bits(), want[i].to_bits(), "{robot} ddq[{i}]");
+                }
+            }
+        }
+    }
 }

@@ -225,7 +225,7 @@ fn drain<W: Write>(tracking: &Tracking, recorder: &mut Recorder<W>) -> Result<bo
 }
 
 fn joint_names(urdf: &Path) -> Result<Vec<String>, CliError> {
-    let model = sim_plant::model::Model::from_urdf_file(urdf)?;
+    let model = sim_plant::urdf::from_file(urdf)?;
     Ok(model.joint_names().to_vec())
 }
 

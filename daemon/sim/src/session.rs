@@ -478,7 +478,7 @@ fn finish(
         tracked: &tracked,
     };
     write(&out.join("joints.svg"), &joints_figure(&plot).to_svg())?;
-    let model = Model::from_urdf_str(Shipped::of(robot).urdf, robot)?;
+    let model = sim_plant::urdf::parse(Shipped::of(robot).urdf, robot)?;
     let mut kinematics = Data::new(&model);
     let mut tip = |q: &[f64]| {
         let p = tip_position(&model, &mut kinematics, q);

@@ -9,28 +9,7 @@ use crate::friction::FrictionMode;
 use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::simulator::SimOptions;
-
-/// The integrator, as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum IntegratorName {
-    /// Classical Runge-Kutta 4.
-    Rk4,
-    /// Semi-implicit (symplectic) Euler.
-    SemiImplicit,
-}
-
-/// The friction, as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FrictionName {
-    /// URDF damping (viscous) and friction (Coulomb, smoothed).
-    Full,
-    /// URDF damping only.
-    Viscous,
-    /// No friction.
-    None,
-}
+use crate::urdf::{self, UrdfError};
 
 /// The file as written (see `config/plant.toml` for a commented example).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -45,11 +24,11 @@ pub struct PlantFile {
     #[serde(default = "default_dt")]
     pub dt: f64,
     /// Integration scheme.
-    #[serde(default = "default_integrator")]
-    pub integrator: IntegratorName,
+    #[serde(default)]
+    pub integrator: Integrator,
     /// Joint friction.
-    #[serde(default = "default_friction")]
-    pub friction: FrictionName,
+    #[serde(default)]
+    pub friction: FrictionMode,
     /// Whether the joint limits push back.
     #[serde(default = "default_true")]
     pub limits: bool,
@@ -129,12 +108,6 @@ fn default_instance() -> String {
 fn default_dt() -> f64 {
     1e-3
 }
-fn default_integrator() -> IntegratorName {
-    IntegratorName::Rk4
-}
-fn default_friction() -> FrictionName {
-    FrictionName::Full
-}
 fn default_true() -> bool {
     true
 }
@@ -189,23 +162,24 @@ pub struct PlantConfig {
 }
 
 /// A configuration problem, naming the file and the field.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {error}")]
+    #[error("{file}: cannot read: {source}")]
     Io {
         /// The file.
         file: String,
-        /// The OS error.
-        error: String,
+        /// The operating system's error.
+        source: std::io::Error,
     },
     /// The TOML is malformed, has an unknown key or a value of the wrong type.
-    #[error("{file}: {error}")]
+    #[error("{file}: {source}")]
     Parse {
         /// The file.
         file: String,
-        /// The parser's message (with line and column).
-        error: String,
+        /// The parser's error (with line and column).
+        source: toml::de::Error,
     },
     /// A field breaks a rule.
     #[error("{file}: field `{field}`: {rule}")]
@@ -218,12 +192,26 @@ pub enum ConfigError {
         rule: String,
     },
     /// The robot could not be loaded.
-    #[error("{file}: field `urdf`: {error}")]
+    #[error("{file}: field `urdf`: {source}")]
     Urdf {
         /// The configuration file.
         file: String,
-        /// The URDF loader's message (naming the URDF file and line).
-        error: String,
+        /// Why the URDF was rejected (naming its file and line).
+        source: UrdfError,
+    },
+    /// The robot has more joints than a message carries.
+    #[error(
+        "{file}: field `urdf`: {}: the robot has {joints} joints, the wire carries at most {}",
+        urdf.display(),
+        shared_types::MAX_JOINTS
+    )]
+    TooManyJoints {
+        /// The configuration file.
+        file: String,
+        /// The URDF.
+        urdf: PathBuf,
+        /// The robot's joints.
+        joints: usize,
     },
 }
 
@@ -235,13 +223,13 @@ impl PlantConfig {
         clock: Option<Clock>,
     ) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
             file: file.clone(),
-            error: e.to_string(),
+            source,
         })?;
-        let parsed: PlantFile = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        let parsed: PlantFile = toml::from_str(&text).map_err(|source| ConfigError::Parse {
             file: file.clone(),
-            error: e.to_string(),
+            source,
         })?;
         Self::resolve(parsed, path, instance, clock)
     }
@@ -288,20 +276,17 @@ impl PlantConfig {
             ));
         }
         let folder = path.parent().unwrap_or(Path::new("."));
-        let urdf = folder.join(&parsed.urdf);
-        let model = Model::from_urdf_file(&urdf).map_err(|e| ConfigError::Urdf {
+        let urdf_path = folder.join(&parsed.urdf);
+        let model = urdf::from_file(&urdf_path).map_err(|source| ConfigError::Urdf {
             file: file.clone(),
-            error: e.to_string(),
+            source,
         })?;
         let n = model.nv();
         if n > shared_types::MAX_JOINTS {
-            return Err(ConfigError::Urdf {
+            return Err(ConfigError::TooManyJoints {
                 file: file.clone(),
-                error: format!(
-                    "{}: the robot has {n} joints, the wire carries at most {}",
-                    urdf.display(),
-                    shared_types::MAX_JOINTS
-                ),
+                urdf: urdf_path,
+                joints: n,
             });
         }
         let names = model.joint_names().join(", ");
@@ -357,21 +342,14 @@ impl PlantConfig {
         }
         let options = SimOptions {
             dt: parsed.dt,
-            integrator: match parsed.integrator {
-                IntegratorName::Rk4 => Integrator::Rk4,
-                IntegratorName::SemiImplicit => Integrator::SemiImplicitEuler,
-            },
-            friction: match parsed.friction {
-                FrictionName::Full => FrictionMode::Full,
-                FrictionName::Viscous => FrictionMode::Viscous,
-                FrictionName::None => FrictionMode::None,
-            },
+            integrator: parsed.integrator,
+            friction: parsed.friction,
             limits: parsed.limits,
         };
         Ok(PlantConfig {
             source: path.to_owned(),
             instance,
-            urdf,
+            urdf: urdf_path,
             model,
             options,
             clock: clock.unwrap_or(parsed.clock),
@@ -460,6 +438,39 @@ mod tests {
             matches!(load_text("dt = 0.001\n"), Err(ConfigError::Parse { .. })),
             "urdf is required"
         );
+    }
+
+    #[test]
+    fn integrator_and_friction_are_read_and_written_by_name() {
+        let integrators = [
+            (Integrator::Rk4, "rk4"),
+            (Integrator::SemiImplicitEuler, "semi-implicit"),
+        ];
+        let frictions = [
+            (FrictionMode::Full, "full"),
+            (FrictionMode::Viscous, "viscous"),
+            (FrictionMode::None, "none"),
+        ];
+        for (integrator, i_name) in integrators {
+            for (friction, f_name) in frictions {
+                let text = format!(
+                    "{}integrator = \"{i_name}\"\nfriction = \"{f_name}\"\n",
+                    exo4()
+                );
+                let c = load_text(&text).unwrap();
+                assert_eq!(
+                    (c.options.integrator, c.options.friction),
+                    (integrator, friction)
+                );
+                let file: PlantFile = toml::from_str(&text).unwrap();
+                let written = toml::to_string(&file).unwrap();
+                assert!(
+                    written.contains(&format!("integrator = \"{i_name}\""))
+                        && written.contains(&format!("friction = \"{f_name}\"")),
+                    "{written}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,7 +1,6 @@
-//! The plant process in lockstep, driven by this test in the daemon's role over real iceoryx2
-//! services, reproduces the offline `exoteach-plant simulate` result bit for bit, while invalid and
-//! stale commands sent in between are dropped and counted. Each test uses its own instance and
-//! root path and leaves nothing behind.
+//! The plant process in lockstep, driven by this test in the daemon's role over iceoryx2, reproduces
+//! the offline `exoteach-plant simulate` result bit for bit while it drops and counts invalid and
+//! stale commands. Each test uses its own instance and root path and leaves nothing behind.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -235,10 +234,9 @@ fn hand(state_seq: u64, push: &[f64; 4]) -> InteractionTorque {
 
 /// Checks every state seen against the offline simulation driven by `tau(k)` at step k.
 fn assert_offline(seen: &[JointState], tau: impl Fn(usize) -> [f64; 4]) {
-    use sim_plant::model::Model;
     use sim_plant::simulator::{SimOptions, Simulator, State};
 
-    let model = Model::from_urdf_file(&data("exo4.urdf")).unwrap();
+    let model = sim_plant::urdf::from_file(&data("exo4.urdf")).unwrap();
     let mut sim = Simulator::new(model, SimOptions::default()).unwrap();
     let mut s = State::at_rest(Q0.to_vec());
     for (k, msg) in seen.iter().enumerate() {
