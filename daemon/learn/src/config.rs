@@ -4,15 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// How the trajectory interpolates between its knots.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Interpolation {
-    /// Shape-preserving piecewise cubic Hermite (Fritsch-Carlson): no overshoot between knots.
-    Pchip,
-    /// Clamped cubic spline: C2, zero velocity at both ends (may overshoot).
-    ClampedSpline,
-}
+use super::caps::MAX_SYMBOLS;
+use super::interp::Interpolation;
 
 /// Which angle a state contributes as its knot.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -230,9 +223,9 @@ impl LearnConfig {
         )?;
         check(
             self.codebook_size
-                .is_none_or(|n| (1..=super::skill::MAX_SYMBOLS).contains(&n)),
+                .is_none_or(|n| (1..=MAX_SYMBOLS).contains(&n)),
             "codebook_size",
-            "must be from 1 to 1024 (skill::MAX_SYMBOLS)",
+            "must be from 1 to 1024 (caps::MAX_SYMBOLS)",
         )?;
         check(
             unit(self.codebook_rms_fraction),
@@ -240,9 +233,9 @@ impl LearnConfig {
             "must be in (0, 1)",
         )?;
         check(
-            (1..=super::skill::MAX_SYMBOLS).contains(&self.codebook_max_size),
+            (1..=MAX_SYMBOLS).contains(&self.codebook_max_size),
             "codebook_max_size",
-            "must be from 1 to 1024 (skill::MAX_SYMBOLS)",
+            "must be from 1 to 1024 (caps::MAX_SYMBOLS)",
         )?;
         check(
             self.lloyd_tolerance.is_finite() && self.lloyd_tolerance >= 0.0,

@@ -3,7 +3,17 @@
 //!
 //! A segment k on `[x_k, x_{k+1}]` is `c0 + c1 d + c2 d^2 + c3 d^3` with `d = x - x_k`.
 
-use super::config::Interpolation;
+use serde::{Deserialize, Serialize};
+
+/// How the trajectory interpolates between its knots.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// Shape-preserving piecewise cubic Hermite (Fritsch-Carlson): no overshoot between knots.
+    Pchip,
+    /// Clamped cubic spline: C2, zero velocity at both ends (may overshoot).
+    ClampedSpline,
+}
 
 /// Coefficients `[c0, c1, c2, c3]` of one segment.
 pub type Segment = [f64; 4];

@@ -10,6 +10,7 @@
 //! by all joints; [`noise`] scales every moved/static decision to the sensor's noise.
 #![forbid(unsafe_code)]
 
+pub mod caps;
 pub mod codebook;
 pub mod config;
 pub mod demo;

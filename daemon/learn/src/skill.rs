@@ -3,34 +3,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::caps::{MAX_HMM_ENTRIES, MAX_STATES, MAX_SYMBOLS};
 use super::codebook::Codebook;
-use super::config::Interpolation;
 use super::hmm::Hmm;
+use super::interp::Interpolation;
 
 /// The format version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
-
-/// The most HMM states per joint a skill may have (training caps its models here; a file
-/// claiming more is refused before its matrices are built). The matrices are dense in memory:
-/// with [`MAX_SYMBOLS`], at most 8 MiB each and 16 MiB a joint. A 30 s demonstration at 1 kHz
-/// of four swings per joint gives about 330 states.
-pub const MAX_STATES: usize = 1024;
-
-/// The most observation symbols (codewords) per joint a skill may have.
-pub const MAX_SYMBOLS: usize = 1024;
-
-/// The most HMM matrix entries (N^2 + N M over its joints) a skill may hold: 128 MiB, eight
-/// joints at [`MAX_STATES`] and [`MAX_SYMBOLS`]. A file is refused at the joint that passes it,
-/// so a damaged or hostile skill file cannot exhaust the daemon's memory whatever its number of
-/// joints; training refuses to make a larger skill. Four joints of 330 states and 64 symbols
-/// hold 0.5 M.
-pub const MAX_HMM_ENTRIES: usize = 1 << 24;
-
-/// The HMM matrix entries of one joint's model.
-pub fn hmm_entries(hmm: &Hmm) -> usize {
-    let n = hmm.n_states();
-    n * (n + hmm.n_symbols())
-}
 
 /// A trained skill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,7 +50,7 @@ fn bounded_joints<'de, D: serde::Deserializer<'de>>(
             let mut joints = Vec::new();
             let mut entries = 0usize;
             while let Some(joint) = seq.next_element::<JointModel>()? {
-                entries += hmm_entries(&joint.hmm);
+                entries += joint.hmm.matrix_entries();
                 if entries > MAX_HMM_ENTRIES {
                     return Err(serde::de::Error::custom(format!(
                         "joint[{}] (`{}`): the HMMs up to it hold {entries} matrix entries, more than the {MAX_HMM_ENTRIES} a skill may have",

@@ -4,6 +4,7 @@
 
 use std::ops::Range;
 
+use super::caps::{MAX_HMM_ENTRIES, MAX_STATES};
 use super::codebook::{self, CodebookError, Samples};
 use super::config::{ConfigError, Generation, LearnConfig, StateValue};
 use super::demo::{Demo, Location, MIN_SAMPLES};
@@ -12,7 +13,7 @@ use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::limits::JointRange;
 use super::noise;
 use super::register;
-use super::skill::{self, DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
+use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
 use super::trim;
 
 /// Knots closer in time than this many (mean) sample periods are merged: closer knots carry no
@@ -111,12 +112,12 @@ pub enum TrainError {
     },
     /// The joints' models together exceed what a skill file may hold.
     #[error(
-        "the joints' HMMs would hold {entries} matrix entries, more than the {max} a skill may have (skill::MAX_HMM_ENTRIES): fewer joints, or a smaller codebook_size"
+        "the joints' HMMs would hold {entries} matrix entries, more than the {max} a skill may have (caps::MAX_HMM_ENTRIES): fewer joints, or a smaller codebook_size"
     )]
     TooLarge {
         /// Matrix entries of all the joints' models.
         entries: usize,
-        /// [`super::skill::MAX_HMM_ENTRIES`].
+        /// [`MAX_HMM_ENTRIES`].
         max: usize,
     },
     /// A demonstration's joints differ from the first's (names or order).
@@ -411,11 +412,11 @@ pub fn train(
             .collect();
         }
     }
-    let entries: usize = models.iter().map(|m| skill::hmm_entries(&m.hmm)).sum();
-    if entries > skill::MAX_HMM_ENTRIES {
+    let entries: usize = models.iter().map(|m| m.hmm.matrix_entries()).sum();
+    if entries > MAX_HMM_ENTRIES {
         return Err(TrainError::TooLarge {
             entries,
-            max: skill::MAX_HMM_ENTRIES,
+            max: MAX_HMM_ENTRIES,
         });
     }
     Ok(Skill {
@@ -583,11 +584,11 @@ fn train_joint(
     // fewer than [`MIN_REGION_RATIO`] of the median over the same span is refused.
     let median_regions = median(&regions);
     let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
-    // At most skill::MAX_STATES, which a skill file may hold (a left-right model with fewer states
+    // At most MAX_STATES, which a skill file may hold (a left-right model with fewer states
     // than regions is still well defined: regions share states).
     let n_states = median_regions
         .min(1 + config.band * (fewest - 1))
-        .min(skill::MAX_STATES);
+        .min(MAX_STATES);
     // The span of a demonstration's key-point angles: covering the same span as the others with
     // far fewer regions is a different motion (fewer swings); a demonstration in which this joint
     // barely moves has few regions and a small span, and is fine.
@@ -952,9 +953,8 @@ mod tests {
 
     #[test]
     fn states_are_capped_where_a_skill_file_can_hold_them() {
-        use crate::skill::MAX_STATES;
         // 24 swings over a 64-codeword codebook: about 3000 regions a demonstration, more than
-        // skill::MAX_STATES. The models are capped there, and the skill written reads back.
+        // MAX_STATES. The models are capped there, and the skill written reads back.
         let demo = |name: &str, cycles: f64, samples: usize| {
             let t: Vec<f64> = (0..samples).map(|l| l as f64 * 1e-3).collect();
             let q: Vec<f64> = (0..samples)
@@ -974,10 +974,10 @@ mod tests {
         let text = skill.to_toml_string().unwrap();
         assert_eq!(Skill::from_toml_str(&text, "capped").unwrap(), skill);
 
-        // As many copies of the joint as pass skill::MAX_HMM_ENTRIES: refused at the copy that
+        // As many copies of the joint as pass MAX_HMM_ENTRIES: refused at the copy that
         // passes it, before any further matrix is built.
-        let per_joint = skill::hmm_entries(&skill.joint[0].hmm);
-        let copies = skill::MAX_HMM_ENTRIES / per_joint + 1;
+        let per_joint = skill.joint[0].hmm.matrix_entries();
+        let copies = MAX_HMM_ENTRIES / per_joint + 1;
         let at = text.find("[[joint]]").unwrap();
         let names: Vec<String> = (0..copies).map(|k| format!("\"j{k}\"")).collect();
         let mut many = text[..at].replace(
@@ -993,7 +993,7 @@ mod tests {
             e.contains(&format!(
                 "joint[{last}] (`j{last}`): the HMMs up to it hold {} matrix entries, more than the {} a skill may have",
                 copies * per_joint,
-                skill::MAX_HMM_ENTRIES
+                MAX_HMM_ENTRIES
             )),
             "{e}"
         );

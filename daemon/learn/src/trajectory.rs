@@ -5,8 +5,7 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use super::config::Interpolation;
-use super::interp::{Segment, hermite, shift, slopes};
+use super::interp::{Interpolation, Segment, hermite, shift, slopes};
 use super::skill::Skill;
 
 /// A trajectory that cannot be built.

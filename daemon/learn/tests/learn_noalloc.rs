@@ -1,6 +1,7 @@
 //! Evaluating q*(t) allocates nothing: a counting global allocator around the evaluation loop.
 
-use exoteach_learn::config::{Interpolation, LearnConfig};
+use exoteach_learn::config::LearnConfig;
+use exoteach_learn::interp::Interpolation;
 use exoteach_learn::train::train;
 use exoteach_learn::trajectory::Trajectory;
 use exoteach_test_support::alloc::{Counting, allocations};

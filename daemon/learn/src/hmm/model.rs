@@ -211,6 +211,11 @@ impl Hmm {
         self.m
     }
 
+    /// The entries of its two matrices, N^2 + N M (what a skill file's budget counts).
+    pub fn matrix_entries(&self) -> usize {
+        self.n * (self.n + self.m)
+    }
+
     /// The initial distribution (N entries).
     pub fn pi(&self) -> &[f64] {
         &self.pi

@@ -8,9 +8,8 @@
 //! to the generated path, so a generated path that stops short is penalised); max: the larger of
 //! the two directed maxima.
 
-use exoteach_learn::config::{
-    Generation, Interpolation, LearnConfig, RegionValue, StateValue, TurningPoints,
-};
+use exoteach_learn::config::{Generation, LearnConfig, RegionValue, StateValue, TurningPoints};
+use exoteach_learn::interp::Interpolation;
 use exoteach_learn::train::train;
 use exoteach_learn::trajectory::Trajectory;
 use exoteach_test_support::learn::*;

@@ -1,9 +1,8 @@
 //! Properties of the learner's building blocks over random inputs.
 
 use exoteach_learn::codebook::{Samples, lloyd};
-use exoteach_learn::config::Interpolation;
 use exoteach_learn::demo::Demo;
-use exoteach_learn::interp::{hermite, pchip_slopes};
+use exoteach_learn::interp::{Interpolation, hermite, pchip_slopes};
 use exoteach_learn::trajectory::Trajectory;
 use proptest::prelude::*;
 
