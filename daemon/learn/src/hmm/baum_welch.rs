@@ -1,10 +1,11 @@
 //! Learning: multi-sequence Baum-Welch re-estimation of pi, A and B.
 //!
-//! Each iteration runs scaled forward-backward on every sequence, each of its own length (never
-//! concatenated), sums the expected counts over the sequences, and re-estimates every row as its
-//! expected counts normalised (hmmlearn's M-step without priors). Structural zeros of pi and A stay
-//! zero (their expected counts are zero); a row whose state no sequence visits keeps its previous
-//! values instead of becoming 0/0; B may be floored and renormalised.
+//! Each iteration is, as in hmmlearn, an E-step (scaled forward-backward on every sequence, each of
+//! its own length, never concatenated, the expected counts summed over the sequences), an M-step
+//! (every row re-estimated as its expected counts normalised, without priors) and the convergence
+//! monitor. Structural zeros of pi and A stay zero (their expected counts are zero); a row whose
+//! state no sequence visits keeps its previous values instead of becoming 0/0; B may be floored
+//! and renormalised.
 
 use super::forward_backward::{
     BLOCK, BackwardScratch, BackwardVisitor, ScoreError, Tables, axpy4, backward, check_symbols,
@@ -211,7 +212,7 @@ impl BackwardVisitor for Accumulate<'_> {
 
 impl Worker {
     /// The E-step over this worker's sequences; stops at the first failing one.
-    fn expect(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
+    fn e_step(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
         let n = tables.n;
         self.counts.reset(n, tables.m);
         self.pending_w.resize(BLOCK * n, 0.0);
@@ -301,17 +302,17 @@ impl FitWorkspace {
     }
 
     /// The E-step over all sequences: the summed counts end up in `workers[0].counts`.
-    fn expect(&mut self, hmm: &Hmm, sequences: &[Vec<usize>]) -> Result<f64, FitError> {
+    fn e_step(&mut self, hmm: &Hmm, sequences: &[Vec<usize>]) -> Result<f64, FitError> {
         self.tables.refresh(hmm);
         let tables = &self.tables;
         let results: Vec<Result<(), FitError>> = if self.workers.len() == 1 {
-            vec![self.workers[0].expect(tables, sequences)]
+            vec![self.workers[0].e_step(tables, sequences)]
         } else {
             std::thread::scope(|scope| {
                 let handles: Vec<_> = self
                     .workers
                     .iter_mut()
-                    .map(|worker| scope.spawn(move || worker.expect(tables, sequences)))
+                    .map(|worker| scope.spawn(move || worker.e_step(tables, sequences)))
                     .collect();
                 handles
                     .into_iter()
@@ -341,7 +342,7 @@ impl FitWorkspace {
     }
 
     /// The M-step from the counts of the last E-step.
-    fn maximise(&self, hmm: &mut Hmm, b_floor: Option<f64>) {
+    fn m_step(&self, hmm: &mut Hmm, b_floor: Option<f64>) {
         let (n, m) = (hmm.n_states(), hmm.n_symbols());
         let counts = &self.workers[0].counts;
         let (pi, a, b) = hmm.parts_mut();
@@ -435,18 +436,25 @@ pub fn fit_with(
         converged: false,
     };
     for _ in 0..options.max_iterations {
-        let log_likelihood = workspace.expect(&model, sequences)?;
-        workspace.maximise(&mut model, options.b_floor);
+        let log_likelihood = workspace.e_step(&model, sequences)?;
+        workspace.m_step(&mut model, options.b_floor);
         report.iterations += 1;
-        if let (Some(tol), Some(&previous)) = (options.tolerance, report.log_likelihoods.last())
-            && (log_likelihood - previous).abs() <= tol * previous.abs()
-        {
-            report.log_likelihoods.push(log_likelihood);
-            report.converged = true;
+        if monitor(&mut report, log_likelihood, options.tolerance) {
             break;
         }
-        report.log_likelihoods.push(log_likelihood);
     }
     *hmm = model;
     Ok(report)
+}
+
+/// The convergence monitor (hmmlearn's): records the log-likelihood of the E-step just run and
+/// says whether it changed by at most `tolerance` times its magnitude since the previous one.
+fn monitor(report: &mut FitReport, log_likelihood: f64, tolerance: Option<f64>) -> bool {
+    if let (Some(tol), Some(&previous)) = (tolerance, report.log_likelihoods.last())
+        && (log_likelihood - previous).abs() <= tol * previous.abs()
+    {
+        report.converged = true;
+    }
+    report.log_likelihoods.push(log_likelihood);
+    report.converged
 }
