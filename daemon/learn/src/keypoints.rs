@@ -3,6 +3,7 @@
 
 use super::codebook::Codebook;
 use super::config::{LearnConfig, RegionValue, TurningPoints};
+use super::trim::Rests;
 
 /// One region of one demonstration of one joint.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,8 +76,8 @@ pub fn symbols(
     }
 }
 
-/// The key-points of one joint's trimmed samples `q` at times `t`, between the rest postures
-/// `rest = (start, end)`, with the key-point choices of `config` and `hysteresis`.
+/// The key-points of one joint's trimmed samples `q` at times `t`, between its rest postures
+/// `rests`, with the key-point choices of `config` and `hysteresis`.
 ///
 /// The rests anchor both ends of the sequence, so a rest posture close to a cell border does not
 /// let the noise decide the first or last symbol: the first symbol is the codeword nearest to the
@@ -86,63 +87,68 @@ pub fn key_points(
     codebook: &Codebook,
     t: &[f64],
     q: &[f64],
-    rest: (f64, f64),
+    rests: Rests,
     hysteresis: Hysteresis,
     config: &LearnConfig,
 ) -> Vec<KeyPoint> {
     let mut s = Vec::with_capacity(q.len());
-    symbols(codebook, q, rest.0, hysteresis, &mut s);
+    symbols(codebook, q, rests.start, hysteresis, &mut s);
     let c = codebook.codewords();
     let n = q.len();
     let t0 = t[0];
     let span = t[n - 1] - t0;
     let u = |l: usize| (t[l] - t0) / span;
-    // Runs (first sample, end, symbol). A jump over several codewords between two samples (a
-    // fast motion, a low sampling rate) passes through the cells in between: each becomes a
-    // region of no samples, so that the sequence does not depend on the sampling.
-    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
-    let start = codebook.nearest(rest.0);
+    // A jump over several codewords between two samples (a fast motion, a low sampling rate)
+    // passes through the cells in between: each becomes a region of no samples, so that the
+    // sequence does not depend on the sampling.
+    let mut runs: Vec<Run> = Vec::new();
+    let start = codebook.nearest(rests.start);
     if s.first().is_some_and(|&first| first != start) {
         // Left the rest's cell at the very first kept sample: the rest's region has no samples.
-        runs.push((0, 0, start));
+        runs.push(Run::empty(0, start));
     }
     let mut a = 0;
     for l in 1..=n {
         if l == n || s[l] != s[a] {
-            if let Some(&(_, _, previous)) = runs.last() {
+            if let Some(previous) = runs.last().map(|r| r.symbol) {
                 let step = if s[a] > previous { 1 } else { usize::MAX };
                 let mut m = previous.wrapping_add(step);
                 while m != s[a] {
-                    runs.push((a, a, m));
+                    runs.push(Run::empty(a, m));
                     m = m.wrapping_add(step);
                 }
             }
-            runs.push((a, l, s[a]));
+            runs.push(Run {
+                start: a,
+                end: l,
+                symbol: s[a],
+            });
             a = l;
         }
     }
-    let end = codebook.nearest(rest.1);
-    if let Some(&(_, _, last)) = runs.last()
+    let end = codebook.nearest(rests.end);
+    if let Some(last) = runs.last().map(|r| r.symbol)
         && last != end
     {
-        if runs.len() >= 2 && runs[runs.len() - 2].2 == end {
+        if runs.len() >= 2 && runs[runs.len() - 2].symbol == end {
             runs.pop();
             let k = runs.len() - 1;
-            runs[k].1 = n;
+            runs[k].end = n;
         } else if last.abs_diff(end) == 1 {
-            runs.push((n, n, end));
+            runs.push(Run::empty(n, end));
         }
     }
     let mut points = Vec::with_capacity(runs.len());
-    for (k, &(a, b, symbol)) in runs.iter().enumerate() {
+    for (k, run) in runs.iter().enumerate() {
+        let (a, b, symbol) = (run.start, run.end, run.symbol);
         let len = b - a;
         let is_turning = len > 0
             && k > 0
             && k + 1 < runs.len()
-            && (runs[k - 1].2 > symbol) == (runs[k + 1].2 > symbol);
+            && (runs[k - 1].symbol > symbol) == (runs[k + 1].symbol > symbol);
         let entry = || {
             // The threshold the hysteresis crossed, between the samples that straddle it.
-            let (from, to) = (c[runs[k - 1].2], c[symbol]);
+            let (from, to) = (c[runs[k - 1].symbol], c[symbol]);
             let theta = 0.5 * (from + to) + hysteresis.offset(from, to);
             let (x0, x1) = (q[a - 1], q[a]);
             let h = if (x0 - theta) * (x1 - theta) <= 0.0 && x1 != x0 {
@@ -154,7 +160,7 @@ pub fn key_points(
         };
         let (angle, time) = match (is_turning, config.turning_points, config.region_value) {
             (true, TurningPoints::Extremum, _) => {
-                let maximum = runs[k - 1].2 < symbol;
+                let maximum = runs[k - 1].symbol < symbol;
                 extremum(&q[a..b], &(a..b).map(u).collect::<Vec<_>>(), maximum)
             }
             _ if a == 0 && (len == 0 || config.region_value == RegionValue::Entry) => (q[0], 0.0),
@@ -177,6 +183,25 @@ pub fn key_points(
         });
     }
     points
+}
+
+/// A run of samples that share a symbol: `start..end` of the trimmed samples.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    start: usize,
+    end: usize,
+    symbol: usize,
+}
+
+impl Run {
+    /// A region of no samples at `at`.
+    fn empty(at: usize, symbol: usize) -> Run {
+        Run {
+            start: at,
+            end: at,
+            symbol,
+        }
+    }
 }
 
 /// The extremum (value, time) of a least-squares parabola through (u, q), when it curves the right
@@ -234,9 +259,14 @@ mod tests {
         Codebook::new(vec![0.0, 1.0, 2.0]).unwrap()
     }
 
-    /// The key-points on codewords 0, 1, 2 with hysteresis 0.25 and rests `rests`.
-    fn points(t: &[f64], q: &[f64], rests: (f64, f64), config: &LearnConfig) -> Vec<KeyPoint> {
-        key_points(&cb(), t, q, rests, h(0.25, 0.0), config)
+    /// The key-points on codewords 0, 1, 2 with hysteresis 0.25 and rests `(start, end)`.
+    fn points(
+        t: &[f64],
+        q: &[f64],
+        (start, end): (f64, f64),
+        config: &LearnConfig,
+    ) -> Vec<KeyPoint> {
+        key_points(&cb(), t, q, Rests { start, end }, h(0.25, 0.0), config)
     }
 
     /// Their symbols.

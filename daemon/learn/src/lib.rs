@@ -10,6 +10,7 @@
 //! by all joints; [`noise`] scales every moved/static decision to the sensor's noise.
 #![forbid(unsafe_code)]
 
+pub mod auxiliary;
 pub mod caps;
 pub mod codebook;
 pub mod config;
@@ -17,10 +18,13 @@ pub mod demo;
 pub mod hmm;
 pub mod interp;
 pub mod keypoints;
+pub mod knots;
 pub mod limits;
 pub mod noise;
+mod pool;
 pub mod register;
 pub mod skill;
+mod stats;
 pub mod train;
 pub mod trajectory;
 pub mod trim;

@@ -7,6 +7,48 @@
 //! standard deviation sqrt(6) sigma, while a smooth motion contributes only q'' dt^2. The median
 //! absolute value makes the estimate ignore the samples where the motion dominates.
 
+use super::demo::Demo;
+use super::stats::median;
+
+/// What training measures of one joint over all demonstrations, before trimming.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointSignal {
+    /// The range of its samples over all demonstrations (rad).
+    pub range: f64,
+    /// Its white sensor noise (rad): the median over the demonstrations of [`white_noise`]
+    /// (robust to one demonstration recorded differently).
+    pub noise: f64,
+    /// It never moves: its range after a moving mean of [`SMOOTHING_SECONDS`] is at most the
+    /// static limit.
+    pub is_static: bool,
+}
+
+impl JointSignal {
+    /// Joint `i` of `demos`; it is static when its smoothed range is at most `static_range` or
+    /// `static_noise` times its noise, whichever is larger.
+    pub fn measure(demos: &[Demo], i: usize, static_range: f64, static_noise: f64) -> JointSignal {
+        let (lo, hi) = demos
+            .iter()
+            .flat_map(|d| d.q(i))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        let mut noises: Vec<f64> = demos.iter().map(|d| white_noise(d.q(i))).collect();
+        let noise = median(&mut noises);
+        let (smooth_lo, smooth_hi) = demos
+            .iter()
+            .map(|d| smoothed_range(d.q(i), window(d.t(), SMOOTHING_SECONDS)))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
+                (lo.min(a), hi.max(b))
+            });
+        JointSignal {
+            range: hi - lo,
+            noise,
+            is_static: smooth_hi - smooth_lo <= static_range.max(static_noise * noise),
+        }
+    }
+}
+
 /// Robust white-noise standard deviation of `q` (rad): median(|q[l+1] - 2 q[l] + q[l-1]|) /
 /// (0.6745 sqrt 6). 0 for fewer than 3 samples.
 pub fn white_noise(q: &[f64]) -> f64 {

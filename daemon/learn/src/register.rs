@@ -11,7 +11,13 @@
 
 use std::ops::Range;
 
+use super::auxiliary::StateOutput;
 use super::demo::Demo;
+use super::hmm::Posteriors;
+use super::keypoints::KeyPoint;
+use super::knots::KnotGaps;
+use super::pool::{self, Block};
+use super::trim::Rests;
 
 /// Half-width (normalised time) of the neighbourhood whose landmarks vote on each one.
 const VOTE_WINDOW: f64 = 0.05;
@@ -19,56 +25,172 @@ const VOTE_WINDOW: f64 = 0.05;
 /// Tukey's biweight constant, in robust standard deviations of the residuals.
 const TUKEY: f64 = 4.685;
 
-/// A monotone piecewise-linear warp through `(x, y, weight)` landmarks on [0, 1] x [0, 1], robust
-/// to a run of wrong ones: each landmark's offset y - x is compared with the weighted median
-/// offset of the landmarks within [`VOTE_WINDOW`] of it, its weight scaled by Tukey's biweight of
-/// that residual (scale: 1.4826 times the weighted median absolute residual, at least the
-/// landmarks' median timing uncertainty 1 / sqrt(weight)), and the reweighted landmarks given to
-/// the weighted isotonic fit ([`isotonic`]). A joint whose HMM decodes a stretch of one
-/// demonstration to the states of another pass over the same angles (a motion that goes back and
-/// forth) gives such a run; the landmarks of the other joints, which agree among themselves and
-/// are surer where they move fast, outvote it.
-pub fn warp(landmarks: &[[f64; 3]]) -> Vec<[f64; 2]> {
-    let mut points: Vec<[f64; 3]> = landmarks.iter().filter(|p| usable(p)).copied().collect();
-    points.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]));
-    let mut window: Vec<(f64, f64)> = Vec::new();
-    let residuals: Vec<f64> = points
-        .iter()
-        .map(|p| {
-            let lo = points.partition_point(|q| q[0] < p[0] - VOTE_WINDOW);
-            let hi = points.partition_point(|q| q[0] <= p[0] + VOTE_WINDOW);
-            window.clear();
-            window.extend(points[lo..hi].iter().map(|q| (q[1] - q[0], q[2])));
-            let local = weighted_median(&mut window).unwrap_or(0.0);
-            p[1] - p[0] - local
-        })
-        .collect();
-    let mut pairs: Vec<(f64, f64)> = residuals
-        .iter()
-        .zip(&points)
-        .map(|(r, p)| (r.abs(), p[2]))
-        .collect();
-    let spread = weighted_median(&mut pairs).unwrap_or(0.0) * 1.4826;
-    pairs.clear();
-    pairs.extend(points.iter().map(|p| (1.0 / p[2].sqrt(), p[2])));
-    let uncertainty = weighted_median(&mut pairs).unwrap_or(0.0);
-    let scale = TUKEY * spread.max(uncertainty);
-    if scale > 0.0 {
-        for (p, r) in points.iter_mut().zip(&residuals) {
-            let u = r / scale;
-            p[2] *= if u.abs() < 1.0 {
-                (1.0 - u * u).powi(2)
-            } else {
-                0.0
-            };
-        }
-    }
-    isotonic(&points)
+/// Registration uses the landmarks of joints whose range is at least this fraction of the largest.
+pub const LANDMARK_RANGE_FRACTION: f64 = 0.2;
+
+/// Registered generation uses at least this many bins.
+pub const MIN_BINS: usize = 8;
+
+/// A key-point as a landmark of its demonstration's time warp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Landmark {
+    /// The key-point's normalised time in its demonstration.
+    pub time: f64,
+    /// Where it belongs on the common time axis: the mean time of its most likely state.
+    pub target: f64,
+    /// How precisely it is placed in time: an inverse variance (1 / normalised time^2).
+    pub weight: f64,
 }
 
-/// A landmark inside (0, 1) with a finite time and a positive finite weight.
-fn usable(p: &[f64; 3]) -> bool {
-    p[0] > 0.0 && p[0] < 1.0 && p[1].is_finite() && p[2] > 0.0 && p[2].is_finite()
+impl Landmark {
+    /// Inside (0, 1), with a finite target and a positive finite weight.
+    fn usable(&self) -> bool {
+        self.time > 0.0
+            && self.time < 1.0
+            && self.target.is_finite()
+            && self.weight > 0.0
+            && self.weight.is_finite()
+    }
+}
+
+/// The landmarks one joint gives one demonstration: each key-point of `points` decoded to its most
+/// likely state (`posteriors`), at that state's mean time, weighted by [`timing_weight`] with the
+/// joint's noise `sigma` and the demonstration's sample `period` (normalised time); key-points
+/// whose state's occupancy is below `min_occupancy` give none.
+pub fn landmarks(
+    points: &[KeyPoint],
+    posteriors: &Posteriors,
+    states: &[StateOutput],
+    min_occupancy: f64,
+    sigma: f64,
+    period: f64,
+) -> Vec<Landmark> {
+    points
+        .iter()
+        .zip(&posteriors.gamma)
+        .enumerate()
+        .filter_map(|(k, (point, gamma))| {
+            let best = (0..gamma.len())
+                .max_by(|&u, &v| gamma[u].total_cmp(&gamma[v]))
+                .unwrap_or(0);
+            (states[best].occupancy >= min_occupancy).then(|| Landmark {
+                time: point.time,
+                target: states[best].tau,
+                weight: timing_weight(points, k, sigma, period),
+            })
+        })
+        .collect()
+}
+
+/// How precisely key-point `k` of `points` is placed in time, as an inverse variance (1 /
+/// normalised time^2): the noise `sigma` shifts a crossing by about sigma / |speed|, and the
+/// sampling `period` (normalised) by up to a period. The speed is the slope of the key-point
+/// angles around `k`. A joint moving slowly, or barely, gives landmarks that its noise places,
+/// which would otherwise pull the shared warp of the fast joints apart.
+pub fn timing_weight(points: &[KeyPoint], k: usize, sigma: f64, period: f64) -> f64 {
+    let (a, b) = (k.saturating_sub(1), (k + 1).min(points.len() - 1));
+    let dt = points[b].time - points[a].time;
+    let dq = (points[b].angle - points[a].angle).abs();
+    let speed = if dt > 0.0 { dq / dt } else { f64::INFINITY };
+    let spread = sigma / speed;
+    1.0 / (spread * spread + period * period / 12.0)
+}
+
+/// A monotone piecewise-linear time warp on [0, 1]: `[normalised time, registered time]` points,
+/// from (0, 0) to (1, 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warp {
+    points: Vec<[f64; 2]>,
+}
+
+impl Warp {
+    /// The warp through `landmarks`, robust to a run of wrong ones: each landmark's offset
+    /// target - time is compared with the weighted median offset of the landmarks within
+    /// [`VOTE_WINDOW`] of it, its weight scaled by Tukey's biweight of that residual (scale: 1.4826
+    /// times the weighted median absolute residual, at least the landmarks' median timing
+    /// uncertainty 1 / sqrt(weight)), and the reweighted landmarks given to the weighted isotonic
+    /// fit ([`Warp::isotonic`]). A joint whose HMM decodes a stretch of one demonstration to the
+    /// states of another pass over the same angles (a motion that goes back and forth) gives such
+    /// a run; the landmarks of the other joints, which agree among themselves and are surer where
+    /// they move fast, outvote it.
+    pub fn fit(landmarks: &[Landmark]) -> Warp {
+        let mut points: Vec<Landmark> = landmarks.iter().filter(|p| p.usable()).copied().collect();
+        points.sort_unstable_by(|a, b| a.time.total_cmp(&b.time));
+        let mut window: Vec<(f64, f64)> = Vec::new();
+        let residuals: Vec<f64> = points
+            .iter()
+            .map(|p| {
+                let lo = points.partition_point(|q| q.time < p.time - VOTE_WINDOW);
+                let hi = points.partition_point(|q| q.time <= p.time + VOTE_WINDOW);
+                window.clear();
+                window.extend(points[lo..hi].iter().map(|q| (q.target - q.time, q.weight)));
+                let local = weighted_median(&mut window).unwrap_or(0.0);
+                p.target - p.time - local
+            })
+            .collect();
+        let mut pairs: Vec<(f64, f64)> = residuals
+            .iter()
+            .zip(&points)
+            .map(|(r, p)| (r.abs(), p.weight))
+            .collect();
+        let spread = weighted_median(&mut pairs).unwrap_or(0.0) * 1.4826;
+        pairs.clear();
+        pairs.extend(points.iter().map(|p| (1.0 / p.weight.sqrt(), p.weight)));
+        let uncertainty = weighted_median(&mut pairs).unwrap_or(0.0);
+        let scale = TUKEY * spread.max(uncertainty);
+        if scale > 0.0 {
+            for (p, r) in points.iter_mut().zip(&residuals) {
+                let u = r / scale;
+                p.weight *= if u.abs() < 1.0 {
+                    (1.0 - u * u).powi(2)
+                } else {
+                    0.0
+                };
+            }
+        }
+        Warp::isotonic(&points)
+    }
+
+    /// The weighted isotonic fit of `landmarks`: sorted by time, targets made non-decreasing by
+    /// pool-adjacent-violators (a pooled block sits at the weighted means of its times and
+    /// targets), ends pinned at (0, 0) and (1, 1).
+    fn isotonic(landmarks: &[Landmark]) -> Warp {
+        let mut points: Vec<Landmark> = landmarks.iter().filter(|p| p.usable()).copied().collect();
+        points.sort_unstable_by(|a, b| a.time.total_cmp(&b.time));
+        let mut blocks: Vec<Block> = Vec::with_capacity(points.len() + 2);
+        // (The pinned ends never pool: every target is in [0, 1].)
+        let pin = |at: f64| Landmark {
+            time: at,
+            target: at,
+            weight: 1.0,
+        };
+        for p in std::iter::once(pin(0.0))
+            .chain(points)
+            .chain(std::iter::once(pin(1.0)))
+        {
+            pool::push(&mut blocks, Block::point(p.weight, p.target, p.time), 0.0);
+        }
+        let mut out: Vec<[f64; 2]> = blocks.iter().map(|b| [b.value(), b.key()]).collect();
+        out.dedup_by(|b, a| b[0] <= a[0]);
+        if let Some(first) = out.first_mut() {
+            *first = [0.0, first[1].max(0.0)];
+        }
+        Warp { points: out }
+    }
+
+    /// The registered time of normalised time `x` (linear between points, clamped to the ends).
+    pub fn apply(&self, x: f64) -> f64 {
+        let warp = &self.points;
+        let k = warp.partition_point(|p| p[0] <= x);
+        if k == 0 {
+            return warp[0][1];
+        }
+        if k == warp.len() {
+            return warp[k - 1][1];
+        }
+        let (a, b) = (warp[k - 1], warp[k]);
+        a[1] + (x - a[0]) / (b[0] - a[0]) * (b[1] - a[1])
+    }
 }
 
 /// The weighted median of `(value, weight)` pairs (sorts them); `None` when empty.
@@ -85,137 +207,131 @@ fn weighted_median(pairs: &mut [(f64, f64)]) -> Option<f64> {
     pairs.last().map(|p| p.0)
 }
 
-/// The weighted isotonic fit of `(x, y, weight)` landmarks: sorted by x, y made non-decreasing by
-/// pool-adjacent-violators (a pooled block sits at the weighted means of its x and y), ends
-/// pinned at (0, 0) and (1, 1).
-fn isotonic(landmarks: &[[f64; 3]]) -> Vec<[f64; 2]> {
-    let mut points: Vec<[f64; 3]> = landmarks.iter().filter(|p| usable(p)).copied().collect();
-    points.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]));
-    // Blocks of (weight, sum x, sum y).
-    let mut blocks: Vec<(f64, f64, f64)> = Vec::with_capacity(points.len() + 2);
-    // (The pinned ends never pool: every y is in [0, 1].)
-    for p in std::iter::once([0.0, 0.0, 1.0])
-        .chain(points)
-        .chain(std::iter::once([1.0, 1.0, 1.0]))
-    {
-        blocks.push((p[2], p[2] * p[0], p[2] * p[1]));
-        while blocks.len() > 1 {
-            let (w1, x1, y1) = blocks[blocks.len() - 1];
-            let (w0, x0, y0) = blocks[blocks.len() - 2];
-            if y1 / w1 >= y0 / w0 {
-                break;
+/// The bins of registered generation for a joint that moves `range` (rad) under white noise
+/// `sigma` (rad): at most sqrt(`c` range / sigma), at least [`MIN_BINS`], never more than `bins`
+/// (the detail of the most detailed joint); `c` = 0 turns the cap off (docs/decisions.md,
+/// "Noise bins").
+pub fn noise_bins(bins: usize, range: f64, sigma: f64, c: f64) -> usize {
+    let cap = (c * range / sigma).sqrt();
+    if c > 0.0 && cap < bins as f64 {
+        (cap as usize).max(MIN_BINS)
+    } else {
+        bins
+    }
+}
+
+/// The demonstrations on the common time axis: each one's kept samples under its warp.
+#[derive(Debug, Clone)]
+pub struct Aligned<'a> {
+    demos: &'a [Demo],
+    kept: &'a [Range<usize>],
+    warps: Vec<Warp>,
+}
+
+impl<'a> Aligned<'a> {
+    /// Demonstration r's kept samples `kept[r]` under the warp through its `landmarks[r]`.
+    pub fn new(demos: &'a [Demo], kept: &'a [Range<usize>], landmarks: &[Vec<Landmark>]) -> Self {
+        Aligned {
+            demos,
+            kept,
+            warps: landmarks.iter().map(|l| Warp::fit(l)).collect(),
+        }
+    }
+
+    /// Knots of joint `i` from `bins` bins of registered time: demonstration r's samples at
+    /// normalised time x sit at registered time `warps[r].apply(x)`; per bin, each demonstration
+    /// gives the mean (registered time, angle) of its samples in the bin (or, with none there, its
+    /// interpolated angle at the bin's centre), and the knot is the mean over the demonstrations,
+    /// so every demonstration counts alike however densely it was sampled. The rests at 0 and 1;
+    /// knots within `gaps.min` of each other, or within `gaps.end` of the ends, are left out.
+    pub fn knots(&self, i: usize, bins: usize, rests: Rests, gaps: KnotGaps) -> Vec<[f64; 2]> {
+        let mut sum = vec![(0.0f64, 0.0f64); bins];
+        let mut bin = vec![(0.0f64, 0.0f64, 0usize); bins];
+        for ((d, r), w) in self.demos.iter().zip(self.kept).zip(&self.warps) {
+            let t = &d.t()[r.clone()];
+            let q = &d.q(i)[r.clone()];
+            let (t0, span) = (t[0], t[t.len() - 1] - t[0]);
+            let u: Vec<f64> = t.iter().map(|&tl| w.apply((tl - t0) / span)).collect();
+            bin.iter_mut().for_each(|b| *b = (0.0, 0.0, 0));
+            for (&ul, &ql) in u.iter().zip(q) {
+                let b = ((ul * bins as f64) as usize).min(bins - 1);
+                bin[b].0 += ul;
+                bin[b].1 += ql;
+                bin[b].2 += 1;
             }
-            blocks.pop();
-            let last = blocks.len() - 1;
-            blocks[last] = (w0 + w1, x0 + x1, y0 + y1);
-        }
-    }
-    let mut out: Vec<[f64; 2]> = blocks.iter().map(|&(w, x, y)| [x / w, y / w]).collect();
-    out.dedup_by(|b, a| b[0] <= a[0]);
-    if let Some(first) = out.first_mut() {
-        *first = [0.0, first[1].max(0.0)];
-    }
-    out
-}
-
-/// The warp at `x` (linear between landmarks, clamped to the ends).
-pub fn apply(warp: &[[f64; 2]], x: f64) -> f64 {
-    let k = warp.partition_point(|p| p[0] <= x);
-    if k == 0 {
-        return warp[0][1];
-    }
-    if k == warp.len() {
-        return warp[k - 1][1];
-    }
-    let (a, b) = (warp[k - 1], warp[k]);
-    a[1] + (x - a[0]) / (b[0] - a[0]) * (b[1] - a[1])
-}
-
-/// Knots of joint `i` from `bins` bins of registered time: demonstration r's samples at
-/// normalised time x sit at registered time `apply(&warps[r], x)`; per bin, each demonstration
-/// gives the mean (registered time, angle) of its samples in the bin (or, with none there, its
-/// interpolated angle at the bin's centre), and the knot is the mean over the demonstrations, so
-/// every demonstration counts alike however densely it was sampled. `start` and `end` at 0 and 1;
-/// knots within `min_gap` of each other, or within `end_gap` of the ends, are left out.
-pub fn knots(
-    demos: &[Demo],
-    kept: &[Range<usize>],
-    warps: &[Vec<[f64; 2]>],
-    i: usize,
-    bins: usize,
-    (start, end): (f64, f64),
-    (min_gap, end_gap): (f64, f64),
-) -> Vec<[f64; 2]> {
-    let mut sum = vec![(0.0f64, 0.0f64); bins];
-    let mut bin = vec![(0.0f64, 0.0f64, 0usize); bins];
-    for ((d, r), w) in demos.iter().zip(kept).zip(warps) {
-        let t = &d.t()[r.clone()];
-        let q = &d.q(i)[r.clone()];
-        let (t0, span) = (t[0], t[t.len() - 1] - t[0]);
-        let u: Vec<f64> = t.iter().map(|&tl| apply(w, (tl - t0) / span)).collect();
-        bin.iter_mut().for_each(|b| *b = (0.0, 0.0, 0));
-        for (&ul, &ql) in u.iter().zip(q) {
-            let b = ((ul * bins as f64) as usize).min(bins - 1);
-            bin[b].0 += ul;
-            bin[b].1 += ql;
-            bin[b].2 += 1;
-        }
-        for (b, (s, &(su, sq, c))) in sum.iter_mut().zip(&bin).enumerate() {
-            if c > 0 {
-                s.0 += su / c as f64;
-                s.1 += sq / c as f64;
-            } else {
-                // u is non-decreasing: the samples registered around the bin's centre.
-                let centre = (b as f64 + 0.5) / bins as f64;
-                let k = u.partition_point(|&x| x <= centre).clamp(1, u.len() - 1);
-                let (ua, ub) = (u[k - 1], u[k]);
-                let h = if ub > ua {
-                    ((centre - ua) / (ub - ua)).clamp(0.0, 1.0)
+            for (b, (s, &(su, sq, c))) in sum.iter_mut().zip(&bin).enumerate() {
+                if c > 0 {
+                    s.0 += su / c as f64;
+                    s.1 += sq / c as f64;
                 } else {
-                    0.5
-                };
-                s.0 += centre;
-                s.1 += q[k - 1] + h * (q[k] - q[k - 1]);
+                    // u is non-decreasing: the samples registered around the bin's centre.
+                    let centre = (b as f64 + 0.5) / bins as f64;
+                    let k = u.partition_point(|&x| x <= centre).clamp(1, u.len() - 1);
+                    let (ua, ub) = (u[k - 1], u[k]);
+                    let h = if ub > ua {
+                        ((centre - ua) / (ub - ua)).clamp(0.0, 1.0)
+                    } else {
+                        0.5
+                    };
+                    s.0 += centre;
+                    s.1 += q[k - 1] + h * (q[k] - q[k - 1]);
+                }
             }
         }
-    }
-    let m = demos.len() as f64;
-    let mut knots = vec![[0.0, start]];
-    for &(su, sq) in &sum {
-        let c = su / m;
-        if c >= end_gap && c <= 1.0 - end_gap && c > knots[knots.len() - 1][0] + min_gap {
-            knots.push([c, sq / m]);
+        let m = self.demos.len() as f64;
+        let mut knots = vec![[0.0, rests.start]];
+        for &(su, sq) in &sum {
+            let c = su / m;
+            if c >= gaps.end && c <= 1.0 - gaps.end && c > knots[knots.len() - 1][0] + gaps.min {
+                knots.push([c, sq / m]);
+            }
         }
+        knots.push([1.0, rests.end]);
+        knots
     }
-    knots.push([1.0, end]);
-    knots
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// Landmarks from `[time, target, weight]` triples.
+    fn marks(triples: &[[f64; 3]]) -> Vec<Landmark> {
+        triples
+            .iter()
+            .map(|&[time, target, weight]| Landmark {
+                time,
+                target,
+                weight,
+            })
+            .collect()
+    }
+
     #[test]
     fn isotonic_fit_is_monotone_and_pinned() {
         // (0.2 -> 0.3), (0.4 -> 0.25) violate monotonicity: pooled to their mean 0.275.
-        let w = isotonic(&[[0.4, 0.25, 1.0], [0.2, 0.3, 1.0], [0.7, 0.8, 1.0]]);
-        assert_eq!(w.first(), Some(&[0.0, 0.0]));
-        assert_eq!(w.last(), Some(&[1.0, 1.0]));
+        let w = Warp::isotonic(&marks(&[
+            [0.4, 0.25, 1.0],
+            [0.2, 0.3, 1.0],
+            [0.7, 0.8, 1.0],
+        ]));
+        assert_eq!(w.points.first(), Some(&[0.0, 0.0]));
+        assert_eq!(w.points.last(), Some(&[1.0, 1.0]));
         assert!(
-            w.windows(2)
+            w.points
+                .windows(2)
                 .all(|p| p[0][0] < p[1][0] && p[0][1] <= p[1][1])
         );
-        assert!((apply(&w, 0.3) - 0.275).abs() < 1e-12, "{w:?}");
-        assert!((apply(&w, 0.85) - 0.9).abs() < 1e-12);
-        assert_eq!(apply(&w, 2.0), 1.0);
+        assert!((w.apply(0.3) - 0.275).abs() < 1e-12, "{w:?}");
+        assert!((w.apply(0.85) - 0.9).abs() < 1e-12);
+        assert_eq!(w.apply(2.0), 1.0);
     }
 
     #[test]
     fn weights_pull_pooled_blocks() {
         // A violation, the first landmark three times as sure: the block sits at (0.225, 0.2875).
-        let w = isotonic(&[[0.2, 0.3, 3.0], [0.3, 0.25, 1.0]]);
+        let w = Warp::isotonic(&marks(&[[0.2, 0.3, 3.0], [0.3, 0.25, 1.0]]));
         assert!(
-            (w[1][0] - 0.225).abs() < 1e-12 && (w[1][1] - 0.2875).abs() < 1e-12,
+            (w.points[1][0] - 0.225).abs() < 1e-12 && (w.points[1][1] - 0.2875).abs() < 1e-12,
             "{w:?}"
         );
     }
@@ -235,12 +351,12 @@ mod tests {
             let wrong = if (0.3..0.5).contains(&x) { 0.15 } else { 0.0 };
             lm.push([x + 0.003, x + 0.003 - e + wrong, 1.0 / (0.004 * 0.004)]);
         }
-        let plain = isotonic(&lm);
-        let robust = warp(&lm);
-        let worst = |w: &[[f64; 2]]| {
+        let plain = Warp::isotonic(&marks(&lm));
+        let robust = Warp::fit(&marks(&lm));
+        let worst = |w: &Warp| {
             (1..100)
                 .map(|k| k as f64 / 100.0)
-                .map(|x| (apply(w, x) - x).abs())
+                .map(|x| (w.apply(x) - x).abs())
                 .fold(0.0, f64::max)
         };
         assert!(worst(&plain) > 0.02, "{}", worst(&plain));
@@ -248,18 +364,37 @@ mod tests {
     }
 
     #[test]
-    fn identity_landmarks_give_the_mean_at_bin_centres() {
-        // Two demonstrations of q = x at different sampling; identity warps: knots on q = u.
+    fn identity_warps_give_the_mean_at_bin_centres() {
+        // Two demonstrations of q = x at different sampling; no landmarks: identity warps, knots
+        // on q = u.
         let make = |n: usize| {
             let t: Vec<f64> = (0..n).map(|l| l as f64 / (n - 1) as f64).collect();
             Demo::new("d", vec!["a".into()], t.clone(), vec![t]).unwrap()
         };
         let demos = [make(101), make(57)];
         let kept = [0..101, 0..57];
-        let id = vec![vec![[0.0, 0.0], [1.0, 1.0]]; 2];
-        let k = knots(&demos, &kept, &id, 0, 10, (0.0, 1.0), (0.01, 0.01));
+        let aligned = Aligned::new(&demos, &kept, &[Vec::new(), Vec::new()]);
+        let rests = Rests {
+            start: 0.0,
+            end: 1.0,
+        };
+        let gaps = KnotGaps {
+            min: 0.01,
+            end: 0.01,
+        };
+        let k = aligned.knots(0, 10, rests, gaps);
         assert_eq!(k.len(), 12);
-
         assert!(k.iter().all(|p| (p[0] - p[1]).abs() < 1e-12), "{k:?}");
+    }
+
+    #[test]
+    fn noise_caps_the_bins() {
+        // 1 rad under 5 mrad: sqrt(5 * 200) = 31.6 bins; under 0.1 mrad sqrt(50 000) = 223.
+        assert_eq!(noise_bins(100, 1.0, 5e-3, 5.0), 31);
+        assert_eq!(noise_bins(100, 1.0, 1e-4, 5.0), 100);
+        // Never below the floor, never capped without noise or with the cap off.
+        assert_eq!(noise_bins(100, 1e-3, 5e-3, 5.0), MIN_BINS);
+        assert_eq!(noise_bins(100, 1.0, 0.0, 5.0), 100);
+        assert_eq!(noise_bins(100, 1.0, 5e-3, 0.0), 100);
     }
 }

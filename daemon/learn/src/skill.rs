@@ -3,10 +3,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::auxiliary::StateOutput;
 use super::caps::{MAX_HMM_ENTRIES, MAX_STATES, MAX_SYMBOLS};
 use super::codebook::Codebook;
 use super::hmm::Hmm;
 use super::interp::Interpolation;
+use super::stats::median;
 
 /// The format version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
@@ -94,24 +96,6 @@ impl DemoRecord {
 /// the last bits of rounding noise.
 fn significant(x: f64) -> f64 {
     format!("{x:.8e}").parse().unwrap_or(x)
-}
-
-/// The auxiliary output of one HMM state (posterior-weighted over all key-points).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StateOutput {
-    /// Weighted mean angle mu_j (rad).
-    pub mu: f64,
-    /// Weighted mean normalised time tau_j.
-    pub tau: f64,
-    /// Weighted mean normalised dwell d_j.
-    pub dwell: f64,
-    /// Weighted variance of the key-point angles s_j^2 (rad^2).
-    pub variance: f64,
-    /// Expected visits per demonstration (sum of posteriors / number of demonstrations).
-    pub occupancy: f64,
-    /// Codeword of the state's most likely symbol (rad).
-    pub codeword: f64,
 }
 
 /// Everything learned for one joint.
@@ -207,9 +191,7 @@ impl Skill {
         if rates.is_empty() {
             return None;
         }
-        rates.sort_unstable_by(f64::total_cmp);
-        let m = rates.len();
-        Some(significant(0.5 * (rates[(m - 1) / 2] + rates[m / 2])))
+        Some(significant(median(&mut rates)))
     }
 
     /// Consistency of everything the trajectory and the HMM rely on.

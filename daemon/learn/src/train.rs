@@ -1,48 +1,26 @@
-//! The training pipeline (METHOD.md steps 1-6): validate, trim, per joint a Lloyd codebook, symbol
-//! sequences with hysteresis, a left-right HMM with N_s = median regions, Baum-Welch, posteriors
-//! per key-point, auxiliary outputs per state, knots.
+//! Training: the learner's recipe, one small function per stage (docs/method.md describes each).
+//!
+//! [`train`] checks the demonstrations, measures every joint (range, noise, whether it moves) and
+//! trims the rests; per joint it quantises (the codebook), finds the key-points, fits the HMM,
+//! computes the states' auxiliary outputs and their knots; registration then gives every moving
+//! joint the knots of one time warp per demonstration shared by all joints.
 
 use std::ops::Range;
 
+use super::auxiliary;
 use super::caps::{MAX_HMM_ENTRIES, MAX_STATES};
-use super::codebook::{self, CodebookError, Samples};
-use super::config::{ConfigError, Generation, LearnConfig, StateValue};
+use super::codebook::{self, Codebook, CodebookError, LloydReport, Samples};
+use super::config::{ConfigError, Generation, LearnConfig};
 use super::demo::{Demo, Location, MIN_SAMPLES};
-use super::hmm::{self, FitOptions, Hmm};
+use super::hmm::{self, FitOptions, FitReport, Hmm, Posteriors};
 use super::keypoints::{self, Hysteresis, KeyPoint};
+use super::knots::{self, KnotGaps};
 use super::limits::JointRange;
-use super::noise;
-use super::register;
-use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill, StateOutput};
-use super::trim;
-
-/// Knots closer in time than this many (mean) sample periods are merged: closer knots carry no
-/// information of their own, and a short segment between two noisy knots makes an acceleration
-/// spike.
-const MIN_KNOT_SAMPLES: f64 = 2.0;
-
-/// The first and last interior knots of registered generation are at least this many (mean)
-/// sample periods, and [`END_KNOT_SECONDS`], from the ends. The end knots are the rest postures,
-/// and the trimmed range starts up to the onset band (`trim_onset` of the threshold, at least 2.5
-/// times the noise) into the motion: an interior knot two samples in would make the trajectory
-/// cover that band in two samples. Measured: a 500 Hz circle (daemon/cli/tests/it/learn_cli.rs) starts
-/// with 180 rad/s^2 with two samples, 35 rad/s^2 with eight (the same as from the first kept
-/// sample); the exo4 10x 1 kHz IMU-grade set of daemon/learn/tests/it/learn_human.rs 450 -> 44 rad/s^2 at
-/// the ends with 30 ms; the distances of daemon/learn/tests/it/learn_human.rs change by under 0.5 %.
-const END_KNOT_SAMPLES: f64 = 8.0;
-
-/// See [`END_KNOT_SAMPLES`] (s).
-const END_KNOT_SECONDS: f64 = 0.03;
-
-/// Per demonstration, (key-point time, its state's mean time, weight) triples: the registration
-/// landmarks (`register::warp`).
-type Landmarks = Vec<Vec<[f64; 3]>>;
-
-/// Registration uses the landmarks of joints whose range is at least this fraction of the largest.
-const LANDMARK_RANGE_FRACTION: f64 = 0.2;
-
-/// Registered generation uses at least this many bins.
-const MIN_REGISTERED_BINS: usize = 8;
+use super::noise::JointSignal;
+use super::register::{self, Aligned, LANDMARK_RANGE_FRACTION, Landmark};
+use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill};
+use super::stats::{mean, median, median_count};
+use super::trim::{self, Rests};
 
 /// A demonstration with fewer regions than this fraction of the median, on any joint, is refused.
 const MIN_REGION_RATIO: f64 = 1.0 / 3.0;
@@ -219,199 +197,39 @@ pub fn train(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Skill, TrainError> {
     config.validate()?;
-    if demos.len() < 2 {
-        return Err(TrainError::TooFewDemos { found: demos.len() });
-    }
-    let first = &demos[0];
-    let joints = first.joints().to_vec();
-    for demo in &demos[1..] {
-        if demo.joints() != joints.as_slice() {
-            return Err(TrainError::JointsDiffer {
-                file: demo.source().to_string(),
-                first: first.source().to_string(),
-                expected: joints.clone(),
-                found: demo.joints().to_vec(),
-            });
-        }
-    }
+    let joints = same_joints(demos)?;
     let ranges = joint_ranges(&joints, limits)?;
     if let Some(ranges) = &ranges {
         check_limits(demos, ranges)?;
     }
-
-    // Trimming, with thresholds from the pooled range of each joint and its sensor noise.
-    let n = joints.len();
-    let pooled_range: Vec<f64> = (0..n)
-        .map(|i| {
-            let (lo, hi) = demos
-                .iter()
-                .flat_map(|d| d.q(i))
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-                    (lo.min(x), hi.max(x))
-                });
-            hi - lo
+    let signals: Vec<JointSignal> = (0..joints.len())
+        .map(|i| JointSignal::measure(demos, i, config.static_range, config.static_noise))
+        .collect();
+    let trimmed = trim_rests(demos, &signals, config, progress)?;
+    let duration = trimmed.mean_duration();
+    let cx = Context {
+        demos,
+        gaps: KnotGaps::new(trimmed.mean_samples(), duration),
+        kept: trimmed.kept,
+        config,
+    };
+    let jobs: Vec<JointJob> = joints
+        .iter()
+        .enumerate()
+        .map(|(index, name)| JointJob {
+            cx: &cx,
+            index,
+            name,
+            signal: signals[index],
+            range: ranges.as_ref().map(|r| &r[index]),
         })
         .collect();
-    let noise: Vec<f64> = (0..n).map(|i| joint_noise(demos, i)).collect();
-    let is_static: Vec<bool> = (0..n)
-        .map(|i| {
-            smoothed_pooled_range(demos, i)
-                <= config.static_range.max(config.static_noise * noise[i])
-        })
-        .collect();
-    let thresholds = trim::thresholds(
-        &pooled_range,
-        &noise,
-        &is_static,
-        config.trim_fraction,
-        config.trim_noise,
-    );
-    let mut kept = Vec::with_capacity(demos.len());
-    let mut records = Vec::with_capacity(demos.len());
-    for demo in demos {
-        // (When every joint is static there is no threshold to leave: a constant skill.)
-        if thresholds.iter().any(|t| t.is_finite()) && !trim::moves(demo, &thresholds) {
-            return Err(TrainError::NeverMoves {
-                file: demo.source().to_string(),
-            });
-        }
-        let range = trim::trim_range(demo, &thresholds, config.trim_onset, &noise);
-        if range.len() < MIN_SAMPLES {
-            return Err(TrainError::TooShortAfterTrim {
-                file: demo.source().to_string(),
-                kept: range.len(),
-                min: MIN_SAMPLES,
-            });
-        }
-        let duration = demo.t()[range.end - 1] - demo.t()[range.start];
-        progress(&Progress::Trimmed {
-            demo: demo.source().to_string(),
-            kept: range.clone(),
-            samples: demo.len(),
-            duration,
-        });
-        records.push(DemoRecord {
-            source: demo.source().to_string(),
-            sha256: demo.sha256(),
-            samples: demo.len(),
-            trimmed: [range.start, range.end - 1],
-            duration,
-        });
-        kept.push(range);
-    }
-    let duration = records.iter().map(|r| r.duration).sum::<f64>() / records.len() as f64;
-
-    let mut models = Vec::with_capacity(n);
-    let mut landmarks: Landmarks = vec![Vec::new(); demos.len()];
-    let max_range = pooled_range.iter().copied().fold(0.0, f64::max);
-    // The joints train independently, on as many threads as the machine has (a joint's model is
-    // the same whichever thread trains it); their progress is reported in joint order.
-    let one = |i: usize, events: &mut dyn FnMut(&Progress)| {
-        let range = ranges.as_ref().map(|r| &r[i]);
-        train_joint(
-            demos,
-            &kept,
-            i,
-            &joints[i],
-            is_static[i],
-            noise[i],
-            config,
-            range,
-            events,
-        )
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let trained = train_joints(&jobs, threads, progress)?;
+    let models = match config.generation {
+        Generation::States => trained.into_iter().map(|joint| joint.model).collect(),
+        Generation::Registered => register(&cx, &jobs, trained),
     };
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |t| t.get())
-        .min(n);
-    let here = |i: usize| {
-        let mut events = Vec::new();
-        let result = one(i, &mut |p| events.push(p.clone()));
-        (result, events)
-    };
-    // Each joint's outcome, in joint order; its progress is reported as soon as it and every
-    // joint before it are done.
-    let mut trained: Vec<JointOutcome> = Vec::with_capacity(n);
-    let mut report = |outcome: JointOutcome, trained: &mut Vec<JointOutcome>| {
-        for event in &outcome.1 {
-            progress(event);
-        }
-        trained.push(outcome);
-    };
-    if threads <= 1 {
-        for i in 0..n {
-            report(here(i), &mut trained);
-        }
-    } else {
-        let next = std::sync::atomic::AtomicUsize::new(0);
-        std::thread::scope(|scope| {
-            let (done, finished) = std::sync::mpsc::channel();
-            for _ in 0..threads {
-                let done = done.clone();
-                let (next, here) = (&next, &here);
-                scope.spawn(move || {
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if i >= n || done.send((i, here(i))).is_err() {
-                            break;
-                        }
-                    }
-                });
-            }
-            drop(done);
-            // (A worker that panicked ends the loop early; the scope then re-raises its panic.)
-            let mut waiting: Vec<Option<JointOutcome>> = (0..n).map(|_| None).collect();
-            for (i, outcome) in finished {
-                waiting[i] = Some(outcome);
-                while let Some(outcome) = waiting.get_mut(trained.len()).and_then(Option::take) {
-                    report(outcome, &mut trained);
-                }
-            }
-        });
-    }
-    for (i, (result, _)) in trained.into_iter().enumerate() {
-        let (model, joint_landmarks) = result?;
-        // Landmarks only from joints that move a good part of the most moving joint's range: the
-        // key-points of a joint that barely moves are placed by its noise, not by the motion.
-        if pooled_range[i] >= LANDMARK_RANGE_FRACTION * max_range {
-            for (all, mine) in landmarks.iter_mut().zip(joint_landmarks) {
-                all.extend(mine);
-            }
-        }
-        models.push(model);
-    }
-    if config.generation == Generation::Registered {
-        let warps: Vec<Vec<[f64; 2]>> = landmarks.iter().map(|l| register::warp(l)).collect();
-        // As many bins as the most detailed joint has knots.
-        let bins = models
-            .iter()
-            .map(|m| m.knots.len())
-            .max()
-            .unwrap_or(2)
-            .max(MIN_REGISTERED_BINS);
-        let samples = kept.iter().map(|r| r.len() as f64).sum::<f64>() / kept.len() as f64;
-        for (i, model) in models.iter_mut().enumerate() {
-            if is_static[i] {
-                continue;
-            }
-            let ends = (model.knots[0][1], model.knots[model.knots.len() - 1][1]);
-            let range = ranges.as_ref().map(|r| &r[i]);
-            model.knots = register::knots(
-                demos,
-                &kept,
-                &warps,
-                i,
-                noise_bins(bins, pooled_range[i], noise[i], config.noise_bins),
-                ends,
-                (
-                    MIN_KNOT_SAMPLES / samples,
-                    (END_KNOT_SAMPLES / samples).max(END_KNOT_SECONDS / duration),
-                ),
-            )
-            .into_iter()
-            .map(|[u, q]| [u, range.map_or(q, |r| r.clamp(q))])
-            .collect();
-        }
-    }
     let entries: usize = models.iter().map(|m| m.hmm.matrix_entries()).sum();
     if entries > MAX_HMM_ENTRIES {
         return Err(TrainError::TooLarge {
@@ -424,24 +242,32 @@ pub fn train(
         joints,
         duration,
         interpolation: config.interpolation,
-        demos: records,
+        demos: trimmed.records,
         joint: models,
     })
 }
 
-/// The bins of registered generation for a joint that moves `range` (rad) under white noise
-/// `sigma` (rad): at most sqrt(`c` range / sigma), at least [`MIN_REGISTERED_BINS`], never more
-/// than `bins` (the detail of the most detailed joint). A knot's registered time is uncertain by
-/// about sigma / speed, which moves its angle by about sigma whatever the speed; knots h apart in
-/// time with errors of sigma make an acceleration of order sigma / h^2 against the motion's range /
-/// T^2, so with B = T / h bins the ratio is of order B^2 sigma / range. `c` = 0 turns the cap off.
-fn noise_bins(bins: usize, range: f64, sigma: f64, c: f64) -> usize {
-    let cap = (c * range / sigma).sqrt();
-    if c > 0.0 && cap < bins as f64 {
-        (cap as usize).max(MIN_REGISTERED_BINS)
-    } else {
-        bins
+/// The joints of the demonstrations: at least two demonstrations, all of the first's joints in
+/// its order.
+fn same_joints(demos: &[Demo]) -> Result<Vec<String>, TrainError> {
+    let [first, rest @ ..] = demos else {
+        return Err(TrainError::TooFewDemos { found: 0 });
+    };
+    if rest.is_empty() {
+        return Err(TrainError::TooFewDemos { found: 1 });
     }
+    let joints = first.joints().to_vec();
+    for demo in rest {
+        if demo.joints() != joints.as_slice() {
+            return Err(TrainError::JointsDiffer {
+                file: demo.source().to_string(),
+                first: first.source().to_string(),
+                expected: joints.clone(),
+                found: demo.joints().to_vec(),
+            });
+        }
+    }
+    Ok(joints)
 }
 
 /// The robot's range of every demonstrated joint, in the demonstrations' order.
@@ -467,6 +293,7 @@ fn joint_ranges(
         .map(Some)
 }
 
+/// Every angle of every demonstration within its joint's range.
 fn check_limits(demos: &[Demo], ranges: &[JointRange]) -> Result<(), TrainError> {
     for demo in demos {
         for (i, range) in ranges.iter().enumerate() {
@@ -486,42 +313,276 @@ fn check_limits(demos: &[Demo], ranges: &[JointRange]) -> Result<(), TrainError>
     Ok(())
 }
 
-/// Posterior-weighted sums of one state.
-#[derive(Default, Clone)]
-struct Accumulator {
-    w: f64,
-    angle: f64,
-    angle2: f64,
-    time: f64,
-    dwell: f64,
+/// The demonstrations with their rests trimmed: the samples kept and what the skill records.
+struct Trimmed {
+    kept: Vec<Range<usize>>,
+    records: Vec<DemoRecord>,
 }
 
-/// One joint's training: its model and landmarks (or why not), and its progress reports.
-type JointOutcome = (Result<(JointModel, Landmarks), TrainError>, Vec<Progress>);
+impl Trimmed {
+    /// The mean number of kept samples.
+    fn mean_samples(&self) -> f64 {
+        self.kept.iter().map(|r| r.len() as f64).sum::<f64>() / self.kept.len() as f64
+    }
 
-#[allow(clippy::too_many_arguments)]
-fn train_joint(
+    /// The mean trimmed duration (s).
+    fn mean_duration(&self) -> f64 {
+        self.records.iter().map(|r| r.duration).sum::<f64>() / self.records.len() as f64
+    }
+}
+
+/// Stage 1, trimming: each demonstration's resting head and tail, with thresholds from the pooled
+/// range of each joint and its sensor noise.
+fn trim_rests(
     demos: &[Demo],
-    kept: &[Range<usize>],
-    i: usize,
-    name: &str,
-    is_static: bool,
-    noise: f64,
+    signals: &[JointSignal],
     config: &LearnConfig,
-    range: Option<&JointRange>,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<(JointModel, Landmarks), TrainError> {
-    let codebook_error = |error| TrainError::Codebook {
-        joint: name.to_string(),
-        error,
+) -> Result<Trimmed, TrainError> {
+    let thresholds = trim::thresholds(signals, config.trim_fraction, config.trim_noise);
+    let mut trimmed = Trimmed {
+        kept: Vec::with_capacity(demos.len()),
+        records: Vec::with_capacity(demos.len()),
     };
-    let pooled: Vec<f64> = demos
+    for demo in demos {
+        // (When every joint is static there is no threshold to leave: a constant skill.)
+        if thresholds.iter().any(|t| t.is_finite()) && !trim::moves(demo, &thresholds) {
+            return Err(TrainError::NeverMoves {
+                file: demo.source().to_string(),
+            });
+        }
+        let range = trim::trim_range(demo, &thresholds, config.trim_onset, signals);
+        if range.len() < MIN_SAMPLES {
+            return Err(TrainError::TooShortAfterTrim {
+                file: demo.source().to_string(),
+                kept: range.len(),
+                min: MIN_SAMPLES,
+            });
+        }
+        let duration = demo.t()[range.end - 1] - demo.t()[range.start];
+        progress(&Progress::Trimmed {
+            demo: demo.source().to_string(),
+            kept: range.clone(),
+            samples: demo.len(),
+            duration,
+        });
+        trimmed.records.push(DemoRecord {
+            source: demo.source().to_string(),
+            sha256: demo.sha256(),
+            samples: demo.len(),
+            trimmed: [range.start, range.end - 1],
+            duration,
+        });
+        trimmed.kept.push(range);
+    }
+    Ok(trimmed)
+}
+
+/// What every stage after trimming reads.
+struct Context<'a> {
+    demos: &'a [Demo],
+    /// Each demonstration's kept samples.
+    kept: Vec<Range<usize>>,
+    config: &'a LearnConfig,
+    gaps: KnotGaps,
+}
+
+/// One joint's training.
+struct JointJob<'a> {
+    cx: &'a Context<'a>,
+    index: usize,
+    name: &'a str,
+    signal: JointSignal,
+    /// The robot's range of the joint, when a robot was given.
+    range: Option<&'a JointRange>,
+}
+
+impl JointJob<'_> {
+    /// A demonstration's symbol sequence (`regions` long) has probability zero, for `reason`.
+    fn zero_probability(&self, demo: usize, regions: usize, reason: String) -> TrainError {
+        TrainError::ZeroProbability {
+            file: self.cx.demos[demo].source().to_string(),
+            joint: self.name.to_string(),
+            regions,
+            reason,
+        }
+    }
+}
+
+/// A joint trained: its model, and per demonstration the landmarks it gives registration.
+struct TrainedJoint {
+    model: JointModel,
+    landmarks: Vec<Vec<Landmark>>,
+}
+
+/// One joint's training and the progress it reported, to be passed on in joint order.
+struct JointOutcome {
+    result: Result<TrainedJoint, TrainError>,
+    events: Vec<Progress>,
+}
+
+/// Trains the joints independently on up to `threads` threads (a joint's model is the same
+/// whichever thread trains it); their progress is reported in joint order.
+fn train_joints(
+    jobs: &[JointJob],
+    threads: usize,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Vec<TrainedJoint>, TrainError> {
+    let mut trained = Vec::with_capacity(jobs.len());
+    in_order(
+        jobs.len(),
+        threads,
+        |i| {
+            let mut events = Vec::new();
+            let result = train_joint(&jobs[i], &mut |p| events.push(p));
+            JointOutcome { result, events }
+        },
+        |outcome| {
+            for event in &outcome.events {
+                progress(event);
+            }
+            trained.push(outcome.result);
+        },
+    );
+    trained.into_iter().collect()
+}
+
+/// Runs `work(i)` for every i below `count` on up to `threads` threads, and hands the results to
+/// `deliver` in the order of i, each as soon as it and every one before it are done.
+fn in_order<T: Send>(
+    count: usize,
+    threads: usize,
+    work: impl Fn(usize) -> T + Sync,
+    mut deliver: impl FnMut(T),
+) {
+    if threads.min(count) <= 1 {
+        (0..count).for_each(|i| deliver(work(i)));
+        return;
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        let (done, finished) = std::sync::mpsc::channel();
+        for _ in 0..threads.min(count) {
+            let done = done.clone();
+            let (next, work) = (&next, &work);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= count || done.send((i, work(i))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(done);
+        // (A worker that panicked ends the loop early; the scope then re-raises its panic.)
+        let mut waiting: Vec<Option<T>> = (0..count).map(|_| None).collect();
+        let mut delivered = 0;
+        for (i, result) in finished {
+            waiting[i] = Some(result);
+            while let Some(result) = waiting.get_mut(delivered).and_then(Option::take) {
+                deliver(result);
+                delivered += 1;
+            }
+        }
+    });
+}
+
+/// One joint, stage by stage: quantise, key-points, HMM, auxiliary outputs, knots, landmarks.
+fn train_joint(
+    job: &JointJob,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrainedJoint, TrainError> {
+    let config = job.cx.config;
+    let (codebook, lloyd) = quantise(job)?;
+    progress(Progress::Codebook {
+        joint: job.name.to_string(),
+        size: codebook.len(),
+        distortion: lloyd.distortion,
+        iterations: lloyd.iterations,
+        is_static: job.signal.is_static,
+    });
+
+    let rests: Vec<Rests> = (job.cx.demos.iter().zip(&job.cx.kept))
+        .map(|(d, r)| trim::rest_postures(d, r, job.index))
+        .collect();
+    let hysteresis = Hysteresis {
+        fraction: config.hysteresis,
+        margin: config.hysteresis_noise * job.signal.noise,
+    };
+    let points = find_key_points(job, &codebook, &rests, hysteresis);
+    let regions: Vec<usize> = points.iter().map(Vec::len).collect();
+    progress(Progress::Regions {
+        joint: job.name.to_string(),
+        per_demo: regions.clone(),
+        noise: job.signal.noise,
+    });
+
+    let sequences: Vec<Vec<usize>> = points
         .iter()
-        .zip(kept)
-        .flat_map(|(d, r)| d.q(i)[r.clone()].iter().copied())
+        .map(|p| p.iter().map(|k| k.symbol).collect())
+        .collect();
+    let n_states = state_count(job, &points)?;
+    let fitted = fit_hmm(job, n_states, codebook.len(), &sequences)?;
+    progress(Progress::Hmm {
+        joint: job.name.to_string(),
+        states: n_states,
+        iterations: fitted.report.iterations,
+        log_likelihood: fitted
+            .report
+            .log_likelihoods
+            .last()
+            .copied()
+            .unwrap_or(f64::NAN),
+        converged: fitted.report.converged,
+    });
+
+    let posteriors = posteriors(job, &fitted.hmm, &sequences)?;
+    let states = auxiliary::state_outputs(&fitted.hmm, &codebook, &points, &posteriors);
+    let demos = job.cx.demos.len();
+    let (knots, landmarks) = if job.signal.is_static {
+        // Exactly constant: the one codeword at both ends, nothing in between.
+        let c = codebook.codewords()[0];
+        (vec![[0.0, c], [1.0, c]], vec![Vec::new(); demos])
+    } else {
+        let mean_rests = Rests {
+            start: mean(rests.iter().map(|r| r.start)),
+            end: mean(rests.iter().map(|r| r.end)),
+        };
+        let knots = knots::state_knots(&states, mean_rests, job.cx.gaps.min, config, job.range);
+        let landmarks = (points.iter().zip(&posteriors).zip(&job.cx.kept))
+            .map(|((pts, post), kept)| {
+                let period = 1.0 / (kept.len().max(2) - 1) as f64;
+                let sigma = job.signal.noise;
+                register::landmarks(pts, post, &states, config.min_occupancy, sigma, period)
+            })
+            .collect();
+        (knots, landmarks)
+    };
+    let model = JointModel {
+        name: job.name.to_string(),
+        lower: job.range.map(|r| r.lower),
+        upper: job.range.map(|r| r.upper),
+        distortion: lloyd.distortion,
+        codebook,
+        regions,
+        hysteresis_margin: hysteresis.margin,
+        hmm: fitted.hmm,
+        states,
+        knots,
+    };
+    Ok(TrainedJoint { model, landmarks })
+}
+
+/// Stage 2, quantisation: the joint's codebook over its kept samples of all demonstrations (one
+/// codeword for a joint that never moves; else the configured size or the RMS-fraction rule).
+fn quantise(job: &JointJob) -> Result<(Codebook, LloydReport), TrainError> {
+    let config = job.cx.config;
+    let pooled: Vec<f64> = (job.cx.demos.iter().zip(&job.cx.kept))
+        .flat_map(|(d, r)| d.q(job.index)[r.clone()].iter().copied())
         .collect();
     let samples = Samples::new(pooled);
-    let (codebook, report) = if is_static {
+    if job.signal.is_static {
         codebook::lloyd(&samples, 1, config.lloyd_tolerance, 1)
     } else if let Some(size) = config.codebook_size {
         codebook::lloyd(
@@ -539,59 +600,49 @@ fn train_joint(
             config.lloyd_max_iterations,
         )
     }
-    .map_err(codebook_error)?;
-    progress(&Progress::Codebook {
-        joint: name.to_string(),
-        size: codebook.len(),
-        distortion: report.distortion,
-        iterations: report.iterations,
-        is_static,
-    });
+    .map_err(|error| TrainError::Codebook {
+        joint: job.name.to_string(),
+        error,
+    })
+}
 
-    let hysteresis = Hysteresis {
-        fraction: config.hysteresis,
-        margin: config.hysteresis_noise * noise,
-    };
-    let points: Vec<Vec<KeyPoint>> = demos
-        .iter()
-        .zip(kept)
-        .map(|(d, r)| {
+/// Stage 3, key-points: every demonstration's regions of the joint, between its rests.
+fn find_key_points(
+    job: &JointJob,
+    codebook: &Codebook,
+    rests: &[Rests],
+    hysteresis: Hysteresis,
+) -> Vec<Vec<KeyPoint>> {
+    (job.cx.demos.iter().zip(&job.cx.kept).zip(rests))
+        .map(|((d, r), &rests)| {
             keypoints::key_points(
-                &codebook,
+                codebook,
                 &d.t()[r.clone()],
-                &d.q(i)[r.clone()],
-                rest_postures(d, r, i),
+                &d.q(job.index)[r.clone()],
+                rests,
                 hysteresis,
-                config,
+                job.cx.config,
             )
         })
-        .collect();
-    let regions: Vec<usize> = points.iter().map(Vec::len).collect();
-    progress(&Progress::Regions {
-        joint: name.to_string(),
-        per_demo: regions.clone(),
-        noise,
-    });
-    let sequences: Vec<Vec<usize>> = points
-        .iter()
-        .map(|p| p.iter().map(|k| k.symbol).collect())
-        .collect();
+        .collect()
+}
 
-    // N_s = median regions (METHOD.md). A left-right model with band b needs 1 + ceil((N - 1) / b)
-    // observations. Real demonstrations of a joint that moves little disagree widely in their
-    // region counts (55 against a median of 121 on a 10-demonstration exo4 set): then N_s is
-    // capped at what the demonstration with the fewest regions can traverse. A demonstration with
-    // fewer than [`MIN_REGION_RATIO`] of the median over the same span is refused.
-    let median_regions = median(&regions);
+/// The number of states: the median number of regions, capped at what the demonstration with the
+/// fewest can traverse (a left-right model with band b needs 1 + ceil((N - 1) / b) observations)
+/// and at [`MAX_STATES`]. A demonstration with fewer than [`MIN_REGION_RATIO`] of the median
+/// regions over the same span of angles is a different motion and refused.
+fn state_count(job: &JointJob, points: &[Vec<KeyPoint>]) -> Result<usize, TrainError> {
+    let regions: Vec<usize> = points.iter().map(Vec::len).collect();
+    let median_regions = median_count(&regions);
     let fewest = regions.iter().copied().min().unwrap_or(1).max(1);
-    // At most MAX_STATES, which a skill file may hold (a left-right model with fewer states
-    // than regions is still well defined: regions share states).
+    // (A left-right model with fewer states than regions is still well defined: regions share
+    // states.)
     let n_states = median_regions
-        .min(1 + config.band * (fewest - 1))
+        .min(1 + job.cx.config.band * (fewest - 1))
         .min(MAX_STATES);
-    // The span of a demonstration's key-point angles: covering the same span as the others with
-    // far fewer regions is a different motion (fewer swings); a demonstration in which this joint
-    // barely moves has few regions and a small span, and is fine.
+    // Covering the same span as the others with far fewer regions is a different motion (fewer
+    // swings); a demonstration in which this joint barely moves has few regions and a small span,
+    // and is fine.
     let spans: Vec<f64> = points
         .iter()
         .map(|p| {
@@ -603,279 +654,111 @@ fn train_joint(
             (hi - lo).max(0.0)
         })
         .collect();
-    let median_span = {
-        let mut v = spans.clone();
-        v.sort_unstable_by(f64::total_cmp);
-        0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2])
-    };
-    for (r, seq) in sequences.iter().enumerate() {
-        if (seq.len() as f64) < MIN_REGION_RATIO * median_regions as f64
+    let median_span = median(&mut spans.clone());
+    for (r, &count) in regions.iter().enumerate() {
+        if (count as f64) < MIN_REGION_RATIO * median_regions as f64
             && spans[r] >= 0.5 * median_span
         {
-            return Err(TrainError::ZeroProbability {
-                file: demos[r].source().to_string(),
-                joint: name.to_string(),
-                regions: seq.len(),
-                reason: format!(
+            return Err(job.zero_probability(
+                r,
+                count,
+                format!(
                     "fewer than {MIN_REGION_RATIO:.2} of the median {median_regions} regions over the same range of angles: a different motion"
                 ),
-            });
+            ));
         }
     }
+    Ok(n_states)
+}
+
+/// A fitted HMM and how the fit went.
+struct Fitted {
+    hmm: Hmm,
+    report: FitReport,
+}
+
+/// Stage 4, the HMM: a left-right model of `n_states`, B seeded from the sequence whose length is
+/// closest, fitted to every demonstration's sequence by Baum-Welch.
+fn fit_hmm(
+    job: &JointJob,
+    n_states: usize,
+    n_symbols: usize,
+    sequences: &[Vec<usize>],
+) -> Result<Fitted, TrainError> {
+    let config = job.cx.config;
+    let hmm_error = |reason: String| TrainError::Hmm {
+        joint: job.name.to_string(),
+        reason,
+    };
     let seed = sequences
         .iter()
         .min_by_key(|s| s.len().abs_diff(n_states))
         .map(Vec::as_slice)
         .unwrap_or(&[]);
-    let hmm_error = |reason: String| TrainError::Hmm {
-        joint: name.to_string(),
-        reason,
-    };
-    let mut model = Hmm::left_right(n_states, codebook.len(), config.band, seed)
+    let mut hmm = Hmm::left_right(n_states, n_symbols, config.band, seed)
         .map_err(|e| hmm_error(e.to_string()))?;
     let options = FitOptions {
         max_iterations: config.hmm_max_iterations,
         tolerance: Some(config.hmm_tolerance),
         b_floor: Some(config.hmm_b_floor),
     };
-    let fit = hmm::fit(&mut model, &sequences, &options).map_err(|e| match e {
-        hmm::FitError::Sequence { index, source } => TrainError::ZeroProbability {
-            file: demos[index].source().to_string(),
-            joint: name.to_string(),
-            regions: sequences[index].len(),
-            reason: source.to_string(),
-        },
+    let report = hmm::fit(&mut hmm, sequences, &options).map_err(|e| match e {
+        hmm::FitError::Sequence { index, source } => {
+            job.zero_probability(index, sequences[index].len(), source.to_string())
+        }
         other => hmm_error(other.to_string()),
     })?;
-    progress(&Progress::Hmm {
-        joint: name.to_string(),
-        states: n_states,
-        iterations: fit.iterations,
-        log_likelihood: fit.log_likelihoods.last().copied().unwrap_or(f64::NAN),
-        converged: fit.converged,
-    });
+    Ok(Fitted { hmm, report })
+}
 
-    let mut acc = vec![Accumulator::default(); n_states];
-    // Per demonstration: (key-point time, most likely state, timing weight) for registration.
-    let mut decoded: Vec<Vec<(f64, usize, f64)>> = Vec::with_capacity(demos.len());
-    for (r, (seq, pts)) in sequences.iter().zip(&points).enumerate() {
-        let post = hmm::posteriors(&model, seq).map_err(|e| TrainError::ZeroProbability {
-            file: demos[r].source().to_string(),
-            joint: name.to_string(),
-            regions: seq.len(),
-            reason: e.to_string(),
-        })?;
-        let period = 1.0 / (kept[r].len().max(2) - 1) as f64;
-        decoded.push(
-            pts.iter()
-                .enumerate()
-                .map(|(k, point)| {
-                    let best = (0..n_states)
-                        .max_by(|&u, &v| post.gamma[k][u].total_cmp(&post.gamma[k][v]))
-                        .unwrap_or(0);
-                    (point.time, best, timing_weight(pts, k, noise, period))
-                })
-                .collect(),
-        );
-        for (k, point) in pts.iter().enumerate() {
-            for (j, a) in acc.iter_mut().enumerate() {
-                let g = post.gamma[k][j];
-                a.w += g;
-                a.angle += g * point.angle;
-                a.angle2 += g * point.angle * point.angle;
-                a.time += g * point.time;
-                a.dwell += g * point.dwell;
-            }
-        }
-    }
-    let m = demos.len() as f64;
-    let states: Vec<StateOutput> = acc
-        .iter()
-        .enumerate()
-        .map(|(j, a)| {
-            let w = a.w.max(f64::MIN_POSITIVE);
-            let mu = a.angle / w;
-            let best = (0..codebook.len())
-                .max_by(|&u, &v| model.b(j, u).total_cmp(&model.b(j, v)))
-                .unwrap_or(0);
-            StateOutput {
-                mu,
-                tau: a.time / w,
-                dwell: a.dwell / w,
-                variance: (a.angle2 / w - mu * mu).max(0.0),
-                occupancy: a.w / m,
-                codeword: codebook.codewords()[best],
-            }
+/// The state posteriors of every demonstration's sequence under the fitted model.
+fn posteriors(
+    job: &JointJob,
+    hmm: &Hmm,
+    sequences: &[Vec<usize>],
+) -> Result<Vec<Posteriors>, TrainError> {
+    (sequences.iter().enumerate())
+        .map(|(r, seq)| {
+            hmm::posteriors(hmm, seq).map_err(|e| job.zero_probability(r, seq.len(), e.to_string()))
         })
-        .collect();
-
-    let start = mean(
-        demos
-            .iter()
-            .zip(kept)
-            .map(|(d, r)| rest_postures(d, r, i).0),
-    );
-    let end = mean(
-        demos
-            .iter()
-            .zip(kept)
-            .map(|(d, r)| rest_postures(d, r, i).1),
-    );
-    let knots = if is_static {
-        // Exactly constant: the one codeword at both ends, nothing in between.
-        let c = codebook.codewords()[0];
-        vec![[0.0, c], [1.0, c]]
-    } else {
-        let samples = kept.iter().map(|r| r.len() as f64).sum::<f64>() / kept.len() as f64;
-        knots(
-            &states,
-            start,
-            end,
-            MIN_KNOT_SAMPLES / samples,
-            config,
-            range,
-        )
-    };
-    let landmarks = if is_static {
-        vec![Vec::new(); demos.len()]
-    } else {
-        decoded
-            .iter()
-            .map(|d| {
-                d.iter()
-                    .filter(|&&(_, j, _)| states[j].occupancy >= config.min_occupancy)
-                    .map(|&(x, j, w)| [x, states[j].tau, w])
-                    .collect()
-            })
-            .collect()
-    };
-    let model = JointModel {
-        name: name.to_string(),
-        lower: range.map(|r| r.lower),
-        upper: range.map(|r| r.upper),
-        distortion: report.distortion,
-        codebook,
-        regions,
-        hysteresis_margin: hysteresis.margin,
-        hmm: model,
-        states,
-        knots,
-    };
-    Ok((model, landmarks))
+        .collect()
 }
 
-/// How precisely key-point `k` of `points` is placed in time, as an inverse variance (1 /
-/// normalised time^2): the noise `sigma` shifts a crossing by about sigma / |speed|, and the
-/// sampling `period` (normalised) by up to a period. The speed is the slope of the key-point
-/// angles around `k`. A joint moving slowly, or barely, gives landmarks that its noise places,
-/// which would otherwise pull the shared warp of the fast joints apart.
-fn timing_weight(points: &[KeyPoint], k: usize, sigma: f64, period: f64) -> f64 {
-    let (a, b) = (k.saturating_sub(1), (k + 1).min(points.len() - 1));
-    let dt = points[b].time - points[a].time;
-    let dq = (points[b].angle - points[a].angle).abs();
-    let speed = if dt > 0.0 { dq / dt } else { f64::INFINITY };
-    let spread = sigma / speed;
-    1.0 / (spread * spread + period * period / 12.0)
-}
-
-/// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
-/// (1, end). State times that go backwards (a state whose key-points disagree) are pooled with
-/// their neighbours (pool-adjacent-violators, weighted by occupancy: each pooled block becomes
-/// one knot at its weighted mean time and angle), so one bad state costs one knot, not all the
-/// knots it overtakes. Knots closer than `min_gap` (normalised time) are merged the same way, and
-/// one within `min_gap` of either end is dropped.
-fn knots(
-    states: &[StateOutput],
-    start: f64,
-    end: f64,
-    min_gap: f64,
-    config: &LearnConfig,
-    range: Option<&JointRange>,
-) -> Vec<[f64; 2]> {
-    let clamp = |q: f64| range.map_or(q, |r| r.clamp(q));
-    // Blocks of (weight, weighted time, weighted angle).
-    let mut blocks: Vec<(f64, f64, f64)> = Vec::with_capacity(states.len());
-    for s in states
-        .iter()
-        .filter(|s| s.occupancy >= config.min_occupancy)
-    {
-        let value = match config.state_value {
-            StateValue::Mean => s.mu,
-            StateValue::Codeword => s.codeword,
-        };
-        let w = s.occupancy;
-        blocks.push((w, w * s.tau, w * value));
-        while blocks.len() > 1 {
-            let (w1, t1, v1) = blocks[blocks.len() - 1];
-            let (w0, t0, v0) = blocks[blocks.len() - 2];
-            if t1 / w1 >= t0 / w0 + min_gap {
-                break;
+/// Registration: one time warp per demonstration through the landmarks of the joints that move
+/// at least [`LANDMARK_RANGE_FRACTION`] of the largest range (a joint that barely moves has
+/// key-points its noise places), and every moving joint's knots from the warped demonstrations.
+fn register(cx: &Context, jobs: &[JointJob], trained: Vec<TrainedJoint>) -> Vec<JointModel> {
+    let max_range = jobs.iter().map(|j| j.signal.range).fold(0.0, f64::max);
+    let mut landmarks: Vec<Vec<Landmark>> = vec![Vec::new(); cx.demos.len()];
+    let mut models = Vec::with_capacity(trained.len());
+    for (job, joint) in jobs.iter().zip(trained) {
+        if job.signal.range >= LANDMARK_RANGE_FRACTION * max_range {
+            for (all, mine) in landmarks.iter_mut().zip(joint.landmarks) {
+                all.extend(mine);
             }
-            blocks.pop();
-            let merged = blocks.len() - 1;
-            blocks[merged] = (w0 + w1, t0 + t1, v0 + v1);
         }
+        models.push(joint.model);
     }
-    let mut knots = vec![[0.0, clamp(start)]];
-    for (w, t, v) in blocks {
-        let tau = t / w;
-        if tau >= min_gap && tau <= 1.0 - min_gap {
-            knots.push([tau, clamp(v / w)]);
+    let aligned = Aligned::new(cx.demos, &cx.kept, &landmarks);
+    // As many bins as the most detailed joint has knots.
+    let most = (models.iter().map(|m| m.knots.len()).max())
+        .unwrap_or(2)
+        .max(register::MIN_BINS);
+    for (job, model) in jobs.iter().zip(&mut models) {
+        if job.signal.is_static {
+            continue;
         }
+        let rests = Rests {
+            start: model.knots[0][1],
+            end: model.knots[model.knots.len() - 1][1],
+        };
+        let signal = job.signal;
+        let bins = register::noise_bins(most, signal.range, signal.noise, cx.config.noise_bins);
+        model.knots = (aligned.knots(job.index, bins, rests, cx.gaps).into_iter())
+            .map(|[u, q]| [u, job.range.map_or(q, |r| r.clamp(q))])
+            .collect();
     }
-    knots.push([1.0, clamp(end)]);
-    knots
-}
-
-/// Samples averaged for a rest posture.
-const REST_SAMPLES: usize = 50;
-
-/// The postures joint `i` of `demo` starts and ends in: the means of the first and of the last
-/// (up to [`REST_SAMPLES`]) samples of the resting head and tail that trimming removed (the first
-/// and last sample when there is no rest). `kept` is the trimmed range.
-pub fn rest_postures(demo: &Demo, kept: &Range<usize>, i: usize) -> (f64, f64) {
-    let q = demo.q(i);
-    let n = q.len();
-    let head = kept.start.clamp(1, REST_SAMPLES);
-    let tail = (n - kept.end).clamp(1, REST_SAMPLES);
-    (
-        mean(q[..head].iter().copied()),
-        mean(q[n - tail..].iter().copied()),
-    )
-}
-
-/// The sensor's white noise on joint `i` (rad): the median over the demonstrations of
-/// [`noise::white_noise`] (robust to one demonstration recorded differently).
-fn joint_noise(demos: &[Demo], i: usize) -> f64 {
-    let mut v: Vec<f64> = demos.iter().map(|d| noise::white_noise(d.q(i))).collect();
-    v.sort_unstable_by(f64::total_cmp);
-    let m = v.len();
-    0.5 * (v[(m - 1) / 2] + v[m / 2])
-}
-
-/// The range of joint `i` over all demonstrations after a moving mean of
-/// [`noise::SMOOTHING_SECONDS`]: what the joint moves, not what its noise spreads.
-fn smoothed_pooled_range(demos: &[Demo], i: usize) -> f64 {
-    let (lo, hi) = demos
-        .iter()
-        .map(|d| noise::smoothed_range(d.q(i), noise::window(d.t(), noise::SMOOTHING_SECONDS)))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
-            (lo.min(a), hi.max(b))
-        });
-    hi - lo
-}
-
-fn mean(values: impl Iterator<Item = f64>) -> f64 {
-    let (sum, count) = values.fold((0.0, 0usize), |(s, c), x| (s + x, c + 1));
-    sum / count.max(1) as f64
-}
-
-/// Median of counts (the mean of the two middle ones, rounded up, for an even number).
-fn median(values: &[usize]) -> usize {
-    let mut v = values.to_vec();
-    v.sort_unstable();
-    let m = v.len();
-    (v[(m - 1) / 2] + v[m / 2]).div_ceil(2).max(1)
+    models
 }
 
 impl std::fmt::Display for Progress {
@@ -940,17 +823,6 @@ impl std::fmt::Display for Progress {
 mod tests {
     use super::*;
 
-    fn state(tau: f64, mu: f64, occupancy: f64) -> StateOutput {
-        StateOutput {
-            mu,
-            tau,
-            dwell: 0.0,
-            variance: 0.0,
-            occupancy,
-            codeword: mu,
-        }
-    }
-
     #[test]
     fn states_are_capped_where_a_skill_file_can_hold_them() {
         // 24 swings over a 64-codeword codebook: about 3000 regions a demonstration, more than
@@ -996,55 +868,6 @@ mod tests {
                 MAX_HMM_ENTRIES
             )),
             "{e}"
-        );
-    }
-
-    #[test]
-    fn noise_caps_the_registered_bins() {
-        // 1 rad under 5 mrad: sqrt(5 * 200) = 31.6 bins; under 0.1 mrad sqrt(50 000) = 223.
-        assert_eq!(noise_bins(100, 1.0, 5e-3, 5.0), 31);
-        assert_eq!(noise_bins(100, 1.0, 1e-4, 5.0), 100);
-        // Never below the floor, never capped without noise or with the cap off.
-        assert_eq!(noise_bins(100, 1e-3, 5e-3, 5.0), MIN_REGISTERED_BINS);
-        assert_eq!(noise_bins(100, 1.0, 0.0, 5.0), 100);
-        assert_eq!(noise_bins(100, 1.0, 5e-3, 0.0), 100);
-    }
-
-    #[test]
-    fn close_knots_are_merged_and_ends_kept_clear() {
-        let states = [
-            state(0.001, 0.5, 1.0), // too close to the start
-            state(0.3, 1.0, 1.0),
-            state(0.305, 3.0, 3.0), // merged with the previous
-            state(0.6, 4.0, 1.0),
-        ];
-        let k = knots(&states, 0.0, 7.0, 0.01, &LearnConfig::default(), None);
-        assert_eq!(k.len(), 4);
-        assert!((k[1][0] - 0.30375).abs() < 1e-12 && (k[1][1] - 2.5).abs() < 1e-12);
-        assert_eq!(k[2], [0.6, 4.0]);
-    }
-
-    #[test]
-    fn backward_state_times_are_pooled_not_cascaded() {
-        let states = [
-            state(0.1, 1.0, 1.0),
-            state(0.5, 2.0, 1.0), // out of order
-            state(0.3, 3.0, 1.0),
-            state(0.6, 4.0, 1.0),
-            state(0.7, 5.0, 0.01), // negligible
-            state(0.8, 6.0, 1.0),
-        ];
-        let k = knots(&states, 0.0, 7.0, 1e-4, &LearnConfig::default(), None);
-        assert_eq!(
-            k,
-            vec![
-                [0.0, 0.0],
-                [0.1, 1.0],
-                [0.4, 2.5],
-                [0.6, 4.0],
-                [0.8, 6.0],
-                [1.0, 7.0]
-            ]
         );
     }
 }

@@ -3,6 +3,8 @@
 use std::ops::Range;
 
 use super::demo::Demo;
+use super::noise::JointSignal;
+use super::stats::mean;
 
 /// The samples to keep (METHOD.md step 1, with a refined onset). A joint has left its start
 /// posture at the first sample where it is more than `threshold[i]` away from it (detection: a
@@ -12,7 +14,12 @@ use super::demo::Demo;
 /// rule (keep from the last sample before the threshold is crossed), which drops the first
 /// `threshold` of every joint's excursion from the path. A joint with `threshold[i] = f64::INFINITY`
 /// is ignored (a joint that never moves). A demonstration in which nothing moves is kept whole.
-pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64, noise: &[f64]) -> Range<usize> {
+pub fn trim_range(
+    demo: &Demo,
+    threshold: &[f64],
+    onset: f64,
+    signals: &[JointSignal],
+) -> Range<usize> {
     let n = demo.len();
     let joints = demo.joints().len();
     // The rest postures: medians of the first and last few samples, not one noisy sample each
@@ -33,8 +40,8 @@ pub fn trim_range(demo: &Demo, threshold: &[f64], onset: f64, noise: &[f64]) -> 
     // that a rest sample is found near the start of the motion.
     let band: Vec<f64> = threshold
         .iter()
-        .zip(noise)
-        .map(|(&t, &sigma)| (onset * t).max(NOISE_ONSET * sigma))
+        .zip(signals)
+        .map(|(&t, signal)| (onset * t).max(NOISE_ONSET * signal.noise))
         .collect();
     let away = |l: usize, posture: &[f64], limit: &[f64]| {
         (0..joints).any(|i| (demo.q(i)[l] - posture[i]).abs() > limit[i])
@@ -73,31 +80,63 @@ pub fn moves(demo: &Demo, threshold: &[f64]) -> bool {
 
 /// The trimming thresholds: `fraction` of each joint's pooled range, but at least `noise_factor`
 /// times its white noise (so that noise alone never counts as leaving the rest), or infinity for a
-/// joint that never moves (`is_static`).
-pub fn thresholds(
-    ranges: &[f64],
-    noise: &[f64],
-    is_static: &[bool],
-    fraction: f64,
-    noise_factor: f64,
-) -> Vec<f64> {
-    ranges
+/// joint that never moves.
+pub fn thresholds(signals: &[JointSignal], fraction: f64, noise_factor: f64) -> Vec<f64> {
+    signals
         .iter()
-        .zip(noise)
-        .zip(is_static)
-        .map(|((&r, &sigma), &fixed)| {
-            if fixed {
+        .map(|s| {
+            if s.is_static {
                 f64::INFINITY
             } else {
-                (fraction * r).max(noise_factor * sigma)
+                (fraction * s.range).max(noise_factor * s.noise)
             }
         })
         .collect()
 }
 
+/// The postures one joint starts and ends a demonstration in (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rests {
+    /// The posture it starts in.
+    pub start: f64,
+    /// The posture it ends in.
+    pub end: f64,
+}
+
+/// Samples averaged for a rest posture.
+const REST_SAMPLES: usize = 50;
+
+/// The postures joint `i` of `demo` starts and ends in: the means of the first and of the last
+/// (up to [`REST_SAMPLES`]) samples of the resting head and tail that trimming removed (the first
+/// and last sample when there is no rest). `kept` is the trimmed range.
+pub fn rest_postures(demo: &Demo, kept: &Range<usize>, i: usize) -> Rests {
+    let q = demo.q(i);
+    let n = q.len();
+    let head = kept.start.clamp(1, REST_SAMPLES);
+    let tail = (n - kept.end).clamp(1, REST_SAMPLES);
+    Rests {
+        start: mean(q[..head].iter().copied()),
+        end: mean(q[n - tail..].iter().copied()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Signals of a moving joint of range 1 and a static joint, both without noise.
+    const SIGNALS: [JointSignal; 2] = [
+        JointSignal {
+            range: 1.0,
+            noise: 0.0,
+            is_static: false,
+        },
+        JointSignal {
+            range: 0.0,
+            noise: 0.0,
+            is_static: true,
+        },
+    ];
 
     fn demo(q: Vec<f64>, q2: Vec<f64>) -> Demo {
         let t = (0..q.len()).map(|l| l as f64 * 0.01).collect();
@@ -109,13 +148,13 @@ mod tests {
         // Rest at 0 for 4 samples, ramp to 1, rest at 1 for 3 samples; joint b is static.
         let q = vec![0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0];
         let demo = demo(q, vec![0.3; 10]);
-        let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
+        let th = thresholds(&SIGNALS, 0.02, 6.0);
         assert_eq!(th[1], f64::INFINITY);
         // First sample beyond 0.02 from start: index 4, keep from 3. Last sample beyond 0.02 from the
         // end: index 6, keep to 7 inclusive.
-        assert_eq!(trim_range(&demo, &th, 1.0, &[0.0, 0.0]), 3..8);
+        assert_eq!(trim_range(&demo, &th, 1.0, &SIGNALS), 3..8);
         // A refined onset reaches back to where the joint was within 0.1 of the threshold.
-        assert_eq!(trim_range(&demo, &th, 0.1, &[0.0, 0.0]), 3..8);
+        assert_eq!(trim_range(&demo, &th, 0.1, &SIGNALS), 3..8);
     }
 
     #[test]
@@ -123,8 +162,8 @@ mod tests {
         let mut q = vec![0.0, 0.01, -0.01, 0.015, 0.0];
         q.extend([0.5, 1.0, 0.99, 1.01, 1.0]);
         let demo = demo(q, vec![0.0; 10]);
-        let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
-        assert_eq!(trim_range(&demo, &th, 1.0, &[0.0, 0.0]), 4..7);
+        let th = thresholds(&SIGNALS, 0.02, 6.0);
+        assert_eq!(trim_range(&demo, &th, 1.0, &SIGNALS), 4..7);
     }
 
     #[test]
@@ -135,16 +174,16 @@ mod tests {
         q.extend([0.1, 0.1, 0.1]);
         let n = q.len();
         let demo = demo(q, vec![0.0; n]);
-        let th = thresholds(&[1.0, 0.0], &[0.0, 0.0], &[false, true], 0.02, 6.0);
+        let th = thresholds(&SIGNALS, 0.02, 6.0);
         // The literal rule keeps from 0.016 (the last sample below 0.02): the first 1.6 % is lost.
-        assert_eq!(trim_range(&demo, &th, 1.0, &[0.0, 0.0]).start, 7);
+        assert_eq!(trim_range(&demo, &th, 1.0, &SIGNALS).start, 7);
         // Onset 0.1 (0.002 rad): keeps from 0.001, the last sample within 0.002 of the start.
-        assert_eq!(trim_range(&demo, &th, 0.1, &[0.0, 0.0]).start, 4);
+        assert_eq!(trim_range(&demo, &th, 0.1, &SIGNALS).start, 4);
     }
 
     #[test]
     fn nothing_moves_keeps_all() {
         let demo = demo(vec![0.0; 6], vec![1.0; 6]);
-        assert_eq!(trim_range(&demo, &[0.1, 0.1], 0.1, &[0.0, 0.0]), 0..6);
+        assert_eq!(trim_range(&demo, &[0.1, 0.1], 0.1, &SIGNALS), 0..6);
     }
 }

@@ -7,8 +7,9 @@ use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::keypoints::{Hysteresis, key_points};
 use exoteach_learn::skill::Skill;
-use exoteach_learn::train::{rest_postures, train};
+use exoteach_learn::train::train;
 use exoteach_learn::trajectory::Trajectory;
+use exoteach_learn::trim::rest_postures;
 use exoteach_test_support::learn::*;
 
 /// The five warped demonstrations' timings: (motion s, rests s, warp, pause (path parameter, s)).
