@@ -40,7 +40,7 @@ fn exo4() -> (ControlLoop, SharedReference) {
                 .expect("demo")
         })
         .collect();
-    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, &mut |_| {})
+    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, 1, &mut |_| {})
         .expect("train");
     let trajectory: SharedReference = Arc::new(Playable(
         Trajectory::from_skill(&skill, None).expect("trajectory"),

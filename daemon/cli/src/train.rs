@@ -50,7 +50,9 @@ pub fn run(args: Args) -> CliResult {
         .iter()
         .map(|p| Demo::read_csv(p))
         .collect::<Result<Vec<_>, _>>()?;
-    let skill = train(&demos, &config, limits.as_deref(), &mut |p| {
+    // A command of its own: the joints train on every core the machine has.
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let skill = train(&demos, &config, limits.as_deref(), threads, &mut |p| {
         eprintln!("{p}")
     })?;
     let text = skill

@@ -50,7 +50,7 @@ fn setup() -> (ControlLoop, SharedReference) {
     let config = DaemonConfig::load(&path, &Overrides::default()).expect("shipped configuration");
     let (core, _) = build_loop(&config).expect("loop");
     let demos = [reach(2.0), reach(2.4), reach(2.8)];
-    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, &mut |_| {})
+    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, 1, &mut |_| {})
         .expect("train");
     let trajectory: SharedReference = Arc::new(Playable(
         Trajectory::from_skill(&skill, None).expect("trajectory"),

@@ -68,15 +68,21 @@ impl Trainer {
             .name("exoteachd-train".into())
             .spawn(move || {
                 yield_to_the_loop();
+                // At nice 19 the joints may train on every core: the control loop comes first.
+                let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
                 while let Ok(job) = job_inbox.recv() {
-                    let steps = (job.demos.len() + 3 * job.ranges.len()).max(1) as f64;
-                    let mut done = 0.0;
-                    let mut report = |_: &Progress| {
-                        done += 1.0;
-                        let _ = event_outbox.send(Event::Progress((done / steps).min(0.99)));
+                    // 1 only once the skill is stored (`conclude`).
+                    let mut report = |p: &Progress| {
+                        let _ = event_outbox.send(Event::Progress(p.fraction().min(0.99)));
                     };
-                    let result = train(&job.demos, &job.config, Some(&job.ranges), &mut report)
-                        .map_err(|e| e.to_string());
+                    let result = train(
+                        &job.demos,
+                        &job.config,
+                        Some(&job.ranges),
+                        threads,
+                        &mut report,
+                    )
+                    .map_err(|e| e.to_string());
                     if event_outbox.send(Event::Done(job.skill, result)).is_err() {
                         break;
                     }

@@ -4,7 +4,7 @@
 //! `cargo bench -p exoteach-learn --bench learn`
 //!
 //! Medians measured on the shared 2-vCPU VM (load average about 2.7, other streams running):
-//! training 34.4 ms; evaluation 23.8 ns (increasing times, the control loop's case) and 82.4 ns
+//! training 34.4 ms (on 2 threads); evaluation 23.8 ns (increasing times, the control loop's case) and 82.4 ns
 //! (scattered times, a binary search over 328 merged segments each call).
 
 use std::hint::black_box;
@@ -62,10 +62,20 @@ fn demo(r: usize) -> Demo {
 fn benches(c: &mut Criterion) {
     let demos: Vec<Demo> = (0..5).map(demo).collect();
     let config = LearnConfig::default();
-    let skill = train(&demos, &config, None, &mut |_| {}).expect("trains");
-    c.bench_function("train 4 joints x 5 demos x 3000 samples", |b| {
-        b.iter(|| train(black_box(&demos), &config, None, &mut |_| {}).expect("trains"))
-    });
+    let skill = train(&demos, &config, None, 1, &mut |_| {}).expect("trains");
+    // The joints on as many threads as the machine has, and all on one.
+    let machine = std::thread::available_parallelism().map_or(1, |t| t.get());
+    for threads in [machine, 1]
+        .into_iter()
+        .take(if machine > 1 { 2 } else { 1 })
+    {
+        let name = format!("train 4 joints x 5 demos x 3000 samples, {threads} thread(s)");
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                train(black_box(&demos), &config, None, threads, &mut |_| {}).expect("trains")
+            })
+        });
+    }
     let traj = Trajectory::from_skill(&skill, None).expect("trajectory");
     let (mut q, mut dq, mut ddq) = ([0.0; JOINTS], [0.0; JOINTS], [0.0; JOINTS]);
     let step = traj.duration() / 997.0;

@@ -25,9 +25,30 @@ use super::trim::{self, Rests};
 /// A demonstration with fewer regions than this fraction of the median, on any joint, is refused.
 const MIN_REGION_RATIO: f64 = 1.0 / 3.0;
 
-/// What training reports as it goes.
+/// Steps of training per joint: its codebook, its regions, its HMM.
+const STEPS_PER_JOINT: usize = 3;
+
+/// What training reports as it goes: the step just done, and how many of how many are done.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Progress {
+pub struct Progress {
+    /// Steps done, this one included.
+    pub done: usize,
+    /// The steps of a training that succeeds: one per demonstration and three per joint.
+    pub total: usize,
+    /// The step just done.
+    pub step: Step,
+}
+
+impl Progress {
+    /// The fraction of the steps done, in (0, 1].
+    pub fn fraction(&self) -> f64 {
+        self.done as f64 / self.total as f64
+    }
+}
+
+/// One step of training.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
     /// A demonstration was trimmed to `kept` (sample indices, end exclusive).
     Trimmed {
         /// The demonstration's source.
@@ -190,10 +211,13 @@ pub enum TrainError {
 }
 
 /// Trains a skill from demonstrations; `limits` (from a robot) are checked and kept for clamping.
+/// The joints train on up to `threads` threads (1: all on the calling thread); the skill is the
+/// same whatever the number.
 pub fn train(
     demos: &[Demo],
     config: &LearnConfig,
     limits: Option<&[JointRange]>,
+    threads: usize,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Skill, TrainError> {
     config.validate()?;
@@ -205,7 +229,13 @@ pub fn train(
     let signals: Vec<JointSignal> = (0..joints.len())
         .map(|i| JointSignal::measure(demos, i, config.static_range, config.static_noise))
         .collect();
-    let trimmed = trim_rests(demos, &signals, config, progress)?;
+    let total = demos.len() + STEPS_PER_JOINT * joints.len();
+    let mut done = 0;
+    let mut report = |step: Step| {
+        done += 1;
+        progress(&Progress { done, total, step });
+    };
+    let trimmed = trim_rests(demos, &signals, config, &mut report)?;
     let duration = trimmed.mean_duration();
     let cx = Context {
         demos,
@@ -224,8 +254,7 @@ pub fn train(
             range: ranges.as_ref().map(|r| &r[index]),
         })
         .collect();
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
-    let trained = train_joints(&jobs, threads, progress)?;
+    let trained = train_joints(&jobs, threads, &mut report)?;
     let models = match config.generation {
         Generation::States => trained.into_iter().map(|joint| joint.model).collect(),
         Generation::Registered => register(&cx, &jobs, trained),
@@ -337,7 +366,7 @@ fn trim_rests(
     demos: &[Demo],
     signals: &[JointSignal],
     config: &LearnConfig,
-    progress: &mut dyn FnMut(&Progress),
+    progress: &mut dyn FnMut(Step),
 ) -> Result<Trimmed, TrainError> {
     let thresholds = trim::thresholds(signals, config.trim_fraction, config.trim_noise);
     let mut trimmed = Trimmed {
@@ -360,7 +389,7 @@ fn trim_rests(
             });
         }
         let duration = demo.t()[range.end - 1] - demo.t()[range.start];
-        progress(&Progress::Trimmed {
+        progress(Step::Trimmed {
             demo: demo.source().to_string(),
             kept: range.clone(),
             samples: demo.len(),
@@ -418,7 +447,7 @@ struct TrainedJoint {
 /// One joint's training and the progress it reported, to be passed on in joint order.
 struct JointOutcome {
     result: Result<TrainedJoint, TrainError>,
-    events: Vec<Progress>,
+    steps: Vec<Step>,
 }
 
 /// Trains the joints independently on up to `threads` threads (a joint's model is the same
@@ -426,21 +455,19 @@ struct JointOutcome {
 fn train_joints(
     jobs: &[JointJob],
     threads: usize,
-    progress: &mut dyn FnMut(&Progress),
+    progress: &mut dyn FnMut(Step),
 ) -> Result<Vec<TrainedJoint>, TrainError> {
     let mut trained = Vec::with_capacity(jobs.len());
     in_order(
         jobs.len(),
         threads,
         |i| {
-            let mut events = Vec::new();
-            let result = train_joint(&jobs[i], &mut |p| events.push(p));
-            JointOutcome { result, events }
+            let mut steps = Vec::new();
+            let result = train_joint(&jobs[i], &mut |step| steps.push(step));
+            JointOutcome { result, steps }
         },
         |outcome| {
-            for event in &outcome.events {
-                progress(event);
-            }
+            outcome.steps.into_iter().for_each(&mut *progress);
             trained.push(outcome.result);
         },
     );
@@ -489,13 +516,10 @@ fn in_order<T: Send>(
 }
 
 /// One joint, stage by stage: quantise, key-points, HMM, auxiliary outputs, knots, landmarks.
-fn train_joint(
-    job: &JointJob,
-    progress: &mut dyn FnMut(Progress),
-) -> Result<TrainedJoint, TrainError> {
+fn train_joint(job: &JointJob, progress: &mut dyn FnMut(Step)) -> Result<TrainedJoint, TrainError> {
     let config = job.cx.config;
     let (codebook, lloyd) = quantise(job)?;
-    progress(Progress::Codebook {
+    progress(Step::Codebook {
         joint: job.name.to_string(),
         size: codebook.len(),
         distortion: lloyd.distortion,
@@ -512,7 +536,7 @@ fn train_joint(
     };
     let points = find_key_points(job, &codebook, &rests, hysteresis);
     let regions: Vec<usize> = points.iter().map(Vec::len).collect();
-    progress(Progress::Regions {
+    progress(Step::Regions {
         joint: job.name.to_string(),
         per_demo: regions.clone(),
         noise: job.signal.noise,
@@ -524,7 +548,7 @@ fn train_joint(
         .collect();
     let n_states = state_count(job, &points)?;
     let fitted = fit_hmm(job, n_states, codebook.len(), &sequences)?;
-    progress(Progress::Hmm {
+    progress(Step::Hmm {
         joint: job.name.to_string(),
         states: n_states,
         iterations: fitted.report.iterations,
@@ -762,9 +786,16 @@ fn register(cx: &Context, jobs: &[JointJob], trained: Vec<TrainedJoint>) -> Vec<
 }
 
 impl std::fmt::Display for Progress {
+    /// The step (the counts are the caller's to show).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.step.fmt(f)
+    }
+}
+
+impl std::fmt::Display for Step {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Progress::Trimmed {
+            Step::Trimmed {
                 demo,
                 kept,
                 samples,
@@ -775,7 +806,7 @@ impl std::fmt::Display for Progress {
                 kept.start,
                 kept.end - 1
             ),
-            Progress::Codebook {
+            Step::Codebook {
                 joint,
                 size,
                 distortion,
@@ -792,7 +823,7 @@ impl std::fmt::Display for Progress {
                 }
                 Ok(())
             }
-            Progress::Regions {
+            Step::Regions {
                 joint,
                 per_demo,
                 noise,
@@ -800,7 +831,7 @@ impl std::fmt::Display for Progress {
                 f,
                 "joint {joint}: regions per demonstration {per_demo:?} (noise {noise:.1e} rad)"
             ),
-            Progress::Hmm {
+            Step::Hmm {
                 joint,
                 states,
                 iterations,
@@ -823,6 +854,50 @@ impl std::fmt::Display for Progress {
 mod tests {
     use super::*;
 
+    /// Two joints swinging `cycles` times over `samples` samples at 1 kHz, with rests.
+    fn swing(name: &str, cycles: f64, samples: usize) -> Demo {
+        let t: Vec<f64> = (0..samples).map(|l| l as f64 * 1e-3).collect();
+        let phase = |l: usize| {
+            let x = (l as f64 / (samples - 1) as f64 - 0.1).clamp(0.0, 0.8) / 0.8;
+            std::f64::consts::TAU * cycles * x
+        };
+        let q = vec![
+            (0..samples).map(|l| 0.4 * phase(l).sin()).collect(),
+            (0..samples).map(|l| 0.2 * (1.0 - phase(l).cos())).collect(),
+        ];
+        Demo::new(name, vec!["a".into(), "b".into()], t, q).unwrap()
+    }
+
+    #[test]
+    fn progress_counts_every_step_and_threads_change_nothing() {
+        let demos = [
+            swing("d0", 1.0, 900),
+            swing("d1", 1.0, 1100),
+            swing("d2", 1.0, 1000),
+        ];
+        let config = LearnConfig::default();
+        let run = |threads: usize| {
+            let mut seen = Vec::new();
+            let skill = train(&demos, &config, None, threads, &mut |p| {
+                seen.push(p.clone())
+            });
+            (skill.unwrap(), seen)
+        };
+        let (skill, seen) = run(1);
+        // One step per demonstration, then codebook, regions and HMM of each joint in order.
+        assert_eq!(seen.len(), 3 + 3 * 2);
+        for (k, p) in seen.iter().enumerate() {
+            assert_eq!((p.done, p.total), (k + 1, 9), "{p}");
+        }
+        assert_eq!(seen[8].fraction(), 1.0);
+        assert!(matches!(&seen[2].step, Step::Trimmed { demo, .. } if demo == "d2"));
+        assert!(matches!(&seen[3].step, Step::Codebook { joint, .. } if joint == "a"));
+        assert!(matches!(&seen[8].step, Step::Hmm { joint, .. } if joint == "b"));
+        assert_eq!(seen[4].to_string(), seen[4].step.to_string());
+        // The same skill and the same reports on two threads.
+        assert_eq!(run(2), (skill, seen));
+    }
+
     #[test]
     fn states_are_capped_where_a_skill_file_can_hold_them() {
         // 24 swings over a 64-codeword codebook: about 3000 regions a demonstration, more than
@@ -840,7 +915,7 @@ mod tests {
             hmm_max_iterations: 3,
             ..LearnConfig::default()
         };
-        let skill = train(&demos, &config, None, &mut |_| {}).unwrap();
+        let skill = train(&demos, &config, None, 1, &mut |_| {}).unwrap();
         let n = skill.joint[0].hmm.n_states();
         assert_eq!(n, MAX_STATES);
         let text = skill.to_toml_string().unwrap();

@@ -29,7 +29,7 @@ fn evaluation_allocates_nothing() {
             interpolation,
             ..LearnConfig::default()
         };
-        let skill = train(&demos, &config, None, &mut |_| {}).unwrap();
+        let skill = train(&demos, &config, None, 1, &mut |_| {}).unwrap();
         let traj = Trajectory::from_skill(&skill, Some(2.0)).unwrap();
         let (mut q, mut dq, mut ddq) = ([0.0; 8], [0.0; 8], [0.0; 8]);
         let mut checksum = 0.0;

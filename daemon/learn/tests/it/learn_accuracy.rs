@@ -25,7 +25,7 @@ const TIMINGS: [Timing; 5] = [
 
 fn task_error(path: Path, config: &LearnConfig) -> (f64, f64, usize) {
     let demos = demos(path, &TIMINGS, 1000.0, 2e-4, 1);
-    let skill = train(&demos, config, None, &mut |_| {}).expect("trains");
+    let skill = train(&demos, config, None, 1, &mut |_| {}).expect("trains");
     let traj = Trajectory::from_skill(&skill, None).unwrap();
     let tip: Vec<[f64; 2]> = sample(&traj, 2000).into_iter().map(fk).collect();
     // Both ways: the generated path stays on the true one, and covers all of it.

@@ -36,7 +36,7 @@ fn range(name: &str, lower: f64, upper: f64) -> JointRange {
 
 /// Trains with the default configuration within the robot's joint `limits`.
 fn train_within(demos: &[Demo], limits: &[JointRange]) -> Result<Skill, TrainError> {
-    train(demos, &LearnConfig::default(), Some(limits), &mut |_| {})
+    train(demos, &LearnConfig::default(), Some(limits), 1, &mut |_| {})
 }
 
 fn message(e: impl std::fmt::Display) -> String {
@@ -111,6 +111,7 @@ fn fewer_than_two_demonstrations() {
         &[swing("a.csv", 2.0, 800)],
         &LearnConfig::default(),
         None,
+        1,
         &mut |_| {},
     )
     .unwrap_err();
@@ -133,6 +134,7 @@ fn different_joint_sets_or_order() {
         &[a.clone(), reordered],
         &LearnConfig::default(),
         None,
+        1,
         &mut |_| {},
     )
     .unwrap_err();
@@ -149,7 +151,7 @@ fn different_joint_sets_or_order() {
     )
     .unwrap();
     assert!(matches!(
-        train(&[a, fewer], &LearnConfig::default(), None, &mut |_| {}),
+        train(&[a, fewer], &LearnConfig::default(), None, 1, &mut |_| {}),
         Err(TrainError::JointsDiffer { .. })
     ));
 }
@@ -210,7 +212,7 @@ fn a_joint_that_never_moves_gets_a_constant_trajectory() {
         ..LearnConfig::default()
     };
     let mut notes = Vec::new();
-    let skill = train(&demos, &config, None, &mut |p| notes.push(p.to_string())).unwrap();
+    let skill = train(&demos, &config, None, 1, &mut |p| notes.push(p.to_string())).unwrap();
     assert!(
         notes
             .iter()
@@ -262,7 +264,7 @@ fn a_codebook_larger_than_the_distinct_samples() {
         codebook_size: Some(distinct + 1),
         ..LearnConfig::default()
     };
-    let e = train(&demos, &config, None, &mut |_| {}).unwrap_err();
+    let e = train(&demos, &config, None, 1, &mut |_| {}).unwrap_err();
     assert_eq!(
         message(&e),
         format!(
@@ -281,7 +283,7 @@ fn a_sequence_the_model_gives_zero_probability() {
         swing("once.csv", 1.0, 3000),
         swing("long2.csv", 6.0, 3000),
     ];
-    let e = train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap_err();
+    let e = train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).unwrap_err();
     let m = message(&e);
     assert!(
         m.starts_with("once.csv: joint `shoulder`: the model gives its symbol sequence"),
@@ -300,6 +302,7 @@ fn bad_configuration_is_refused_by_field() {
             ..LearnConfig::default()
         },
         None,
+        1,
         &mut |_| {},
     )
     .unwrap_err();
@@ -321,7 +324,7 @@ fn planar_demonstrations_train() {
             )
         })
         .collect();
-    assert!(train(&demos, &LearnConfig::default(), None, &mut |_| {}).is_ok());
+    assert!(train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).is_ok());
 }
 
 /// Realistic formatting of real recordings: CRLF line endings, a UTF-8 byte order mark, spaces
@@ -382,7 +385,7 @@ fn different_joint_order_names_both_files() {
         "b.csv",
     )
     .unwrap();
-    let m = message(train(&[a, b], &LearnConfig::default(), None, &mut |_| {}).unwrap_err());
+    let m = message(train(&[a, b], &LearnConfig::default(), None, 1, &mut |_| {}).unwrap_err());
     assert_eq!(
         m,
         "b.csv: joints [elbow, shoulder] differ from [shoulder, elbow] of a.csv (same joints, same order)"
@@ -402,6 +405,6 @@ fn a_demonstration_that_never_moves_is_refused() {
     )
     .unwrap();
     let demos = [moving.clone(), still, swing("again.csv", 2.0, 800)];
-    let m = message(train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap_err());
+    let m = message(train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).unwrap_err());
     assert!(m.starts_with("still.csv: no joint moves"), "{m}");
 }

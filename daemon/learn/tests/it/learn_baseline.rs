@@ -60,7 +60,7 @@ fn committed_demonstrations_are_the_generated_ones() {
 fn generated_path_beats_the_linear_mean_and_matches_dba() {
     for path in [Path::Circle, Path::BrokenLine] {
         let demos = baseline_demos(path);
-        let skill = train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap();
+        let skill = train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).unwrap();
         let ours = sample(&Trajectory::from_skill(&skill, None).unwrap(), 400);
         let kept: Vec<[usize; 2]> = skill.demos.iter().map(|r| r.trimmed).collect();
         let linear = linear_mean(&demos, &kept, 400);

@@ -154,7 +154,13 @@ fn run(case: &Case, dba: Option<&str>, dba_default: Option<&str>) -> Figures {
             upper,
         })
         .collect();
-    let skill = match train(&demos, &LearnConfig::default(), Some(&limits), &mut |_| {}) {
+    let skill = match train(
+        &demos,
+        &LearnConfig::default(),
+        Some(&limits),
+        1,
+        &mut |_| {},
+    ) {
         Ok(s) => s,
         Err(e) => panic!("{}: {e}", case.name),
     };

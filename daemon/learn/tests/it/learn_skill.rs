@@ -25,7 +25,7 @@ fn skill() -> Skill {
             )
         })
         .collect();
-    train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap()
+    train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).unwrap()
 }
 
 #[test]

@@ -75,8 +75,8 @@ fn same_symbols_whatever_the_timing() {
             let config = LearnConfig::default();
             let warped_demos = timed_demos(path, &WARPED, sigma);
             let uniform_demos = timed_demos(path, &UNIFORM, sigma);
-            let warped_skill = train(&warped_demos, &config, None, &mut |_| {}).unwrap();
-            let uniform_skill = train(&uniform_demos, &config, None, &mut |_| {}).unwrap();
+            let warped_skill = train(&warped_demos, &config, None, 1, &mut |_| {}).unwrap();
+            let uniform_skill = train(&uniform_demos, &config, None, 1, &mut |_| {}).unwrap();
             for i in 0..2 {
                 // One codebook (the uniform one) for both sets: every demonstration, whatever its
                 // speed, warp, pause or rests, gives the uniform demonstrations' sequence.
@@ -116,7 +116,7 @@ fn same_generated_path_whatever_the_timing() {
         // The generated tip path of a skill trained on demonstrations with `timings`.
         let tips = |timings: &[Timing]| {
             let demos = timed_demos(path, timings, 2e-4);
-            tip_path(&train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap())
+            tip_path(&train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).unwrap())
         };
         let (a, b) = (tips(&WARPED), tips(&UNIFORM));
         let d = symmetric_path_distance(&a, &b);
