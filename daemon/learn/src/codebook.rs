@@ -15,6 +15,7 @@ pub struct Codebook {
 
 /// A codebook that cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CodebookError {
     /// No codeword.
     #[error("a codebook needs at least one codeword")]

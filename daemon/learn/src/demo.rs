@@ -34,6 +34,7 @@ impl fmt::Display for Location {
 
 /// The rule a demonstration breaks.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum DemoRule {
     /// The file could not be read.
     #[error("cannot read: {0}")]

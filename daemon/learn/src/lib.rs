@@ -1,13 +1,28 @@
-//! The learner: demonstrations, trimming, Lloyd codebooks, key-points, the discrete HMM, the
-//! modified HMM's auxiliary outputs, trajectory generation and the skill file.
+//! The exoteach learner: a motion demonstrated a few times becomes a skill (a Lloyd codebook and a
+//! modified discrete HMM per joint) and a trajectory q*(t) to track (docs/method.md).
 //!
-//! The pipeline (`train::train`, described in docs/method.md):
-//! [`demo`] (validated CSV) -> [`trim`] (resting head and tail) -> [`codebook`] (1-D Lloyd per joint,
-//! pooled over demonstrations) -> [`keypoints`] (regions with hysteresis) -> [`hmm`] (left-right
-//! discrete HMM per joint) -> auxiliary outputs per state -> [`skill::Skill`] -> [`trajectory`]
-//! (knots on one normalised time axis, PCHIP or clamped cubic spline, [`interp`]). By default the
-//! knots come from [`register`]: the states as landmarks of one time warp per demonstration shared
-//! by all joints; [`noise`] scales every moved/static decision to the sensor's noise.
+//! [`train`] runs the stages in order: [`trim`], [`codebook`], [`keypoints`], [`hmm`],
+//! [`auxiliary`], [`knots`] and [`register`]; [`Trajectory`] interpolates the [`Skill`]'s knots.
+//!
+//! ```
+//! use exoteach_learn::{Demo, LearnConfig, Trajectory, train};
+//!
+//! // One joint swings from 0 to 1 rad and back, in 3 s and in 2 s, sampled at 100 Hz.
+//! let swing = |name: &str, seconds: f64| {
+//!     let t: Vec<f64> = (0..=(seconds * 100.0) as usize).map(|l| l as f64 / 100.0).collect();
+//!     let q = t.iter().map(|t| (std::f64::consts::PI * t / seconds).sin().powi(2)).collect();
+//!     Demo::new(name, vec!["elbow".into()], t, vec![q])
+//! };
+//! let demos = [swing("slow", 3.0)?, swing("fast", 2.0)?];
+//! let skill = train(&demos, &LearnConfig::default(), None, 1, &mut |p| println!("{p}"))?;
+//!
+//! // Halfway through the learned motion the elbow is at the far end of the swing.
+//! let trajectory = Trajectory::from_skill(&skill, None)?;
+//! let (mut q, mut dq, mut ddq) = ([0.0], [0.0], [0.0]);
+//! trajectory.evaluate(trajectory.duration() / 2.0, &mut q, &mut dq, &mut ddq);
+//! assert!((q[0] - 1.0).abs() < 0.01 && dq[0].abs() < 0.1, "{q:?} {dq:?}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![forbid(unsafe_code)]
 
 pub mod auxiliary;
@@ -28,3 +43,14 @@ mod stats;
 pub mod train;
 pub mod trajectory;
 pub mod trim;
+
+pub use auxiliary::StateOutput;
+pub use codebook::{Codebook, CodebookError};
+pub use config::{ConfigError, Generation, LearnConfig, RegionValue, StateValue, TurningPoints};
+pub use demo::{Demo, DemoError, DemoRule, Location};
+pub use hmm::Hmm;
+pub use interp::Interpolation;
+pub use limits::JointRange;
+pub use skill::{DemoRecord, JointModel, Skill, SkillError};
+pub use train::{Progress, Step, TrainError, train};
+pub use trajectory::{Trajectory, TrajectoryError};

@@ -99,6 +99,7 @@ pub enum Step {
 
 /// Why training failed. Each names the file, line or joint and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TrainError {
     /// A setting is out of range.
     #[error(transparent)]

@@ -10,6 +10,7 @@ use super::skill::Skill;
 
 /// A trajectory that cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TrajectoryError {
     /// The duration is not finite and positive.
     #[error("duration {0} s: must be finite and > 0")]

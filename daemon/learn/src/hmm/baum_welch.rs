@@ -63,6 +63,7 @@ pub struct FitReport {
 
 /// Why a fit failed. The model is left unchanged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum FitError {
     /// No sequences were given.
     #[error("no sequences to fit")]

@@ -10,6 +10,7 @@ use super::model::Hmm;
 
 /// Why a sequence could not be scored, decoded or fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ScoreError {
     /// The sequence has no symbols.
     #[error("the sequence is empty")]

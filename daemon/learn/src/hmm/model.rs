@@ -42,6 +42,7 @@ struct RawHmm {
 
 /// Why a model (or a left-right initialisation) was refused. Names the field, the row and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ModelError {
     /// `pi` is empty: a model needs at least one state.
     #[error("pi: a model needs at least one state (pi is empty)")]
