@@ -1,13 +1,13 @@
 """A demonstration as the daemon stores it: joint names, times (s) and angles (rad).
 
-``Demo.read_csv`` follows the rules of the Rust reader (``exoteach::learn::demo``): header
+``Demo.read_csv`` follows the rules of the Rust reader (``exoteach_learn::demo``): header
 ``t,<joint names>``, one row of numbers per sample with as many fields as the header, time
 strictly increasing, finite values, blank lines only at the end, at least ``MIN_SAMPLES``
 samples; errors name the file, the line and the rule. Joint names also follow the wire's rules
 (at most 8 joints, names without whitespace, commas or quotes, at most 31 bytes), which the
-daemon would otherwise refuse at upload. Numbers are parsed with the same grammar and exact rounding as Rust's ``f64``
-parser, so a CSV uploaded from Python is stored byte for byte like one uploaded by
-``exoteach upload``.
+daemon would otherwise refuse at upload. Lines, spaces, a byte order mark and numbers are read
+as Rust reads them (``str::lines``, ``str::trim``, the ``f64`` grammar with exact rounding), so
+a CSV uploaded from Python is stored byte for byte like one uploaded by ``exoteach upload``.
 """
 
 from __future__ import annotations
@@ -20,12 +20,28 @@ import exoteach_types as wire
 
 __all__ = ["Demo", "DemoError", "MIN_SAMPLES"]
 
-# The fewest samples a demonstration may have (``exoteach::learn::demo::MIN_SAMPLES``).
+# The fewest samples a demonstration may have (``exoteach_learn::demo::MIN_SAMPLES``).
 MIN_SAMPLES = 5
 
 # Rust's f64 grammar (`str::parse::<f64>`): no underscores, no hex, no surrounding spaces.
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 _NON_FINITE = re.compile(r"[+-]?(?:inf|infinity|nan)\Z", re.IGNORECASE)
+
+# What Rust's `str::trim` removes (`char::is_whitespace`); Python's `str.strip()` also removes
+# U+001C..U+001F.
+_WHITESPACE = ("\t\n\x0b\x0c\r \x85\xa0\u1680\u2000\u2001\u2002\u2003\u2004\u2005\u2006"
+               "\u2007\u2008\u2009\u200a\u2028\u2029\u202f\u205f\u3000")
+
+
+def _lines(text: str) -> list:
+    """The lines of ``text`` as Rust's ``str::lines`` gives them: split at "\\n" only (not at
+    "\\r", form feeds or other separators ``str.splitlines`` knows), a "\\r" before it dropped."""
+    pieces = text.split("\n")
+    last = pieces.pop()
+    lines = [p[:-1] if p.endswith("\r") else p for p in pieces]
+    if last:
+        lines.append(last)
+    return lines
 
 
 class DemoError(ValueError):
@@ -86,10 +102,13 @@ class Demo:
         def err(line: int, rule: str) -> DemoError:
             return DemoError(f"{source}: line {line}: {rule}")
 
-        lines = text.splitlines()
+        # A UTF-8 byte order mark (spreadsheet exports write one) is not part of the header.
+        if text.startswith("\ufeff"):
+            text = text[1:]
+        lines = _lines(text)
         if not lines:
             raise DemoError(f"{source}: the file is empty")
-        header = [f.strip() for f in lines[0].split(",")]
+        header = [f.strip(_WHITESPACE) for f in lines[0].split(",")]
         if header[0] != "t":
             raise err(1, f"the first column must be `t`, found {header[0]!r}")
         joints = header[1:]
@@ -100,7 +119,7 @@ class Demo:
         t, q = [], []
         blank_at = None
         for number, line in enumerate(lines[1:], start=2):
-            if not line.strip():
+            if not line.strip(_WHITESPACE):
                 blank_at = blank_at or number
                 continue
             if blank_at is not None:
@@ -111,7 +130,7 @@ class Demo:
             values = []
             for column, field in enumerate(fields):
                 name = "t" if column == 0 else joints[column - 1]
-                text_value = field.strip()
+                text_value = field.strip(_WHITESPACE)
                 if _NON_FINITE.match(text_value):
                     raise err(number, f"column {name}: value is not finite")
                 if not _NUMBER.match(text_value):
@@ -126,8 +145,13 @@ class Demo:
     @staticmethod
     def read_csv(path: str) -> "Demo":
         """Reads a demonstration CSV file."""
-        with open(path, encoding="utf-8") as f:
-            return Demo.parse_csv(f.read(), str(path))
+        # newline="": the line endings as written, for _lines to split as Rust does.
+        try:
+            with open(path, encoding="utf-8", newline="") as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError) as e:
+            raise DemoError(f"{path}: cannot read: {e}") from None
+        return Demo.parse_csv(text, str(path))
 
     @staticmethod
     def from_array(joints: Sequence[str], samples, t: Optional[Sequence[float]] = None,

@@ -8,6 +8,7 @@
 
 use std::process::Command;
 
+use exoteach_learn::Demo;
 use exoteach_test_support::python::{python_path, python_ready};
 
 /// Python reads a demonstration CSV as the daemon's reader does (`learn::demo::Demo`): the same
@@ -18,28 +19,62 @@ fn python_reads_demonstration_csv_exactly_as_the_daemon() {
     if !python_ready(&["iceoryx2", "exoteach_client"]) {
         return;
     }
-    let cases: &[(&str, &str)] = &[
-        ("plain", "t,a,b\n0,0.1,0.2\n0.001,1e-310,-0\n"),
+    // (name, file, whether the reader accepts it). Accepted files have at least MIN_SAMPLES rows.
+    let cases: &[(&str, &[u8], bool)] = &[
+        (
+            "plain",
+            b"t,a,b\n0,0.1,0.2\n0.001,1e-310,-0\n0.002,1,2\n0.003,3,4\n0.004,5,6\n",
+            true,
+        ),
         (
             "forms",
-            "t,a\n+0.5,.5\n5.,1E+2\n6.25e-1,  2.5 \n7,-.75e-3\n\n\n",
+            b"t,a\n+0.5,.5\n5.,1E+2\n6.25e1,  2.5 \n7e1,-.75e-3\n80,-0.0\n\n\n",
+            true,
         ),
         (
             "digits",
-            "t,a\n0,0.30000000000000004\n1,123456789012345678901234567890\n",
+            b"t,a\n0,0.30000000000000004\n1,123456789012345678901234567890\n2,2.2250738585072014e-308\n3,4.9e-324\n4,1.7976931348623157e308\n",
+            true,
         ),
-        ("underscore", "t,a\n0,1_0\n"),
-        ("hex", "t,a\n0,0x10\n"),
-        ("exponent", "t,a\n0,1e\n"),
-        ("dot", "t,a\n0,.\n"),
-        ("nan", "t,a\n0,nan\n"),
-        ("inf", "t,a\n0,-inf\n"),
-        ("fields", "t,a\n0,1,2\n"),
-        ("empty field", "t,a\n0,\n"),
-        ("time", "t,a\n0,1\n0,2\n"),
-        ("header", "x,a\n0,1\n"),
-        ("duplicate", "t,a,a\n0,1,2\n"),
-        ("blank", "t,a\n0,1\n\n1,2\n"),
+        // A byte order mark, CRLF line endings and a no-break space around a number.
+        (
+            "bom",
+            b"\xef\xbb\xbft,a\n0,1\n1,2\n2,3\n3,4\n4,5\n",
+            true,
+        ),
+        ("crlf", b"t,a\r\n0,1\r\n1,2\r\n2,3\r\n3,4\r\n4,5\r\n", true),
+        (
+            "no-break space",
+            b"t,a\n0,\xc2\xa01\n1,2\n2,3\n3,4\n4,5\n",
+            true,
+        ),
+        ("few", b"t,a\n0,1\n1,2\n", false),
+        ("underscore", b"t,a\n0,1_0\n", false),
+        ("hex", b"t,a\n0,0x10\n", false),
+        ("exponent", b"t,a\n0,1e\n", false),
+        ("dot", b"t,a\n0,.\n", false),
+        ("nan", b"t,a\n0,nan\n", false),
+        ("inf", b"t,a\n0,-inf\n", false),
+        ("fields", b"t,a\n0,1,2\n", false),
+        ("empty field", b"t,a\n0,\n", false),
+        ("time", b"t,a\n0,1\n0,2\n", false),
+        ("header", b"x,a\n0,1\n", false),
+        ("duplicate", b"t,a,a\n0,1,2\n", false),
+        ("blank", b"t,a\n0,1\n\n1,2\n", false),
+        // Only "\n" ends a line (Python's splitlines also splits at "\r" and form feeds), and
+        // U+001F is no space to Rust (it is to Python's strip).
+        ("lone cr", b"t,a\r0,1\r1,2\r2,3\r3,4\r4,5\r", false),
+        (
+            "form feed",
+            b"t,a\n0,1\x0c1,2\n2,3\n3,4\n4,5\n5,6\n",
+            false,
+        ),
+        (
+            "unit separator",
+            b"t,a\n0,1\x1f\n1,2\n2,3\n3,4\n4,5\n",
+            false,
+        ),
+        ("not utf-8", b"t,a\n0,\xff\n1,2\n2,3\n3,4\n4,5\n", false),
     ];
     let dir = std::env::temp_dir().join(format!("exoteach-pycsv-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -55,7 +90,7 @@ fn python_reads_demonstration_csv_exactly_as_the_daemon() {
     );
     script.push('\n');
     let mut paths = Vec::new();
-    for (name, text) in cases {
+    for (name, text, _) in cases {
         let path = dir.join(format!("{}.csv", name.replace(' ', "_")));
         std::fs::write(&path, text).unwrap();
         paths.push(path);
@@ -67,6 +102,7 @@ fn python_reads_demonstration_csv_exactly_as_the_daemon() {
         .env("PYTHONPATH", python_path())
         .output()
         .unwrap();
+    let rust: Vec<_> = paths.iter().map(|p| Demo::read_csv(p)).collect();
     let _ = std::fs::remove_dir_all(&dir);
     assert!(
         out.status.success(),
@@ -79,8 +115,8 @@ fn python_reads_demonstration_csv_exactly_as_the_daemon() {
         .map(str::to_owned)
         .collect();
     assert_eq!(answers.len(), cases.len());
-    for ((name, text), answer) in cases.iter().zip(&answers) {
-        let rust = exoteach_learn::demo::Demo::parse_csv(text, "f.csv");
+    for (((name, _, accepted), answer), rust) in cases.iter().zip(&answers).zip(rust) {
+        assert_eq!(rust.is_ok(), *accepted, "case {name}: Rust says {rust:?}");
         match rust {
             Ok(demo) => {
                 let mut bits = Vec::new();
