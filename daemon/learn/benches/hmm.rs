@@ -1,13 +1,10 @@
-//! One Baum-Welch iteration (E-step over all sequences + M-step) with 20 states, 32 symbols and 5
-//! sequences of 17,000 symbols in total, on deterministic data; compare with hmmlearn 0.3.3 through
-//! tests/python/hmmlearn_bench.py, which reads the same data from the JSON file this bench writes.
-//!
-//!     cargo bench -p exoteach-learn --bench hmm
-//!     python3 tests/python/hmmlearn_bench.py target/hmm_bench_data.json
-//!
-//! Two models: "ergodic" (dense A, the same arithmetic for both implementations) and "left-right"
-//! (band 2, the learner's topology, whose structural zeros this implementation skips).
-//! The data file's path can be changed with HMM_BENCH_DATA.
+//! One Baum-Welch iteration (20 states, 32 symbols, 5 sequences of 17,000 symbols), ergodic and
+//! left-right (band 2): `cargo bench -p exoteach-learn --bench hmm`, then compare with hmmlearn by
+//! `python3 tests/python/hmmlearn_bench.py target/hmm_bench_data.json` (the data this bench writes).
+
+// The ergodic model (dense A) is the same arithmetic for both implementations; the left-right one
+// is the learner's topology, whose structural zeros this implementation skips. HMM_BENCH_DATA
+// changes the data file's path.
 
 use std::hint::black_box;
 

@@ -1,11 +1,6 @@
-//! The learner's speed targets: training a 4-joint skill from 5 demonstrations of 3,000 samples
-//! (target: under 100 ms), and evaluating q*(t) (target: under 100 ns a sample).
-//!
-//! `cargo bench -p exoteach-learn --bench learn`
-//!
-//! Medians measured on the shared 2-vCPU VM (load average about 2.7, other streams running):
-//! training 34.4 ms (on 2 threads); evaluation 23.8 ns (increasing times, the control loop's case) and 82.4 ns
-//! (scattered times, a binary search over 328 merged segments each call).
+//! The learner's speed targets, `cargo bench -p exoteach-learn --bench learn`: training a 4-joint
+//! skill from 5 demonstrations of 3,000 samples (under 100 ms) and evaluating q*(t) (under 100 ns
+//! a sample). The medians measured are in README.md's "Measured" table.
 
 use std::hint::black_box;
 

@@ -1,7 +1,6 @@
-//! Trains a skill from demonstration CSV files and prints the learned trajectory q*(t) as CSV.
-//!
-//! `cargo run -p exoteach-learn --example train_csv -- DEMO.csv...`: progress on stderr, then
-//! `t,<joint names>` sampled at the demonstrations' rate on stdout.
+//! Trains a skill from demonstration CSV files and prints the learned trajectory q*(t) as CSV:
+//! `cargo run -p exoteach-learn --example train_csv -- DEMO.csv...` (progress on stderr, then
+//! `t,<joint names>` sampled at the demonstrations' rate on stdout).
 
 use std::io::Write;
 use std::path::Path;

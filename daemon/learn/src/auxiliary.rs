@@ -1,8 +1,6 @@
-//! The modified HMM's auxiliary outputs: every state carries the posterior-weighted means of the
-//! key-points it explains (angle, time, dwell, spread), from which the trajectory is generated.
-//!
-//! This is what Garrido, Yu & Li add to the discrete HMM: the three classical tasks (evaluate,
-//! decode, learn) give no trajectory in time; these per-state outputs do (the `knots` module).
+//! The modified HMM's auxiliary outputs, what Garrido, Yu & Li add to the discrete HMM: every state
+//! carries the posterior-weighted means of the key-points it explains (angle, time, dwell, spread),
+//! from which the trajectory is generated (the classical three tasks give none in time).
 
 use serde::{Deserialize, Serialize};
 

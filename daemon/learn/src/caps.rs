@@ -1,7 +1,5 @@
-//! What a skill file may hold: the caps training stays within and reading a file enforces.
-//!
-//! A leaf module (it uses no other module of the crate), so that configuration, training and the
-//! skill file can all name the caps.
+//! What a skill file may hold: the caps training stays within and reading a file enforces. A leaf
+//! module (it uses no other of the crate), so configuration, training and the skill file name them.
 
 /// The most HMM states per joint a skill may have (training caps its models here; a file claiming
 /// more is refused before its matrices are built).

@@ -1,8 +1,6 @@
-//! One-dimensional Lloyd quantiser per joint (METHOD.md step 2).
-//!
-//! The samples are sorted once; a cell of a sorted codebook is then a contiguous range of the sorted
-//! samples, its bounds found by binary search over the midpoints, and its sums read from prefix sums,
-//! so an iteration costs O(N log M) for N codewords and M samples.
+//! The codebook stage: a one-dimensional Lloyd quantiser per joint. A cell of a sorted codebook is
+//! a contiguous run of the sorted samples (bounds by binary search over the midpoints, sums from
+//! prefix sums), so an iteration costs O(N log M) for N codewords and M samples.
 
 use serde::{Deserialize, Serialize};
 
@@ -193,10 +191,9 @@ impl Samples {
     }
 }
 
-/// Lloyd's algorithm with `n` codewords: quantile initialisation at (j - 1/2)/n, assignment by
-/// binary search, centroid update, an empty cell re-seeded at the sample with the largest error;
-/// stops when no assignment changes or the relative decrease of the mean squared distortion is
-/// below `tolerance`, or after `max_iterations`.
+/// Lloyd's algorithm with `n` codewords from the (j - 1/2)/n quantiles, an empty cell re-seeded at
+/// the sample with the largest error; stops when no assignment changes, when the mean squared
+/// distortion falls by less than `tolerance` relatively, or after `max_iterations`.
 pub fn lloyd(
     samples: &Samples,
     n: usize,
@@ -272,11 +269,9 @@ pub fn lloyd(
     Ok((Codebook::new(c)?, report))
 }
 
-/// The RMS-fraction rule: the smallest size (up to `max_size` and the number of distinct values)
-/// whose RMS quantisation error is at most `fraction` of the samples' range; the largest size tried
-/// when none reaches it. The size is found by binary search (about log2(max_size) Lloyd runs
-/// instead of one per size): Lloyd's RMS error decreases with the size, and where a local optimum
-/// breaks that, the result still meets the target while the size below it does not.
+/// The RMS-fraction rule: the smallest size (up to `max_size` and the distinct values) whose RMS
+/// error is at most `fraction` of the samples' range (the largest when none is), by binary search:
+/// where a local optimum breaks the decrease with size, the result still meets the target.
 pub fn choose_size(
     samples: &Samples,
     fraction: f64,

@@ -1,6 +1,6 @@
-//! `LearnConfig`: every setting of the learner, defaulted to /work/shared/METHOD.md.
-//!
-//! In the daemon's configuration file it is the `[learn]` table; unknown keys are refused.
+//! `LearnConfig`: every setting of the learner, the `[learn]` table of the daemon's configuration
+//! file (unknown keys are refused). docs/method.md says what each does; docs/decisions.md why a
+//! default departs from the paper's literal reading (which stays reachable).
 
 use serde::{Deserialize, Serialize};
 
@@ -11,7 +11,7 @@ use super::interp::Interpolation;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StateValue {
-    /// The posterior-weighted mean of the key-point angles (METHOD.md default).
+    /// The posterior-weighted mean of the key-point angles.
     Mean,
     /// The codeword of the state's most likely symbol (the paper's literal "decoded from the codebook").
     Codeword,
@@ -21,14 +21,10 @@ pub enum StateValue {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RegionValue {
-    /// The run mean of its samples at their mean time (METHOD.md reading). Under time warps and
-    /// pauses inside a region, the mean corresponds to different path points in different
-    /// demonstrations, which skews the joints against each other.
+    /// The run mean of its samples at their mean time (the literal reading).
     Mean,
-    /// The instant the signal enters the region: the switching threshold of the hysteresis
-    /// (interpolated between the two samples that straddle it). The same angle in every
-    /// demonstration of the same path, so averaging its times over demonstrations gives every
-    /// joint the same mean timing of the path.
+    /// Where the signal entered the region: the hysteresis threshold, interpolated between the
+    /// two samples that straddle it (the same angle in every demonstration of the path).
     Entry,
 }
 
@@ -36,10 +32,9 @@ pub enum RegionValue {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TurningPoints {
-    /// The run mean and mean time, like every other region (METHOD.md reading).
+    /// The run mean and mean time, like every other region (the literal reading).
     Mean,
-    /// The extremum of a least-squares parabola through the region's samples (its value and time);
-    /// beats the flattening of turning points (METHOD.md "Known weaknesses").
+    /// The extremum of a least-squares parabola through the region's samples (its value and time).
     Extremum,
 }
 
@@ -47,10 +42,10 @@ pub enum TurningPoints {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Generation {
-    /// Each state's auxiliary output (tau_j, mu_j) per joint (METHOD.md step 6).
+    /// Each state's auxiliary output (tau_j, mu_j) per joint (`knots::state_knots`).
     States,
     /// The states as landmarks of one time warp per demonstration shared by all joints, and bin
-    /// averages of the warped demonstrations as knots (`learn::register`).
+    /// averages of the warped demonstrations as knots (`register`).
     Registered,
 }
 
@@ -62,16 +57,13 @@ pub struct LearnConfig {
     /// range away from the rest posture (default 0.02).
     pub trim_fraction: f64,
     /// Trimming keeps back to the last sample within this fraction of that threshold of the rest
-    /// posture (default 0.1: the start of the motion is kept; 1.0 is METHOD.md's literal rule,
-    /// which cuts the first `trim_fraction` of every excursion off the path). The trajectory
-    /// starts and ends in the mean rest postures whatever this is.
+    /// posture (default 0.1; 1 is the literal rule, which cuts the start of every excursion off).
     pub trim_onset: f64,
-    /// A joint whose pooled range is at most this (rad, default 1e-3) never moves: it gets one
-    /// codeword and a constant trajectory, whatever `codebook_size` says.
+    /// A joint whose pooled range after a 50 ms moving mean is at most this (rad, default 1e-3)
+    /// never moves: it gets one codeword and a constant trajectory, whatever `codebook_size` says.
     pub static_range: f64,
     /// A joint also never moves when its range, after a 50 ms moving mean, is at most this many
-    /// times its estimated white noise (default 8): a joint that barely moves under an IMU-grade
-    /// estimate (5 mrad) would otherwise be learned as noise.
+    /// times its estimated white noise (default 8).
     pub static_noise: f64,
     /// Trimming: a joint has left its rest only when it is also more than this many times its
     /// estimated white noise away from the rest posture (default 6).
@@ -79,8 +71,7 @@ pub struct LearnConfig {
     /// Codebook size for every joint (default none: the RMS-fraction rule).
     pub codebook_size: Option<usize>,
     /// The rule: the smallest size whose RMS quantisation error is at most this fraction of the
-    /// joint's range (default 0.005; measured on the planar arm's circle, task-space RMS: 0.02 ->
-    /// 0.98 mm, 0.01 -> 0.26 mm, 0.005 -> 0.13 mm; see daemon/learn/tests/it/learn_accuracy.rs).
+    /// joint's range (default 0.005).
     pub codebook_rms_fraction: f64,
     /// The rule never goes beyond this size (default 64).
     pub codebook_max_size: usize,
@@ -92,9 +83,8 @@ pub struct LearnConfig {
     /// Hysteresis: keep the current symbol until another codeword is closer by more than this
     /// fraction of the gap between the two codewords (default 0.25).
     pub hysteresis: f64,
-    /// Hysteresis floor: the signal must also be this many times the estimated sensor noise past
-    /// the midpoint between two codewords to switch (default 4; 0 is METHOD.md's rule alone). The
-    /// noise is estimated per joint from the rests that trimming removes.
+    /// Hysteresis floor: the signal must also be this many times the joint's estimated noise past
+    /// the midpoint between two codewords to switch (default 4; 0: the fraction alone).
     pub hysteresis_noise: f64,
     /// Left-right band: transitions from state j to j..=j+band (default 2).
     pub band: usize,
@@ -110,43 +100,17 @@ pub struct LearnConfig {
     pub min_occupancy: f64,
     /// Knot value of a state (default `mean`; `codeword` is the paper's literal reading).
     pub state_value: StateValue,
-    /// Key-point of an ordinary region (default `entry`; `mean` is METHOD.md's run mean).
+    /// Key-point of an ordinary region (default `entry`; `mean` is the run mean).
     pub region_value: RegionValue,
     /// Key-point of a region around a turning point (default `extremum`; `mean`).
     pub turning_points: TurningPoints,
-    /// Interpolation between knots (default `pchip`, as the issue and METHOD.md ask: shape
-    /// preserving, it never overshoots between knots; `clamped_spline` is the option).
-    /// The daemon feeds d2q*/dt2 forward through the inverse dynamics, so its peaks are torque
-    /// peaks. PCHIP's slopes (harmonic means of the neighbouring secants) lag where the secants
-    /// of registered knots change quickly, and its acceleration jumps at every knot; the C2
-    /// spline spreads the same change over several segments. Measured on the human-like matrix
-    /// of daemon/learn/tests/it/learn_human.rs (peak |d2q*/dt2| over the true motion's, with the
-    /// `noise_bins` cap): IMU-grade sets 2.3x, 1.3x, 1.8x, 1.1x with the spline against 5.7x,
-    /// 3.4x, 2.1x, 1.6x with PCHIP; the distances change by under 1 % to the demonstrations and
-    /// under 2 % to the motion, and the two-link circle and broken line are 0.020 and 0.007 mm
-    /// RMS with either (daemon/learn/tests/it/learn_accuracy.rs; max 0.063 against 0.090 mm). So with
-    /// IMU-grade sensors `interpolation = "clamped_spline"` is the better choice. Both go through
-    /// every knot with zero end velocity; the spline may overshoot between knots (it stayed
-    /// within the demonstrated range on that matrix).
+    /// Interpolation between knots (default `pchip`, never overshooting between knots; with
+    /// IMU-grade sensors `clamped_spline` gives lower acceleration peaks, docs/decisions.md).
     pub interpolation: Interpolation,
-    /// How knots are generated (default `registered`: on the two-link circle, with PCHIP, 0.021
-    /// mm task-space RMS against 0.093 mm for `states`, and closer on the human-like matrix of
-    /// daemon/learn/tests/it/learn_human.rs; `states` is METHOD.md step 6).
+    /// How knots are generated (default `registered`; `states` is the states' own knots).
     pub generation: Generation,
     /// Registered generation: a joint that moves a range R under estimated white noise sigma
-    /// gets at most sqrt(noise_bins R / sigma) knots (default 5; 0 turns the cap off), never
-    /// fewer than 8 and never more than the most detailed joint's state knots. A knot's
-    /// registered time is uncertain by about sigma / speed, i.e. its angle by about sigma, and
-    /// B knots over the motion turn that into an acceleration of order B^2 sigma / R times the
-    /// motion's: the cap bounds that ratio. Noise-free and encoder-grade data keep their detail
-    /// (the two-link circle: 0.2 mrad over 0.64 rad caps at 126 against its 119 bins);
-    /// IMU-grade data (5 mrad over 1.85 rad: 43) get fewer, better averaged knots. Measured on
-    /// daemon/learn/tests/it/learn_human.rs, peak |d2q*/dt2| over the true motion's with the spline: the
-    /// 10x 1 kHz IMU set 4.5x without the cap, 1.8x with it (200 Hz: 2.0x, 1.3x); with PCHIP
-    /// 9.7x and 2.1x (200 Hz: 3.8x, 3.4x; the 50 Hz sets lose: 3.8x -> 5.7x, 1.3x -> 1.6x, the
-    /// worst case improves from 9.7x to 5.7x); the cost is
-    /// under 1 % of distance to the demonstrations and up to 11 % to the motion (1 kHz set: path
-    /// distance 3.29 -> 3.64 mrad).
+    /// gets at most sqrt(noise_bins R / sigma) bins (default 5; 0 turns the cap off).
     pub noise_bins: f64,
 }
 
@@ -318,7 +282,7 @@ mod tests {
             (c.hmm_max_iterations, c.hmm_tolerance, c.hmm_b_floor),
             (100, 1e-6, 1e-4)
         );
-        // PCHIP by default (the issue's and METHOD.md's); the spline is one line away.
+        // PCHIP by default; the spline is one line away.
         assert_eq!(c.interpolation, Interpolation::Pchip);
         c.validate().unwrap();
         let spline = LearnConfig::from_daemon_config_str(

@@ -1,6 +1,5 @@
 //! One demonstration: joint names, strictly increasing times (s) and joint angles (rad), validated.
-//!
-//! CSV: header `t,<joint names>`, one sample a line, no blank lines except at the end. CRLF line
+//! CSV: header `t,<joint names>`, one sample a line, no blank lines except at the end; CRLF line
 //! endings, a UTF-8 byte order mark and spaces around fields are accepted.
 
 use std::fmt;

@@ -1,6 +1,5 @@
-//! Piecewise cubic interpolation through knots: PCHIP (Fritsch-Carlson, shape-preserving) and the
-//! clamped cubic spline, both with zero slope at the two ends (the motion starts and ends at rest).
-//!
+//! Piecewise cubic interpolation through knots: PCHIP (Fritsch-Carlson, shape-preserving) or the
+//! clamped cubic spline, both with zero slope at the ends (the motion starts and ends at rest).
 //! A segment k on `[x_k, x_{k+1}]` is `c0 + c1 d + c2 d^2 + c3 d^3` with `d = x - x_k`.
 
 use serde::{Deserialize, Serialize};

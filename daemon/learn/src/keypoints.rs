@@ -1,5 +1,5 @@
-//! Regions and key-points (METHOD.md step 3): maximal runs of samples that share a codeword, with
-//! hysteresis against chatter at cell borders.
+//! The key-point stage: regions are maximal runs of samples that share a codeword, with
+//! hysteresis against chatter at cell borders; each region gives one key-point.
 
 use super::codebook::Codebook;
 use super::config::{LearnConfig, RegionValue, TurningPoints};
@@ -14,14 +14,12 @@ pub struct KeyPoint {
     pub start: usize,
     /// Number of samples, p_k.
     pub len: usize,
-    /// Its angle m_k (rad): with [`RegionValue::Mean`] the mean of its samples; with
-    /// [`RegionValue::Entry`] the hysteresis threshold at which the signal entered it (the first
-    /// region: its first sample); for a turning region with [`TurningPoints::Extremum`] the
-    /// extremum of a parabola fitted to its samples.
+    /// Its angle m_k (rad): the mean of its samples ([`RegionValue::Mean`]), the threshold where
+    /// the signal entered it ([`RegionValue::Entry`]; the first region: its first sample), or a
+    /// turning region's parabola extremum ([`TurningPoints::Extremum`]).
     pub angle: f64,
     /// Its normalised time tau_k in [0, 1], matching `angle`: the mean normalised time of its
-    /// samples (equal to (start + p/2)/T for uniform sampling), the interpolated entry time, or
-    /// the time of the extremum.
+    /// samples, the interpolated entry time, or the time of the extremum.
     pub time: f64,
     /// Normalised dwell p_k / T.
     pub dwell: f64,
@@ -32,11 +30,10 @@ pub struct KeyPoint {
 /// How far past the midpoint between two codewords the signal must go to switch symbols.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hysteresis {
-    /// Fraction of the gap between the two codewords (METHOD.md: 0.25 of the gap closer, i.e.
+    /// Fraction of the gap between the two codewords by which the other must be closer (0.25:
     /// 0.125 of the gap past the midpoint).
     pub fraction: f64,
-    /// An absolute floor past the midpoint (rad), from the sensor noise: cells narrower than the
-    /// noise (Lloyd puts many where the arm moves slowly) would chatter otherwise.
+    /// An absolute floor past the midpoint (rad), from the sensor noise.
     pub margin: f64,
 }
 
@@ -49,10 +46,9 @@ impl Hysteresis {
     }
 }
 
-/// The symbol of every sample: starting from the codeword nearest to `rest` (the posture the
-/// motion starts from, less noisy than one sample), the nearest codeword, kept until another
-/// codeword is closer by more than `fraction` times the gap between the two codewords and the
-/// signal is `margin` past their midpoint.
+/// The symbol of every sample: from the codeword nearest to `rest` (less noisy than one sample), the
+/// nearest codeword, kept until another is closer by more than `fraction` of the gap between the
+/// two and the signal is `margin` past their midpoint.
 pub fn symbols(
     codebook: &Codebook,
     q: &[f64],
@@ -76,13 +72,9 @@ pub fn symbols(
     }
 }
 
-/// The key-points of one joint's trimmed samples `q` at times `t`, between its rest postures
-/// `rests`, with the key-point choices of `config` and `hysteresis`.
-///
-/// The rests anchor both ends of the sequence, so a rest posture close to a cell border does not
-/// let the noise decide the first or last symbol: the first symbol is the codeword nearest to the
-/// start rest (a region of no samples when the first kept sample is already past it); when the last symbol is not the one nearest to the end rest, a last region entered
-/// from it is given back to it, and otherwise an adjacent one is appended (a region of no samples).
+/// The key-points of one joint's trimmed samples `q` at times `t`, with the choices of `config` and
+/// `hysteresis`. The `rests` anchor both ends: the first and last symbols are the codewords
+/// nearest them (docs/method.md, "Key-points"), so noise at a cell border does not decide them.
 pub fn key_points(
     codebook: &Codebook,
     t: &[f64],

@@ -12,7 +12,7 @@ use super::trim::Rests;
 const MIN_KNOT_SAMPLES: f64 = 2.0;
 
 /// Registered knots are at least this many (mean) sample periods, and [`END_KNOT_SECONDS`], from
-/// either end (docs/decisions.md, "End knots").
+/// either end.
 const END_KNOT_SAMPLES: f64 = 8.0;
 
 /// See [`END_KNOT_SAMPLES`] (s).
@@ -37,12 +37,9 @@ impl KnotGaps {
     }
 }
 
-/// Knots: (0, start), (tau_j, value_j) of the states with non-negligible occupancy in state order,
-/// (1, end), clamped to `range`. State times that go backwards (a state whose key-points disagree)
-/// are pooled with their neighbours (pool-adjacent-violators, weighted by occupancy: each pooled
-/// block becomes one knot at its weighted mean time and angle), so one bad state costs one knot,
-/// not all the knots it overtakes. Knots closer than `min_gap` (normalised time) are merged the
-/// same way, and one within `min_gap` of either end is dropped.
+/// Knots (0, start), (tau_j, value_j) of the states visited enough, in state order, (1, end),
+/// clamped to `range`; state times that go backwards, or closer than `min_gap`, are pooled by
+/// occupancy (pool-adjacent-violators), and a knot within `min_gap` of an end is dropped.
 pub fn state_knots(
     states: &[StateOutput],
     rests: Rests,

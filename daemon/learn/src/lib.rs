@@ -1,7 +1,7 @@
 //! The exoteach learner: a motion demonstrated a few times becomes a skill (a Lloyd codebook and a
 //! modified discrete HMM per joint) and a trajectory q*(t) to track (docs/method.md).
 //!
-//! [`train`] runs the stages in order: [`trim`], [`codebook`], [`keypoints`], [`hmm`],
+//! [`train()`] runs the stages in order: [`trim`], [`codebook`], [`keypoints`], [`hmm`],
 //! [`auxiliary`], [`knots`] and [`register`]; [`Trajectory`] interpolates the [`Skill`]'s knots.
 //!
 //! ```

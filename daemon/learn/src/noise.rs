@@ -1,11 +1,6 @@
-//! Sensor noise and motion, estimated from a recorded signal without knowing where it rests.
-//!
-//! Real demonstrations carry encoder noise (0.1 mrad) or IMU-estimate noise (several mrad), and a
-//! joint that barely moves can have a range of a few noise amplitudes. Every threshold that
-//! decides "moved" or "static" must therefore scale with the noise, which is estimated here from
-//! the second differences of the samples: for white noise of standard deviation sigma they have
-//! standard deviation sqrt(6) sigma, while a smooth motion contributes only q'' dt^2. The median
-//! absolute value makes the estimate ignore the samples where the motion dominates.
+//! The measuring stage: sensor noise and motion, estimated from a recorded signal without knowing
+//! where it rests (from the second differences: sqrt(6) sigma for white noise, q'' dt^2 for a
+//! smooth motion). Every "moved or static" decision of the learner scales with this noise.
 
 use super::demo::Demo;
 use super::stats::median;
@@ -49,7 +44,7 @@ impl JointSignal {
     }
 }
 
-/// Robust white-noise standard deviation of `q` (rad): median(|q[l+1] - 2 q[l] + q[l-1]|) /
+/// Robust white-noise standard deviation of `q` (rad): median(|q\[l+1\] - 2 q\[l\] + q\[l-1\]|) /
 /// (0.6745 sqrt 6). 0 for fewer than 3 samples.
 pub fn white_noise(q: &[f64]) -> f64 {
     if q.len() < 3 {

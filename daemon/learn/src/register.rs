@@ -1,13 +1,6 @@
-//! Registered generation (option `generation = "registered"`): the HMM states as landmarks for a
-//! shared time warp per demonstration, and the joint angles averaged at the same registered time.
-//!
-//! Per joint, each key-point of a demonstration is decoded to its most likely state, whose mean
-//! time is where that key-point belongs on the common time axis. Pooling the landmarks of all
-//! joints gives one monotone warp per demonstration (pool-adjacent-violators), so every joint of a
-//! demonstration is warped alike and the joints stay coordinated; the states' per-joint mean times
-//! otherwise drift apart where a joint moves slowly or noisily. The knots are then bin averages of
-//! all demonstrations' samples at equal registered time (vertical averaging after alignment, as in
-//! DTW barycenter averaging, but with the alignment from the HMM).
+//! The registration stage (`generation = "registered"`): the HMM states as landmarks of one time
+//! warp per demonstration shared by all joints, and the knots as bin averages of the warped
+//! demonstrations (docs/method.md, "Registration").
 
 use std::ops::Range;
 
@@ -53,10 +46,9 @@ impl Landmark {
     }
 }
 
-/// The landmarks one joint gives one demonstration: each key-point of `points` decoded to its most
-/// likely state (`posteriors`), at that state's mean time, weighted by [`timing_weight`] with the
-/// joint's noise `sigma` and the demonstration's sample `period` (normalised time); key-points
-/// whose state's occupancy is below `min_occupancy` give none.
+/// The landmarks one joint gives one demonstration: each key-point decoded to its most likely state,
+/// at that state's mean time, weighted by [`timing_weight`] (noise `sigma`, normalised sample
+/// `period`); a state visited less than `min_occupancy` gives none.
 pub fn landmarks(
     points: &[KeyPoint],
     posteriors: &Posteriors,
@@ -82,11 +74,9 @@ pub fn landmarks(
         .collect()
 }
 
-/// How precisely key-point `k` of `points` is placed in time, as an inverse variance (1 /
-/// normalised time^2): the noise `sigma` shifts a crossing by about sigma / |speed|, and the
-/// sampling `period` (normalised) by up to a period. The speed is the slope of the key-point
-/// angles around `k`. A joint moving slowly, or barely, gives landmarks that its noise places,
-/// which would otherwise pull the shared warp of the fast joints apart.
+/// How precisely key-point `k` is placed in time, as an inverse variance (1 / normalised time^2):
+/// the noise `sigma` shifts a crossing by about sigma / |speed| (the slope of the key-point angles
+/// around `k`), the sampling by up to a `period`.
 pub fn timing_weight(points: &[KeyPoint], k: usize, sigma: f64, period: f64) -> f64 {
     let (a, b) = (k.saturating_sub(1), (k + 1).min(points.len() - 1));
     let dt = points[b].time - points[a].time;
@@ -104,15 +94,9 @@ pub struct Warp {
 }
 
 impl Warp {
-    /// The warp through `landmarks`, robust to a run of wrong ones: each landmark's offset
-    /// target - time is compared with the weighted median offset of the landmarks within
-    /// [`VOTE_WINDOW`] of it, its weight scaled by Tukey's biweight of that residual (scale: 1.4826
-    /// times the weighted median absolute residual, at least the landmarks' median timing
-    /// uncertainty 1 / sqrt(weight)), and the reweighted landmarks given to the weighted isotonic
-    /// fit ([`Warp::isotonic`]). A joint whose HMM decodes a stretch of one demonstration to the
-    /// states of another pass over the same angles (a motion that goes back and forth) gives such
-    /// a run; the landmarks of the other joints, which agree among themselves and are surer where
-    /// they move fast, outvote it.
+    /// The warp through `landmarks`, robust to a run of wrong ones: each weight is scaled by Tukey's
+    /// biweight of the landmark's offset from the weighted median offset of its neighbours within
+    /// `VOTE_WINDOW`, then the landmarks get a weighted isotonic fit.
     pub fn fit(landmarks: &[Landmark]) -> Warp {
         let mut points: Vec<Landmark> = landmarks.iter().filter(|p| p.usable()).copied().collect();
         points.sort_unstable_by(|a, b| a.time.total_cmp(&b.time));
@@ -151,9 +135,8 @@ impl Warp {
         Warp::isotonic(&points)
     }
 
-    /// The weighted isotonic fit of `landmarks`: sorted by time, targets made non-decreasing by
-    /// pool-adjacent-violators (a pooled block sits at the weighted means of its times and
-    /// targets), ends pinned at (0, 0) and (1, 1).
+    /// The weighted isotonic fit of `landmarks`: targets made non-decreasing by
+    /// pool-adjacent-violators, ends pinned at (0, 0) and (1, 1).
     fn isotonic(landmarks: &[Landmark]) -> Warp {
         let mut points: Vec<Landmark> = landmarks.iter().filter(|p| p.usable()).copied().collect();
         points.sort_unstable_by(|a, b| a.time.total_cmp(&b.time));
@@ -207,10 +190,9 @@ fn weighted_median(pairs: &mut [(f64, f64)]) -> Option<f64> {
     pairs.last().map(|p| p.0)
 }
 
-/// The bins of registered generation for a joint that moves `range` (rad) under white noise
-/// `sigma` (rad): at most sqrt(`c` range / sigma), at least [`MIN_BINS`], never more than `bins`
-/// (the detail of the most detailed joint); `c` = 0 turns the cap off (docs/decisions.md,
-/// "Noise bins").
+/// The bins of registered generation for a joint that moves `range` under white noise `sigma`:
+/// at most sqrt(`c` range / sigma), at least [`MIN_BINS`], never more than `bins` (the most
+/// detailed joint's); `c` = 0 turns the cap off.
 pub fn noise_bins(bins: usize, range: f64, sigma: f64, c: f64) -> usize {
     let cap = (c * range / sigma).sqrt();
     if c > 0.0 && cap < bins as f64 {
@@ -238,12 +220,9 @@ impl<'a> Aligned<'a> {
         }
     }
 
-    /// Knots of joint `i` from `bins` bins of registered time: demonstration r's samples at
-    /// normalised time x sit at registered time `warps[r].apply(x)`; per bin, each demonstration
-    /// gives the mean (registered time, angle) of its samples in the bin (or, with none there, its
-    /// interpolated angle at the bin's centre), and the knot is the mean over the demonstrations,
-    /// so every demonstration counts alike however densely it was sampled. The rests at 0 and 1;
-    /// knots within `gaps.min` of each other, or within `gaps.end` of the ends, are left out.
+    /// Knots of joint `i`: the `rests` at 0 and 1, and per bin of registered time the mean over
+    /// the demonstrations of each one's mean (time, angle) in the bin (or its interpolated angle
+    /// at the bin's centre); knots closer than `gaps` allow are left out.
     pub fn knots(&self, i: usize, bins: usize, rests: Rests, gaps: KnotGaps) -> Vec<[f64; 2]> {
         let mut sum = vec![(0.0f64, 0.0f64); bins];
         let mut bin = vec![(0.0f64, 0.0f64, 0usize); bins];

@@ -118,17 +118,9 @@ pub struct JointModel {
     pub regions: Vec<usize>,
     /// The absolute hysteresis floor used (rad): `hysteresis_noise` times the estimated white noise.
     pub hysteresis_margin: f64,
-    /// The trained HMM (`learn::hmm`'s serialised form, checked on load: `a[i][j] = P(j next | i)`,
-    /// `b[i][v] = P(symbol v | state i)`, `end_state`), except that both matrices are written
-    /// compactly, exactly (what is left out is bit for bit what the reader puts back):
-    /// - `a` as its band: `a_first[i]` is the column of row i's first stored entry and
-    ///   `a_band[i]` the entries from there to its last non-zero one (a left-right model's rows
-    ///   have band + 1 of N entries);
-    /// - `b` as `b_width` symbols per row, each row's most common value `b_base[i]` (after the
-    ///   floor, about 98 % of a row) and the other entries as columns `b_columns[i]` (increasing)
-    ///   with values `b_values[i]`.
-    ///
-    /// Dense `a` and `b` are read too.
+    /// The trained HMM, checked on load; both matrices stored compactly and exactly (`a` as one
+    /// band per row, `b` as a base value per row and its exceptions: docs/method.md, "The skill
+    /// file"). Dense `a` and `b` are read too.
     #[serde(with = "compact")]
     pub hmm: Hmm,
     /// Auxiliary output per state.
@@ -177,10 +169,9 @@ impl Skill {
         Ok(skill)
     }
 
-    /// The demonstrations' sample rate (Hz): the median over the recorded demonstrations of
-    /// their kept samples per second, to 9 significant digits (so that 50 Hz recordings give
-    /// 50, not 49.99999999999999, and a trajectory sampled at it lands on 0.02 s steps); `None`
-    /// when the skill records no demonstration (a hand-made one) or none with a usable rate.
+    /// The demonstrations' sample rate (Hz): the median of their kept samples per second, to 9
+    /// significant digits (50 Hz recordings give 50, not 49.99999999999999); `None` when the
+    /// skill records no demonstration with a usable rate.
     pub fn sample_rate(&self) -> Option<f64> {
         let mut rates: Vec<f64> = self
             .demos

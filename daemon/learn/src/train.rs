@@ -1,9 +1,6 @@
-//! Training: the learner's recipe, one small function per stage (docs/method.md describes each).
-//!
-//! [`train`] checks the demonstrations, measures every joint (range, noise, whether it moves) and
-//! trims the rests; per joint it quantises (the codebook), finds the key-points, fits the HMM,
-//! computes the states' auxiliary outputs and their knots; registration then gives every moving
-//! joint the knots of one time warp per demonstration shared by all joints.
+//! Training, the learner's recipe (docs/method.md): check, measure, trim; per joint quantise, find
+//! the key-points, fit the HMM, compute the auxiliary outputs and their knots; then register, for
+//! the knots of one time warp per demonstration shared by all joints.
 
 use std::ops::Range;
 
@@ -653,9 +650,8 @@ fn find_key_points(
 }
 
 /// The number of states: the median number of regions, capped at what the demonstration with the
-/// fewest can traverse (a left-right model with band b needs 1 + ceil((N - 1) / b) observations)
-/// and at [`MAX_STATES`]. A demonstration with fewer than [`MIN_REGION_RATIO`] of the median
-/// regions over the same span of angles is a different motion and refused.
+/// fewest can traverse and at [`MAX_STATES`]; a demonstration with fewer than [`MIN_REGION_RATIO`]
+/// of the median regions over the same span of angles is a different motion, refused.
 fn state_count(job: &JointJob, points: &[Vec<KeyPoint>]) -> Result<usize, TrainError> {
     let regions: Vec<usize> = points.iter().map(Vec::len).collect();
     let median_regions = median_count(&regions);

@@ -1,7 +1,6 @@
 //! The desired joint trajectory q*(t): every joint's knots on one shared normalised time axis,
-//! interpolated (PCHIP or clamped cubic spline) with precomputed coefficients, scaled to a duration
-//! and clamped to the joint limits. Evaluation is a binary search over the merged breakpoints and a
-//! polynomial per joint: O(log K), no allocation.
+//! interpolated with precomputed coefficients, scaled to a duration, clamped to the joint limits;
+//! evaluation is O(log K) (O(1) for increasing times) and allocates nothing.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -201,10 +200,9 @@ impl Trajectory {
         s
     }
 
-    /// Writes q*(t), dq*/dt, d2q*/dt2 of every joint (as many as the shortest slice holds).
-    /// `t` is clamped to [0, duration]; a non-finite `t` reads as 0. Where a limit clamps the angle,
-    /// velocity and acceleration are 0. Allocation-free; O(1) for increasing times, O(log K)
-    /// otherwise.
+    /// Writes q*(t), dq*/dt, d2q*/dt2 of every joint (as many as the shortest slice holds); `t` is
+    /// clamped to [0, duration], a non-finite `t` reads as 0, and where a limit clamps the angle,
+    /// velocity and acceleration are 0. Allocation-free.
     pub fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
         let u = if t.is_finite() {
             (t / self.duration).clamp(0.0, 1.0)

@@ -1,4 +1,5 @@
-//! Trimming the resting head and tail of a demonstration, by displacement (METHOD.md step 1).
+//! The trimming stage: the resting head and tail of a demonstration, by displacement (not velocity,
+//! which sensor noise defeats), and the rest postures they leave.
 
 use std::ops::Range;
 
@@ -6,14 +7,9 @@ use super::demo::Demo;
 use super::noise::JointSignal;
 use super::stats::mean;
 
-/// The samples to keep (METHOD.md step 1, with a refined onset). A joint has left its start
-/// posture at the first sample where it is more than `threshold[i]` away from it (detection: a
-/// noise spike below the threshold does not count). From there the kept range reaches back to the
-/// last sample at which every joint was within `onset * threshold[i]` of the start posture, so the
-/// beginning of the motion is not cut off; the tail likewise. `onset = 1` is METHOD.md's literal
-/// rule (keep from the last sample before the threshold is crossed), which drops the first
-/// `threshold` of every joint's excursion from the path. A joint with `threshold[i] = f64::INFINITY`
-/// is ignored (a joint that never moves). A demonstration in which nothing moves is kept whole.
+/// The samples to keep: from the last sample within `onset * threshold[i]` of the start posture
+/// before any joint is `threshold[i]` away from it, to the like sample at the tail (infinite
+/// thresholds are ignored; nothing moving keeps all). `onset = 1` is the literal rule.
 pub fn trim_range(
     demo: &Demo,
     threshold: &[f64],
@@ -107,8 +103,8 @@ pub struct Rests {
 const REST_SAMPLES: usize = 50;
 
 /// The postures joint `i` of `demo` starts and ends in: the means of the first and of the last
-/// (up to [`REST_SAMPLES`]) samples of the resting head and tail that trimming removed (the first
-/// and last sample when there is no rest). `kept` is the trimmed range.
+/// `REST_SAMPLES` (at most) of the resting head and tail that trimming removed from `kept` (the
+/// first and last sample when there is no rest).
 pub fn rest_postures(demo: &Demo, kept: &Range<usize>, i: usize) -> Rests {
     let q = demo.q(i);
     let n = q.len();

@@ -1,11 +1,6 @@
-//! Learning: multi-sequence Baum-Welch re-estimation of pi, A and B.
-//!
-//! Each iteration is, as in hmmlearn, an E-step (scaled forward-backward on every sequence, each of
-//! its own length, never concatenated, the expected counts summed over the sequences), an M-step
-//! (every row re-estimated as its expected counts normalised, without priors) and the convergence
-//! monitor. Structural zeros of pi and A stay zero (their expected counts are zero); a row whose
-//! state no sequence visits keeps its previous values instead of becoming 0/0; B may be floored
-//! and renormalised.
+//! Learning: multi-sequence Baum-Welch, each iteration an E-step (every sequence of its own length,
+//! the expected counts summed), an M-step (rows as their counts normalised; structural zeros and
+//! unvisited rows kept, B optionally floored) and the convergence monitor, as in hmmlearn.
 
 use super::forward_backward::{
     BLOCK, BackwardScratch, BackwardVisitor, ScoreError, Tables, axpy4, backward, check_symbols,
@@ -27,7 +22,7 @@ pub struct FitOptions {
 }
 
 impl Default for FitOptions {
-    /// METHOD.md's defaults: 100 iterations, relative tolerance 1e-6, b floored at 1e-4.
+    /// The learner's defaults: 100 iterations, relative tolerance 1e-6, b floored at 1e-4.
     fn default() -> Self {
         FitOptions {
             max_iterations: 100,

@@ -1,10 +1,10 @@
 //! Scaled forward-backward (Rabiner 1989 with the usual corrections), on flat row-major buffers.
-//!
-//! Forward: alpha_hat_t = alpha_t / P(o_0..o_t), normalised at every step by its sum s_t, so
-//! c_t = 1 / s_t and log P(O) = -sum_t log c_t = sum_t log s_t. Backward is scaled with the next
-//! step's coefficient, beta_hat_t(i) = c_{t+1} sum_j a_ij b_j(o_{t+1}) beta_hat_{t+1}(j), so that
-//! gamma_t = alpha_hat_t * beta_hat_t exactly and
-//! xi_t(i, j) = alpha_hat_t(i) a_ij w_{t+1}(j) with w_{t+1}(j) = c_{t+1} b_j(o_{t+1}) beta_hat_{t+1}(j).
+
+// Forward: alpha_hat_t = alpha_t / P(o_0..o_t), normalised at every step by its sum s_t, so
+// c_t = 1 / s_t and log P(O) = -sum_t log c_t = sum_t log s_t. Backward is scaled with the next
+// step's coefficient, beta_hat_t(i) = c_{t+1} sum_j a_ij b_j(o_{t+1}) beta_hat_{t+1}(j), so that
+// gamma_t = alpha_hat_t * beta_hat_t exactly and
+// xi_t(i, j) = alpha_hat_t(i) a_ij w_{t+1}(j) with w_{t+1}(j) = c_{t+1} b_j(o_{t+1}) beta_hat_{t+1}(j).
 
 use super::model::Hmm;
 

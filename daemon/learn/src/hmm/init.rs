@@ -1,4 +1,4 @@
-//! The left-right (Bakis) initialisation of METHOD.md step 4.
+//! The left-right (Bakis) initialisation the learner fits from.
 
 use super::model::{Hmm, ModelError};
 
@@ -7,17 +7,9 @@ use super::model::{Hmm, ModelError};
 const SEED_WEIGHT: f64 = 0.8;
 
 impl Hmm {
-    /// A left-right model: from state j only j..=j+band (clipped at the last state), uniformly;
-    /// start in state 0 (pi = e_0), end in state n-1 (`end_state`).
-    ///
-    /// B is peaked on `seed_sequence` (METHOD.md: the demonstration whose length is closest to the
-    /// number of states): the seed is cut into `n_states` consecutive, nearly equal segments (state j
-    /// gets the seed positions whose scaled index `t * n / len` is j; when the seed is shorter than
-    /// the model, the nearest position), and row j is `0.8` times the histogram of its segment plus
-    /// `0.2` spread uniformly over all symbols. A uniform B is a saddle point where Baum-Welch stalls.
-    ///
-    /// Errors: no states or symbols, an empty seed, a seed symbol out of range, band 0 with more
-    /// than one state.
+    /// From state j only j..=j+band, uniformly; start in state 0, end in state n-1. Row j of B is
+    /// 0.8 times the histogram of the j-th of `n_states` nearly equal segments of `seed_sequence`
+    /// plus 0.2 spread uniformly (a uniform B is a saddle point where Baum-Welch stalls).
     pub fn left_right(
         n_states: usize,
         n_symbols: usize,

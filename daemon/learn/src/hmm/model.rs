@@ -2,20 +2,13 @@
 
 use serde::{Deserialize, Serialize};
 
-/// How far a row of probabilities may sum away from 1 and still be accepted (absolute).
-///
-/// Loose enough for hand-written models rounded to a few digits per entry, tight enough to catch a
-/// row that is simply wrong.
+/// How far a row of probabilities may sum away from 1 and still be accepted (absolute): loose
+/// enough for hand-written models rounded to a few digits, tight enough to catch a wrong row.
 pub const ROW_SUM_TOLERANCE: f64 = 1e-6;
 
-/// A discrete hidden Markov model with `N` states and `M` symbols.
-///
-/// `pi[i]` = P(state i at the first step), `a(i, j)` = P(state j next | state i),
-/// `b(i, v)` = P(symbol v | state i). When `end_state` is set, only state paths that finish in it
-/// count: every sequence is scored, decoded and fitted as ending there (a left-right model's last
-/// state). Every instance is valid: the constructors and deserialisation check every rule.
-///
-/// Serialised as `{"pi": [..], "a": [[..]], "b": [[..]]}` plus `"end_state": k` when set.
+/// A discrete HMM: `pi[i]`, `a(i, j)` = P(j next | i), `b(i, v)` = P(symbol v | i), and an optional
+/// `end_state` every state path must finish in; always valid (constructors and deserialisation
+/// check every rule). Serialised as `{"pi", "a", "b"}` plus `"end_state"` when set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "RawHmm", into = "RawHmm")]
 pub struct Hmm {

@@ -3,11 +3,9 @@
 use super::forward_backward::{ScoreError, check_symbols};
 use super::model::Hmm;
 
-/// The most probable state path of `obs` and its log-probability log P(O, path) (natural log).
-///
-/// In log space throughout (no underflow on long sequences). With an end state the path ends
-/// there. Ties go to the lowest state index. Errors: as [`super::score`]; a sequence no path can
-/// produce is [`ScoreError::ZeroProbability`].
+/// The most probable state path of `obs` and its log-probability log P(O, path), in log space
+/// (ending in the end state, if any; ties to the lowest state). Errors: as [`super::score`], and
+/// [`ScoreError::ZeroProbability`] when no path can produce `obs`.
 pub fn decode(hmm: &Hmm, obs: &[usize]) -> Result<(Vec<usize>, f64), ScoreError> {
     check_symbols(obs, hmm.n_symbols())?;
     let n = hmm.n_states();

@@ -1,12 +1,6 @@
-//! Accuracy in task space: a two-link planar arm (l1 = l2 = 0.26 m) draws a circle and a broken
-//! line; demonstrations are made by inverse kinematics with different speeds, time warps, pauses,
-//! rests and 0.2 mrad joint noise. The generated joint trajectory, mapped through forward
-//! kinematics, must stay within a few millimetres RMS of the true path.
-//!
-//! Error: the symmetric path distance in task space (the root of the mean of the two directed
-//! mean squared closest-point distances: generated points to the true path, and true path points
-//! to the generated path, so a generated path that stops short is penalised); max: the larger of
-//! the two directed maxima.
+//! Accuracy in task space: the two-link arm's circle and broken line, demonstrated with different
+//! speeds, warps, pauses, rests and 0.2 mrad noise; the learned path through forward kinematics
+//! against the true path (the symmetric path distance of docs/method.md, and its maximum).
 
 use exoteach_learn::config::{Generation, LearnConfig, RegionValue, StateValue, TurningPoints};
 use exoteach_learn::interp::Interpolation;
@@ -55,7 +49,7 @@ fn default_config_tracks_circle_and_broken_line_within_a_tenth_of_a_millimetre_r
     }
 }
 
-/// The turning-point extremum (this project's default) beats the plain run mean (METHOD.md's
+/// The turning-point extremum (this project's default) beats the plain run mean (the literal
 /// reading, still reachable with `turning_points = "mean"`) where codebooks are coarse, and the
 /// clamped spline (the option to PCHIP) is also within a millimetre.
 #[test]
@@ -95,11 +89,9 @@ fn turning_point_extremum_beats_run_means_on_coarse_codebooks() {
     }
 }
 
-/// METHOD.md's literal readings stay reachable and are measured: run means for every region
-/// (`region_value = "mean"`, `turning_points = "mean"`), the literal trimming (`trim_onset = 1`),
-/// state generation with PCHIP (`generation = "states"`, `interpolation = "pchip"`), and the
-/// state's codeword instead of its mean angle (`state_value = "codeword"`). Each is worse than the
-/// default on the same data.
+/// The paper's literal readings stay reachable, and each is worse than the default on the same
+/// data: run means, literal trimming, no noise floor and state knots at once; the state's codeword
+/// instead of its mean angle.
 #[test]
 fn method_literal_readings_are_reachable_and_worse() {
     for path in [Path::Circle, Path::BrokenLine] {

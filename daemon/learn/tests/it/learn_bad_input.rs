@@ -1,4 +1,4 @@
-//! Bad input (METHOD.md "Bad input"): every rule gets an error that names the file, the line or
+//! Bad input: every rule gets an error that names the file, the line or
 //! sample, and the rule; `exoteach train` writes nothing when anything fails.
 
 use exoteach_learn::config::LearnConfig;

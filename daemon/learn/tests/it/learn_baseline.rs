@@ -1,22 +1,11 @@
-//! Baselines: on time-warped demonstrations (the two-link arm's circle and broken line, 5
-//! demonstrations each, different speeds, warps, pauses, rests, 0.2 mrad noise, 200 Hz), the
-//! generated path is closer to the demonstrations than a linear time-normalised mean, and at least
-//! as close as DTW barycenter averaging (tslearn's `dtw_barycenter_averaging`, the reference).
-//!
-//! Distance (the same for every method, each method's curve given as 401 points, 400 for DBA):
-//! the RMS joint-space error after DTW alignment with each demonstration (squared Euclidean local
-//! cost, averaged along the optimal alignment path), as an RMS over the demonstrations; and the
-//! timing-free symmetric path distance (the root of the mean of the two directed mean squared
-//! closest-point distances between the polylines). Both are asserted: the generated path is at
-//! most three quarters of DBA's DTW RMS and half its path distance (measured DTW RMS 1.77 vs 9.66
-//! mrad on the circle, 1.70 vs 2.75 on the broken line; path distance 0.20 vs 1.92 and 0.18 vs
-//! 0.51 mrad).
-//!
-//! Data: `daemon/learn/tests/data/baseline/<path>_demo<r>.csv` are these demonstrations (the test checks
-//! the committed files are exactly what this code generates; `EXOTEACH_WRITE_BASELINE=1 cargo test
-//! -p exoteach-learn --test it learn_baseline` rewrites them). `<path>_dba.csv` is tslearn's DBA of them,
-//! written by `python3 tests/python/dba_baseline.py` (needs `pip install tslearn`); CI needs no
-//! Python.
+//! Baselines: on time-warped demonstrations of the two-link arm's circle and broken line, the
+//! generated path is closer to them than a linear time-normalised mean and closer than tslearn's
+//! DBA (at most 3/4 of its DTW RMS, 1/2 of its path distance; docs/method.md defines both).
+
+// Data: daemon/learn/tests/data/baseline/<path>_demo<r>.csv are these demonstrations (checked to be
+// what this code generates; `EXOTEACH_WRITE_BASELINE=1 cargo test -p exoteach-learn --test it
+// learn_baseline` rewrites them); <path>_dba.csv is tslearn's DBA of them, written by
+// `python3 tests/python/dba_baseline.py` (needs tslearn; CI needs no Python).
 
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;

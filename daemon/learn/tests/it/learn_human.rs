@@ -1,18 +1,6 @@
-//! Human-like demonstrations (tests/support/src/learn/human.rs): a seeded matrix of motions
-//! (exo4 reach-and-drink with a joint that barely moves, planar reach), 3 and 10 demonstrations,
-//! 50 Hz to 1 kHz, encoder-like to IMU-like noise with wander, rests with drift, hesitations, pace
-//! 0.6x-1.6x and different postures. Every case trains; the trajectory is finite, within the
-//! joint limits and the demonstrated range, within 25 mrad DTW-aligned joint RMS of the
-//! demonstrations, at least as close as the linear time-normalised mean (2 % slack), its path
-//! is as long as the motion's, and its peak acceleration is within a per-case bound (at most
-//! 6.5x, with the default PCHIP) of the true, noise-free motion's. On the two committed cases tslearn's DBA is closer to the
-//! demonstrations themselves (1.05x and 1.23x on DTW RMS, bounded per case), because its
-//! barycenter tours the demonstrations' individual postures; to the motion as meant (the
-//! nominal via-points, [`nominal_path`]) the generated path is closer than DBA's. Measured as a
-//! user comparing the two commands' outputs would (tslearn's `dtw` of `exoteach generate`'s
-//! output and of DBA with tslearn's defaults, to every whole demonstration), the generated
-//! trajectory is 0.87x and 1.04x DBA's at generate's default rate, which gives it half DBA's
-//! points, and 0.99x and 1.20x at DBA's number of points (the sum grows with it).
+//! Human-like demonstrations (tests/support/src/learn/human.rs, a seeded matrix of motions, rates
+//! and noise): every case trains close to its demonstrations and the motion, with bounded
+//! acceleration, and is compared with tslearn's DBA (docs/method.md, "What the tests measure").
 
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::limits::JointRange;
@@ -74,19 +62,14 @@ struct DbaCase {
     index: usize,
     dtw: f64,
     path: f64,
-    /// Bounds on tslearn's `dtw` (root of the summed squares) of `exoteach generate`'s output
-    /// over that of DBA with tslearn's defaults, against every whole demonstration, as a user
-    /// comparing the two commands' outputs would measure: at generate's default rate (the
-    /// demonstrations'), and sampled to DBA's number of points (the sum grows with it).
+    /// Bounds on tslearn's `dtw` of `exoteach generate`'s output over DBA's (tslearn's defaults)
+    /// to every whole demonstration: at generate's default rate, and at DBA's number of points.
     raw: f64,
     raw_equal: f64,
 }
 
-/// Measured: exo4 19.80 vs 18.84 mrad DTW RMS (1.05x), 15.29 vs 12.27 mrad path (1.25x);
-/// planar 12.28 vs 10.01 (1.23x), 9.08 vs 6.25 (1.45x). As the commands give them (tslearn's
-/// `dtw`, DBA's defaults): at `generate`'s default rate (223 and 148 samples against DBA's 435
-/// and 327) exo4 0.403 vs 0.465 (0.87x), planar 0.224 vs 0.216 (1.04x); at DBA's number of
-/// samples 0.99x and 1.20x. The bounds leave 3-4 % for a libm.
+/// The bounds: the ratios the test prints (docs/method.md, "What the tests measure") plus 3-4 %
+/// for a libm.
 const DBA_CASES: [DbaCase; 2] = [
     DbaCase {
         file: "exo4_50hz_imu",

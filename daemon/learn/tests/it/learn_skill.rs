@@ -41,10 +41,9 @@ fn round_trip_is_exact() {
     assert_ne!(skill.demos[0].sha256, skill.demos[1].sha256);
 }
 
-/// The HMM's transition matrix is stored as its band (a left-right model's rows are mostly
-/// zeros) and its emission matrix as a base value per row plus the other entries (after the
-/// floor most of a row is one value): a fraction of the dense size, the same model, and dense
-/// files are still read.
+/// The HMM's transition matrix is stored as its band and its emission matrix as a base value per
+/// row plus the other entries: a fraction of the dense size, the same model, and dense files are
+/// still read.
 #[test]
 fn matrices_stored_compactly_exactly_and_dense_still_read() {
     let skill = skill();

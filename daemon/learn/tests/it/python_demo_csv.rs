@@ -1,19 +1,15 @@
-//! Python's demonstration reader (`exoteach_client.Demo`, python/) against the daemon's
-//! (`learn::demo::Demo`): the same files accepted with bit-identical values, so an upload from
-//! Python stores the same file as one from `exoteach upload`, and the same files refused, naming
-//! the same line.
-//!
-//! Without `python3` or its `iceoryx2` package the test says why and skips, except under CI
-//! (`CI` set), where it fails: CI installs them from tests/python/requirements.txt.
+//! Python's demonstration reader (`exoteach_client.Demo`) against the daemon's (`Demo`). Without
+//! `python3` or its `iceoryx2` package the test says why and skips, except under CI (`CI` set),
+//! where it fails: CI installs them from tests/python/requirements.txt.
 
 use std::process::Command;
 
 use exoteach_learn::Demo;
 use exoteach_test_support::python::{python_path, python_ready};
 
-/// Python reads a demonstration CSV as the daemon's reader does (`learn::demo::Demo`): the same
-/// files accepted, with bit-identical values (so an upload from Python stores the same file as
-/// one from `exoteach upload`), and the same files refused, naming the same line.
+/// Python reads a demonstration CSV as the daemon's reader does: the same files accepted, with
+/// bit-identical values (an upload from Python stores the same file as `exoteach upload`), and the
+/// same files refused, naming the same line.
 #[test]
 fn python_reads_demonstration_csv_exactly_as_the_daemon() {
     if !python_ready(&["iceoryx2", "exoteach_client"]) {

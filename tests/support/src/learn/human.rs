@@ -1,9 +1,6 @@
-//! Human-like demonstration sets: minimum-jerk segments through via-points in joint space (the
-//! hand stops at each via-point, as in reach, grasp, drink), a smooth random time warp and a pace
-//! of 0.6x-1.6x per demonstration, hesitations, rests of different lengths with a slow drift,
-//! white sensor noise plus a low-frequency wander, slightly different start and end postures and
-//! via-points, any sampling rate; the motion as meant, and the peak accelerations the tests
-//! bound.
+//! Human-like demonstration sets: minimum-jerk segments through joint-space via-points, with a
+//! random time warp, pace 0.6x-1.6x, hesitations, drifting rests, white noise and wander, scattered
+//! postures, any rate; the motion as meant, and the peak accelerations the tests bound.
 
 use exoteach_learn::demo::Demo;
 use exoteach_learn::trajectory::Trajectory;
@@ -213,10 +210,9 @@ fn demo_of(motion: &Motion, h: &Human, r: usize, clean: bool) -> Demo {
     Demo::new(format!("demo{r}"), motion.joints.clone(), t, q).expect("valid demo")
 }
 
-/// The peak |q''| (rad/s^2, over the joints and the motion) of demonstration `r` of a set without
-/// its sensor noise, wander and rest drift: the same postures, pace, warps, holds and rests,
-/// sampled at 2 kHz and differentiated twice (central differences; the motion is C2, so the error
-/// is O(dt^2)).
+/// The peak |q''| (rad/s^2, over the joints and the motion) of demonstration `r` without its noise,
+/// wander and rest drift: sampled at 2 kHz and differentiated twice (central differences; the
+/// motion is C2, so the error is O(dt^2)).
 pub fn true_peak_acceleration(motion: &Motion, h: &Human, r: usize) -> f64 {
     let clean = Human { rate: 2000.0, ..*h };
     let d = demo_of(motion, &clean, r, true);
@@ -240,10 +236,9 @@ pub fn peak_acceleration(traj: &Trajectory, k: usize) -> f64 {
     .fold(0.0, f64::max)
 }
 
-/// The motion as meant: the nominal via-points joined by minimum-jerk segments, `per_segment`
-/// points each, without the noise, the wander, the drift and the per-demonstration postures,
-/// holds and pace. The demonstrations' postures scatter around these via-points with zero mean,
-/// so this is the path an estimate of "the motion" should be close to.
+/// The motion as meant: the nominal via-points joined by minimum-jerk segments, `per_segment` points
+/// each, without noise, drift or the demonstrations' own postures, holds and pace (which scatter
+/// around it with zero mean): the path an estimate of "the motion" should be close to.
 pub fn nominal_path(motion: &Motion, per_segment: usize) -> Vec<Vec<f64>> {
     let mut out = vec![motion.via[0].clone()];
     for w in motion.via.windows(2) {

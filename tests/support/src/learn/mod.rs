@@ -1,7 +1,6 @@
-//! Shared by the learner's integration tests: a two-link planar arm (l1 = l2 = 0.26 m, like
-//! config/robots/planar2.urdf), task-space paths, deterministic demonstrations with time warps,
-//! pauses, rests and sensor noise; the curves and distances the tests compare ([`measure`]) and
-//! the committed baseline data ([`committed`]).
+//! Shared by the learner's integration tests: a two-link planar arm (like config/robots/planar2.urdf),
+//! task-space paths, deterministic demonstrations with warps, pauses, rests and noise, the curves
+//! and distances the tests compare ([`measure`]) and the committed baseline data ([`committed`]).
 
 use exoteach_learn::demo::Demo;
 
