@@ -202,6 +202,22 @@ pub fn noise_bins(bins: usize, range: f64, sigma: f64, c: f64) -> usize {
     }
 }
 
+/// Sums of registered times and angles, and how many were added.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    time: f64,
+    angle: f64,
+    count: usize,
+}
+
+impl Sums {
+    fn add(&mut self, time: f64, angle: f64) {
+        self.time += time;
+        self.angle += angle;
+        self.count += 1;
+    }
+}
+
 /// The demonstrations on the common time axis: each one's kept samples under its warp.
 #[derive(Debug, Clone)]
 pub struct Aligned<'a> {
@@ -224,24 +240,23 @@ impl<'a> Aligned<'a> {
     /// the demonstrations of each one's mean (time, angle) in the bin (or its interpolated angle
     /// at the bin's centre); knots closer than `gaps` allow are left out.
     pub fn knots(&self, i: usize, bins: usize, rests: Rests, gaps: KnotGaps) -> Vec<[f64; 2]> {
-        let mut sum = vec![(0.0f64, 0.0f64); bins];
-        let mut bin = vec![(0.0f64, 0.0f64, 0usize); bins];
+        // Per bin: the sum over the demonstrations of each one's mean (time, angle) there.
+        let mut sum = vec![Sums::default(); bins];
+        let mut bin = vec![Sums::default(); bins];
         for ((d, r), w) in self.demos.iter().zip(self.kept).zip(&self.warps) {
             let t = &d.t()[r.clone()];
             let q = &d.q(i)[r.clone()];
             let (t0, span) = (t[0], t[t.len() - 1] - t[0]);
             let u: Vec<f64> = t.iter().map(|&tl| w.apply((tl - t0) / span)).collect();
-            bin.iter_mut().for_each(|b| *b = (0.0, 0.0, 0));
+            bin.fill(Sums::default());
             for (&ul, &ql) in u.iter().zip(q) {
                 let b = ((ul * bins as f64) as usize).min(bins - 1);
-                bin[b].0 += ul;
-                bin[b].1 += ql;
-                bin[b].2 += 1;
+                bin[b].add(ul, ql);
             }
-            for (b, (s, &(su, sq, c))) in sum.iter_mut().zip(&bin).enumerate() {
-                if c > 0 {
-                    s.0 += su / c as f64;
-                    s.1 += sq / c as f64;
+            for (b, (s, here)) in sum.iter_mut().zip(&bin).enumerate() {
+                if here.count > 0 {
+                    let count = here.count as f64;
+                    s.add(here.time / count, here.angle / count);
                 } else {
                     // u is non-decreasing: the samples registered around the bin's centre.
                     let centre = (b as f64 + 0.5) / bins as f64;
@@ -252,17 +267,16 @@ impl<'a> Aligned<'a> {
                     } else {
                         0.5
                     };
-                    s.0 += centre;
-                    s.1 += q[k - 1] + h * (q[k] - q[k - 1]);
+                    s.add(centre, q[k - 1] + h * (q[k] - q[k - 1]));
                 }
             }
         }
         let m = self.demos.len() as f64;
         let mut knots = vec![[0.0, rests.start]];
-        for &(su, sq) in &sum {
-            let c = su / m;
+        for s in &sum {
+            let c = s.time / m;
             if c >= gaps.end && c <= 1.0 - gaps.end && c > knots[knots.len() - 1][0] + gaps.min {
-                knots.push([c, sq / m]);
+                knots.push([c, s.angle / m]);
             }
         }
         knots.push([1.0, rests.end]);
