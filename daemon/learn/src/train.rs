@@ -274,8 +274,8 @@ pub fn train(
     })
 }
 
-/// The joints of the demonstrations: at least two demonstrations, all of the first's joints in
-/// its order.
+/// Stage 0, checking: at least two demonstrations, all with the first's joints in its order
+/// (their names, returned).
 fn same_joints(demos: &[Demo]) -> Result<Vec<String>, TrainError> {
     let [first, rest @ ..] = demos else {
         return Err(TrainError::TooFewDemos { found: 0 });
@@ -358,7 +358,7 @@ impl Trimmed {
     }
 }
 
-/// Stage 1, trimming: each demonstration's resting head and tail, with thresholds from the pooled
+/// Stage 2, trimming: each demonstration's resting head and tail, with thresholds from the pooled
 /// range of each joint and its sensor noise.
 fn trim_rests(
     demos: &[Demo],
@@ -513,7 +513,8 @@ fn in_order<T: Send>(
     });
 }
 
-/// One joint, stage by stage: quantise, key-points, HMM, auxiliary outputs, knots, landmarks.
+/// One joint, stage by stage: quantise, key-points, HMM, auxiliary outputs (6), knots (7) and the
+/// landmarks registration needs.
 fn train_joint(job: &JointJob, progress: &mut dyn FnMut(Step)) -> Result<TrainedJoint, TrainError> {
     let config = job.cx.config;
     let (codebook, lloyd) = quantise(job)?;
@@ -596,7 +597,7 @@ fn train_joint(job: &JointJob, progress: &mut dyn FnMut(Step)) -> Result<Trained
     Ok(TrainedJoint { model, landmarks })
 }
 
-/// Stage 2, quantisation: the joint's codebook over its kept samples of all demonstrations (one
+/// Stage 3, quantisation: the joint's codebook over its kept samples of all demonstrations (one
 /// codeword for a joint that never moves; else the configured size or the RMS-fraction rule).
 fn quantise(job: &JointJob) -> Result<(Codebook, LloydReport), TrainError> {
     let config = job.cx.config;
@@ -628,7 +629,7 @@ fn quantise(job: &JointJob) -> Result<(Codebook, LloydReport), TrainError> {
     })
 }
 
-/// Stage 3, key-points: every demonstration's regions of the joint, between its rests.
+/// Stage 4, key-points: every demonstration's regions of the joint, between its rests.
 fn find_key_points(
     job: &JointJob,
     codebook: &Codebook,
@@ -698,7 +699,7 @@ struct Fitted {
     report: FitReport,
 }
 
-/// Stage 4, the HMM: a left-right model of `n_states`, B seeded from the sequence whose length is
+/// Stage 5, the HMM: a left-right model of `n_states`, B seeded from the sequence whose length is
 /// closest, fitted to every demonstration's sequence by Baum-Welch.
 fn fit_hmm(
     job: &JointJob,
@@ -745,9 +746,9 @@ fn posteriors(
         .collect()
 }
 
-/// Registration: one time warp per demonstration through the landmarks of the joints that move
-/// at least [`LANDMARK_RANGE_FRACTION`] of the largest range (a joint that barely moves has
-/// key-points its noise places), and every moving joint's knots from the warped demonstrations.
+/// Stage 8, registration: one time warp per demonstration through the landmarks of the joints
+/// moving at least [`LANDMARK_RANGE_FRACTION`] of the largest range, and every moving joint's
+/// knots from the warped demonstrations.
 fn register(cx: &Context, jobs: &[JointJob], trained: Vec<TrainedJoint>) -> Vec<JointModel> {
     let max_range = jobs.iter().map(|j| j.signal.range).fold(0.0, f64::max);
     let mut landmarks: Vec<Vec<Landmark>> = vec![Vec::new(); cx.demos.len()];
