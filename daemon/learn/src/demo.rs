@@ -1,6 +1,5 @@
 //! One demonstration: joint names, strictly increasing times (s) and joint angles (rad), validated.
-//!
-//! CSV: header `t,<joint names>`, one sample a line, no blank lines except at the end. CRLF line
+//! CSV: header `t,<joint names>`, one sample a line, no blank lines except at the end; CRLF line
 //! endings, a UTF-8 byte order mark and spaces around fields are accepted.
 
 use std::fmt;
@@ -34,6 +33,7 @@ impl fmt::Display for Location {
 
 /// The rule a demonstration breaks.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum DemoRule {
     /// The file could not be read.
     #[error("cannot read: {0}")]

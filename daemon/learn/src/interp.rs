@@ -1,9 +1,18 @@
-//! Piecewise cubic interpolation through knots: PCHIP (Fritsch-Carlson, shape-preserving) and the
-//! clamped cubic spline, both with zero slope at the two ends (the motion starts and ends at rest).
-//!
+//! Piecewise cubic interpolation through knots: PCHIP (Fritsch-Carlson, shape-preserving) or the
+//! clamped cubic spline, both with zero slope at the ends (the motion starts and ends at rest).
 //! A segment k on `[x_k, x_{k+1}]` is `c0 + c1 d + c2 d^2 + c3 d^3` with `d = x - x_k`.
 
-use super::config::Interpolation;
+use serde::{Deserialize, Serialize};
+
+/// How the trajectory interpolates between its knots.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// Shape-preserving piecewise cubic Hermite (Fritsch-Carlson): no overshoot between knots.
+    Pchip,
+    /// Clamped cubic spline: C2, zero velocity at both ends (may overshoot).
+    ClampedSpline,
+}
 
 /// Coefficients `[c0, c1, c2, c3]` of one segment.
 pub type Segment = [f64; 4];

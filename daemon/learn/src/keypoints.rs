@@ -1,8 +1,9 @@
-//! Regions and key-points (METHOD.md step 3): maximal runs of samples that share a codeword, with
-//! hysteresis against chatter at cell borders.
+//! The key-point stage: regions are maximal runs of samples that share a codeword, with
+//! hysteresis against chatter at cell borders; each region gives one key-point.
 
 use super::codebook::Codebook;
 use super::config::{LearnConfig, RegionValue, TurningPoints};
+use super::trim::Rests;
 
 /// One region of one demonstration of one joint.
 #[derive(Debug, Clone, PartialEq)]
@@ -13,14 +14,12 @@ pub struct KeyPoint {
     pub start: usize,
     /// Number of samples, p_k.
     pub len: usize,
-    /// Its angle m_k (rad): with [`RegionValue::Mean`] the mean of its samples; with
-    /// [`RegionValue::Entry`] the hysteresis threshold at which the signal entered it (the first
-    /// region: its first sample); for a turning region with [`TurningPoints::Extremum`] the
-    /// extremum of a parabola fitted to its samples.
+    /// Its angle m_k (rad): the mean of its samples ([`RegionValue::Mean`]), the threshold where
+    /// the signal entered it ([`RegionValue::Entry`]; the first region: its first sample), or a
+    /// turning region's parabola extremum ([`TurningPoints::Extremum`]).
     pub angle: f64,
     /// Its normalised time tau_k in [0, 1], matching `angle`: the mean normalised time of its
-    /// samples (equal to (start + p/2)/T for uniform sampling), the interpolated entry time, or
-    /// the time of the extremum.
+    /// samples, the interpolated entry time, or the time of the extremum.
     pub time: f64,
     /// Normalised dwell p_k / T.
     pub dwell: f64,
@@ -31,11 +30,10 @@ pub struct KeyPoint {
 /// How far past the midpoint between two codewords the signal must go to switch symbols.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hysteresis {
-    /// Fraction of the gap between the two codewords (METHOD.md: 0.25 of the gap closer, i.e.
+    /// Fraction of the gap between the two codewords by which the other must be closer (0.25:
     /// 0.125 of the gap past the midpoint).
     pub fraction: f64,
-    /// An absolute floor past the midpoint (rad), from the sensor noise: cells narrower than the
-    /// noise (Lloyd puts many where the arm moves slowly) would chatter otherwise.
+    /// An absolute floor past the midpoint (rad), from the sensor noise.
     pub margin: f64,
 }
 
@@ -48,10 +46,9 @@ impl Hysteresis {
     }
 }
 
-/// The symbol of every sample: starting from the codeword nearest to `rest` (the posture the
-/// motion starts from, less noisy than one sample), the nearest codeword, kept until another
-/// codeword is closer by more than `fraction` times the gap between the two codewords and the
-/// signal is `margin` past their midpoint.
+/// The symbol of every sample: from the codeword nearest to `rest` (less noisy than one sample), the
+/// nearest codeword, kept until another is closer by more than `fraction` of the gap between the
+/// two and the signal is `margin` past their midpoint.
 pub fn symbols(
     codebook: &Codebook,
     q: &[f64],
@@ -75,74 +72,75 @@ pub fn symbols(
     }
 }
 
-/// The key-points of one joint's trimmed samples `q` at times `t`, between the rest postures
-/// `rest = (start, end)`, with the key-point choices of `config` and `hysteresis`.
-///
-/// The rests anchor both ends of the sequence, so a rest posture close to a cell border does not
-/// let the noise decide the first or last symbol: the first symbol is the codeword nearest to the
-/// start rest (a region of no samples when the first kept sample is already past it); when the last symbol is not the one nearest to the end rest, a last region entered
-/// from it is given back to it, and otherwise an adjacent one is appended (a region of no samples).
+/// The key-points of one joint's trimmed samples `q` at times `t`, with the choices of `config` and
+/// `hysteresis`. The `rests` anchor both ends: the first and last symbols are the codewords
+/// nearest them (docs/method.md, "Key-points"), so noise at a cell border does not decide them.
 pub fn key_points(
     codebook: &Codebook,
     t: &[f64],
     q: &[f64],
-    rest: (f64, f64),
+    rests: Rests,
     hysteresis: Hysteresis,
     config: &LearnConfig,
 ) -> Vec<KeyPoint> {
     let mut s = Vec::with_capacity(q.len());
-    symbols(codebook, q, rest.0, hysteresis, &mut s);
+    symbols(codebook, q, rests.start, hysteresis, &mut s);
     let c = codebook.codewords();
     let n = q.len();
     let t0 = t[0];
     let span = t[n - 1] - t0;
     let u = |l: usize| (t[l] - t0) / span;
-    // Runs (first sample, end, symbol). A jump over several codewords between two samples (a
-    // fast motion, a low sampling rate) passes through the cells in between: each becomes a
-    // region of no samples, so that the sequence does not depend on the sampling.
-    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
-    let start = codebook.nearest(rest.0);
+    // A jump over several codewords between two samples (a fast motion, a low sampling rate)
+    // passes through the cells in between: each becomes a region of no samples, so that the
+    // sequence does not depend on the sampling.
+    let mut runs: Vec<Run> = Vec::new();
+    let start = codebook.nearest(rests.start);
     if s.first().is_some_and(|&first| first != start) {
         // Left the rest's cell at the very first kept sample: the rest's region has no samples.
-        runs.push((0, 0, start));
+        runs.push(Run::empty(0, start));
     }
     let mut a = 0;
     for l in 1..=n {
         if l == n || s[l] != s[a] {
-            if let Some(&(_, _, previous)) = runs.last() {
+            if let Some(previous) = runs.last().map(|r| r.symbol) {
                 let step = if s[a] > previous { 1 } else { usize::MAX };
                 let mut m = previous.wrapping_add(step);
                 while m != s[a] {
-                    runs.push((a, a, m));
+                    runs.push(Run::empty(a, m));
                     m = m.wrapping_add(step);
                 }
             }
-            runs.push((a, l, s[a]));
+            runs.push(Run {
+                start: a,
+                end: l,
+                symbol: s[a],
+            });
             a = l;
         }
     }
-    let end = codebook.nearest(rest.1);
-    if let Some(&(_, _, last)) = runs.last()
+    let end = codebook.nearest(rests.end);
+    if let Some(last) = runs.last().map(|r| r.symbol)
         && last != end
     {
-        if runs.len() >= 2 && runs[runs.len() - 2].2 == end {
+        if runs.len() >= 2 && runs[runs.len() - 2].symbol == end {
             runs.pop();
             let k = runs.len() - 1;
-            runs[k].1 = n;
+            runs[k].end = n;
         } else if last.abs_diff(end) == 1 {
-            runs.push((n, n, end));
+            runs.push(Run::empty(n, end));
         }
     }
     let mut points = Vec::with_capacity(runs.len());
-    for (k, &(a, b, symbol)) in runs.iter().enumerate() {
+    for (k, run) in runs.iter().enumerate() {
+        let (a, b, symbol) = (run.start, run.end, run.symbol);
         let len = b - a;
         let is_turning = len > 0
             && k > 0
             && k + 1 < runs.len()
-            && (runs[k - 1].2 > symbol) == (runs[k + 1].2 > symbol);
+            && (runs[k - 1].symbol > symbol) == (runs[k + 1].symbol > symbol);
         let entry = || {
             // The threshold the hysteresis crossed, between the samples that straddle it.
-            let (from, to) = (c[runs[k - 1].2], c[symbol]);
+            let (from, to) = (c[runs[k - 1].symbol], c[symbol]);
             let theta = 0.5 * (from + to) + hysteresis.offset(from, to);
             let (x0, x1) = (q[a - 1], q[a]);
             let h = if (x0 - theta) * (x1 - theta) <= 0.0 && x1 != x0 {
@@ -154,7 +152,7 @@ pub fn key_points(
         };
         let (angle, time) = match (is_turning, config.turning_points, config.region_value) {
             (true, TurningPoints::Extremum, _) => {
-                let maximum = runs[k - 1].2 < symbol;
+                let maximum = runs[k - 1].symbol < symbol;
                 extremum(&q[a..b], &(a..b).map(u).collect::<Vec<_>>(), maximum)
             }
             _ if a == 0 && (len == 0 || config.region_value == RegionValue::Entry) => (q[0], 0.0),
@@ -177,6 +175,25 @@ pub fn key_points(
         });
     }
     points
+}
+
+/// A run of samples that share a symbol: `start..end` of the trimmed samples.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    start: usize,
+    end: usize,
+    symbol: usize,
+}
+
+impl Run {
+    /// A region of no samples at `at`.
+    fn empty(at: usize, symbol: usize) -> Run {
+        Run {
+            start: at,
+            end: at,
+            symbol,
+        }
+    }
 }
 
 /// The extremum (value, time) of a least-squares parabola through (u, q), when it curves the right
@@ -234,9 +251,14 @@ mod tests {
         Codebook::new(vec![0.0, 1.0, 2.0]).unwrap()
     }
 
-    /// The key-points on codewords 0, 1, 2 with hysteresis 0.25 and rests `rests`.
-    fn points(t: &[f64], q: &[f64], rests: (f64, f64), config: &LearnConfig) -> Vec<KeyPoint> {
-        key_points(&cb(), t, q, rests, h(0.25, 0.0), config)
+    /// The key-points on codewords 0, 1, 2 with hysteresis 0.25 and rests `(start, end)`.
+    fn points(
+        t: &[f64],
+        q: &[f64],
+        (start, end): (f64, f64),
+        config: &LearnConfig,
+    ) -> Vec<KeyPoint> {
+        key_points(&cb(), t, q, Rests { start, end }, h(0.25, 0.0), config)
     }
 
     /// Their symbols.

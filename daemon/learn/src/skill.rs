@@ -3,34 +3,15 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::auxiliary::StateOutput;
+use super::caps::{MAX_HMM_ENTRIES, MAX_STATES, MAX_SYMBOLS};
 use super::codebook::Codebook;
-use super::config::Interpolation;
 use super::hmm::Hmm;
+use super::interp::Interpolation;
+use super::stats::median;
 
 /// The format version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
-
-/// The most HMM states per joint a skill may have (training caps its models here; a file
-/// claiming more is refused before its matrices are built). The matrices are dense in memory:
-/// with [`MAX_SYMBOLS`], at most 8 MiB each and 16 MiB a joint. A 30 s demonstration at 1 kHz
-/// of four swings per joint gives about 330 states.
-pub const MAX_STATES: usize = 1024;
-
-/// The most observation symbols (codewords) per joint a skill may have.
-pub const MAX_SYMBOLS: usize = 1024;
-
-/// The most HMM matrix entries (N^2 + N M over its joints) a skill may hold: 128 MiB, eight
-/// joints at [`MAX_STATES`] and [`MAX_SYMBOLS`]. A file is refused at the joint that passes it,
-/// so a damaged or hostile skill file cannot exhaust the daemon's memory whatever its number of
-/// joints; training refuses to make a larger skill. Four joints of 330 states and 64 symbols
-/// hold 0.5 M.
-pub const MAX_HMM_ENTRIES: usize = 1 << 24;
-
-/// The HMM matrix entries of one joint's model.
-pub fn hmm_entries(hmm: &Hmm) -> usize {
-    let n = hmm.n_states();
-    n * (n + hmm.n_symbols())
-}
 
 /// A trained skill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,7 +52,7 @@ fn bounded_joints<'de, D: serde::Deserializer<'de>>(
             let mut joints = Vec::new();
             let mut entries = 0usize;
             while let Some(joint) = seq.next_element::<JointModel>()? {
-                entries += hmm_entries(&joint.hmm);
+                entries += joint.hmm.matrix_entries();
                 if entries > MAX_HMM_ENTRIES {
                     return Err(serde::de::Error::custom(format!(
                         "joint[{}] (`{}`): the HMMs up to it hold {entries} matrix entries, more than the {MAX_HMM_ENTRIES} a skill may have",
@@ -117,24 +98,6 @@ fn significant(x: f64) -> f64 {
     format!("{x:.8e}").parse().unwrap_or(x)
 }
 
-/// The auxiliary output of one HMM state (posterior-weighted over all key-points).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StateOutput {
-    /// Weighted mean angle mu_j (rad).
-    pub mu: f64,
-    /// Weighted mean normalised time tau_j.
-    pub tau: f64,
-    /// Weighted mean normalised dwell d_j.
-    pub dwell: f64,
-    /// Weighted variance of the key-point angles s_j^2 (rad^2).
-    pub variance: f64,
-    /// Expected visits per demonstration (sum of posteriors / number of demonstrations).
-    pub occupancy: f64,
-    /// Codeword of the state's most likely symbol (rad).
-    pub codeword: f64,
-}
-
 /// Everything learned for one joint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -155,17 +118,9 @@ pub struct JointModel {
     pub regions: Vec<usize>,
     /// The absolute hysteresis floor used (rad): `hysteresis_noise` times the estimated white noise.
     pub hysteresis_margin: f64,
-    /// The trained HMM (`learn::hmm`'s serialised form, checked on load: `a[i][j] = P(j next | i)`,
-    /// `b[i][v] = P(symbol v | state i)`, `end_state`), except that both matrices are written
-    /// compactly, exactly (what is left out is bit for bit what the reader puts back):
-    /// - `a` as its band: `a_first[i]` is the column of row i's first stored entry and
-    ///   `a_band[i]` the entries from there to its last non-zero one (a left-right model's rows
-    ///   have band + 1 of N entries);
-    /// - `b` as `b_width` symbols per row, each row's most common value `b_base[i]` (after the
-    ///   floor, about 98 % of a row) and the other entries as columns `b_columns[i]` (increasing)
-    ///   with values `b_values[i]`.
-    ///
-    /// Dense `a` and `b` are read too.
+    /// The trained HMM, checked on load; both matrices stored compactly and exactly (`a` as one
+    /// band per row, `b` as a base value per row and its exceptions: docs/method.md, "The skill
+    /// file"). Dense `a` and `b` are read too.
     #[serde(with = "compact")]
     pub hmm: Hmm,
     /// Auxiliary output per state.
@@ -214,10 +169,9 @@ impl Skill {
         Ok(skill)
     }
 
-    /// The demonstrations' sample rate (Hz): the median over the recorded demonstrations of
-    /// their kept samples per second, to 9 significant digits (so that 50 Hz recordings give
-    /// 50, not 49.99999999999999, and a trajectory sampled at it lands on 0.02 s steps); `None`
-    /// when the skill records no demonstration (a hand-made one) or none with a usable rate.
+    /// The demonstrations' sample rate (Hz): the median of their kept samples per second, to 9
+    /// significant digits (50 Hz recordings give 50, not 49.99999999999999); `None` when the
+    /// skill records no demonstration with a usable rate.
     pub fn sample_rate(&self) -> Option<f64> {
         let mut rates: Vec<f64> = self
             .demos
@@ -228,9 +182,7 @@ impl Skill {
         if rates.is_empty() {
             return None;
         }
-        rates.sort_unstable_by(f64::total_cmp);
-        let m = rates.len();
-        Some(significant(0.5 * (rates[(m - 1) / 2] + rates[m / 2])))
+        Some(significant(median(&mut rates)))
     }
 
     /// Consistency of everything the trajectory and the HMM rely on.

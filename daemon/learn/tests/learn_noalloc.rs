@@ -1,6 +1,7 @@
 //! Evaluating q*(t) allocates nothing: a counting global allocator around the evaluation loop.
 
-use exoteach_learn::config::{Interpolation, LearnConfig};
+use exoteach_learn::config::LearnConfig;
+use exoteach_learn::interp::Interpolation;
 use exoteach_learn::train::train;
 use exoteach_learn::trajectory::Trajectory;
 use exoteach_test_support::alloc::{Counting, allocations};
@@ -28,7 +29,7 @@ fn evaluation_allocates_nothing() {
             interpolation,
             ..LearnConfig::default()
         };
-        let skill = train(&demos, &config, None, &mut |_| {}).unwrap();
+        let skill = train(&demos, &config, None, 1, &mut |_| {}).unwrap();
         let traj = Trajectory::from_skill(&skill, Some(2.0)).unwrap();
         let (mut q, mut dq, mut ddq) = ([0.0; 8], [0.0; 8], [0.0; 8]);
         let mut checksum = 0.0;

@@ -7,8 +7,9 @@ use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::keypoints::{Hysteresis, key_points};
 use exoteach_learn::skill::Skill;
-use exoteach_learn::train::{rest_postures, train};
+use exoteach_learn::train::train;
 use exoteach_learn::trajectory::Trajectory;
+use exoteach_learn::trim::rest_postures;
 use exoteach_test_support::learn::*;
 
 /// The five warped demonstrations' timings: (motion s, rests s, warp, pause (path parameter, s)).
@@ -74,8 +75,8 @@ fn same_symbols_whatever_the_timing() {
             let config = LearnConfig::default();
             let warped_demos = timed_demos(path, &WARPED, sigma);
             let uniform_demos = timed_demos(path, &UNIFORM, sigma);
-            let warped_skill = train(&warped_demos, &config, None, &mut |_| {}).unwrap();
-            let uniform_skill = train(&uniform_demos, &config, None, &mut |_| {}).unwrap();
+            let warped_skill = train(&warped_demos, &config, None, 1, &mut |_| {}).unwrap();
+            let uniform_skill = train(&uniform_demos, &config, None, 1, &mut |_| {}).unwrap();
             for i in 0..2 {
                 // One codebook (the uniform one) for both sets: every demonstration, whatever its
                 // speed, warp, pause or rests, gives the uniform demonstrations' sequence.
@@ -115,7 +116,7 @@ fn same_generated_path_whatever_the_timing() {
         // The generated tip path of a skill trained on demonstrations with `timings`.
         let tips = |timings: &[Timing]| {
             let demos = timed_demos(path, timings, 2e-4);
-            tip_path(&train(&demos, &LearnConfig::default(), None, &mut |_| {}).unwrap())
+            tip_path(&train(&demos, &LearnConfig::default(), None, 1, &mut |_| {}).unwrap())
         };
         let (a, b) = (tips(&WARPED), tips(&UNIFORM));
         let d = symmetric_path_distance(&a, &b);
