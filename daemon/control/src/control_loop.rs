@@ -1,14 +1,16 @@
 //! The control loop's step: the thin, allocation-free `update(time, period)` that reads the measured
-//! state, checks safety, runs the mode logic, evaluates the reference, runs the controller and
-//! writes the torque command (ros2_control style: configuration happens in [`ControlLoop::new`],
-//! activation in [`ControlLoop::apply`], and the real-time call only reads and writes).
+//! state, checks safety, runs the mode, evaluates the reference, runs the controller and writes
+//! the torque command (ros2_control style: configuration in [`ControlLoop::new`], activation in
+//! [`ControlLoop::apply`], and the real-time call only reads and writes).
 //!
-//! Nothing here allocates, locks, does I/O or panics. The thread around it (the daemon's loop thread)
-//! moves messages between shared memory and this step.
+//! Nothing here allocates, locks, does I/O or panics. The thread around it (the daemon's loop
+//! thread) moves messages between the robot and this step.
+
+mod state;
 
 use std::sync::Arc;
 
-use shared_types::{FaultRule, MAX_JOINTS, ValidationError};
+use shared_types::{FaultRule, MAX_JOINTS, Mode, ValidationError};
 use sim_plant::data::Data;
 use sim_plant::model::Model;
 
@@ -18,7 +20,7 @@ use crate::pid::{ModelTorque, Pid};
 use crate::recording::Recording;
 use crate::safety::{PositionBounds, Rule, SafetyLimits, Violation};
 use crate::{JointVec, Motion};
-use shared_types::Mode;
+use state::{Desired, Phase, Playback, Start, State, Teaching};
 
 /// Something the loop can play: a joint trajectory with analytic derivatives, evaluated in O(log K)
 /// without allocating (the learner's `Trajectory`).
@@ -53,6 +55,20 @@ pub enum Command {
         /// Time scale (1 = as taught).
         speed: f64,
     },
+}
+
+impl Command {
+    /// The event of the mode table this request is.
+    pub fn event(&self) -> Event {
+        match self {
+            Command::Hold => Event::Hold,
+            Command::Stop => Event::Stop,
+            Command::Reset => Event::Reset,
+            Command::Teach => Event::Teach,
+            Command::TeachStop => Event::TeachStop,
+            Command::Play { .. } => Event::Play,
+        }
+    }
 }
 
 /// The measured state the loop reads each cycle.
@@ -134,48 +150,78 @@ pub struct LoopSetup {
     pub idle: IdleTorque,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Phase {
-    Approach,
-    Track,
-}
-
-/// The control loop's state.
-pub struct ControlLoop {
+/// What no mode changes: the model, the limits, the controller and the options.
+struct Controller {
     n: usize,
     model: Model,
     data: Data,
     limits: SafetyLimits,
-    /// The position bounds checked: the soft limits, or a recovery bound after a reset.
-    bounds: PositionBounds,
     pid: Pid,
     model_torque: ModelTorque,
-    approach_config: ApproachConfig,
+    approach: ApproachConfig,
     idle: IdleTorque,
-    velocity_limits: JointVec,
-    mode: Mode,
-    fault: Option<Fault>,
-    sensed: Option<Motion>,
-    // The posture hold and play's end hold track.
-    hold: Motion,
-    // Playback.
-    reference: Option<SharedReference>,
-    speed: f64,
-    phase: Phase,
-    approach: Option<MinJerk>,
-    play_start: Option<f64>,
-    retired: [Option<SharedReference>; 2],
-    // Teaching.
-    recording: Option<Box<Recording>>,
-    teach_start: Option<f64>,
+}
+
+impl Controller {
+    /// The model's gravity torque at `q`, into `tau`.
+    fn gravity(&mut self, q: &JointVec, tau: &mut JointVec) {
+        let n = self.n;
+        let g = sim_plant::rnea::gravity(&self.model, &mut self.data, &q[..n]);
+        *tau = [0.0; MAX_JOINTS];
+        tau[..n].copy_from_slice(g);
+    }
+
+    /// Clamps each torque to the joint's effort limit (a non-finite one to zero).
+    fn saturate(&self, tau: &mut JointVec) {
+        let effort = self.limits.effort();
+        for (tau, &limit) in tau.iter_mut().zip(effort).take(self.n) {
+            *tau = if tau.is_finite() {
+                tau.clamp(-limit, limit)
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The posture hold keeps from `measured`: at rest, pulled inside the soft limits.
+    fn hold_posture(&self, measured: &Motion) -> Motion {
+        let mut posture = Motion {
+            q: measured.q,
+            dq: [0.0; MAX_JOINTS],
+        };
+        let (lower, upper) = (self.limits.lower(), self.limits.upper());
+        for i in 0..self.n {
+            posture.q[i] = posture.q[i].clamp(lower[i], upper[i]);
+        }
+        posture
+    }
+}
+
+/// What the loop hands to the request thread and takes back from it, one slot each.
+struct Handoff {
+    /// The empty recording buffer, outside teach (None while it is being stored).
+    buffer: Option<Box<Recording>>,
+    /// A finished demonstration.
     finished: Option<Box<Recording>>,
+    /// Trajectories no longer played.
+    retired: [Option<SharedReference>; 2],
+    /// The last update entered fault.
+    new_fault: bool,
+}
+
+/// The control loop's state.
+pub struct ControlLoop {
+    controller: Controller,
+    state: State,
+    /// The position bounds checked: the soft limits, or a recovery bound after a reset.
+    bounds: PositionBounds,
+    /// The last state read that could be used.
+    sensed: Option<Motion>,
+    handoff: Handoff,
     // The outputs of the last update.
-    desired: Motion,
-    desired_ddq: JointVec,
+    desired: Desired,
     model_tau: JointVec,
     tau: JointVec,
-    new_fault: bool,
-    entering: bool,
 }
 
 impl ControlLoop {
@@ -183,56 +229,51 @@ impl ControlLoop {
     pub fn new(setup: LoopSetup, teach_capacity: usize) -> ControlLoop {
         let n = setup.model.nv().min(MAX_JOINTS);
         let data = Data::new(&setup.model);
-        let mut velocity_limits = [0.0; MAX_JOINTS];
-        for (i, v) in velocity_limits.iter_mut().enumerate().take(n) {
-            *v = setup.limits.velocity()[i];
-        }
         ControlLoop {
-            n,
-            data,
-            model: setup.model,
-            limits: setup.limits,
             bounds: setup.limits.soft_bounds(),
-            pid: setup.pid,
-            model_torque: setup.model_torque,
-            approach_config: setup.approach,
-            idle: setup.idle,
-            velocity_limits,
-            mode: Mode::Idle,
-            fault: None,
+            controller: Controller {
+                n,
+                data,
+                model: setup.model,
+                limits: setup.limits,
+                pid: setup.pid,
+                model_torque: setup.model_torque,
+                approach: setup.approach,
+                idle: setup.idle,
+            },
+            state: State::Idle,
             sensed: None,
-            hold: Motion::ZERO,
-            reference: None,
-            speed: 1.0,
-            phase: Phase::Approach,
-            approach: None,
-            play_start: None,
-            retired: [None, None],
-            recording: Some(Box::new(Recording::with_capacity(teach_capacity))),
-            teach_start: None,
-            finished: None,
-            desired: Motion::ZERO,
-            desired_ddq: [0.0; MAX_JOINTS],
+            handoff: Handoff {
+                buffer: Some(Box::new(Recording::with_capacity(teach_capacity))),
+                finished: None,
+                retired: [None, None],
+                new_fault: false,
+            },
+            desired: Desired {
+                motion: Motion::ZERO,
+                ddq: [0.0; MAX_JOINTS],
+            },
             model_tau: [0.0; MAX_JOINTS],
             tau: [0.0; MAX_JOINTS],
-            new_fault: false,
-            entering: false,
         }
     }
 
     /// Number of joints.
     pub fn joints(&self) -> usize {
-        self.n
+        self.controller.n
     }
 
     /// The current mode.
     pub fn mode(&self) -> Mode {
-        self.mode
+        self.state.mode()
     }
 
     /// The latched fault, if in fault.
     pub fn fault(&self) -> Option<Fault> {
-        self.fault
+        match &self.state {
+            State::Fault(fault) => Some(*fault),
+            _ => None,
+        }
     }
 
     /// Whether a state has been read (hold and play start at the first one).
@@ -245,23 +286,23 @@ impl ControlLoop {
         &self.tau
     }
 
-    /// The reference of the last update (zero in idle, teach and fault: the measured state).
+    /// The reference of the last update (in idle, teach and fault: the measured state).
     pub fn desired(&self) -> &Motion {
-        &self.desired
+        &self.desired.motion
     }
 
     /// Samples recorded by the teaching in progress.
     pub fn recorded(&self) -> usize {
-        match (self.mode, &self.recording) {
-            (Mode::Teach, Some(recording)) => recording.len(),
+        match &self.state {
+            State::Teach(teaching) => teaching.recording.len(),
             _ => 0,
         }
     }
 
     /// The fault raised by the last update, once (for the status and log).
     pub fn take_new_fault(&mut self) -> Option<Fault> {
-        if std::mem::take(&mut self.new_fault) {
-            self.fault
+        if std::mem::take(&mut self.handoff.new_fault) {
+            self.fault()
         } else {
             None
         }
@@ -269,65 +310,64 @@ impl ControlLoop {
 
     /// A finished demonstration, once, to be stored off the loop.
     pub fn take_finished(&mut self) -> Option<Box<Recording>> {
-        self.finished.take()
+        self.handoff.finished.take()
     }
 
     /// Gives the loop back an (emptied) recording buffer; returns it if the loop has one already.
     pub fn give_buffer(&mut self, buffer: Box<Recording>) -> Option<Box<Recording>> {
-        if self.recording.is_some() {
+        if self.handoff.buffer.is_some() || matches!(self.state, State::Teach(_)) {
             Some(buffer)
         } else {
-            self.recording = Some(buffer);
+            self.handoff.buffer = Some(buffer);
             None
         }
     }
 
     /// A trajectory the loop no longer plays (or refused), once, to be dropped off the loop.
     pub fn take_retired(&mut self) -> Option<SharedReference> {
-        self.retired.iter_mut().find_map(Option::take)
+        self.handoff.retired.iter_mut().find_map(Option::take)
     }
 
-    /// Acts on a request between two updates: the mode table decides, then the new mode is entered
-    /// from the last measured state. Refusals leave everything unchanged. Allocation-free.
+    /// Acts on a request between two updates: the mode table decides, then the new mode starts
+    /// (hold and play from the next state measured). Refusals change nothing. Allocation-free.
     pub fn apply(&mut self, command: Command) -> Result<Mode, Refusal> {
-        let event = match &command {
-            Command::Hold => Event::Hold,
-            Command::Stop => Event::Stop,
-            Command::Reset => Event::Reset,
-            Command::Teach => Event::Teach,
-            Command::TeachStop => Event::TeachStop,
-            Command::Play { .. } => Event::Play,
-        };
-        let mode = self.mode;
+        let mode = self.mode();
+        let event = command.event();
+        if let Err(refused) = transition(mode, event) {
+            if let Command::Play { reference, .. } = command {
+                self.retire(reference);
+            }
+            return Err(refused);
+        }
         let refusal = |reason| Refusal {
             mode,
             event,
             reason,
         };
-        let next = match transition(self.mode, event) {
-            Ok(next) => next,
-            Err(refused) => {
-                if let Command::Play { reference, .. } = command {
-                    self.retire(reference);
-                }
-                return Err(refused);
+        let next = match command {
+            Command::Hold | Command::TeachStop => State::Starting(Start::Hold),
+            Command::Stop => State::Idle,
+            Command::Reset => {
+                // A joint that sank outside its soft limits (onto a stop, while the daemon was
+                // down or in fault) may come back from where it is; never go further out.
+                self.bounds = match &self.sensed {
+                    Some(sensed) => self.controller.limits.recovery_bounds(&sensed.q),
+                    None => self.controller.limits.soft_bounds(),
+                };
+                State::Idle
             }
-        };
-        match command {
-            Command::Hold => self.entering = true,
             Command::Teach => {
-                let Some(recording) = self.recording.as_mut() else {
+                let Some(mut recording) = self.handoff.buffer.take() else {
                     return Err(refusal("the previous demonstration is still being stored"));
                 };
-                recording.clear(self.n);
-                self.teach_start = None;
-            }
-            Command::TeachStop => {
-                self.finished = self.recording.take();
-                self.entering = true;
+                recording.clear(self.controller.n);
+                State::Teach(Teaching {
+                    recording,
+                    start: None,
+                })
             }
             Command::Play { reference, speed } => {
-                let problem = if reference.n_joints() != self.n {
+                let problem = if reference.n_joints() != self.controller.n {
                     Some("the skill's joints are not the robot's")
                 } else if !(speed.is_finite() && speed > 0.0) {
                     Some("the speed must be positive")
@@ -338,124 +378,116 @@ impl ControlLoop {
                     self.retire(reference);
                     return Err(refusal(reason));
                 }
-                self.retire_reference();
-                self.reference = Some(reference);
-                self.speed = speed;
-                self.phase = Phase::Approach;
-                self.play_start = None;
-                self.entering = true;
+                State::Starting(Start::Play { reference, speed })
             }
-            Command::Stop => {}
-            Command::Reset => {
-                self.fault = None;
-                // A joint that sank outside its soft limits (onto a stop, while the daemon was
-                // down or in fault) may come back from where it is; never go further out.
-                self.bounds = match &self.sensed {
-                    Some(sensed) => self.limits.recovery_bounds(&sensed.q),
-                    None => self.limits.soft_bounds(),
-                };
+        };
+        match std::mem::replace(&mut self.state, next) {
+            State::Teach(teaching) if event == Event::TeachStop => {
+                self.handoff.finished = Some(teaching.recording);
             }
+            previous => self.leave(previous),
         }
-        self.switch(next);
-        Ok(next)
+        Ok(self.mode())
     }
 
-    /// Enters `next`, cleaning up what the current mode leaves behind.
-    fn switch(&mut self, next: Mode) {
-        if self.mode == Mode::Play && next != Mode::Play {
-            self.retire_reference();
-        }
-        if self.mode == Mode::Teach && next != Mode::Teach {
-            // Unless teach-stop took it, the recording is abandoned and its buffer kept.
-            self.teach_start = None;
-        }
-        self.mode = next;
-    }
-
-    fn retire_reference(&mut self) {
-        self.approach = None;
-        if let Some(old) = self.reference.take() {
-            self.retire(old);
+    /// Takes back what a mode that ended held: a recording it abandons (the buffer stays for
+    /// the next one), a trajectory (handed back).
+    fn leave(&mut self, previous: State) {
+        match previous {
+            State::Teach(teaching) => self.handoff.buffer = Some(teaching.recording),
+            State::Play(Playback { reference, .. })
+            | State::Starting(Start::Play { reference, .. }) => self.retire(reference),
+            State::Idle | State::Starting(Start::Hold) | State::Hold { .. } | State::Fault(_) => {}
         }
     }
 
     /// Keeps a trajectory the loop is done with for the request thread to drop. The loop thread
     /// hands these over after every apply and update, so a slot is always free; were none, the
-    /// drop here would only decrement a count: the request thread keeps its own reference to
-    /// every trajectory it sent until it gets it back.
+    /// drop here would only decrement a count (the request thread keeps its own reference).
     fn retire(&mut self, old: SharedReference) {
-        if let Some(slot) = self.retired.iter_mut().find(|slot| slot.is_none()) {
+        if let Some(slot) = self.handoff.retired.iter_mut().find(|slot| slot.is_none()) {
             *slot = Some(old);
         }
     }
 
     /// One control cycle at loop time `time` (s) over `period` (s): returns the torque to command.
     pub fn update(&mut self, time: f64, period: f64, sensed: &Sensed) -> &JointVec {
-        let n = self.n;
+        let n = self.controller.n;
         let measured = sensed.motion;
-        if self.mode != Mode::Fault
+        let in_fault = matches!(self.state, State::Fault(_));
+        if !in_fault
             && let Err(violation) =
-                self.limits
+                self.controller
+                    .limits
                     .check_within(&measured, sensed.age_ns, &mut self.bounds)
         {
             self.enter_fault(Fault::Safety(violation));
         }
-        if self.mode != Mode::Fault || measured.q[..n].iter().all(|q| q.is_finite()) {
+        if !matches!(self.state, State::Fault(_)) || measured.q[..n].iter().all(|q| q.is_finite())
+        {
             self.sensed = Some(measured);
         }
-        self.desired = measured;
-        self.desired_ddq = [0.0; MAX_JOINTS];
-        if std::mem::take(&mut self.entering) {
-            self.enter(&measured);
+        self.desired = Desired {
+            motion: measured,
+            ddq: [0.0; MAX_JOINTS],
+        };
+        if matches!(self.state, State::Starting(_)) {
+            self.start(time, &measured);
         }
-        match self.mode {
-            Mode::Fault => {
-                self.limits.fault_torque(&measured.dq, &mut self.tau);
+        let finished = match &mut self.state {
+            State::Fault(_) => {
+                self.controller
+                    .limits
+                    .fault_torque(&measured.dq, &mut self.tau);
                 return &self.tau;
             }
-            Mode::Idle => {
-                match self.idle {
+            State::Idle => {
+                match self.controller.idle {
                     IdleTorque::Zero => self.tau = [0.0; MAX_JOINTS],
-                    IdleTorque::Gravity => {
-                        self.gravity(&measured.q);
-                        self.tau = self.model_tau;
-                    }
+                    IdleTorque::Gravity => self.controller.gravity(&measured.q, &mut self.tau),
                 }
-                self.saturate();
+                self.controller.saturate(&mut self.tau);
                 return &self.tau;
             }
-            Mode::Teach => {
-                self.gravity(&measured.q);
-                self.tau = self.model_tau;
-                self.saturate();
-                let start = *self.teach_start.get_or_insert(time);
-                if let Some(recording) = self.recording.as_mut()
-                    && !recording.push(time - start, &measured.q)
-                {
+            State::Teach(teaching) => {
+                self.controller.gravity(&measured.q, &mut self.tau);
+                self.controller.saturate(&mut self.tau);
+                let start = *teaching.start.get_or_insert(time);
+                if !teaching.recording.push(time - start, &measured.q) {
                     // Full: the demonstration ends here, as if teach --stop had come.
                     let _ = self.apply(Command::TeachStop);
                 }
                 return &self.tau;
             }
-            Mode::Hold => self.desired = self.hold,
-            Mode::Play => self.play_reference(time),
+            State::Hold { posture } => {
+                self.desired.motion = *posture;
+                false
+            }
+            State::Play(playback) => playback.reference_at(time, n, &mut self.desired),
+            // `start` above left it for hold or play.
+            State::Starting(_) => false,
+        };
+        if finished {
+            self.finish_play();
         }
-        match self.model_torque {
-            ModelTorque::Gravity => self.gravity(&measured.q),
+        let controller = &mut self.controller;
+        match controller.model_torque {
+            ModelTorque::Gravity => controller.gravity(&measured.q, &mut self.model_tau),
             ModelTorque::InverseDynamics => {
+                let desired = &self.desired;
                 let tau = sim_plant::rnea::rnea(
-                    &self.model,
-                    &mut self.data,
-                    &self.desired.q[..n],
-                    &self.desired.dq[..n],
-                    &self.desired_ddq[..n],
+                    &controller.model,
+                    &mut controller.data,
+                    &desired.motion.q[..n],
+                    &desired.motion.dq[..n],
+                    &desired.ddq[..n],
                 );
                 self.model_tau[..n].copy_from_slice(tau);
             }
             ModelTorque::None => self.model_tau = [0.0; MAX_JOINTS],
         }
-        self.pid.update(
-            &self.desired,
+        controller.pid.update(
+            &self.desired.motion,
             &measured,
             &self.model_tau,
             period,
@@ -464,105 +496,68 @@ impl ControlLoop {
         &self.tau
     }
 
-    /// Enters hold or play from the first state measured after the request: hold keeps this
+    /// Starts hold or play from the first state measured after the request: hold keeps this
     /// posture; play approaches the trajectory's first posture from it on a minimum-jerk segment.
-    fn enter(&mut self, measured: &Motion) {
-        let n = self.n;
-        self.pid.activate(measured);
-        self.hold = Motion {
-            q: measured.q,
-            dq: [0.0; MAX_JOINTS],
+    fn start(&mut self, time: f64, measured: &Motion) {
+        let State::Starting(start) = std::mem::replace(&mut self.state, State::Idle) else {
+            return;
         };
+        let controller = &mut self.controller;
+        let n = controller.n;
+        controller.pid.activate(measured);
         // Hold pulls a joint that is outside its soft limits (in recovery) back inside.
-        let (lower, upper) = (self.limits.lower(), self.limits.upper());
-        for i in 0..n {
-            self.hold.q[i] = self.hold.q[i].clamp(lower[i], upper[i]);
-        }
-        if self.mode != Mode::Play {
-            return;
-        }
-        let Some(reference) = &self.reference else {
-            return;
+        let posture = controller.hold_posture(measured);
+        self.state = match start {
+            Start::Hold => State::Hold { posture },
+            Start::Play { reference, speed } => {
+                let mut first = [0.0; MAX_JOINTS];
+                let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+                reference.evaluate(0.0, &mut first[..n], &mut dq[..n], &mut ddq[..n]);
+                match MinJerk::approach(
+                    &measured.q[..n],
+                    &first[..n],
+                    &controller.limits.velocity()[..n],
+                    &controller.approach,
+                ) {
+                    Ok(segment) => State::Play(Playback {
+                        reference,
+                        speed,
+                        phase: Phase::Approach {
+                            segment,
+                            start: time,
+                        },
+                    }),
+                    // Only a posture that is not finite fails here (safety has faulted
+                    // already): hold.
+                    Err(_) => {
+                        self.retire(reference);
+                        State::Hold { posture }
+                    }
+                }
+            }
         };
-        let mut start = [0.0; MAX_JOINTS];
-        let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-        reference.evaluate(0.0, &mut start[..n], &mut dq[..n], &mut ddq[..n]);
-        match MinJerk::approach(
-            &measured.q[..n],
-            &start[..n],
-            &self.velocity_limits[..n],
-            &self.approach_config,
-        ) {
-            Ok(approach) => self.approach = Some(approach),
-            // Only a posture that is not finite fails here (safety has faulted already): hold.
-            Err(_) => self.switch(Mode::Hold),
-        }
     }
 
-    /// The reference of play at `time`: the approach, then the trajectory, then its end (hold).
-    fn play_reference(&mut self, time: f64) {
-        let n = self.n;
-        let start = *self.play_start.get_or_insert(time);
-        let mut elapsed = time - start;
-        if self.phase == Phase::Approach {
-            match &self.approach {
-                Some(approach) if elapsed < approach.duration() => {
-                    approach.evaluate(
-                        elapsed,
-                        &mut self.desired.q,
-                        &mut self.desired.dq,
-                        &mut self.desired_ddq,
-                    );
-                    return;
-                }
-                Some(approach) => {
-                    self.phase = Phase::Track;
-                    self.play_start = Some(start + approach.duration());
-                    elapsed -= approach.duration();
-                }
-                None => {
-                    self.desired = self.hold;
-                    return;
-                }
-            }
-        }
-        let Some(reference) = &self.reference else {
-            self.desired = self.hold;
-            return;
-        };
-        let s = elapsed * self.speed;
-        let t = s.min(reference.duration());
-        self.desired = Motion::ZERO;
-        self.desired_ddq = [0.0; MAX_JOINTS];
-        reference.evaluate(
-            t,
-            &mut self.desired.q[..n],
-            &mut self.desired.dq[..n],
-            &mut self.desired_ddq[..n],
-        );
-        for i in 0..n {
-            self.desired.dq[i] *= self.speed;
-            self.desired_ddq[i] *= self.speed * self.speed;
-        }
-        if s >= reference.duration() {
-            // The end: hold it (the mode table's play-finished).
-            if let Ok(next) = transition(self.mode, Event::PlayFinished) {
-                let end = self.desired.q;
-                self.switch(next);
-                self.hold = Motion {
-                    q: end,
-                    dq: [0.0; MAX_JOINTS],
-                };
-                self.desired = self.hold;
-                self.desired_ddq = [0.0; MAX_JOINTS];
-            }
+    /// The trajectory's end is reached: hold it (the mode table's play-finished).
+    fn finish_play(&mut self) {
+        if let Ok(Mode::Hold) = transition(self.mode(), Event::PlayFinished) {
+            let posture = Motion {
+                q: self.desired.motion.q,
+                dq: [0.0; MAX_JOINTS],
+            };
+            let previous = std::mem::replace(&mut self.state, State::Hold { posture });
+            self.leave(previous);
+            self.desired = Desired {
+                motion: posture,
+                ddq: [0.0; MAX_JOINTS],
+            };
         }
     }
 
     /// Faults on a joint state that cannot be used (the next update then commands damping on
     /// the last good state).
     pub fn reject(&mut self, error: ValidationError) {
-        if self.mode != Mode::Fault {
+        if !matches!(self.state, State::Fault(_)) {
             self.enter_fault(Fault::Message(error));
         }
     }
@@ -572,30 +567,13 @@ impl ControlLoop {
         self.sensed
     }
 
+    /// Enters fault (the table's safety-violation); a demonstration it cuts is discarded, its
+    /// buffer kept for the next one.
     fn enter_fault(&mut self, fault: Fault) {
-        if let Ok(next) = transition(self.mode, Event::SafetyViolation) {
-            // A demonstration cut by a fault is discarded; its buffer stays for the next one.
-            self.switch(next);
-            self.fault = Some(fault);
-            self.new_fault = true;
-        }
-    }
-
-    fn gravity(&mut self, q: &JointVec) {
-        let n = self.n;
-        let g = sim_plant::rnea::gravity(&self.model, &mut self.data, &q[..n]);
-        self.model_tau = [0.0; MAX_JOINTS];
-        self.model_tau[..n].copy_from_slice(g);
-    }
-
-    fn saturate(&mut self) {
-        let effort = self.limits.effort();
-        for (tau, &limit) in self.tau.iter_mut().zip(effort).take(self.n) {
-            *tau = if tau.is_finite() {
-                tau.clamp(-limit, limit)
-            } else {
-                0.0
-            };
+        if let Ok(Mode::Fault) = transition(self.mode(), Event::SafetyViolation) {
+            let previous = std::mem::replace(&mut self.state, State::Fault(fault));
+            self.leave(previous);
+            self.handoff.new_fault = true;
         }
     }
 }
@@ -671,6 +649,77 @@ mod tests {
 
     const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
     const Q1: [f64; 4] = [0.8, 0.4, 0.2, 1.2];
+
+    /// A loop in `mode`, reached through requests and states as the daemon would.
+    fn in_mode(mode: Mode) -> ControlLoop {
+        let mut core = exo4(ModelTorque::Gravity);
+        core.update(0.0, DT, &at(Q0));
+        let command = match mode {
+            Mode::Idle => None,
+            Mode::Hold => Some(Command::Hold),
+            Mode::Teach => Some(Command::Teach),
+            Mode::Play => Some(play(Q1)),
+            Mode::Fault => {
+                let mut beyond = Q0;
+                beyond[3] = 2.5;
+                core.update(DT, DT, &at(beyond));
+                None
+            }
+        };
+        if let Some(command) = command {
+            assert!(core.apply(command).is_ok(), "{mode}");
+            core.update(DT, DT, &at(Q0));
+        }
+        assert_eq!(core.mode(), mode);
+        core
+    }
+
+    /// A request to play a 1 s move from Q0 to `goal`.
+    fn play(goal: [f64; 4]) -> Command {
+        Command::Play {
+            reference: Arc::new(Move(MinJerk::new(&Q0, &goal, 1.0).expect("segment"))),
+            speed: 1.0,
+        }
+    }
+
+    #[test]
+    fn every_request_in_every_mode_does_what_the_mode_table_says() {
+        let commands: [fn() -> Command; 6] = [
+            || Command::Hold,
+            || Command::Stop,
+            || Command::Reset,
+            || Command::Teach,
+            || Command::TeachStop,
+            || play(Q1),
+        ];
+        for &mode in Mode::ALL {
+            for command in commands {
+                let mut core = in_mode(mode);
+                let command = command();
+                let event = command.event();
+                let expected = transition(mode, event);
+                assert_eq!(core.apply(command), expected, "{event} in {mode}");
+                match expected {
+                    Ok(next) => assert_eq!(core.mode(), next, "{event} in {mode}"),
+                    Err(_) => assert_eq!(core.mode(), mode, "refused {event} in {mode}"),
+                }
+                // A refused or replaced playback hands its trajectory back.
+                let played = mode == Mode::Play && expected.is_ok();
+                let refused_play = event == Event::Play && expected.is_err();
+                assert_eq!(
+                    core.take_retired().is_some(),
+                    played || refused_play,
+                    "{event} in {mode}"
+                );
+                // Only teach-stop hands over a demonstration.
+                assert_eq!(
+                    core.take_finished().is_some(),
+                    mode == Mode::Teach && event == Event::TeachStop,
+                    "{event} in {mode}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn idle_commands_the_models_gravity_and_hold_is_pd_around_the_posture() {

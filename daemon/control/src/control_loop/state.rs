@@ -1,0 +1,140 @@
+//! The loop's mode as a value that owns what only that mode has: hold its posture, teach its
+//! recording, play its reference, speed and phase, fault its reason. A playback without a
+//! reference or a recording outside teach cannot be written.
+
+use shared_types::{MAX_JOINTS, Mode};
+
+use super::{Fault, SharedReference};
+use crate::minjerk::MinJerk;
+use crate::recording::Recording;
+use crate::{JointVec, Motion};
+
+/// The mode and its data.
+pub(super) enum State {
+    /// Zero torque or gravity compensation.
+    Idle,
+    /// Hold or play accepted: both start from the first state measured after the request.
+    Starting(Start),
+    /// PD on a posture.
+    Hold {
+        /// The posture held.
+        posture: Motion,
+    },
+    /// Gravity compensation while the loop records.
+    Teach(Teaching),
+    /// The approach, then the trajectory.
+    Play(Playback),
+    /// Latched until reset: damping only.
+    Fault(Fault),
+}
+
+impl State {
+    /// The mode's name on the wire.
+    pub(super) fn mode(&self) -> Mode {
+        match self {
+            State::Idle => Mode::Idle,
+            State::Starting(Start::Hold) | State::Hold { .. } => Mode::Hold,
+            State::Starting(Start::Play { .. }) | State::Play(_) => Mode::Play,
+            State::Teach(_) => Mode::Teach,
+            State::Fault(_) => Mode::Fault,
+        }
+    }
+}
+
+/// What starts at the next update.
+pub(super) enum Start {
+    /// Hold the posture measured then.
+    Hold,
+    /// Approach the start of `reference` from the posture measured then, and play it.
+    Play {
+        /// The trajectory.
+        reference: SharedReference,
+        /// Its time scale.
+        speed: f64,
+    },
+}
+
+/// A demonstration being recorded.
+pub(super) struct Teaching {
+    /// The samples so far (the loop's one preallocated buffer).
+    pub(super) recording: Box<Recording>,
+    /// Loop time of the first sample, once taken.
+    pub(super) start: Option<f64>,
+}
+
+/// A skill being played.
+pub(super) struct Playback {
+    /// The trajectory.
+    pub(super) reference: SharedReference,
+    /// Its time scale (1 = as taught).
+    pub(super) speed: f64,
+    /// Where playback is.
+    pub(super) phase: Phase,
+}
+
+/// The two parts of playback.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Phase {
+    /// On the minimum-jerk segment to q*(0), begun at loop time `start`.
+    Approach {
+        /// The segment.
+        segment: MinJerk,
+        /// When it began, s.
+        start: f64,
+    },
+    /// On the trajectory, whose time 0 was loop time `start`.
+    Track {
+        /// When it began, s.
+        start: f64,
+    },
+}
+
+/// The reference an update tracks: positions and velocities, and the acceleration.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Desired {
+    /// q* and dq*.
+    pub(super) motion: Motion,
+    /// ddq*.
+    pub(super) ddq: JointVec,
+}
+
+impl Playback {
+    /// Writes the reference at loop time `time` of the first `n` joints into `desired`; true
+    /// once the trajectory's end is reached (then `desired` is that end).
+    pub(super) fn reference_at(&mut self, time: f64, n: usize, desired: &mut Desired) -> bool {
+        let elapsed = match self.phase {
+            Phase::Approach { segment, start } => {
+                let elapsed = time - start;
+                if elapsed < segment.duration() {
+                    segment.evaluate(
+                        elapsed,
+                        &mut desired.motion.q,
+                        &mut desired.motion.dq,
+                        &mut desired.ddq,
+                    );
+                    return false;
+                }
+                self.phase = Phase::Track {
+                    start: start + segment.duration(),
+                };
+                elapsed - segment.duration()
+            }
+            Phase::Track { start } => time - start,
+        };
+        let s = elapsed * self.speed;
+        let duration = self.reference.duration();
+        desired.motion = Motion::ZERO;
+        desired.ddq = [0.0; MAX_JOINTS];
+        self.reference.evaluate(
+            s.min(duration),
+            &mut desired.motion.q[..n],
+            &mut desired.motion.dq[..n],
+            &mut desired.ddq[..n],
+        );
+        for i in 0..n {
+            desired.motion.dq[i] *= self.speed;
+            desired.ddq[i] *= self.speed * self.speed;
+        }
+        s >= duration
+    }
+}
