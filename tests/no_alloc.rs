@@ -170,6 +170,7 @@ impl Plant {
 fn the_whole_control_thread_allocates_nothing_once_running() {
     use exoteachd::config::RealtimeConfig;
     use exoteachd::loop_thread::{Envelope, LoopOptions, LoopShared, run};
+    use exoteachd::ports::open_ipc;
     use exoteachd::requests::connect;
     use shared_types::Clock;
     use shared_types::Mode;
@@ -202,12 +203,11 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
         q: Q0,
         last_mode: 0,
     };
-    let (ports, requests) = connect();
-    let (commands_out, replies_in) = (requests.commands, requests.replies);
-    let (finished_in, retired_in) = (requests.finished, requests.retired);
+    let (queues, requests) = connect();
+    let (mut commands_out, mut replies_in) = (requests.commands, requests.replies);
+    let (mut finished_in, mut retired_in) = (requests.finished, requests.retired);
     let shared = Arc::new(LoopShared::default());
     let options = LoopOptions {
-        ipc: settings.clone(),
         clock: Clock::Lockstep,
         period_ns: 1_000_000,
         lockstep_timeout_ns: 60_000_000_000,
@@ -219,11 +219,13 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
         },
     };
     let loop_shared = Arc::clone(&shared);
+    let loop_settings = settings.clone();
     let control = std::thread::spawn(move || {
         alloc::watch_this_thread();
-        run(core, ports, loop_shared, options, |_| {})
+        let open = || open_ipc(&loop_settings);
+        run(core, queues, loop_shared, options, open, |_| {})
     });
-    let request = |id: u64, command: Command, plant: &mut Plant| {
+    let mut request = |id: u64, command: Command, plant: &mut Plant| {
         assert!(commands_out.offer(Envelope { id, command }).is_ok());
         // The loop applies it at its next cycle.
         plant.cycle();

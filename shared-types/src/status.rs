@@ -28,6 +28,8 @@ pub struct DaemonStatus {
     pub cycles: u64,
     /// Control cycles that missed their deadline since start.
     pub overruns: u64,
+    /// Torque commands the control loop failed to send since start.
+    pub command_failures: u64,
     /// Median lateness of the control thread's wake-ups (recent window), ns.
     pub lateness_median_ns: u64,
     /// 99th percentile of the lateness (recent window), ns.
@@ -131,6 +133,7 @@ impl Default for DaemonStatus {
             sim_time_ns: 0,
             cycles: 0,
             overruns: 0,
+            command_failures: 0,
             lateness_median_ns: 0,
             lateness_p99_ns: 0,
             lateness_max_ns: 0,

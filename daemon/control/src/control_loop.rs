@@ -423,8 +423,7 @@ impl ControlLoop {
         {
             self.enter_fault(Fault::Safety(violation));
         }
-        if !matches!(self.state, State::Fault(_)) || measured.q[..n].iter().all(|q| q.is_finite())
-        {
+        if !matches!(self.state, State::Fault(_)) || measured.q[..n].iter().all(|q| q.is_finite()) {
             self.sensed = Some(measured);
         }
         self.desired = Desired {

@@ -13,6 +13,7 @@ use sim_plant::model::Model;
 
 use super::config::{DaemonConfig, Overrides};
 use super::loop_thread::{self, LoopOptions, LoopShared};
+use super::ports::open_ipc;
 use super::requests::{RequestSetup, Requests, connect};
 use super::skills::SkillBook;
 use exoteach_control::control_loop::{ControlLoop, LoopSetup};
@@ -153,10 +154,9 @@ pub fn run(args: Args) -> Result<(), String> {
     for problem in &problems {
         eprintln!("exoteachd: {problem}");
     }
-    let (ports, request_ports) = connect();
+    let (queues, request_queues) = connect();
     let shared = Arc::new(LoopShared::default());
     let options = LoopOptions {
-        ipc: settings.clone(),
         clock: config.clock,
         period_ns: config.period_ns(),
         lockstep_timeout_ns: (config.file.lockstep_timeout_ms * 1e6) as u64,
@@ -164,10 +164,12 @@ pub fn run(args: Args) -> Result<(), String> {
     };
     let (rt_out, rt_in) = std::sync::mpsc::channel();
     let loop_shared = Arc::clone(&shared);
+    let loop_settings = settings.clone();
     let control = std::thread::Builder::new()
         .name("exoteachd-loop".into())
         .spawn(move || {
-            loop_thread::run(core, ports, loop_shared, options, |report| {
+            let open = || open_ipc(&loop_settings);
+            loop_thread::run(core, queues, loop_shared, options, open, |report| {
                 let _ = rt_out.send(report);
             })
         })
@@ -196,7 +198,7 @@ pub fn run(args: Args) -> Result<(), String> {
             clock: config.clock,
             fifo: report.fifo,
         },
-        request_ports,
+        request_queues,
         Arc::clone(&shared),
         book,
     )?;
@@ -212,7 +214,8 @@ pub fn run(args: Args) -> Result<(), String> {
     shared.stop.store(true, Ordering::SeqCst);
     let looped = control
         .join()
-        .map_err(|_| "the control thread panicked".to_string())?;
+        .map_err(|_| "the control thread panicked".to_string())?
+        .map_err(|e| e.to_string());
     drop(requests);
     drop(services);
     // The last process of the instance also removes iceoryx2's global segment.

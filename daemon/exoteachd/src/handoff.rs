@@ -1,42 +1,39 @@
-//! Hand-offs between the control loop and the other threads: bounded, preallocated queues whose
-//! two ends never block.
-//!
-//! Both ends are `std::sync::mpsc::sync_channel` halves restricted to `try_send`/`try_recv`. The
-//! bounded channel is a preallocated array of slots driven by atomics (no allocation per message);
-//! its only mutex guards the list of *blocked* waiters and is taken only when a waiter is
-//! registered, which never happens because neither half here exposes a blocking call. So the loop
-//! takes no lock and allocates nothing when it sends or receives.
+//! Hand-offs between the control loop and the other threads: bounded queues, preallocated when
+//! made, whose two ends never block, never lock and never allocate (`rtrb`'s wait-free
+//! single-producer single-consumer ring buffer).
 
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use rtrb::{Consumer, Producer, RingBuffer};
 
 /// The sending end: [`Outbox::offer`] never blocks.
 #[derive(Debug)]
-pub struct Outbox<T>(SyncSender<T>);
+pub struct Outbox<T>(Producer<T>);
 
 /// The receiving end: [`Inbox::take`] never blocks.
 #[derive(Debug)]
-pub struct Inbox<T>(Receiver<T>);
+pub struct Inbox<T>(Consumer<T>);
 
-/// A queue of at most `capacity` items, preallocated now.
+/// A queue of at most `capacity` items (at least one), preallocated now.
 pub fn queue<T>(capacity: usize) -> (Outbox<T>, Inbox<T>) {
-    let (sender, receiver) = sync_channel(capacity.max(1));
-    (Outbox(sender), Inbox(receiver))
+    let (producer, consumer) = RingBuffer::new(capacity.max(1));
+    (Outbox(producer), Inbox(consumer))
 }
 
 impl<T> Outbox<T> {
     /// Queues `item`, or gives it back when the queue is full or the other end is gone.
-    pub fn offer(&self, item: T) -> Result<(), T> {
-        self.0.try_send(item).map_err(|error| match error {
-            TrySendError::Full(item) | TrySendError::Disconnected(item) => item,
-        })
+    pub fn offer(&mut self, item: T) -> Result<(), T> {
+        if self.0.is_abandoned() {
+            return Err(item);
+        }
+        self.0
+            .push(item)
+            .map_err(|rtrb::PushError::Full(item)| item)
     }
 }
 
 impl<T> Inbox<T> {
     /// The oldest queued item, if any.
-    pub fn take(&self) -> Option<T> {
-        // Empty or disconnected: nothing to take either way.
-        self.0.try_recv().ok()
+    pub fn take(&mut self) -> Option<T> {
+        self.0.pop().ok()
     }
 }
 
@@ -46,7 +43,7 @@ mod tests {
 
     #[test]
     fn items_arrive_in_order_and_a_full_queue_gives_the_item_back() {
-        let (outbox, inbox) = queue(2);
+        let (mut outbox, mut inbox) = queue(2);
         assert_eq!(outbox.offer(1), Ok(()));
         assert_eq!(outbox.offer(2), Ok(()));
         assert_eq!(outbox.offer(3), Err(3));

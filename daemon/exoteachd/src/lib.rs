@@ -6,6 +6,7 @@ pub mod daemon;
 pub mod handoff;
 pub mod loop_thread;
 pub mod notify;
+pub mod ports;
 pub mod requests;
 #[allow(unsafe_code)]
 pub mod rt;

@@ -15,7 +15,7 @@ use shared_types::{
 };
 
 use super::handoff::{Inbox, Outbox, queue};
-use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopPorts, LoopShared, Reply};
+use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopQueues, LoopShared, Reply};
 use super::skills::SkillBook;
 use super::storage::validate_skill_name;
 use super::training::{Job, Trainer};
@@ -35,7 +35,7 @@ const REQUESTS_PER_PASS: usize = 32;
 const LOOP_ANSWER: Duration = Duration::from_millis(500);
 
 /// The request thread's ends of the loop's queues.
-pub struct RequestPorts {
+pub struct RequestQueues {
     /// Requests to the loop.
     pub commands: Outbox<Envelope>,
     /// The loop's answers.
@@ -51,7 +51,7 @@ pub struct RequestPorts {
 }
 
 /// The queues between the control thread and the request thread, both ends.
-pub fn connect() -> (LoopPorts, RequestPorts) {
+pub fn connect() -> (LoopQueues, RequestQueues) {
     let (commands_out, commands_in) = queue(COMMAND_QUEUE);
     let (replies_out, replies_in) = queue(COMMAND_QUEUE);
     let (faults_out, faults_in) = queue(16);
@@ -59,7 +59,7 @@ pub fn connect() -> (LoopPorts, RequestPorts) {
     let (buffers_out, buffers_in) = queue(2);
     let (retired_out, retired_in) = queue(16);
     (
-        LoopPorts {
+        LoopQueues {
             commands: commands_in,
             replies: replies_out,
             faults: faults_out,
@@ -67,7 +67,7 @@ pub fn connect() -> (LoopPorts, RequestPorts) {
             buffers: buffers_in,
             retired: retired_out,
         },
-        RequestPorts {
+        RequestQueues {
             commands: commands_out,
             replies: replies_in,
             faults: faults_in,
@@ -97,7 +97,7 @@ pub struct RequestSetup {
 /// The request thread's state.
 pub struct Requests {
     setup: RequestSetup,
-    ports: RequestPorts,
+    queues: RequestQueues,
     shared: Arc<LoopShared>,
     book: SkillBook,
     uploads: Uploads,
@@ -115,7 +115,7 @@ impl Requests {
     /// Ready to serve.
     pub fn new(
         setup: RequestSetup,
-        ports: RequestPorts,
+        queues: RequestQueues,
         shared: Arc<LoopShared>,
         book: SkillBook,
     ) -> Result<Requests, String> {
@@ -123,7 +123,7 @@ impl Requests {
             uploads: Uploads::new(&setup.joints),
             trainer: Trainer::spawn()?,
             setup,
-            ports,
+            queues,
             shared,
             book,
             next_id: 0,
@@ -187,10 +187,10 @@ impl Requests {
 
     /// Takes what the loop and the trainer handed over.
     fn collect(&mut self) {
-        while let Some(old) = self.ports.retired.take() {
+        while let Some(old) = self.queues.retired.take() {
             self.sent.retain(|sent| !Arc::ptr_eq(sent, &old));
         }
-        while let Some(fault) = self.ports.faults.take() {
+        while let Some(fault) = self.queues.faults.take() {
             let joint = usize::try_from(fault.joint_code())
                 .ok()
                 .and_then(|j| self.setup.joints.get(j));
@@ -201,7 +201,7 @@ impl Requests {
             eprintln!("exoteachd: fault: {}", self.fault_reason);
         }
         // A recording can arrive without teach --stop: when the buffer filled up.
-        if let Some(recording) = self.ports.finished.take() {
+        if let Some(recording) = self.queues.finished.take() {
             let _ = self.store_recording(recording);
         }
         if let Some(finished) = self.trainer.poll() {
@@ -281,7 +281,7 @@ impl Requests {
                 }
                 let deadline = Instant::now() + LOOP_ANSWER;
                 let recording = loop {
-                    if let Some(recording) = self.ports.finished.take() {
+                    if let Some(recording) = self.queues.finished.take() {
                         break Some(recording);
                     }
                     if Instant::now() > deadline {
@@ -379,12 +379,17 @@ impl Requests {
     fn through_loop(&mut self, seq: u64, command: Command, skill: Option<&str>) -> ControlResponse {
         self.next_id += 1;
         let id = self.next_id;
-        if self.ports.commands.offer(Envelope { id, command }).is_err() {
+        if self
+            .queues
+            .commands
+            .offer(Envelope { id, command })
+            .is_err()
+        {
             return self.response(seq, ResponseCode::Busy, "the control loop's queue is full");
         }
         let deadline = Instant::now() + LOOP_ANSWER;
         loop {
-            while let Some(reply) = self.ports.replies.take() {
+            while let Some(reply) = self.queues.replies.take() {
                 if reply.id != id {
                     continue;
                 }
@@ -442,7 +447,7 @@ impl Requests {
             }
         };
         recording.clear(0);
-        let _ = self.ports.buffers.offer(recording);
+        let _ = self.queues.buffers.offer(recording);
         match &result {
             Ok(message) => eprintln!("exoteachd: {message}"),
             Err(reason) => eprintln!("exoteachd: {reason}"),
@@ -492,6 +497,7 @@ impl Requests {
             sim_time_ns: shared.sim_time_ns.load(Ordering::Relaxed),
             cycles: shared.cycles.load(Ordering::Relaxed),
             overruns: shared.overruns.load(Ordering::Relaxed),
+            command_failures: shared.command_failures.load(Ordering::Relaxed),
             lateness_median_ns: lateness.median_ns,
             lateness_p99_ns: lateness.p99_ns,
             lateness_max_ns: lateness.max_ns,

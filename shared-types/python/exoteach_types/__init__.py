@@ -225,9 +225,10 @@ DemoAck = _message("DemoAck", [
 
 DaemonStatus = _message("DaemonStatus", [
     ("seq", _u64), ("stamp_ns", _u64), ("sim_time_ns", _u64), ("cycles", _u64),
-    ("overruns", _u64), ("lateness_median_ns", _u64), ("lateness_p99_ns", _u64),
-    ("lateness_max_ns", _u64), ("state_age_ns", _u64), ("mode", _u32), ("fault_joint", _i32),
-    ("fault_rule", _u32), ("clock", _u32), ("sched", _u32), ("ready", _u32),
+    ("overruns", _u64), ("command_failures", _u64), ("lateness_median_ns", _u64),
+    ("lateness_p99_ns", _u64), ("lateness_max_ns", _u64), ("state_age_ns", _u64),
+    ("mode", _u32), ("fault_joint", _i32), ("fault_rule", _u32), ("clock", _u32),
+    ("sched", _u32), ("ready", _u32),
     ("training", _u32), ("skill_count", _u32), ("count", _u32), ("pad0", _u32),
     ("training_progress", _f64), ("active_skill", _SkillName), ("training_skill", _SkillName),
     ("fault_reason", _Reason),

@@ -90,13 +90,13 @@ fn demo_ack_layout() {
 
 #[test]
 fn daemon_status_layout() {
-    layout!(DaemonStatus, name "exoteach::DaemonStatus", size 312, align 8, [
+    layout!(DaemonStatus, name "exoteach::DaemonStatus", size 320, align 8, [
         (seq, 0, 8), (stamp_ns, 8, 8), (sim_time_ns, 16, 8), (cycles, 24, 8), (overruns, 32, 8),
-        (lateness_median_ns, 40, 8), (lateness_p99_ns, 48, 8), (lateness_max_ns, 56, 8),
-        (state_age_ns, 64, 8), (mode, 72, 4), (fault_joint, 76, 4), (fault_rule, 80, 4), (clock, 84, 4),
-        (sched, 88, 4), (ready, 92, 4), (training, 96, 4), (skill_count, 100, 4), (count, 104, 4),
-        (pad0, 108, 4), (training_progress, 112, 8), (active_skill, 120, 32), (training_skill, 152, 32),
-        (fault_reason, 184, 128),
+        (command_failures, 40, 8), (lateness_median_ns, 48, 8), (lateness_p99_ns, 56, 8),
+        (lateness_max_ns, 64, 8), (state_age_ns, 72, 8), (mode, 80, 4), (fault_joint, 84, 4),
+        (fault_rule, 88, 4), (clock, 92, 4), (sched, 96, 4), (ready, 100, 4), (training, 104, 4),
+        (skill_count, 108, 4), (count, 112, 4), (pad0, 116, 4), (training_progress, 120, 8),
+        (active_skill, 128, 32), (training_skill, 160, 32), (fault_reason, 192, 128),
     ]);
 }
 

@@ -156,6 +156,7 @@ fn rust_message_facts() -> Vec<String> {
             sim_time_ns,
             cycles,
             overruns,
+            command_failures,
             lateness_median_ns,
             lateness_p99_ns,
             lateness_max_ns,

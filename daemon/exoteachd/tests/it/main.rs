@@ -1,3 +1,4 @@
 //! The integration tests of the daemon runtime, one binary: each module is one former test file.
 
+mod loop_thread;
 mod storage_files;
