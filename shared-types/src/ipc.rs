@@ -36,8 +36,8 @@ use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::prelude::{
-    CallbackProgression, FileName, NodeName, PortFactory, SemanticString, ServiceName,
-    SignalHandlingMode,
+    CallbackProgression, FileName, LogLevel, NodeName, PortFactory, SemanticString, ServiceName,
+    SignalHandlingMode, set_log_level_from_env_or,
 };
 use iceoryx2::service::builder::Builder as ServiceBuilder;
 use iceoryx2::service::builder::publish_subscribe::{
@@ -240,6 +240,15 @@ impl IpcSettings {
     }
 }
 
+/// The level of iceoryx2's own log (its console logger, on standard error): warnings and
+/// errors, unless `IOX2_LOG_LEVEL` (iceoryx2's variable) says otherwise. Set once per process.
+pub const ICEORYX2_LOG_LEVEL: LogLevel = LogLevel::Warn;
+
+fn set_iceoryx2_log_level() {
+    static SET: std::sync::Once = std::sync::Once::new();
+    SET.call_once(|| set_log_level_from_env_or(ICEORYX2_LOG_LEVEL));
+}
+
 /// A node of an instance: the factory of its services.
 #[derive(Debug)]
 pub struct Ipc {
@@ -261,6 +270,7 @@ impl Ipc {
     /// with iceoryx2's signal handling disabled. Creating a node also removes the resources of
     /// dead nodes of the instance (iceoryx2's default).
     pub fn new(settings: &IpcSettings, node_name: &str) -> Result<Ipc, IpcError> {
+        set_iceoryx2_log_level();
         let config = settings.config()?;
         std::fs::create_dir_all(settings.root_path())
             .map_err(|e| failed("create root path", node_name, e.kind()))?;

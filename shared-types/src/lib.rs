@@ -30,6 +30,8 @@ pub mod demo;
 #[cfg(feature = "ipc")]
 #[allow(unsafe_code)]
 pub mod ipc;
+#[cfg(feature = "log")]
+pub mod log;
 pub mod plant;
 pub mod services;
 #[cfg(feature = "os")]
