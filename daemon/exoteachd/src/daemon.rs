@@ -5,23 +5,26 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
+use shared_types::Clock;
 use shared_types::ipc::{Ipc, IpcError, IpcSettings};
-
-/// The name of the daemon's main node: one live node of this name per instance.
-const DAEMON_NODE: &str = "exoteachd";
 use sim_plant::model::Model;
+use sim_plant::urdf::UrdfError;
 
-use super::config::{DaemonConfig, Overrides};
+use super::config::{ConfigError, DaemonConfig, Overrides};
 use super::loop_thread::{self, LoopOptions, LoopShared};
 use super::ports::open_ipc;
 use super::requests::{RequestSetup, Requests, connect};
 use super::skills::SkillBook;
+use super::storage::StorageError;
+use super::training::TrainerError;
 use exoteach_control::control_loop::{ControlLoop, LoopSetup};
-use exoteach_control::minjerk::MinJerk;
-use exoteach_control::pid::{Gains, Pid};
-use exoteach_control::safety::{SafetyLimits, joint_limits};
+use exoteach_control::minjerk::{MinJerk, MinJerkError};
+use exoteach_control::pid::{Gains, GainsError, Pid};
+use exoteach_control::safety::{LimitsError, SafetyLimits, joint_limits};
 use exoteach_learn::limits::JointRange;
-use shared_types::Clock;
+
+/// The name of the daemon's main node: one live node of this name per instance.
+const DAEMON_NODE: &str = "exoteachd";
 
 /// The arguments of `exoteachd`.
 #[derive(Debug, clap::Parser)]
@@ -63,24 +66,74 @@ pub fn joint_ranges(model: &Model) -> Vec<JointRange> {
         .collect()
 }
 
+/// A configuration that does not fit its robot model; each names the configuration file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BuildError {
+    /// The robot model cannot be loaded.
+    #[error("{}: field `robot`: {source}", file.display())]
+    Robot {
+        /// The configuration file.
+        file: PathBuf,
+        /// Why.
+        source: UrdfError,
+    },
+    /// The safety limits are unusable.
+    #[error("{}: {source}", file.display())]
+    Limits {
+        /// The configuration file.
+        file: PathBuf,
+        /// Why.
+        source: LimitsError,
+    },
+    /// The gains are unusable.
+    #[error("{}: {source}", file.display())]
+    Gains {
+        /// The configuration file.
+        file: PathBuf,
+        /// Why.
+        source: GainsError,
+    },
+    /// The approach settings are unusable.
+    #[error("{}: {source}", file.display())]
+    Approach {
+        /// The configuration file.
+        file: PathBuf,
+        /// Why.
+        source: MinJerkError,
+    },
+}
+
 /// Configures the control loop from a checked configuration: loads the robot model, validates
 /// the gains and safety limits against it (errors name the file and field) and preallocates
 /// the teach recording.
-pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), String> {
-    let source = config.source.display().to_string();
-    let model = Model::from_urdf_file(&config.robot)
-        .map_err(|e| format!("{source}: field `robot`: {e}"))?;
+pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildError> {
+    let file = || config.source.clone();
+    let model = Model::from_urdf_file(&config.robot).map_err(|source| BuildError::Robot {
+        file: file(),
+        source,
+    })?;
     let joints: Vec<String> = model.joint_names().to_vec();
     let limits = joint_limits(&model);
     let safety =
-        SafetyLimits::new(&limits, &config.file.safety).map_err(|e| format!("{source}: {e}"))?;
+        SafetyLimits::new(&limits, &config.file.safety).map_err(|source| BuildError::Limits {
+            file: file(),
+            source,
+        })?;
     let effort: Vec<f64> = limits.iter().map(|l| l.effort).collect();
-    let gains = Gains::new(&config.file.control, &effort).map_err(|e| format!("{source}: {e}"))?;
+    let gains = Gains::new(&config.file.control, &effort).map_err(|source| BuildError::Gains {
+        file: file(),
+        source,
+    })?;
     // A dry run of the approach checks its configuration now rather than at the first play.
     let velocity: Vec<f64> = limits.iter().map(|l| l.velocity).collect();
     let rest: Vec<f64> = limits.iter().map(|l| 0.5 * (l.lower + l.upper)).collect();
-    MinJerk::approach(&rest, &rest, &velocity, &config.file.approach)
-        .map_err(|e| format!("{source}: {e}"))?;
+    MinJerk::approach(&rest, &rest, &velocity, &config.file.approach).map_err(|source| {
+        BuildError::Approach {
+            file: file(),
+            source,
+        }
+    })?;
     let ranges = joint_ranges(&model);
     let core = ControlLoop::new(
         LoopSetup {
@@ -96,63 +149,113 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), String>
     Ok((core, Robot { joints, ranges }))
 }
 
-/// Runs the daemon until SIGTERM or SIGINT; the error is the message for the user.
-pub fn run(args: Args) -> Result<(), String> {
+/// Why the daemon could not start, or stopped on an error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The configuration file is unusable.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The configuration does not fit the robot.
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    /// The stop signals cannot be caught.
+    #[error("{0}")]
+    Signals(String),
+    /// The shared-memory settings of the configuration file are unusable.
+    #[error("{}: {source}", file.display())]
+    Settings {
+        /// The configuration file.
+        file: PathBuf,
+        /// Why.
+        source: IpcError,
+    },
+    /// Shared memory failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Another daemon serves the instance.
+    #[error(
+        "another exoteachd runs instance {instance:?} (pid {}); stop it first or choose another instance",
+        pids.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+    )]
+    AnotherDaemon {
+        /// The instance.
+        instance: String,
+        /// The other daemon's process ids.
+        pids: Vec<u32>,
+    },
+    /// The data folder cannot be opened.
+    #[error(transparent)]
+    Storage(#[from] StorageError),
+    /// The training worker cannot start.
+    #[error(transparent)]
+    Trainer(#[from] TrainerError),
+    /// The control thread cannot start.
+    #[error("cannot start the control thread: {0}")]
+    Spawn(std::io::Error),
+    /// The control thread ended before it was set up.
+    #[error("the control thread stopped while starting")]
+    LoopStart,
+    /// The control thread panicked.
+    #[error("the control thread panicked")]
+    LoopPanic,
+}
+
+/// Runs the daemon until SIGTERM or SIGINT.
+pub fn run(args: Args) -> Result<(), RunError> {
     let overrides = Overrides {
         instance: args.instance,
         data: args.data,
         clock: args.clock,
     };
-    let config = DaemonConfig::load(&args.config, &overrides).map_err(|e| e.to_string())?;
-    let source = config.source.display().to_string();
+    let config = DaemonConfig::load(&args.config, &overrides)?;
     let (core, robot) = build_loop(&config)?;
     let Robot { joints, ranges } = robot;
 
-    shared_types::signals::catch_stop()?;
-    let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone())
-        .map_err(|e| format!("{source}: {e}"))?;
-    let ipc = Ipc::new(&settings, DAEMON_NODE).map_err(|e| e.to_string())?;
+    shared_types::signals::catch_stop().map_err(RunError::Signals)?;
+    let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone()).map_err(
+        |source| RunError::Settings {
+            file: config.source.clone(),
+            source,
+        },
+    )?;
+    let ipc = Ipc::new(&settings, DAEMON_NODE)?;
     let cleanup = ipc.cleanup_dead_nodes();
     if cleanup.cleaned > 0 || cleanup.failed > 0 {
-        eprintln!(
-            "exoteachd: removed the shared memory of {} dead process(es) of instance {:?} \
+        tracing::warn!(
+            "removed the shared memory of {} dead process(es) of instance {:?} \
              ({} could not be removed)",
-            cleanup.cleaned, config.instance, cleanup.failed
+            cleanup.cleaned,
+            config.instance,
+            cleanup.failed
         );
     }
     // A live daemon keeps its node; a crashed one's was cleaned just now. Checking after creating
     // our own node means two daemons starting together see each other (both refuse rather than
     // both run).
-    let live = ipc
-        .live_nodes_named(DAEMON_NODE)
-        .map_err(|e| e.to_string())?;
+    let live = ipc.live_nodes_named(DAEMON_NODE)?;
     if !live.is_empty() {
-        return Err(format!(
-            "another exoteachd runs instance {:?} (pid {}); stop it first or choose another instance",
-            config.instance,
-            live.iter()
-                .map(u32::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        return Err(RunError::AnotherDaemon {
+            instance: config.instance.clone(),
+            pids: live,
+        });
     }
     // The daemon creates every service, or opens it with the same QoS when a plant or client
     // that outlived a crashed daemon still holds it; the plant and clients only open them.
-    let text = |e: IpcError| e.to_string();
     let services = (
-        ipc.open_or_create_plant_state().map_err(text)?,
-        ipc.open_or_create_plant_command().map_err(text)?,
-        ipc.open_or_create_plant_interaction().map_err(text)?,
-        ipc.open_or_create_control().map_err(text)?,
-        ipc.open_or_create_demos().map_err(text)?,
-        ipc.open_or_create_status().map_err(text)?,
-        ipc.open_or_create_tracking().map_err(text)?,
+        ipc.open_or_create_plant_state()?,
+        ipc.open_or_create_plant_command()?,
+        ipc.open_or_create_plant_interaction()?,
+        ipc.open_or_create_control()?,
+        ipc.open_or_create_demos()?,
+        ipc.open_or_create_status()?,
+        ipc.open_or_create_tracking()?,
     );
 
     // Only the daemon that owns the instance's services touches its data folder.
-    let (book, problems) = SkillBook::open(&config.data_dir, &joints).map_err(|e| e.to_string())?;
+    let (book, problems) = SkillBook::open(&config.data_dir, &joints)?;
     for problem in &problems {
-        eprintln!("exoteachd: {problem}");
+        tracing::warn!("{problem}");
     }
     let (queues, request_queues) = connect();
     let shared = Arc::new(LoopShared::default());
@@ -173,15 +276,13 @@ pub fn run(args: Args) -> Result<(), String> {
                 let _ = rt_out.send(report);
             })
         })
-        .map_err(|e| format!("cannot start the control thread: {e}"))?;
-    let report = rt_in
-        .recv()
-        .map_err(|_| "the control thread stopped while starting".to_string())?;
+        .map_err(RunError::Spawn)?;
+    let report = rt_in.recv().map_err(|_| RunError::LoopStart)?;
     if let Some(warning) = &report.warning {
-        eprintln!("exoteachd: warning: {warning}");
+        tracing::warn!("{warning}");
     }
-    eprintln!(
-        "exoteachd: instance {:?}, {} clock at {} Hz, {} joints, {} skill(s), data {}",
+    tracing::info!(
+        "instance {:?}, {} clock at {} Hz, {} joints, {} skill(s), data {}",
         config.instance,
         config.clock,
         config.file.rate_hz,
@@ -204,22 +305,19 @@ pub fn run(args: Args) -> Result<(), String> {
     )?;
     // Every service exists and the loop runs: tell systemd (Type=notify), where it asks.
     if let Err(e) = super::notify::ready() {
-        eprintln!("exoteachd: warning: {e}");
+        tracing::warn!("{e}");
     }
     // The request thread is this one: it runs until a signal or the loop's end.
     let served = requests.run(shared_types::signals::stop_flag(), &control);
     if let Err(e) = super::notify::stopping() {
-        eprintln!("exoteachd: warning: {e}");
+        tracing::warn!("{e}");
     }
     shared.stop.store(true, Ordering::SeqCst);
-    let looped = control
-        .join()
-        .map_err(|_| "the control thread panicked".to_string())?
-        .map_err(|e| e.to_string());
+    let looped = control.join().map_err(|_| RunError::LoopPanic)?;
     drop(requests);
     drop(services);
     // The last process of the instance also removes iceoryx2's global segment.
     ipc.close();
-    eprintln!("exoteachd: stopped");
-    served.and(looped)
+    tracing::info!("stopped");
+    served.and(looped).map_err(RunError::from)
 }

@@ -11,10 +11,12 @@ use exoteachd::rt_alloc::RtAllocator;
 static GLOBAL: RtAllocator<std::alloc::System> = RtAllocator::new(std::alloc::System);
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
+    let args = Args::parse();
+    shared_types::log::init();
+    match run(args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("exoteachd: {message}");
+        Err(error) => {
+            tracing::error!("{error}");
             ExitCode::FAILURE
         }
     }

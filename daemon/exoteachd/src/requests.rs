@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcSettings};
+use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcError, IpcSettings};
 use shared_types::text::write_text_truncated;
 use shared_types::{
     Clock, ControlResponse, DaemonStatus, DemoAck, FaultRule, Mode, Request, ResponseCode,
@@ -16,14 +16,14 @@ use shared_types::{
 
 use super::handoff::{Inbox, Outbox, queue};
 use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopQueues, LoopShared, Reply};
-use super::skills::SkillBook;
+use super::skills::{BookError, SkillBook};
 use super::storage::validate_skill_name;
-use super::training::{Job, Trainer};
+use super::training::{Job, Trainer, TrainerError, TrainingFailure};
 use super::upload::{ChunkOutcome, Uploads};
 use exoteach_control::control_loop::{Command, SharedReference};
 use exoteach_control::recording::Recording;
 use exoteach_learn::config::LearnConfig;
-use exoteach_learn::demo::Demo;
+use exoteach_learn::demo::{Demo, DemoError};
 use exoteach_learn::limits::JointRange;
 use shared_types::time::monotonic_ns;
 
@@ -94,6 +94,21 @@ pub struct RequestSetup {
     pub fifo: bool,
 }
 
+/// Why a recorded demonstration was not stored.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StoreError {
+    /// A recording arrived while no skill was being taught.
+    #[error("no skill was being taught")]
+    NoSkill,
+    /// The recording is not a valid demonstration.
+    #[error("the demonstration was not stored: {0}")]
+    Demo(#[from] DemoError),
+    /// The skill book refused it or could not write it.
+    #[error(transparent)]
+    Book(#[from] BookError),
+}
+
 /// The request thread's state.
 pub struct Requests {
     setup: RequestSetup,
@@ -118,7 +133,7 @@ impl Requests {
         queues: RequestQueues,
         shared: Arc<LoopShared>,
         book: SkillBook,
-    ) -> Result<Requests, String> {
+    ) -> Result<Requests, TrainerError> {
         Ok(Requests {
             uploads: Uploads::new(&setup.joints),
             trainer: Trainer::spawn()?,
@@ -141,20 +156,11 @@ impl Requests {
         &mut self,
         stop: &AtomicBool,
         loop_thread: &std::thread::JoinHandle<T>,
-    ) -> Result<(), String> {
-        let ipc = Ipc::new(&self.setup.ipc, "exoteachd-requests").map_err(|e| e.to_string())?;
-        let control = ipc
-            .open_control()
-            .and_then(|s| s.server())
-            .map_err(|e| e.to_string())?;
-        let demos = ipc
-            .open_demos()
-            .and_then(|s| s.server())
-            .map_err(|e| e.to_string())?;
-        let status = ipc
-            .open_status()
-            .and_then(|s| s.publisher())
-            .map_err(|e| e.to_string())?;
+    ) -> Result<(), IpcError> {
+        let ipc = Ipc::new(&self.setup.ipc, "exoteachd-requests")?;
+        let control = ipc.open_control().and_then(|s| s.server())?;
+        let demos = ipc.open_demos().and_then(|s| s.server())?;
+        let status = ipc.open_status().and_then(|s| s.publisher())?;
         let status_period = Duration::from_nanos(1_000_000_000 / STATUS_HZ);
         let mut next_status = Instant::now();
         while !stop.load(Ordering::Relaxed) && !loop_thread.is_finished() {
@@ -198,7 +204,7 @@ impl Requests {
                 Some(name) => format!("{name}: {fault}"),
                 None => fault.to_string(),
             };
-            eprintln!("exoteachd: fault: {}", self.fault_reason);
+            tracing::warn!("fault: {}", self.fault_reason);
         }
         // A recording can arrive without teach --stop: when the buffer filled up.
         if let Some(recording) = self.queues.finished.take() {
@@ -207,15 +213,15 @@ impl Requests {
         if let Some(finished) = self.trainer.poll() {
             let outcome = finished
                 .result
-                .and_then(|skill| self.book.put_skill(&finished.skill, skill));
+                .map_err(TrainingFailure::from)
+                .and_then(|skill| Ok(self.book.put_skill(&finished.skill, skill)?));
             match &outcome {
-                Ok(()) => eprintln!("exoteachd: skill {:?} trained and stored", finished.skill),
-                Err(reason) => eprintln!(
-                    "exoteachd: training skill {:?} failed: {reason}",
-                    finished.skill
-                ),
+                Ok(()) => tracing::info!("skill {:?} trained and stored", finished.skill),
+                Err(failure) => {
+                    tracing::warn!("training skill {:?} failed: {failure}", finished.skill)
+                }
             }
-            self.trainer.conclude(outcome);
+            self.trainer.conclude(&outcome);
         }
     }
 
@@ -298,7 +304,7 @@ impl Requests {
                 };
                 match self.store_recording(recording) {
                     Ok(message) => self.response(seq, ResponseCode::Ok, &message),
-                    Err(reason) => self.response(seq, ResponseCode::Refused, &reason),
+                    Err(error) => self.response(seq, ResponseCode::Refused, &error.to_string()),
                 }
             }
             Request::Play { skill, speed } => {
@@ -334,7 +340,7 @@ impl Requests {
                         response.skill = write_text_truncated(skill);
                         response
                     }
-                    Err(reason) => self.response(seq, ResponseCode::Busy, &reason),
+                    Err(error) => self.response(seq, ResponseCode::Busy, &error.to_string()),
                 }
             }
             Request::SkillInfo { index } => {
@@ -422,37 +428,36 @@ impl Requests {
 
     /// Stores a finished recording as the next demonstration of the skill taught, and gives the
     /// buffer back to the loop.
-    fn store_recording(&mut self, mut recording: Box<Recording>) -> Result<String, String> {
-        let skill = self.teach_skill.take();
-        let result = match skill {
-            None => Err("no skill was being taught".to_string()),
-            Some(skill) => {
-                let joints = self.setup.joints.clone();
-                let n = recording.joints();
-                let mut q = vec![Vec::with_capacity(recording.len()); n];
-                for row in recording.joint_angles() {
-                    for (column, &value) in q.iter_mut().zip(row) {
-                        column.push(value);
-                    }
-                }
-                let t = recording.times().to_vec();
-                Demo::new(format!("teach {skill}"), joints, t, q)
-                    .map_err(|e| format!("the demonstration was not stored: {e}"))
-                    .and_then(|demo| {
-                        let samples = demo.len();
-                        self.book.add_demo(&skill, demo).map(|n| {
-                            format!("stored demonstration {n} of {skill:?} ({samples} samples)")
-                        })
-                    })
-            }
+    fn store_recording(&mut self, mut recording: Box<Recording>) -> Result<String, StoreError> {
+        let result = match self.teach_skill.take() {
+            None => Err(StoreError::NoSkill),
+            Some(skill) => self.store_demo(&skill, &recording),
         };
         recording.clear(0);
         let _ = self.queues.buffers.offer(recording);
         match &result {
-            Ok(message) => eprintln!("exoteachd: {message}"),
-            Err(reason) => eprintln!("exoteachd: {reason}"),
+            Ok(message) => tracing::info!("{message}"),
+            Err(error) => tracing::warn!("{error}"),
         }
         result
+    }
+
+    /// Stores `recording` as the next demonstration of `skill`; says which.
+    fn store_demo(&mut self, skill: &str, recording: &Recording) -> Result<String, StoreError> {
+        let n = recording.joints();
+        let mut q = vec![Vec::with_capacity(recording.len()); n];
+        for row in recording.joint_angles() {
+            for (column, &value) in q.iter_mut().zip(row) {
+                column.push(value);
+            }
+        }
+        let t = recording.times().to_vec();
+        let demo = Demo::new(format!("teach {skill}"), self.setup.joints.clone(), t, q)?;
+        let samples = demo.len();
+        let n = self.book.add_demo(skill, demo)?;
+        Ok(format!(
+            "stored demonstration {n} of {skill:?} ({samples} samples)"
+        ))
     }
 
     fn serve_demo(&mut self, active: &DemosActiveRequest) {
@@ -470,7 +475,7 @@ impl Requests {
                     received,
                     format!("stored as demonstration {n} of {skill:?}"),
                 ),
-                Err(reason) => (ResponseCode::InternalError, received, reason),
+                Err(error) => (ResponseCode::InternalError, received, error.to_string()),
             },
             ChunkOutcome::Refused { code, reason } => (code, 0, reason),
         };

@@ -2,14 +2,14 @@
 //! in) and a playable trajectory per trained skill, built once when the skill is loaded or trained.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::storage::{Codec, LoadProblem, Storage, StorageError};
 use exoteach_control::control_loop::{Reference, SharedReference};
 use exoteach_learn::demo::{Demo, DemoError};
 use exoteach_learn::skill::{Skill, SkillError};
-use exoteach_learn::trajectory::Trajectory;
+use exoteach_learn::trajectory::{Trajectory, TrajectoryError};
 
 /// A learned trajectory as the control loop plays it.
 #[derive(Debug)]
@@ -59,6 +59,67 @@ impl Codec for SkillToml {
     }
 }
 
+/// A demonstration or skill the book cannot take, or a stored skill it cannot play.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BookError {
+    /// The skill has no file.
+    #[error("{}: no such skill", path.display())]
+    NoSuchSkill {
+        /// Where its file would be.
+        path: PathBuf,
+    },
+    /// A stored skill was trained for other joints.
+    #[error("{}: joints {skill:?} are not the robot's {robot:?}; the skill cannot be played", path.display())]
+    SkillJoints {
+        /// The skill file.
+        path: PathBuf,
+        /// The skill's joints.
+        skill: Vec<String>,
+        /// The robot's.
+        robot: Vec<String>,
+    },
+    /// A stored skill gives no trajectory.
+    #[error("{}: cannot be played: {source}", path.display())]
+    Unplayable {
+        /// The skill file.
+        path: PathBuf,
+        /// Why.
+        source: TrajectoryError,
+    },
+    /// A demonstration of other joints.
+    #[error("joints {demo:?} are not the robot's {robot:?}")]
+    DemoJoints {
+        /// The demonstration's joints.
+        demo: Vec<String>,
+        /// The robot's.
+        robot: Vec<String>,
+    },
+    /// A trained skill that cannot be written.
+    #[error("skill {name:?} cannot be written as TOML: {source}")]
+    Toml {
+        /// The skill.
+        name: String,
+        /// The serialiser's error.
+        source: toml::ser::Error,
+    },
+    /// Reading or writing the data folder failed.
+    #[error(transparent)]
+    Storage(#[from] StorageError),
+}
+
+/// A file or skill found at open that is not available.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OpenProblem {
+    /// A file that could not be loaded.
+    #[error(transparent)]
+    File(LoadProblem),
+    /// A skill that cannot be played on this robot.
+    #[error(transparent)]
+    Skill(BookError),
+}
+
 /// The stored demonstrations and skills, and the trajectories of the playable skills.
 #[derive(Debug)]
 pub struct SkillBook {
@@ -69,10 +130,13 @@ pub struct SkillBook {
 
 impl SkillBook {
     /// Opens the data folder for a robot with these joints. Returns the problems found (corrupt
-    /// files moved aside, skills that do not fit the robot), one message each.
-    pub fn open(data: &Path, joints: &[String]) -> Result<(SkillBook, Vec<String>), StorageError> {
+    /// files moved aside, skills that do not fit the robot).
+    pub fn open(
+        data: &Path,
+        joints: &[String],
+    ) -> Result<(SkillBook, Vec<OpenProblem>), StorageError> {
         let (store, problems) = Storage::open(data, DemoCsv, SkillToml)?;
-        let mut messages: Vec<String> = problems.iter().map(LoadProblem::to_string).collect();
+        let mut messages: Vec<OpenProblem> = problems.into_iter().map(OpenProblem::File).collect();
         let mut book = SkillBook {
             store,
             trajectories: BTreeMap::new(),
@@ -80,29 +144,28 @@ impl SkillBook {
         };
         let names: Vec<String> = book.store.skill_names().map(str::to_owned).collect();
         for name in names {
-            if let Err(message) = book.build(&name) {
-                messages.push(message);
+            if let Err(problem) = book.build(&name) {
+                messages.push(OpenProblem::Skill(problem));
             }
         }
         Ok((book, messages))
     }
 
-    fn build(&mut self, name: &str) -> Result<(), String> {
+    fn build(&mut self, name: &str) -> Result<(), BookError> {
         let path = self.store.skill_path(name);
         let Some(skill) = self.store.skill(name) else {
-            return Err(format!("{}: no such skill", path.display()));
+            return Err(BookError::NoSuchSkill { path });
         };
         if skill.joints != self.joints {
             self.trajectories.remove(name);
-            return Err(format!(
-                "{}: joints {:?} are not the robot's {:?}; the skill cannot be played",
-                path.display(),
-                skill.joints,
-                self.joints
-            ));
+            return Err(BookError::SkillJoints {
+                path,
+                skill: skill.joints.clone(),
+                robot: self.joints.clone(),
+            });
         }
         let trajectory = Trajectory::from_skill(skill, None)
-            .map_err(|e| format!("{}: cannot be played: {e}", path.display()))?;
+            .map_err(|source| BookError::Unplayable { path, source })?;
         let duration = trajectory.duration();
         self.trajectories
             .insert(name.to_owned(), (Arc::new(Playable(trajectory)), duration));
@@ -137,25 +200,23 @@ impl SkillBook {
     }
 
     /// Stores a new demonstration; returns its number.
-    pub fn add_demo(&mut self, skill: &str, demo: Demo) -> Result<u32, String> {
+    pub fn add_demo(&mut self, skill: &str, demo: Demo) -> Result<u32, BookError> {
         if demo.joints() != self.joints.as_slice() {
-            return Err(format!(
-                "joints {:?} are not the robot's {:?}",
-                demo.joints(),
-                self.joints
-            ));
+            return Err(BookError::DemoJoints {
+                demo: demo.joints().to_vec(),
+                robot: self.joints.clone(),
+            });
         }
-        self.store.add_demo(skill, demo).map_err(|e| e.to_string())
+        Ok(self.store.add_demo(skill, demo)?)
     }
 
     /// Stores (replaces) a trained skill and makes it playable.
-    pub fn put_skill(&mut self, name: &str, skill: Skill) -> Result<(), String> {
-        skill
-            .to_toml_string()
-            .map_err(|e| format!("skill {name:?} cannot be written as TOML: {e}"))?;
-        self.store
-            .put_skill(name, skill)
-            .map_err(|e| e.to_string())?;
+    pub fn put_skill(&mut self, name: &str, skill: Skill) -> Result<(), BookError> {
+        skill.to_toml_string().map_err(|source| BookError::Toml {
+            name: name.to_owned(),
+            source,
+        })?;
+        self.store.put_skill(name, skill)?;
         self.build(name)
     }
 }

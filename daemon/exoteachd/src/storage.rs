@@ -29,7 +29,7 @@
 //! }
 //! // and SkillToml with Skill::from_toml_str / Skill::to_toml_string, then
 //! let (storage, problems) = Storage::open(data_dir, DemoCsv, SkillToml)?;
-//! for p in &problems { eprintln!("exoteachd: {p}"); }
+//! for p in &problems { tracing::warn!("{p}"); }
 //! ```
 
 use std::collections::BTreeMap;
@@ -272,6 +272,8 @@ impl fmt::Display for LoadProblem {
         }
     }
 }
+
+impl std::error::Error for LoadProblem {}
 
 /// The demonstrations and skills of a data folder, loaded, and the way to add to them.
 #[derive(Debug)]

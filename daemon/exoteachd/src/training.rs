@@ -9,7 +9,9 @@ use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::limits::JointRange;
 use exoteach_learn::skill::Skill;
-use exoteach_learn::train::{Progress, train};
+use exoteach_learn::train::{Progress, TrainError, train};
+
+use super::skills::BookError;
 
 /// What to train.
 pub struct Job {
@@ -25,7 +27,37 @@ pub struct Job {
 
 enum Event {
     Progress(f64),
-    Done(String, Result<Skill, String>),
+    Done(String, Result<Skill, TrainError>),
+}
+
+/// The worker cannot start or take a job.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainerError {
+    /// The thread could not be started.
+    #[error("cannot start the training thread: {0}")]
+    Spawn(std::io::Error),
+    /// A training runs.
+    #[error("skill {skill:?} is being trained; retry later")]
+    Busy {
+        /// The skill it trains.
+        skill: String,
+    },
+    /// The worker thread has ended.
+    #[error("the training thread has stopped")]
+    Stopped,
+}
+
+/// Why a training produced no stored skill.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainingFailure {
+    /// The learner refused the demonstrations or the settings.
+    #[error(transparent)]
+    Learn(#[from] TrainError),
+    /// The trained skill could not be stored or played.
+    #[error(transparent)]
+    Store(#[from] BookError),
 }
 
 /// The worker and what it last reported.
@@ -43,7 +75,7 @@ pub struct Finished {
     /// The skill's name.
     pub skill: String,
     /// The trained skill or why training failed.
-    pub result: Result<Skill, String>,
+    pub result: Result<Skill, TrainError>,
 }
 
 /// Gives the calling thread (and the threads it starts: training runs the joints in parallel)
@@ -59,7 +91,7 @@ fn yield_to_the_loop() {
 
 impl Trainer {
     /// Starts the worker thread.
-    pub fn spawn() -> Result<Trainer, String> {
+    pub fn spawn() -> Result<Trainer, TrainerError> {
         let (jobs, job_inbox) = channel::<Job>();
         let (event_outbox, events) = channel();
         // The worker is detached: at shutdown a training in progress is abandoned (nothing of it
@@ -75,14 +107,13 @@ impl Trainer {
                         done += 1.0;
                         let _ = event_outbox.send(Event::Progress((done / steps).min(0.99)));
                     };
-                    let result = train(&job.demos, &job.config, Some(&job.ranges), &mut report)
-                        .map_err(|e| e.to_string());
+                    let result = train(&job.demos, &job.config, Some(&job.ranges), &mut report);
                     if event_outbox.send(Event::Done(job.skill, result)).is_err() {
                         break;
                     }
                 }
             })
-            .map_err(|e| format!("cannot start the training thread: {e}"))?;
+            .map_err(TrainerError::Spawn)?;
         Ok(Trainer {
             jobs: Some(jobs),
             events,
@@ -94,17 +125,16 @@ impl Trainer {
     }
 
     /// Starts a job, unless one runs.
-    pub fn start(&mut self, job: Job) -> Result<(), String> {
+    pub fn start(&mut self, job: Job) -> Result<(), TrainerError> {
         if self.state == TrainingState::Running {
-            return Err(format!(
-                "skill {:?} is being trained; retry later",
-                self.skill
-            ));
+            return Err(TrainerError::Busy {
+                skill: self.skill.clone(),
+            });
         }
         let skill = job.skill.clone();
         let sent = self.jobs.as_ref().map(|jobs| jobs.send(job).is_ok());
         if sent != Some(true) {
-            return Err("the training thread has stopped".into());
+            return Err(TrainerError::Stopped);
         }
         self.state = TrainingState::Running;
         self.skill = skill;
@@ -132,15 +162,15 @@ impl Trainer {
     }
 
     /// Records how a finished training ended (after the skill was stored, or not).
-    pub fn conclude(&mut self, outcome: Result<(), String>) {
+    pub fn conclude(&mut self, outcome: &Result<(), TrainingFailure>) {
         match outcome {
             Ok(()) => {
                 self.state = TrainingState::Done;
                 self.progress = 1.0;
             }
-            Err(reason) => {
+            Err(failure) => {
                 self.state = TrainingState::Failed;
-                self.last_error = Some(reason);
+                self.last_error = Some(failure.to_string());
             }
         }
     }
