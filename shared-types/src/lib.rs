@@ -35,7 +35,6 @@ pub mod log;
 pub mod plant;
 pub mod services;
 #[cfg(feature = "os")]
-#[allow(unsafe_code)]
 pub mod signals;
 pub mod status;
 pub mod text;

@@ -1,39 +1,27 @@
 //! Stop signals for every exoteach process: SIGTERM, SIGINT (and what else a process asks for)
-//! set a flag that its loops poll. iceoryx2's own signal handling is disabled (see `ipc`), so this
-//! is the one handler of the project.
+//! set a flag that its loops poll. The handlers are `signal-hook`'s; iceoryx2's own signal
+//! handling is disabled (see `ipc`), so these are the project's only ones.
 
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use signal_hook::consts::FORBIDDEN;
 
 static STOP: AtomicBool = AtomicBool::new(false);
-static RECEIVED: AtomicI32 = AtomicI32::new(0);
+static RECEIVED: AtomicUsize = AtomicUsize::new(0);
 
-extern "C" fn on_signal(signal: libc::c_int) {
-    // Only atomic stores: async-signal-safe.
-    RECEIVED.store(signal, Ordering::SeqCst);
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// Catches each of `signals` (without SA_RESTART, so that a blocking sleep returns EINTR and the
-/// loop sees the flag at once). The error names the signal that could not be caught.
+/// Catches each of `signals`: from then on it sets [`stop_flag`] and [`received`] instead of
+/// ending the process. The error names the signal that cannot be caught and why.
 pub fn catch(signals: &[libc::c_int]) -> Result<(), String> {
     for &signal in signals {
-        // SAFETY: `action` is fully initialised (zeroed, then the handler and an empty mask are
-        // set); the handler only stores to atomics, which is async-signal-safe; the pointers are
-        // valid for the call.
-        let result = unsafe {
-            let mut action: libc::sigaction = core::mem::zeroed();
-            action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-            libc::sigemptyset(&mut action.sa_mask);
-            action.sa_flags = 0;
-            libc::sigaction(signal, &action, core::ptr::null_mut())
-        };
-        if result != 0 {
-            return Err(format!(
-                "cannot catch {}: {}",
-                signal_name(signal),
-                std::io::Error::last_os_error()
-            ));
+        let refused =
+            |why: &dyn std::fmt::Display| format!("cannot catch {}: {why}", signal_name(signal));
+        if FORBIDDEN.contains(&signal) {
+            return Err(refused(&"its default action cannot be replaced"));
         }
+        let number = usize::try_from(signal).map_err(|e| refused(&e))?;
+        // The signal's number first, so that a loop that sees the flag finds it.
+        signal_hook::flag::register_usize(signal, &RECEIVED, number).map_err(|e| refused(&e))?;
+        signal_hook::flag::register(signal, &STOP).map_err(|e| refused(&e))?;
     }
     Ok(())
 }
@@ -52,25 +40,45 @@ pub fn stop_flag() -> &'static AtomicBool {
 pub fn received() -> Option<libc::c_int> {
     match RECEIVED.load(Ordering::SeqCst) {
         0 => None,
-        signal => Some(signal),
+        signal => libc::c_int::try_from(signal).ok(),
     }
 }
 
 /// A readable name of a signal number, e.g. `SIGTERM (15)`.
 pub fn signal_name(signal: libc::c_int) -> String {
-    let name = match signal {
-        libc::SIGHUP => "SIGHUP",
-        libc::SIGINT => "SIGINT",
-        libc::SIGQUIT => "SIGQUIT",
-        libc::SIGILL => "SIGILL",
-        libc::SIGABRT => "SIGABRT",
-        libc::SIGBUS => "SIGBUS",
-        libc::SIGFPE => "SIGFPE",
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGPIPE => "SIGPIPE",
-        libc::SIGTERM => "SIGTERM",
-        _ => return format!("signal {signal}"),
-    };
-    format!("{name} ({signal})")
+    match signal_hook::low_level::signal_name(signal) {
+        Some(name) => format!("{name} ({signal})"),
+        None => format!("signal {signal}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_caught_signal_sets_the_flag_and_is_named() {
+        assert_eq!(received(), None);
+        catch(&[libc::SIGUSR1]).expect("SIGUSR1 can be caught");
+        signal_hook::low_level::raise(libc::SIGUSR1).expect("raise");
+        assert!(stop_flag().load(Ordering::SeqCst));
+        assert_eq!(received(), Some(libc::SIGUSR1));
+        assert_eq!(signal_name(libc::SIGTERM), "SIGTERM (15)");
+        assert_eq!(signal_name(libc::SIGUSR1), "SIGUSR1 (10)");
+        assert_eq!(signal_name(1000), "signal 1000");
+    }
+
+    #[test]
+    fn a_signal_that_cannot_be_caught_is_refused_by_name() {
+        let error = catch(&[libc::SIGKILL]).unwrap_err();
+        assert_eq!(
+            error,
+            "cannot catch SIGKILL (9): its default action cannot be replaced"
+        );
+        assert!(
+            catch(&[libc::SIGSEGV])
+                .unwrap_err()
+                .contains("SIGSEGV (11)")
+        );
+    }
 }
