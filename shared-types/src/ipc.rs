@@ -70,6 +70,7 @@ pub const SHM_DIR: &str = "/dev/shm";
 
 /// An iceoryx2 operation failed.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum IpcError {
     /// The instance name breaks its rule.
     #[error(transparent)]

@@ -31,6 +31,9 @@ pub fn init() {
         builder.try_init()
     };
     if let (Ok(()), Some(error)) = (installed, refused) {
-        tracing::warn!("{FILTER_VARIABLE}={:?}: {error}; logging at info", given.unwrap_or_default());
+        tracing::warn!(
+            "{FILTER_VARIABLE}={:?}: {error}; logging at info",
+            given.unwrap_or_default()
+        );
     }
 }

@@ -43,6 +43,7 @@ impl Default for ApproachConfig {
 
 /// A segment that cannot be built, naming the joint and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MinJerkError {
     /// No joints, more than `MAX_JOINTS`, or start and goal of different lengths.
     #[error(

@@ -123,6 +123,7 @@ impl PidConfig {
 
 /// A configuration that cannot be used, naming the field, the joint and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum GainsError {
     /// The robot has no joints or more than `MAX_JOINTS`.
     #[error("control: {count} joints, expected 1 to {MAX_JOINTS}")]

@@ -68,6 +68,7 @@ impl Default for SafetyConfig {
 
 /// A configuration or robot description that gives unusable limits.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum LimitsError {
     /// No joints or more than `MAX_JOINTS`.
     #[error("safety: {0} joints, expected 1 to {MAX_JOINTS}")]

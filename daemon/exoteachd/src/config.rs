@@ -201,6 +201,7 @@ pub struct DaemonConfig {
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConfigError {
     /// The file cannot be read.
     #[error("{}: cannot read: {source}", file.display())]

@@ -57,6 +57,7 @@ pub trait Codec {
 
 /// A failed storage operation, naming the path.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum StorageError {
     /// A file system operation failed.
     #[error("{}: cannot {op}: {source}", path.display())]
