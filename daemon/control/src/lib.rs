@@ -9,6 +9,9 @@
 //! - [`lowpass`]: the first-order low-pass filter of the measured velocity.
 //! - [`minjerk`]: the minimum-jerk approach segment played before a skill's trajectory.
 //! - [`safety`]: position, velocity, non-finite and watchdog checks, and the fault torque.
+//! - [`modes`]: the table of allowed mode transitions.
+//! - [`control_loop`]: the step itself, [`ControlLoop::update`], and the mode with its data.
+//! - [`recording`]: the preallocated teach recording.
 #![forbid(unsafe_code)]
 
 pub mod control_loop;
@@ -18,6 +21,15 @@ pub mod modes;
 pub mod pid;
 pub mod recording;
 pub mod safety;
+
+pub use control_loop::{
+    Command, ControlLoop, Fault, IdleTorque, LoopSetup, Reference, Sensed, SharedReference,
+};
+pub use minjerk::{ApproachConfig, MinJerk, MinJerkError};
+pub use modes::{Event, Refusal};
+pub use pid::{Gains, GainsError, ModelTorque, Pid, PidConfig};
+pub use recording::Recording;
+pub use safety::{LimitsError, SafetyConfig, SafetyLimits};
 
 use shared_types::MAX_JOINTS;
 

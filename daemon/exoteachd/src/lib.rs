@@ -1,4 +1,5 @@
-//! The daemon's runtime: clock, control loop, shared memory, modes, storage.
+//! The daemon's runtime: the control thread ([`loop_thread`], its clocks and its [`ports`]),
+//! the request thread ([`requests`]), training, storage, configuration and the real-time set-up.
 
 pub mod clock;
 pub mod config;
@@ -17,3 +18,10 @@ pub mod storage;
 #[allow(unsafe_code)]
 pub mod training;
 pub mod upload;
+
+pub use config::{ConfigError, DaemonConfig, FileConfig, Overrides};
+pub use daemon::{Args, BuildError, RunError, build_loop, run};
+pub use loop_thread::{LoopOptions, LoopQueues, LoopShared};
+pub use ports::{PlantPort, TrackingPort};
+pub use skills::{BookError, Playable, SkillBook};
+pub use storage::{Storage, StorageError};
