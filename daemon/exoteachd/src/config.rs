@@ -472,6 +472,23 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_configuration_round_trips_through_its_serialisation() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/exoteach.toml");
+        let config = DaemonConfig::load(&path, &Overrides::default()).expect("shipped config");
+        let text = toml::to_string(&config.file).expect("serialises");
+        let again = DaemonConfig::from_str(&text, &path, &Overrides::default())
+            .expect("the serialisation is a valid configuration");
+        assert_eq!(toml::to_string(&again.file).expect("serialises"), text);
+        // What the file says survives, and so does what it leaves to the defaults.
+        assert_eq!(again.file.control.kp, [400.0, 400.0, 60.0, 150.0]);
+        assert_eq!(again.file.lockstep_timeout_ms, 500.0);
+        assert_eq!(again.robot, config.robot);
+        assert_eq!(again.file.realtime.cpu, None);
+        let learn = |c: &LearnConfig| toml::to_string(c).expect("serialises");
+        assert_eq!(learn(&again.file.learn), learn(&LearnConfig::default()));
+    }
+
+    #[test]
     fn the_shipped_configuration_is_valid() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/exoteach.toml");
         let config = DaemonConfig::load(&path, &Overrides::default()).expect("shipped config");
