@@ -132,10 +132,9 @@ trait IntoIpcError {
     fn into_ipc_error(self, service: &str) -> IpcError;
 }
 
-/// Implements [`IntoIpcError`] for iceoryx2's error enums, one row each:
-/// `Enum::Case => Variant { fields }, "operation";` where `Case` is the one failure with an
-/// [`IpcError`] variant of its own (its `service` filled in) and any other failure is
-/// [`IpcError::Failed`] of `operation`.
+/// Implements [`IntoIpcError`] for iceoryx2's error enums, one row `Enum::Case => Variant
+/// { fields }, "operation";` each: `Case` maps to its own [`IpcError`] variant (with the
+/// `service`), any other failure to [`IpcError::Failed`] of `operation`.
 macro_rules! into_ipc_error {
     ($($error:ident::$case:ident => $variant:ident { $($field:ident: $value:expr),* }, $operation:literal;)+) => {$(
         impl IntoIpcError for $error {
@@ -324,10 +323,9 @@ impl Ipc {
         Ok(pids)
     }
 
-    /// Drops the node and, if no other node of the instance exists any more (live or dead),
-    /// removes the instance's global management segment, the one file iceoryx2 keeps after the
-    /// last node of an instance is gone (`<instance>.…global_mgmt` in /dev/shm). For short-lived
-    /// clients; returns whether it was removed.
+    /// Drops the node and, if no other node of the instance is left (live or dead), removes the
+    /// one file iceoryx2 keeps after the last one (`<instance>.…global_mgmt` in /dev/shm). For
+    /// short-lived clients; returns whether it was removed.
     pub fn close(self) -> bool {
         let config = self.node.config().clone();
         drop(self.node);

@@ -43,9 +43,8 @@ pub fn sleep_until_ns(deadline_ns: u64) {
 }
 
 /// Asks the kernel to wake this thread within `ns` of its timers instead of the default 50 us
-/// slack of SCHED_OTHER threads (the slack delays every absolute deadline and every short sleep
-/// of the lockstep wait). Best effort: on failure the default slack stays. Async-signal-safe (a
-/// single prctl), so it may run between fork and exec.
+/// slack of SCHED_OTHER threads. Best effort: on failure the default slack stays.
+/// Async-signal-safe (a single prctl), so it may run between fork and exec.
 pub fn set_timer_slack(ns: u64) {
     // SAFETY: PR_SET_TIMERSLACK takes one integer argument (ns) and only changes this thread's
     // timer slack; the other arguments are ignored.
@@ -54,22 +53,9 @@ pub fn set_timer_slack(ns: u64) {
     }
 }
 
-/// Waits between polls for a message that another process sends soon (the lockstep hand-offs of
-/// plant, daemon and teacher), without burning a core under SCHED_OTHER for long.
-///
-/// The schedule, from the first `wait` after a `reset`: until `YIELD_FOR_NS` have passed, each
-/// poll yields the CPU (other runnable threads go first, an idle CPU keeps polling: a sleeping
-/// thread takes about 50 us to wake on the machines measured, a yielding one about 1 us); then
-/// sleeps growing from 10 us to 200 us; after `IDLE_AFTER_NS` (the other side is gone or busy
-/// training) 1 ms sleeps, which cost no CPU. The schedule changes only how fast a wait ends,
-/// never its outcome.
-///
-/// There is no spinning phase: with three pollers on two cores the sender often shares the
-/// waiter's CPU, and every spin keeps it off. Measured on `exoteach sim` (plant, daemon and
-/// teacher on a 2-vCPU VM, 2026-12, when sim still relayed between two instances): 64 polls of
-/// spinning before the first yield gave 29-31x real time, none 52-56x; yielding for 200 us before
-/// sleeping gave 23x against 17-22x for 1 ms (the pollers crowd the worker) and 5x for 20 us
-/// (wake-ups from sleep dominate).
+/// Waits between polls for a message another process sends soon (the lockstep hand-offs):
+/// yields for `YIELD_FOR_NS`, then sleeps 10 to 200 us, then 1 ms after `IDLE_AFTER_NS`. It never
+/// spins; it changes how fast a wait ends, never its outcome (docs/decisions.md, Runtime).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Backoff {
     started_ns: u64,

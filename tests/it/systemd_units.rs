@@ -221,6 +221,8 @@ fn the_sample_environment_file_names_the_shipped_settings() {
             .bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
     );
+    // The log filter under the name the programs read.
+    assert_eq!(env[shared_types::log::FILTER_VARIABLE], "info");
 }
 
 /// `systemd-analyze verify` on copies of the units whose programs are the built binaries (or

@@ -315,10 +315,9 @@ impl Pid {
         &self.gains
     }
 
-    /// Starts (or restarts) control from the measured state: the integral is cleared and the
-    /// velocity filter starts at the measured velocity (zero for a differentiated velocity) and
-    /// the difference quotient at the measured position, so that the first output does not jump.
-    /// Call it on every mode change that switches this controller on.
+    /// Starts (or restarts) control from the measured state, on every mode change that switches
+    /// this controller on: the integral is cleared and the velocity filter and the difference
+    /// quotient start from the measurement, so that the first output does not jump.
     pub fn activate(&mut self, measurement: &Motion) {
         self.integral = [0.0; MAX_JOINTS];
         for i in 0..self.gains.count {
@@ -343,12 +342,9 @@ impl Pid {
         &self.velocity
     }
 
-    /// One control step over `period` seconds: writes the torque of each of the first `count`
-    /// joints to `out` (the others are set to zero). `model_torque` is added before saturation.
-    ///
-    /// Never panics and allocates nothing. A joint whose inputs are not finite gets zero torque
-    /// and leaves the controller's state unchanged (the safety check faults the loop first); a
-    /// period that is not positive and finite advances neither the integral nor the filter.
+    /// One step over `period` s: the torque of the first `count` joints into `out` (the rest 0),
+    /// `model_torque` added before saturation. Allocation- and panic-free; non-finite inputs give
+    /// 0 and leave the state; a period that is not positive and finite advances nothing.
     pub fn update(
         &mut self,
         reference: &Motion,

@@ -201,13 +201,9 @@ impl fmt::Display for Violation {
 
 impl std::error::Error for Violation {}
 
-/// The position bounds the position rule checks: the soft limits, or, after a reset that found a
-/// joint outside them, that joint's recovery bound.
-///
-/// Recovery: a joint outside its soft limits when the operator resets (the arm sank onto a stop
-/// while the daemon was down) is accepted where it is, but may not move more than
-/// [`RECOVERY_TOLERANCE_RAD`] further out; as it comes back the bound follows it inwards
-/// (a ratchet) until it is the soft limit again. Without this, a reset could never leave fault.
+/// The position bounds the position rule checks: the soft limits, or after a reset that found a
+/// joint outside them, a recovery bound that allows [`RECOVERY_TOLERANCE_RAD`] further out and
+/// follows the joint inwards (a ratchet) back to the soft limit (docs/decisions.md, Runtime).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PositionBounds {
     lower: JointVec,

@@ -1,12 +1,6 @@
-//! The daemon's global allocator: the control thread's small allocations come from a fixed
-//! static pool, so that once it runs the control thread never calls the system allocator.
-//!
-//! Our own loop allocates nothing (tests/no_alloc.rs), but iceoryx2 0.10 allocates one small
-//! shared state (an `Rc`, about 50 bytes) for every sample a publisher loans, and frees it when
-//! the sample is sent: two allocations and two frees a cycle on the control thread. Those go to
-//! [`POOL_SLOTS`] slots of [`SLOT_BYTES`] bytes, taken and returned with one atomic operation (no
-//! lock, no system call), on the threads that called [`pool_this_thread`]. Everything else (other
-//! threads, larger or more aligned blocks, a full pool) goes to the inner allocator unchanged.
+//! The daemon's global allocator: on the threads that ask for it (the control thread) blocks of
+//! up to [`SLOT_BYTES`] come from [`POOL_SLOTS`] static slots, one atomic operation each;
+//! everything else goes to the inner allocator unchanged (why: docs/decisions.md, Runtime).
 
 use std::alloc::{GlobalAlloc, Layout};
 use std::cell::{Cell, UnsafeCell};

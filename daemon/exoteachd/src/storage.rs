@@ -414,10 +414,9 @@ impl Scan {
 }
 
 impl<D: Codec, S: Codec> Storage<D, S> {
-    /// Opens the data folder `root` (creating it and its `demos/` and `skills/` folders if
-    /// needed) and loads every demonstration and skill in it. Files that cannot be loaded are
-    /// returned as problems; corrupt files and leftovers of interrupted writes are moved to
-    /// `<root>/corrupt/`. Nothing is ever deleted. Fails only when the folders cannot be created.
+    /// Opens the data folder `root` (creating its folders) and loads every demonstration and
+    /// skill. What cannot be loaded is returned as problems, corrupt files and interrupted writes
+    /// moved to `<root>/corrupt/`; nothing is deleted. Fails only when a folder cannot be made.
     pub fn open(
         root: impl Into<PathBuf>,
         demo_codec: D,
