@@ -165,7 +165,7 @@ impl PlantPort for FakePlant {
         if !std::mem::take(&mut bench.silent) {
             bench.publish();
         }
-        if bench.commands.len() % FAIL_EVERY == 0 {
+        if bench.commands.len().is_multiple_of(FAIL_EVERY) {
             Err("lost")
         } else {
             Ok(())
