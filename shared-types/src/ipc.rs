@@ -36,8 +36,8 @@ use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::prelude::{
-    CallbackProgression, FileName, NodeName, PortFactory, SemanticString, ServiceName,
-    SignalHandlingMode,
+    CallbackProgression, FileName, LogLevel, NodeName, PortFactory, SemanticString, ServiceName,
+    SignalHandlingMode, set_log_level_from_env_or,
 };
 use iceoryx2::service::builder::Builder as ServiceBuilder;
 use iceoryx2::service::builder::publish_subscribe::{
@@ -70,6 +70,7 @@ pub const SHM_DIR: &str = "/dev/shm";
 
 /// An iceoryx2 operation failed.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum IpcError {
     /// The instance name breaks its rule.
     #[error(transparent)]
@@ -131,10 +132,9 @@ trait IntoIpcError {
     fn into_ipc_error(self, service: &str) -> IpcError;
 }
 
-/// Implements [`IntoIpcError`] for iceoryx2's error enums, one row each:
-/// `Enum::Case => Variant { fields }, "operation";` where `Case` is the one failure with an
-/// [`IpcError`] variant of its own (its `service` filled in) and any other failure is
-/// [`IpcError::Failed`] of `operation`.
+/// Implements [`IntoIpcError`] for iceoryx2's error enums, one row `Enum::Case => Variant
+/// { fields }, "operation";` each: `Case` maps to its own [`IpcError`] variant (with the
+/// `service`), any other failure to [`IpcError::Failed`] of `operation`.
 macro_rules! into_ipc_error {
     ($($error:ident::$case:ident => $variant:ident { $($field:ident: $value:expr),* }, $operation:literal;)+) => {$(
         impl IntoIpcError for $error {
@@ -240,6 +240,15 @@ impl IpcSettings {
     }
 }
 
+/// The level of iceoryx2's own log (its console logger, on standard error): warnings and
+/// errors, unless `IOX2_LOG_LEVEL` (iceoryx2's variable) says otherwise. Set once per process.
+pub const ICEORYX2_LOG_LEVEL: LogLevel = LogLevel::Warn;
+
+fn set_iceoryx2_log_level() {
+    static SET: std::sync::Once = std::sync::Once::new();
+    SET.call_once(|| set_log_level_from_env_or(ICEORYX2_LOG_LEVEL));
+}
+
 /// A node of an instance: the factory of its services.
 #[derive(Debug)]
 pub struct Ipc {
@@ -261,6 +270,7 @@ impl Ipc {
     /// with iceoryx2's signal handling disabled. Creating a node also removes the resources of
     /// dead nodes of the instance (iceoryx2's default).
     pub fn new(settings: &IpcSettings, node_name: &str) -> Result<Ipc, IpcError> {
+        set_iceoryx2_log_level();
         let config = settings.config()?;
         std::fs::create_dir_all(settings.root_path())
             .map_err(|e| failed("create root path", node_name, e.kind()))?;
@@ -313,10 +323,9 @@ impl Ipc {
         Ok(pids)
     }
 
-    /// Drops the node and, if no other node of the instance exists any more (live or dead),
-    /// removes the instance's global management segment, the one file iceoryx2 keeps after the
-    /// last node of an instance is gone (`<instance>.…global_mgmt` in /dev/shm). For short-lived
-    /// clients; returns whether it was removed.
+    /// Drops the node and, if no other node of the instance is left (live or dead), removes the
+    /// one file iceoryx2 keeps after the last one (`<instance>.…global_mgmt` in /dev/shm). For
+    /// short-lived clients; returns whether it was removed.
     pub fn close(self) -> bool {
         let config = self.node.config().clone();
         drop(self.node);

@@ -40,6 +40,8 @@ fn reach_run(name: &str) -> Vec<TrackingSample> {
     assert_ne!(status["mode"], "fault", "{status}\n{}", system.logs());
     assert_eq!(status["mode"], "hold", "{status}");
     assert_eq!(status["fault"], serde_json::Value::Null);
+    // Every command of the playback reached the plant's service.
+    assert_eq!(status["command_failures"], 0, "{status}");
     // SIGTERM: the daemon's last command is zero torque, it exits 0, and once the plant has
     // stopped too nothing of the instance is left in shared memory or under its root.
     let last_state = {

@@ -165,6 +165,7 @@ fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value
         })).collect::<Vec<_>>(),
         "cycles": status.cycles,
         "overruns": status.overruns,
+        "command_failures": status.command_failures,
         "rt": status.sched == SchedMode::Fifo.as_u32(),
         "sched": name::<SchedMode>(status.sched, "unknown"),
         "clock": name::<Clock>(status.clock, "unknown"),
@@ -187,7 +188,7 @@ fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value
 
 fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
     let mut out = format!(
-        "mode {}{}\ncycles {}  overruns {}  sched {}  clock {}  lateness median/p99/max {:.1}/{:.1}/{:.1} us\n",
+        "mode {}{}\ncycles {}  overruns {}  failed commands {}  sched {}  clock {}  lateness median/p99/max {:.1}/{:.1}/{:.1} us\n",
         name::<Mode>(status.mode, "unknown"),
         if status.mode == Mode::Fault.as_u32() {
             format!(" ({})", status.fault_reason_text().unwrap_or(""))
@@ -196,6 +197,7 @@ fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
         },
         status.cycles,
         status.overruns,
+        status.command_failures,
         name::<SchedMode>(status.sched, "unknown"),
         name::<Clock>(status.clock, "unknown"),
         status.lateness_median_ns as f64 * 1e-3,

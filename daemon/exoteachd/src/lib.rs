@@ -1,4 +1,5 @@
-//! The daemon's runtime: clock, control loop, shared memory, modes, storage.
+//! The daemon's runtime: the control thread ([`loop_thread`], its clocks and its [`ports`]),
+//! the request thread ([`requests`]), training, storage, configuration and the real-time set-up.
 
 pub mod clock;
 pub mod config;
@@ -6,6 +7,7 @@ pub mod daemon;
 pub mod handoff;
 pub mod loop_thread;
 pub mod notify;
+pub mod ports;
 pub mod requests;
 #[allow(unsafe_code)]
 pub mod rt;
@@ -16,3 +18,10 @@ pub mod storage;
 #[allow(unsafe_code)]
 pub mod training;
 pub mod upload;
+
+pub use config::{ConfigError, DaemonConfig, FileConfig, Overrides};
+pub use daemon::{Args, BuildError, RunError, build_loop, run};
+pub use loop_thread::{LoopOptions, LoopQueues, LoopShared};
+pub use ports::{PlantPort, TrackingPort};
+pub use skills::{BookError, Playable, SkillBook};
+pub use storage::{Storage, StorageError};

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcSettings};
+use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcError, IpcSettings};
 use shared_types::text::write_text_truncated;
 use shared_types::{
     Clock, ControlResponse, DaemonStatus, DemoAck, FaultRule, Mode, Request, ResponseCode,
@@ -15,15 +15,15 @@ use shared_types::{
 };
 
 use super::handoff::{Inbox, Outbox, queue};
-use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopPorts, LoopShared, Reply};
-use super::skills::SkillBook;
+use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopQueues, LoopShared, Reply};
+use super::skills::{BookError, SkillBook};
 use super::storage::validate_skill_name;
-use super::training::{Job, Trainer};
+use super::training::{Job, Trainer, TrainerError, TrainingFailure};
 use super::upload::{ChunkOutcome, Uploads};
 use exoteach_control::control_loop::{Command, SharedReference};
 use exoteach_control::recording::Recording;
 use exoteach_learn::config::LearnConfig;
-use exoteach_learn::demo::Demo;
+use exoteach_learn::demo::{Demo, DemoError};
 use exoteach_learn::limits::JointRange;
 use shared_types::time::monotonic_ns;
 
@@ -35,7 +35,7 @@ const REQUESTS_PER_PASS: usize = 32;
 const LOOP_ANSWER: Duration = Duration::from_millis(500);
 
 /// The request thread's ends of the loop's queues.
-pub struct RequestPorts {
+pub struct RequestQueues {
     /// Requests to the loop.
     pub commands: Outbox<Envelope>,
     /// The loop's answers.
@@ -51,7 +51,7 @@ pub struct RequestPorts {
 }
 
 /// The queues between the control thread and the request thread, both ends.
-pub fn connect() -> (LoopPorts, RequestPorts) {
+pub fn connect() -> (LoopQueues, RequestQueues) {
     let (commands_out, commands_in) = queue(COMMAND_QUEUE);
     let (replies_out, replies_in) = queue(COMMAND_QUEUE);
     let (faults_out, faults_in) = queue(16);
@@ -59,7 +59,7 @@ pub fn connect() -> (LoopPorts, RequestPorts) {
     let (buffers_out, buffers_in) = queue(2);
     let (retired_out, retired_in) = queue(16);
     (
-        LoopPorts {
+        LoopQueues {
             commands: commands_in,
             replies: replies_out,
             faults: faults_out,
@@ -67,7 +67,7 @@ pub fn connect() -> (LoopPorts, RequestPorts) {
             buffers: buffers_in,
             retired: retired_out,
         },
-        RequestPorts {
+        RequestQueues {
             commands: commands_out,
             replies: replies_in,
             faults: faults_in,
@@ -94,10 +94,25 @@ pub struct RequestSetup {
     pub fifo: bool,
 }
 
+/// Why a recorded demonstration was not stored.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StoreError {
+    /// A recording arrived while no skill was being taught.
+    #[error("no skill was being taught")]
+    NoSkill,
+    /// The recording is not a valid demonstration.
+    #[error("the demonstration was not stored: {0}")]
+    Demo(#[from] DemoError),
+    /// The skill book refused it or could not write it.
+    #[error(transparent)]
+    Book(#[from] BookError),
+}
+
 /// The request thread's state.
 pub struct Requests {
     setup: RequestSetup,
-    ports: RequestPorts,
+    queues: RequestQueues,
     shared: Arc<LoopShared>,
     book: SkillBook,
     uploads: Uploads,
@@ -115,15 +130,15 @@ impl Requests {
     /// Ready to serve.
     pub fn new(
         setup: RequestSetup,
-        ports: RequestPorts,
+        queues: RequestQueues,
         shared: Arc<LoopShared>,
         book: SkillBook,
-    ) -> Result<Requests, String> {
+    ) -> Result<Requests, TrainerError> {
         Ok(Requests {
             uploads: Uploads::new(&setup.joints),
             trainer: Trainer::spawn()?,
             setup,
-            ports,
+            queues,
             shared,
             book,
             next_id: 0,
@@ -141,20 +156,11 @@ impl Requests {
         &mut self,
         stop: &AtomicBool,
         loop_thread: &std::thread::JoinHandle<T>,
-    ) -> Result<(), String> {
-        let ipc = Ipc::new(&self.setup.ipc, "exoteachd-requests").map_err(|e| e.to_string())?;
-        let control = ipc
-            .open_control()
-            .and_then(|s| s.server())
-            .map_err(|e| e.to_string())?;
-        let demos = ipc
-            .open_demos()
-            .and_then(|s| s.server())
-            .map_err(|e| e.to_string())?;
-        let status = ipc
-            .open_status()
-            .and_then(|s| s.publisher())
-            .map_err(|e| e.to_string())?;
+    ) -> Result<(), IpcError> {
+        let ipc = Ipc::new(&self.setup.ipc, "exoteachd-requests")?;
+        let control = ipc.open_control().and_then(|s| s.server())?;
+        let demos = ipc.open_demos().and_then(|s| s.server())?;
+        let status = ipc.open_status().and_then(|s| s.publisher())?;
         let status_period = Duration::from_nanos(1_000_000_000 / STATUS_HZ);
         let mut next_status = Instant::now();
         while !stop.load(Ordering::Relaxed) && !loop_thread.is_finished() {
@@ -187,10 +193,10 @@ impl Requests {
 
     /// Takes what the loop and the trainer handed over.
     fn collect(&mut self) {
-        while let Some(old) = self.ports.retired.take() {
+        while let Some(old) = self.queues.retired.take() {
             self.sent.retain(|sent| !Arc::ptr_eq(sent, &old));
         }
-        while let Some(fault) = self.ports.faults.take() {
+        while let Some(fault) = self.queues.faults.take() {
             let joint = usize::try_from(fault.joint_code())
                 .ok()
                 .and_then(|j| self.setup.joints.get(j));
@@ -198,24 +204,24 @@ impl Requests {
                 Some(name) => format!("{name}: {fault}"),
                 None => fault.to_string(),
             };
-            eprintln!("exoteachd: fault: {}", self.fault_reason);
+            tracing::warn!("fault: {}", self.fault_reason);
         }
         // A recording can arrive without teach --stop: when the buffer filled up.
-        if let Some(recording) = self.ports.finished.take() {
+        if let Some(recording) = self.queues.finished.take() {
             let _ = self.store_recording(recording);
         }
         if let Some(finished) = self.trainer.poll() {
             let outcome = finished
                 .result
-                .and_then(|skill| self.book.put_skill(&finished.skill, skill));
+                .map_err(TrainingFailure::from)
+                .and_then(|skill| Ok(self.book.put_skill(&finished.skill, skill)?));
             match &outcome {
-                Ok(()) => eprintln!("exoteachd: skill {:?} trained and stored", finished.skill),
-                Err(reason) => eprintln!(
-                    "exoteachd: training skill {:?} failed: {reason}",
-                    finished.skill
-                ),
+                Ok(()) => tracing::info!("skill {:?} trained and stored", finished.skill),
+                Err(failure) => {
+                    tracing::warn!("training skill {:?} failed: {failure}", finished.skill)
+                }
             }
-            self.trainer.conclude(outcome);
+            self.trainer.conclude(&outcome);
         }
     }
 
@@ -281,7 +287,7 @@ impl Requests {
                 }
                 let deadline = Instant::now() + LOOP_ANSWER;
                 let recording = loop {
-                    if let Some(recording) = self.ports.finished.take() {
+                    if let Some(recording) = self.queues.finished.take() {
                         break Some(recording);
                     }
                     if Instant::now() > deadline {
@@ -298,7 +304,7 @@ impl Requests {
                 };
                 match self.store_recording(recording) {
                     Ok(message) => self.response(seq, ResponseCode::Ok, &message),
-                    Err(reason) => self.response(seq, ResponseCode::Refused, &reason),
+                    Err(error) => self.response(seq, ResponseCode::Refused, &error.to_string()),
                 }
             }
             Request::Play { skill, speed } => {
@@ -334,7 +340,7 @@ impl Requests {
                         response.skill = write_text_truncated(skill);
                         response
                     }
-                    Err(reason) => self.response(seq, ResponseCode::Busy, &reason),
+                    Err(error) => self.response(seq, ResponseCode::Busy, &error.to_string()),
                 }
             }
             Request::SkillInfo { index } => {
@@ -379,12 +385,17 @@ impl Requests {
     fn through_loop(&mut self, seq: u64, command: Command, skill: Option<&str>) -> ControlResponse {
         self.next_id += 1;
         let id = self.next_id;
-        if self.ports.commands.offer(Envelope { id, command }).is_err() {
+        if self
+            .queues
+            .commands
+            .offer(Envelope { id, command })
+            .is_err()
+        {
             return self.response(seq, ResponseCode::Busy, "the control loop's queue is full");
         }
         let deadline = Instant::now() + LOOP_ANSWER;
         loop {
-            while let Some(reply) = self.ports.replies.take() {
+            while let Some(reply) = self.queues.replies.take() {
                 if reply.id != id {
                     continue;
                 }
@@ -417,37 +428,36 @@ impl Requests {
 
     /// Stores a finished recording as the next demonstration of the skill taught, and gives the
     /// buffer back to the loop.
-    fn store_recording(&mut self, mut recording: Box<Recording>) -> Result<String, String> {
-        let skill = self.teach_skill.take();
-        let result = match skill {
-            None => Err("no skill was being taught".to_string()),
-            Some(skill) => {
-                let joints = self.setup.joints.clone();
-                let n = recording.joints();
-                let mut q = vec![Vec::with_capacity(recording.len()); n];
-                for row in recording.joint_angles() {
-                    for (column, &value) in q.iter_mut().zip(row) {
-                        column.push(value);
-                    }
-                }
-                let t = recording.times().to_vec();
-                Demo::new(format!("teach {skill}"), joints, t, q)
-                    .map_err(|e| format!("the demonstration was not stored: {e}"))
-                    .and_then(|demo| {
-                        let samples = demo.len();
-                        self.book.add_demo(&skill, demo).map(|n| {
-                            format!("stored demonstration {n} of {skill:?} ({samples} samples)")
-                        })
-                    })
-            }
+    fn store_recording(&mut self, mut recording: Box<Recording>) -> Result<String, StoreError> {
+        let result = match self.teach_skill.take() {
+            None => Err(StoreError::NoSkill),
+            Some(skill) => self.store_demo(&skill, &recording),
         };
         recording.clear(0);
-        let _ = self.ports.buffers.offer(recording);
+        let _ = self.queues.buffers.offer(recording);
         match &result {
-            Ok(message) => eprintln!("exoteachd: {message}"),
-            Err(reason) => eprintln!("exoteachd: {reason}"),
+            Ok(message) => tracing::info!("{message}"),
+            Err(error) => tracing::warn!("{error}"),
         }
         result
+    }
+
+    /// Stores `recording` as the next demonstration of `skill`; says which.
+    fn store_demo(&mut self, skill: &str, recording: &Recording) -> Result<String, StoreError> {
+        let n = recording.joints();
+        let mut q = vec![Vec::with_capacity(recording.len()); n];
+        for row in recording.joint_angles() {
+            for (column, &value) in q.iter_mut().zip(row) {
+                column.push(value);
+            }
+        }
+        let t = recording.times().to_vec();
+        let demo = Demo::new(format!("teach {skill}"), self.setup.joints.clone(), t, q)?;
+        let samples = demo.len();
+        let n = self.book.add_demo(skill, demo)?;
+        Ok(format!(
+            "stored demonstration {n} of {skill:?} ({samples} samples)"
+        ))
     }
 
     fn serve_demo(&mut self, active: &DemosActiveRequest) {
@@ -465,7 +475,7 @@ impl Requests {
                     received,
                     format!("stored as demonstration {n} of {skill:?}"),
                 ),
-                Err(reason) => (ResponseCode::InternalError, received, reason),
+                Err(error) => (ResponseCode::InternalError, received, error.to_string()),
             },
             ChunkOutcome::Refused { code, reason } => (code, 0, reason),
         };
@@ -492,6 +502,7 @@ impl Requests {
             sim_time_ns: shared.sim_time_ns.load(Ordering::Relaxed),
             cycles: shared.cycles.load(Ordering::Relaxed),
             overruns: shared.overruns.load(Ordering::Relaxed),
+            command_failures: shared.command_failures.load(Ordering::Relaxed),
             lateness_median_ns: lateness.median_ns,
             lateness_p99_ns: lateness.p99_ns,
             lateness_max_ns: lateness.max_ns,

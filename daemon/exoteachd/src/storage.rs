@@ -29,7 +29,7 @@
 //! }
 //! // and SkillToml with Skill::from_toml_str / Skill::to_toml_string, then
 //! let (storage, problems) = Storage::open(data_dir, DemoCsv, SkillToml)?;
-//! for p in &problems { eprintln!("exoteachd: {p}"); }
+//! for p in &problems { tracing::warn!("{p}"); }
 //! ```
 
 use std::collections::BTreeMap;
@@ -57,6 +57,7 @@ pub trait Codec {
 
 /// A failed storage operation, naming the path.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum StorageError {
     /// A file system operation failed.
     #[error("{}: cannot {op}: {source}", path.display())]
@@ -273,6 +274,8 @@ impl fmt::Display for LoadProblem {
     }
 }
 
+impl std::error::Error for LoadProblem {}
+
 /// The demonstrations and skills of a data folder, loaded, and the way to add to them.
 #[derive(Debug)]
 pub struct Storage<D: Codec, S: Codec> {
@@ -411,10 +414,9 @@ impl Scan {
 }
 
 impl<D: Codec, S: Codec> Storage<D, S> {
-    /// Opens the data folder `root` (creating it and its `demos/` and `skills/` folders if
-    /// needed) and loads every demonstration and skill in it. Files that cannot be loaded are
-    /// returned as problems; corrupt files and leftovers of interrupted writes are moved to
-    /// `<root>/corrupt/`. Nothing is ever deleted. Fails only when the folders cannot be created.
+    /// Opens the data folder `root` (creating its folders) and loads every demonstration and
+    /// skill. What cannot be loaded is returned as problems, corrupt files and interrupted writes
+    /// moved to `<root>/corrupt/`; nothing is deleted. Fails only when a folder cannot be made.
     pub fn open(
         root: impl Into<PathBuf>,
         demo_codec: D,
