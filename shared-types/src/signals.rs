@@ -9,12 +9,25 @@ use signal_hook::consts::FORBIDDEN;
 static STOP: AtomicBool = AtomicBool::new(false);
 static RECEIVED: AtomicUsize = AtomicUsize::new(0);
 
+/// A signal that cannot be caught: its name and why.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot catch {}: {reason}", signal_name(*signal))]
+#[non_exhaustive]
+pub struct SignalError {
+    /// The signal's number.
+    pub signal: libc::c_int,
+    /// Why not.
+    pub reason: String,
+}
+
 /// Catches each of `signals`: from then on it sets [`stop_flag`] and [`received`] instead of
 /// ending the process. The error names the signal that cannot be caught and why.
-pub fn catch(signals: &[libc::c_int]) -> Result<(), String> {
+pub fn catch(signals: &[libc::c_int]) -> Result<(), SignalError> {
     for &signal in signals {
-        let refused =
-            |why: &dyn std::fmt::Display| format!("cannot catch {}: {why}", signal_name(signal));
+        let refused = |why: &dyn std::fmt::Display| SignalError {
+            signal,
+            reason: why.to_string(),
+        };
         if FORBIDDEN.contains(&signal) {
             return Err(refused(&"its default action cannot be replaced"));
         }
@@ -27,7 +40,7 @@ pub fn catch(signals: &[libc::c_int]) -> Result<(), String> {
 }
 
 /// Catches SIGTERM and SIGINT, the signals that stop a daemon, the plant or a recorder.
-pub fn catch_stop() -> Result<(), String> {
+pub fn catch_stop() -> Result<(), SignalError> {
     catch(&[libc::SIGTERM, libc::SIGINT])
 }
 
@@ -72,12 +85,13 @@ mod tests {
     fn a_signal_that_cannot_be_caught_is_refused_by_name() {
         let error = catch(&[libc::SIGKILL]).unwrap_err();
         assert_eq!(
-            error,
+            error.to_string(),
             "cannot catch SIGKILL (9): its default action cannot be replaced"
         );
         assert!(
             catch(&[libc::SIGSEGV])
                 .unwrap_err()
+                .to_string()
                 .contains("SIGSEGV (11)")
         );
     }

@@ -160,8 +160,8 @@ pub enum RunError {
     #[error(transparent)]
     Build(#[from] BuildError),
     /// The stop signals cannot be caught.
-    #[error("{0}")]
-    Signals(String),
+    #[error(transparent)]
+    Signals(#[from] shared_types::signals::SignalError),
     /// The shared-memory settings of the configuration file are unusable.
     #[error("{}: {source}", file.display())]
     Settings {

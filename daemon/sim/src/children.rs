@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 #[non_exhaustive]
 pub enum ChildError {
     /// A stop signal could not be caught (the reason names it).
-    #[error("{0}")]
-    Signals(String),
+    #[error(transparent)]
+    Signals(#[from] shared_types::signals::SignalError),
     /// The child's log file could not be made.
     #[error("cannot create {}: {source}", path.display())]
     Log {

@@ -46,8 +46,8 @@ pub enum PlantError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     /// SIGTERM or SIGINT cannot be caught (the message names the signal).
-    #[error("{0}")]
-    Signals(String),
+    #[error(transparent)]
+    Signals(#[from] shared_types::signals::SignalError),
     /// An iceoryx2 operation failed.
     #[error(transparent)]
     Ipc(#[from] IpcError),
