@@ -20,7 +20,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", default="exoteach")
-    p.add_argument("--root", default="/tmp/iceoryx2")
+    p.add_argument("--root", default=None, help="iceoryx2 root path (default: the daemon's)")
     p.add_argument("--requests", type=int, default=500)
     p.add_argument("--seconds", type=float, default=10.0)
     args = p.parse_args()

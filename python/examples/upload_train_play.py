@@ -38,7 +38,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", default="exoteach")
-    p.add_argument("--root", default="/tmp/iceoryx2")
+    p.add_argument("--root", default=None, help="iceoryx2 root path (default: the daemon's)")
     p.add_argument("--skill", default="py-reach")
     p.add_argument("--speed", type=float, default=1.0)
     p.add_argument("--joints", default="shoulder_flexion,shoulder_abduction,shoulder_rotation,"

@@ -25,7 +25,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m exoteach_client", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", default=wire.DEFAULT_INSTANCE, help="the daemon's instance")
-    p.add_argument("--root", default=wire.DEFAULT_ROOT_PATH, help="iceoryx2 root path")
+    p.add_argument("--root", default=wire.default_root_path(), help="iceoryx2 root path")
     p.add_argument("--timeout", type=float, default=2.0, help="answer timeout, s")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("status")

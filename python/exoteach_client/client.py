@@ -4,7 +4,7 @@ It opens the daemon's services exactly as the Rust command line does (the daemon
 clients only open them with the payload types of the ctypes mirror ``exoteach_types``) and
 validates what it reads. One ``Client`` is one iceoryx2 node; use it from one thread.
 
-    with Client() as daemon:                  # instance "exoteach", root /tmp/iceoryx2
+    with Client() as daemon:                  # instance "exoteach", root default_root_path()
         print(daemon.status().mode)
         daemon.upload_csv("reach", "demo1.csv")
         daemon.train("reach", wait=True)
@@ -156,7 +156,9 @@ class Client:
     """
 
     def __init__(self, instance: str = wire.DEFAULT_INSTANCE,
-                 root_path: str = wire.DEFAULT_ROOT_PATH, timeout: float = 2.0):
+                 root_path: Optional[str] = None, timeout: float = 2.0):
+        if root_path is None:
+            root_path = wire.default_root_path()
         self.names = wire.ServiceNames(instance)
         self.root_path = root_path
         self.timeout = timeout
@@ -164,7 +166,7 @@ class Client:
         settings = config.global_cfg
         settings.prefix = iox2.FileName.new(instance + ".")
         settings.root_path = iox2.Path.new(root_path.rstrip("/") + "/")
-        os.makedirs(root_path, exist_ok=True)
+        os.makedirs(root_path, mode=0o700, exist_ok=True)
         self._node = (iox2.NodeBuilder.new()
                       .name(iox2.NodeName.new(f"exoteach-py-{os.getpid()}"))
                       .config(config)

@@ -50,6 +50,7 @@ use iceoryx2::service::port_factory::client::ClientCreateError;
 use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::service::port_factory::{publish_subscribe, request_response};
 
+use crate::runtime::{self, TrustError};
 use crate::services::{self, InstanceError, PubSubQos, ReqRespQos, ServiceNames};
 use crate::validate::{Validate, ValidationError};
 use crate::{
@@ -63,8 +64,6 @@ pub type Service = iceoryx2::service::ipc::Service;
 /// A message as read: the copy if it passed `validate`, else the rule it broke.
 pub type Checked<T> = Result<T, ValidationError>;
 
-/// The iceoryx2 root path when none is configured.
-pub const DEFAULT_ROOT_PATH: &str = "/tmp/iceoryx2";
 /// Where iceoryx2 puts shared memory on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
 
@@ -82,6 +81,22 @@ pub enum IpcError {
         path: PathBuf,
         /// The rule broken.
         rule: &'static str,
+    },
+    /// A folder or file of the instance could be changed by another user: not trusted.
+    #[error("refusing the instance's files: {0}")]
+    Untrusted(#[from] TrustError),
+    /// The service's QoS is not the one this version creates (someone else created it).
+    #[error(
+        "service {service:?} has QoS {found}, this version creates it with {expected}: \
+         it was not created by this installation's exoteachd"
+    )]
+    Foreign {
+        /// The service name.
+        service: String,
+        /// Its QoS.
+        found: String,
+        /// The QoS this version creates it with.
+        expected: String,
     },
     /// The service does not exist (yet): the daemon creates it.
     #[error("service {service:?} does not exist (is exoteachd running on this instance?)")]
@@ -194,12 +209,12 @@ impl IpcSettings {
         Ok(IpcSettings { names, root_path })
     }
 
-    /// The default instance and root path.
+    /// The default instance and root path ([`runtime::default_root_path`]).
     pub fn default_instance() -> Self {
         IpcSettings {
             names: ServiceNames::new(services::DEFAULT_INSTANCE)
                 .expect("the default instance is valid"),
-            root_path: PathBuf::from(DEFAULT_ROOT_PATH),
+            root_path: runtime::default_root_path(),
         }
     }
 
@@ -266,14 +281,37 @@ pub struct Cleanup {
 }
 
 impl Ipc {
-    /// Creates a node named `node_name` (for example "exoteachd", "exoteach-plant") in the instance,
-    /// with iceoryx2's signal handling disabled. Creating a node also removes the resources of
-    /// dead nodes of the instance (iceoryx2's default).
+    /// Creates a node named `node_name` (a client) in the instance, with iceoryx2's signal
+    /// handling disabled; a missing root path is created 0700 and the files of this user that
+    /// others could write are made private (best effort). Creating a node also removes the
+    /// resources of dead nodes of the instance (iceoryx2's default).
     pub fn new(settings: &IpcSettings, node_name: &str) -> Result<Ipc, IpcError> {
+        let _ = runtime::prepare_private_dir(settings.root_path());
+        let ipc = Self::create_node(settings, node_name)?;
+        let _ = ipc.check_files();
+        Ok(ipc)
+    }
+
+    /// [`Ipc::new`] for the daemon and the plant, which trust nothing another user could change:
+    /// the root path and every folder above it ([`runtime::check_private_dir`]) and every file of
+    /// the instance ([`Ipc::check_files`]), before and after the node is created.
+    pub fn new_checked(settings: &IpcSettings, node_name: &str) -> Result<Ipc, IpcError> {
+        runtime::prepare_private_dir(settings.root_path())?;
+        runtime::check_files(&instance_files(settings))?;
+        let ipc = Self::create_node(settings, node_name)?;
+        ipc.check_files()?;
+        Ok(ipc)
+    }
+
+    /// Checks every file of the instance ([`runtime::check_files`]): each belongs to this user
+    /// or root and only its owner can write it (this user's are made private first).
+    pub fn check_files(&self) -> Result<(), IpcError> {
+        Ok(runtime::check_files(&instance_files(&self.settings))?)
+    }
+
+    fn create_node(settings: &IpcSettings, node_name: &str) -> Result<Ipc, IpcError> {
         set_iceoryx2_log_level();
         let config = settings.config()?;
-        std::fs::create_dir_all(settings.root_path())
-            .map_err(|e| failed("create root path", node_name, e.kind()))?;
         let name = NodeName::new(node_name).map_err(|e| failed("name node", node_name, e))?;
         let node = NodeBuilder::new()
             .name(&name)
@@ -367,6 +405,33 @@ fn with_pub_sub_qos<T: core::fmt::Debug + ZeroCopySend>(
         .enable_safe_overflow(qos.safe_overflow)
 }
 
+/// The QoS a pub-sub service was created with.
+fn pub_sub_qos(
+    config: &iceoryx2::service::static_config::publish_subscribe::StaticConfig,
+) -> PubSubQos {
+    PubSubQos {
+        history: config.history_size(),
+        subscriber_buffer: config.subscriber_max_buffer_size(),
+        max_publishers: config.max_publishers(),
+        max_subscribers: config.max_subscribers(),
+        max_nodes: config.max_nodes(),
+        safe_overflow: config.has_safe_overflow(),
+    }
+}
+
+/// The QoS a request-response service was created with.
+fn req_resp_qos(
+    config: &iceoryx2::service::static_config::request_response::StaticConfig,
+) -> ReqRespQos {
+    ReqRespQos {
+        max_clients: config.max_clients(),
+        max_servers: config.max_servers(),
+        max_active_requests_per_client: config.max_active_requests_per_client(),
+        max_response_buffer: config.max_response_buffer_size(),
+        max_nodes: config.max_nodes(),
+    }
+}
+
 /// `builder` with the daemon's request-response QoS: exact when creating, minimum when opening.
 fn with_req_resp_qos<Q: core::fmt::Debug + ZeroCopySend, R: core::fmt::Debug + ZeroCopySend>(
     builder: ReqRespBuilder<Q, (), R, (), Service>,
@@ -431,7 +496,9 @@ macro_rules! pub_sub {
                 )
                 .open_or_create()
                 .map_err(|e| failed("open or create service (with the QoS of this version)", &name, e))?;
-                Ok($service { factory, name, qos })
+                let service = $service { qos: pub_sub_qos(factory.static_config()), factory, name };
+                service.require_qos(qos)?;
+                Ok(service)
             }
 
             #[doc = concat!("Opens the `", stringify!($names_fn), "` service (plant and clients): only the payload type is required.")]
@@ -442,16 +509,7 @@ macro_rules! pub_sub {
                     .publish_subscribe::<$msg>()
                     .open()
                     .map_err(|e| e.into_ipc_error(&name))?;
-                let static_config = factory.static_config();
-                let qos = PubSubQos {
-                    history: static_config.history_size(),
-                    subscriber_buffer: static_config.subscriber_max_buffer_size(),
-                    max_publishers: static_config.max_publishers(),
-                    max_subscribers: static_config.max_subscribers(),
-                    max_nodes: static_config.max_nodes(),
-                    safe_overflow: static_config.has_safe_overflow(),
-                };
-                Ok($service { factory, name, qos })
+                Ok($service { qos: pub_sub_qos(factory.static_config()), factory, name })
             }
         }
 
@@ -464,6 +522,19 @@ macro_rules! pub_sub {
             /// The service's QoS (as created).
             pub fn qos(&self) -> PubSubQos {
                 self.qos
+            }
+
+            /// [`IpcError::Foreign`] unless the service has exactly the QoS `expected` (the
+            /// plant: a command service with room for a second publisher is not the daemon's).
+            pub fn require_qos(&self, expected: PubSubQos) -> Result<(), IpcError> {
+                if self.qos == expected {
+                    return Ok(());
+                }
+                Err(IpcError::Foreign {
+                    service: self.name.clone(),
+                    found: format!("{:?}", self.qos),
+                    expected: format!("{expected:?}"),
+                })
             }
 
             /// A publisher.
@@ -639,6 +710,14 @@ macro_rules! req_resp {
                 )
                 .open_or_create()
                 .map_err(|e| failed("open or create service (with the QoS of this version)", &name, e))?;
+                let found = req_resp_qos(factory.static_config());
+                if found != $qos {
+                    return Err(IpcError::Foreign {
+                        service: name,
+                        found: format!("{found:?}"),
+                        expected: format!("{:?}", $qos),
+                    });
+                }
                 Ok($service { factory, name })
             }
 

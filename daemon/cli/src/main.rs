@@ -44,6 +44,8 @@ enum Command {
     Stop(cli::online::PlainArgs),
     /// Leave fault.
     Reset(cli::online::PlainArgs),
+    /// Emergency stop over the daemon's Unix socket (works when shared memory does not).
+    Estop(cli::online::PlainArgs),
     /// The daemon's skills and their demonstration counts.
     Skills(cli::online::PlainArgs),
     /// The whole system on the simulated exoskeleton: teach, learn, play, report.
@@ -69,6 +71,7 @@ fn main() -> ExitCode {
         Command::Stop(args) => cli::online::stop(args),
         Command::Reset(args) => cli::online::reset(args),
         Command::Skills(args) => cli::online::skills(args),
+        Command::Estop(args) => cli::online::estop(args),
         Command::Sim(args) => cli::sim::run(args),
     };
     match result {

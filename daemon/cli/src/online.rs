@@ -2,6 +2,8 @@
 //! skills`), through [`exoteach_client`]: a refusal exits non-zero with the daemon's reason, and
 //! without a daemon the message says so.
 
+use std::io::Read;
+use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -135,13 +137,48 @@ pub fn instance(
     }
 }
 
-/// A client of the daemon `connection` names.
+/// A client of the daemon `connection` names, created within its `--timeout-ms` ([`within`]).
 fn connect(connection: &Connection) -> Result<Client, CliError> {
+    let connection_ = connection.clone();
+    within(connection, move || connect_now(&connection_))
+}
+
+/// A client of the daemon `connection` names, without a deadline of its own (inside [`within`]).
+fn connect_now(connection: &Connection) -> Result<Client, CliError> {
     let (settings, _) = instance(connection.config.as_deref(), connection.instance.as_deref())?;
     Ok(Client::builder(settings)
         .node_name(&format!("exoteach-{}", std::process::id()))
         .timeout(Duration::from_millis(connection.timeout_ms))
         .create()?)
+}
+
+/// Runs `work` on a thread of its own and gives up when `--timeout-ms` has passed, whatever
+/// iceoryx2 does meanwhile (a truncated segment in /dev/shm blocked it for 30 s): the command
+/// then fails with a message naming the instance, its root path and `exoteach estop`.
+fn within<T: Send + 'static>(
+    connection: &Connection,
+    work: impl FnOnce() -> Result<T, CliError> + Send + 'static,
+) -> Result<T, CliError> {
+    let (settings, _) = instance(connection.config.as_deref(), connection.instance.as_deref())?;
+    let (sender, receiver) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("exoteach-ipc".into())
+        .spawn(move || {
+            let _ = sender.send(work());
+        })
+        .map_err(|e| format!("cannot start the client's thread: {e}"))?;
+    let give_up = || CliError {
+        message: format!(
+            "instance {:?} (root path {}): no answer within --timeout-ms {}: the daemon or the \
+             instance's shared memory does not respond; `exoteach estop` stops the arm without it",
+            settings.instance(),
+            settings.root_path().display(),
+            connection.timeout_ms
+        ),
+    };
+    receiver
+        .recv_timeout(Duration::from_millis(connection.timeout_ms))
+        .map_err(|_| give_up())?
 }
 
 fn name<T: TryFrom<u32> + std::fmt::Display>(value: u32, unknown: &str) -> String {
@@ -230,9 +267,19 @@ fn skill_line(s: &SkillInfo) -> String {
     )
 }
 
-/// `exoteach status`.
+/// `exoteach status`: within `--timeout-ms` (only the connection, with `--watch`).
 pub fn status(args: StatusArgs) -> CliResult {
-    let mut client = connect(&args.connection)?;
+    if args.watch {
+        let client = connect(&args.connection)?;
+        return print_status(client, &args);
+    }
+    let connection = args.connection.clone();
+    within(&connection, move || {
+        print_status(connect_now(&args.connection)?, &args)
+    })
+}
+
+fn print_status(mut client: Client, args: &StatusArgs) -> CliResult {
     let mut stream = client.status_stream()?;
     loop {
         let status = stream.after(&client, 0)?;
@@ -290,50 +337,98 @@ fn print_mode(response: &ControlResponse) -> CliResult {
     Ok(())
 }
 
-/// Sends `request` to the daemon `connection` names and prints the mode it answers.
-fn request_mode(connection: &Connection, request: &Request<'_>) -> CliResult {
-    let response = connect(connection)?.request(request)?;
-    print_mode(&response)
+/// Sends the request `make` builds from `args` to the daemon `connection` names and prints the
+/// mode it answers, all within `--timeout-ms`.
+fn request_mode<A: Send + 'static>(
+    connection: &Connection,
+    args: A,
+    make: for<'a> fn(&'a A) -> Request<'a>,
+) -> CliResult {
+    let connection_ = connection.clone();
+    within(connection, move || {
+        let response = connect_now(&connection_)?.request(&make(&args))?;
+        print_mode(&response)
+    })
 }
 
 /// `exoteach teach`.
 pub fn teach(args: TeachArgs) -> CliResult {
-    match &args.skill {
-        Some(skill) if !args.stop => request_mode(&args.connection, &Request::Teach { skill }),
-        _ => request_mode(&args.connection, &Request::TeachStop),
-    }
+    let connection = args.connection.clone();
+    request_mode(&connection, args, |args| match &args.skill {
+        Some(skill) if !args.stop => Request::Teach { skill },
+        _ => Request::TeachStop,
+    })
 }
 
 /// `exoteach play`.
 pub fn play(args: PlayArgs) -> CliResult {
-    let request = Request::Play {
+    let connection = args.connection.clone();
+    request_mode(&connection, args, |args| Request::Play {
         skill: &args.skill,
         speed: args.speed,
-    };
-    request_mode(&args.connection, &request)
+    })
 }
 
 /// `exoteach hold`.
 pub fn hold(args: PlainArgs) -> CliResult {
-    request_mode(&args.connection, &Request::Hold)
+    request_mode(&args.connection, (), |()| Request::Hold)
 }
 
 /// `exoteach stop`.
 pub fn stop(args: PlainArgs) -> CliResult {
-    request_mode(&args.connection, &Request::Stop)
+    request_mode(&args.connection, (), |()| Request::Stop)
 }
 
 /// `exoteach reset`.
 pub fn reset(args: PlainArgs) -> CliResult {
-    request_mode(&args.connection, &Request::Reset)
+    request_mode(&args.connection, (), |()| Request::Reset)
 }
 
-/// `exoteach skills`.
+/// `exoteach skills`, within `--timeout-ms`.
 pub fn skills(args: PlainArgs) -> CliResult {
-    for skill in connect(&args.connection)?.skills()? {
-        outln!("{}", skill_line(&skill));
-    }
-    Ok(())
+    let connection = args.connection.clone();
+    within(&args.connection, move || {
+        for skill in connect_now(&connection)?.skills()? {
+            outln!("{}", skill_line(&skill));
+        }
+        Ok(())
+    })
+}
+
+/// `exoteach estop`: the emergency stop over the daemon's Unix socket, not through iceoryx2
+/// (docs/safety.md); succeeds once the daemon confirms that the arm left every motion mode.
+pub fn estop(args: PlainArgs) -> CliResult {
+    let (settings, _) = instance(
+        args.connection.config.as_deref(),
+        args.connection.instance.as_deref(),
+    )?;
+    let path = shared_types::runtime::estop_socket(settings.root_path(), settings.instance());
+    let timeout = Duration::from_millis(args.connection.timeout_ms.max(1));
+    within(&args.connection, move || {
+        let unreachable = |e: std::io::Error| CliError {
+            message: format!(
+                "{}: {e}: is exoteachd running on instance {:?}, and are you its user or root?",
+                path.display(),
+                settings.instance()
+            ),
+        };
+        let mut stream = UnixStream::connect(&path).map_err(unreachable)?;
+        stream
+            .set_read_timeout(Some(timeout))
+            .map_err(unreachable)?;
+        let mut answer = String::new();
+        stream.read_to_string(&mut answer).map_err(unreachable)?;
+        let answer = answer.trim();
+        match answer.split_whitespace().next() {
+            Some("stopped") => {
+                outln!("emergency stop: {answer}");
+                Ok(())
+            }
+            _ => Err(CliError {
+                message: format!("emergency stop: {}: {answer}", path.display()),
+            }),
+        }
+    })
 }
 
 /// `exoteach train-skill`.

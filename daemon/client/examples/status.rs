@@ -14,9 +14,9 @@ struct Args {
     /// The daemon's instance.
     #[arg(long, default_value = "exoteach")]
     instance: String,
-    /// The instance's iceoryx2 root path.
-    #[arg(long, default_value = "/tmp/iceoryx2")]
-    root: PathBuf,
+    /// The instance's iceoryx2 root path (default: the daemon's default root path).
+    #[arg(long)]
+    root: Option<PathBuf>,
     /// How long to wait for the daemon, ms.
     #[arg(long, default_value_t = 2000)]
     timeout_ms: u64,
@@ -34,7 +34,11 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    let settings = IpcSettings::new(&args.instance, &args.root)?;
+    let root = args
+        .root
+        .clone()
+        .unwrap_or_else(shared_types::runtime::default_root_path);
+    let settings = IpcSettings::new(&args.instance, root)?;
     let mut client = Client::builder(settings)
         .timeout(Duration::from_millis(args.timeout_ms))
         .create()?;

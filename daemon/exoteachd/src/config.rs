@@ -150,7 +150,7 @@ mod defaults {
         IdleTorque::Gravity
     }
     pub fn ipc_root() -> PathBuf {
-        "/tmp/iceoryx2".into()
+        shared_types::runtime::default_root_path()
     }
     pub fn fifo_priority() -> u8 {
         80

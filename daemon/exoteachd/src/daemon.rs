@@ -187,6 +187,9 @@ pub enum RunError {
     /// The data folder cannot be opened.
     #[error(transparent)]
     Storage(#[from] StorageError),
+    /// The emergency stop's socket cannot be served.
+    #[error(transparent)]
+    Estop(#[from] super::estop::EstopError),
     /// The training worker cannot start.
     #[error(transparent)]
     Trainer(#[from] TrainerError),
@@ -219,7 +222,9 @@ pub fn run(args: Args) -> Result<(), RunError> {
             source,
         },
     )?;
-    let ipc = Ipc::new(&settings, DAEMON_NODE)?;
+    // Nothing another user could have made or could change: the root path, the folders above
+    // it and every file of the instance (docs/safety.md, "Trust boundary").
+    let ipc = Ipc::new_checked(&settings, DAEMON_NODE)?;
     let cleanup = ipc.cleanup_dead_nodes();
     if cleanup.cleaned > 0 || cleanup.failed > 0 {
         tracing::warn!(
@@ -251,6 +256,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
         ipc.open_or_create_status()?,
         ipc.open_or_create_tracking()?,
     );
+    ipc.check_files()?;
 
     // Only the daemon that owns the instance's services touches its data folder.
     let (book, problems) = SkillBook::open(&config.data_dir, &joints)?;
@@ -278,6 +284,8 @@ pub fn run(args: Args) -> Result<(), RunError> {
         })
         .map_err(RunError::Spawn)?;
     let report = rt_in.recv().map_err(|_| RunError::LoopStart)?;
+    let estop_path = shared_types::runtime::estop_socket(settings.root_path(), &config.instance);
+    let estop = super::estop::serve(&estop_path, Arc::clone(&shared))?;
     if let Some(warning) = &report.warning {
         tracing::warn!("{warning}");
     }
@@ -315,6 +323,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
     shared.stop.store(true, Ordering::SeqCst);
     let looped = control.join().map_err(|_| RunError::LoopPanic)?;
     drop(requests);
+    drop(estop);
     drop(services);
     // The last process of the instance also removes iceoryx2's global segment.
     ipc.close();

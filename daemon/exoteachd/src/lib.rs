@@ -4,6 +4,8 @@
 pub mod clock;
 pub mod config;
 pub mod daemon;
+#[allow(unsafe_code)]
+pub mod estop;
 pub mod handoff;
 pub mod loop_thread;
 pub mod notify;

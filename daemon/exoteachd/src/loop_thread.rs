@@ -59,6 +59,8 @@ pub struct LoopShared {
     pub lateness: Lateness,
     /// Set by the daemon to stop the loop.
     pub stop: AtomicBool,
+    /// Set by the emergency stop; the loop faults with EmergencyStop at its next cycle.
+    pub estop: AtomicBool,
 }
 
 impl Default for LoopShared {
@@ -78,6 +80,7 @@ impl Default for LoopShared {
             recorded: AtomicU64::new(0),
             lateness: Lateness::default(),
             stop: AtomicBool::new(false),
+            estop: AtomicBool::new(false),
         }
     }
 }
@@ -372,6 +375,11 @@ fn serve(core: &mut ControlLoop, queues: &mut LoopQueues, shared: &LoopShared) {
     }
     if let Some(fault) = core.take_new_fault() {
         let _ = queues.faults.offer(fault);
+    }
+    // The emergency stop, minimally (this branch): leave every motion mode for idle, whatever was
+    // requested meanwhile. The EmergencyStop fault replaces it (the loop's safety work).
+    if shared.estop.load(Ordering::Relaxed) && !matches!(core.mode(), Mode::Idle | Mode::Fault) {
+        let _ = core.apply(Command::Stop);
     }
     let mode = core.mode();
     shared.mode.store(mode.as_u32(), Ordering::Relaxed);

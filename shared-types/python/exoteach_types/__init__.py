@@ -16,14 +16,16 @@ from __future__ import annotations
 import ctypes
 import enum
 import math
+import os
 import re
+import stat
 import unicodedata
 from typing import Sequence
 
 __all__ = [
     "MAX_JOINTS", "SKILL_NAME_CAP", "JOINT_NAME_CAP", "REASON_CAP", "DEMO_CHUNK_SAMPLES",
     "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN", "PLAY_SPEED_MAX", "DEFAULT_INSTANCE",
-    "INSTANCE_NAME_MAX", "DEFAULT_ROOT_PATH",
+    "INSTANCE_NAME_MAX", "SYSTEM_RUNTIME_DIR", "runtime_dir", "default_root_path",
     "RequestKind", "ResponseCode", "Mode", "FaultRule", "Clock", "SchedMode",
     "TrainingState",
     "JointState", "JointCommand", "InteractionTorque", "ControlRequest", "ControlResponse",
@@ -41,10 +43,35 @@ DEMO_CHUNK_SAMPLES = 128
 MAX_DEMO_SAMPLES = 600_000
 PLAY_SPEED_MIN = 0.05
 PLAY_SPEED_MAX = 4.0
-# shared_types::services and shared_types::ipc.
+# shared_types::services and shared_types::runtime.
 DEFAULT_INSTANCE = "exoteach"
 INSTANCE_NAME_MAX = 48
-DEFAULT_ROOT_PATH = "/tmp/iceoryx2"
+SYSTEM_RUNTIME_DIR = "/run/exoteach"
+
+
+def runtime_dir() -> str:
+    """The runtime folder of exoteach, by the rule of ``shared_types::runtime::runtime_dir``:
+    ``$RUNTIME_DIRECTORY`` (systemd), else /run/exoteach if it is this user's (or we are root),
+    else ``$XDG_RUNTIME_DIR/exoteach``, else ``/tmp/exoteach-<uid>``."""
+    systemd = os.environ.get("RUNTIME_DIRECTORY", "")
+    if systemd.startswith("/"):
+        return systemd
+    uid = os.geteuid()
+    try:
+        st = os.lstat(SYSTEM_RUNTIME_DIR)
+        if stat.S_ISDIR(st.st_mode) and (st.st_uid == uid or uid == 0):
+            return SYSTEM_RUNTIME_DIR
+    except OSError:
+        pass
+    xdg = os.environ.get("XDG_RUNTIME_DIR", "")
+    if xdg.startswith("/"):
+        return os.path.join(xdg, "exoteach")
+    return f"/tmp/exoteach-{uid}"
+
+
+def default_root_path() -> str:
+    """The iceoryx2 root path when none is given: ``<runtime folder>/iceoryx2``, as in Rust."""
+    return os.path.join(runtime_dir(), "iceoryx2")
 
 
 class WireError(ValueError):

@@ -38,8 +38,10 @@ def layouts() -> dict:
         for name in ("MAX_JOINTS", "SKILL_NAME_CAP", "JOINT_NAME_CAP", "REASON_CAP",
                      "DEMO_CHUNK_SAMPLES", "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN",
                      "PLAY_SPEED_MAX", "DEFAULT_INSTANCE", "INSTANCE_NAME_MAX",
-                     "DEFAULT_ROOT_PATH")
+                     "SYSTEM_RUNTIME_DIR")
     }
+    # Computed in this process's environment, as Rust computes it in the same environment.
+    constants["DEFAULT_ROOT_PATH"] = wire.default_root_path()
     codes = {cls.__name__: [[m.name.lower(), int(m)] for m in cls] for cls in wire.CODES}
     return {"messages": messages, "constants": constants, "codes": codes}
 

@@ -297,7 +297,17 @@ fn python_constants_equal_the_rust_ones() {
     assert_eq!(float("PLAY_SPEED_MIN"), PLAY_SPEED_MIN);
     assert_eq!(float("PLAY_SPEED_MAX"), PLAY_SPEED_MAX);
     assert_eq!(python["DEFAULT_INSTANCE"], services::DEFAULT_INSTANCE);
-    assert_eq!(python["DEFAULT_ROOT_PATH"], ipc::DEFAULT_ROOT_PATH);
+    // The same rule in the same environment (this test's, which the Python process inherits).
+    assert_eq!(
+        python["DEFAULT_ROOT_PATH"],
+        shared_types::runtime::default_root_path()
+            .display()
+            .to_string()
+    );
+    assert_eq!(
+        python["SYSTEM_RUNTIME_DIR"],
+        shared_types::runtime::SYSTEM_RUNTIME_DIR
+    );
 }
 
 /// The bytes of a chunk as they travel.

@@ -121,7 +121,7 @@ fn default_clock() -> Clock {
     Clock::Realtime
 }
 fn default_root_path() -> PathBuf {
-    PathBuf::from(shared_types::ipc::DEFAULT_ROOT_PATH)
+    shared_types::runtime::default_root_path()
 }
 
 /// A configuration, checked and resolved against its robot.
@@ -432,7 +432,7 @@ mod tests {
         assert_eq!(c.options.integrator, Integrator::Rk4);
         assert_eq!(c.options.friction, FrictionMode::Full);
         assert!(c.options.limits);
-        assert_eq!(c.root_path, PathBuf::from("/tmp/iceoryx2"));
+        assert_eq!(c.root_path, shared_types::runtime::default_root_path());
         assert!(!c.wait_for_interaction, "no hand in the loop unless asked");
         assert!(
             matches!(load_text("dt = 0.001\n"), Err(ConfigError::Parse { .. })),

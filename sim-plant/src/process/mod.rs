@@ -14,7 +14,7 @@ use shared_types::JointState;
 use shared_types::ipc::{
     CommandSubscriber, InteractionSubscriber, Ipc, IpcError, IpcSettings, StatePublisher,
 };
-use shared_types::signals;
+use shared_types::{services, signals};
 
 use crate::simulator::{SimError, Simulator, State, StepError};
 use clock::Lateness;
@@ -83,7 +83,8 @@ pub fn run(args: Args) -> Result<(), PlantError> {
     signals::catch_stop().map_err(PlantError::Signals)?;
     shared_types::time::set_timer_slack(1_000);
     let settings = IpcSettings::new(&config.instance, &config.root_path)?;
-    let ipc = Ipc::new(&settings, "exoteach-plant")?;
+    // The plant trusts no folder or file another user could have made or could change.
+    let ipc = Ipc::new_checked(&settings, "exoteach-plant")?;
     let result = serve(&ipc, &config);
     // The last process of an instance removes iceoryx2's leftover global segment: the plant is
     // usually the last to stop.
@@ -138,11 +139,21 @@ impl Ports {
         }
     }
 
+    /// Opens the services the daemon created, with exactly its QoS: a command service with room
+    /// for a second publisher (or a state service for a second plant) is not the daemon's, so the
+    /// plant takes commands from the daemon's one publisher only.
     fn try_open(ipc: &Ipc) -> Result<Ports, IpcError> {
+        let state = ipc.open_plant_state()?;
+        state.require_qos(services::PLANT_STATE_QOS)?;
+        let command = ipc.open_plant_command()?;
+        command.require_qos(services::PLANT_COMMAND_QOS)?;
+        let interaction = ipc.open_plant_interaction()?;
+        interaction.require_qos(services::PLANT_INTERACTION_QOS)?;
+        ipc.check_files()?;
         Ok(Ports {
-            state: ipc.open_plant_state()?.publisher()?,
-            command: ipc.open_plant_command()?.subscriber()?,
-            interaction: ipc.open_plant_interaction()?.subscriber()?,
+            state: state.publisher()?,
+            command: command.subscriber()?,
+            interaction: interaction.subscriber()?,
         })
     }
 }
