@@ -225,6 +225,43 @@ impl System {
         }
     }
 
+    /// Runs `exoteachd` (or, with `plant`, `exoteach-plant`) expecting it to refuse to start:
+    /// waits up to 20 s for its exit and returns its exit code and what it logged (panics if it
+    /// is still running: it started).
+    pub fn refused_start(&self, plant: bool) -> (Option<i32>, String) {
+        let (name, config, log) = if plant {
+            ("exoteach-plant", &self.plant_config, "plant-refused.log")
+        } else {
+            ("exoteachd", &self.config, "daemon-refused.log")
+        };
+        let mut command = Command::new(binary(name));
+        if plant {
+            command.arg("run");
+        }
+        let mut child = command
+            .arg("--config")
+            .arg(config)
+            .stdout(self.log(log))
+            .stderr(self.log(log))
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {name}: {e}"));
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let status = loop {
+            if let Some(status) = child.try_wait().expect("wait") {
+                break status;
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("{name} started instead of refusing:\n{}", self.logs());
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        let text = std::fs::read_to_string(self.dir.join(log)).unwrap_or_default();
+        let _ = std::fs::remove_file(self.dir.join(log));
+        (status.code(), text)
+    }
+
     /// Starts the plant (it waits for the daemon's services).
     pub fn start_plant(&mut self) {
         assert!(self.plant.is_none(), "the plant runs already");

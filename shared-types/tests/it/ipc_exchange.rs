@@ -413,3 +413,43 @@ fn dead_nodes_resources_are_cleaned_up() {
     assert_only_global_mgmt(&left);
     assert!(ipc::instance_files(&settings).is_empty());
 }
+
+/// Issue 12.1: a squatter creates the plant's command service before the daemon, with room for
+/// sixteen publishers (iceoryx2 takes the QoS asked on open as a minimum, so the daemon's
+/// open_or_create accepted it and the squatter could publish torque beside the daemon). Now
+/// the daemon's open_or_create and the plant's open with the daemon's QoS both refuse it,
+/// naming the service and both QoS.
+#[test]
+fn a_command_service_with_room_for_a_second_publisher_is_refused() {
+    use iceoryx2::prelude::{NodeBuilder, ServiceName, SignalHandlingMode};
+    let settings = settings("squat_qos");
+    shared_types::runtime::prepare_private_dir(settings.root_path()).unwrap();
+    let squatter = NodeBuilder::new()
+        .config(&settings.config().unwrap())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let name = ServiceName::new(&settings.names().plant_command()).unwrap();
+    let _squatted = squatter
+        .service_builder(&name)
+        .publish_subscribe::<JointCommand>()
+        .max_publishers(16)
+        .create()
+        .unwrap();
+    let daemon = Ipc::new_checked(&settings, "daemon").unwrap();
+    let error = daemon.open_or_create_plant_command().unwrap_err();
+    assert!(matches!(error, IpcError::Foreign { .. }), "{error}");
+    let text = error.to_string();
+    assert!(
+        text.contains("plant/command") && text.contains("max_publishers: 16"),
+        "{text}"
+    );
+    let plant = daemon.open_plant_command().unwrap();
+    assert_eq!(plant.qos().max_publishers, 16);
+    let refused = plant.require_qos(services::PLANT_COMMAND_QOS).unwrap_err();
+    assert_eq!(refused, error);
+    drop(plant);
+    drop(daemon);
+    drop(_squatted);
+    drop(squatter);
+}
