@@ -109,10 +109,15 @@ fn check_common(unit: &Unit, name: &str) {
         "no",
         "{name}: shared memory"
     );
-    assert_eq!(
-        get(unit, "Service", "PrivateTmp"),
-        "no",
-        "{name}: /tmp/iceoryx2"
+    check_hardening(unit, name);
+    // Started within a bound that covers the start-up (the daemon's READY=1, the plant's wait
+    // for the daemon's services: connect_timeout 10 s in config/plant.toml).
+    let start: f64 = get(unit, "Service", "TimeoutStartSec")
+        .parse()
+        .expect("seconds");
+    assert!(
+        (10.0..=60.0).contains(&start),
+        "{name}: TimeoutStartSec {start}"
     );
     assert_eq!(get(unit, "Service", "LimitMEMLOCK"), "infinity", "{name}");
     assert_eq!(get(unit, "Service", "KillSignal"), "SIGTERM", "{name}");
@@ -150,6 +155,46 @@ fn check_common(unit: &Unit, name: &str) {
     assert!(!get(unit, "Install", "WantedBy").is_empty());
 }
 
+/// Issue 12.14: only the capabilities realtime needs, the system calls of a service, Unix
+/// sockets only, the kernel, devices and other users' files out of reach; realtime allowed.
+fn check_hardening(unit: &Unit, name: &str) {
+    let mut caps: Vec<&str> = get(unit, "Service", "CapabilityBoundingSet")
+        .split_whitespace()
+        .collect();
+    caps.sort();
+    assert_eq!(caps, ["CAP_IPC_LOCK", "CAP_SYS_NICE"], "{name}");
+    let filters = &unit["Service"]["SystemCallFilter"];
+    assert_eq!(filters[0], "@system-service", "{name}");
+    assert!(
+        filters[1].starts_with("~@privileged"),
+        "{name}: {filters:?}"
+    );
+    for (key, value) in [
+        ("RestrictAddressFamilies", "AF_UNIX"),
+        ("PrivateNetwork", "yes"),
+        ("PrivateDevices", "yes"),
+        ("PrivateTmp", "yes"),
+        ("ProtectSystem", "strict"),
+        ("ProtectHome", "yes"),
+        ("ProtectKernelTunables", "yes"),
+        ("ProtectKernelModules", "yes"),
+        ("ProtectKernelLogs", "yes"),
+        ("ProtectControlGroups", "yes"),
+        ("ProtectClock", "yes"),
+        ("LockPersonality", "yes"),
+        ("MemoryDenyWriteExecute", "yes"),
+        ("NoNewPrivileges", "yes"),
+        ("RestrictNamespaces", "yes"),
+        ("RestrictSUIDSGID", "yes"),
+        ("SystemCallArchitectures", "native"),
+        // SCHED_FIFO for the control thread.
+        ("RestrictRealtime", "no"),
+        ("UMask", "0077"),
+    ] {
+        assert_eq!(get(unit, "Service", key), value, "{name}: {key}");
+    }
+}
+
 #[test]
 fn the_daemon_unit_has_what_exoteachd_needs() {
     let unit = parse_unit(&deploy("exoteachd.service"));
@@ -172,6 +217,15 @@ fn the_daemon_unit_has_what_exoteachd_needs() {
     );
     assert!(words.contains(&"--config") && words.contains(&"--instance"));
     assert_eq!(get(&unit, "Install", "WantedBy"), "multi-user.target");
+    // The root path's folder: the service user's alone, kept across a restart.
+    assert_eq!(get(&unit, "Service", "RuntimeDirectory"), "exoteach");
+    assert_eq!(get(&unit, "Service", "RuntimeDirectoryMode"), "0700");
+    assert_eq!(get(&unit, "Service", "RuntimeDirectoryPreserve"), "restart");
+    assert_eq!(
+        shared_types::runtime::SYSTEM_RUNTIME_DIR,
+        "/run/exoteach",
+        "the folder RuntimeDirectory=exoteach makes"
+    );
 }
 
 #[test]
@@ -198,6 +252,11 @@ fn the_plant_unit_follows_the_daemon_as_the_same_user() {
             .ends_with("/exoteach-plant")
             && exec.contains(" run --config "),
         "{exec}"
+    );
+    // The plant writes in the daemon's runtime folder, which it finds as its user's.
+    assert_eq!(
+        get(&plant, "Service", "ReadWritePaths"),
+        shared_types::runtime::SYSTEM_RUNTIME_DIR
     );
     // Both join the same instance.
     assert_eq!(
@@ -280,4 +339,34 @@ fn systemd_analyze_verifies_the_units() {
         "systemd-analyze verify: {}\n{stderr}",
         out.status
     );
+}
+
+/// Issue 12.14: `systemd-analyze security --offline=yes` rates each unit at most 3.0 (the
+/// figure is in docs/install.md); skipped with the reason where systemd-analyze is missing.
+#[test]
+fn systemd_analyze_rates_both_units_at_most_3() {
+    if Command::new("systemd-analyze")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED: systemd-analyze is not installed");
+        return;
+    }
+    for name in ["exoteachd.service", "exoteach-plant.service"] {
+        let out = Command::new("systemd-analyze")
+            .args(["security", "--offline=yes", "--no-pager"])
+            .arg(deploy(name))
+            .output()
+            .expect("run systemd-analyze");
+        let text = String::from_utf8_lossy(&out.stdout);
+        let level: f64 = text
+            .lines()
+            .find_map(|l| l.split("Overall exposure level for ").nth(1))
+            .and_then(|rest| rest.split(": ").nth(1))
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no overall level in:\n{text}"));
+        assert!(level <= 3.0, "{name}: exposure {level}\n{text}");
+    }
 }
