@@ -263,17 +263,24 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
         plant.cycle();
         played += 1;
     }
+    let ended = plant.last_mode;
     for _ in 0..500 {
         plant.cycle();
     }
+    // The emergency stop's reaction in the loop allocates nothing either.
+    shared.estop.store(true, Ordering::SeqCst);
+    for _ in 0..500 {
+        plant.cycle();
+    }
+    assert_eq!(
+        plant.last_mode,
+        Mode::Idle.as_u32(),
+        "the emergency stop left hold"
+    );
     let counted = alloc::watched() - before;
     let cycles = plant.seq - 500;
     assert!(played > 2000, "{played} play cycles");
-    assert_eq!(
-        plant.last_mode,
-        Mode::Hold.as_u32(),
-        "the skill played to its end"
-    );
+    assert_eq!(ended, Mode::Hold.as_u32(), "the skill played to its end");
     // The cycle that applied Teach recorded too.
     assert_eq!(finished_in.take().map(|r| r.len()), Some(3001));
     assert!(

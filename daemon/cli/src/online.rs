@@ -28,9 +28,17 @@ pub struct Connection {
     /// The daemon's instance; overrides the file.
     #[arg(long)]
     pub instance: Option<String>,
-    /// How long to wait for the daemon's answer, ms.
+    /// How long a command waits for the daemon at most, ms (each answer at most three quarters
+    /// of it, so that a command whose answer timed out still closes its connection in time).
     #[arg(long, default_value_t = 2000)]
     pub timeout_ms: u64,
+}
+
+impl Connection {
+    /// How long one answer is awaited: three quarters of `--timeout-ms`.
+    fn answer_timeout(&self) -> Duration {
+        Duration::from_millis(self.timeout_ms.saturating_mul(3) / 4).max(Duration::from_millis(1))
+    }
 }
 
 /// `exoteach status`.
@@ -148,7 +156,7 @@ fn connect_now(connection: &Connection) -> Result<Client, CliError> {
     let (settings, _) = instance(connection.config.as_deref(), connection.instance.as_deref())?;
     Ok(Client::builder(settings)
         .node_name(&format!("exoteach-{}", std::process::id()))
-        .timeout(Duration::from_millis(connection.timeout_ms))
+        .timeout(connection.answer_timeout())
         .create()?)
 }
 
@@ -403,7 +411,7 @@ pub fn estop(args: PlainArgs) -> CliResult {
         args.connection.instance.as_deref(),
     )?;
     let path = shared_types::runtime::estop_socket(settings.root_path(), settings.instance());
-    let timeout = Duration::from_millis(args.connection.timeout_ms.max(1));
+    let timeout = args.connection.answer_timeout();
     within(&args.connection, move || {
         let unreachable = |e: std::io::Error| CliError {
             message: format!(

@@ -430,9 +430,16 @@ fn a_command_service_with_room_for_a_second_publisher_is_refused() {
         .create::<ipc::Service>()
         .unwrap();
     let name = ServiceName::new(&settings.names().plant_command()).unwrap();
+    // Everything as the daemon asks (so iceoryx2 lets the daemon open it), but 16 publishers.
+    let qos = services::PLANT_COMMAND_QOS;
     let _squatted = squatter
         .service_builder(&name)
         .publish_subscribe::<JointCommand>()
+        .history_size(qos.history)
+        .subscriber_max_buffer_size(qos.subscriber_buffer)
+        .max_subscribers(qos.max_subscribers)
+        .max_nodes(qos.max_nodes)
+        .enable_safe_overflow(qos.safe_overflow)
         .max_publishers(16)
         .create()
         .unwrap();
