@@ -91,7 +91,7 @@ fn dynamics(c: &mut Criterion) {
             // The same, pressed 5 mrad into the last joint's upper stop: the contact re-reads the
             // posture's effective inertia (CRBA + Cholesky) at the start of the step.
             let mut pressed = q.clone();
-            pressed[n - 1] = model.joint(n - 1).limits.upper + 0.005;
+            pressed[n - 1] = model.complete_limits().expect("limits")[n - 1].upper + 0.005;
             c.bench_function(&format!("{name}/step_{label}_at_limit"), |b| {
                 b.iter(|| {
                     state.q.copy_from_slice(&pressed);

@@ -1,4 +1,5 @@
-//! The articulated-body algorithm: forward dynamics `ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))` in O(n).
+//! The articulated-body algorithm: forward dynamics `ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))` in
+//! O(n), over the tree's parent array.
 
 use nalgebra::Vector3;
 
@@ -14,45 +15,37 @@ pub fn aba<'d>(model: &Model, data: &'d mut Data, q: &[f64], dq: &[f64], tau: &[
     check_len(model, "q", q);
     check_len(model, "dq", dq);
     check_len(model, "tau", tau);
-    data.update_rotations(model, q);
+    data.update_joints(model, q);
     let n = model.nv();
+    let parents = model.parents();
 
     // Pass 1: velocities, bias accelerations c (in data.a) and bias forces pA (in data.f).
-    let mut v_parent = Motion::zero();
     for i in 0..n {
         let joint = model.joint(i);
-        let mut v = v_parent.to_child(&data.rot[i], &joint.placement.translation);
-        let wj = joint.axis * dq[i];
-        // c = v x (S dq), with S dq purely angular.
-        let c = Motion {
-            w: v.w.cross(&wj),
-            v: v.v.cross(&wj),
-        };
-        v.w += wj;
+        let v_parent = parents[i].map_or(Motion::zero(), |k| data.v[k]);
+        let mut v = v_parent.to_child(&data.rot[i], &data.trans[i]);
+        let vj = joint.motion(dq[i]);
+        let c = v.cross_motion(&vj);
+        joint.add_motion(&mut v, dq[i]);
         let inertia = model.body_inertia(i);
         data.ia[i] = ArticulatedInertia::from_rigid(inertia);
         data.f[i] = v.cross_force(&inertia.apply(&v));
         data.a[i] = c;
         data.v[i] = v;
-        v_parent = v;
     }
 
-    // Pass 2: articulated inertias and bias forces, tip to base.
+    // Pass 2: articulated inertias and bias forces, leaves to root.
     for i in (0..n).rev() {
         let joint = model.joint(i);
-        let axis = &joint.axis;
         let ia = data.ia[i];
-        // U = IA S for S = (axis, 0): the first block column applied to the axis.
-        let u = Force {
-            n: ia.a * axis,
-            f: ia.b.tr_mul(axis),
-        };
-        let d = axis.dot(&u.n);
-        let uu = tau[i] - axis.dot(&data.f[i].n);
+        // U = IA S: the first (revolute) or second (prismatic) block column applied to the axis.
+        let u = ia.apply(&joint.motion(1.0));
+        let d = joint.project(&u);
+        let uu = tau[i] - joint.project(&data.f[i]);
         data.u[i] = u;
         data.d[i] = d;
         data.uu[i] = uu;
-        if i > 0 {
+        if let Some(k) = parents[i] {
             let inv_d = 1.0 / d;
             let un = u.n * inv_d;
             let ia_reduced = ArticulatedInertia {
@@ -66,29 +59,31 @@ pub fn aba<'d>(model: &Model, data: &'d mut Data, q: &[f64], dq: &[f64], tau: &[
                 n: data.f[i].n + ic.n + u.n * (uu * inv_d),
                 f: data.f[i].f + ic.f + u.f * (uu * inv_d),
             };
-            let (r, p) = (&data.rot[i], &joint.placement.translation);
-            ia_reduced.add_to_parent(r, p, &mut data.ia[i - 1]);
+            let (r, p) = (&data.rot[i], &data.trans[i]);
+            ia_reduced.add_to_parent(r, p, &mut data.ia[k]);
             let up = pa.to_parent(r, p);
-            data.f[i - 1].n += up.n;
-            data.f[i - 1].f += up.f;
+            data.f[k].n += up.n;
+            data.f[k].f += up.f;
         }
     }
 
-    // Pass 3: accelerations, base to tip; the base accelerates upwards at g.
-    let mut a_parent = Motion {
+    // Pass 3: accelerations, root to leaves; the base accelerates upwards at g (data.a becomes the
+    // body accelerations).
+    let base_a = Motion {
         w: Vector3::zeros(),
         v: -model.gravity,
     };
     for i in 0..n {
         let joint = model.joint(i);
-        let mut a = a_parent.to_child(&data.rot[i], &joint.placement.translation);
+        let a_parent = parents[i].map_or(base_a, |k| data.a[k]);
+        let mut a = a_parent.to_child(&data.rot[i], &data.trans[i]);
         a.w += data.a[i].w;
         a.v += data.a[i].v;
         let u = &data.u[i];
         let ddq = (data.uu[i] - (u.n.dot(&a.w) + u.f.dot(&a.v))) / data.d[i];
-        a.w += joint.axis * ddq;
+        joint.add_motion(&mut a, ddq);
         data.ddq[i] = ddq;
-        a_parent = a;
+        data.a[i] = a;
     }
     &data.ddq
 }

@@ -1,11 +1,15 @@
-//! Forward dynamics by CRBA and a Cholesky solve: the O(n^3) alternative to [`crate::aba::aba`].
+//! Forward dynamics by CRBA and a factorisation `M = L^T L` that respects the tree (Featherstone's
+//! LTL, RBDA section 6.5: `L` has non-zeros only where a joint and its ancestors meet, so a
+//! tree factors without fill-in): the alternative to [`crate::aba::aba`] that the simulator uses.
+
+use nalgebra::DMatrix;
 
 use crate::data::{Data, check_len};
 use crate::model::Model;
 use crate::{crba, rnea};
 
 /// Forward dynamics (no friction, no limits) as `M(q)^-1 (tau - C(q, dq) dq - g(q))`, with the mass
-/// matrix from CRBA, the bias from RNEA and an in-place Cholesky factorisation; result in `data`.
+/// matrix from CRBA, the bias from RNEA and the LTL factorisation; result in `data`.
 ///
 /// # Panics
 /// If a slice's length is not `model.nv()`.
@@ -16,17 +20,37 @@ pub fn forward_dynamics<'d>(
     dq: &[f64],
     tau: &[f64],
 ) -> &'d [f64] {
+    forward_dynamics_implicit(model, data, q, dq, tau, 0.0)
+}
+
+/// The velocity change per second of a semi-implicit step of `h` seconds with the joints' viscous
+/// damping `D` taken implicitly: `(M(q) + h D)^-1 (tau - C(q, dq) dq - g(q))`, where `tau`
+/// already holds `-D dq` (MuJoCo's implicit damping). `h = 0` is [`forward_dynamics`].
+pub(crate) fn forward_dynamics_implicit<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    dq: &[f64],
+    tau: &[f64],
+    h: f64,
+) -> &'d [f64] {
     check_len(model, "tau", tau);
     rnea::nonlinear_effects(model, data, q, dq);
-    // RNEA left the joint rotations at q in data.
+    // RNEA left the joint placements at q in data.
     crba::crba_at_current_rotations(model, data);
-    factorize(&data.mass, &mut data.chol);
+    data.chol.copy_from(&data.mass);
+    if h > 0.0 {
+        for (i, joint) in model.joints().iter().enumerate() {
+            data.chol[(i, i)] += h * joint.damping;
+        }
+    }
+    factorize(model, &mut data.chol);
     solve_with_factor(model, data, tau)
 }
 
-/// [`forward_dynamics`] when `data` already holds the Cholesky factor of `M(q)` at this `q`
-/// (left by [`effective_inertia`] at the same `q`): only the bias (RNEA) and the two triangular
-/// solves. Bit-identical to [`forward_dynamics`], which would recompute the same factor.
+/// [`forward_dynamics`] when `data` already holds the factor of `M(q)` at this `q` (left by
+/// [`effective_inertia`] at the same `q`): only the bias (RNEA) and the two triangular solves.
+/// Bit-identical to [`forward_dynamics`], which would recompute the same factor.
 ///
 /// # Panics
 /// If a slice's length is not `model.nv()`.
@@ -42,82 +66,97 @@ pub(crate) fn forward_dynamics_factored<'d>(
     solve_with_factor(model, data, tau)
 }
 
-/// `ddq = M^-1 (tau - bias)` with the bias in `data.tau` and the factor of `M` in `data.chol`.
+/// `ddq = M^-1 (tau - bias)` with the bias in `data.tau` and the factor `L` of `M = L^T L` in
+/// `data.chol`: `L^T y = b` (leaves to root), then `L x = y` (root to leaves).
 fn solve_with_factor<'d>(model: &Model, data: &'d mut Data, tau: &[f64]) -> &'d [f64] {
     let n = model.nv();
-    for i in 0..n {
-        data.ddq[i] = tau[i] - data.tau[i];
-    }
+    let parents = model.parents();
     let l = &data.chol;
-    // Solve L y = b, then L^T x = y, in place.
     let x = &mut data.ddq;
     for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[(i, k)] * x[k];
-        }
-        x[i] = s / l[(i, i)];
+        x[i] = tau[i] - data.tau[i];
     }
     for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in i + 1..n {
-            s -= l[(k, i)] * x[k];
+        x[i] /= l[(i, i)];
+        let mut j = parents[i];
+        while let Some(k) = j {
+            x[k] -= l[(i, k)] * x[i];
+            j = parents[k];
         }
-        x[i] = s / l[(i, i)];
+    }
+    for i in 0..n {
+        let mut j = parents[i];
+        while let Some(k) = j {
+            x[i] -= l[(i, k)] * x[k];
+            j = parents[k];
+        }
+        x[i] /= l[(i, i)];
     }
     &data.ddq
 }
 
-/// Cholesky `M = L L^T` of the symmetric positive definite `m` into the lower triangle of `l`.
-pub(crate) fn factorize(m: &nalgebra::DMatrix<f64>, l: &mut nalgebra::DMatrix<f64>) {
-    let n = m.nrows();
-    for j in 0..n {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+/// Factors the symmetric positive definite `h` (a mass matrix of `model`'s tree) in place into
+/// `L` with `h = L^T L`, in its lower triangle (Featherstone, RBDA table 6.3).
+pub(crate) fn factorize(model: &Model, h: &mut DMatrix<f64>) {
+    let parents = model.parents();
+    for k in (0..h.nrows()).rev() {
+        let d = h[(k, k)].sqrt();
+        h[(k, k)] = d;
+        let mut i = parents[k];
+        while let Some(a) = i {
+            h[(k, a)] /= d;
+            i = parents[a];
         }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
+        let mut i = parents[k];
+        while let Some(a) = i {
+            let mut j = Some(a);
+            while let Some(b) = j {
+                h[(a, b)] -= h[(k, a)] * h[(k, b)];
+                j = parents[b];
             }
-            l[(i, j)] = s / d;
+            i = parents[a];
         }
     }
 }
 
-/// The first `j` whose pivot `L_jj^2` in the factor `l` is not above `min_pivot` (or is NaN: the
-/// matrix was not positive definite there).
-pub(crate) fn first_small_pivot(l: &nalgebra::DMatrix<f64>, min_pivot: f64) -> Option<usize> {
-    (0..l.nrows()).find(|&j| {
+/// The joint with the largest index whose pivot `L_jj^2` (its inertia about its axis with every
+/// joint beyond it free) is not above `min_pivot` or is NaN: the first failure of the
+/// factorisation, which runs from the leaves to the root.
+pub(crate) fn first_small_pivot(l: &DMatrix<f64>, min_pivot: f64) -> Option<usize> {
+    (0..l.nrows()).rev().find(|&j| {
         let pivot = l[(j, j)] * l[(j, j)];
         pivot.is_nan() || pivot <= min_pivot
     })
 }
 
-/// The diagonal of `M^-1` from its Cholesky factor `l`, using `y` (length n) as scratch:
-/// `(M^-1)_ii = |L^-1 e_i|^2`.
-pub(crate) fn inverse_diagonal(l: &nalgebra::DMatrix<f64>, y: &mut [f64], out: &mut [f64]) {
-    let n = l.nrows();
-    for i in 0..n {
-        // Forward substitution of L y = e_i; y[k] = 0 for k < i.
+/// The diagonal of `M^-1` from its factor `l` (`M = L^T L`), using `y` (length n) as scratch:
+/// `(M^-1)_ii = |L^-T e_i|^2`, where `L^-T e_i` is non-zero only on `i` and its ancestors.
+pub(crate) fn inverse_diagonal(model: &Model, l: &DMatrix<f64>, y: &mut [f64], out: &mut [f64]) {
+    let parents = model.parents();
+    for i in 0..l.nrows() {
+        let mut j = Some(i);
+        while let Some(k) = j {
+            y[k] = if k == i { 1.0 } else { 0.0 };
+            j = parents[k];
+        }
         let mut sum = 0.0;
-        for r in i..n {
-            let mut s = if r == i { 1.0 } else { 0.0 };
-            for k in i..r {
-                s -= l[(r, k)] * y[k];
+        let mut j = Some(i);
+        while let Some(k) = j {
+            y[k] /= l[(k, k)];
+            sum += y[k] * y[k];
+            let mut a = parents[k];
+            while let Some(b) = a {
+                y[b] -= l[(k, b)] * y[k];
+                a = parents[b];
             }
-            y[r] = s / l[(r, r)];
-            sum += y[r] * y[r];
+            j = parents[k];
         }
         out[i] = sum;
     }
 }
 
 /// The effective inertia of every joint at `q` with all other joints free, `1 / (M(q)^-1)_ii`
-/// (kg m^2), into `out`; `scratch` needs `model.nv()` entries. Allocation-free.
+/// (kg m^2 or kg), into `out`; `scratch` needs `model.nv()` entries. Allocation-free.
 ///
 /// # Panics
 /// If a slice's length is not `model.nv()`.
@@ -131,8 +170,9 @@ pub fn effective_inertia(
     check_len(model, "scratch", scratch);
     check_len(model, "out", out);
     crba::crba(model, data, q);
-    factorize(&data.mass, &mut data.chol);
-    inverse_diagonal(&data.chol, scratch, out);
+    data.chol.copy_from(&data.mass);
+    factorize(model, &mut data.chol);
+    inverse_diagonal(model, &data.chol, scratch, out);
     for (i, v) in out.iter_mut().enumerate() {
         // A singular posture: fall back to the diagonal of M (an upper bound).
         *v = if v.is_finite() && *v > 0.0 {

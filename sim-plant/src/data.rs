@@ -1,6 +1,6 @@
 //! The preallocated workspace of the algorithms: sized once from a [`Model`], nothing allocates after.
 
-use nalgebra::{DMatrix, Matrix3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use crate::model::Model;
 use crate::spatial::{ArticulatedInertia, Force, Inertia, Motion, Placement};
@@ -10,6 +10,8 @@ use crate::spatial::{ArticulatedInertia, Force, Inertia, Motion, Placement};
 pub struct Data {
     /// Orientation of body `i` in its parent at the last `q` (`R0 Rot(axis, q)`).
     pub(crate) rot: Vec<Matrix3<f64>>,
+    /// Origin of body `i` in its parent at the last `q` (`p + q R0 axis` for a prismatic joint).
+    pub(crate) trans: Vec<Vector3<f64>>,
     /// Body velocities (body frames).
     pub(crate) v: Vec<Motion>,
     /// Body accelerations, or the bias accelerations `c` in ABA (body frames).
@@ -22,7 +24,8 @@ pub struct Data {
     pub(crate) ddq: Vec<f64>,
     /// The joint-space mass matrix (CRBA output).
     pub(crate) mass: DMatrix<f64>,
-    /// The Cholesky factor (lower triangle) used by the CRBA forward dynamics.
+    /// The factor `L` of `M = L^T L` (lower triangle, the tree's sparsity) of the CRBA forward
+    /// dynamics.
     pub(crate) chol: DMatrix<f64>,
     /// Composite rigid-body inertias (CRBA).
     pub(crate) composite: Vec<Inertia>,
@@ -46,6 +49,7 @@ impl Data {
         let n = model.nv();
         Self {
             rot: vec![Matrix3::identity(); n],
+            trans: vec![Vector3::zeros(); n],
             v: vec![Motion::zero(); n],
             a: vec![Motion::zero(); n],
             f: vec![Force::zero(); n],
@@ -88,11 +92,11 @@ impl Data {
         &self.tip
     }
 
-    /// Updates the joint rotations for `q` (the first step of every algorithm).
+    /// Updates every body's placement in its parent for `q` (the first step of every algorithm).
     #[inline(always)]
-    pub(crate) fn update_rotations(&mut self, model: &Model, q: &[f64]) {
-        for ((r, joint), &qi) in self.rot.iter_mut().zip(model.joints()).zip(q) {
-            *r = joint.rotation(qi);
+    pub(crate) fn update_joints(&mut self, model: &Model, q: &[f64]) {
+        for (i, (joint, &qi)) in model.joints().iter().zip(q).enumerate() {
+            (self.rot[i], self.trans[i]) = joint.transform(qi);
         }
     }
 }

@@ -12,13 +12,14 @@ use crate::spatial::Motion;
 pub fn kinetic(model: &Model, data: &mut Data, q: &[f64], dq: &[f64]) -> f64 {
     check_len(model, "q", q);
     check_len(model, "dq", dq);
-    data.update_rotations(model, q);
-    let mut v = Motion::zero();
+    data.update_joints(model, q);
     let mut energy = 0.0;
     for (i, joint) in model.joints().iter().enumerate() {
-        v = v.to_child(&data.rot[i], &joint.placement.translation);
-        v.w += joint.axis * dq[i];
+        let v_parent = model.parents()[i].map_or(Motion::zero(), |k| data.v[k]);
+        let mut v = v_parent.to_child(&data.rot[i], &data.trans[i]);
+        joint.add_motion(&mut v, dq[i]);
         energy += 0.5 * v.dot(&model.body_inertia(i).apply(&v));
+        data.v[i] = v;
     }
     energy
 }

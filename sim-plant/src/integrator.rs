@@ -11,7 +11,8 @@ pub enum Integrator {
     /// Classical fourth-order Runge-Kutta on the state (q, dq).
     #[default]
     Rk4,
-    /// Semi-implicit (symplectic) Euler: `dq += dt f(q, dq)`, then `q += dt dq`.
+    /// Semi-implicit (symplectic) Euler: `dq += dt f(q, dq)`, then `q += dt dq`; the simulator
+    /// takes viscous damping implicitly, `f = (M + dt D)^-1 (...)` (stable for any damping).
     #[cfg_attr(
         feature = "process",
         serde(rename = "semi-implicit"),

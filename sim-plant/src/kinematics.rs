@@ -12,21 +12,25 @@ use crate::spatial::Placement;
 /// If `q.len() != model.nv()`.
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     check_len(model, "q", q);
-    data.update_rotations(model, q);
-    let mut parent = Placement::identity();
-    for (i, joint) in model.joints().iter().enumerate() {
+    data.update_joints(model, q);
+    for i in 0..model.nv() {
         let local = Placement {
             rotation: data.rot[i],
-            translation: joint.placement.translation,
+            translation: data.trans[i],
         };
-        parent = parent.compose(&local);
-        data.placements[i] = parent;
+        data.placements[i] = match model.parents()[i] {
+            Some(k) => data.placements[k].compose(&local),
+            None => Placement::identity().compose(&local),
+        };
     }
-    data.tip = parent.compose(model.tip_placement());
+    let tip = model.tip();
+    data.tip = match tip.body {
+        Some(b) => data.placements[b].compose(&tip.placement),
+        None => tip.placement,
+    };
 }
 
-/// The position of the tip frame (the last link, including fixed joints after the last revolute
-/// joint, e.g. exo4's `hand`) in the base.
+/// The position of the tip frame (the last link in model order, e.g. exo4's `hand`) in the base.
 ///
 /// # Panics
 /// If `q.len() != model.nv()`.

@@ -1,4 +1,4 @@
-//! Joint limits as a stiff, critically damped, one-sided contact that only pushes a joint back into
+//! Joint position limits (where the URDF gives them) as a stiff, critically damped, one-sided contact that only pushes a joint back into
 //! its range; spring and damper follow the joint's effective inertia at the current posture (why,
 //! and the frequencies: docs/decisions.md, Plant).
 
@@ -41,10 +41,12 @@ impl LimitContact {
         );
         let cap = (MAX_FREQUENCY_STEPS / dt).max(CONTACT_FREQUENCY);
         let frequency = (0..n)
-            .map(|i| {
-                let for_effort =
-                    (model.joint(i).limits.effort / (STATIC_PENETRATION * inertia[i])).sqrt();
-                for_effort.clamp(CONTACT_FREQUENCY, cap)
+            .map(|i| match model.joint(i).limits.effort {
+                Some(effort) => {
+                    let for_effort = (effort / (STATIC_PENETRATION * inertia[i])).sqrt();
+                    for_effort.clamp(CONTACT_FREQUENCY, cap)
+                }
+                None => CONTACT_FREQUENCY,
             })
             .collect();
         let mut contact = Self {
@@ -71,7 +73,9 @@ impl LimitContact {
     pub fn near_limit(&self, model: &Model, q: &[f64], dq: &[f64], dt: f64) -> bool {
         model.joints().iter().zip(q).zip(dq).any(|((j, &q), &v)| {
             let margin = (2.0 * v.abs() * dt).max(0.01);
-            q < j.limits.lower + margin || q > j.limits.upper - margin
+            j.limits
+                .position
+                .is_some_and(|p| q < p.lower + margin || q > p.upper - margin)
         })
     }
 
@@ -95,7 +99,9 @@ impl LimitContact {
     pub fn add_torques(&self, model: &Model, q: &[f64], dq: &[f64], tau: &mut [f64]) {
         for (i, joint) in model.joints().iter().enumerate() {
             let (k, d) = (self.stiffness[i], self.damping[i]);
-            let limits = &joint.limits;
+            let Some(limits) = &joint.limits.position else {
+                continue;
+            };
             if q[i] < limits.lower {
                 tau[i] += (k * (limits.lower - q[i]) - d * dq[i]).max(0.0);
             } else if q[i] > limits.upper {

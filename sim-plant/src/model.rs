@@ -1,24 +1,25 @@
-//! The immutable robot model: a serial chain of revolute joints, one rigid body per joint.
-//! Body `i` is moved by joint `i` and its frame is joint `i`'s frame at angle `q[i]`; parsers
-//! (the URDF reader) build it with [`Model::new`].
+//! The immutable robot model: a kinematic tree of 1-dof joints (revolute, continuous, prismatic),
+//! one rigid body per joint, over a parent array. Joints (and bodies) are numbered depth-first from
+//! the root in the order the URDF lists them, so a body's parent always has a smaller index; this
+//! order is the order of every vector (`q`, `dq`, `tau`, CSV columns, the daemon's messages).
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::spatial::{Inertia, Placement, skew};
+use crate::spatial::{Force, Inertia, Motion, Placement, skew};
 
 /// Standard gravity along the base's -z (m/s^2).
 pub const STANDARD_GRAVITY: f64 = 9.81;
 
-/// A joint's limits from the URDF `<limit>` element.
+/// A joint's complete limits, as the safety layer and the drive need them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
-    /// Lower position limit (rad).
+    /// Lower position limit (rad or m).
     pub lower: f64,
-    /// Upper position limit (rad).
+    /// Upper position limit (rad or m).
     pub upper: f64,
-    /// Velocity limit (rad/s).
+    /// Velocity limit (rad/s or m/s).
     pub velocity: f64,
-    /// Effort limit (N m).
+    /// Effort limit (N m or N).
     pub effort: f64,
 }
 
@@ -29,34 +30,92 @@ impl Limits {
     }
 }
 
-/// A revolute joint of the chain.
+/// A position range `lower <= q <= upper` (rad or m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionRange {
+    /// Lower limit.
+    pub lower: f64,
+    /// Upper limit.
+    pub upper: f64,
+}
+
+/// The limits a URDF gives for one joint; `None` where the description leaves them out or at 0
+/// (and for the position of a continuous joint).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointLimits {
+    /// Position range.
+    pub position: Option<PositionRange>,
+    /// Velocity limit (> 0).
+    pub velocity: Option<f64>,
+    /// Effort limit (> 0).
+    pub effort: Option<f64>,
+}
+
+impl JointLimits {
+    /// The middle of the position range, 0 without one.
+    pub fn middle(&self) -> f64 {
+        self.position.map_or(0.0, |p| 0.5 * (p.lower + p.upper))
+    }
+}
+
+/// A limit that a consumer needs and the robot description does not give.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "joint \"{joint}\" has no {what} limit in the robot description (a value of 0 or a missing \
+     attribute means \"not given\"); the safety layer needs one: set it in the URDF's <limit>"
+)]
+pub struct MissingLimit {
+    /// The joint's name.
+    pub joint: String,
+    /// Which limit: `position`, `velocity` or `effort`.
+    pub what: &'static str,
+}
+
+/// How a joint moves its body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum JointKind {
+    /// Rotation about the axis, within position limits.
+    Revolute,
+    /// Rotation about the axis without position limits (the angle is not wrapped).
+    Continuous,
+    /// Translation along the axis.
+    Prismatic,
+}
+
+/// A 1-dof joint of the tree.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Joint {
     /// The URDF joint name.
     pub name: String,
+    /// How it moves.
+    pub kind: JointKind,
     /// Placement of the joint frame (at q = 0) in the parent body's frame; fixed joints between the
-    /// previous revolute joint and this one are folded in.
+    /// parent's moving joint and this one are folded in.
     pub placement: Placement,
-    /// Unit rotation axis in the joint frame.
+    /// Unit axis in the joint frame.
     pub axis: Vector3<f64>,
-    /// Position, velocity and effort limits.
-    pub limits: Limits,
-    /// Viscous damping (N m s/rad), URDF `<dynamics damping>`.
+    /// The limits the URDF gives.
+    pub limits: JointLimits,
+    /// Viscous damping (N m s/rad or N s/m), URDF `<dynamics damping>`.
     pub damping: f64,
-    /// Coulomb friction (N m), URDF `<dynamics friction>`.
+    /// Coulomb friction (N m or N), URDF `<dynamics friction>`.
     pub friction: f64,
-    /// `R0 - R0 a a^T`, `R0 [a]x`, `R0 a a^T`: the joint rotation is
-    /// `R(q) = cos q * k1 + sin q * k2 + k3` (Rodrigues, precomputed).
-    pub(crate) rodrigues: [Matrix3<f64>; 3],
+    /// `R0 - R0 a a^T`, `R0 [a]x`, `R0 a a^T`: a rotation is `R(q) = cos q * k1 + sin q * k2 + k3`
+    /// (Rodrigues, precomputed).
+    rodrigues: [Matrix3<f64>; 3],
+    /// `R0 a`: a translation moves the body by `q R0 a` in the parent.
+    shift: Vector3<f64>,
 }
 
 impl Joint {
     /// Builds a joint; `axis` must be a unit vector.
     pub fn new(
         name: String,
+        kind: JointKind,
         placement: Placement,
         axis: Vector3<f64>,
-        limits: Limits,
+        limits: JointLimits,
         damping: f64,
         friction: f64,
     ) -> Self {
@@ -65,43 +124,90 @@ impl Joint {
         let rodrigues = [r0 - r0 * aat, r0 * skew(&axis), r0 * aat];
         Self {
             name,
+            kind,
             placement,
             axis,
             limits,
             damping,
             friction,
             rodrigues,
+            shift: r0 * axis,
         }
     }
 
-    /// The orientation of the body frame in the parent body frame at angle `q`.
+    /// Whether the joint translates (else it rotates).
     #[inline(always)]
-    pub fn rotation(&self, q: f64) -> Matrix3<f64> {
-        let (s, c) = q.sin_cos();
-        let [k1, k2, k3] = &self.rodrigues;
-        k1 * c + k2 * s + k3
+    pub fn is_prismatic(&self) -> bool {
+        self.kind == JointKind::Prismatic
+    }
+
+    /// The body frame's orientation and origin in the parent body frame at position `q`.
+    #[inline(always)]
+    pub fn transform(&self, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        if self.is_prismatic() {
+            (
+                self.placement.rotation,
+                self.placement.translation + self.shift * q,
+            )
+        } else {
+            let (s, c) = q.sin_cos();
+            let [k1, k2, k3] = &self.rodrigues;
+            (k1 * c + k2 * s + k3, self.placement.translation)
+        }
+    }
+
+    /// The joint's motion `S x` in the body frame for a joint velocity (or acceleration) `x`.
+    #[inline(always)]
+    pub fn motion(&self, x: f64) -> Motion {
+        let mut m = Motion::zero();
+        self.add_motion(&mut m, x);
+        m
+    }
+
+    /// `m += S x`.
+    #[inline(always)]
+    pub fn add_motion(&self, m: &mut Motion, x: f64) {
+        if self.is_prismatic() {
+            m.v += self.axis * x;
+        } else {
+            m.w += self.axis * x;
+        }
+    }
+
+    /// `S^T f`: the joint's share (torque or force) of a body-frame force.
+    #[inline(always)]
+    pub fn project(&self, f: &Force) -> f64 {
+        if self.is_prismatic() {
+            self.axis.dot(&f.f)
+        } else {
+            self.axis.dot(&f.n)
+        }
     }
 }
 
-/// A rigid body of the chain and the revolute joint that moves it.
+/// A rigid body of the tree and the joint that moves it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Body {
-    /// The joint between the previous body (or the base) and this one.
+    /// The body this one hangs from (`None`: the fixed base); smaller than this body's index.
+    pub parent: Option<usize>,
+    /// The joint between the parent body (or the base) and this one.
     pub joint: Joint,
     /// The body's inertia in its frame, every link fixed to it merged in.
     pub inertia: Inertia,
 }
 
-/// The tip frame: a link's frame, fixed to the last body.
+/// The tip frame: a link's frame, fixed to a body (or to the base).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tip {
     /// The name of the link whose frame is the tip.
     pub link: String,
-    /// The tip frame's placement in the last body's frame.
+    /// The body it is fixed to (`None`: the base).
+    pub body: Option<usize>,
+    /// The tip frame's placement in that body's frame.
     pub placement: Placement,
 }
 
-/// The robot: a fixed-base serial chain of revolute joints.
+/// The robot: a fixed-base kinematic tree of 1-dof joints.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
     /// The robot's name.
@@ -110,44 +216,69 @@ pub struct Model {
     pub gravity: Vector3<f64>,
     joints: Vec<Joint>,
     joint_names: Vec<String>,
+    parents: Vec<Option<usize>>,
     bodies: Vec<Inertia>,
     tip: Tip,
 }
 
 impl Model {
-    /// The chain of `bodies` (base to tip) ending at `tip`, under standard gravity.
+    /// The tree of `bodies` (every parent before its children) with the `tip` frame, under
+    /// standard gravity.
+    ///
+    /// # Panics
+    /// If a body's parent index is not smaller than its own, or the tip's body does not exist.
     pub fn new(name: String, bodies: Vec<Body>, tip: Tip) -> Self {
-        let (joints, bodies): (Vec<Joint>, Vec<Inertia>) =
-            bodies.into_iter().map(|b| (b.joint, b.inertia)).unzip();
+        for (i, b) in bodies.iter().enumerate() {
+            assert!(
+                b.parent.is_none_or(|p| p < i),
+                "body {i}: parent {:?} must come before it",
+                b.parent
+            );
+        }
+        assert!(tip.body.is_none_or(|b| b < bodies.len()), "tip body");
+        let mut joints = Vec::with_capacity(bodies.len());
+        let mut parents = Vec::with_capacity(bodies.len());
+        let mut inertias = Vec::with_capacity(bodies.len());
+        for b in bodies {
+            joints.push(b.joint);
+            parents.push(b.parent);
+            inertias.push(b.inertia);
+        }
         let joint_names = joints.iter().map(|j| j.name.clone()).collect();
         Self {
             name,
             gravity: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
             joints,
             joint_names,
-            bodies,
+            parents,
+            bodies: inertias,
             tip,
         }
     }
 
-    /// The number of degrees of freedom (revolute joints).
+    /// The number of degrees of freedom (moving joints).
     pub fn nv(&self) -> usize {
         self.joints.len()
     }
 
-    /// The joint names in chain order (base to tip).
+    /// The joint names in model order (depth-first, URDF order).
     pub fn joint_names(&self) -> &[String] {
         &self.joint_names
     }
 
-    /// Joint `i` (chain order); panics if `i >= nv()` (use [`Model::joints`] to iterate).
+    /// Joint `i`; panics if `i >= nv()` (use [`Model::joints`] to iterate).
     pub fn joint(&self, i: usize) -> &Joint {
         &self.joints[i]
     }
 
-    /// All joints in chain order.
+    /// All joints in model order.
     pub fn joints(&self) -> &[Joint] {
         &self.joints
+    }
+
+    /// The parent body of every body (`None`: the base), each smaller than its child.
+    pub fn parents(&self) -> &[Option<usize>] {
+        &self.parents
     }
 
     /// The inertia of body `i` (with every fixed-attached link merged) in its frame; panics if
@@ -156,7 +287,12 @@ impl Model {
         &self.bodies[i]
     }
 
-    /// The tip frame's placement in the last body's frame.
+    /// The tip frame.
+    pub fn tip(&self) -> &Tip {
+        &self.tip
+    }
+
+    /// The tip frame's placement in its body's frame.
     pub fn tip_placement(&self) -> &Placement {
         &self.tip.placement
     }
@@ -166,8 +302,28 @@ impl Model {
         &self.tip.link
     }
 
-    /// The middle of every joint's limits (the default initial posture).
+    /// The middle of every joint's position range, 0 without one (the default initial posture).
     pub fn middle_posture(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.limits.middle()).collect()
+    }
+
+    /// Every joint's complete limits, or the first joint and limit the description leaves out.
+    pub fn complete_limits(&self) -> Result<Vec<Limits>, MissingLimit> {
+        self.joints
+            .iter()
+            .map(|j| {
+                let missing = |what| MissingLimit {
+                    joint: j.name.clone(),
+                    what,
+                };
+                let p = j.limits.position.ok_or_else(|| missing("position"))?;
+                Ok(Limits {
+                    lower: p.lower,
+                    upper: p.upper,
+                    velocity: j.limits.velocity.ok_or_else(|| missing("velocity"))?,
+                    effort: j.limits.effort.ok_or_else(|| missing("effort"))?,
+                })
+            })
+            .collect()
     }
 }

@@ -51,29 +51,25 @@ fn pass<'d>(
     ddq: impl Fn(usize) -> f64,
 ) -> &'d [f64] {
     check_len(model, "q", q);
-    data.update_rotations(model, q);
+    data.update_joints(model, q);
     let n = model.nv();
     // The base accelerates upwards at g: gravity acts on every body without an explicit term.
-    let mut v_parent = Motion::zero();
-    let mut a_parent = Motion {
+    let base_a = Motion {
         w: nalgebra::Vector3::zeros(),
         v: -model.gravity,
     };
     for i in 0..n {
         let joint = model.joint(i);
-        let (r, p) = (&data.rot[i], &joint.placement.translation);
-        let s = Motion {
-            w: joint.axis,
-            v: nalgebra::Vector3::zeros(),
+        let (r, p) = (&data.rot[i], &data.trans[i]);
+        let (v_parent, a_parent) = match model.parents()[i] {
+            Some(k) => (data.v[k], data.a[k]),
+            None => (Motion::zero(), base_a),
         };
-        let vj = Motion {
-            w: joint.axis * dq(i),
-            v: nalgebra::Vector3::zeros(),
-        };
+        let vj = joint.motion(dq(i));
         let mut v = v_parent.to_child(r, p);
-        v.w += vj.w;
+        joint.add_motion(&mut v, dq(i));
         let mut a = a_parent.to_child(r, p);
-        a.w += s.w * ddq(i);
+        joint.add_motion(&mut a, ddq(i));
         let bias = v.cross_motion(&vj);
         a.w += bias.w;
         a.v += bias.v;
@@ -87,16 +83,14 @@ fn pass<'d>(
         };
         data.v[i] = v;
         data.a[i] = a;
-        v_parent = v;
-        a_parent = a;
     }
     for i in (0..n).rev() {
         let joint = model.joint(i);
-        data.tau[i] = joint.axis.dot(&data.f[i].n);
-        if i > 0 {
-            let fp = data.f[i].to_parent(&data.rot[i], &joint.placement.translation);
-            data.f[i - 1].n += fp.n;
-            data.f[i - 1].f += fp.f;
+        data.tau[i] = joint.project(&data.f[i]);
+        if let Some(k) = model.parents()[i] {
+            let fp = data.f[i].to_parent(&data.rot[i], &data.trans[i]);
+            data.f[k].n += fp.n;
+            data.f[k].f += fp.f;
         }
     }
     &data.tau

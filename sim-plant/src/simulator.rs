@@ -57,7 +57,28 @@ pub enum SimError {
     /// The step is not a positive finite number.
     #[error("dt must be a positive finite number of seconds, got {0}")]
     BadStep(f64),
+    /// RK4 would diverge: the fastest viscous decay of the model is too fast for the step.
+    #[error(
+        "RK4 with dt = {dt} s is unstable for this robot: the viscous damping of joint \"{joint}\" \
+         against the inertia it moves decays at {rate:.4e} 1/s (largest eigenvalue of M^-1 D at the \
+         middle posture), dt * rate = {:.3} > {RK4_STABILITY}; use the semi-implicit integrator \
+         (damping taken implicitly, stable for any damping) or dt <= {max_dt:.3e} s",
+        dt * rate
+    )]
+    TooStiff {
+        /// The joint that dominates the fastest decay.
+        joint: String,
+        /// The largest eigenvalue of `M^-1 D` (1/s).
+        rate: f64,
+        /// The step (s).
+        dt: f64,
+        /// The largest stable step, `RK4_STABILITY / rate` (s).
+        max_dt: f64,
+    },
 }
+
+/// RK4's stability limit on the negative real axis: `h lambda` must not exceed it (2.785...).
+pub const RK4_STABILITY: f64 = 2.785;
 
 /// Why a step was refused; the state is left unchanged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -100,10 +121,13 @@ pub struct Simulator {
     /// Coulomb smoothing velocity per joint for the current step.
     eps: Vec<f64>,
     coulomb: bool,
+    /// The step over which viscous damping is taken implicitly (semi-implicit with damping), or 0.
+    implicit_h: f64,
 }
 
 impl Simulator {
-    /// A simulator for `model`; fails if `options.dt` is not positive and finite.
+    /// A simulator for `model`; fails if `options.dt` is not positive and finite, or if RK4 would
+    /// diverge on the model's viscous damping at this step ([`SimError::TooStiff`]).
     pub fn new(model: Model, options: SimOptions) -> Result<Self, SimError> {
         if !(options.dt.is_finite() && options.dt > 0.0) {
             return Err(SimError::BadStep(options.dt));
@@ -111,6 +135,16 @@ impl Simulator {
         let n = model.nv();
         let coulomb = options.friction == FrictionMode::Full
             && model.joints().iter().any(|j| j.friction > 0.0);
+        let damped = options.friction != FrictionMode::None
+            && model.joints().iter().any(|j| j.damping > 0.0);
+        if damped && options.integrator == Integrator::Rk4 {
+            check_rk4_stiffness(&model, options.dt)?;
+        }
+        let implicit_h = if damped && options.integrator == Integrator::SemiImplicitEuler {
+            options.dt
+        } else {
+            0.0
+        };
         let mut simulator = Self {
             data: Data::new(&model),
             contact: LimitContact::new(&model, options.dt),
@@ -122,6 +156,7 @@ impl Simulator {
             scratch: vec![0.0; n],
             eps: vec![COULOMB_SMOOTHING; n],
             coulomb,
+            implicit_h,
             model,
             options,
         };
@@ -198,11 +233,14 @@ impl Simulator {
                 .contact
                 .near_limit(&self.model, &state.q, &state.dq, self.options.dt);
         // The posture update factors M(q) at the start of the step; the integrator's first stage
-        // is at that same q and reuses the factor instead of computing it again.
-        let mut factored = contact || self.coulomb;
-        if factored {
+        // is at that same q and reuses the factor instead of computing it again (not when the
+        // stage factors M + h D instead).
+        let update = contact || self.coulomb;
+        if update {
             self.update_posture(&state.q, contact);
         }
+        let mut factored = update && self.implicit_h == 0.0;
+        let implicit_h = self.implicit_h;
         let Self {
             model,
             data,
@@ -216,6 +254,7 @@ impl Simulator {
         let accel = |q: &[f64], dq: &[f64], ddq: &mut [f64]| {
             accelerations(
                 model, data, options, contact, eps, tau, tau_total, q, dq, ddq, factored,
+                implicit_h,
             );
             factored = false;
         };
@@ -258,7 +297,7 @@ impl Simulator {
             ..
         } = self;
         accelerations(
-            model, data, options, contact, eps, tau, tau_total, q, dq, ddq, false,
+            model, data, options, contact, eps, tau, tau_total, q, dq, ddq, false, 0.0,
         );
     }
 
@@ -287,6 +326,7 @@ fn accelerations(
     dq: &[f64],
     ddq: &mut [f64],
     factored: bool,
+    implicit_h: f64,
 ) {
     tau_total.copy_from_slice(tau);
     add_friction(model, options.friction, eps, dq, tau_total);
@@ -294,13 +334,47 @@ fn accelerations(
         contact.add_torques(model, q, dq, tau_total);
     }
     // CRBA + Cholesky rather than ABA, and the reused factor: docs/decisions.md, Plant.
-    // `factored`: data holds the Cholesky factor of M at this q (from the posture update).
+    // `factored`: data holds the factor of M at this q (from the posture update).
+    // `implicit_h > 0`: (M + h D)^-1, the semi-implicit step's implicit damping.
     let solved = if factored {
         cholesky::forward_dynamics_factored(model, data, q, dq, tau_total)
     } else {
-        cholesky::forward_dynamics(model, data, q, dq, tau_total)
+        cholesky::forward_dynamics_implicit(model, data, q, dq, tau_total, implicit_h)
     };
     ddq.copy_from_slice(solved);
+}
+
+/// Refuses RK4 at `dt` when `dt` times the largest eigenvalue of `M^-1 D` (the fastest viscous
+/// decay, at the middle posture) exceeds [`RK4_STABILITY`].
+fn check_rk4_stiffness(model: &Model, dt: f64) -> Result<(), SimError> {
+    let mut data = Data::new(model);
+    crate::crba::crba(model, &mut data, &model.middle_posture());
+    let Some(m_inv) = data.mass.clone().cholesky().map(|c| c.inverse()) else {
+        return Ok(());
+    };
+    let d: Vec<f64> = model.joints().iter().map(|j| j.damping.sqrt()).collect();
+    // D^1/2 M^-1 D^1/2: symmetric, with the eigenvalues of M^-1 D.
+    let a = nalgebra::DMatrix::from_fn(model.nv(), model.nv(), |i, j| d[i] * m_inv[(i, j)] * d[j]);
+    let eig = a.symmetric_eigen();
+    let Some((k, &rate)) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+    else {
+        return Ok(());
+    };
+    if dt * rate <= RK4_STABILITY {
+        return Ok(());
+    }
+    let v = eig.eigenvectors.column(k);
+    let joint = v.iamax();
+    Err(SimError::TooStiff {
+        joint: model.joint(joint).name.clone(),
+        rate,
+        dt,
+        max_dt: RK4_STABILITY / rate,
+    })
 }
 
 #[cfg(test)]

@@ -1,8 +1,9 @@
-//! The URDF reader: fills a [`Model`] from a serial chain of revolute joints, fixed joints
-//! anywhere. What it reads and what it rejects (naming the file, line, element and rule):
-//! `sim-plant/README.md`.
+//! The URDF reader: fills a [`Model`] from a kinematic tree of revolute, continuous, prismatic
+//! and fixed joints. What it reads, what it warns about and what it rejects (naming the file,
+//! line, element and rule): `sim-plant/README.md`.
 
 use std::collections::HashMap;
+use std::fmt;
 use std::path::Path;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -11,7 +12,7 @@ use roxmltree::{Document, Node};
 use crate::cholesky;
 use crate::crba::crba;
 use crate::data::Data;
-use crate::model::{Body, Joint, Limits, Model, Tip};
+use crate::model::{Body, Joint, JointKind, JointLimits, Model, PositionRange, Tip};
 use crate::spatial::{Inertia, Placement};
 
 /// Why a URDF was rejected.
@@ -52,18 +53,61 @@ pub enum UrdfError {
     },
 }
 
+/// Something the reader accepted but a user should know (a limit left out, read as "not given").
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfWarning {
+    /// The file.
+    pub file: String,
+    /// Line of the element (1-based).
+    pub line: u32,
+    /// The element, e.g. `<limit> of <joint name="elbow">`.
+    pub element: String,
+    /// What was assumed.
+    pub message: String,
+}
+
+impl fmt::Display for UrdfWarning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}:{}: {}: {}",
+            self.file, self.line, self.element, self.message
+        )
+    }
+}
+
+/// A parsed robot and the reader's warnings.
+#[derive(Debug, Clone)]
+pub struct Urdf {
+    /// The robot.
+    pub model: Model,
+    /// Limits read as "not given", in file order.
+    pub warnings: Vec<UrdfWarning>,
+}
+
 /// Reads and parses a URDF file (named in errors as given).
 pub fn from_file(path: &Path) -> Result<Model, UrdfError> {
+    read_file(path).map(|u| u.model)
+}
+
+/// Reads and parses a URDF file, with the warnings.
+pub fn read_file(path: &Path) -> Result<Urdf, UrdfError> {
     let file = path.display().to_string();
     match std::fs::read_to_string(path) {
-        Ok(xml) => parse(&xml, &file),
+        Ok(xml) => read(&xml, &file),
         Err(source) => Err(UrdfError::Io { file, source }),
     }
+}
+
+/// Parses URDF text into a [`Model`]; `file` names the source in errors.
+pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
+    read(xml, file).map(|u| u.model)
 }
 
 struct Reader<'a> {
     doc: &'a Document<'a>,
     file: &'a str,
+    warnings: std::cell::RefCell<Vec<UrdfWarning>>,
 }
 
 struct LinkInfo<'a, 'input> {
@@ -74,7 +118,8 @@ struct LinkInfo<'a, 'input> {
 struct JointInfo<'a, 'input> {
     node: Node<'a, 'input>,
     name: String,
-    revolute: bool,
+    /// `None`: fixed.
+    kind: Option<JointKind>,
     parent: String,
     child: String,
     origin: Placement,
@@ -123,6 +168,15 @@ impl<'a> Reader<'a> {
             element: describe(node),
             rule: rule.into(),
         }
+    }
+
+    fn warn(&self, node: Node, message: impl Into<String>) {
+        self.warnings.borrow_mut().push(UrdfWarning {
+            file: self.file.to_string(),
+            line: self.doc.text_pos_at(node.range().start).row,
+            element: describe(node),
+            message: message.into(),
+        });
     }
 
     fn attr<'n>(&self, node: Node<'n, '_>, name: &str) -> Result<&'n str, UrdfError> {
@@ -203,6 +257,8 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// A link's `<inertial>` (none: massless, a frame); only the mass is checked here, the inertia
+    /// where it matters (the body a moving joint carries, and the mass matrix).
     fn inertial(&self, link: Node) -> Result<Inertia, UrdfError> {
         let Some(inertial) = self.child(link, "inertial")? else {
             return Ok(Inertia::zero());
@@ -212,8 +268,8 @@ impl<'a> Reader<'a> {
             .child(inertial, "mass")?
             .ok_or_else(|| self.err(inertial, "missing <mass>"))?;
         let mass = self.number(mass_node, "value")?;
-        if mass <= 0.0 {
-            return Err(self.err(mass_node, format!("mass must be > 0, got {mass}")));
+        if mass < 0.0 {
+            return Err(self.err(mass_node, format!("mass must be >= 0, got {mass}")));
         }
         let i = self
             .child(inertial, "inertia")?
@@ -229,48 +285,49 @@ impl<'a> Reader<'a> {
             self.number_or(i, "iyz", 0.0)?,
         );
         let tensor = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
-        let eig = SymmetricEigen::new(tensor).eigenvalues;
-        let mut p = [eig[0], eig[1], eig[2]];
-        p.sort_by(f64::total_cmp);
-        let scale = p[2].abs().max(f64::MIN_POSITIVE);
-        if p[0] <= 1e-12 * scale || p[0] <= 0.0 {
-            return Err(self.err(
-                i,
-                format!(
-                    "inertia must be positive definite; principal moments are {:.6e}, {:.6e}, {:.6e}",
-                    p[0], p[1], p[2]
-                ),
-            ));
-        }
-        if p[0] + p[1] < p[2] * (1.0 - 1e-9) {
-            return Err(self.err(
-                i,
-                format!(
-                    "principal moments {:.6e}, {:.6e}, {:.6e} break the triangle inequality \
-                     (the two smallest must sum to at least the largest)",
-                    p[0], p[1], p[2]
-                ),
-            ));
-        }
         let rotated = origin.rotation * tensor * origin.rotation.transpose();
         Ok(Inertia::from_com(mass, origin.translation, rotated))
     }
 
     fn joint(&self, node: Node<'a, 'a>) -> Result<JointInfo<'a, 'a>, UrdfError> {
         let name = self.attr(node, "name")?.to_string();
-        let kind = self.attr(node, "type")?;
-        let revolute = match kind {
-            "revolute" => true,
-            "fixed" => false,
+        let kind = match self.attr(node, "type")? {
+            "revolute" => Some(JointKind::Revolute),
+            "continuous" => Some(JointKind::Continuous),
+            "prismatic" => Some(JointKind::Prismatic),
+            "fixed" => None,
+            "floating" => {
+                return Err(self.err(
+                    node,
+                    "joint type \"floating\" is not supported: the base is fixed to the world \
+                     (a free-flying base needs a floating-base model)",
+                ));
+            }
+            "planar" => {
+                return Err(self.err(
+                    node,
+                    "joint type \"planar\" is not supported (3 dof): write it as two prismatic \
+                     joints and a revolute joint",
+                ));
+            }
             other => {
                 return Err(self.err(
                     node,
-                    format!("joint type \"{other}\" is not supported (only revolute and fixed)"),
+                    format!(
+                        "joint type \"{other}\" is not supported (revolute, continuous, prismatic, fixed)"
+                    ),
                 ));
             }
         };
         if let Some(m) = self.child(node, "mimic")? {
-            return Err(self.err(m, "mimic joints are not supported"));
+            let leader = m.attribute("joint").unwrap_or_default();
+            return Err(self.err(
+                m,
+                format!(
+                    "mimic joints are not supported: joint \"{name}\" would follow \"{leader}\"; \
+                     remove <mimic> to make it an independent joint"
+                ),
+            ));
         }
         let link_of = |tag: &str| -> Result<String, UrdfError> {
             let n = self
@@ -284,14 +341,79 @@ impl<'a> Reader<'a> {
         Ok(JointInfo {
             node,
             name,
-            revolute,
+            kind,
             parent,
             child,
             origin,
         })
     }
 
-    fn revolute(&self, info: &JointInfo, placement: Placement) -> Result<Joint, UrdfError> {
+    /// A limit attribute: `None` (with a warning) when missing or 0, an error when negative.
+    fn positive_limit(&self, l: Node, name: &str, unit: &str) -> Result<Option<f64>, UrdfError> {
+        let v = self.number_or(l, name, 0.0)?;
+        if v < 0.0 {
+            return Err(self.err(l, format!("{name} must be >= 0, got {v}")));
+        }
+        if v == 0.0 {
+            self.warn(
+                l,
+                format!("no {name} limit ({unit}; 0 or missing reads as \"not given\")"),
+            );
+            return Ok(None);
+        }
+        Ok(Some(v))
+    }
+
+    fn limits(&self, node: Node, kind: JointKind) -> Result<JointLimits, UrdfError> {
+        let Some(l) = self.child(node, "limit")? else {
+            self.warn(
+                node,
+                "no <limit>: position, velocity and effort limits not given",
+            );
+            return Ok(JointLimits::default());
+        };
+        let (lin, rot) = ("m, m/s, N", "rad, rad/s, N m");
+        let unit = if kind == JointKind::Prismatic {
+            lin
+        } else {
+            rot
+        };
+        let position = if kind == JointKind::Continuous {
+            None
+        } else {
+            let lower = self.number_or(l, "lower", 0.0)?;
+            let upper = self.number_or(l, "upper", 0.0)?;
+            if lower > upper {
+                return Err(self.err(
+                    l,
+                    format!("lower ({lower}) must not exceed upper ({upper})"),
+                ));
+            }
+            if lower == 0.0 && upper == 0.0 {
+                self.warn(
+                    l,
+                    format!(
+                        "no position limits ({unit}; lower = upper = 0 reads as \"not given\")"
+                    ),
+                );
+                None
+            } else {
+                Some(PositionRange { lower, upper })
+            }
+        };
+        Ok(JointLimits {
+            position,
+            velocity: self.positive_limit(l, "velocity", unit)?,
+            effort: self.positive_limit(l, "effort", unit)?,
+        })
+    }
+
+    fn moving(
+        &self,
+        info: &JointInfo,
+        kind: JointKind,
+        placement: Placement,
+    ) -> Result<Joint, UrdfError> {
         let node = info.node;
         let axis = match self.child(node, "axis")? {
             None => Vector3::x(),
@@ -304,33 +426,7 @@ impl<'a> Reader<'a> {
                 v / norm
             }
         };
-        let l = self.child(node, "limit")?.ok_or_else(|| {
-            self.err(
-                node,
-                "a revolute joint needs <limit lower upper effort velocity>",
-            )
-        })?;
-        let limits = Limits {
-            lower: self.number(l, "lower")?,
-            upper: self.number(l, "upper")?,
-            velocity: self.number(l, "velocity")?,
-            effort: self.number(l, "effort")?,
-        };
-        if limits.lower > limits.upper {
-            return Err(self.err(
-                l,
-                format!(
-                    "lower ({}) must not exceed upper ({})",
-                    limits.lower, limits.upper
-                ),
-            ));
-        }
-        if limits.velocity <= 0.0 {
-            return Err(self.err(l, format!("velocity must be > 0, got {}", limits.velocity)));
-        }
-        if limits.effort < 0.0 {
-            return Err(self.err(l, format!("effort must be >= 0, got {}", limits.effort)));
-        }
+        let limits = self.limits(node, kind)?;
         let (damping, friction) = match self.child(node, "dynamics")? {
             None => (0.0, 0.0),
             Some(d) => {
@@ -344,6 +440,7 @@ impl<'a> Reader<'a> {
         };
         Ok(Joint::new(
             info.name.clone(),
+            kind,
             placement,
             axis,
             limits,
@@ -353,8 +450,8 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// Parses URDF text into a [`Model`]; `file` names the source in errors.
-pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
+/// Parses URDF text into a [`Model`] and the warnings; `file` names the source in errors.
+pub fn read(xml: &str, file: &str) -> Result<Urdf, UrdfError> {
     let doc = Document::parse(xml).map_err(|e| {
         let pos = e.pos();
         UrdfError::Xml {
@@ -364,7 +461,11 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
             message: e.to_string(),
         }
     })?;
-    let r = Reader { doc: &doc, file };
+    let r = Reader {
+        doc: &doc,
+        file,
+        warnings: Default::default(),
+    };
     let robot = doc.root_element();
     if robot.tag_name().name() != "robot" {
         return Err(r.err(robot, "the root element must be <robot>"));
@@ -396,10 +497,10 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
         }
     }
 
-    // Topology: every joint names known links; every link has at most one parent joint and one
-    // child joint; exactly one root.
+    // Topology: every joint names known links; every link has at most one parent joint; exactly
+    // one root; every link reachable from it (a tree).
     let mut parent_joint: HashMap<&str, usize> = HashMap::new();
-    let mut child_joint: HashMap<&str, usize> = HashMap::new();
+    let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
     for (k, j) in joints.iter().enumerate() {
         for (role, link) in [("parent", &j.parent), ("child", &j.child)] {
             if !links.contains_key(link) {
@@ -416,22 +517,14 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
             return Err(r.err(
                 j.node,
                 format!(
-                    "link \"{}\" is already the child of joint \"{}\": closed loops are not supported",
+                    "link \"{}\" is already the child of joint \"{}\": closed loops are not \
+                     supported (a link has one parent)",
                     j.child, joints[other].name
                 ),
             ));
         }
         parent_joint.insert(j.child.as_str(), k);
-        if let Some(&other) = child_joint.get(j.parent.as_str()) {
-            return Err(r.err(
-                j.node,
-                format!(
-                    "link \"{}\" already has child joint \"{}\": branches are not supported (serial chains only)",
-                    j.parent, joints[other].name
-                ),
-            ));
-        }
-        child_joint.insert(j.parent.as_str(), k);
+        children.entry(j.parent.as_str()).or_default().push(k);
     }
     let roots: Vec<&String> = link_order
         .iter()
@@ -450,38 +543,70 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
             return Err(r.err(
                 links[many[1].as_str()].node,
                 format!(
-                    "several root links ({}): the links must form one chain",
+                    "several root links ({}): the links must form one tree",
                     names.join(", ")
                 ),
             ));
         }
     };
 
-    // Walk the chain from the root, merging fixed joints.
-    let mut bodies: Vec<Body> = Vec::new();
-    let mut acc = Placement::identity();
-    let mut link = root.clone();
-    let mut visited = 1usize;
-    while let Some(&k) = child_joint.get(link.as_str()) {
-        let j = &joints[k];
-        let frame = acc.compose(&j.origin);
-        let child_inertia = links[j.child.as_str()].inertia;
-        if j.revolute {
-            bodies.push(Body {
-                joint: r.revolute(j, frame)?,
-                inertia: child_inertia,
-            });
-            acc = Placement::identity();
-        } else {
-            acc = frame;
-            if let Some(body) = bodies.last_mut() {
-                body.inertia = body.inertia.add(&child_inertia.to_parent(&acc));
-            }
+    // Depth-first from the root, children in URDF order: a moving joint starts a body, a fixed
+    // joint merges its child link into the body (or the base) it hangs from.
+    let mut tree = Tree {
+        bodies: Vec::new(),
+        carried: Vec::new(),
+        tip: Tip {
+            link: root.clone(),
+            body: None,
+            placement: Placement::identity(),
+        },
+        visited: 1,
+    };
+    let mut stack: Vec<(usize, Option<usize>, Placement)> = Vec::new();
+    let push_children = |stack: &mut Vec<_>, link: &str, body, at: Placement| {
+        for &k in children
+            .get(link)
+            .map(Vec::as_slice)
+            .unwrap_or_default()
+            .iter()
+            .rev()
+        {
+            stack.push((k, body, at));
         }
-        link = j.child.clone();
-        visited += 1;
+    };
+    push_children(&mut stack, &root, None, Placement::identity());
+    while let Some((k, body, at)) = stack.pop() {
+        let j = &joints[k];
+        let frame = at.compose(&j.origin);
+        let child = &links[j.child.as_str()];
+        tree.visited += 1;
+        let (body, at) = match j.kind {
+            Some(kind) => {
+                tree.bodies.push(Body {
+                    parent: body,
+                    joint: r.moving(j, kind, frame)?,
+                    inertia: child.inertia,
+                });
+                tree.carried.push(vec![j.child.clone()]);
+                (Some(tree.bodies.len() - 1), Placement::identity())
+            }
+            None => {
+                if let Some(b) = body {
+                    let merged = tree.bodies[b].inertia.add(&child.inertia.to_parent(&frame));
+                    tree.bodies[b].inertia = merged;
+                    tree.carried[b].push(j.child.clone());
+                }
+                (body, frame)
+            }
+        };
+        tree.tip = Tip {
+            link: j.child.clone(),
+            body,
+            placement: at,
+        };
+        push_children(&mut stack, &j.child, body, at);
     }
-    if visited != link_order.len() {
+    if tree.visited != link_order.len() {
         let stray = link_order.iter().find(|l| {
             let mut cur = l.as_str();
             let mut steps = 0;
@@ -497,21 +622,89 @@ pub fn parse(xml: &str, file: &str) -> Result<Model, UrdfError> {
         let node = stray.map_or(robot, |s| links[s.as_str()].node);
         return Err(r.err(node, "this link is not connected to the root (closed loop)"));
     }
-    if bodies.is_empty() {
-        return Err(r.err(robot, "the robot has no revolute joint"));
+    if tree.bodies.is_empty() {
+        return Err(r.err(
+            robot,
+            "the robot has no moving joint (revolute, continuous or prismatic)",
+        ));
     }
-    let tip = Tip {
-        link,
-        placement: acc,
-    };
-    let model = Model::new(robot_name, bodies, tip);
+    for (b, carried) in tree.carried.iter().enumerate() {
+        check_body(&r, &links, &tree.bodies[b], carried)?;
+    }
+    let model = Model::new(robot_name, tree.bodies, tree.tip);
     check_inertia_about_axes(&model, &r, &joints)?;
-    Ok(model)
+    Ok(Urdf {
+        model,
+        warnings: r.warnings.into_inner(),
+    })
 }
 
-/// Every joint must move some inertia about its axis that the joints before it do not already
-/// move (else the mass matrix is singular): the first vanishing Cholesky pivot of `M` at the
-/// middle posture names the joint.
+/// The bodies found so far in the depth-first walk.
+struct Tree {
+    bodies: Vec<Body>,
+    /// The links each body carries: the moving joint's child first, then the links fixed to it.
+    carried: Vec<Vec<String>>,
+    tip: Tip,
+    visited: usize,
+}
+
+/// The inertia of a moving body (its link and every link fixed to it) must be physical: about the
+/// centre of mass, positive semi-definite and satisfying the triangle inequality.
+fn check_body(
+    r: &Reader,
+    links: &HashMap<String, LinkInfo>,
+    body: &Body,
+    carried: &[String],
+) -> Result<(), UrdfError> {
+    let inertia = &body.inertia;
+    let tensor = if inertia.mass > 0.0 {
+        inertia.inertia_com()
+    } else {
+        inertia.io
+    };
+    let eig = SymmetricEigen::new(tensor).eigenvalues;
+    let mut p = [eig[0], eig[1], eig[2]];
+    p.sort_by(f64::total_cmp);
+    let tol = 1e-9 * p[2].abs().max(f64::MIN_POSITIVE);
+    let broken = if p[0] < -tol {
+        Some("be positive semi-definite")
+    } else if p[0] + p[1] < p[2] - tol {
+        Some("satisfy the triangle inequality (the two smallest must sum to at least the largest)")
+    } else {
+        None
+    };
+    let Some(rule) = broken else {
+        return Ok(());
+    };
+    let link = &links[carried[0].as_str()];
+    let node = link
+        .node
+        .children()
+        .find(|c| c.is_element() && c.tag_name().name() == "inertial")
+        .and_then(|i| {
+            i.children()
+                .find(|c| c.is_element() && c.tag_name().name() == "inertia")
+        })
+        .unwrap_or(link.node);
+    let others = if carried.len() > 1 {
+        format!(" with the links fixed to it ({})", carried[1..].join(", "))
+    } else {
+        String::new()
+    };
+    Err(r.err(
+        node,
+        format!(
+            "the body that joint \"{}\" moves (link \"{}\"{others}) has a non-physical inertia: \
+             principal moments about its centre of mass {:.6e}, {:.6e}, {:.6e} (kg m^2) must \
+             {rule}",
+            body.joint.name, carried[0], p[0], p[1], p[2]
+        ),
+    ))
+}
+
+/// Every joint must move some inertia along its motion that the joints beyond it, left free, do
+/// not take away (else the mass matrix is singular): the first vanishing pivot of the
+/// factorisation of `M` at the middle posture names the joint.
 fn check_inertia_about_axes(
     model: &Model,
     r: &Reader,
@@ -520,17 +713,23 @@ fn check_inertia_about_axes(
     let mut data = Data::new(model);
     crba(model, &mut data, &model.middle_posture());
     let scale = data.mass.diagonal().amax().max(f64::MIN_POSITIVE);
-    cholesky::factorize(&data.mass, &mut data.chol);
+    data.chol.copy_from(&data.mass);
+    cholesky::factorize(model, &mut data.chol);
     let Some(j) = cholesky::first_small_pivot(&data.chol, 1e-12 * scale) else {
         return Ok(());
     };
-    let name = &model.joint(j).name;
+    let joint = model.joint(j);
     let node = joints
         .iter()
-        .find(|info| &info.name == name)
+        .find(|info| info.name == joint.name)
         .map_or(r.doc.root_element(), |info| info.node);
+    let along = if joint.is_prismatic() {
+        "no mass along its axis"
+    } else {
+        "no inertia about its axis"
+    };
     Err(r.err(
         node,
-        "the bodies this joint moves have no inertia about its axis (add an <inertial>)",
+        format!("the bodies this joint moves have {along} (add an <inertial>)"),
     ))
 }

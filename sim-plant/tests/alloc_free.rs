@@ -63,7 +63,7 @@ fn hot_paths_allocate_nothing() {
             let mut sim = Simulator::new(model.clone(), options).unwrap();
             // Start pressed past the upper limit of the last joint so the contact path runs too.
             let mut qs = model.middle_posture();
-            qs[n - 1] = model.joint(n - 1).limits.upper + 0.01;
+            qs[n - 1] = model.complete_limits().unwrap()[n - 1].upper + 0.01;
             let mut state = State {
                 q: qs,
                 dq: dq.clone(),

@@ -66,7 +66,7 @@ pub fn run(args: Args) -> CliResult {
 /// The joint position limits of a robot description (URDF), through the plant's model reader.
 fn robot_limits(path: &Path) -> Result<Vec<JointRange>, CliError> {
     let model = sim_plant::urdf::from_file(path).map_err(|e| format!("--robot: {e}"))?;
-    Ok(exoteachd::daemon::joint_ranges(&model))
+    exoteachd::daemon::joint_ranges(&model).map_err(|e| format!("--robot: {e}").into())
 }
 
 /// Reads a text file; the error names it.

@@ -593,7 +593,7 @@ mod tests {
 
     fn exo4(model_torque: ModelTorque) -> ControlLoop {
         let model = model();
-        let limits = crate::safety::joint_limits(&model);
+        let limits = crate::safety::joint_limits(&model).expect("exo4 gives every limit");
         let effort: Vec<f64> = limits.iter().map(|l| l.effort).collect();
         let mut pid = PidConfig::pd(&[KP; 4], &[2.0; 4]);
         pid.derivative_cutoff_hz = f64::INFINITY;

@@ -12,13 +12,14 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 use shared_types::MAX_JOINTS;
-use sim_plant::model::{Limits, Model};
+use sim_plant::model::{Limits, MissingLimit, Model};
 
 use super::{JointVec, Motion};
 
-/// Each joint's URDF limits, as the safety checks take them.
-pub fn joint_limits(model: &Model) -> Vec<Limits> {
-    model.joints().iter().map(|joint| joint.limits).collect()
+/// Each joint's URDF limits, as the safety checks take them; a limit the URDF leaves out is an
+/// error naming the joint.
+pub fn joint_limits(model: &Model) -> Result<Vec<Limits>, LimitsError> {
+    Ok(model.complete_limits()?)
 }
 
 fn default_margin() -> f64 {
@@ -83,6 +84,9 @@ pub enum LimitsError {
         /// The rule broken.
         rule: &'static str,
     },
+    /// The robot description leaves out a limit the safety layer needs.
+    #[error("safety: {0}")]
+    Missing(#[from] MissingLimit),
     /// A joint's limits are unusable.
     #[error("safety: joint {joint}: {rule}")]
     Joint {

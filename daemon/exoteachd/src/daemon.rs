@@ -7,7 +7,7 @@ use std::sync::atomic::Ordering;
 
 use shared_types::Clock;
 use shared_types::ipc::{Ipc, IpcError, IpcSettings};
-use sim_plant::model::Model;
+use sim_plant::model::{MissingLimit, Model};
 use sim_plant::urdf::UrdfError;
 
 use super::config::{ConfigError, DaemonConfig, Overrides};
@@ -53,15 +53,21 @@ pub struct Robot {
 }
 
 /// Each joint's position range as the learner takes it (training clamps to it), from the robot
-/// model's limits.
-pub fn joint_ranges(model: &Model) -> Vec<JointRange> {
+/// model's limits; a joint without one is an error naming it.
+pub fn joint_ranges(model: &Model) -> Result<Vec<JointRange>, MissingLimit> {
     model
         .joints()
         .iter()
-        .map(|joint| JointRange {
-            name: joint.name.clone(),
-            lower: joint.limits.lower,
-            upper: joint.limits.upper,
+        .map(|joint| {
+            let range = joint.limits.position.ok_or_else(|| MissingLimit {
+                joint: joint.name.clone(),
+                what: "position",
+            })?;
+            Ok(JointRange {
+                name: joint.name.clone(),
+                lower: range.lower,
+                upper: range.upper,
+            })
         })
         .collect()
 }
@@ -114,7 +120,10 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildEr
         source,
     })?;
     let joints: Vec<String> = model.joint_names().to_vec();
-    let limits = joint_limits(&model);
+    let limits = joint_limits(&model).map_err(|source| BuildError::Limits {
+        file: file(),
+        source,
+    })?;
     let safety =
         SafetyLimits::new(&limits, &config.file.safety).map_err(|source| BuildError::Limits {
             file: file(),
@@ -134,7 +143,10 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildEr
             source,
         }
     })?;
-    let ranges = joint_ranges(&model);
+    let ranges = joint_ranges(&model).map_err(|source| BuildError::Limits {
+        file: file(),
+        source: source.into(),
+    })?;
     let core = ControlLoop::new(
         LoopSetup {
             model,

@@ -111,6 +111,9 @@ pub enum SimError {
     /// The cost measurement's simulator could not be made.
     #[error(transparent)]
     Simulator(#[from] sim_plant::simulator::SimError),
+    /// The robot description leaves out a limit the gains need.
+    #[error(transparent)]
+    Limits(#[from] sim_plant::model::MissingLimit),
     /// The cost measurement's gains are refused.
     #[error(transparent)]
     Gains(#[from] GainsError),
@@ -371,7 +374,7 @@ fn computation_costs(
     let dynamics = time_per_call(500, |_| {
         let _ = simulator.step(&mut state, &tau);
     });
-    let effort: Vec<f64> = model.joints().iter().map(|j| j.limits.effort).collect();
+    let effort: Vec<f64> = model.complete_limits()?.iter().map(|l| l.effort).collect();
     let gains = Gains::new(&PidConfig::pd(&vec![100.0; n], &vec![5.0; n]), &effort)?;
     let mut pid = Pid::new(gains);
     let mut data = Data::new(model);

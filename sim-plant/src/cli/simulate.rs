@@ -145,7 +145,11 @@ fn parse_q0(text: &str, model: &Model) -> Result<Vec<f64>, SimulateError> {
 
 /// Runs `exoteach-plant simulate`.
 pub fn run(args: Args) -> Result<(), SimulateError> {
-    let model = urdf::from_file(&args.urdf)?;
+    let read = urdf::read_file(&args.urdf)?;
+    for warning in &read.warnings {
+        tracing::warn!("{warning}");
+    }
+    let model = read.model;
     let tau_file = args.torques.display().to_string();
     let text = std::fs::read_to_string(&args.torques).map_err(|source| SimulateError::Read {
         file: tau_file.clone(),

@@ -277,10 +277,14 @@ impl PlantConfig {
         }
         let folder = path.parent().unwrap_or(Path::new("."));
         let urdf_path = folder.join(&parsed.urdf);
-        let model = urdf::from_file(&urdf_path).map_err(|source| ConfigError::Urdf {
+        let read = urdf::read_file(&urdf_path).map_err(|source| ConfigError::Urdf {
             file: file.clone(),
             source,
         })?;
+        for warning in &read.warnings {
+            tracing::warn!("{warning}");
+        }
+        let model = read.model;
         let n = model.nv();
         if n > shared_types::MAX_JOINTS {
             return Err(ConfigError::TooManyJoints {
@@ -320,7 +324,9 @@ impl PlantConfig {
             None => model.middle_posture(),
         };
         for (i, &q) in q0.iter().enumerate() {
-            let limits = model.joint(i).limits;
+            let Some(limits) = model.joint(i).limits.position else {
+                continue;
+            };
             if !(limits.lower..=limits.upper).contains(&q) {
                 return Err(field(
                     "q0",

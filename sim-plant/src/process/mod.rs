@@ -168,7 +168,7 @@ impl Plant {
         let sim = Simulator::new(config.model.clone(), config.options)?;
         let n = config.model.nv();
         let effort: Vec<f64> = (0..n)
-            .map(|i| config.model.joint(i).limits.effort)
+            .map(|i| config.model.joint(i).limits.effort.unwrap_or(f64::INFINITY))
             .collect();
         let realtime = config.clock == Clock::Realtime;
         let timeout = if realtime {

@@ -264,7 +264,7 @@ fn torque_rows_are_held_and_q0_and_duration_apply() {
 fn bad_urdf_is_reported_by_the_cli() {
     let dir = temp_dir("badurdf");
     let urdf = dir.join("robot.urdf");
-    std::fs::write(&urdf, "<robot name=\"r\">\n<link name=\"a\"/>\n<link name=\"b\"/>\n<joint name=\"j\" type=\"prismatic\">\n<parent link=\"a\"/><child link=\"b\"/></joint></robot>").unwrap();
+    std::fs::write(&urdf, "<robot name=\"r\">\n<link name=\"a\"/>\n<link name=\"b\"/>\n<joint name=\"j\" type=\"floating\">\n<parent link=\"a\"/><child link=\"b\"/></joint></robot>").unwrap();
     let tau = dir.join("tau.csv");
     std::fs::write(&tau, "t,j\n0,0\n1,0\n").unwrap();
     let out = dir.join("out.csv");
@@ -272,9 +272,8 @@ fn bad_urdf_is_reported_by_the_cli() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(
-        stderr.contains(
-            "robot.urdf:4: <joint name=\"j\">: joint type \"prismatic\" is not supported"
-        ),
+        stderr
+            .contains("robot.urdf:4: <joint name=\"j\">: joint type \"floating\" is not supported"),
         "{stderr}"
     );
     assert!(!out.exists());

@@ -3,11 +3,13 @@
 
 mod cli_simulate;
 mod common;
+mod damping;
 mod equivalence;
 mod invariants;
 mod physics;
 mod pinocchio;
 mod process_lockstep;
 mod process_realtime;
+mod real_robots;
 mod shipped_robots;
 mod urdf_errors;

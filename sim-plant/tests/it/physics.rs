@@ -186,8 +186,13 @@ fn coulomb_friction_holds_a_joint_below_its_breakaway_torque() {
 fn joints_driven_into_their_limits_stay_close_and_nothing_explodes() {
     for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
         let model = robot("exo4.urdf");
-        let effort: Vec<f64> = model.joints().iter().map(|j| j.limits.effort).collect();
-        let limits: Vec<_> = model.joints().iter().map(|j| j.limits).collect();
+        let effort: Vec<f64> = model
+            .complete_limits()
+            .unwrap()
+            .iter()
+            .map(|l| l.effort)
+            .collect();
+        let limits = model.complete_limits().unwrap();
         // Every joint at full effort towards its upper limit, starting at its velocity limit: the
         // joints slam into their stops one after another and whip the light shoulder rotation
         // around (into both of its stops) before everything settles.
@@ -249,7 +254,7 @@ fn joints_driven_into_their_limits_stay_close_and_nothing_explodes() {
 #[test]
 fn exo4_elbow_driven_into_its_stop_under_gravity_compensation() {
     let model = robot("exo4.urdf");
-    let upper = model.joint(3).limits.upper;
+    let upper = model.complete_limits().unwrap()[3].upper;
     let mut data = sim_plant::data::Data::new(&model);
     let mut state = State::at_rest(model.middle_posture());
     let mut sim = simulator(
@@ -288,7 +293,7 @@ fn exo4_elbow_driven_into_its_stop_under_gravity_compensation() {
 fn one_joint_slammed_into_its_stop_overshoots_little() {
     // planar2's elbow at its velocity limit (4 rad/s) into its upper stop, at full effort.
     let model = robot("planar2.urdf");
-    let upper = model.joint(1).limits.upper;
+    let upper = model.complete_limits().unwrap()[1].upper;
     let mut state = State {
         q: vec![0.0, upper - 1e-3],
         dq: vec![0.0, 4.0],
@@ -316,7 +321,7 @@ fn one_joint_slammed_into_its_stop_overshoots_little() {
 #[test]
 fn the_limit_only_pushes_out() {
     let model = robot("planar2.urdf");
-    let upper = model.joint(1).limits.upper;
+    let upper = model.complete_limits().unwrap()[1].upper;
     let mut with = simulator(
         model.clone(),
         1e-3,

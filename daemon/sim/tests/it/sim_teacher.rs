@@ -58,7 +58,7 @@ fn demonstrate(kind: TaskKind, seed: u64) -> Run {
             sum += e * e;
             max = max.max(e.abs());
             count += 1;
-            let limits = model.joint(j).limits;
+            let limits = model.complete_limits().unwrap()[j];
             speed_ratio = speed_ratio.max(state.dq[j].abs() / limits.velocity);
             margin = margin
                 .min(state.q[j] - limits.lower)
