@@ -1,5 +1,5 @@
-//! Dynamics speed on exo4 (and general5, a 5-joint robot with nothing aligned):
-//! `cargo bench -p sim-plant --bench dynamics`.
+//! Dynamics speed on exo4, general5 (a 5-joint robot with nothing aligned) and two published arms,
+//! the UR5 (6 joints) and the xArm7 (7 joints): `cargo bench -p sim-plant --bench dynamics`.
 //! Pinocchio's C++ on the same inputs: benches/pinocchio/run.sh (figures: docs/decisions.md, Plant).
 
 use std::hint::black_box;
@@ -13,16 +13,24 @@ use sim_plant::model::Model;
 use sim_plant::simulator::{SimOptions, Simulator, State};
 use sim_plant::{aba, cholesky, crba, rnea};
 
-fn robot(name: &str) -> Model {
+fn robot(path: &str) -> Model {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data")
-        .join(name);
+        .join(path);
     sim_plant::urdf::from_file(&path).expect("robot")
 }
 
+/// (label, file under tests/data, whether the simulator step is measured too).
+const ROBOTS: [(&str, &str, bool); 4] = [
+    ("exo4", "exo4.urdf", true),
+    ("general5", "general5.urdf", true),
+    ("ur5", "robots/ur5/ur5_robot.urdf", false),
+    ("xarm7", "robots/xarm7/xarm7.urdf", false),
+];
+
 fn dynamics(c: &mut Criterion) {
-    for name in ["exo4", "general5"] {
-        let model = robot(&format!("{name}.urdf"));
+    for (name, path, simulate) in ROBOTS {
+        let model = robot(path);
         let n = model.nv();
         let mut data = Data::new(&model);
         let q: Vec<f64> = (0..n).map(|i| 0.4 + 0.15 * i as f64).collect();
@@ -65,6 +73,9 @@ fn dynamics(c: &mut Criterion) {
                 )[0]
             })
         });
+        if !simulate {
+            continue;
+        }
         for (label, integrator) in [
             ("rk4", Integrator::Rk4),
             ("semi_implicit", Integrator::SemiImplicitEuler),
@@ -89,7 +100,7 @@ fn dynamics(c: &mut Criterion) {
                 })
             });
             // The same, pressed 5 mrad into the last joint's upper stop: the contact re-reads the
-            // posture's effective inertia (CRBA + Cholesky) at the start of the step.
+            // posture's effective inertia (CRBA + LTL) at the start of the step.
             let mut pressed = q.clone();
             pressed[n - 1] = model.complete_limits().expect("limits")[n - 1].upper + 0.005;
             c.bench_function(&format!("{name}/step_{label}_at_limit"), |b| {

@@ -333,7 +333,7 @@ fn accelerations(
     if options.limits {
         contact.add_torques(model, q, dq, tau_total);
     }
-    // CRBA + Cholesky rather than ABA, and the reused factor: docs/decisions.md, Plant.
+    // CRBA + LTL rather than ABA, and the reused factor: docs/decisions.md, Plant.
     // `factored`: data holds the factor of M at this q (from the posture update).
     // `implicit_h > 0`: (M + h D)^-1, the semi-implicit step's implicit damping.
     let solved = if factored {

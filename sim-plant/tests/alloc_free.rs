@@ -1,13 +1,14 @@
 //! A counting global allocator proves that the hot paths allocate nothing after set-up:
-//! `Simulator::step` (both integrators, friction, a joint pressed into its stop), `rnea`,
-//! `gravity`, `nonlinear_effects`, `crba`, `aba`, Cholesky forward dynamics, energies, kinematics.
+//! `Simulator::step` (both integrators, friction, implicit damping, a joint pressed into its
+//! stop), `rnea`, `gravity`, `nonlinear_effects`, `crba`, `aba`, LTL forward dynamics, energies,
+//! kinematics; on chains and on trees (the Panda's fingers, prismatic; the Allegro hand).
 
 use exoteach_test_support::alloc::{Counting, allocations};
 use sim_plant::data::Data;
 use sim_plant::friction::FrictionMode;
 use sim_plant::integrator::Integrator;
 use sim_plant::model::Model;
-use sim_plant::simulator::{SimOptions, Simulator, State};
+use sim_plant::simulator::{SimError, SimOptions, Simulator, State};
 use sim_plant::{aba, cholesky, crba, energy, kinematics, rnea};
 
 #[global_allocator]
@@ -24,14 +25,22 @@ fn robot(name: &str) -> Model {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data")
         .join(name);
-    sim_plant::urdf::from_file(&path).expect("test robot")
+    let xml = std::fs::read_to_string(&path).expect("test robot");
+    // The Panda's second finger mimics the first: read as an independent joint (as Pinocchio).
+    let xml = xml.replace(r#"<mimic joint="panda_finger_joint1"/>"#, "");
+    sim_plant::urdf::parse(&xml, name).expect("test robot")
 }
 
 #[test]
 fn hot_paths_allocate_nothing() {
     // The counter works.
     assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) >= 1);
-    for name in ["exo4.urdf", "general5.urdf"] {
+    for name in [
+        "exo4.urdf",
+        "general5.urdf",
+        "robots/panda/panda.urdf",
+        "robots/allegro_hand/allegro_right_hand.urdf",
+    ] {
         let model = robot(name);
         let n = model.nv();
         let mut data = Data::new(&model);
@@ -60,7 +69,18 @@ fn hot_paths_allocate_nothing() {
                 friction: FrictionMode::Full,
                 limits: true,
             };
-            let mut sim = Simulator::new(model.clone(), options).unwrap();
+            // The hand's damping is too stiff for RK4 at 1 ms: RK4 runs it without friction.
+            let mut sim = match Simulator::new(model.clone(), options) {
+                Err(SimError::TooStiff { .. }) => Simulator::new(
+                    model.clone(),
+                    SimOptions {
+                        friction: FrictionMode::None,
+                        ..options
+                    },
+                )
+                .unwrap(),
+                other => other.unwrap(),
+            };
             // Start pressed past the upper limit of the last joint so the contact path runs too.
             let mut qs = model.middle_posture();
             qs[n - 1] = model.complete_limits().unwrap()[n - 1].upper + 0.01;

@@ -252,3 +252,37 @@ fn unusable_limits_and_configuration_are_refused_by_name() {
     let d: SafetyConfig = toml::from_str("").unwrap();
     assert_eq!(d, SafetyConfig::default());
 }
+
+#[test]
+fn a_robot_without_a_limit_the_safety_layer_needs_is_refused_naming_the_joint() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots/exo4.urdf");
+    let exo4 = std::fs::read_to_string(path).expect("exo4");
+    assert!(
+        exoteach_control::safety::joint_limits(
+            &sim_plant::urdf::parse(&exo4, "exo4.urdf").unwrap()
+        )
+        .is_ok()
+    );
+    // The elbow's velocity limit at 0: "not given" for the URDF reader, missing for the safety layer.
+    let elbow = r#"<limit lower="0.0" upper="2.4" effort="20" velocity="3"/>"#;
+    let without = exo4.replace(
+        elbow,
+        r#"<limit lower="0.0" upper="2.4" effort="20" velocity="0"/>"#,
+    );
+    assert_ne!(without, exo4);
+    let model = sim_plant::urdf::parse(&without, "exo4.urdf").unwrap();
+    let err = exoteach_control::safety::joint_limits(&model).unwrap_err();
+    assert_eq!(
+        err,
+        LimitsError::Missing(sim_plant::model::MissingLimit {
+            joint: "elbow_flexion".into(),
+            what: "velocity",
+        })
+    );
+    assert!(
+        err.to_string().starts_with(
+            "safety: joint \"elbow_flexion\" has no velocity limit in the robot description"
+        ),
+        "{err}"
+    );
+}
