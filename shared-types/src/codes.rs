@@ -183,7 +183,7 @@ wire_code! {
         Teach = 3 => "teach",
         /// Approaching or tracking a skill's trajectory.
         Play = 4 => "play",
-        /// Latched fault: damping only until a reset.
+        /// Latched fault until a reset: the fault torque (gravity and damping by default).
         Fault = 5 => "fault",
     }
 }
@@ -203,6 +203,14 @@ wire_code! {
         NonFinite = 5 => "non_finite",
         /// A message read broke a validation rule.
         InvalidMessage = 6 => "invalid_message",
+        /// The emergency stop was pressed.
+        EmergencyStop = 7 => "emergency_stop",
+        /// A joint moved further between two states than its velocity limit allows.
+        PositionJump = 8 => "position_jump",
+        /// A state's sequence number did not increase.
+        SequenceRepeat = 9 => "sequence_repeat",
+        /// The measured velocities do not account for the measured motion.
+        VelocityMismatch = 10 => "velocity_mismatch",
     }
 }
 
@@ -281,6 +289,7 @@ mod tests {
         assert_eq!(ResponseCode::OutOfOrder.as_u32(), 9);
         assert_eq!(Mode::Fault.as_u32(), 5);
         assert_eq!(FaultRule::InvalidMessage.as_u32(), 6);
+        assert_eq!(FaultRule::VelocityMismatch.as_u32(), 10);
     }
 
     #[test]

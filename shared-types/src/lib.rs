@@ -33,6 +33,9 @@ pub mod ipc;
 #[cfg(feature = "log")]
 pub mod log;
 pub mod plant;
+#[cfg(feature = "os")]
+#[allow(unsafe_code)]
+pub mod rt;
 pub mod services;
 #[cfg(feature = "os")]
 pub mod signals;

@@ -48,7 +48,8 @@ pub struct DaemonStatus {
     pub clock: u32,
     /// The [`SchedMode`] the control thread obtained.
     pub sched: u32,
-    /// 1 once the daemon has a valid joint state and accepts motion requests, else 0.
+    /// 1 while the daemon's last cycle ran on a fresh, valid joint state (it accepts motion and
+    /// reset requests only then), else 0.
     pub ready: u32,
     /// The [`TrainingState`].
     pub training: u32,

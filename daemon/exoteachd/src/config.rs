@@ -98,6 +98,17 @@ pub struct RealtimeConfig {
     pub spin_us: u32,
 }
 
+impl RealtimeConfig {
+    /// What the loop thread asks of the system.
+    pub fn request(&self) -> shared_types::rt::RtRequest {
+        shared_types::rt::RtRequest {
+            fifo_priority: self.fifo_priority,
+            mlockall: self.mlockall,
+            cpu: self.cpu,
+        }
+    }
+}
+
 impl Default for RealtimeConfig {
     fn default() -> Self {
         RealtimeConfig {

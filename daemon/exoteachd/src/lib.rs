@@ -10,8 +10,6 @@ pub mod notify;
 pub mod ports;
 pub mod requests;
 #[allow(unsafe_code)]
-pub mod rt;
-#[allow(unsafe_code)]
 pub mod rt_alloc;
 pub mod skills;
 pub mod storage;

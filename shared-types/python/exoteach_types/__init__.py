@@ -103,6 +103,10 @@ class FaultRule(enum.IntEnum):
     STATE_TIMEOUT = 4
     NON_FINITE = 5
     INVALID_MESSAGE = 6
+    EMERGENCY_STOP = 7
+    POSITION_JUMP = 8
+    SEQUENCE_REPEAT = 9
+    VELOCITY_MISMATCH = 10
 
 
 class Clock(enum.IntEnum):

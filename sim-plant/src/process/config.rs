@@ -37,6 +37,10 @@ pub struct PlantFile {
     /// (`round(command_timeout / dt)`).
     #[serde(default = "default_command_timeout")]
     pub command_timeout: f64,
+    /// Realtime: a command answering a state more than this older than the newest one is refused,
+    /// s (`round(command_state_age / dt)` steps): torque is never computed from stale data.
+    #[serde(default = "default_command_state_age")]
+    pub command_state_age: f64,
     /// How long to wait at start for the daemon to create the services, s.
     #[serde(default = "default_connect_timeout")]
     pub connect_timeout: f64,
@@ -56,6 +60,9 @@ pub struct PlantFile {
     /// Encoder quantisation of the published positions.
     #[serde(default)]
     pub encoder: EncoderFile,
+    /// The real-time set-up of the step loop (realtime clock only).
+    #[serde(default)]
+    pub realtime: RealtimeFile,
     /// iceoryx2 settings.
     #[serde(default)]
     pub ipc: IpcFile,
@@ -114,6 +121,12 @@ fn default_true() -> bool {
 fn default_command_timeout() -> f64 {
     0.05
 }
+fn default_command_state_age() -> f64 {
+    0.005
+}
+fn default_fifo_priority() -> u8 {
+    70
+}
 fn default_connect_timeout() -> f64 {
     10.0
 }
@@ -122,6 +135,27 @@ fn default_clock() -> Clock {
 }
 fn default_root_path() -> PathBuf {
     PathBuf::from(shared_types::ipc::DEFAULT_ROOT_PATH)
+}
+
+/// The `[realtime]` table: the step loop's scheduling (below the daemon's control loop, 80).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeFile {
+    /// SCHED_FIFO priority (1..=99); 0 keeps the normal scheduler.
+    #[serde(default = "default_fifo_priority")]
+    pub fifo_priority: u8,
+    /// Lock all memory (mlockall) so that no page fault stalls a step.
+    #[serde(default = "default_true")]
+    pub mlockall: bool,
+}
+
+impl Default for RealtimeFile {
+    fn default() -> Self {
+        RealtimeFile {
+            fifo_priority: default_fifo_priority(),
+            mlockall: true,
+        }
+    }
 }
 
 /// A configuration, checked and resolved against its robot.
@@ -143,6 +177,10 @@ pub struct PlantConfig {
     pub command_timeout_ns: u64,
     /// The command timeout, steps (lockstep), at least 1.
     pub command_timeout_steps: u64,
+    /// Realtime: the most steps a command's state may be behind the newest state.
+    pub command_state_lag_steps: u64,
+    /// The real-time set-up asked for (realtime clock only).
+    pub realtime: shared_types::rt::RtRequest,
     /// The wait for the daemon's services, s.
     pub connect_timeout: f64,
     /// Initial joint angles, one per joint.
@@ -266,6 +304,24 @@ impl PlantConfig {
                 ),
             ));
         }
+        if !(parsed.command_state_age.is_finite() && parsed.command_state_age >= 0.0) {
+            return Err(field(
+                "command_state_age",
+                format!(
+                    "must be a non-negative number of seconds, got {}",
+                    parsed.command_state_age
+                ),
+            ));
+        }
+        if parsed.realtime.fifo_priority > 99 {
+            return Err(field(
+                "realtime.fifo_priority",
+                format!(
+                    "must be 0 (normal scheduler) to 99, got {}",
+                    parsed.realtime.fifo_priority
+                ),
+            ));
+        }
         if !(parsed.connect_timeout.is_finite() && parsed.connect_timeout >= 0.0) {
             return Err(field(
                 "connect_timeout",
@@ -355,6 +411,12 @@ impl PlantConfig {
             clock: clock.unwrap_or(parsed.clock),
             command_timeout_ns: (parsed.command_timeout * 1e9).round() as u64,
             command_timeout_steps: ((parsed.command_timeout / parsed.dt).round() as u64).max(1),
+            command_state_lag_steps: (parsed.command_state_age / parsed.dt).round() as u64,
+            realtime: shared_types::rt::RtRequest {
+                fifo_priority: parsed.realtime.fifo_priority,
+                mlockall: parsed.realtime.mlockall,
+                cpu: None,
+            },
             connect_timeout: parsed.connect_timeout,
             wait_for_interaction: parsed.wait_for_interaction,
             q0,

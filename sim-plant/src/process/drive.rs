@@ -13,7 +13,7 @@ const MAX_FUTURE_NS: u64 = 1_000_000;
 pub enum Rejection {
     /// It broke a validation rule (including a joint count other than the robot's).
     Invalid,
-    /// Lockstep: it answers an older state.
+    /// It answers an older state (lockstep: any; realtime: older than the allowed lag).
     Stale,
 }
 
@@ -24,7 +24,7 @@ pub struct DriveCounters {
     pub commands: u64,
     /// Commands dropped as invalid.
     pub invalid_commands: u64,
-    /// Commands dropped as answering an older state (lockstep).
+    /// Commands dropped as answering an older state (lockstep) or one too old (realtime).
     pub stale_commands: u64,
     /// Steps run with zero command torque because there was no command younger than the timeout.
     pub command_timeouts: u64,
@@ -49,6 +49,7 @@ pub struct Drive {
     effort: [f64; MAX_JOINTS],
     timeout: u64,
     realtime: bool,
+    max_state_lag: u64,
     hand_in_loop: bool,
     command: Option<Held>,
     interaction: Option<Held>,
@@ -71,6 +72,7 @@ impl Drive {
             effort: limits,
             timeout,
             realtime,
+            max_state_lag: u64::MAX,
             hand_in_loop: false,
             command: None,
             interaction: None,
@@ -85,6 +87,13 @@ impl Drive {
         self
     }
 
+    /// Realtime: refuses commands answering a state more than `steps` behind the newest one
+    /// (lockstep always wants the current state).
+    pub fn with_max_state_lag(mut self, steps: u64) -> Self {
+        self.max_state_lag = steps;
+        self
+    }
+
     /// Whether interaction torques must answer the current state (see [`Drive::with_hand_in_loop`]).
     pub fn hand_in_loop(&self) -> bool {
         self.hand_in_loop
@@ -94,8 +103,10 @@ impl Drive {
         count as usize == self.n && !(self.realtime && stamp_ns > now.saturating_add(MAX_FUTURE_NS))
     }
 
-    /// Checks a command read at `now` (ns; unused in lockstep) and, in lockstep, that it answers
-    /// state `step`; a usable command becomes the newest, anything else is counted and dropped.
+    /// Checks a command read at `now` (ns; unused in lockstep) while the newest state is `step`:
+    /// it answers no future state, in lockstep state `step` itself, in realtime one at most the
+    /// allowed lag behind; a usable command becomes the newest, anything else is counted and
+    /// dropped.
     pub fn offer_command(
         &mut self,
         msg: Checked<JointCommand>,
@@ -103,18 +114,14 @@ impl Drive {
         step: u64,
     ) -> Result<(), Rejection> {
         let command = match msg {
-            Ok(c)
-                if self.usable(c.count, c.stamp_ns, now)
-                    && (self.realtime || c.state_seq <= step) =>
-            {
-                c
-            }
+            Ok(c) if self.usable(c.count, c.stamp_ns, now) && c.state_seq <= step => c,
             _ => {
                 self.counters.invalid_commands += 1;
                 return Err(Rejection::Invalid);
             }
         };
-        if !self.realtime && command.state_seq < step {
+        let lag = step - command.state_seq;
+        if (!self.realtime && lag > 0) || lag > self.max_state_lag {
             self.counters.stale_commands += 1;
             return Err(Rejection::Stale);
         }
@@ -254,6 +261,40 @@ mod tests {
             d.offer_command(cmd(&[1.0], 10_000_000, 0), 0, 0),
             Err(Rejection::Invalid)
         );
+    }
+
+    #[test]
+    fn realtime_commands_answering_a_state_older_than_the_lag_are_refused() {
+        let mut d = Drive::new(&[10.0], 50_000_000, true).with_max_state_lag(5);
+        let now = 1_000_000_000;
+        // The newest state is 100: a command for 95 is taken, one for 94 is stale however fresh
+        // its stamp, one for 101 (not yet published) is invalid.
+        assert_eq!(d.offer_command(cmd(&[1.0], now, 95), now, 100), Ok(()));
+        assert_eq!(
+            d.offer_command(cmd(&[2.0], now, 94), now, 100),
+            Err(Rejection::Stale)
+        );
+        assert_eq!(
+            d.offer_command(cmd(&[3.0], now, 101), now, 100),
+            Err(Rejection::Invalid)
+        );
+        assert_eq!(torques(&mut d, now).0, [1.0]);
+        assert_eq!(
+            (
+                d.counters.commands,
+                d.counters.stale_commands,
+                d.counters.invalid_commands
+            ),
+            (1, 1, 1)
+        );
+        // The commands a daemon keeps sending for its last state (stale data) are all refused:
+        // the one taken times out to zero.
+        for k in 0..100 {
+            let at = now + k * 1_000_000;
+            let _ = d.offer_command(cmd(&[4.0], at, 95), at, 101 + k);
+        }
+        assert_eq!(d.counters.stale_commands, 101);
+        assert_eq!(torques(&mut d, now + 51_000_000).0, [0.0]);
     }
 
     #[test]

@@ -98,7 +98,14 @@ fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), PlantError> {
     };
     let mut plant = Plant::new(config)?;
     let result = match config.clock {
-        Clock::Realtime => plant.run_realtime(&ports),
+        Clock::Realtime => {
+            // Below the daemon's control loop; what the system refuses is one warning.
+            let report = shared_types::rt::apply_to_current_thread(&config.realtime, "the plant");
+            if let Some(warning) = report.warning {
+                tracing::warn!("{warning}");
+            }
+            plant.run_realtime(&ports)
+        }
         Clock::Lockstep => plant.run_lockstep(&ports),
     };
     tracing::info!("{}", plant.report());
@@ -185,10 +192,14 @@ impl Plant {
                 config.velocity_std.clone(),
                 config.encoder_resolution.clone(),
             ),
-            drive: if config.wait_for_interaction {
-                Drive::new(&effort, timeout, realtime).with_hand_in_loop()
-            } else {
-                Drive::new(&effort, timeout, realtime)
+            drive: {
+                let drive = Drive::new(&effort, timeout, realtime)
+                    .with_max_state_lag(config.command_state_lag_steps);
+                if config.wait_for_interaction {
+                    drive.with_hand_in_loop()
+                } else {
+                    drive
+                }
             },
             dt_ns: (config.options.dt * 1e9).round() as u64,
             step: 0,

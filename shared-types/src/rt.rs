@@ -1,13 +1,22 @@
-//! Real-time set-up of the control thread: SCHED_FIFO, mlockall, CPU pinning and a fine timer
-//! slack, each tried as configured; whatever the system refuses is gathered into ONE warning and
-//! the loop carries on with the normal scheduler (and blocking sleeps instead of spinning).
+//! Real-time set-up of a loop's thread (the daemon's control loop, the plant's step loop):
+//! SCHED_FIFO, mlockall, CPU pinning and a fine timer slack, each tried as asked; whatever the
+//! system refuses is gathered into ONE warning and the loop carries on with the normal scheduler.
 
 use thread_priority::{
     RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
     set_thread_priority_and_policy, thread_native_id,
 };
 
-use super::config::RealtimeConfig;
+/// What to ask of the system.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RtRequest {
+    /// SCHED_FIFO priority (1..=99); 0 keeps the normal scheduler.
+    pub fifo_priority: u8,
+    /// Lock all memory of the process (mlockall).
+    pub mlockall: bool,
+    /// Pin the thread to this CPU.
+    pub cpu: Option<usize>,
+}
 
 /// What the real-time set-up achieved (reported in the daemon's status).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -29,12 +38,13 @@ impl RtReport {
     }
 }
 
-/// Applies `config` to the calling thread (and, for mlockall, the process).
-pub fn apply_to_current_thread(config: &RealtimeConfig) -> RtReport {
+/// Applies `config` to the calling thread (and, for mlockall, the process); the warning says
+/// that `what` (for example "the control loop") runs with the normal scheduler.
+pub fn apply_to_current_thread(config: &RtRequest, what: &str) -> RtReport {
     let mut report = RtReport::default();
     let mut refused = Vec::new();
     // 1 ns: the kernel wakes absolute-deadline sleeps as close to the deadline as it can.
-    shared_types::time::set_timer_slack(1);
+    crate::time::set_timer_slack(1);
     if let Some(cpu) = config.cpu {
         match pin_to_cpu(cpu) {
             Ok(()) => report.pinned = true,
@@ -71,8 +81,8 @@ pub fn apply_to_current_thread(config: &RealtimeConfig) -> RtReport {
     }
     if !refused.is_empty() {
         report.warning = Some(format!(
-            "real-time set-up refused: {}; the control loop runs with the normal scheduler \
-             and blocking sleeps",
+            "real-time set-up refused: {}; {what} runs with the normal scheduler and blocking \
+             sleeps",
             refused.join(", ")
         ));
     }
@@ -104,13 +114,8 @@ mod tests {
 
     #[test]
     fn nothing_configured_means_nothing_refused() {
-        let config = RealtimeConfig {
-            fifo_priority: 0,
-            mlockall: false,
-            cpu: None,
-            spin_us: 0,
-        };
-        let report = std::thread::spawn(move || apply_to_current_thread(&config))
+        let config = RtRequest::default();
+        let report = std::thread::spawn(move || apply_to_current_thread(&config, "the test"))
             .join()
             .expect("thread");
         assert_eq!(report, RtReport::default());
@@ -119,17 +124,19 @@ mod tests {
 
     #[test]
     fn an_impossible_cpu_is_one_warning_not_an_error() {
-        let config = RealtimeConfig {
-            fifo_priority: 0,
-            mlockall: false,
+        let config = RtRequest {
             cpu: Some(100_000),
-            spin_us: 0,
+            ..RtRequest::default()
         };
-        let report = std::thread::spawn(move || apply_to_current_thread(&config))
+        let report = std::thread::spawn(move || apply_to_current_thread(&config, "the test"))
             .join()
             .expect("thread");
         assert!(!report.pinned);
         let warning = report.warning.expect("warning");
         assert!(warning.contains("CPU pinning to 100000"), "{warning}");
+        assert!(
+            warning.contains("the test runs with the normal scheduler"),
+            "{warning}"
+        );
     }
 }

@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# Spurious watchdog faults of a realtime hold: exoteachd (its shipped [realtime] set-up: SCHED_FIFO
+# 80, mlockall) and exoteach-plant (its shipped [realtime]: SCHED_FIFO 70, mlockall) on the wall
+# clock with the shipped 20 ms watchdog, holding a posture for SECONDS (default 600). Every fault
+# is counted and printed with its reason, then reset and the hold resumed. Prints the faults, the
+# loop's lateness and overruns and the plant's report (stale commands, command timeouts, its own
+# overruns). Its own instance and iceoryx2 root, removed at the end.
+#   tests/bench/realtime_hold.sh [SECONDS]     PROFILE=checked uses that build instead of release
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+top=$(pwd)
+secs=${1:-600}
+profile=${PROFILE:-release}
+cargo build --profile "$profile" --quiet --bin exoteachd --bin exoteach --bin exoteach-plant
+bin=${CARGO_TARGET_DIR:-$top/target}/$profile
+dir=$(mktemp -d /tmp/exoteach-rthold.XXXXXX)
+instance="rthold-$$"
+sed -e "s|^instance = .*|instance = \"$instance\"|" \
+    -e "s|^data = .*|data = \"$dir/data\"|" \
+    -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
+    -e "s|^clock = .*|clock = \"realtime\"|" \
+    -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
+    config/exoteach.toml > "$dir/exoteach.toml"
+sed -e "s|^instance = .*|instance = \"$instance\"|" \
+    -e "s|^urdf = .*|urdf = \"$top/config/robots/exo4.urdf\"|" \
+    -e "s|^clock = .*|clock = \"realtime\"|" \
+    -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
+    config/plant.toml > "$dir/plant.toml"
+cli() { "$bin/exoteach" "$@" --config "$dir/exoteach.toml"; }
+field() { python3 -c "import json,sys; s=json.load(sys.stdin); print(s[sys.argv[1]])" "$1"; }
+
+"$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
+daemon=$!
+"$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
+plant=$!
+cleanup() {
+  kill -TERM "$plant" "$daemon" 2> /dev/null || true
+  wait "$plant" "$daemon" 2> /dev/null || true
+  rm -rf "$dir"
+  # iceoryx2 keeps one management segment per instance after its last node is gone.
+  rm -f "/dev/shm/$instance".*
+}
+trap cleanup EXIT
+for _ in $(seq 200); do
+  [ "$(cli status --json --timeout-ms 100 2> /dev/null | field ready 2> /dev/null)" = "True" ] && break
+  sleep 0.05
+done
+cli hold > /dev/null
+faults=0
+end=$((SECONDS + secs))
+while [ "$SECONDS" -lt "$end" ]; do
+  sleep 1
+  status=$(cli status --json)
+  if [ "$(field mode <<< "$status")" = "fault" ]; then
+    faults=$((faults + 1))
+    echo "fault $faults at $((secs - end + SECONDS)) s: $(field fault <<< "$status")"
+    cli reset > /dev/null && cli hold > /dev/null || echo "could not resume the hold"
+  fi
+done
+cli status --json > "$dir/status.json"
+kill -TERM "$plant"
+wait "$plant" || true
+python3 - "$dir/status.json" "$secs" "$faults" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+l = s["lateness_ns"]
+print(f"realtime hold {sys.argv[2]} s: faults={sys.argv[3]} sched={s['sched']} rt={s.get('rt')} "
+      f"cycles={s['cycles']} overruns={s['overruns']} lateness median={l['median']/1000:.1f}us "
+      f"p99={l['p99']/1000:.1f}us max={l['max']/1000:.1f}us")
+PY
+echo "plant: $(grep -o 'stopped .*' "$dir/plant.log" || echo 'no report')"
+grep -h "warn" "$dir/daemon.log" "$dir/plant.log" || true
