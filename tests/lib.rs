@@ -155,6 +155,17 @@ impl System {
             &["q0"],
             toml::Value::Array(Q0.iter().map(|&q| toml::Value::Float(q)).collect()),
         );
+        // As the daemon: no SCHED_FIFO or mlockall in parallel tests.
+        set(
+            &mut plant,
+            &["realtime", "fifo_priority"],
+            toml::Value::Integer(0),
+        );
+        set(
+            &mut plant,
+            &["realtime", "mlockall"],
+            toml::Value::Boolean(false),
+        );
         let plant_config = dir.join("plant.toml");
         std::fs::write(&plant_config, toml::to_string(&plant).expect("toml")).expect("write");
 
@@ -225,7 +236,8 @@ impl System {
         }
     }
 
-    /// Starts the plant (it waits for the daemon's services).
+    /// Starts the plant (it waits for the daemon's services); when the daemon runs, waits until
+    /// the daemon runs on its fresh states (motion requests are refused before).
     pub fn start_plant(&mut self) {
         assert!(self.plant.is_none(), "the plant runs already");
         let child = Command::new(binary("exoteach-plant"))
@@ -237,6 +249,26 @@ impl System {
             .spawn()
             .expect("spawn exoteach-plant");
         self.plant = Some(child);
+        if self.daemon.is_some() {
+            self.wait_ready(Duration::from_secs(20));
+        }
+    }
+
+    /// Waits until the daemon's status says it runs on a fresh, valid joint state.
+    pub fn wait_ready(&self, timeout: Duration) -> serde_json::Value {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let status = self.status();
+            if status["ready"] == true {
+                return status;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no fresh joint state: {status}\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
     }
 
     /// Kills the plant with SIGKILL (no clean-up: its shared memory stays behind).

@@ -11,6 +11,7 @@ use std::sync::atomic::Ordering;
 
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Sensed, SharedReference};
+use exoteach_control::safety::StateStamp;
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::trajectory::Trajectory;
@@ -65,16 +66,23 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
     };
     let mut retired = Vec::with_capacity(4);
     let before = allocations();
-    let step = |core: &mut ControlLoop, t: &mut f64, q: &[f64; 4]| {
+    let mut seq = 0;
+    let step = |core: &mut ControlLoop, t: &mut f64, seq: &mut u64, motion: &Motion| {
         *t += dt;
+        *seq += 1;
         let sensed = Sensed {
-            motion: Motion::at_rest(q),
+            motion: *motion,
             age_ns: 0,
+            // Every state a new one: the plausibility checks run too.
+            stamp: Some(StateStamp {
+                seq: *seq,
+                sim_time_ns: *seq * 1_000_000,
+            }),
         };
         core.update(*t, dt, &sensed);
     };
     for _ in 0..1000 {
-        step(&mut core, &mut t, &q);
+        step(&mut core, &mut t, &mut seq, &Motion::at_rest(&q));
     }
     assert_eq!(
         core.apply(Command::Teach).map(|_| core.mode()),
@@ -82,12 +90,12 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
     );
     for k in 0..20_000 {
         q[0] = 0.3 + 0.3 * (k as f64 * 1e-3).sin();
-        step(&mut core, &mut t, &q);
+        step(&mut core, &mut t, &mut seq, &Motion::at_rest(&q));
     }
     assert_eq!(core.apply(Command::TeachStop), Ok(Mode::Hold));
     let recording = core.take_finished();
     for _ in 0..1000 {
-        step(&mut core, &mut t, &q);
+        step(&mut core, &mut t, &mut seq, &Motion::at_rest(&q));
     }
     assert_eq!(core.apply(play), Ok(Mode::Play));
     let mut cycles = 0;
@@ -95,7 +103,7 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
         // Follow the reference exactly, as a perfect plant would.
         let desired = *core.desired();
         q.copy_from_slice(&desired.q[..4]);
-        step(&mut core, &mut t, &q);
+        step(&mut core, &mut t, &mut seq, &desired);
         cycles += 1;
     }
     if let Some(old) = core.take_retired() {
@@ -103,10 +111,10 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
     }
     assert_eq!(core.mode(), Mode::Hold, "the skill played to its end");
     q[3] = 3.0; // beyond the elbow's limit
-    step(&mut core, &mut t, &q);
+    step(&mut core, &mut t, &mut seq, &Motion::at_rest(&q));
     assert_eq!(core.mode(), Mode::Fault);
     for _ in 0..1000 {
-        step(&mut core, &mut t, &q);
+        step(&mut core, &mut t, &mut seq, &Motion::at_rest(&q));
     }
     let counted = allocations() - before;
     assert!(cycles > 2000, "{cycles} play cycles");
@@ -123,6 +131,7 @@ struct Plant {
     tracking: shared_types::ipc::TrackingSubscriber,
     seq: u64,
     q: [f64; 4],
+    dq: [f64; 4],
     last_mode: u32,
 }
 
@@ -137,6 +146,7 @@ impl Plant {
             ..shared_types::JointState::default()
         };
         state.q[..4].copy_from_slice(&self.q);
+        state.dq[..4].copy_from_slice(&self.dq);
         self.states.send(&state).expect("send state");
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
         let mut answered = false;
@@ -150,6 +160,7 @@ impl Plant {
                 if t.state_seq == self.seq {
                     sampled = true;
                     self.q.copy_from_slice(&t.q_des[..4]);
+                    self.dq.copy_from_slice(&t.dq_des[..4]);
                     self.last_mode = t.mode;
                 }
             }
@@ -201,6 +212,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
         tracking: services.2.subscriber().expect("subscriber"),
         seq: 0,
         q: Q0,
+        dq: [0.0; 4],
         last_mode: 0,
     };
     let (queues, requests) = connect();

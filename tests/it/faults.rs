@@ -53,7 +53,7 @@ fn killing_the_plant_during_playback_faults_within_cycles_and_reset_recovers() {
     let reason = status["fault"].as_str().expect("a reason");
     assert!(reason.contains("watchdog"), "{reason}");
     assert!(system.daemon_alive());
-    // Damping only while faulted.
+    // Zero torque on the stale state the fault is raised on (nothing pushes the arm).
     assert!(
         fault.tau[..4]
             .iter()
@@ -378,6 +378,7 @@ fn a_state_stamped_in_the_future_cannot_keep_the_realtime_watchdog_quiet() {
             }
         })
     };
+    system.wait_ready(Duration::from_secs(10));
     system.cli_ok(&["hold"]);
     system.wait_mode("hold", Duration::from_secs(10));
     stop.store(true, std::sync::atomic::Ordering::Relaxed);

@@ -52,7 +52,9 @@ impl Cycle {
             Ok(()) => self
                 .pid
                 .update(&reference, &self.measured, &self.gravity, 1e-3, &mut tau),
-            Err(_) => self.safety.fault_torque(&self.measured.dq, &mut tau),
+            Err(_) => self
+                .safety
+                .fault_torque(&self.gravity, &self.measured.dq, &mut tau),
         }
         tau
     }

@@ -18,9 +18,14 @@ use crate::minjerk::{ApproachConfig, MinJerk};
 use crate::modes::{Event, Refusal, transition};
 use crate::pid::{ModelTorque, Pid};
 use crate::recording::Recording;
-use crate::safety::{PositionBounds, Rule, SafetyLimits, Violation};
+use crate::safety::{
+    FaultTorque, Plausibility, PositionBounds, Rule, SafetyLimits, StateStamp, Violation,
+};
 use crate::{JointVec, Motion};
 use state::{Desired, Phase, Playback, Start, State, Teaching};
+
+/// Why motion and reset are refused before the plant has sent a fresh state.
+const NO_FRESH_STATE: &str = "no fresh joint state from the plant; wait until it runs";
 
 /// Something the loop can play: a joint trajectory with analytic derivatives, evaluated in O(log K)
 /// without allocating (the learner's `Trajectory`).
@@ -78,6 +83,9 @@ pub struct Sensed {
     pub motion: Motion,
     /// Age of this state (realtime: wall clock; lockstep: 0, or how long the plant kept silent).
     pub age_ns: u64,
+    /// The state's number and time when it arrived this cycle; `None` when the cycle runs on a
+    /// state it had already (then it is not compared with the previous one again).
+    pub stamp: Option<StateStamp>,
 }
 
 /// Why the loop is in fault.
@@ -87,6 +95,8 @@ pub enum Fault {
     Safety(Violation),
     /// A joint state that breaks a field rule (for example NaN, or the wrong joint count).
     Message(ValidationError),
+    /// The emergency stop was pressed.
+    EmergencyStop,
 }
 
 impl Fault {
@@ -94,7 +104,7 @@ impl Fault {
     pub fn joint_code(&self) -> i32 {
         match self {
             Fault::Safety(violation) => violation.joint_code(),
-            Fault::Message(_) => -1,
+            Fault::Message(_) | Fault::EmergencyStop => -1,
         }
     }
 
@@ -108,9 +118,13 @@ impl Fault {
                     FaultRule::PositionLimit
                 }
                 Rule::Velocity { .. } => FaultRule::VelocityLimit,
+                Rule::PositionJump { .. } => FaultRule::PositionJump,
+                Rule::SequenceRepeat { .. } => FaultRule::SequenceRepeat,
+                Rule::VelocityMismatch { .. } => FaultRule::VelocityMismatch,
             },
             Fault::Message(ValidationError::NonFinite { .. }) => FaultRule::NonFinite,
             Fault::Message(_) => FaultRule::InvalidMessage,
+            Fault::EmergencyStop => FaultRule::EmergencyStop,
         }
     }
 }
@@ -120,6 +134,7 @@ impl std::fmt::Display for Fault {
         match self {
             Fault::Safety(violation) => write!(f, "{} ({violation})", self.rule()),
             Fault::Message(error) => write!(f, "{}: plant state {error}", self.rule()),
+            Fault::EmergencyStop => write!(f, "{}: the emergency stop was pressed", self.rule()),
         }
     }
 }
@@ -217,6 +232,10 @@ pub struct ControlLoop {
     bounds: PositionBounds,
     /// The last state read that could be used.
     sensed: Option<Motion>,
+    /// The last update ran on a fresh, finite, plausible state (motion and reset need one).
+    fresh: bool,
+    /// The checks between consecutive states.
+    plausibility: Plausibility,
     handoff: Handoff,
     // The outputs of the last update.
     desired: Desired,
@@ -243,6 +262,8 @@ impl ControlLoop {
             },
             state: State::Idle,
             sensed: None,
+            fresh: false,
+            plausibility: Plausibility::default(),
             handoff: Handoff {
                 buffer: Some(Box::new(Recording::with_capacity(teach_capacity))),
                 finished: None,
@@ -279,6 +300,17 @@ impl ControlLoop {
     /// Whether a state has been read (hold and play start at the first one).
     pub fn ready(&self) -> bool {
         self.sensed.is_some()
+    }
+
+    /// Whether the last update ran on a fresh, finite, plausible state: hold, teach, play and
+    /// reset are refused without one, and fault commands zero.
+    pub fn fresh(&self) -> bool {
+        self.fresh
+    }
+
+    /// The emergency stop: faults now, from any mode (the fault torque of the next update).
+    pub fn emergency_stop(&mut self) {
+        self.enter_fault(Fault::EmergencyStop);
     }
 
     /// The torque of the last update.
@@ -344,6 +376,16 @@ impl ControlLoop {
             event,
             reason,
         };
+        let needs_state = matches!(
+            event,
+            Event::Hold | Event::Teach | Event::Play | Event::Reset
+        );
+        if needs_state && !self.fresh {
+            if let Command::Play { reference, .. } = command {
+                self.retire(reference);
+            }
+            return Err(refusal(NO_FRESH_STATE));
+        }
         let next = match command {
             Command::Hold | Command::TeachStop => State::Starting(Start::Hold),
             Command::Stop => State::Idle,
@@ -414,12 +456,27 @@ impl ControlLoop {
     pub fn update(&mut self, time: f64, period: f64, sensed: &Sensed) -> &JointVec {
         let n = self.controller.n;
         let measured = sensed.motion;
+        let limits = &self.controller.limits;
+        let stale = sensed.age_ns > limits.watchdog_ns();
+        if stale {
+            // A plant that comes back starts a new sequence.
+            self.plausibility.forget();
+        }
+        // Between consecutive states, also in fault: the next check compares with this one.
+        let plausible = match sensed.stamp {
+            Some(stamp) if !stale => self.plausibility.check(limits, stamp, &measured),
+            _ => Ok(()),
+        };
+        let finite = measured.q[..n]
+            .iter()
+            .chain(&measured.dq[..n])
+            .all(|v| v.is_finite());
+        self.fresh = !stale && finite && plausible.is_ok();
         let in_fault = matches!(self.state, State::Fault(_));
         if !in_fault
-            && let Err(violation) =
-                self.controller
-                    .limits
-                    .check_within(&measured, sensed.age_ns, &mut self.bounds)
+            && let Err(violation) = limits
+                .check_within(&measured, sensed.age_ns, &mut self.bounds)
+                .and(plausible)
         {
             self.enter_fault(Fault::Safety(violation));
         }
@@ -435,9 +492,21 @@ impl ControlLoop {
         }
         let finished = match &mut self.state {
             State::Fault(_) => {
-                self.controller
+                // Torque only from a fresh, valid state; zero on a stale or implausible one.
+                let controller = &mut self.controller;
+                if !self.fresh {
+                    self.tau = [0.0; MAX_JOINTS];
+                    return &self.tau;
+                }
+                match controller.limits.fault_kind() {
+                    FaultTorque::GravityDamping => {
+                        controller.gravity(&measured.q, &mut self.model_tau)
+                    }
+                    FaultTorque::Damping | FaultTorque::Zero => self.model_tau = [0.0; MAX_JOINTS],
+                }
+                controller
                     .limits
-                    .fault_torque(&measured.dq, &mut self.tau);
+                    .fault_torque(&self.model_tau, &measured.dq, &mut self.tau);
                 return &self.tau;
             }
             State::Idle => {
@@ -553,8 +622,8 @@ impl ControlLoop {
         }
     }
 
-    /// Faults on a joint state that cannot be used (the next update then commands damping on
-    /// the last good state).
+    /// Faults on a joint state that cannot be used (the next update then commands the fault
+    /// torque on the last good state).
     pub fn reject(&mut self, error: ValidationError) {
         if !matches!(self.state, State::Fault(_)) {
             self.enter_fault(Fault::Message(error));
@@ -616,6 +685,7 @@ mod tests {
         Sensed {
             motion: Motion::at_rest(&q),
             age_ns: 0,
+            stamp: None,
         }
     }
 
@@ -789,14 +859,19 @@ mod tests {
             &Sensed {
                 motion: beyond,
                 age_ns: 0,
+                stamp: None,
             },
         );
         assert_eq!(core.mode(), Mode::Fault);
         let fault = core.take_new_fault().expect("new fault");
         assert_eq!(fault.joint_code(), 3);
         assert_eq!(fault.rule(), FaultRule::PositionLimit);
-        assert_eq!(tau[3], -2.0 * 1.0, "damping only");
-        assert_eq!(tau[0], 0.0);
+        let g = gravity([Q0[0], Q0[1], Q0[2], 2.5]);
+        assert!(
+            (tau[3] - (g[3] - 2.0 * 1.0)).abs() < 1e-9,
+            "gravity and damping"
+        );
+        assert!((tau[0] - g[0]).abs() < 1e-9);
         assert!(core.apply(Command::Hold).is_err());
         core.update(2.0 * DT, DT, &at(Q0));
         assert_eq!(
@@ -844,6 +919,7 @@ mod tests {
             &Sensed {
                 motion: Motion::at_rest(&Q0),
                 age_ns: 21_000_000,
+                stamp: None,
             },
         );
         assert_eq!(

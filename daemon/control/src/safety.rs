@@ -5,8 +5,13 @@
 //! velocities, soft position limits (a margin inside the URDF limits) and velocity limits. The first
 //! violation found is returned; it names the joint and the rule. Values exactly at a limit pass.
 //!
-//! In fault the daemon applies damping only, `tau = -D dq`, saturated to the effort limits:
-//! it brakes the arm without pushing it anywhere.
+//! Between two states that follow each other, [`Plausibility`] checks that the sequence number
+//! increases, that no joint moved further than its velocity limit allows and that the measured
+//! velocities account for the measured motion.
+//!
+//! In fault the daemon holds the arm up compliantly (by default: gravity of the measured posture
+//! plus damping, `tau = g(q) - D dq`, saturated to the effort limits, [`FaultTorque`]); on a
+//! stale state it commands zero.
 
 use std::fmt;
 
@@ -37,6 +42,27 @@ fn default_fault_damping() -> f64 {
     2.0
 }
 
+fn default_jump_tolerance() -> f64 {
+    0.05
+}
+
+fn default_mismatch_tolerance() -> f64 {
+    0.05
+}
+
+/// What the loop commands in fault while the state is fresh (a stale state always gets zero).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultTorque {
+    /// Gravity of the measured posture plus damping: the arm floats and is braked.
+    #[default]
+    GravityDamping,
+    /// Damping only, `-D dq`: the arm sinks slowly under its weight.
+    Damping,
+    /// No torque: the arm falls onto its stops (or the drive's brake).
+    Zero,
+}
+
 /// The safety configuration (the daemon's `[safety]` table).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -53,6 +79,17 @@ pub struct SafetyConfig {
     /// Damping applied in fault, N m s / rad (>= 0).
     #[serde(default = "default_fault_damping")]
     pub fault_damping: f64,
+    /// What fault commands while the state is fresh.
+    #[serde(default)]
+    pub fault_torque: FaultTorque,
+    /// A joint may move this much more between two states than its velocity limit allows, rad
+    /// (>= 0; covers encoder noise and quantisation).
+    #[serde(default = "default_jump_tolerance")]
+    pub jump_tolerance_rad: f64,
+    /// Largest gap between the measured motion and the integral of the measured velocity over
+    /// the last 0.1 s, rad (> 0).
+    #[serde(default = "default_mismatch_tolerance")]
+    pub mismatch_tolerance_rad: f64,
 }
 
 impl Default for SafetyConfig {
@@ -62,6 +99,9 @@ impl Default for SafetyConfig {
             velocity_scale: default_velocity_scale(),
             watchdog_ms: default_watchdog_ms(),
             fault_damping: default_fault_damping(),
+            fault_torque: FaultTorque::default(),
+            jump_tolerance_rad: default_jump_tolerance(),
+            mismatch_tolerance_rad: default_mismatch_tolerance(),
         }
     }
 }
@@ -128,12 +168,36 @@ pub enum Rule {
         /// The limit, rad/s.
         limit: f64,
     },
+    /// A joint moved further since the previous state than its velocity limit allows.
+    PositionJump {
+        /// The previous position, rad.
+        from: f64,
+        /// This position, rad.
+        to: f64,
+        /// The largest move allowed, rad.
+        allowed: f64,
+    },
+    /// A state's sequence number is not above the previous state's.
+    SequenceRepeat {
+        /// This state's number.
+        seq: u64,
+        /// The previous state's.
+        previous: u64,
+    },
+    /// The measured motion and the integral of the measured velocity disagree.
+    VelocityMismatch {
+        /// The gap over the last 0.1 s, rad.
+        gap: f64,
+        /// The tolerance, rad.
+        limit: f64,
+    },
 }
 
 impl Rule {
     /// A stable number for the rule, for the daemon's status (`DaemonStatus.fault_rule`):
     /// 1 watchdog, 2 non-finite position, 3 non-finite velocity, 4 below the lower limit,
-    /// 5 above the upper limit, 6 velocity (0 is left for "no fault").
+    /// 5 above the upper limit, 6 velocity, 7 position jump, 8 sequence repeat, 9 velocity
+    /// mismatch (0 is left for "no fault").
     pub fn code(&self) -> u32 {
         match self {
             Rule::Watchdog { .. } => 1,
@@ -142,6 +206,9 @@ impl Rule {
             Rule::BelowLowerLimit { .. } => 4,
             Rule::AboveUpperLimit { .. } => 5,
             Rule::Velocity { .. } => 6,
+            Rule::PositionJump { .. } => 7,
+            Rule::SequenceRepeat { .. } => 8,
+            Rule::VelocityMismatch { .. } => 9,
         }
     }
 }
@@ -169,6 +236,20 @@ impl fmt::Display for Rule {
                 f,
                 "speed {:.6} rad/s above the limit {limit:.6} rad/s",
                 dq.abs()
+            ),
+            Rule::PositionJump { from, to, allowed } => write!(
+                f,
+                "moved from {from:.6} to {to:.6} rad between two states, more than the {allowed:.6} rad \
+                 its velocity limit allows"
+            ),
+            Rule::SequenceRepeat { seq, previous } => write!(
+                f,
+                "state number {seq} does not follow the previous state's {previous}"
+            ),
+            Rule::VelocityMismatch { gap, limit } => write!(
+                f,
+                "the measured velocity misses the measured motion by {gap:.6} rad over 0.1 s, \
+                 tolerance {limit:.6} rad"
             ),
         }
     }
@@ -234,6 +315,9 @@ pub struct SafetyLimits {
     velocity: JointVec,
     effort: JointVec,
     damping: f64,
+    fault: FaultTorque,
+    jump_tolerance: f64,
+    mismatch_tolerance: f64,
     watchdog_ns: u64,
 }
 
@@ -272,6 +356,18 @@ impl SafetyLimits {
                 c.fault_damping >= 0.0,
                 "must be finite and >= 0",
             ),
+            (
+                "jump_tolerance_rad",
+                c.jump_tolerance_rad,
+                c.jump_tolerance_rad >= 0.0,
+                "must be finite and >= 0",
+            ),
+            (
+                "mismatch_tolerance_rad",
+                c.mismatch_tolerance_rad,
+                c.mismatch_tolerance_rad > 0.0,
+                "must be finite and > 0",
+            ),
         ];
         for (field, value, ok, rule) in checks {
             if !(ok && value.is_finite()) {
@@ -285,6 +381,9 @@ impl SafetyLimits {
             velocity: [0.0; MAX_JOINTS],
             effort: [0.0; MAX_JOINTS],
             damping: c.fault_damping,
+            fault: c.fault_torque,
+            jump_tolerance: c.jump_tolerance_rad,
+            mismatch_tolerance: c.mismatch_tolerance_rad,
             watchdog_ns: (c.watchdog_ms * 1e6).round() as u64,
         };
         let m = c.position_margin_rad;
@@ -461,17 +560,116 @@ impl SafetyLimits {
         Ok(())
     }
 
-    /// The torque in fault: `tau = -D dq` saturated to the effort limits; zero for a joint whose
-    /// velocity is not finite, and for the entries past the joint count. Allocation-free.
-    pub fn fault_torque(&self, dq: &JointVec, out: &mut JointVec) {
+    /// What fault commands while the state is fresh.
+    pub fn fault_kind(&self) -> FaultTorque {
+        self.fault
+    }
+
+    /// The torque in fault on a fresh state: `gravity - D dq` (gravity-damping; `gravity` is the
+    /// model's at the measured posture), `-D dq` (damping) or zero, saturated to the effort
+    /// limits; zero for a joint whose value is not finite and past the joint count.
+    /// Allocation-free.
+    pub fn fault_torque(&self, gravity: &JointVec, dq: &JointVec, out: &mut JointVec) {
         *out = [0.0; MAX_JOINTS];
+        if self.fault == FaultTorque::Zero {
+            return;
+        }
         for i in 0..self.count {
-            let tau = -self.damping * dq[i];
+            let lift = match self.fault {
+                FaultTorque::GravityDamping => gravity[i],
+                FaultTorque::Damping | FaultTorque::Zero => 0.0,
+            };
+            let tau = lift - self.damping * dq[i];
             out[i] = if tau.is_finite() {
                 tau.clamp(-self.effort[i], self.effort[i])
             } else {
                 0.0
             };
         }
+    }
+}
+
+/// How long the velocity-mismatch gap remembers, s (a leaky integral with this time constant).
+pub const MISMATCH_WINDOW_S: f64 = 0.1;
+
+/// How many times its velocity limit a joint may move between two states (before the
+/// tolerance is added).
+pub const JUMP_FACTOR: f64 = 2.0;
+
+/// Which state of the plant a measurement is: its sequence number and simulated time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StateStamp {
+    /// The plant's sequence number.
+    pub seq: u64,
+    /// The plant's simulated time, ns.
+    pub sim_time_ns: u64,
+}
+
+/// The checks between consecutive states: the number increases, no joint jumps, and the
+/// measured velocity accounts for the motion (a leaky integral of the gap). Allocation-free.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Plausibility {
+    previous: Option<(StateStamp, Motion)>,
+    gap: JointVec,
+}
+
+impl Plausibility {
+    /// Forgets the previous state: the next one starts a new sequence (a plant that came back).
+    pub fn forget(&mut self) {
+        *self = Plausibility::default();
+    }
+
+    /// Checks `next` against the previous state and keeps it for the next check when its values
+    /// are finite (the non-finite ones are the limits' rule).
+    pub fn check(
+        &mut self,
+        limits: &SafetyLimits,
+        stamp: StateStamp,
+        motion: &Motion,
+    ) -> Result<(), Violation> {
+        let n = limits.count;
+        let finite = motion.q[..n]
+            .iter()
+            .chain(&motion.dq[..n])
+            .all(|v| v.is_finite());
+        if !finite {
+            return Ok(());
+        }
+        let Some((before, previous)) = self.previous.replace((stamp, *motion)) else {
+            return Ok(());
+        };
+        if stamp.seq <= before.seq {
+            return Err(Violation {
+                joint: None,
+                rule: Rule::SequenceRepeat {
+                    seq: stamp.seq,
+                    previous: before.seq,
+                },
+            });
+        }
+        let elapsed = stamp.sim_time_ns.saturating_sub(before.sim_time_ns) as f64 * 1e-9;
+        let leak = (1.0 - elapsed / MISMATCH_WINDOW_S).max(0.0);
+        for i in 0..n {
+            let (from, to) = (previous.q[i], motion.q[i]);
+            let allowed = limits.velocity[i] * JUMP_FACTOR * elapsed + limits.jump_tolerance;
+            if (to - from).abs() > allowed {
+                return Err(Violation {
+                    joint: Some(i),
+                    rule: Rule::PositionJump { from, to, allowed },
+                });
+            }
+            let integral = 0.5 * (previous.dq[i] + motion.dq[i]) * elapsed;
+            self.gap[i] = leak * self.gap[i] + (to - from) - integral;
+            if self.gap[i].abs() > limits.mismatch_tolerance {
+                return Err(Violation {
+                    joint: Some(i),
+                    rule: Rule::VelocityMismatch {
+                        gap: self.gap[i],
+                        limit: limits.mismatch_tolerance,
+                    },
+                });
+            }
+        }
+        Ok(())
     }
 }

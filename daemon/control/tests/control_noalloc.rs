@@ -71,7 +71,7 @@ fn control_step_allocates_nothing() {
             }
             Err(_) => {
                 faults += 1;
-                safety.fault_torque(&measured.dq, &mut tau);
+                safety.fault_torque(&ddq, &measured.dq, &mut tau);
             }
         }
     }

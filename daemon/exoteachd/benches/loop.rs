@@ -62,6 +62,7 @@ fn at(q: &[f64]) -> Sensed {
     Sensed {
         motion: Motion::at_rest(q),
         age_ns: 0,
+        stamp: None,
     }
 }
 

@@ -18,12 +18,13 @@ use super::clock::Lateness;
 use super::config::RealtimeConfig;
 use super::handoff::{Inbox, Outbox};
 use super::ports::{PlantPort, TrackingPort};
-use super::rt::{RtReport, apply_to_current_thread};
 use cycle_clock::{CycleClock, Lockstep, Realtime, Wake};
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Fault, Sensed, SharedReference};
 use exoteach_control::modes::Refusal;
 use exoteach_control::recording::Recording;
+use exoteach_control::safety::StateStamp;
+use shared_types::rt::{RtReport, apply_to_current_thread};
 
 /// Requests queued to the loop at most (more are refused as busy).
 pub const COMMAND_QUEUE: usize = 16;
@@ -47,7 +48,7 @@ pub struct LoopShared {
     pub state_age_ns: AtomicU64,
     /// Simulated time of the newest state, ns.
     pub sim_time_ns: AtomicU64,
-    /// 1 once a valid joint state was read.
+    /// 1 while the last cycle ran on a fresh, valid joint state (motion and reset need one).
     pub ready: AtomicU32,
     /// 1 when the control thread obtained SCHED_FIFO.
     pub fifo: AtomicU32,
@@ -59,6 +60,8 @@ pub struct LoopShared {
     pub lateness: Lateness,
     /// Set by the daemon to stop the loop.
     pub stop: AtomicBool,
+    /// Set by the emergency stop; the loop faults with EmergencyStop at its next cycle.
+    pub estop: AtomicBool,
 }
 
 impl Default for LoopShared {
@@ -78,6 +81,7 @@ impl Default for LoopShared {
             recorded: AtomicU64::new(0),
             lateness: Lateness::default(),
             stop: AtomicBool::new(false),
+            estop: AtomicBool::new(false),
         }
     }
 }
@@ -142,7 +146,7 @@ pub fn run<P: PlantPort, T: TrackingPort, E>(
     // Small allocations of this thread (iceoryx2's, one per published sample) come from the
     // daemon's static pool from now on (see rt_alloc).
     super::rt_alloc::pool_this_thread();
-    let report = apply_to_current_thread(&options.realtime);
+    let report = apply_to_current_thread(&options.realtime.request(), "the control loop");
     shared.fifo.store(u32::from(report.fifo), Ordering::Relaxed);
     shared
         .rt_bits
@@ -278,6 +282,10 @@ impl<P: PlantPort, T: TrackingPort> LoopThread<P, T> {
             if let Some(error) = arrival.invalid {
                 self.core.reject(error);
             }
+            // Taken once: a reset after it is possible.
+            if shared.estop.swap(false, Ordering::Relaxed) {
+                self.core.emergency_stop();
+            }
             if !plant.have_state {
                 // Nothing to control yet: publish nothing until the plant speaks.
                 continue;
@@ -295,6 +303,11 @@ impl<P: PlantPort, T: TrackingPort> LoopThread<P, T> {
             let sensed = Sensed {
                 motion,
                 age_ns: step.age_ns,
+                // Compared with the previous state only when it is a new, valid one.
+                stamp: (arrival.fresh && arrival.invalid.is_none()).then_some(StateStamp {
+                    seq: state.seq,
+                    sim_time_ns: state.sim_time_ns,
+                }),
             };
             let tau = *self.core.update(step.time_s, self.period_s, &sensed);
             let stamp_ns = clock.stamp_ns(&state);
@@ -331,9 +344,8 @@ impl<P: PlantPort, T: TrackingPort> LoopThread<P, T> {
                 // out again, so a reset before the plant is back is not undone by a timeout.
                 self.plant.have_state = false;
             }
-            shared
-                .ready
-                .store(u32::from(self.plant.have_state), Ordering::Relaxed);
+            let ready = self.plant.have_state && self.core.fresh();
+            shared.ready.store(u32::from(ready), Ordering::Relaxed);
         }
         // Shutdown: zero torque for the plant's next step.
         clock.before_last_command(&mut self.plant, answered);

@@ -24,7 +24,7 @@ pub(super) enum State {
     Teach(Teaching),
     /// The approach, then the trajectory.
     Play(Playback),
-    /// Latched until reset: damping only.
+    /// Latched until reset: the fault torque (gravity and damping by default).
     Fault(Fault),
 }
 

@@ -1,7 +1,10 @@
 //! The safety rules, each at and just past its edge, the order in which they are checked, the
 //! messages, and the fault torque.
 
-use exoteach_control::safety::{LimitsError, Rule, SafetyConfig, SafetyLimits, Violation};
+use exoteach_control::safety::{
+    FaultTorque, JUMP_FACTOR, LimitsError, MISMATCH_WINDOW_S, Plausibility, Rule, SafetyConfig,
+    SafetyLimits, StateStamp, Violation,
+};
 use exoteach_control::{Motion, joint_vec};
 use shared_types::MAX_JOINTS;
 
@@ -28,6 +31,9 @@ fn config() -> SafetyConfig {
         velocity_scale: 0.5,
         watchdog_ms: 5.0,
         fault_damping: 10.0,
+        fault_torque: FaultTorque::GravityDamping,
+        jump_tolerance_rad: 0.01,
+        mismatch_tolerance_rad: 0.02,
     }
 }
 
@@ -201,19 +207,142 @@ fn violations_name_the_joint_and_the_rule() {
     assert_eq!(codes, [1, 2, 3, 4, 5, 6]);
 }
 
-#[test]
-fn fault_torque_is_damping_only_and_saturated() {
-    let l = limits();
+/// The fault torque of `kind` at gravity `g` and velocity `dq`.
+fn fault_torque(kind: FaultTorque, g: [f64; 2], dq: [f64; 2]) -> [f64; 2] {
+    let l = SafetyLimits::new(
+        &URDF,
+        &SafetyConfig {
+            fault_torque: kind,
+            ..config()
+        },
+    )
+    .unwrap();
     let mut out = [f64::NAN; MAX_JOINTS];
-    l.fault_torque(&joint_vec(&[0.5, -1.0]), &mut out);
-    assert_eq!(&out[..2], &[-5.0, 10.0]);
+    l.fault_torque(&joint_vec(&g), &joint_vec(&dq), &mut out);
     assert!(out[2..].iter().all(|v| *v == 0.0));
-    // Saturated at each joint's effort: 10 * 100 > 40, 10 * 50 > 20.
-    l.fault_torque(&joint_vec(&[100.0, -50.0]), &mut out);
-    assert_eq!(&out[..2], &[-40.0, 20.0]);
-    // At rest, no torque at all; a non-finite velocity gives zero, not NaN.
-    l.fault_torque(&joint_vec(&[0.0, f64::NAN]), &mut out);
-    assert_eq!(&out[..2], &[0.0, 0.0]);
+    [out[0], out[1]]
+}
+
+#[test]
+fn fault_torque_is_gravity_and_damping_or_damping_or_zero_and_saturated() {
+    use FaultTorque::{Damping, GravityDamping, Zero};
+    // tau = g - D dq with D = 10.
+    assert_eq!(
+        fault_torque(GravityDamping, [3.0, -2.0], [0.5, -1.0]),
+        [3.0 - 5.0, -2.0 + 10.0]
+    );
+    assert_eq!(
+        fault_torque(Damping, [3.0, -2.0], [0.5, -1.0]),
+        [-5.0, 10.0]
+    );
+    assert_eq!(fault_torque(Zero, [3.0, -2.0], [0.5, -1.0]), [0.0, 0.0]);
+    // Saturated at each joint's effort: 10 * 100 > 40, 10 * 50 > 20; gravity too.
+    assert_eq!(
+        fault_torque(GravityDamping, [0.0, 0.0], [100.0, -50.0]),
+        [-40.0, 20.0]
+    );
+    assert_eq!(
+        fault_torque(GravityDamping, [100.0, -30.0], [0.0, 0.0]),
+        [40.0, -20.0]
+    );
+    // At rest, damping gives no torque at all; a non-finite value gives zero, not NaN.
+    assert_eq!(
+        fault_torque(Damping, [0.0, 0.0], [0.0, f64::NAN]),
+        [0.0, 0.0]
+    );
+    assert_eq!(
+        fault_torque(GravityDamping, [f64::NAN, 1.0], [0.0, 0.0]),
+        [0.0, 1.0]
+    );
+}
+
+fn stamp(seq: u64) -> StateStamp {
+    StateStamp {
+        seq,
+        sim_time_ns: seq * 1_000_000,
+    }
+}
+
+#[test]
+fn a_jump_past_the_velocity_limit_faults_just_past_its_edge() {
+    let l = limits();
+    // Joint 1: 2 rad/s (4 x 0.5), over 1 ms: 2 x 2 x 0.001 + 0.01 rad.
+    let elapsed = 1_000_000.0 * 1e-9;
+    let allowed = l.velocity()[1] * JUMP_FACTOR * elapsed + 0.01;
+    let mut p = Plausibility::default();
+    let rest = |q1: f64| state([0.5, q1], [0.0, 0.0]);
+    assert_eq!(p.check(&l, stamp(0), &rest(0.0)), Ok(()), "the first state");
+    // At the edge it passes (its velocity accounts for the move: no mismatch).
+    let moving = state([0.5, allowed], [0.0, 2.0 * allowed / elapsed]);
+    assert_eq!(p.check(&l, stamp(1), &moving), Ok(()));
+    let mut p = Plausibility::default();
+    p.check(&l, stamp(0), &rest(0.0)).unwrap();
+    let jumped = state([0.5, past(allowed, 1.0)], [0.0, 0.0]);
+    let v = p.check(&l, stamp(1), &jumped).unwrap_err();
+    assert_eq!(v.joint, Some(1));
+    assert!(matches!(v.rule, Rule::PositionJump { .. }), "{v}");
+    assert!(v.to_string().contains("between two states"), "{v}");
+    // One rad in one step, as the issue reproduced it: far past.
+    let mut p = Plausibility::default();
+    p.check(&l, stamp(0), &rest(1.0)).unwrap();
+    assert!(p.check(&l, stamp(1), &rest(2.0)).is_err());
+}
+
+#[test]
+fn a_sequence_number_that_does_not_increase_faults_and_a_forgotten_one_restarts() {
+    let l = limits();
+    let at = state([0.5, 1.0], [0.0, 0.0]);
+    let mut p = Plausibility::default();
+    p.check(&l, stamp(7), &at).unwrap();
+    let v = p.check(&l, stamp(7), &at).unwrap_err();
+    assert_eq!(
+        v.rule,
+        Rule::SequenceRepeat {
+            seq: 7,
+            previous: 7
+        }
+    );
+    assert_eq!(v.joint, None);
+    assert!(p.check(&l, stamp(3), &at).is_err(), "going back");
+    // A plant that came back after a loss starts again at 0.
+    p.forget();
+    assert_eq!(p.check(&l, stamp(0), &at), Ok(()));
+    assert_eq!(p.check(&l, stamp(1), &at), Ok(()));
+}
+
+#[test]
+fn velocity_that_does_not_account_for_the_motion_faults_once_the_gap_passes_the_tolerance() {
+    let l = limits();
+    // Joint 0 claims 1.4 rad/s (inside its 1.5 rad/s limit) but does not move: the leaky gap
+    // grows as g_k = (1 - dt/T) g_(k-1) - v dt towards -v T = -0.14 rad, past 0.02 rad at
+    // k = ceil(ln(1 - 0.02 / (v T)) / ln(1 - dt/T)) = 16 states.
+    let (v, dt, tolerance) = (1.4, 0.001, 0.02);
+    let expected = ((1.0 - tolerance / (v * MISMATCH_WINDOW_S)).ln()
+        / (1.0 - dt / MISMATCH_WINDOW_S).ln())
+    .ceil() as u64;
+    let mut p = Plausibility::default();
+    let lying = state([0.5, 1.0], [v, 0.0]);
+    let mut faulted = None;
+    for k in 0..100 {
+        if let Err(violation) = p.check(&l, stamp(k), &lying) {
+            faulted = Some((k, violation));
+            break;
+        }
+    }
+    let (k, violation) = faulted.expect("the mismatch faults");
+    assert_eq!(k, expected, "{violation}");
+    assert_eq!(violation.joint, Some(0));
+    assert!(matches!(violation.rule, Rule::VelocityMismatch { .. }));
+    // A real motion whose velocity is measured passes: 1.4 rad/s for 500 states.
+    let mut p = Plausibility::default();
+    for k in 0..500 {
+        let q = 0.5 + v * k as f64 * dt;
+        assert_eq!(
+            p.check(&l, stamp(k), &state([q, 1.0], [v, 0.0])),
+            Ok(()),
+            "{k}"
+        );
+    }
 }
 
 #[test]

@@ -3,4 +3,5 @@
 mod control_minjerk;
 mod control_pid;
 mod control_safety;
+mod fault_hold;
 mod modes_table;

@@ -141,7 +141,11 @@ impl CycleClock for Lockstep {
         let wait_start = monotonic_ns();
         let mut backoff = Backoff::new();
         let mut wake = Wake::Cycle;
-        while !poll() && !shared.stop.load(Ordering::Relaxed) {
+        // The emergency stop wakes the loop even when no plant speaks.
+        while !poll()
+            && !shared.stop.load(Ordering::Relaxed)
+            && !shared.estop.load(Ordering::Relaxed)
+        {
             if have_state && monotonic_ns() - wait_start > self.timeout_ns {
                 shared.overruns.fetch_add(1, Ordering::Relaxed);
                 wake = Wake::Silent;

@@ -46,6 +46,12 @@ enum Step {
     Silence,
     /// The daemon stops.
     Stop,
+    /// The emergency stop is pressed.
+    EmergencyStop,
+    /// The state carries the previous state's number again.
+    RepeatSeq,
+    /// The elbow is 1 rad from where it was (inside its limits) in this state only.
+    Jump,
 }
 
 const SCRIPT: [(u64, Step); 9] = [
@@ -60,8 +66,23 @@ const SCRIPT: [(u64, Step); 9] = [
     (60, Step::Stop),
 ];
 
+/// Motion before any state, the emergency stop, implausible states and a silence.
+const SAFETY_SCRIPT: [(u64, Step); 10] = [
+    (0, Step::Hold),
+    (5, Step::Hold),
+    (10, Step::EmergencyStop),
+    (15, Step::Reset),
+    (20, Step::RepeatSeq),
+    (25, Step::Reset),
+    (30, Step::Jump),
+    (35, Step::Reset),
+    (40, Step::Silence),
+    (50, Step::Stop),
+];
+
 /// The plant and the operator, and what the loop sent them.
 struct Bench {
+    script: &'static [(u64, Step)],
     shared: Arc<LoopShared>,
     requests: RequestQueues,
     /// The state published and not read yet.
@@ -77,8 +98,13 @@ struct Bench {
 }
 
 impl Bench {
-    fn new(shared: Arc<LoopShared>, requests: RequestQueues) -> Bench {
+    fn new(
+        shared: Arc<LoopShared>,
+        requests: RequestQueues,
+        script: &'static [(u64, Step)],
+    ) -> Bench {
         let mut bench = Bench {
+            script,
             shared,
             requests,
             waiting: None,
@@ -106,7 +132,8 @@ impl Bench {
             ..JointState::default()
         };
         state.q[..4].copy_from_slice(&Q0);
-        let step = SCRIPT
+        let step = self
+            .script
             .iter()
             .find(|(at, _)| *at == seq)
             .map(|(_, step)| *step);
@@ -128,6 +155,9 @@ impl Bench {
             Some(Step::WrongCount) => state.count = 3,
             Some(Step::Silence) => self.silent = true,
             Some(Step::Stop) => self.shared.stop.store(true, Ordering::SeqCst),
+            Some(Step::EmergencyStop) => self.shared.estop.store(true, Ordering::SeqCst),
+            Some(Step::RepeatSeq) => state.seq -= 1,
+            Some(Step::Jump) => state.q[3] += 1.0,
             None => {}
         }
         if self.pushed {
@@ -186,13 +216,17 @@ fn shipped() -> DaemonConfig {
     DaemonConfig::load(&path, &Overrides::default()).expect("shipped configuration")
 }
 
-/// Runs the script once on the loop thread (this one); returns the bench and the loop's counters.
-fn run_script() -> (Bench, Arc<LoopShared>) {
+/// Runs `script` once on the loop thread (this one); returns the bench and the loop's counters.
+fn run_script(script: &'static [(u64, Step)]) -> (Bench, Arc<LoopShared>) {
     let config = shipped();
     let (core, _) = build_loop(&config).expect("loop");
     let (queues, requests) = connect();
     let shared = Arc::new(LoopShared::default());
-    let bench = Rc::new(RefCell::new(Bench::new(Arc::clone(&shared), requests)));
+    let bench = Rc::new(RefCell::new(Bench::new(
+        Arc::clone(&shared),
+        requests,
+        script,
+    )));
     let options = LoopOptions {
         clock: Clock::Lockstep,
         period_ns: 1_000_000,
@@ -235,7 +269,7 @@ fn answering(bench: &Bench, seq: u64) -> TrackingSample {
 
 #[test]
 fn the_loop_thread_keeps_lockstep_applies_requests_and_faults_on_a_fake_plant() {
-    let (bench, shared) = run_script();
+    let (bench, shared) = run_script(&SCRIPT);
     let config = shipped();
     let model = sim_plant::urdf::from_file(&config.robot).expect("model");
     let mut data = Data::new(&model);
@@ -330,11 +364,79 @@ fn the_loop_thread_keeps_lockstep_applies_requests_and_faults_on_a_fake_plant() 
 
 #[test]
 fn a_lockstep_run_on_the_fake_plant_sends_the_same_commands_every_time() {
-    let (first, _) = run_script();
-    let (second, _) = run_script();
+    let (first, _) = run_script(&SCRIPT);
+    let (second, _) = run_script(&SCRIPT);
     // All but the last command, stamped with the wall clock at shutdown.
     let n = first.commands.len() - 1;
     assert_eq!(n, second.commands.len() - 1);
     assert_eq!(first.commands[..n], second.commands[..n]);
     assert_eq!(first.samples, second.samples);
+}
+
+#[test]
+fn motion_waits_for_a_state_estop_and_implausible_states_fault_and_stale_ones_get_zero() {
+    let (bench, shared) = run_script(&SAFETY_SCRIPT);
+    let config = shipped();
+    let model = sim_plant::urdf::from_file(&config.robot).expect("model");
+    let mut data = Data::new(&model);
+    let gravity = sim_plant::rnea::gravity(&model, &mut data, &Q0).to_vec();
+    let answers: Vec<(u64, Result<Mode, &str>)> = bench
+        .replies
+        .iter()
+        .map(|r| (r.id, r.result.map_err(|refusal| refusal.reason)))
+        .collect();
+    // Hold before the loop ran on any state is refused; every reset comes with a fresh state.
+    let no_state = "no fresh joint state from the plant; wait until it runs";
+    assert_eq!(
+        answers,
+        [
+            (0, Err(no_state)),
+            (5, Ok(Mode::Hold)),
+            (15, Ok(Mode::Idle)),
+            (25, Ok(Mode::Idle)),
+            (35, Ok(Mode::Idle)),
+        ]
+    );
+    assert_eq!(answering(&bench, 0).mode, Mode::Idle.as_u32());
+    let rules: Vec<FaultRule> = bench.faults.iter().map(Fault::rule).collect();
+    assert_eq!(
+        rules,
+        [
+            FaultRule::EmergencyStop,
+            FaultRule::SequenceRepeat,
+            FaultRule::PositionJump,
+            FaultRule::StateTimeout,
+        ]
+    );
+    // The emergency stop acts at the cycle after it was pressed (with state 10), in hold: the
+    // fault torque holds the arm up (gravity of the measured posture, at rest: no damping).
+    assert_eq!(answering(&bench, 9).mode, Mode::Hold.as_u32());
+    let stopped = answering(&bench, 10);
+    assert_eq!(stopped.mode, Mode::Fault.as_u32());
+    for (tau, g) in stopped.tau.iter().zip(&gravity) {
+        assert!((tau - g).abs() < 1e-9, "{:?}", stopped.tau);
+    }
+    // The repeated number (state 20 numbered 19) and the jump fault at once, with zero torque:
+    // nothing is computed from a state that cannot be trusted.
+    let repeated: Vec<&TrackingSample> =
+        bench.samples.iter().filter(|s| s.state_seq == 19).collect();
+    assert_eq!(repeated.len(), 2);
+    assert_eq!(repeated[0].mode, Mode::Idle.as_u32());
+    assert_eq!(repeated[1].mode, Mode::Fault.as_u32());
+    assert_eq!(repeated[1].tau, [0.0; MAX_JOINTS]);
+    let jumped = answering(&bench, 30);
+    assert_eq!(jumped.mode, Mode::Fault.as_u32());
+    assert_eq!(jumped.tau, [0.0; MAX_JOINTS]);
+    let fault = bench.faults[2];
+    assert_eq!(fault.joint_code(), 3, "{fault}");
+    // The cycle on the stale state (after the silence) commands zero, not the fault torque.
+    let stale: Vec<&TrackingSample> = bench.samples.iter().filter(|s| s.state_seq == 40).collect();
+    assert_eq!(stale.len(), 2);
+    assert_eq!(stale[1].mode, Mode::Fault.as_u32());
+    assert_eq!(stale[1].tau, [0.0; MAX_JOINTS]);
+    // After the plant speaks again the loop stays in fault, its torque holds the arm up.
+    let after = answering(&bench, 45);
+    assert_eq!(after.mode, Mode::Fault.as_u32());
+    assert!((after.tau[3] - gravity[3]).abs() < 1e-9);
+    assert!(!shared.estop.load(Ordering::Relaxed), "taken once");
 }
