@@ -50,6 +50,8 @@ pub struct Robot {
     pub joints: Vec<String>,
     /// Their position ranges.
     pub ranges: Vec<JointRange>,
+    /// The safety limits (soft position limits, velocity limits) a skill is checked against.
+    pub limits: SafetyLimits,
 }
 
 /// Each joint's position range as the learner takes it (training clamps to it), from the robot
@@ -146,7 +148,14 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildEr
         },
         config.teach_capacity(),
     );
-    Ok((core, Robot { joints, ranges }))
+    Ok((
+        core,
+        Robot {
+            joints,
+            ranges,
+            limits: safety,
+        },
+    ))
 }
 
 /// Why the daemon could not start, or stopped on an error.
@@ -210,7 +219,11 @@ pub fn run(args: Args) -> Result<(), RunError> {
     };
     let config = DaemonConfig::load(&args.config, &overrides)?;
     let (core, robot) = build_loop(&config)?;
-    let Robot { joints, ranges } = robot;
+    let Robot {
+        joints,
+        ranges,
+        limits,
+    } = robot;
 
     shared_types::signals::catch_stop().map_err(RunError::Signals)?;
     let settings = IpcSettings::new(&config.instance, config.file.ipc.root_path.clone()).map_err(
@@ -253,7 +266,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
     );
 
     // Only the daemon that owns the instance's services touches its data folder.
-    let (book, problems) = SkillBook::open(&config.data_dir, &joints)?;
+    let (book, problems) = SkillBook::open(&config.data_dir, &joints, limits)?;
     for problem in &problems {
         tracing::warn!("{problem}");
     }

@@ -316,6 +316,9 @@ impl Requests {
                     };
                     return self.response(seq, ResponseCode::NotFound, &reason);
                 };
+                if let Err(too_fast) = self.book.check_speed(skill, speed) {
+                    return self.response(seq, ResponseCode::Refused, &too_fast.to_string());
+                }
                 self.sent.push(Arc::clone(&reference));
                 self.through_loop(seq, Command::Play { reference, speed }, Some(skill))
             }

@@ -7,9 +7,10 @@ use std::sync::Arc;
 
 use super::storage::{Codec, LoadProblem, Storage, StorageError};
 use exoteach_control::control_loop::{Reference, SharedReference};
+use exoteach_control::safety::SafetyLimits;
 use exoteach_learn::demo::{Demo, DemoError};
 use exoteach_learn::skill::{Skill, SkillError};
-use exoteach_learn::trajectory::{Trajectory, TrajectoryError};
+use exoteach_learn::trajectory::{Extreme, Trajectory, TrajectoryError};
 
 /// A learned trajectory as the control loop plays it.
 #[derive(Debug)]
@@ -87,6 +88,45 @@ pub enum BookError {
         /// Why.
         source: TrajectoryError,
     },
+    /// A stored skill's trajectory leaves this robot's soft limits or velocity limits.
+    #[error(
+        "{}: joint {joint} at t = {time:.3} s: {what} {value:.4} beyond this robot's limit \
+         {limit:.4}; the skill cannot be played",
+        path.display()
+    )]
+    OutsideLimits {
+        /// The skill file.
+        path: PathBuf,
+        /// The joint's name.
+        joint: String,
+        /// When, s of the skill's own time.
+        time: f64,
+        /// Which quantity: "position (rad)" or "speed (rad/s)".
+        what: &'static str,
+        /// Its value.
+        value: f64,
+        /// The limit it passes.
+        limit: f64,
+    },
+    /// A skill played faster than this robot's velocity limits allow.
+    #[error(
+        "skill {name:?} at speed {speed}: joint {joint} reaches {value:.4} rad/s at t = {time:.3} s, \
+         above its limit {limit:.4} rad/s"
+    )]
+    TooFast {
+        /// The skill.
+        name: String,
+        /// The speed asked for.
+        speed: f64,
+        /// The joint's name.
+        joint: String,
+        /// When, s of the played time.
+        time: f64,
+        /// The speed reached, rad/s.
+        value: f64,
+        /// The joint's velocity limit, rad/s.
+        limit: f64,
+    },
     /// A demonstration of other joints.
     #[error("joints {demo:?} are not the robot's {robot:?}")]
     DemoJoints {
@@ -120,20 +160,32 @@ pub enum OpenProblem {
     Skill(BookError),
 }
 
+/// A playable skill: its trajectory (clamped to the robot's soft limits), duration and the
+/// fastest point of each joint (for the speed a play may ask).
+#[derive(Debug)]
+struct Entry {
+    playable: Arc<Playable>,
+    duration: f64,
+    fastest: Vec<Extreme>,
+}
+
 /// The stored demonstrations and skills, and the trajectories of the playable skills.
 #[derive(Debug)]
 pub struct SkillBook {
     store: Storage<DemoCsv, SkillToml>,
-    trajectories: BTreeMap<String, (Arc<Playable>, f64)>,
+    trajectories: BTreeMap<String, Entry>,
     joints: Vec<String>,
+    limits: SafetyLimits,
 }
 
 impl SkillBook {
-    /// Opens the data folder for a robot with these joints. Returns the problems found (corrupt
-    /// files moved aside, skills that do not fit the robot).
+    /// Opens the data folder for a robot with these joints and safety limits (a skill is
+    /// checked against them). Returns the problems found (corrupt files moved aside, skills that
+    /// do not fit the robot).
     pub fn open(
         data: &Path,
         joints: &[String],
+        limits: SafetyLimits,
     ) -> Result<(SkillBook, Vec<OpenProblem>), StorageError> {
         let (store, problems) = Storage::open(data, DemoCsv, SkillToml)?;
         let mut messages: Vec<OpenProblem> = problems.into_iter().map(OpenProblem::File).collect();
@@ -141,6 +193,7 @@ impl SkillBook {
             store,
             trajectories: BTreeMap::new(),
             joints: joints.to_vec(),
+            limits,
         };
         let names: Vec<String> = book.store.skill_names().map(str::to_owned).collect();
         for name in names {
@@ -156,19 +209,86 @@ impl SkillBook {
         let Some(skill) = self.store.skill(name) else {
             return Err(BookError::NoSuchSkill { path });
         };
+        // Whatever happens below, the skill's previous trajectory is no longer played.
+        self.trajectories.remove(name);
         if skill.joints != self.joints {
-            self.trajectories.remove(name);
             return Err(BookError::SkillJoints {
                 path,
                 skill: skill.joints.clone(),
                 robot: self.joints.clone(),
             });
         }
-        let trajectory = Trajectory::from_skill(skill, None)
+        // The skill's curve as written (no clamp): it must stay inside this robot's soft limits
+        // and velocity limits; the limits written in the skill count for nothing.
+        let free = Trajectory::from_skill_within(skill, None, &[]).map_err(|source| {
+            BookError::Unplayable {
+                path: path.clone(),
+                source,
+            }
+        })?;
+        let limits = &self.limits;
+        let mut fastest = Vec::with_capacity(self.joints.len());
+        for (i, joint) in self.joints.iter().enumerate() {
+            let e = free.extremes(i);
+            let (lower, upper, velocity) =
+                (limits.lower()[i], limits.upper()[i], limits.velocity()[i]);
+            let outside = if e.lowest.value < lower {
+                Some((e.lowest, "position (rad)", lower))
+            } else if e.highest.value > upper {
+                Some((e.highest, "position (rad)", upper))
+            } else if e.fastest.value.abs() > velocity {
+                Some((e.fastest, "speed (rad/s)", velocity))
+            } else {
+                None
+            };
+            if let Some((at, what, limit)) = outside {
+                return Err(BookError::OutsideLimits {
+                    path,
+                    joint: joint.clone(),
+                    time: at.time,
+                    what,
+                    value: at.value,
+                    limit,
+                });
+            }
+            fastest.push(e.fastest);
+        }
+        let robot: Vec<Option<(f64, f64)>> = (0..self.joints.len())
+            .map(|i| Some((limits.lower()[i], limits.upper()[i])))
+            .collect();
+        let trajectory = Trajectory::from_skill_within(skill, None, &robot)
             .map_err(|source| BookError::Unplayable { path, source })?;
         let duration = trajectory.duration();
-        self.trajectories
-            .insert(name.to_owned(), (Arc::new(Playable(trajectory)), duration));
+        self.trajectories.insert(
+            name.to_owned(),
+            Entry {
+                playable: Arc::new(Playable(trajectory)),
+                duration,
+                fastest,
+            },
+        );
+        Ok(())
+    }
+
+    /// Checks that `skill` played at `speed` stays inside this robot's velocity limits (a
+    /// speed that is not positive is the loop's refusal).
+    pub fn check_speed(&self, skill: &str, speed: f64) -> Result<(), BookError> {
+        let Some(entry) = self.trajectories.get(skill) else {
+            return Ok(());
+        };
+        for (i, fastest) in entry.fastest.iter().enumerate() {
+            let (value, limit) = (fastest.value * speed, self.limits.velocity()[i]);
+            if value.abs() > limit {
+                return Err(BookError::TooFast {
+                    name: skill.to_owned(),
+                    speed,
+                    joint: self.joints[i].clone(),
+                    time: fastest.time / speed,
+                    value,
+                    limit,
+                });
+            }
+        }
         Ok(())
     }
 
@@ -196,7 +316,7 @@ impl SkillBook {
     pub fn trajectory(&self, skill: &str) -> Option<(SharedReference, f64)> {
         self.trajectories
             .get(skill)
-            .map(|(t, d)| (Arc::clone(t) as SharedReference, *d))
+            .map(|e| (Arc::clone(&e.playable) as SharedReference, e.duration))
     }
 
     /// Stores a new demonstration; returns its number.

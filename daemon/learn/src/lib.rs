@@ -53,4 +53,4 @@ pub use interp::Interpolation;
 pub use limits::JointRange;
 pub use skill::{DemoRecord, JointModel, Skill, SkillError};
 pub use train::{Progress, Step, TrainError, train};
-pub use trajectory::{Trajectory, TrajectoryError};
+pub use trajectory::{Extreme, Extremes, Trajectory, TrajectoryError};

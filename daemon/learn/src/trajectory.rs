@@ -27,6 +27,26 @@ pub enum TrajectoryError {
     NoJoints,
 }
 
+/// A value of a joint's curve and when it is taken.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extreme {
+    /// Time, s.
+    pub time: f64,
+    /// The angle (rad) or velocity (rad/s).
+    pub value: f64,
+}
+
+/// Where a joint's curve, before any clamp, is lowest, highest and fastest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extremes {
+    /// The lowest angle.
+    pub lowest: Extreme,
+    /// The highest angle.
+    pub highest: Extreme,
+    /// The velocity of largest magnitude (signed).
+    pub fastest: Extreme,
+}
+
 /// q*(t), dq*/dt and d2q*/dt2 of every joint.
 #[derive(Debug)]
 pub struct Trajectory {
@@ -137,17 +157,83 @@ impl Trajectory {
         })
     }
 
-    /// The trajectory of a skill, over its own duration or `duration` (speed scaling).
+    /// The trajectory of a skill, over its own duration or `duration` (speed scaling), clamped
+    /// to the limits written in the skill.
     pub fn from_skill(skill: &Skill, duration: Option<f64>) -> Result<Trajectory, TrajectoryError> {
-        let knots: Vec<Vec<[f64; 2]>> = skill.joint.iter().map(|j| j.knots.clone()).collect();
         let limits: Vec<Option<(f64, f64)>> =
             skill.joint.iter().map(|j| j.lower.zip(j.upper)).collect();
+        Trajectory::from_skill_within(skill, duration, &limits)
+    }
+
+    /// The trajectory of a skill clamped to `limits` (per joint; missing ones: no clamp) instead
+    /// of the limits written in the skill: a robot's own.
+    pub fn from_skill_within(
+        skill: &Skill,
+        duration: Option<f64>,
+        limits: &[Option<(f64, f64)>],
+    ) -> Result<Trajectory, TrajectoryError> {
+        let knots: Vec<Vec<[f64; 2]>> = skill.joint.iter().map(|j| j.knots.clone()).collect();
         Trajectory::from_knots(
             &knots,
             skill.interpolation,
             duration.unwrap_or(skill.duration),
-            &limits,
+            limits,
         )
+    }
+
+    /// The exact extremes of joint `joint`'s curve before any clamp: each cubic piece is
+    /// examined at its ends and where the derivative of its angle or of its velocity is zero.
+    /// `joint` must be below [`Trajectory::n_joints`].
+    pub fn extremes(&self, joint: usize) -> Extremes {
+        let inv = 1.0 / self.duration;
+        let first = self.coef[joint][0];
+        let start = Extreme {
+            time: 0.0,
+            value: first,
+        };
+        let mut out = Extremes {
+            lowest: start,
+            highest: start,
+            fastest: Extreme {
+                time: 0.0,
+                value: self.coef[joint][1] * inv,
+            },
+        };
+        for s in 0..self.breaks.len() - 1 {
+            let c = &self.coef[s * self.n + joint];
+            let len = self.breaks[s + 1] - self.breaks[s];
+            // q'(d) = a d^2 + b d + c1 and q''(d) = 2 a d + b.
+            let (a, b) = (3.0 * c[3], 2.0 * c[2]);
+            let mut candidates = [0.0, len, f64::NAN, f64::NAN, f64::NAN];
+            if a != 0.0 {
+                let disc = b * b - 4.0 * a * c[1];
+                if disc >= 0.0 {
+                    candidates[2] = (-b + disc.sqrt()) / (2.0 * a);
+                    candidates[3] = (-b - disc.sqrt()) / (2.0 * a);
+                }
+                candidates[4] = -b / (2.0 * a);
+            } else if b != 0.0 {
+                candidates[2] = -c[1] / b;
+            }
+            for d in candidates {
+                if !(0.0..=len).contains(&d) {
+                    continue;
+                }
+                let time = (self.breaks[s] + d) * self.duration;
+                let angle = ((c[3] * d + c[2]) * d + c[1]) * d + c[0];
+                let speed = ((a * d + b) * d + c[1]) * inv;
+                if angle < out.lowest.value {
+                    out.lowest = Extreme { time, value: angle };
+                }
+                if angle > out.highest.value {
+                    out.highest = Extreme { time, value: angle };
+                }
+                if speed.abs() > out.fastest.value.abs() {
+                    out.fastest = Extreme { time, value: speed };
+                }
+            }
+        }
+        out
     }
 
     /// Duration (s).
@@ -290,6 +376,40 @@ mod tests {
             fresh.evaluate(t, &mut q2, &mut dq2, &mut ddq2);
             assert_eq!((q, dq, ddq), (q2, dq2, ddq2), "t = {t}");
         }
+    }
+
+    #[test]
+    fn extremes_are_those_of_a_dense_sampling_of_the_unclamped_curve() {
+        let k = vec![[0.0, 0.0], [0.2, 1.0], [0.25, 1.0], [0.6, -0.4], [1.0, 0.3]];
+        for kind in [Interpolation::ClampedSpline, Interpolation::Pchip] {
+            let t = Trajectory::from_knots(std::slice::from_ref(&k), kind, 2.0, &[]).unwrap();
+            let e = t.extremes(0);
+            let (mut q, mut dq, mut ddq) = ([0.0], [0.0], [0.0]);
+            let (mut low, mut high, mut fast) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+            for l in 0..=200_000 {
+                t.evaluate(2.0 * l as f64 / 200_000.0, &mut q, &mut dq, &mut ddq);
+                low = low.min(q[0]);
+                high = high.max(q[0]);
+                fast = fast.max(dq[0].abs());
+            }
+            // The exact extremes bound the samples and are within a sampling step of them.
+            assert!(
+                e.lowest.value <= low && low - e.lowest.value < 1e-6,
+                "{kind:?} {e:?}"
+            );
+            assert!(e.highest.value >= high && e.highest.value - high < 1e-6);
+            assert!(e.fastest.value.abs() >= fast && e.fastest.value.abs() - fast < 1e-3);
+            // Each is the curve's value at its time.
+            for x in [e.lowest, e.highest] {
+                t.evaluate(x.time, &mut q, &mut dq, &mut ddq);
+                assert!((q[0] - x.value).abs() < 1e-12);
+            }
+            t.evaluate(e.fastest.time, &mut q, &mut dq, &mut ddq);
+            assert!((dq[0] - e.fastest.value).abs() < 1e-9);
+        }
+        // The clamped spline overshoots 1.0 near the flat top.
+        let t = Trajectory::from_knots(&[k], Interpolation::ClampedSpline, 2.0, &[]).unwrap();
+        assert!(t.extremes(0).highest.value > 1.0);
     }
 
     #[test]
