@@ -86,6 +86,13 @@ fn read_table(path: &Path) -> toml::Table {
     toml::from_str(&text).expect("shipped configuration parses")
 }
 
+/// Sets `path` to `value` in the TOML file `file` (written back).
+pub fn configure(file: &Path, path: &[&str], value: toml::Value) {
+    let mut table = read_table(file);
+    set(&mut table, path, value);
+    std::fs::write(file, toml::to_string(&table).expect("toml")).expect("write configuration");
+}
+
 impl System {
     /// A fresh installation for the test `name`, lockstep clock (nothing runs yet).
     pub fn new(name: &str) -> System {

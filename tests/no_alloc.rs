@@ -89,8 +89,12 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
         Ok(Mode::Teach)
     );
     for k in 0..20_000 {
-        q[0] = 0.3 + 0.3 * (k as f64 * 1e-3).sin();
-        step(&mut core, &mut t, &mut seq, &Motion::at_rest(&q));
+        // A teacher moving the shoulder smoothly: 0.3 sin(t) from the posture.
+        let phase = k as f64 * 1e-3;
+        q[0] = Q0[0] + 0.3 * phase.sin();
+        let mut moving = Motion::at_rest(&q);
+        moving.dq[0] = 0.3 * phase.cos();
+        step(&mut core, &mut t, &mut seq, &moving);
     }
     assert_eq!(core.apply(Command::TeachStop), Ok(Mode::Hold));
     let recording = core.take_finished();
@@ -261,7 +265,10 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     }
     assert_eq!(request(2, Command::Teach, &mut plant), Mode::Teach);
     for k in 0..3000 {
-        plant.q[0] = 0.3 + 0.3 * (k as f64 * 1e-3).sin();
+        // A teacher moving the shoulder smoothly: 0.3 sin(t) from the posture.
+        let phase = k as f64 * 1e-3;
+        plant.q[0] = Q0[0] + 0.3 * phase.sin();
+        plant.dq[0] = 0.3 * phase.cos();
         plant.cycle();
     }
     assert_eq!(request(3, Command::TeachStop, &mut plant), Mode::Hold);

@@ -3,14 +3,67 @@
 
 use std::time::Duration;
 
-use exoteach_system_tests::{System, rms_error_deg};
-use shared_types::ipc::{Ipc, instance_files};
-use shared_types::{Mode, TrackingSample};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-/// One whole run: upload, train, play (requested before the plant starts, so that the run starts
-/// from the plant's first state), until the loop holds the skill's end. Returns the samples.
+use exoteach_system_tests::{System, configure, rms_error_deg};
+use shared_types::ipc::{Ipc, IpcSettings, instance_files};
+use shared_types::{InteractionTorque, Mode, TrackingSample};
+
+/// A hand in the lockstep loop (the plant waits for its torque at every step): zero torque for
+/// every state once `released`, until `done`; holding it back holds the simulation at state 0.
+fn hand(
+    settings: IpcSettings,
+    released: Arc<AtomicBool>,
+    done: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let ipc = Ipc::new(&settings, "test-hand").expect("node");
+        let states = ipc
+            .open_plant_state()
+            .and_then(|s| s.subscriber())
+            .expect("state subscriber");
+        let torques = ipc
+            .open_plant_interaction()
+            .and_then(|s| s.publisher())
+            .expect("interaction publisher");
+        let mut waiting = Vec::new();
+        while !done.load(Ordering::Relaxed) {
+            while let Some(state) = states.receive().expect("receive") {
+                waiting.push(state.expect("valid state").seq);
+            }
+            if released.load(Ordering::Relaxed) {
+                for seq in waiting.drain(..) {
+                    let zero = InteractionTorque {
+                        seq,
+                        state_seq: seq,
+                        count: 4,
+                        ..InteractionTorque::default()
+                    };
+                    torques.send(&zero).expect("send");
+                }
+            }
+            std::thread::yield_now();
+        }
+    })
+}
+
+/// One whole run: upload, train, play, until the loop holds the skill's end. Returns the
+/// samples. Play is requested while a hand in the loop holds the simulation at the plant's first
+/// state (motion needs a fresh state), so that every run plays from state 1.
 fn reach_run(name: &str) -> Vec<TrackingSample> {
     let mut system = System::new(name);
+    configure(
+        &system.plant_config,
+        &["wait_for_interaction"],
+        toml::Value::Boolean(true),
+    );
+    // The loop waits at state 0 until the play request is in: longer than that takes.
+    configure(
+        &system.config,
+        &["lockstep_timeout_ms"],
+        toml::Value::Float(60_000.0),
+    );
     system.start_daemon();
     let demos = system.write_demos();
     let mut args = vec!["upload", "reach"];
@@ -28,9 +81,15 @@ fn reach_run(name: &str) -> Vec<TrackingSample> {
     assert!(skills.contains("reach  demos 3  trained"), "{skills}");
 
     let tracking = system.tracking();
+    let (released, done) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(AtomicBool::new(false)),
+    );
+    let hand = hand(system.settings.clone(), released.clone(), done.clone());
+    system.start_plant();
     let played = system.cli_ok(&["play", "reach"]);
     assert!(played.contains("mode play"), "{played}");
-    system.start_plant();
+    released.store(true, Ordering::Relaxed);
     let mut seen_play = false;
     let samples = tracking.collect(Duration::from_secs(120), |s| {
         seen_play |= s.mode == Mode::Play.as_u32();
@@ -59,6 +118,8 @@ fn reach_run(name: &str) -> Vec<TrackingSample> {
         }
         last
     };
+    done.store(true, Ordering::Relaxed);
+    hand.join().expect("the hand");
     let last = last_state.expect("the plant stepped after the daemon's last command");
     assert!(last.tau_applied[..4].iter().all(|&t| t == 0.0), "{last:?}");
     let code = system.signal_plant(libc::SIGTERM);
