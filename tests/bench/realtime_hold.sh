@@ -29,10 +29,11 @@ sed -e "s|^instance = .*|instance = \"$instance\"|" \
 cli() { "$bin/exoteach" "$@" --config "$dir/exoteach.toml"; }
 field() { python3 -c "import json,sys; s=json.load(sys.stdin); print(s[sys.argv[1]])" "$1"; }
 
+steal() { awk '/^cpu / {print $9}' /proc/stat; }   # jiffies the hypervisor took from this VM
+
 "$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
 daemon=$!
-"$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
-plant=$!
+plant=$daemon
 cleanup() {
   kill -TERM "$plant" "$daemon" 2> /dev/null || true
   wait "$plant" "$daemon" 2> /dev/null || true
@@ -41,23 +42,35 @@ cleanup() {
   rm -f "/dev/shm/$instance".*
 }
 trap cleanup EXIT
+# The plant only once the daemon answers: a plant stepping without commands lets the arm fall.
+for _ in $(seq 200); do
+  cli status --timeout-ms 100 > /dev/null 2>&1 && break
+  sleep 0.05
+done
+"$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
+plant=$!
 for _ in $(seq 200); do
   [ "$(cli status --json --timeout-ms 100 2> /dev/null | field ready 2> /dev/null)" = "True" ] && break
   sleep 0.05
 done
-cli hold > /dev/null
 faults=0
+steal_start=$(steal)
+start=$SECONDS
 end=$((SECONDS + secs))
 while [ "$SECONDS" -lt "$end" ]; do
-  sleep 1
   status=$(cli status --json)
-  if [ "$(field mode <<< "$status")" = "fault" ]; then
-    faults=$((faults + 1))
-    echo "fault $faults at $((secs - end + SECONDS)) s: $(field fault <<< "$status")"
-    cli reset > /dev/null && cli hold > /dev/null || echo "could not resume the hold"
-  fi
+  case "$(field mode <<< "$status")" in
+    fault)
+      faults=$((faults + 1))
+      echo "fault $faults at $((SECONDS - start)) s: $(field fault <<< "$status")"
+      cli reset > /dev/null || echo "reset refused"
+      ;;
+    idle) cli hold > /dev/null || echo "hold refused" ;;
+  esac
+  sleep 1
 done
 cli status --json > "$dir/status.json"
+echo "steal: $(( ($(steal) - steal_start) * 1000 / $(getconf CLK_TCK) )) ms of CPU taken by the hypervisor"
 kill -TERM "$plant"
 wait "$plant" || true
 python3 - "$dir/status.json" "$secs" "$faults" <<'PY'
