@@ -35,6 +35,9 @@ pub mod log;
 pub mod plant;
 #[cfg(feature = "os")]
 #[allow(unsafe_code)]
+pub mod rt;
+#[cfg(feature = "os")]
+#[allow(unsafe_code)]
 pub mod runtime;
 pub mod services;
 #[cfg(feature = "os")]

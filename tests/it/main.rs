@@ -4,5 +4,6 @@ mod faults;
 mod python_client;
 mod restart;
 mod security;
+mod skill_limits;
 mod system;
 mod systemd_units;

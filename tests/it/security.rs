@@ -223,16 +223,12 @@ fn with_the_shared_memory_sabotaged_commands_return_and_the_estop_stops() {
     );
     assert_eq!(
         String::from_utf8_lossy(&output.stdout).trim(),
-        "emergency stop: stopped idle"
+        "emergency stop: stopped fault"
     );
     // The loop itself says so on the tracking stream it had before the sabotage.
-    let samples = tracking.collect(Duration::from_secs(10), |s| {
-        s.mode == shared_types::Mode::Idle.as_u32()
-    });
-    assert_eq!(
-        samples.last().map(|s| s.mode),
-        Some(shared_types::Mode::Idle.as_u32())
-    );
+    let fault = shared_types::Mode::Fault.as_u32();
+    let samples = tracking.collect(Duration::from_secs(10), |s| s.mode == fault);
+    assert_eq!(samples.last().map(|s| s.mode), Some(fault));
 }
 
 /// Issue 12.3: with every control client the service allows taken, a control request is
@@ -264,14 +260,16 @@ fn no_number_of_control_clients_blocks_the_emergency_stop() {
         text(&output),
         system.logs()
     );
-    assert!(String::from_utf8_lossy(&output.stdout).contains("stopped idle"));
-    let idle = shared_types::Mode::Idle.as_u32();
-    let after = tracking.collect(Duration::from_secs(10), |s| s.mode == idle);
-    assert_eq!(after.last().map(|s| s.mode), Some(idle));
+    assert!(String::from_utf8_lossy(&output.stdout).contains("stopped fault"));
+    let fault = shared_types::Mode::Fault.as_u32();
+    let after = tracking.collect(Duration::from_secs(10), |s| s.mode == fault);
+    assert_eq!(after.last().map(|s| s.mode), Some(fault));
     drop(clients);
-    // Latched: a hold after the stop does not move the arm again.
+    // Latched: a hold after the stop does not move the arm again; only reset leaves the fault.
     system.cli(&["hold"]);
-    assert_eq!(system.status()["mode"], "idle");
+    let status = system.status();
+    assert_eq!(status["mode"], "fault");
+    assert_eq!(status["fault_rule"], "emergency_stop");
 }
 
 /// The emergency stop answers only this user or root (SO_PEERCRED): with the folder and the
