@@ -69,8 +69,9 @@ pub fn read_joint_name<'a>(
     Ok(name)
 }
 
-/// The skill naming rule: 1 to `cap - 1` bytes of `[A-Za-z0-9_-]` (a skill name is also a file
-/// name and a folder name of the daemon's storage).
+/// The skill naming rule, the one of the wire, the daemon's storage, the command line and the
+/// Python client: 1 to `cap - 1` bytes of `[A-Za-z0-9_-]`, the first a letter or a digit (a skill
+/// name is also a file and folder name of the daemon's storage, and never looks like an option).
 pub fn check_skill_name(
     name: &str,
     cap: usize,
@@ -94,6 +95,9 @@ pub fn check_skill_name(
         .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
     {
         return Err(bad("skill names use only A-Z a-z 0-9 _ -"));
+    }
+    if !name.as_bytes()[0].is_ascii_alphanumeric() {
+        return Err(bad("skill names start with a letter or a digit"));
     }
     Ok(())
 }
@@ -220,7 +224,16 @@ mod tests {
             let bytes: [u8; SKILL_NAME_CAP] = skill_name(good, "skill").unwrap();
             assert_eq!(read_skill_name(&bytes, "skill"), Ok(good));
         }
-        for bad in ["", "a b", "a/b", "..", "é", &"x".repeat(SKILL_NAME_CAP)] {
+        for bad in [
+            "",
+            "a b",
+            "a/b",
+            "..",
+            "é",
+            "-x",
+            "_x",
+            &"x".repeat(SKILL_NAME_CAP),
+        ] {
             assert!(
                 skill_name::<SKILL_NAME_CAP>(bad, "skill").is_err(),
                 "{bad:?}"

@@ -281,7 +281,8 @@ def write_text(text: str, cap: int, name: str = "text", truncate: bool = False) 
 
 
 def check_skill_name(name: str, field: str = "skill") -> None:
-    """The skill naming rule: 1 to 31 bytes of ``[A-Za-z0-9_-]``."""
+    """The skill naming rule (the Rust ``shared_types::text::check_skill_name``): 1 to 31 bytes of
+    ``[A-Za-z0-9_-]``, the first a letter or a digit."""
     if not name:
         raise WireError(f"field `{field}`: name is empty")
     if len(name.encode("utf-8")) >= SKILL_NAME_CAP:
@@ -289,6 +290,8 @@ def check_skill_name(name: str, field: str = "skill") -> None:
                         "NUL terminator")
     if not _SKILL_RE.match(name) or not name.isascii():
         raise WireError(f"field `{field}`: skill names use only A-Z a-z 0-9 _ -")
+    if not name[0].isalnum():
+        raise WireError(f"field `{field}`: skill names start with a letter or a digit")
 
 
 def check_joint_name(name: str, index: int = 0, field: str = "joint_names") -> None:

@@ -418,3 +418,47 @@ for name, f in cases:
     let err = DemoChunk::split(1, "s", &["j"], &[0.0, 0.0], &[&[0.0], &[1.0]]).unwrap_err();
     assert!(err.to_string().contains("`t[1]`"), "{err}");
 }
+
+/// One skill-name rule on both sides: Python's `check_skill_name` accepts exactly the names that
+/// `shared_types::text::check_skill_name` accepts (among them a leading `-` or `_`, refused).
+#[test]
+fn python_and_rust_accept_the_same_skill_names() {
+    let longest = "a".repeat(SKILL_NAME_CAP - 1);
+    let too_long = "a".repeat(SKILL_NAME_CAP);
+    let names = [
+        "reach", "Reach_2", "0-start", "x", "-x", "_x", "--help", "a b", "a/b", "..", ".x", "é",
+        "a\tb", "", &longest, &too_long,
+    ];
+    let script = r#"
+import sys, exoteach_types as w
+for line in sys.stdin:
+    name = bytes.fromhex(line.strip()).decode('utf-8')
+    try:
+        w.check_skill_name(name)
+        print('ok')
+    except w.WireError as e:
+        print('refused', e)
+"#;
+    // One name a line, as hexadecimal UTF-8 (names may be empty or hold whitespace).
+    let input: String = names
+        .iter()
+        .map(|name| name.bytes().map(|b| format!("{b:02x}")).collect::<String>() + "\n")
+        .collect();
+    let Some(out) = python(&["-c", script], input.as_bytes()) else {
+        return;
+    };
+    let text = String::from_utf8(out).expect("utf-8");
+    let verdicts: Vec<&str> = text.lines().collect();
+    assert_eq!(verdicts.len(), names.len(), "{text}");
+    for (name, python) in names.iter().zip(verdicts) {
+        let rust = text::check_skill_name(name, SKILL_NAME_CAP, "skill");
+        assert_eq!(
+            python == "ok",
+            rust.is_ok(),
+            "{name:?}: Python says `{python}`, Rust says {rust:?}"
+        );
+    }
+    for refused in ["-x", "_x"] {
+        assert!(text::check_skill_name(refused, SKILL_NAME_CAP, "skill").is_err());
+    }
+}
