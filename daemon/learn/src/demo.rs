@@ -7,6 +7,8 @@ use std::path::Path;
 
 use sha2::{Digest, Sha256};
 
+use crate::quote::excerpt;
+
 /// The fewest samples a demonstration may have.
 pub const MIN_SAMPLES: usize = 5;
 
@@ -212,7 +214,7 @@ impl Demo {
         let mut fields = header.split(',').map(str::trim);
         let first = fields.next().unwrap_or("");
         if first != "t" {
-            return Err(err(1, DemoRule::HeaderTime(first.to_string())));
+            return Err(err(1, DemoRule::HeaderTime(excerpt(first))));
         }
         let joints: Vec<String> = fields.map(str::to_string).collect();
         check_joints(&joints).map_err(|rule| err(1, rule))?;
@@ -245,7 +247,7 @@ impl Demo {
                         number,
                         DemoRule::NotANumber {
                             column: name.to_string(),
-                            text: text.to_string(),
+                            text: excerpt(text),
                         },
                     )
                 })?;
@@ -307,6 +309,18 @@ impl Demo {
         let mut out = String::with_capacity(self.t.len() * 20 * (self.joints.len() + 1));
         self.write_csv(|chunk| out.push_str(chunk));
         out
+    }
+
+    /// Writes the text of [`Demo::to_csv`] to `out`, a line at a time (no copy of the whole
+    /// text in memory).
+    pub fn write_csv_to(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        let mut result = Ok(());
+        self.write_csv(|chunk| {
+            if result.is_ok() {
+                result = out.write_all(chunk.as_bytes());
+            }
+        });
+        result
     }
 
     /// SHA-256 (lowercase hex) of [`Demo::to_csv`]: the same data gives the same hash however the
@@ -393,7 +407,7 @@ fn check_joints(joints: &[String]) -> Result<(), DemoRule> {
             return Err(DemoRule::EmptyJointName(i + 1));
         }
         if joints[..i].contains(name) {
-            return Err(DemoRule::DuplicateJoint(name.clone()));
+            return Err(DemoRule::DuplicateJoint(excerpt(name)));
         }
     }
     Ok(())

@@ -37,6 +37,7 @@ pub mod knots;
 pub mod limits;
 pub mod noise;
 mod pool;
+pub mod quote;
 pub mod register;
 pub mod skill;
 mod stats;

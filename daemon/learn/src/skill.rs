@@ -8,6 +8,7 @@ use super::caps::{MAX_HMM_ENTRIES, MAX_STATES, MAX_SYMBOLS};
 use super::codebook::Codebook;
 use super::hmm::Hmm;
 use super::interp::Interpolation;
+use super::quote::{excerpt, excerpt_lines};
 use super::stats::median;
 
 /// The format version this build writes and reads.
@@ -154,17 +155,19 @@ impl Skill {
             file: source.to_string(),
             message,
         };
-        let table: toml::Table = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        let parse_error = |e: toml::de::Error| err(excerpt_lines(&e.to_string()));
+        let table: toml::Table = toml::from_str(text).map_err(parse_error)?;
         match table.get("format_version") {
             None => return Err(err("missing field `format_version`".into())),
             Some(toml::Value::Integer(v)) if *v == i64::from(FORMAT_VERSION) => {}
             Some(other) => {
                 return Err(err(format!(
-                    "format_version = {other}: unsupported (this build reads version {FORMAT_VERSION})"
+                    "format_version = {}: unsupported (this build reads version {FORMAT_VERSION})",
+                    excerpt(&other.to_string())
                 )));
             }
         }
-        let skill: Skill = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        let skill: Skill = toml::from_str(text).map_err(parse_error)?;
         skill.check().map_err(err)?;
         Ok(skill)
     }
