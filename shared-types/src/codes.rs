@@ -168,6 +168,9 @@ wire_code! {
         CountMismatch = 8 => "count_mismatch",
         /// A chunk arrived whose index is not the next one of its upload.
         OutOfOrder = 9 => "out_of_order",
+        /// Storing it would exceed a configured limit of the data folder (demonstrations per
+        /// skill, bytes in total, bytes of one file); nothing was stored.
+        LimitReached = 10 => "limit_reached",
     }
 }
 
@@ -279,6 +282,7 @@ mod tests {
         assert_eq!(RequestKind::SkillInfo.as_u32(), 9);
         assert_eq!(ResponseCode::Ok.as_u32(), 1);
         assert_eq!(ResponseCode::OutOfOrder.as_u32(), 9);
+        assert_eq!(ResponseCode::LimitReached.as_u32(), 10);
         assert_eq!(Mode::Fault.as_u32(), 5);
         assert_eq!(FaultRule::InvalidMessage.as_u32(), 6);
     }

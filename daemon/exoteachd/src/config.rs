@@ -16,6 +16,8 @@ use exoteach_control::safety::SafetyConfig;
 use exoteach_learn::config::LearnConfig;
 use shared_types::Clock;
 
+use super::storage::StorageLimits;
+
 /// The configuration file exactly as written (before overrides and path resolution).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -61,6 +63,9 @@ pub struct FileConfig {
     /// The learner's options (also read by `exoteach train --config`).
     #[serde(default)]
     pub learn: LearnConfig,
+    /// What the data folder may hold.
+    #[serde(default)]
+    pub storage: StorageLimits,
 }
 
 /// Shared-memory options.
@@ -317,6 +322,18 @@ impl DaemonConfig {
                 return Err(invalid(field, format!("must be positive, is {value}")));
             }
         }
+        for (field, value) in [
+            (
+                "storage.max_demos_per_skill",
+                u64::from(file.storage.max_demos_per_skill),
+            ),
+            ("storage.max_total_bytes", file.storage.max_total_bytes),
+            ("storage.max_file_bytes", file.storage.max_file_bytes),
+        ] {
+            if value == 0 {
+                return Err(invalid(field, "must be at least 1".into()));
+            }
+        }
         if !file.ipc.root_path.is_absolute() {
             return Err(invalid("ipc.root_path", "must be an absolute path".into()));
         }
@@ -413,6 +430,30 @@ mod tests {
         assert_eq!(config.data_dir, Path::new("/etc/exo/data"));
         assert_eq!(config.robot, Path::new("/etc/exo/robots/exo4.urdf"));
         assert_eq!(config.teach_capacity(), 120_000);
+        assert_eq!(config.file.storage, StorageLimits::default());
+    }
+
+    #[test]
+    fn storage_limits_are_read_and_zero_is_refused_by_name() {
+        let base = "[control]\nkp = [1.0]\nkd = [1.0]\n[storage]\n";
+        let config = load(&format!(
+            "{base}max_demos_per_skill = 3\nmax_total_bytes = 1000\n"
+        ))
+        .expect("limits");
+        assert_eq!(config.file.storage.max_demos_per_skill, 3);
+        assert_eq!(config.file.storage.max_total_bytes, 1000);
+        assert_eq!(
+            config.file.storage.max_file_bytes,
+            StorageLimits::default().max_file_bytes
+        );
+        let error = load(&format!("{base}max_file_bytes = 0\n"))
+            .expect_err("zero")
+            .to_string();
+        assert!(error.contains("field `storage.max_file_bytes`"), "{error}");
+        let error = load(&format!("{base}max_demos = 3\n"))
+            .expect_err("unknown key")
+            .to_string();
+        assert!(error.contains("max_demos"), "{error}");
     }
 
     #[test]

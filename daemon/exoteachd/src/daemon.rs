@@ -253,7 +253,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
     );
 
     // Only the daemon that owns the instance's services touches its data folder.
-    let (book, problems) = SkillBook::open(&config.data_dir, &joints)?;
+    let (book, problems) = SkillBook::open(&config.data_dir, &joints, config.file.storage)?;
     for problem in &problems {
         tracing::warn!("{problem}");
     }

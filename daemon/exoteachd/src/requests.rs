@@ -17,8 +17,8 @@ use shared_types::{
 use super::handoff::{Inbox, Outbox, queue};
 use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopQueues, LoopShared, Reply};
 use super::skills::{BookError, SkillBook};
-use super::storage::validate_skill_name;
-use super::training::{Job, Trainer, TrainerError, TrainingFailure};
+use super::storage::StorageError;
+use super::training::{Job, Trainer, TrainerError};
 use super::upload::{ChunkOutcome, Uploads};
 use exoteach_control::control_loop::{Command, SharedReference};
 use exoteach_control::recording::Recording;
@@ -107,6 +107,16 @@ pub enum StoreError {
     /// The skill book refused it or could not write it.
     #[error(transparent)]
     Book(#[from] BookError),
+}
+
+/// The code of a demonstration the book did not store: a limit of the data folder, a
+/// demonstration that does not fit the robot, or a failed write.
+fn store_code(error: &BookError) -> ResponseCode {
+    match error {
+        BookError::Storage(StorageError::Limit(_)) => ResponseCode::LimitReached,
+        BookError::DemoJoints { .. } => ResponseCode::Refused,
+        _ => ResponseCode::InternalError,
+    }
 }
 
 /// The request thread's state.
@@ -213,7 +223,6 @@ impl Requests {
         if let Some(finished) = self.trainer.poll() {
             let outcome = finished
                 .result
-                .map_err(TrainingFailure::from)
                 .and_then(|skill| Ok(self.book.put_skill(&finished.skill, skill)?));
             match &outcome {
                 Ok(()) => tracing::info!("skill {:?} trained and stored", finished.skill),
@@ -271,9 +280,7 @@ impl Requests {
             Request::Stop => self.through_loop(seq, Command::Stop, None),
             Request::Reset => self.through_loop(seq, Command::Reset, None),
             Request::Teach { skill } => {
-                if let Err(error) = validate_skill_name(skill) {
-                    return self.response(seq, ResponseCode::InvalidRequest, &error.to_string());
-                }
+                // The skill name passed the wire's rule (the storage's) when it was decoded.
                 let response = self.through_loop(seq, Command::Teach, Some(skill));
                 if response.code == ResponseCode::Ok.as_u32() {
                     self.teach_skill = Some(skill.to_owned());
@@ -304,6 +311,9 @@ impl Requests {
                 };
                 match self.store_recording(recording) {
                     Ok(message) => self.response(seq, ResponseCode::Ok, &message),
+                    Err(StoreError::Book(error)) => {
+                        self.response(seq, store_code(&error), &error.to_string())
+                    }
                     Err(error) => self.response(seq, ResponseCode::Refused, &error.to_string()),
                 }
             }
@@ -320,8 +330,8 @@ impl Requests {
                 self.through_loop(seq, Command::Play { reference, speed }, Some(skill))
             }
             Request::Train { skill } => {
-                let demos = self.book.demos(skill);
-                if demos.is_empty() {
+                let demo_files = self.book.demo_files(skill);
+                if demo_files.is_empty() {
                     return self.response(
                         seq,
                         ResponseCode::NotFound,
@@ -330,7 +340,8 @@ impl Requests {
                 }
                 let job = Job {
                     skill: skill.to_owned(),
-                    demos,
+                    demo_files,
+                    max_file_bytes: self.book.limits().max_file_bytes,
                     config: self.setup.learn.clone(),
                     ranges: self.setup.ranges.clone(),
                 };
@@ -454,7 +465,7 @@ impl Requests {
         let t = recording.times().to_vec();
         let demo = Demo::new(format!("teach {skill}"), self.setup.joints.clone(), t, q)?;
         let samples = demo.len();
-        let n = self.book.add_demo(skill, demo)?;
+        let n = self.book.add_demo(skill, &demo)?;
         Ok(format!(
             "stored demonstration {n} of {skill:?} ({samples} samples)"
         ))
@@ -469,13 +480,13 @@ impl Requests {
                 skill,
                 demo,
                 received,
-            } => match self.book.add_demo(&skill, demo) {
+            } => match self.book.add_demo(&skill, &demo) {
                 Ok(n) => (
                     ResponseCode::Ok,
                     received,
                     format!("stored as demonstration {n} of {skill:?}"),
                 ),
-                Err(error) => (ResponseCode::InternalError, received, error.to_string()),
+                Err(error) => (store_code(&error), received, error.to_string()),
             },
             ChunkOutcome::Refused { code, reason } => (code, 0, reason),
         };

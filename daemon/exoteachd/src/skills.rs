@@ -2,10 +2,11 @@
 //! in) and a playable trajectory per trained skill, built once when the skill is loaded or trained.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::storage::{Codec, LoadProblem, Storage, StorageError};
+use super::storage::{Codec, LoadProblem, ReadError, Storage, StorageError, StorageLimits};
 use exoteach_control::control_loop::{Reference, SharedReference};
 use exoteach_learn::demo::{Demo, DemoError};
 use exoteach_learn::skill::{Skill, SkillError};
@@ -37,8 +38,8 @@ impl Codec for DemoCsv {
     fn parse(&self, text: &str, path: &Path) -> Result<Demo, DemoError> {
         Demo::parse_csv(text, &path.display().to_string())
     }
-    fn render(&self, demo: &Demo) -> String {
-        demo.to_csv()
+    fn render(&self, demo: &Demo, out: &mut dyn Write) -> io::Result<()> {
+        demo.write_csv_to(out)
     }
 }
 
@@ -52,10 +53,9 @@ impl Codec for SkillToml {
     fn parse(&self, text: &str, path: &Path) -> Result<Skill, SkillError> {
         Skill::from_toml_str(text, &path.display().to_string())
     }
-    fn render(&self, skill: &Skill) -> String {
-        // `SkillBook::put_skill` serialises every skill before storing it and refuses one that
-        // cannot be, so this never renders the empty text of a failed serialisation.
-        skill.to_toml_string().unwrap_or_default()
+    fn render(&self, skill: &Skill, out: &mut dyn Write) -> io::Result<()> {
+        let text = skill.to_toml_string().map_err(io::Error::other)?;
+        out.write_all(text.as_bytes())
     }
 }
 
@@ -129,13 +129,14 @@ pub struct SkillBook {
 }
 
 impl SkillBook {
-    /// Opens the data folder for a robot with these joints. Returns the problems found (corrupt
-    /// files moved aside, skills that do not fit the robot).
+    /// Opens (and locks) the data folder for a robot with these joints. Returns the problems
+    /// found (corrupt or oversized files moved aside, skills that do not fit the robot).
     pub fn open(
         data: &Path,
         joints: &[String],
+        limits: StorageLimits,
     ) -> Result<(SkillBook, Vec<OpenProblem>), StorageError> {
-        let (store, problems) = Storage::open(data, DemoCsv, SkillToml)?;
+        let (store, problems) = Storage::open(data, DemoCsv, SkillToml, limits)?;
         let mut messages: Vec<OpenProblem> = problems.into_iter().map(OpenProblem::File).collect();
         let mut book = SkillBook {
             store,
@@ -187,9 +188,15 @@ impl SkillBook {
         self.store.demos(skill).count()
     }
 
-    /// The demonstrations of `skill`, in their numbers' order.
-    pub fn demos(&self, skill: &str) -> Vec<Demo> {
-        self.store.demos(skill).map(|(_, d)| d.clone()).collect()
+    /// The demonstration files of `skill`, in their numbers' order (read them with
+    /// [`read_demo`]).
+    pub fn demo_files(&self, skill: &str) -> Vec<PathBuf> {
+        self.store.demos(skill).map(|(_, path)| path).collect()
+    }
+
+    /// The storage's limits.
+    pub fn limits(&self) -> StorageLimits {
+        self.store.limits()
     }
 
     /// The playable trajectory of `skill` and its duration (s), if trained for this robot.
@@ -200,7 +207,7 @@ impl SkillBook {
     }
 
     /// Stores a new demonstration; returns its number.
-    pub fn add_demo(&mut self, skill: &str, demo: Demo) -> Result<u32, BookError> {
+    pub fn add_demo(&mut self, skill: &str, demo: &Demo) -> Result<u32, BookError> {
         if demo.joints() != self.joints.as_slice() {
             return Err(BookError::DemoJoints {
                 demo: demo.joints().to_vec(),
@@ -219,4 +226,9 @@ impl SkillBook {
         self.store.put_skill(name, skill)?;
         self.build(name)
     }
+}
+
+/// Reads a stored demonstration file (see [`SkillBook::demo_files`]), at most `max_bytes` of it.
+pub fn read_demo(path: &Path, max_bytes: u64) -> Result<Demo, ReadError> {
+    super::storage::read_file(&DemoCsv, path, max_bytes)
 }

@@ -6,12 +6,17 @@
 //! <data>/demos/<skill>/<n>.csv    one demonstration (n = 1, 2, ...; never overwritten)
 //! <data>/skills/<skill>.toml      a trained skill (replaced atomically on retraining)
 //! <data>/corrupt/<stamp>-<name>   files found unreadable at open, moved aside, never deleted
+//! <data>/rejected/<stamp>-<name>  files larger than [`StorageLimits::max_file_bytes`], moved
+//!                                 aside unread
+//! <data>/exoteachd.lock           locked (flock) by the one daemon that uses the folder
 //! ```
 //!
 //! Every write goes through [`AtomicFile`]: a temporary file in the destination's folder, write,
-//! fsync, rename over the destination, fsync of the folder. A crash at any point leaves either the
-//! previous file or the new one, plus at worst a temporary file, which the next [`Storage::open`]
-//! reports and moves aside.
+//! fsync, then a rename over the destination (skills) or a link that never replaces a file
+//! (demonstrations), fsync of the folder. A crash at any point leaves either the previous file or
+//! the new one, plus at worst a temporary file, which the next [`Storage::open`] reports and moves
+//! aside. Demonstrations stay on disk: the storage keeps their numbers and sizes, and
+//! [`read_file`] reads one when it is needed (for training).
 //!
 //! What the files contain is not this module's business: [`Storage`] is generic over two
 //! [`Codec`]s, one for demonstrations and one for skills, which parse (validate) and render the
@@ -25,23 +30,26 @@
 //!     fn parse(&self, text: &str, path: &Path) -> Result<Demo, DemoError> {
 //!         Demo::parse_csv(text, &path.display().to_string())
 //!     }
-//!     fn render(&self, demo: &Demo) -> String { demo.to_csv() }
+//!     fn render(&self, demo: &Demo, out: &mut dyn Write) -> io::Result<()> {
+//!         demo.write_csv_to(out)
+//!     }
 //! }
 //! // and SkillToml with Skill::from_toml_str / Skill::to_toml_string, then
-//! let (storage, problems) = Storage::open(data_dir, DemoCsv, SkillToml)?;
+//! let (storage, problems) = Storage::open(data_dir, DemoCsv, SkillToml, limits)?;
 //! for p in &problems { tracing::warn!("{p}"); }
 //! ```
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::fs::{self, File, OpenOptions};
-use std::io::{self, Write};
+use std::fs::{self, File, OpenOptions, TryLockError};
+use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-/// Longest skill name, bytes (it must fit the wire's fixed-size, NUL-padded skill field).
-pub const MAX_SKILL_NAME_LEN: usize = 63;
+use serde::{Deserialize, Serialize};
+use shared_types::text::check_skill_name;
+use shared_types::{SKILL_NAME_CAP, ValidationError};
 
 /// How a kind of file is parsed (validated) and rendered.
 pub trait Codec {
@@ -51,8 +59,85 @@ pub trait Codec {
     type Error: fmt::Display;
     /// Parses the text of the file at `path` (the path is for error messages).
     fn parse(&self, text: &str, path: &Path) -> Result<Self::Value, Self::Error>;
-    /// Renders a value as the text of its file; `parse(render(v))` must give `v` back.
-    fn render(&self, value: &Self::Value) -> String;
+    /// Writes a value as the text of its file; parsing that text must give the value back.
+    fn render(&self, value: &Self::Value, out: &mut dyn Write) -> io::Result<()>;
+}
+
+/// What a data folder may hold (configuration `[storage]`); a write beyond them is refused with
+/// [`StorageError::Limit`] and changes nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StorageLimits {
+    /// Demonstrations per skill at most.
+    #[serde(default = "defaults::max_demos_per_skill")]
+    pub max_demos_per_skill: u32,
+    /// Bytes of demonstrations and skills in total at most.
+    #[serde(default = "defaults::max_total_bytes")]
+    pub max_total_bytes: u64,
+    /// Bytes of one file at most: larger ones are never written, and found at open they are
+    /// moved to `rejected/` without being read.
+    #[serde(default = "defaults::max_file_bytes")]
+    pub max_file_bytes: u64,
+}
+
+mod defaults {
+    pub fn max_demos_per_skill() -> u32 {
+        100
+    }
+    pub fn max_total_bytes() -> u64 {
+        1 << 30
+    }
+    pub fn max_file_bytes() -> u64 {
+        // A demonstration of 600,000 samples of 8 joints takes about 110 MB.
+        256 << 20
+    }
+}
+
+impl Default for StorageLimits {
+    fn default() -> Self {
+        StorageLimits {
+            max_demos_per_skill: defaults::max_demos_per_skill(),
+            max_total_bytes: defaults::max_total_bytes(),
+            max_file_bytes: defaults::max_file_bytes(),
+        }
+    }
+}
+
+/// The limit a refused write would have broken.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Limit {
+    /// The skill has its most demonstrations.
+    #[error(
+        "skill {skill:?} has {max} demonstrations, the most `storage.max_demos_per_skill` allows"
+    )]
+    DemosPerSkill {
+        /// The skill.
+        skill: String,
+        /// The limit.
+        max: u32,
+    },
+    /// The data folder would hold too many bytes.
+    #[error(
+        "storing {bytes} more bytes would bring the data folder to {total}, over \
+         `storage.max_total_bytes` = {max}"
+    )]
+    TotalBytes {
+        /// The file's size.
+        bytes: u64,
+        /// The total it would give.
+        total: u64,
+        /// The limit.
+        max: u64,
+    },
+    /// The file would be too large.
+    #[error("the file would take {bytes} bytes, over `storage.max_file_bytes` = {max}")]
+    FileBytes {
+        /// The file's size (at least).
+        bytes: u64,
+        /// The limit.
+        max: u64,
+    },
 }
 
 /// A failed storage operation, naming the path.
@@ -69,44 +154,83 @@ pub enum StorageError {
         /// The operating system's error.
         source: io::Error,
     },
-    /// A skill name breaks the naming rule.
+    /// A skill name breaks the naming rule (the wire's: [`check_skill_name`]).
+    #[error("skill name {name:?}: {source}")]
+    Name {
+        /// The name.
+        name: String,
+        /// The rule broken.
+        source: ValidationError,
+    },
+    /// Another process uses the data folder.
+    #[error(
+        "{}: the data folder is in use by another exoteachd ({}); stop it first or give this one \
+         another data folder",
+        path.display(),
+        holder.map_or("pid unknown".to_owned(), |pid| format!("pid {pid}"))
+    )]
+    Locked {
+        /// The lock file.
+        path: PathBuf,
+        /// The process that holds it, as it wrote in the file.
+        holder: Option<u32>,
+    },
+    /// A configured limit would be exceeded; nothing was written.
     #[error(transparent)]
-    Name(#[from] NameError),
+    Limit(#[from] Limit),
 }
 
-/// A skill name that cannot be used, with the rule broken.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("skill name {name:?}: {rule}")]
-pub struct NameError {
-    /// The name.
-    pub name: String,
-    /// The rule.
-    pub rule: &'static str,
+/// Checks a skill name against the one rule of the wire and the storage.
+fn check_name(name: &str) -> Result<(), StorageError> {
+    check_skill_name(name, SKILL_NAME_CAP, "skill").map_err(|source| StorageError::Name {
+        name: name.to_owned(),
+        source,
+    })
 }
 
-/// Checks a skill name: 1 to [`MAX_SKILL_NAME_LEN`] ASCII letters, digits, `_` or `-`, starting
-/// with a letter or a digit (so a name is always a plain, visible file name).
-pub fn validate_skill_name(name: &str) -> Result<(), NameError> {
-    let rule = if name.is_empty() {
-        Some("must not be empty")
-    } else if name.len() > MAX_SKILL_NAME_LEN {
-        Some("must be at most 63 bytes")
-    } else if !name
-        .bytes()
-        .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
-    {
-        Some("may contain only ASCII letters, digits, '_' and '-'")
-    } else if !name.as_bytes()[0].is_ascii_alphanumeric() {
-        Some("must start with a letter or a digit")
-    } else {
-        None
-    };
-    match rule {
-        Some(rule) => Err(NameError {
-            name: name.to_owned(),
-            rule,
-        }),
-        None => Ok(()),
+/// The name of the lock file in a data folder.
+pub const LOCK_FILE: &str = "exoteachd.lock";
+
+/// An exclusive lock (flock) on a data folder, held for the life of the value; the lock file
+/// says which process holds it.
+#[derive(Debug)]
+pub struct DataLock {
+    _file: File,
+}
+
+impl DataLock {
+    /// Takes the lock of the data folder `root` (which must exist), or says who holds it.
+    pub fn acquire(root: &Path) -> Result<DataLock, StorageError> {
+        let path = root.join(LOCK_FILE);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io_err(&path, "open the lock file"))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                let mut text = String::new();
+                let _ = (&mut file).take(32).read_to_string(&mut text);
+                return Err(StorageError::Locked {
+                    holder: text.trim().parse().ok(),
+                    path,
+                });
+            }
+            Err(TryLockError::Error(source)) => {
+                return Err(StorageError::Io {
+                    path,
+                    op: "lock",
+                    source,
+                });
+            }
+        }
+        file.set_len(0)
+            .and_then(|()| file.write_all(format!("{}\n", std::process::id()).as_bytes()))
+            .map_err(io_err(&path, "write the lock file"))?;
+        Ok(DataLock { _file: file })
     }
 }
 
@@ -171,6 +295,38 @@ impl AtomicFile {
         self.file.sync_all().map_err(io_err(&self.tmp, "fsync"))
     }
 
+    /// Writes `value` with `codec` (buffered) and returns the file's size; stops with
+    /// [`Limit::FileBytes`] as soon as it grows past `max_bytes`.
+    fn render<C: Codec>(
+        &mut self,
+        codec: &C,
+        value: &C::Value,
+        max_bytes: u64,
+    ) -> Result<u64, StorageError> {
+        let mut out = BufWriter::new(Capped {
+            file: &mut self.file,
+            written: 0,
+            max: max_bytes,
+        });
+        let written = codec
+            .render(value, &mut out)
+            .and_then(|()| out.flush())
+            .map(|()| out.get_ref().written);
+        match written {
+            Ok(bytes) => Ok(bytes),
+            Err(_) if out.get_ref().written > max_bytes => Err(Limit::FileBytes {
+                bytes: out.get_ref().written,
+                max: max_bytes,
+            }
+            .into()),
+            Err(source) => Err(StorageError::Io {
+                path: self.tmp.clone(),
+                op: "write",
+                source,
+            }),
+        }
+    }
+
     /// fsync, rename over the destination, fsync of the folder: after it returns, the new
     /// contents survive a crash.
     pub fn commit(mut self) -> Result<(), StorageError> {
@@ -178,6 +334,51 @@ impl AtomicFile {
         fs::rename(&self.tmp, &self.dest).map_err(io_err(&self.dest, "rename into place"))?;
         self.committed = true;
         sync_parent(&self.dest)
+    }
+
+    /// fsync, then puts the file at `dest` unless a file is there already (a hard link, which
+    /// never replaces: `Ok(false)` and the temporary file is kept for another try), fsync of the
+    /// folder.
+    pub fn commit_new(&mut self, dest: &Path) -> Result<bool, StorageError> {
+        self.sync()?;
+        match fs::hard_link(&self.tmp, dest) {
+            Ok(()) => {}
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => return Ok(false),
+            Err(source) => {
+                return Err(StorageError::Io {
+                    path: dest.to_path_buf(),
+                    op: "link into place",
+                    source,
+                });
+            }
+        }
+        self.committed = true;
+        // The file is in place; a temporary name that cannot be removed is a second link to it,
+        // which the next open moves aside.
+        let _ = fs::remove_file(&self.tmp);
+        sync_parent(dest)?;
+        Ok(true)
+    }
+}
+
+/// A writer that counts its bytes and fails once they exceed `max`.
+struct Capped<'a> {
+    file: &'a mut File,
+    written: u64,
+    max: u64,
+}
+
+impl Write for Capped<'_> {
+    fn write(&mut self, bytes: &[u8]) -> io::Result<usize> {
+        self.written += bytes.len() as u64;
+        if self.written > self.max {
+            return Err(io::Error::other("over the file size limit"));
+        }
+        self.file.write_all(bytes)?;
+        Ok(bytes.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.file.flush()
     }
 }
 
@@ -233,6 +434,13 @@ pub enum ProblemKind {
     Unrecognised,
     /// It could not be read; left where it is.
     Unreadable(String),
+    /// It is larger than any file the storage writes: moved to `rejected/` without being read.
+    TooLarge {
+        /// Its size.
+        bytes: u64,
+        /// [`StorageLimits::max_file_bytes`].
+        max: u64,
+    },
 }
 
 /// Where a problem file is now.
@@ -265,6 +473,11 @@ impl fmt::Display for LoadProblem {
             ProblemKind::IncompleteWrite => write!(f, "left by an interrupted write")?,
             ProblemKind::Unrecognised => write!(f, "not part of the data layout, ignored")?,
             ProblemKind::Unreadable(why) => write!(f, "unreadable: {why}")?,
+            ProblemKind::TooLarge { bytes, max } => write!(
+                f,
+                "{bytes} bytes, more than any demonstration or skill (`storage.max_file_bytes` = \
+                 {max}); not read"
+            )?,
         }
         match &self.disposition {
             Disposition::MovedTo(p) => write!(f, "; moved to {}", p.display()),
@@ -276,14 +489,85 @@ impl fmt::Display for LoadProblem {
 
 impl std::error::Error for LoadProblem {}
 
-/// The demonstrations and skills of a data folder, loaded, and the way to add to them.
+/// Why a file could not be read as a value; names the file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReadError {
+    /// Opening or reading failed.
+    #[error("{}: cannot read: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// Larger than any file the storage writes; not read.
+    #[error("{}: {bytes} bytes, over `storage.max_file_bytes` = {max}; not read", path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size (at least).
+        bytes: u64,
+        /// The limit.
+        max: u64,
+    },
+    /// Not UTF-8 text.
+    #[error("{}: not UTF-8 text (byte {at})", path.display())]
+    NotUtf8 {
+        /// The file.
+        path: PathBuf,
+        /// The first byte that is not.
+        at: usize,
+    },
+    /// The codec refused the text (its message names the file and the line or field).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Reads the file at `path` with `codec`, reading nothing of a file larger than `max_bytes` (and
+/// no more than `max_bytes + 1` bytes of one that grows while it is read).
+pub fn read_file<C: Codec>(codec: &C, path: &Path, max_bytes: u64) -> Result<C::Value, ReadError> {
+    let io = |source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let too_large = |bytes| ReadError::TooLarge {
+        path: path.to_path_buf(),
+        bytes,
+        max: max_bytes,
+    };
+    let file = File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    if size > max_bytes {
+        return Err(too_large(size));
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
+    file.take(max_bytes + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_large(bytes.len() as u64));
+    }
+    let text = String::from_utf8(bytes).map_err(|e| ReadError::NotUtf8 {
+        path: path.to_path_buf(),
+        at: e.utf8_error().valid_up_to(),
+    })?;
+    codec
+        .parse(&text, path)
+        .map_err(|e| ReadError::Invalid(e.to_string()))
+}
+
+/// The demonstrations and skills of a data folder, and the way to add to them. Demonstrations
+/// are known by number and size and stay on disk; skills are loaded.
 #[derive(Debug)]
 pub struct Storage<D: Codec, S: Codec> {
     root: PathBuf,
     demo_codec: D,
     skill_codec: S,
-    demos: BTreeMap<String, BTreeMap<u32, D::Value>>,
-    skills: BTreeMap<String, S::Value>,
+    limits: StorageLimits,
+    demos: BTreeMap<String, BTreeMap<u32, u64>>,
+    skills: BTreeMap<String, (S::Value, u64)>,
+    _lock: DataLock,
 }
 
 /// The number of a demonstration file name `<n>.csv` (n >= 1, no leading zero), if it is one.
@@ -305,11 +589,32 @@ fn utc_stamp(time: SystemTime) -> String {
     )
 }
 
+/// What a folder entry is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum EntryKind {
+    /// A regular file.
+    File,
+    /// A folder.
+    Folder,
+    /// Anything else (symbolic link, device, FIFO, socket): never opened.
+    Other,
+}
+
+/// One entry of a folder.
+#[derive(Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Entry {
+    name: String,
+    path: PathBuf,
+    kind: EntryKind,
+}
+
 /// Accumulates the problems of one open and moves files aside.
 struct Scan {
     corrupt_dir: PathBuf,
+    rejected_dir: PathBuf,
     stamp: String,
     root: PathBuf,
+    max_file_bytes: u64,
     problems: Vec<LoadProblem>,
 }
 
@@ -323,7 +628,11 @@ impl Scan {
     }
 
     fn move_aside(&mut self, path: PathBuf, kind: ProblemKind) {
-        let disposition = match self.try_move(&path) {
+        let dir = match kind {
+            ProblemKind::TooLarge { .. } => self.rejected_dir.clone(),
+            _ => self.corrupt_dir.clone(),
+        };
+        let disposition = match self.try_move(&path, &dir) {
             Ok(dest) => Disposition::MovedTo(dest),
             Err(e) => Disposition::MoveFailed(e.to_string()),
         };
@@ -334,54 +643,56 @@ impl Scan {
         });
     }
 
-    fn try_move(&self, path: &Path) -> Result<PathBuf, StorageError> {
-        create_dir(&self.corrupt_dir)?;
+    fn try_move(&self, path: &Path, dir: &Path) -> Result<PathBuf, StorageError> {
+        create_dir(dir)?;
         let rel = path.strip_prefix(&self.root).unwrap_or(path);
         let flat: Vec<String> = rel
             .components()
             .map(|c| c.as_os_str().to_string_lossy().into_owned())
             .collect();
         let base = format!("{}-{}", self.stamp, flat.join("_"));
-        let mut dest = self.corrupt_dir.join(&base);
+        let mut dest = dir.join(&base);
         let mut k = 1;
         while dest.exists() {
-            dest = self.corrupt_dir.join(format!("{base}.{k}"));
+            dest = dir.join(format!("{base}.{k}"));
             k += 1;
         }
         fs::rename(path, &dest).map_err(io_err(path, "move aside"))?;
         sync_parent(path)?;
-        sync_dir(&self.corrupt_dir)?;
+        sync_dir(dir)?;
         Ok(dest)
     }
 
-    /// Reads and parses one file; a problem is recorded and `None` returned.
-    fn load<C: Codec>(&mut self, codec: &C, path: PathBuf) -> Option<C::Value> {
-        let bytes = match fs::read(&path) {
-            Ok(b) => b,
-            Err(e) => {
-                self.leave(path, ProblemKind::Unreadable(e.to_string()));
-                return None;
+    /// Reads and parses one file (see [`read_file`]); a problem is recorded and `None` returned.
+    /// Returns the value and the file's size.
+    fn load<C: Codec>(&mut self, codec: &C, path: PathBuf) -> Option<(C::Value, u64)> {
+        match read_file(codec, &path, self.max_file_bytes) {
+            Ok(value) => {
+                let bytes = fs::metadata(&path).map_or(0, |m| m.len());
+                Some((value, bytes))
             }
-        };
-        let text = match String::from_utf8(bytes) {
-            Ok(t) => t,
-            Err(e) => {
-                let why = format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to());
+            Err(ReadError::Io { source, .. }) => {
+                self.leave(path, ProblemKind::Unreadable(source.to_string()));
+                None
+            }
+            Err(ReadError::TooLarge { bytes, max, .. }) => {
+                self.move_aside(path, ProblemKind::TooLarge { bytes, max });
+                None
+            }
+            Err(ReadError::NotUtf8 { at, .. }) => {
+                let why = format!("not UTF-8 text (byte {at})");
                 self.move_aside(path, ProblemKind::Corrupt(why));
-                return None;
+                None
             }
-        };
-        match codec.parse(&text, &path) {
-            Ok(v) => Some(v),
-            Err(e) => {
-                self.move_aside(path, ProblemKind::Corrupt(e.to_string()));
+            Err(ReadError::Invalid(why)) => {
+                self.move_aside(path, ProblemKind::Corrupt(why));
                 None
             }
         }
     }
 
     /// The entries of a folder, sorted by name; a folder that cannot be listed is a problem.
-    fn entries(&mut self, dir: &Path) -> Vec<(String, PathBuf, bool)> {
+    fn entries(&mut self, dir: &Path) -> Vec<Entry> {
         let read = match fs::read_dir(dir) {
             Ok(r) => r,
             Err(e) => {
@@ -392,9 +703,14 @@ impl Scan {
         let mut out = Vec::new();
         for entry in read.flatten() {
             let path = entry.path();
-            let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+            // The entry's own type: a symbolic link is not followed.
+            let kind = match entry.file_type() {
+                Ok(t) if t.is_file() => EntryKind::File,
+                Ok(t) if t.is_dir() => EntryKind::Folder,
+                _ => EntryKind::Other,
+            };
             match entry.file_name().into_string() {
-                Ok(name) => out.push((name, path, is_dir)),
+                Ok(name) => out.push(Entry { name, path, kind }),
                 Err(_) => self.leave(path, ProblemKind::Unrecognised),
             }
         }
@@ -404,69 +720,79 @@ impl Scan {
 
     /// Handles a name that is not a valid entry: interrupted writes are moved aside, anything
     /// else is reported and left alone.
-    fn stray(&mut self, name: &str, path: PathBuf) {
-        if name.starts_with('.') && name.contains(TMP_MARK) {
-            self.move_aside(path, ProblemKind::IncompleteWrite);
+    fn stray(&mut self, entry: Entry) {
+        if entry.name.starts_with('.') && entry.name.contains(TMP_MARK) {
+            self.move_aside(entry.path, ProblemKind::IncompleteWrite);
         } else {
-            self.leave(path, ProblemKind::Unrecognised);
+            self.leave(entry.path, ProblemKind::Unrecognised);
         }
     }
 }
 
 impl<D: Codec, S: Codec> Storage<D, S> {
-    /// Opens the data folder `root` (creating its folders) and loads every demonstration and
-    /// skill. What cannot be loaded is returned as problems, corrupt files and interrupted writes
-    /// moved to `<root>/corrupt/`; nothing is deleted. Fails only when a folder cannot be made.
+    /// Opens the data folder `root` (creating its folders), takes its lock ([`DataLock`]) and
+    /// checks every demonstration and loads every skill. What cannot be loaded is returned as
+    /// problems: corrupt files and interrupted writes moved to `<root>/corrupt/`, files too large
+    /// to be legal moved unread to `<root>/rejected/`; nothing is deleted. Fails only when a
+    /// folder cannot be made or another process holds the lock.
     pub fn open(
         root: impl Into<PathBuf>,
         demo_codec: D,
         skill_codec: S,
+        limits: StorageLimits,
     ) -> Result<(Storage<D, S>, Vec<LoadProblem>), StorageError> {
         let root = root.into();
+        create_dir(&root)?;
+        let lock = DataLock::acquire(&root)?;
         create_dir(&root.join("demos"))?;
         create_dir(&root.join("skills"))?;
         let mut scan = Scan {
             corrupt_dir: root.join("corrupt"),
+            rejected_dir: root.join("rejected"),
             stamp: utc_stamp(SystemTime::now()),
             root: root.clone(),
+            max_file_bytes: limits.max_file_bytes,
             problems: Vec::new(),
         };
         let mut storage = Storage {
             root,
             demo_codec,
             skill_codec,
+            limits,
             demos: BTreeMap::new(),
             skills: BTreeMap::new(),
+            _lock: lock,
         };
-        for (skill, dir, is_dir) in scan.entries(&storage.root.join("demos")) {
-            if !is_dir || validate_skill_name(&skill).is_err() {
-                scan.stray(&skill, dir);
+        for folder in scan.entries(&storage.root.join("demos")) {
+            if folder.kind != EntryKind::Folder || check_name(&folder.name).is_err() {
+                scan.stray(folder);
                 continue;
             }
-            let mut loaded = BTreeMap::new();
-            for (name, path, is_dir) in scan.entries(&dir) {
-                match demo_number(&name) {
-                    Some(n) if !is_dir => {
-                        if let Some(v) = scan.load(&storage.demo_codec, path) {
-                            loaded.insert(n, v);
+            let mut sizes = BTreeMap::new();
+            for entry in scan.entries(&folder.path) {
+                match demo_number(&entry.name) {
+                    Some(n) if entry.kind == EntryKind::File => {
+                        // Checked, then dropped: a demonstration is read again when trained.
+                        if let Some((_, bytes)) = scan.load(&storage.demo_codec, entry.path) {
+                            sizes.insert(n, bytes);
                         }
                     }
-                    _ => scan.stray(&name, path),
+                    _ => scan.stray(entry),
                 }
             }
-            if !loaded.is_empty() {
-                storage.demos.insert(skill, loaded);
+            if !sizes.is_empty() {
+                storage.demos.insert(folder.name, sizes);
             }
         }
-        for (name, path, is_dir) in scan.entries(&storage.root.join("skills")) {
-            match name.strip_suffix(".toml") {
-                Some(skill) if !is_dir && validate_skill_name(skill).is_ok() => {
+        for entry in scan.entries(&storage.root.join("skills")) {
+            match entry.name.strip_suffix(".toml") {
+                Some(skill) if entry.kind == EntryKind::File && check_name(skill).is_ok() => {
                     let skill = skill.to_owned();
-                    if let Some(v) = scan.load(&storage.skill_codec, path) {
-                        storage.skills.insert(skill, v);
+                    if let Some(loaded) = scan.load(&storage.skill_codec, entry.path) {
+                        storage.skills.insert(skill, loaded);
                     }
                 }
-                _ => scan.stray(&name, path),
+                _ => scan.stray(entry),
             }
         }
         Ok((storage, scan.problems))
@@ -475,6 +801,18 @@ impl<D: Codec, S: Codec> Storage<D, S> {
     /// The data folder.
     pub fn root(&self) -> &Path {
         &self.root
+    }
+
+    /// The limits it keeps.
+    pub fn limits(&self) -> StorageLimits {
+        self.limits
+    }
+
+    /// Bytes of the demonstrations and skills stored.
+    pub fn total_bytes(&self) -> u64 {
+        let demos: u64 = self.demos.values().flat_map(|d| d.values()).sum();
+        let skills: u64 = self.skills.values().map(|(_, bytes)| bytes).sum();
+        demos + skills
     }
 
     /// The path of demonstration `n` of `skill`.
@@ -487,10 +825,33 @@ impl<D: Codec, S: Codec> Storage<D, S> {
         self.root.join("skills").join(format!("{skill}.toml"))
     }
 
-    /// Stores a new demonstration of `skill` as the next free `<n>.csv` (never overwriting a
-    /// file) and returns `n`.
-    pub fn add_demo(&mut self, skill: &str, demo: D::Value) -> Result<u32, StorageError> {
-        validate_skill_name(skill)?;
+    /// Refuses a file of `bytes` that would bring the total over the limit (`replaced`: the
+    /// size of the file it replaces).
+    fn check_total(&self, bytes: u64, replaced: u64) -> Result<(), Limit> {
+        let total = self.total_bytes() - replaced + bytes;
+        if total > self.limits.max_total_bytes {
+            return Err(Limit::TotalBytes {
+                bytes,
+                total,
+                max: self.limits.max_total_bytes,
+            });
+        }
+        Ok(())
+    }
+
+    /// Stores a new demonstration of `skill` as the next free `<n>.csv` and returns `n`. It never
+    /// replaces a file: when another writer took `n` meanwhile, it moves on to the next number.
+    /// Refused with [`StorageError::Limit`] (nothing written) beyond the limits.
+    pub fn add_demo(&mut self, skill: &str, demo: &D::Value) -> Result<u32, StorageError> {
+        check_name(skill)?;
+        let count = self.demos.get(skill).map_or(0, BTreeMap::len);
+        if count >= self.limits.max_demos_per_skill as usize {
+            return Err(Limit::DemosPerSkill {
+                skill: skill.to_owned(),
+                max: self.limits.max_demos_per_skill,
+            }
+            .into());
+        }
         let dir = self.root.join("demos").join(skill);
         create_dir(&dir)?;
         let mut n = self
@@ -501,30 +862,48 @@ impl<D: Codec, S: Codec> Storage<D, S> {
         while self.demo_path(skill, n).exists() {
             n += 1;
         }
-        let text = self.demo_codec.render(&demo);
-        write_atomic(&self.demo_path(skill, n), text.as_bytes())?;
+        let mut file = AtomicFile::create(&self.demo_path(skill, n))?;
+        let bytes = file.render(&self.demo_codec, demo, self.limits.max_file_bytes)?;
+        self.check_total(bytes, 0)?;
+        while !file.commit_new(&self.demo_path(skill, n))? {
+            n += 1;
+        }
         self.demos
             .entry(skill.to_owned())
             .or_default()
-            .insert(n, demo);
+            .insert(n, bytes);
         Ok(n)
     }
 
-    /// Stores (or atomically replaces) the skill file of `skill`.
+    /// Stores (or atomically replaces) the skill file of `skill`; refused with
+    /// [`StorageError::Limit`] (nothing written) beyond the limits.
     pub fn put_skill(&mut self, skill: &str, value: S::Value) -> Result<(), StorageError> {
-        validate_skill_name(skill)?;
-        let text = self.skill_codec.render(&value);
-        write_atomic(&self.skill_path(skill), text.as_bytes())?;
-        self.skills.insert(skill.to_owned(), value);
+        check_name(skill)?;
+        let mut file = AtomicFile::create(&self.skill_path(skill))?;
+        let bytes = file.render(&self.skill_codec, &value, self.limits.max_file_bytes)?;
+        let replaced = self.skills.get(skill).map_or(0, |(_, bytes)| *bytes);
+        self.check_total(bytes, replaced)?;
+        file.commit()?;
+        self.skills.insert(skill.to_owned(), (value, bytes));
         Ok(())
     }
 
-    /// The demonstrations of `skill`, by number.
-    pub fn demos(&self, skill: &str) -> impl Iterator<Item = (u32, &D::Value)> {
+    /// The demonstration files of `skill`, by number (read them with [`Storage::read_demo`] or
+    /// [`read_file`]).
+    pub fn demos<'a>(&'a self, skill: &'a str) -> impl Iterator<Item = (u32, PathBuf)> + 'a {
         self.demos
             .get(skill)
             .into_iter()
-            .flat_map(|d| d.iter().map(|(n, v)| (*n, v)))
+            .flat_map(move |d| d.keys().map(move |&n| (n, self.demo_path(skill, n))))
+    }
+
+    /// Reads demonstration `n` of `skill` from disk.
+    pub fn read_demo(&self, skill: &str, n: u32) -> Result<D::Value, ReadError> {
+        read_file(
+            &self.demo_codec,
+            &self.demo_path(skill, n),
+            self.limits.max_file_bytes,
+        )
     }
 
     /// The names of the skills that have demonstrations, sorted.
@@ -534,7 +913,7 @@ impl<D: Codec, S: Codec> Storage<D, S> {
 
     /// The trained skill `skill`, if stored.
     pub fn skill(&self, skill: &str) -> Option<&S::Value> {
-        self.skills.get(skill)
+        self.skills.get(skill).map(|(value, _)| value)
     }
 
     /// The names of the trained skills, sorted.

@@ -1,6 +1,7 @@
 //! The training worker: trains skills on its own thread, so that training never blocks the control
 //! loop or the request thread. Jobs and results travel over channels (neither end is real-time).
 
+use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 
 use shared_types::TrainingState;
@@ -11,14 +12,17 @@ use exoteach_learn::limits::JointRange;
 use exoteach_learn::skill::Skill;
 use exoteach_learn::train::{Progress, TrainError, train};
 
-use super::skills::BookError;
+use super::skills::{BookError, read_demo};
+use super::storage::ReadError;
 
 /// What to train.
 pub struct Job {
     /// The skill's name.
     pub skill: String,
-    /// Its demonstrations.
-    pub demos: Vec<Demo>,
+    /// Its demonstration files, read by the worker (demonstrations live on disk).
+    pub demo_files: Vec<PathBuf>,
+    /// The largest file the worker reads (`storage.max_file_bytes`).
+    pub max_file_bytes: u64,
     /// The learner's settings.
     pub config: LearnConfig,
     /// The robot's joint ranges (demonstrations outside them are refused, the trajectory clamped).
@@ -27,7 +31,7 @@ pub struct Job {
 
 enum Event {
     Progress(f64),
-    Done(String, Result<Skill, TrainError>),
+    Done(String, Result<Skill, TrainingFailure>),
 }
 
 /// The worker cannot start or take a job.
@@ -52,6 +56,9 @@ pub enum TrainerError {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrainingFailure {
+    /// A demonstration file could not be read.
+    #[error(transparent)]
+    Demo(#[from] ReadError),
     /// The learner refused the demonstrations or the settings.
     #[error(transparent)]
     Learn(#[from] TrainError),
@@ -75,7 +82,7 @@ pub struct Finished {
     /// The skill's name.
     pub skill: String,
     /// The trained skill or why training failed.
-    pub result: Result<Skill, TrainError>,
+    pub result: Result<Skill, TrainingFailure>,
 }
 
 /// Gives the calling thread (and the threads it starts: training runs the joints in parallel)
@@ -107,13 +114,17 @@ impl Trainer {
                     let mut report = |p: &Progress| {
                         let _ = event_outbox.send(Event::Progress(p.fraction().min(0.99)));
                     };
-                    let result = train(
-                        &job.demos,
-                        &job.config,
-                        Some(&job.ranges),
-                        threads,
-                        &mut report,
-                    );
+                    let result = job
+                        .demo_files
+                        .iter()
+                        .map(|path| read_demo(path, job.max_file_bytes))
+                        .collect::<Result<Vec<Demo>, ReadError>>()
+                        .map_err(TrainingFailure::from)
+                        .and_then(|demos| {
+                            let trained =
+                                train(&demos, &job.config, Some(&job.ranges), threads, &mut report);
+                            Ok(trained?)
+                        });
                     if event_outbox.send(Event::Done(job.skill, result)).is_err() {
                         break;
                     }

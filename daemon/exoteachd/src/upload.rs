@@ -283,6 +283,26 @@ mod tests {
     }
 
     #[test]
+    fn a_skill_name_the_storage_refuses_is_refused_at_the_first_chunk() {
+        let mut uploads = Uploads::new(&joints());
+        // A client that does not check: the name is written into the chunk by hand.
+        let mut first = chunks(4, &["a", "b"], &times(300))[0];
+        first.skill = [0; shared_types::SKILL_NAME_CAP];
+        first.skill[..2].copy_from_slice(b"-x");
+        match send(&mut uploads, &first) {
+            ChunkOutcome::Refused { code, reason } => {
+                assert_eq!(code, ResponseCode::InvalidRequest);
+                assert!(
+                    reason.contains("start with a letter or a digit"),
+                    "{reason}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(uploads.is_empty());
+    }
+
+    #[test]
     fn an_upload_without_its_last_chunk_never_completes_and_expires() {
         let mut uploads = Uploads::new(&joints());
         let parts = chunks(9, &["a", "b"], &times(300));

@@ -82,6 +82,7 @@ class ResponseCode(enum.IntEnum):
     CHECKSUM_MISMATCH = 7
     COUNT_MISMATCH = 8
     OUT_OF_ORDER = 9
+    LIMIT_REACHED = 10
 
 
 class Mode(enum.IntEnum):

@@ -1,16 +1,19 @@
-//! Storage: layout, reload, numbering, skill names, and what happens to corrupt, stray and
-//! half-written files at open (reported by name, moved aside, never deleted).
+//! Storage: layout, reload, numbering, skill names, the data folder's lock and limits, and what
+//! happens to corrupt, stray, oversized and half-written files at open (reported by name, moved
+//! aside, never deleted).
 
+use std::cell::Cell;
 use std::fs;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{self, BufRead, BufReader, Write};
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use exoteachd::storage::{
-    AtomicFile, Codec, Disposition, LoadProblem, MAX_SKILL_NAME_LEN, ProblemKind, Storage,
-    StorageError, validate_skill_name,
+    AtomicFile, Codec, Disposition, LOCK_FILE, Limit, LoadProblem, ProblemKind, ReadError, Storage,
+    StorageError, StorageLimits,
 };
+use shared_types::SKILL_NAME_CAP;
 
 /// A folder of its own under the system's temporary folder, removed when dropped.
 struct Scratch(PathBuf);
@@ -54,18 +57,21 @@ impl Codec for Checked {
         Ok(payload.to_owned())
     }
 
-    fn render(&self, value: &String) -> String {
-        format!("v1 {value}\nlen {}\n", value.len())
+    fn render(&self, value: &String, out: &mut dyn Write) -> io::Result<()> {
+        write!(out, "v1 {value}\nlen {}\n", value.len())
     }
 }
 
-/// Every file under `dir` (recursively) with its contents, sorted by contents.
+/// Every file under `dir` (recursively, but the lock file) with its contents, sorted by contents.
 fn all_contents(dir: &Path) -> Vec<Vec<u8>> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         for e in fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
+            if p.file_name() == Some(LOCK_FILE.as_ref()) {
+                continue;
+            }
             if p.is_dir() {
                 stack.push(p);
             } else {
@@ -80,7 +86,14 @@ fn all_contents(dir: &Path) -> Vec<Vec<u8>> {
 type TestStorage = Storage<Checked, Checked>;
 
 fn open(dir: &Path) -> (TestStorage, Vec<LoadProblem>) {
-    Storage::open(dir, Checked, Checked).unwrap()
+    Storage::open(dir, Checked, Checked, StorageLimits::default()).unwrap()
+}
+
+/// The numbers and contents of the stored demonstrations of `skill`, read from disk.
+fn demos_of(s: &TestStorage, skill: &str) -> Vec<(u32, String)> {
+    s.demos(skill)
+        .map(|(n, _)| (n, s.read_demo(skill, n).unwrap()))
+        .collect()
 }
 
 #[test]
@@ -90,9 +103,9 @@ fn stored_demos_and_skills_come_back_at_the_documented_paths() {
     let (mut s, problems) = open(&root);
     assert!(problems.is_empty());
     assert!(root.join("demos").is_dir() && root.join("skills").is_dir());
-    assert_eq!(s.add_demo("wave", "first".into()).unwrap(), 1);
-    assert_eq!(s.add_demo("wave", "second".into()).unwrap(), 2);
-    assert_eq!(s.add_demo("reach_2", "other".into()).unwrap(), 1);
+    assert_eq!(s.add_demo("wave", &"first".into()).unwrap(), 1);
+    assert_eq!(s.add_demo("wave", &"second".into()).unwrap(), 2);
+    assert_eq!(s.add_demo("reach_2", &"other".into()).unwrap(), 1);
     s.put_skill("wave", "model-a".into()).unwrap();
     s.put_skill("wave", "model-b".into()).unwrap();
     assert_eq!(
@@ -109,11 +122,24 @@ fn stored_demos_and_skills_come_back_at_the_documented_paths() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names, ["wave.toml"]);
+    // Sizes are counted: three demonstrations and one skill.
+    assert_eq!(s.total_bytes(), 15 + 16 + 15 + 17);
+    drop(s);
 
     let (s, problems) = open(&root);
     assert!(problems.is_empty(), "{problems:?}");
-    let wave: Vec<_> = s.demos("wave").map(|(n, v)| (n, v.clone())).collect();
-    assert_eq!(wave, [(1, "first".to_owned()), (2, "second".to_owned())]);
+    assert_eq!(
+        demos_of(&s, "wave"),
+        [(1, "first".to_owned()), (2, "second".to_owned())]
+    );
+    assert_eq!(s.total_bytes(), 15 + 16 + 15 + 17);
+    // Demonstrations are read from disk when asked for, not kept.
+    fs::write(root.join("demos/wave/2.csv"), "v1 edited\nlen 9\n").unwrap();
+    assert_eq!(s.read_demo("wave", 1).unwrap(), "first");
+    assert!(matches!(
+        s.read_demo("wave", 2),
+        Err(ReadError::Invalid(why)) if why.contains("length 9 does not match")
+    ));
     assert_eq!(s.demo_skills().collect::<Vec<_>>(), ["reach_2", "wave"]);
     assert_eq!(s.skill("wave").map(String::as_str), Some("model-b"));
     assert_eq!(s.skill_names().collect::<Vec<_>>(), ["wave"]);
@@ -124,10 +150,10 @@ fn stored_demos_and_skills_come_back_at_the_documented_paths() {
 fn a_new_demo_never_overwrites_a_file_already_on_disk() {
     let scratch = Scratch::new("storage-nooverwrite");
     let (mut s, _) = open(&scratch.0);
-    assert_eq!(s.add_demo("wave", "a".into()).unwrap(), 1);
+    assert_eq!(s.add_demo("wave", &"a".into()).unwrap(), 1);
     // Another program puts 2.csv there after the open.
     fs::write(scratch.0.join("demos/wave/2.csv"), "theirs").unwrap();
-    assert_eq!(s.add_demo("wave", "b".into()).unwrap(), 3);
+    assert_eq!(s.add_demo("wave", &"b".into()).unwrap(), 3);
     assert_eq!(
         fs::read_to_string(scratch.0.join("demos/wave/2.csv")).unwrap(),
         "theirs"
@@ -140,7 +166,7 @@ fn corrupt_files_are_reported_by_name_and_moved_aside_and_nothing_is_deleted() {
     let root = &scratch.0;
     {
         let (mut s, _) = open(root);
-        s.add_demo("wave", "good".into()).unwrap();
+        s.add_demo("wave", &"good".into()).unwrap();
         s.put_skill("wave", "model".into()).unwrap();
     }
     fs::write(root.join("demos/wave/2.csv"), "v1 truncated\nlen 99\n").unwrap();
@@ -154,6 +180,7 @@ fn corrupt_files_are_reported_by_name_and_moved_aside_and_nothing_is_deleted() {
     // The good files load; the corrupt ones are not loaded.
     assert_eq!(s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(), [1]);
     assert_eq!(s.skill_names().collect::<Vec<_>>(), ["wave"]);
+    drop(s);
     let find = |suffix: &str| {
         problems
             .iter()
@@ -198,38 +225,238 @@ fn corrupt_files_are_reported_by_name_and_moved_aside_and_nothing_is_deleted() {
 }
 
 #[test]
-fn skill_names_are_plain_visible_file_names() {
-    let longest = "a".repeat(MAX_SKILL_NAME_LEN);
+fn skill_names_follow_the_wire_rule_and_a_bad_one_writes_nothing() {
+    let scratch = Scratch::new("storage-names");
+    let (mut s, _) = open(&scratch.0);
+    let longest = "a".repeat(SKILL_NAME_CAP - 1);
     for ok in ["wave", "Reach_2", "0-start", longest.as_str()] {
-        assert_eq!(validate_skill_name(ok), Ok(()), "{ok}");
+        assert!(s.add_demo(ok, &"v".into()).is_ok(), "{ok}");
     }
-    let too_long = "a".repeat(MAX_SKILL_NAME_LEN + 1);
+    let too_long = "a".repeat(SKILL_NAME_CAP);
     for (bad, rule) in [
         ("", "empty"),
-        (too_long.as_str(), "at most 63"),
-        ("..", "only ASCII"),
-        ("../etc", "only ASCII"),
-        ("a/b", "only ASCII"),
-        ("a b", "only ASCII"),
-        ("wave.toml", "only ASCII"),
-        ("é", "only ASCII"),
+        (too_long.as_str(), "longer than"),
+        ("..", "only A-Z"),
+        ("../etc", "only A-Z"),
+        ("a/b", "only A-Z"),
+        ("a b", "only A-Z"),
+        ("wave.toml", "only A-Z"),
+        ("é", "only A-Z"),
         ("-wave", "start with"),
         ("_wave", "start with"),
     ] {
-        let e = validate_skill_name(bad).unwrap_err();
-        assert!(e.rule.contains(rule), "{bad:?}: {e}");
+        let demo = s.add_demo(bad, &"v".into()).unwrap_err();
+        let skill = s.put_skill(bad, "v".into()).unwrap_err();
+        for e in [demo, skill] {
+            assert!(
+                matches!(&e, StorageError::Name { name, .. } if name == bad)
+                    && e.to_string().contains(rule),
+                "{bad:?}: {e}"
+            );
+        }
     }
-    let scratch = Scratch::new("storage-names");
-    let (mut s, _) = open(&scratch.0);
-    assert!(matches!(
-        s.add_demo("../x", "v".into()),
-        Err(StorageError::Name(_))
-    ));
-    assert!(matches!(
-        s.put_skill("", "v".into()),
-        Err(StorageError::Name(_))
-    ));
-    assert_eq!(all_contents(&scratch.0), Vec::<Vec<u8>>::new());
+    let stored: Vec<_> = fs::read_dir(scratch.0.join("demos"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(stored.len(), 4, "{stored:?}");
+    assert_eq!(fs::read_dir(scratch.0.join("skills")).unwrap().count(), 0);
+}
+
+#[test]
+fn a_second_open_of_a_locked_data_folder_is_refused_naming_the_holder() {
+    let scratch = Scratch::new("storage-lock");
+    let (mut first, _) = open(&scratch.0);
+    first.add_demo("wave", &"mine".into()).unwrap();
+    let error = Storage::open(&scratch.0, Checked, Checked, StorageLimits::default())
+        .map(|_| ())
+        .unwrap_err();
+    match &error {
+        StorageError::Locked { path, holder } => {
+            assert_eq!(path, &scratch.0.join(LOCK_FILE));
+            assert_eq!(*holder, Some(std::process::id()));
+        }
+        other => panic!("{other}"),
+    }
+    let message = error.to_string();
+    assert!(
+        message.contains(&format!("pid {}", std::process::id())) && message.contains(LOCK_FILE),
+        "{message}"
+    );
+    // The refused open changed nothing; once the first is closed the folder opens again.
+    drop(first);
+    let (again, problems) = open(&scratch.0);
+    assert!(problems.is_empty(), "{problems:?}");
+    assert_eq!(demos_of(&again, "wave"), [(1, "mine".to_owned())]);
+}
+
+/// A test format that, while it renders, has "another writer" store its own file under the
+/// number being written: the race between choosing a number and committing it.
+struct Racing {
+    dir: PathBuf,
+    next: Cell<u32>,
+}
+
+impl Codec for Racing {
+    type Value = String;
+    type Error = String;
+
+    fn parse(&self, text: &str, path: &Path) -> Result<String, String> {
+        Checked.parse(text, path)
+    }
+
+    fn render(&self, value: &String, out: &mut dyn Write) -> io::Result<()> {
+        let n = self.next.get();
+        if n > 0 {
+            fs::write(self.dir.join(format!("{n}.csv")), format!("theirs {n}"))?;
+        }
+        Checked.render(value, out)
+    }
+}
+
+#[test]
+fn a_number_taken_while_a_demo_is_written_is_never_replaced() {
+    let scratch = Scratch::new("storage-race");
+    let dir = scratch.0.join("demos/wave");
+    let racing = Racing {
+        dir: dir.clone(),
+        next: Cell::new(0),
+    };
+    let (mut s, _) = Storage::open(&scratch.0, racing, Checked, StorageLimits::default()).unwrap();
+    assert_eq!(s.add_demo("wave", &"a".into()).unwrap(), 1);
+    // The other writer takes 2 between our choice of 2 and our commit.
+    // (The codec is inside the storage: reach it through a fresh open of the same folder.)
+    drop(s);
+    let racing = Racing {
+        dir: dir.clone(),
+        next: Cell::new(2),
+    };
+    let (mut s, _) = Storage::open(&scratch.0, racing, Checked, StorageLimits::default()).unwrap();
+    assert_eq!(s.add_demo("wave", &"b".into()).unwrap(), 3);
+    assert_eq!(fs::read_to_string(dir.join("2.csv")).unwrap(), "theirs 2");
+    assert_eq!(
+        fs::read_to_string(dir.join("3.csv")).unwrap(),
+        "v1 b\nlen 1\n"
+    );
+    // No temporary file is left.
+    let mut names: Vec<_> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["1.csv", "2.csv", "3.csv"]);
+}
+
+#[test]
+fn writes_beyond_the_limits_are_refused_with_the_rule_and_change_nothing() {
+    let scratch = Scratch::new("storage-limits");
+    let limits = StorageLimits {
+        max_demos_per_skill: 2,
+        max_total_bytes: 60,
+        max_file_bytes: 30,
+    };
+    let (mut s, _) = Storage::open(&scratch.0, Checked, Checked, limits).unwrap();
+    // "v1 <payload>\nlen <n>\n": 10 bytes around a payload of up to 9 bytes.
+    assert_eq!(s.add_demo("wave", &"aaaa".into()).unwrap(), 1); // 14 bytes
+    assert_eq!(s.add_demo("wave", &"bbbb".into()).unwrap(), 2); // 14 bytes
+    let before = all_contents(&scratch.0);
+    let third = s.add_demo("wave", &"cccc".into()).unwrap_err();
+    assert!(
+        matches!(
+            &third,
+            StorageError::Limit(Limit::DemosPerSkill { skill, max: 2 }) if skill == "wave"
+        ),
+        "{third}"
+    );
+    assert!(
+        third.to_string().contains("storage.max_demos_per_skill"),
+        "{third}"
+    );
+    let big = s.add_demo("other", &"x".repeat(40)).unwrap_err();
+    assert!(
+        matches!(big, StorageError::Limit(Limit::FileBytes { max: 30, .. })),
+        "{big}"
+    );
+    assert_eq!(s.add_demo("other", &"x".repeat(15)).unwrap(), 1); // 26 bytes: 54 in total
+    let before_total = all_contents(&scratch.0);
+    let total = s.put_skill("wave", "model".into()).unwrap_err(); // 15 bytes: 69 > 60
+    match &total {
+        StorageError::Limit(Limit::TotalBytes { bytes, total, max }) => {
+            assert_eq!((*bytes, *total, *max), (15, 69, 60));
+        }
+        other => panic!("{other}"),
+    }
+    assert!(
+        total.to_string().contains("storage.max_total_bytes"),
+        "{total}"
+    );
+    // Nothing of a refused write is left, not even a temporary file.
+    assert_eq!(all_contents(&scratch.0), before_total);
+    assert_ne!(before, before_total);
+    assert_eq!(s.total_bytes(), 54);
+}
+
+/// A test format that counts the files it parses.
+struct Counting<'a>(&'a Cell<usize>);
+
+impl Codec for Counting<'_> {
+    type Value = String;
+    type Error = String;
+
+    fn parse(&self, text: &str, path: &Path) -> Result<String, String> {
+        self.0.set(self.0.get() + 1);
+        Checked.parse(text, path)
+    }
+
+    fn render(&self, value: &String, out: &mut dyn Write) -> io::Result<()> {
+        Checked.render(value, out)
+    }
+}
+
+#[test]
+fn a_file_larger_than_any_legal_one_is_moved_to_rejected_without_being_read() {
+    let scratch = Scratch::new("storage-huge");
+    let root = &scratch.0;
+    {
+        let (mut s, _) = open(root);
+        s.add_demo("wave", &"good".into()).unwrap();
+    }
+    // 4 GiB that cost no disk (a sparse file), and one byte over a small limit.
+    let huge = root.join("demos/wave/2.csv");
+    fs::File::create(&huge).unwrap().set_len(4 << 30).unwrap();
+    let over = root.join("skills/wave.toml");
+    fs::write(&over, "v1 0123456789\nlen 10\n").unwrap(); // 21 bytes
+    let parsed = Cell::new(0);
+    let limits = StorageLimits {
+        max_file_bytes: 20,
+        ..StorageLimits::default()
+    };
+    let (s, problems) = Storage::open(root, Counting(&parsed), Counting(&parsed), limits).unwrap();
+    // Only the good demonstration was parsed.
+    assert_eq!(parsed.get(), 1);
+    assert_eq!(s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(), [1]);
+    assert_eq!(s.skill("wave"), None);
+    assert_eq!(problems.len(), 2, "{problems:?}");
+    for (path, bytes) in [(&huge, 4u64 << 30), (&over, 21)] {
+        let p = problems.iter().find(|p| &p.path == path).expect("reported");
+        assert_eq!(p.kind, ProblemKind::TooLarge { bytes, max: 20 }, "{p}");
+        let Disposition::MovedTo(dest) = &p.disposition else {
+            panic!("{p}")
+        };
+        assert!(dest.starts_with(root.join("rejected")), "{p}");
+        assert_eq!(fs::metadata(dest).unwrap().len(), bytes, "moved whole");
+        assert!(!path.exists());
+        // The message is one short line: it names the file and the limit, it quotes nothing.
+        let message = p.to_string();
+        assert!(
+            message.len() < 300 && message.contains("storage.max_file_bytes"),
+            "{message}"
+        );
+    }
+    drop(s);
+    // Moved aside, they are reported once: the next open is clean.
+    let (_, again) = open(root);
+    assert!(again.is_empty(), "{again:?}");
 }
 
 /// Set in the child process of [`a_writer_killed_between_write_and_rename_loses_nothing`].
@@ -303,6 +530,7 @@ fn a_writer_killed_between_write_and_rename_loses_nothing() {
         panic!("{}", problems[0])
     };
     assert_eq!(fs::read(dest).unwrap(), b"v1 new-model-that-is-lon");
+    drop(s);
     let (_, again) = open(root);
     assert!(again.is_empty(), "{again:?}");
 }
