@@ -189,6 +189,24 @@ impl System {
         )
     }
 
+    /// Sets `path` (a dotted key, as a list) of the daemon's configuration file to `value`
+    /// (before the daemon starts).
+    pub fn configure_daemon(&self, path: &[&str], value: toml::Value) {
+        let mut table = read_table(&self.config);
+        set(&mut table, path, value);
+        std::fs::write(&self.config, toml::to_string(&table).expect("toml")).expect("write");
+    }
+
+    /// The data folder of the daemon's configuration.
+    pub fn data_dir(&self) -> PathBuf {
+        self.dir.join("data")
+    }
+
+    /// The running daemon's process id.
+    pub fn daemon_pid(&self) -> Option<u32> {
+        self.daemon.as_ref().map(Child::id)
+    }
+
     /// Starts the daemon and waits until it answers.
     pub fn start_daemon(&mut self) {
         self.start_daemon_with_env(&[]);

@@ -3,5 +3,6 @@
 mod faults;
 mod python_client;
 mod restart;
+mod storage;
 mod system;
 mod systemd_units;
