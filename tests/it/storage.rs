@@ -176,3 +176,43 @@ fn a_skill_name_that_breaks_the_rule_is_refused_before_anything_is_sent() {
     let skills = system.cli_ok(&["skills"]);
     assert!(!skills.contains("x  demos"), "{skills}");
 }
+
+#[test]
+fn a_corrupt_demonstration_fails_its_training_by_name_and_is_moved_aside() {
+    let mut system = System::new("storage-corrupt");
+    let folder = system.data_dir().join("demos/reach");
+    std::fs::create_dir_all(&folder).expect("folder");
+    for (k, path) in system.write_demos().iter().enumerate() {
+        std::fs::copy(path, folder.join(format!("{}.csv", k + 1))).expect("demo");
+    }
+    // A fourth that is CSV with a bad number on its third line.
+    let mut bad = reach_csv(2.0, 0.3);
+    bad = bad.replacen("\n0.0050,", "\n0.0050x,", 1);
+    std::fs::write(folder.join("4.csv"), &bad).expect("bad demo");
+    system.start_daemon();
+    // Listed unread at start-up, found when training reads it.
+    assert!(system.cli_ok(&["skills"]).contains("reach  demos 4"));
+    let output = system.cli(&["train-skill", "reach"]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("demonstration 4") && stderr.contains("4.csv"),
+        "{stderr}"
+    );
+    assert!(!folder.join("4.csv").exists());
+    let corrupt: Vec<_> = std::fs::read_dir(system.data_dir().join("corrupt"))
+        .expect("corrupt/")
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(corrupt.len(), 1, "{corrupt:?}");
+    assert_eq!(std::fs::read_to_string(&corrupt[0]).expect("moved"), bad);
+    // Without it the skill trains.
+    assert!(system.cli_ok(&["skills"]).contains("reach  demos 3"));
+    system.cli_ok(&["train-skill", "reach"]);
+    assert!(
+        system
+            .cli_ok(&["skills"])
+            .contains("reach  demos 3  trained")
+    );
+}

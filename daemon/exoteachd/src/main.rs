@@ -11,6 +11,7 @@ use exoteachd::rt_alloc::RtAllocator;
 static GLOBAL: RtAllocator<std::alloc::System> = RtAllocator::new(std::alloc::System);
 
 fn main() -> ExitCode {
+    exoteachd::rt::single_malloc_arena();
     let args = Args::parse();
     shared_types::log::init();
     match run(args) {

@@ -17,8 +17,8 @@ use shared_types::{
 use super::handoff::{Inbox, Outbox, queue};
 use super::loop_thread::{COMMAND_QUEUE, Envelope, LoopQueues, LoopShared, Reply};
 use super::skills::{BookError, SkillBook};
-use super::storage::StorageError;
-use super::training::{Job, Trainer, TrainerError};
+use super::storage::{ReadError, StorageError};
+use super::training::{Job, Trainer, TrainerError, TrainingFailure};
 use super::upload::{ChunkOutcome, Uploads};
 use exoteach_control::control_loop::{Command, SharedReference};
 use exoteach_control::recording::Recording;
@@ -221,6 +221,16 @@ impl Requests {
             let _ = self.store_recording(recording);
         }
         if let Some(finished) = self.trainer.poll() {
+            // A demonstration found corrupt (not one that could not be opened) leaves the skill's
+            // demonstrations, so that the next training can go on without it.
+            if let Err(TrainingFailure::Demo { number, source }) = &finished.result
+                && !matches!(source, ReadError::Io { .. })
+            {
+                match self.book.set_aside_demo(&finished.skill, *number) {
+                    Ok(dest) => tracing::warn!("{source}; moved to {}", dest.display()),
+                    Err(error) => tracing::warn!("{source}; could not move it aside: {error}"),
+                }
+            }
             let outcome = finished
                 .result
                 .and_then(|skill| Ok(self.book.put_skill(&finished.skill, skill)?));

@@ -29,6 +29,18 @@ impl RtReport {
     }
 }
 
+/// Makes every thread allocate from glibc's one main arena. Under `mlockall(MCL_FUTURE)` each
+/// further arena's 64 MiB address reservation counts as locked memory (VmLck: 164 MiB instead of
+/// 36 MiB at start, docs/decisions.md, Storage). Call it before the process starts threads.
+pub fn single_malloc_arena() {
+    #[cfg(target_env = "gnu")]
+    // SAFETY: mallopt takes two integers and only changes glibc malloc's tuning; called before any
+    // other thread exists, so no allocation runs concurrently.
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 1);
+    }
+}
+
 /// Applies `config` to the calling thread (and, for mlockall, the process).
 pub fn apply_to_current_thread(config: &RealtimeConfig) -> RtReport {
     let mut report = RtReport::default();

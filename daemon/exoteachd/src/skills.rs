@@ -188,10 +188,16 @@ impl SkillBook {
         self.store.demos(skill).count()
     }
 
-    /// The demonstration files of `skill`, in their numbers' order (read them with
-    /// [`read_demo`]).
-    pub fn demo_files(&self, skill: &str) -> Vec<PathBuf> {
-        self.store.demos(skill).map(|(_, path)| path).collect()
+    /// The numbers and files of the demonstrations of `skill`, in their numbers' order (read them
+    /// with [`read_demo`]).
+    pub fn demo_files(&self, skill: &str) -> Vec<(u32, PathBuf)> {
+        self.store.demos(skill).collect()
+    }
+
+    /// Moves demonstration `n` of `skill`, found corrupt when read, to `corrupt/`; returns where
+    /// it is now.
+    pub fn set_aside_demo(&mut self, skill: &str, n: u32) -> Result<PathBuf, StorageError> {
+        self.store.set_aside_demo(skill, n)
     }
 
     /// The storage's limits.

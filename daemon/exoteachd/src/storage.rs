@@ -15,8 +15,8 @@
 //! fsync, then a rename over the destination (skills) or a link that never replaces a file
 //! (demonstrations), fsync of the folder. A crash at any point leaves either the previous file or
 //! the new one, plus at worst a temporary file, which the next [`Storage::open`] reports and moves
-//! aside. Demonstrations stay on disk: the storage keeps their numbers and sizes, and
-//! [`read_file`] reads one when it is needed (for training).
+//! aside. Demonstrations stay on disk, unread at open: the storage keeps their numbers and
+//! sizes, and [`read_file`] reads (and checks) one when it is needed (for training).
 //!
 //! What the files contain is not this module's business: [`Storage`] is generic over two
 //! [`Codec`]s, one for demonstrations and one for skills, which parse (validate) and render the
@@ -608,6 +608,28 @@ struct Entry {
     kind: EntryKind,
 }
 
+/// Moves `path` (under `root`) into `dir` as `<stamp>-<its path under root, '/' as '_'>`, with a
+/// `.<k>` suffix if that is taken; never replaces a file.
+fn move_into(root: &Path, path: &Path, dir: &Path, stamp: &str) -> Result<PathBuf, StorageError> {
+    create_dir(dir)?;
+    let rel = path.strip_prefix(root).unwrap_or(path);
+    let flat: Vec<String> = rel
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    let base = format!("{stamp}-{}", flat.join("_"));
+    let mut dest = dir.join(&base);
+    let mut k = 1;
+    while dest.exists() {
+        dest = dir.join(format!("{base}.{k}"));
+        k += 1;
+    }
+    fs::rename(path, &dest).map_err(io_err(path, "move aside"))?;
+    sync_parent(path)?;
+    sync_dir(dir)?;
+    Ok(dest)
+}
+
 /// Accumulates the problems of one open and moves files aside.
 struct Scan {
     corrupt_dir: PathBuf,
@@ -644,23 +666,28 @@ impl Scan {
     }
 
     fn try_move(&self, path: &Path, dir: &Path) -> Result<PathBuf, StorageError> {
-        create_dir(dir)?;
-        let rel = path.strip_prefix(&self.root).unwrap_or(path);
-        let flat: Vec<String> = rel
-            .components()
-            .map(|c| c.as_os_str().to_string_lossy().into_owned())
-            .collect();
-        let base = format!("{}-{}", self.stamp, flat.join("_"));
-        let mut dest = dir.join(&base);
-        let mut k = 1;
-        while dest.exists() {
-            dest = dir.join(format!("{base}.{k}"));
-            k += 1;
+        move_into(&self.root, path, dir, &self.stamp)
+    }
+
+    /// The size of a demonstration file, which is not read here (the training worker reads and
+    /// checks it): one larger than any legal file is moved aside, one that cannot be examined
+    /// is left where it is.
+    fn demo_size(&mut self, path: PathBuf) -> Option<u64> {
+        match fs::symlink_metadata(&path) {
+            Ok(meta) if meta.len() > self.max_file_bytes => {
+                let kind = ProblemKind::TooLarge {
+                    bytes: meta.len(),
+                    max: self.max_file_bytes,
+                };
+                self.move_aside(path, kind);
+                None
+            }
+            Ok(meta) => Some(meta.len()),
+            Err(e) => {
+                self.leave(path, ProblemKind::Unreadable(e.to_string()));
+                None
+            }
         }
-        fs::rename(path, &dest).map_err(io_err(path, "move aside"))?;
-        sync_parent(path)?;
-        sync_dir(dir)?;
-        Ok(dest)
     }
 
     /// Reads and parses one file (see [`read_file`]); a problem is recorded and `None` returned.
@@ -730,10 +757,12 @@ impl Scan {
 }
 
 impl<D: Codec, S: Codec> Storage<D, S> {
-    /// Opens the data folder `root` (creating its folders), takes its lock ([`DataLock`]) and
-    /// checks every demonstration and loads every skill. What cannot be loaded is returned as
-    /// problems: corrupt files and interrupted writes moved to `<root>/corrupt/`, files too large
-    /// to be legal moved unread to `<root>/rejected/`; nothing is deleted. Fails only when a
+    /// Opens the data folder `root` (creating its folders), takes its lock ([`DataLock`]), lists
+    /// the demonstrations (by number and size, unread: however much is stored, opening takes
+    /// no longer than listing it) and loads every skill. What cannot be loaded is returned as
+    /// problems: corrupt skills and interrupted writes moved to `<root>/corrupt/`, files too
+    /// large to be legal moved unread to `<root>/rejected/`; nothing is deleted. A corrupt
+    /// demonstration is found when it is read ([`Storage::set_aside_demo`]). Fails only when a
     /// folder cannot be made or another process holds the lock.
     pub fn open(
         root: impl Into<PathBuf>,
@@ -772,8 +801,7 @@ impl<D: Codec, S: Codec> Storage<D, S> {
             for entry in scan.entries(&folder.path) {
                 match demo_number(&entry.name) {
                     Some(n) if entry.kind == EntryKind::File => {
-                        // Checked, then dropped: a demonstration is read again when trained.
-                        if let Some((_, bytes)) = scan.load(&storage.demo_codec, entry.path) {
+                        if let Some(bytes) = scan.demo_size(entry.path) {
                             sizes.insert(n, bytes);
                         }
                     }
@@ -904,6 +932,25 @@ impl<D: Codec, S: Codec> Storage<D, S> {
             &self.demo_path(skill, n),
             self.limits.max_file_bytes,
         )
+    }
+
+    /// Moves demonstration `n` of `skill`, found corrupt when read, to `<root>/corrupt/` (it is
+    /// no longer one of the skill's); returns where it is now.
+    pub fn set_aside_demo(&mut self, skill: &str, n: u32) -> Result<PathBuf, StorageError> {
+        let stamp = utc_stamp(SystemTime::now());
+        let dest = move_into(
+            &self.root,
+            &self.demo_path(skill, n),
+            &self.root.join("corrupt"),
+            &stamp,
+        )?;
+        if let Some(demos) = self.demos.get_mut(skill) {
+            demos.remove(&n);
+            if demos.is_empty() {
+                self.demos.remove(skill);
+            }
+        }
+        Ok(dest)
     }
 
     /// The names of the skills that have demonstrations, sorted.

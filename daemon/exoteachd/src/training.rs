@@ -19,8 +19,8 @@ use super::storage::ReadError;
 pub struct Job {
     /// The skill's name.
     pub skill: String,
-    /// Its demonstration files, read by the worker (demonstrations live on disk).
-    pub demo_files: Vec<PathBuf>,
+    /// Its demonstrations' numbers and files, read by the worker (demonstrations live on disk).
+    pub demo_files: Vec<(u32, PathBuf)>,
     /// The largest file the worker reads (`storage.max_file_bytes`).
     pub max_file_bytes: u64,
     /// The learner's settings.
@@ -56,9 +56,14 @@ pub enum TrainerError {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrainingFailure {
-    /// A demonstration file could not be read.
-    #[error(transparent)]
-    Demo(#[from] ReadError),
+    /// A demonstration file could not be read or is not valid.
+    #[error("demonstration {number}: {source}")]
+    Demo {
+        /// Its number.
+        number: u32,
+        /// Why.
+        source: ReadError,
+    },
     /// The learner refused the demonstrations or the settings.
     #[error(transparent)]
     Learn(#[from] TrainError),
@@ -117,9 +122,15 @@ impl Trainer {
                     let result = job
                         .demo_files
                         .iter()
-                        .map(|path| read_demo(path, job.max_file_bytes))
-                        .collect::<Result<Vec<Demo>, ReadError>>()
-                        .map_err(TrainingFailure::from)
+                        .map(|(number, path)| {
+                            read_demo(path, job.max_file_bytes).map_err(|source| {
+                                TrainingFailure::Demo {
+                                    number: *number,
+                                    source,
+                                }
+                            })
+                        })
+                        .collect::<Result<Vec<Demo>, TrainingFailure>>()
                         .and_then(|demos| {
                             let trained =
                                 train(&demos, &job.config, Some(&job.ranges), threads, &mut report);

@@ -152,13 +152,15 @@ impl Uploads {
                     Ok(started) => started,
                     Err(rejection) => return refused(rejection.code, rejection.reason),
                 };
-                let total = chunk.total_samples as usize;
+                // Memory grows with the samples received, not with the total a first chunk
+                // claims: one chunk of a client cannot make the daemon reserve (and, under
+                // mlockall, lock) a whole demonstration's worth.
                 self.active.insert(
                     chunk.upload_id,
                     Upload {
                         tracker,
-                        t: Vec::with_capacity(total),
-                        q: vec![Vec::with_capacity(total); count],
+                        t: Vec::new(),
+                        q: vec![Vec::new(); count],
                         last_chunk: Instant::now(),
                     },
                 );

@@ -191,11 +191,24 @@ fn a_bad_skill_name_is_refused_before_anything_is_sent() {
         server.receive().expect("receive").is_none()
     });
     let mut client = client(&instance, 100);
-    let error = client
-        .request(&Request::Teach { skill: "a/b" })
-        .expect_err("bad name");
-    assert!(matches!(error, ClientError::Invalid(_)), "{error:?}");
-    assert!(error.to_string().contains("skill"), "{error}");
+    // A leading '-' or '_' breaks the storage's rule too: refused here, not after an upload.
+    for bad in ["a/b", "-x", "_x"] {
+        let error = client
+            .request(&Request::Teach { skill: bad })
+            .expect_err("bad name");
+        assert!(matches!(error, ClientError::Invalid(_)), "{error:?}");
+        assert!(error.to_string().contains("skill"), "{error}");
+    }
+    let demo = Demonstration {
+        joints: vec!["j".into()],
+        t: (0..10).map(|k| k as f64 * 0.01).collect(),
+        q: vec![vec![0.0]; 10],
+    };
+    let error = client.upload("-x", &demo).expect_err("bad name");
+    assert!(
+        matches!(error, ClientError::Invalid(_)) && error.to_string().contains("start with"),
+        "{error:?}"
+    );
     checked.send(()).expect("the stand-in waits");
     assert!(daemon.join().expect("stand-in"), "a request went out");
 }

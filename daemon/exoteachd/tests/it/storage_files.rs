@@ -176,38 +176,34 @@ fn corrupt_files_are_reported_by_name_and_moved_aside_and_nothing_is_deleted() {
     fs::create_dir(root.join("demos/bad name")).unwrap();
     let before = all_contents(root);
 
-    let (s, problems) = open(root);
-    // The good files load; the corrupt ones are not loaded.
-    assert_eq!(s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(), [1]);
+    let (mut s, problems) = open(root);
+    // The good skill loads, the corrupt one does not. Demonstrations are listed unread.
     assert_eq!(s.skill_names().collect::<Vec<_>>(), ["wave"]);
-    drop(s);
+    assert_eq!(
+        s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(),
+        [1, 2, 3]
+    );
     let find = |suffix: &str| {
         problems
             .iter()
             .find(|p| p.path.ends_with(suffix))
             .unwrap_or_else(|| panic!("no problem reported for {suffix}: {problems:?}"))
     };
-    for (suffix, why) in [
-        ("demos/wave/2.csv", "length 99 does not match"),
-        ("demos/wave/3.csv", "not UTF-8"),
-        ("skills/reach.toml", "line 1"),
-    ] {
-        let p = find(suffix);
-        assert!(
-            matches!(&p.kind, ProblemKind::Corrupt(r) if r.contains(why)),
-            "{p}"
-        );
-        let Disposition::MovedTo(dest) = &p.disposition else {
-            panic!("{p}")
-        };
-        assert!(dest.starts_with(root.join("corrupt")), "{p}");
-        assert!(dest.is_file() && !p.path.exists());
-        let message = p.to_string();
-        assert!(
-            message.contains(suffix) && message.contains("corrupt"),
-            "{message}"
-        );
-    }
+    let p = find("skills/reach.toml");
+    assert!(
+        matches!(&p.kind, ProblemKind::Corrupt(r) if r.contains("line 1")),
+        "{p}"
+    );
+    let Disposition::MovedTo(dest) = &p.disposition else {
+        panic!("{p}")
+    };
+    assert!(dest.starts_with(root.join("corrupt")), "{p}");
+    assert!(dest.is_file() && !p.path.exists());
+    let message = p.to_string();
+    assert!(
+        message.contains("skills/reach.toml") && message.contains("corrupt"),
+        "{message}"
+    );
     for suffix in ["demos/wave/notes.txt", "demos/bad name"] {
         let p = find(suffix);
         assert_eq!(
@@ -216,12 +212,27 @@ fn corrupt_files_are_reported_by_name_and_moved_aside_and_nothing_is_deleted() {
         );
         assert!(p.path.exists());
     }
-    assert_eq!(problems.len(), 5);
+    assert_eq!(problems.len(), 3);
+    // A corrupt demonstration is found when it is read, named with the rule, and set aside.
+    assert_eq!(s.read_demo("wave", 1).unwrap(), "good");
+    for (n, why) in [(2, "length 99 does not match"), (3, "not UTF-8")] {
+        let error = s.read_demo("wave", n).unwrap_err().to_string();
+        assert!(
+            error.contains(&format!("{n}.csv")) && error.contains(why),
+            "{error}"
+        );
+        let dest = s.set_aside_demo("wave", n).unwrap();
+        assert!(dest.starts_with(root.join("corrupt")) && dest.is_file());
+        assert!(!s.demo_path("wave", n).exists());
+    }
+    assert_eq!(s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(), [1]);
+    drop(s);
     // Every byte that was there is still somewhere under the data folder.
     assert_eq!(all_contents(root), before);
     // Once moved aside, the next open is clean apart from the stray files.
-    let (_, again) = open(root);
+    let (s, again) = open(root);
     assert_eq!(again.len(), 2, "{again:?}");
+    assert_eq!(s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(), [1]);
 }
 
 #[test]
@@ -426,14 +437,16 @@ fn a_file_larger_than_any_legal_one_is_moved_to_rejected_without_being_read() {
     fs::File::create(&huge).unwrap().set_len(4 << 30).unwrap();
     let over = root.join("skills/wave.toml");
     fs::write(&over, "v1 0123456789\nlen 10\n").unwrap(); // 21 bytes
+    fs::write(root.join("skills/lift.toml"), "v1 ok\nlen 2\n").unwrap(); // 12 bytes
     let parsed = Cell::new(0);
     let limits = StorageLimits {
         max_file_bytes: 20,
         ..StorageLimits::default()
     };
     let (s, problems) = Storage::open(root, Counting(&parsed), Counting(&parsed), limits).unwrap();
-    // Only the good demonstration was parsed.
+    // Only the small skill was parsed (demonstrations are listed unread).
     assert_eq!(parsed.get(), 1);
+    assert_eq!(s.skill("lift").map(String::as_str), Some("ok"));
     assert_eq!(s.demos("wave").map(|(n, _)| n).collect::<Vec<_>>(), [1]);
     assert_eq!(s.skill("wave"), None);
     assert_eq!(problems.len(), 2, "{problems:?}");
