@@ -71,6 +71,28 @@ fn csv_rules_name_file_line_and_rule() {
         assert!(m.starts_with(&format!("demo.csv: line {line}: ")), "{m}");
         assert!(m.contains(rule), "{m}");
     }
+    // A huge bad field (a corrupt file's header without commas or newlines) is quoted as a short
+    // excerpt, in the header, a joint name and a value alike.
+    let huge = "z".repeat(1 << 20);
+    for (text, line) in [
+        (huge.clone(), 1),
+        (format!("t,{huge},{huge}\n0,0,0\n"), 1),
+        (format!("t,a\n0,{huge}\n"), 2),
+    ] {
+        let e = Demo::parse_csv(&text, "big.csv").unwrap_err();
+        let m = message(&e);
+        assert!(
+            m.starts_with(&format!("big.csv: line {line}: ")),
+            "{}",
+            &m[..100]
+        );
+        assert!(
+            m.len() < 200 && m.contains(&format!("{} bytes", huge.len())),
+            "{} bytes: {}",
+            m.len(),
+            &m[..m.len().min(300)]
+        );
+    }
     // Joint names: the header names none.
     let e = Demo::parse_csv("t\n0\n", "x.csv").unwrap_err();
     assert_eq!(e.rule, DemoRule::NoJoints);
