@@ -5,5 +5,6 @@ mod python_client;
 mod restart;
 mod security;
 mod skill_limits;
+mod storage;
 mod system;
 mod systemd_units;

@@ -11,6 +11,7 @@ use exoteach_test_support::TempDir;
 use exoteachd::config::{DaemonConfig, Overrides};
 use exoteachd::daemon::{Robot, build_loop};
 use exoteachd::skills::{BookError, OpenProblem, SkillBook};
+use exoteachd::storage::StorageLimits;
 
 /// The shipped robot and a skill trained on three reaches.
 fn robot_and_reach() -> (Robot, Skill) {
@@ -37,8 +38,13 @@ const ELBOW: usize = 3;
 fn a_skill_that_leaves_the_robots_limits_is_refused_with_joint_time_and_value() {
     let (robot, reach) = robot_and_reach();
     let data = TempDir::new("skill-limits");
-    let (mut book, problems) =
-        SkillBook::open(data.path(), &robot.joints, robot.limits).expect("open");
+    let (mut book, problems) = SkillBook::open(
+        data.path(),
+        &robot.joints,
+        robot.limits,
+        StorageLimits::default(),
+    )
+    .expect("open");
     assert!(problems.is_empty());
     book.put_skill("reach", reach.clone())
         .expect("a reach inside the limits");
@@ -96,7 +102,13 @@ fn a_skill_that_leaves_the_robots_limits_is_refused_with_joint_time_and_value() 
 
     // The stored files are checked again when the daemon starts: both refused, reach kept.
     drop(book);
-    let (book, problems) = SkillBook::open(data.path(), &robot.joints, robot.limits).expect("open");
+    let (book, problems) = SkillBook::open(
+        data.path(),
+        &robot.joints,
+        robot.limits,
+        StorageLimits::default(),
+    )
+    .expect("open");
     let refused: Vec<String> = problems
         .iter()
         .filter_map(|p| match p {
@@ -119,7 +131,13 @@ fn a_play_faster_than_the_velocity_limits_allow_is_refused_and_the_clamp_is_the_
         joint.upper = Some(0.01);
     }
     let data = TempDir::new("skill-speed");
-    let (mut book, _) = SkillBook::open(data.path(), &robot.joints, robot.limits).expect("open");
+    let (mut book, _) = SkillBook::open(
+        data.path(),
+        &robot.joints,
+        robot.limits,
+        StorageLimits::default(),
+    )
+    .expect("open");
     book.put_skill("reach", reach.clone()).expect("store");
     let (playable, duration) = book.trajectory("reach").expect("playable");
     let (mut q, mut dq, mut ddq) = ([0.0; 4], [0.0; 4], [0.0; 4]);

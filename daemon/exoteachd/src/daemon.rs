@@ -284,7 +284,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
     ipc.check_files()?;
 
     // Only the daemon that owns the instance's services touches its data folder.
-    let (book, problems) = SkillBook::open(&config.data_dir, &joints, limits)?;
+    let (book, problems) = SkillBook::open(&config.data_dir, &joints, limits, config.file.storage)?;
     for problem in &problems {
         tracing::warn!("{problem}");
     }

@@ -152,13 +152,15 @@ impl Uploads {
                     Ok(started) => started,
                     Err(rejection) => return refused(rejection.code, rejection.reason),
                 };
-                let total = chunk.total_samples as usize;
+                // Memory grows with the samples received, not with the total a first chunk
+                // claims: one chunk of a client cannot make the daemon reserve (and, under
+                // mlockall, lock) a whole demonstration's worth.
                 self.active.insert(
                     chunk.upload_id,
                     Upload {
                         tracker,
-                        t: Vec::with_capacity(total),
-                        q: vec![Vec::with_capacity(total); count],
+                        t: Vec::new(),
+                        q: vec![Vec::new(); count],
                         last_chunk: Instant::now(),
                     },
                 );
@@ -276,6 +278,26 @@ mod tests {
         match send(&mut uploads, &backwards) {
             ChunkOutcome::Refused { reason, .. } => {
                 assert!(reason.contains("increase"), "{reason}")
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(uploads.is_empty());
+    }
+
+    #[test]
+    fn a_skill_name_the_storage_refuses_is_refused_at_the_first_chunk() {
+        let mut uploads = Uploads::new(&joints());
+        // A client that does not check: the name is written into the chunk by hand.
+        let mut first = chunks(4, &["a", "b"], &times(300))[0];
+        first.skill = [0; shared_types::SKILL_NAME_CAP];
+        first.skill[..2].copy_from_slice(b"-x");
+        match send(&mut uploads, &first) {
+            ChunkOutcome::Refused { code, reason } => {
+                assert_eq!(code, ResponseCode::InvalidRequest);
+                assert!(
+                    reason.contains("start with a letter or a digit"),
+                    "{reason}"
+                );
             }
             other => panic!("{other:?}"),
         }
