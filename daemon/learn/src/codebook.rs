@@ -172,13 +172,15 @@ impl Samples {
         (s2 - 2.0 * y * s1 + n * y * y).max(0.0)
     }
 
-    /// Cell bounds of codebook `c` (sorted): cell j is `x[bounds[j]..bounds[j + 1]]`.
+    /// Cell bounds of codebook `c` (sorted): cell j is `x[bounds[j]..bounds[j + 1]]`. The bounds
+    /// it is given are where each search starts (any values give the same result; the previous
+    /// iteration's, which the codewords barely move from, make each search a few steps).
     fn assign(&self, c: &[f64], bounds: &mut [usize]) {
         let m = self.x.len();
         bounds[0] = 0;
         for j in 1..c.len() {
             let mid = 0.5 * (c[j - 1] + c[j]);
-            bounds[j] = self.x.partition_point(|&v| v <= mid);
+            bounds[j] = count_at_most(&self.x, mid, bounds[j]);
         }
         bounds[c.len()] = m;
     }
@@ -188,6 +190,43 @@ impl Samples {
             .map(|j| self.cell_error(bounds[j], bounds[j + 1], c[j] - self.mean))
             .sum();
         total / self.x.len() as f64
+    }
+}
+
+/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`), by an
+/// exponential search outwards from `guess`: O(log d) for an answer d away from the guess.
+fn count_at_most(x: &[f64], v: f64, guess: usize) -> usize {
+    let at_most = |y: &f64| *y <= v;
+    let m = x.len();
+    let g = guess.min(m);
+    let mut step = 1;
+    if g < m && at_most(&x[g]) {
+        // The answer is in (g, m]: every entry before `lo` is <= v.
+        let mut lo = g + 1;
+        loop {
+            let probe = lo + step;
+            if probe >= m {
+                return lo + x[lo..].partition_point(at_most);
+            }
+            if !at_most(&x[probe]) {
+                return lo + x[lo..probe].partition_point(at_most);
+            }
+            lo = probe + 1;
+            step *= 2;
+        }
+    }
+    // The answer is in [0, g]: no entry from `hi` on is <= v.
+    let mut hi = g;
+    loop {
+        if hi < step {
+            return x[..hi].partition_point(at_most);
+        }
+        let probe = hi - step;
+        if at_most(&x[probe]) {
+            return probe + 1 + x[probe + 1..hi].partition_point(at_most);
+        }
+        hi = probe;
+        step *= 2;
     }
 }
 
@@ -323,6 +362,23 @@ mod tests {
                 .unwrap();
             assert_eq!(cb.nearest(x), brute, "x = {x}");
         }
+    }
+
+    #[test]
+    fn searches_from_any_guess_count_what_a_full_search_counts() {
+        // Repeated values, both ends and values between, above and below every entry.
+        let x = [0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 2.0, 3.5, 3.5, 7.0];
+        for v in [-1.0, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.5, 5.0, 7.0, 9.0] {
+            let expected = x.iter().filter(|&&y| y <= v).count();
+            for guess in 0..=x.len() + 2 {
+                assert_eq!(
+                    count_at_most(&x, v, guess),
+                    expected,
+                    "v {v}, guess {guess}"
+                );
+            }
+        }
+        assert_eq!(count_at_most(&[], 1.0, 3), 0);
     }
 
     #[test]
