@@ -57,8 +57,7 @@ fn demo(r: usize) -> Demo {
 fn benches(c: &mut Criterion) {
     let demos: Vec<Demo> = (0..5).map(demo).collect();
     let config = LearnConfig::default();
-    // What is trained (states, iterations), printed once beside the medians.
-    let skill = train(&demos, &config, None, 1, &mut |p| eprintln!("{p}")).expect("trains");
+    let skill = train(&demos, &config, None, 1, &mut |_| {}).expect("trains");
     // The joints on as many threads as the machine has, and all on one.
     let machine = std::thread::available_parallelism().map_or(1, |t| t.get());
     for threads in [machine, 1]

@@ -3,8 +3,8 @@
 //! unvisited rows kept, B optionally floored) and the convergence monitor, as in hmmlearn.
 
 use super::forward_backward::{
-    BackwardScratch, BackwardVisitor, Layout, ScoreError, Tables, add_combination, backward,
-    check_symbols, diagonal_range, forward,
+    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, Tables, axpy4, backward, check_symbols,
+    forward,
 };
 use super::model::Hmm;
 
@@ -76,27 +76,24 @@ pub enum FitError {
     Options(String),
 }
 
-/// Expected counts, of one sequence or summed over all.
+/// Expected counts summed over sequences.
 #[derive(Debug, Clone, Default)]
 struct Counts {
-    /// gamma_0(i), summed over sequences.
+    /// sum_r gamma^r_0(i).
     pi: Vec<f64>,
-    /// sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of i -> j moves. In the
-    /// layout of the transitions ([`Layout`]): N x N, or one row per stored diagonal
-    /// (`trans[d * n + i]` for j = i + offsets[d]). The sum over sequences is always N x N.
+    /// sum_r sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of i -> j moves.
     trans: Vec<f64>,
     /// M x N: `emit[v * n + i]` = expected number of times state i emits v.
     emit: Vec<f64>,
-    /// The log-likelihood.
+    /// The total log-likelihood.
     log_likelihood: f64,
 }
 
 impl Counts {
-    /// Zeroes the counts for N states, M symbols and `trans_len` transition entries.
-    fn reset(&mut self, n: usize, m: usize, trans_len: usize) {
+    fn reset(&mut self, n: usize, m: usize) {
         for (buffer, len) in [
             (&mut self.pi, n),
-            (&mut self.trans, trans_len),
+            (&mut self.trans, n * n),
             (&mut self.emit, m * n),
         ] {
             buffer.clear();
@@ -105,52 +102,35 @@ impl Counts {
         self.log_likelihood = 0.0;
     }
 
-    /// Adds one sequence's counts (in the layout of `tables.a`) to these N x N ones.
-    fn add(&mut self, tables: &Tables, other: &Counts) {
-        let n = tables.n;
-        for (mine, theirs) in [(&mut self.pi, &other.pi), (&mut self.emit, &other.emit)] {
+    fn add(&mut self, other: &Counts) {
+        for (mine, theirs) in [
+            (&mut self.pi, &other.pi),
+            (&mut self.trans, &other.trans),
+            (&mut self.emit, &other.emit),
+        ] {
             for (x, y) in mine.iter_mut().zip(theirs) {
                 *x += y;
-            }
-        }
-        match tables.a.layout() {
-            Layout::Dense => {
-                for (x, y) in self.trans.iter_mut().zip(&other.trans) {
-                    *x += y;
-                }
-            }
-            Layout::Diagonals => {
-                for (d, &offset) in tables.a.offsets().iter().enumerate() {
-                    for i in diagonal_range(n, offset) {
-                        self.trans[i * n + i.wrapping_add_signed(offset)] += other.trans[d * n + i];
-                    }
-                }
             }
         }
         self.log_likelihood += other.log_likelihood;
     }
 }
 
-/// Steps whose transition weights are added to dense transition counts together.
-const PENDING: usize = 8;
-
-/// The buffers of one worker: forward variables of its longest sequence and each of its
-/// sequences' counts.
+/// The buffers of one worker: forward variables of its longest sequence and its counts.
 #[derive(Debug, Clone, Default)]
 struct Worker {
     alpha: Vec<f64>,
     scale: Vec<f64>,
     backward: BackwardScratch,
-    /// The weights w_{t+1} of up to [`PENDING`] steps not yet added to dense transition counts.
+    /// The weights w_{t+1} of up to [`BLOCK`] steps not yet added to the transition counts.
     pending_w: Vec<f64>,
+    counts: Counts,
     /// The indices of the sequences this worker handles, in order.
     sequences: Vec<usize>,
-    /// The counts of each of them, in the same order.
-    counts: Vec<Counts>,
 }
 
 /// The backward visitor of the E-step: adds gamma to the emission and start counts, and the
-/// transition weights to the transition counts ([`PENDING`] steps at a time when dense).
+/// transition weights of [`BLOCK`] steps at a time to the transition counts.
 struct Accumulate<'a> {
     tables: &'a Tables,
     obs: &'a [usize],
@@ -158,28 +138,36 @@ struct Accumulate<'a> {
     counts: &'a mut Counts,
     pending_w: &'a mut [f64],
     /// The steps whose weights are pending, in the order they came.
-    pending_t: [usize; PENDING],
+    pending_t: [usize; BLOCK],
     pending: usize,
 }
 
 impl Accumulate<'_> {
-    /// trans[i][j] += sum over the pending steps t of alpha_t(i) w_{t+1}(j) (dense layout).
+    /// trans[i][j] += sum over the pending steps t of alpha_t(i) w_{t+1}(j), within A's band.
     fn flush(&mut self) {
         let n = self.tables.n;
-        let used = self.pending;
-        if used == 0 {
+        if self.pending == 0 {
             return;
         }
-        let mut c = [0.0; PENDING];
+        // Unused slots contribute nothing: zero weights and zero coefficients.
+        self.pending_w[self.pending * n..].fill(0.0);
+        let steps = self.pending_t;
+        let used = self.pending;
         for i in 0..n {
-            for (cs, &t) in c.iter_mut().zip(&self.pending_t[..used]) {
-                *cs = self.alpha[t * n + i];
+            let mut c = [0.0; BLOCK];
+            for (s, cs) in c.iter_mut().enumerate().take(used) {
+                *cs = self.alpha[steps[s] * n + i];
             }
-            add_combination(
-                &mut self.counts.trans[i * n..(i + 1) * n],
-                &c[..used],
-                self.pending_w,
-                n,
+            if c == [0.0; BLOCK] {
+                continue;
+            }
+            let range = self.tables.a.range(i);
+            let w = &*self.pending_w;
+            let rows = [0, 1, 2, 3].map(|s| &w[s * n + range.start..s * n + range.end]);
+            axpy4(
+                &mut self.counts.trans[i * n + range.start..i * n + range.end],
+                c,
+                rows,
             );
         }
         self.pending = 0;
@@ -195,34 +183,21 @@ impl BackwardVisitor for Accumulate<'_> {
             *e += g;
         }
         if t == 0 {
-            self.counts.pi.copy_from_slice(gamma);
+            for (p, &g) in self.counts.pi.iter_mut().zip(gamma) {
+                *p += g;
+            }
         }
     }
 
     #[inline]
     fn transition(&mut self, t: usize, w: &[f64]) {
         let n = self.tables.n;
-        match self.tables.a.layout() {
-            Layout::Diagonals => {
-                let alpha = &self.alpha[t * n..(t + 1) * n];
-                for (d, &offset) in self.tables.a.offsets().iter().enumerate() {
-                    let r = diagonal_range(n, offset);
-                    let to = r.start.wrapping_add_signed(offset)..r.end.wrapping_add_signed(offset);
-                    let trans = &mut self.counts.trans[d * n + r.start..d * n + r.end];
-                    for ((x, &a), &wj) in trans.iter_mut().zip(&alpha[r]).zip(&w[to]) {
-                        *x += a * wj;
-                    }
-                }
-            }
-            Layout::Dense => {
-                let slot = self.pending;
-                self.pending_w[slot * n..(slot + 1) * n].copy_from_slice(w);
-                self.pending_t[slot] = t;
-                self.pending += 1;
-                if self.pending == PENDING {
-                    self.flush();
-                }
-            }
+        let slot = self.pending;
+        self.pending_w[slot * n..(slot + 1) * n].copy_from_slice(w);
+        self.pending_t[slot] = t;
+        self.pending += 1;
+        if self.pending == BLOCK {
+            self.flush();
         }
     }
 
@@ -232,18 +207,12 @@ impl BackwardVisitor for Accumulate<'_> {
 }
 
 impl Worker {
-    /// The E-step over this worker's sequences, each into its own counts; stops at the first
-    /// failing one.
+    /// The E-step over this worker's sequences; stops at the first failing one.
     fn e_step(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
         let n = tables.n;
-        let trans_len = match tables.a.layout() {
-            Layout::Dense => n * n,
-            Layout::Diagonals => tables.a.offsets().len() * n,
-        };
-        self.pending_w.resize(PENDING * n, 0.0);
-        self.counts
-            .resize_with(self.sequences.len(), Counts::default);
-        for (&index, counts) in self.sequences.iter().zip(&mut self.counts) {
+        self.counts.reset(n, tables.m);
+        self.pending_w.resize(BLOCK * n, 0.0);
+        for &index in &self.sequences {
             let obs = &sequences[index];
             let len = obs.len();
             if self.alpha.len() < len * n {
@@ -252,9 +221,9 @@ impl Worker {
             if self.scale.len() < len {
                 self.scale.resize(len, 0.0);
             }
-            counts.reset(n, tables.m, trans_len);
-            counts.log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
+            let log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
                 .map_err(|source| FitError::Sequence { index, source })?;
+            self.counts.log_likelihood += log_likelihood;
             backward(
                 tables,
                 obs,
@@ -265,9 +234,9 @@ impl Worker {
                     tables,
                     obs,
                     alpha: &self.alpha,
-                    counts,
+                    counts: &mut self.counts,
                     pending_w: &mut self.pending_w,
-                    pending_t: [0; PENDING],
+                    pending_t: [0; BLOCK],
                     pending: 0,
                 },
             );
@@ -282,10 +251,6 @@ impl Worker {
 pub struct FitWorkspace {
     tables: Tables,
     workers: Vec<Worker>,
-    /// (worker, slot) of every sequence, in the order of the sequences.
-    order: Vec<(usize, usize)>,
-    /// The counts summed over the sequences, in their order (N x N transitions).
-    total: Counts,
 }
 
 impl Default for FitWorkspace {
@@ -296,15 +261,12 @@ impl Default for FitWorkspace {
 }
 
 impl FitWorkspace {
-    /// A workspace whose E-step runs on `threads` threads (at least 1). Sequences are divided
-    /// between them by length, and their counts summed in the order of the sequences, so the
-    /// result is the same, bit for bit, whatever the number of threads.
+    /// A workspace whose E-step runs on `threads` threads (at least 1; sequences are divided
+    /// between them by length, deterministically, so results do not depend on timing).
     pub fn with_threads(threads: usize) -> Self {
         FitWorkspace {
             tables: Tables::default(),
             workers: vec![Worker::default(); threads.max(1)],
-            order: Vec::new(),
-            total: Counts::default(),
         }
     }
 
@@ -330,17 +292,12 @@ impl FitWorkspace {
             load[w] += sequences[k].len();
             self.workers[w].sequences.push(k);
         }
-        self.order.clear();
-        self.order.resize(sequences.len(), (0, 0));
-        for (w, worker) in self.workers.iter_mut().enumerate() {
+        for worker in &mut self.workers {
             worker.sequences.sort_unstable();
-            for (slot, &k) in worker.sequences.iter().enumerate() {
-                self.order[k] = (w, slot);
-            }
         }
     }
 
-    /// The E-step over all sequences: the summed counts end up in `total`.
+    /// The E-step over all sequences: the summed counts end up in `workers[0].counts`.
     fn e_step(&mut self, hmm: &Hmm, sequences: &[Vec<usize>]) -> Result<f64, FitError> {
         self.tables.refresh(hmm);
         let tables = &self.tables;
@@ -373,18 +330,17 @@ impl FitWorkspace {
         if let Some(error) = failure {
             return Err(error);
         }
-        let (n, m) = (tables.n, tables.m);
-        self.total.reset(n, m, n * n);
-        for &(w, slot) in &self.order {
-            self.total.add(tables, &self.workers[w].counts[slot]);
+        let (first, rest) = self.workers.split_at_mut(1);
+        for worker in rest {
+            first[0].counts.add(&worker.counts);
         }
-        Ok(self.total.log_likelihood)
+        Ok(first[0].counts.log_likelihood)
     }
 
     /// The M-step from the counts of the last E-step.
     fn m_step(&self, hmm: &mut Hmm, b_floor: Option<f64>) {
         let (n, m) = (hmm.n_states(), hmm.n_symbols());
-        let counts = &self.total;
+        let counts = &self.workers[0].counts;
         let (pi, a, b) = hmm.parts_mut();
         normalise_or_keep(pi, |k, _| counts.pi[k]);
         for i in 0..n {

@@ -53,171 +53,104 @@ pub(crate) fn check_symbols(obs: &[usize], n_symbols: usize) -> Result<(), Score
     }
 }
 
-/// `out[k] += sum_r c[r] * rows[r * stride + k]` for every k below `out.len()`: a vector times a
-/// matrix of `c.len()` rows, a chunk of up to 8 columns at a time held in registers over all rows
-/// (each output loaded and stored once, each row entry loaded once).
+/// Rows handled together by [`axpy4`]: one pass over the output per four rows.
+pub(crate) const BLOCK: usize = 4;
+
+/// `out[k] += sum_r c[r] * rows[r][k]` over four rows at once (all slices as long as `out`):
+/// a quarter of the loads and stores of `out` that four single-row updates would make.
 #[inline]
-pub(crate) fn add_combination(out: &mut [f64], c: &[f64], rows: &[f64], stride: usize) {
-    let width = out.len();
-    let mut start = 0;
-    while width - start >= 8 {
-        add_chunk::<8>(out, c, rows, stride, start);
-        start += 8;
-    }
-    if width - start >= 4 {
-        add_chunk::<4>(out, c, rows, stride, start);
-        start += 4;
-    }
-    if width - start >= 2 {
-        add_chunk::<2>(out, c, rows, stride, start);
-        start += 2;
-    }
-    if width > start {
-        add_chunk::<1>(out, c, rows, stride, start);
+pub(crate) fn axpy4(out: &mut [f64], c: [f64; BLOCK], rows: [&[f64]; BLOCK]) {
+    let len = out.len();
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..len]);
+    let [c0, c1, c2, c3] = c;
+    for ((((o, &x0), &x1), &x2), &x3) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+        *o += c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3;
     }
 }
 
-/// [`add_combination`] over the W columns from `start`.
-#[inline(always)]
-fn add_chunk<const W: usize>(
-    out: &mut [f64],
-    c: &[f64],
-    rows: &[f64],
-    stride: usize,
-    start: usize,
-) {
-    let out = &mut out[start..start + W];
-    let mut acc = [0.0; W];
-    acc.copy_from_slice(out);
-    for (r, &cr) in c.iter().enumerate() {
-        let row = &rows[r * stride + start..r * stride + start + W];
-        for (a, &x) in acc.iter_mut().zip(row) {
-            *a += cr * x;
-        }
-    }
-    out.copy_from_slice(&acc);
-}
-
-/// How a transition matrix is stored for the recursions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub(crate) enum Layout {
-    /// Row-major N x N, with its transpose for the backward pass: every entry is worked on.
-    #[default]
-    Dense,
-    /// Only the diagonals that hold a non-zero entry (a left-right model's band), each N long:
-    /// O(N x band) a step instead of O(N^2).
-    Diagonals,
-}
-
-/// A square N x N transition matrix laid out for the recursions ([`Layout`]).
+/// A square N x N matrix, row-major, with the range of columns that holds every non-zero entry of
+/// each row and of each block of [`BLOCK`] rows (a left-right model's band).
 #[derive(Debug, Clone, Default)]
-pub(crate) struct Transitions {
+pub(crate) struct Banded {
     n: usize,
-    layout: Layout,
-    /// Dense: row-major A. Diagonals: `values[d * n + i] = a(i, i + offsets[d])` (0 where i +
-    /// offsets[d] is not a state).
     values: Vec<f64>,
-    /// Dense only: A transposed, row j holding the probabilities of moving into j.
-    transposed: Vec<f64>,
-    /// Diagonals only: the offset j - i of each stored diagonal, increasing.
-    offsets: Vec<isize>,
+    lo: Vec<usize>,
+    hi: Vec<usize>,
+    block_lo: Vec<usize>,
+    block_hi: Vec<usize>,
 }
 
-/// The states i for which i + `offset` is a state too.
-#[inline]
-pub(crate) fn diagonal_range(n: usize, offset: isize) -> std::ops::Range<usize> {
-    let start = offset.min(0).unsigned_abs();
-    let end = n - offset.max(0).unsigned_abs();
-    start..end
-}
-
-impl Transitions {
-    /// Refills from row-major `a` (N x N), choosing the diagonal layout when it has at most N / 4
-    /// non-zero diagonals.
-    fn refresh(&mut self, n: usize, a: &[f64]) {
+impl Banded {
+    /// Refills from `value(r, k)` for row r, column k.
+    fn refresh(&mut self, n: usize, value: impl Fn(usize, usize) -> f64) {
         self.n = n;
-        self.offsets.clear();
-        for offset in 1 - n as isize..n as isize {
-            if diagonal_range(n, offset).any(|i| a[i * n + i.wrapping_add_signed(offset)] != 0.0) {
-                self.offsets.push(offset);
+        self.values.resize(n * n, 0.0);
+        self.lo.resize(n, 0);
+        self.hi.resize(n, 0);
+        for r in 0..n {
+            let row = &mut self.values[r * n..(r + 1) * n];
+            for (k, x) in row.iter_mut().enumerate() {
+                *x = value(r, k);
             }
+            (self.lo[r], self.hi[r]) = match row.iter().position(|x| *x != 0.0) {
+                None => (0, 0),
+                Some(lo) => (
+                    lo,
+                    row.iter().rposition(|x| *x != 0.0).map_or(lo, |h| h) + 1,
+                ),
+            };
         }
-        if self.offsets.len() * 4 <= n {
-            self.layout = Layout::Diagonals;
-            self.values.clear();
-            self.values.resize(self.offsets.len() * n, 0.0);
-            for (d, &offset) in self.offsets.iter().enumerate() {
-                for i in diagonal_range(n, offset) {
-                    self.values[d * n + i] = a[i * n + i.wrapping_add_signed(offset)];
-                }
-            }
-        } else {
-            self.layout = Layout::Dense;
-            self.offsets.clear();
-            self.values.clear();
-            self.values.extend_from_slice(a);
-            self.transposed.resize(n * n, 0.0);
-            for i in 0..n {
-                for j in 0..n {
-                    self.transposed[j * n + i] = a[i * n + j];
-                }
-            }
+        let blocks = n / BLOCK;
+        self.block_lo.resize(blocks, 0);
+        self.block_hi.resize(blocks, 0);
+        for g in 0..blocks {
+            let rows = g * BLOCK..(g + 1) * BLOCK;
+            let nonempty = || rows.clone().filter(|&r| self.hi[r] > self.lo[r]);
+            self.block_lo[g] = nonempty().map(|r| self.lo[r]).min().unwrap_or(0);
+            self.block_hi[g] = nonempty().map(|r| self.hi[r]).max().unwrap_or(0);
         }
     }
 
-    /// How the matrix is stored.
-    pub fn layout(&self) -> Layout {
-        self.layout
-    }
-
-    /// The offsets of the stored diagonals (empty for the dense layout).
-    pub fn offsets(&self) -> &[isize] {
-        &self.offsets
-    }
-
-    /// `out[j] = sum_i prev[i] a(i, j)` (the forward step before the emissions).
+    /// The columns of row `r` outside which it is zero.
     #[inline]
-    pub fn forward(&self, prev: &[f64], out: &mut [f64]) {
-        let n = self.n;
-        out.fill(0.0);
-        match self.layout {
-            Layout::Dense => add_combination(out, prev, &self.values, n),
-            Layout::Diagonals => {
-                for (d, &offset) in self.offsets.iter().enumerate() {
-                    let r = diagonal_range(n, offset);
-                    let to = r.start.wrapping_add_signed(offset)..r.end.wrapping_add_signed(offset);
-                    let a = &self.values[d * n + r.start..d * n + r.end];
-                    for ((o, &p), &x) in out[to].iter_mut().zip(&prev[r]).zip(a) {
-                        *o += p * x;
-                    }
-                }
-            }
-        }
+    pub fn range(&self, r: usize) -> std::ops::Range<usize> {
+        self.lo[r]..self.hi[r]
     }
 
-    /// `out[i] = sum_j a(i, j) w[j]` (the backward step).
+    /// `out += coeffs^T M`, i.e. `out[k] += sum_r coeffs[r] * m_rk`, skipping zero coefficients and
+    /// the zero band outside each block of rows.
     #[inline]
-    pub fn backward(&self, w: &[f64], out: &mut [f64]) {
+    pub fn accumulate(&self, coeffs: &[f64], out: &mut [f64]) {
         let n = self.n;
-        out.fill(0.0);
-        match self.layout {
-            Layout::Dense => add_combination(out, w, &self.transposed, n),
-            Layout::Diagonals => {
-                for (d, &offset) in self.offsets.iter().enumerate() {
-                    let r = diagonal_range(n, offset);
-                    let from =
-                        r.start.wrapping_add_signed(offset)..r.end.wrapping_add_signed(offset);
-                    let a = &self.values[d * n + r.start..d * n + r.end];
-                    for ((o, &x), &wj) in out[r].iter_mut().zip(a).zip(&w[from]) {
-                        *o += x * wj;
-                    }
-                }
+        let rows = |r: usize, lo: usize, hi: usize| &self.values[r * n + lo..r * n + hi];
+        for g in 0..n / BLOCK {
+            let r = g * BLOCK;
+            let c = [coeffs[r], coeffs[r + 1], coeffs[r + 2], coeffs[r + 3]];
+            if c == [0.0; BLOCK] {
+                continue;
+            }
+            let (lo, hi) = (self.block_lo[g], self.block_hi[g]);
+            let block = [
+                rows(r, lo, hi),
+                rows(r + 1, lo, hi),
+                rows(r + 2, lo, hi),
+                rows(r + 3, lo, hi),
+            ];
+            axpy4(&mut out[lo..hi], c, block);
+        }
+        for (r, &c) in coeffs.iter().enumerate().skip(n / BLOCK * BLOCK) {
+            if c == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.lo[r], self.hi[r]);
+            for (o, &x) in out[lo..hi].iter_mut().zip(rows(r, lo, hi)) {
+                *o += c * x;
             }
         }
     }
 }
 
-/// The model laid out for the recursions: A as [`Transitions`], B transposed.
+/// The model laid out for the recursions: A and its transpose as banded matrices, B transposed.
 ///
 /// Refreshed in place from a model ([`Tables::refresh`]), so a fit allocates it once.
 #[derive(Debug, Clone, Default)]
@@ -226,8 +159,10 @@ pub(crate) struct Tables {
     pub m: usize,
     pub end_state: Option<usize>,
     pub pi: Vec<f64>,
-    /// The transition matrix.
-    pub a: Transitions,
+    /// A: `a.range(i)` holds every possible successor of state i.
+    pub a: Banded,
+    /// A transposed: row j holds the probabilities of moving into j.
+    pub at: Banded,
     /// B transposed, M x N: `bt[v * n + i] = b_i(v)`, so one symbol's column is contiguous.
     pub bt: Vec<f64>,
 }
@@ -248,7 +183,9 @@ impl Tables {
         self.end_state = hmm.end_state();
         self.pi.clear();
         self.pi.extend_from_slice(hmm.pi());
-        self.a.refresh(n, hmm.a_flat());
+        let a = hmm.a_flat();
+        self.a.refresh(n, |i, j| a[i * n + j]);
+        self.at.refresh(n, |j, i| a[i * n + j]);
         let b = hmm.b_flat();
         self.bt.resize(m * n, 0.0);
         for i in 0..n {
@@ -312,7 +249,8 @@ pub(crate) fn forward(
         let (done, rest) = alpha.split_at_mut(t * n);
         let prev = &done[(t - 1) * n..];
         let cur = &mut rest[..n];
-        tables.a.forward(prev, cur);
+        cur.fill(0.0);
+        tables.a.accumulate(prev, cur);
         for (out, &b) in cur.iter_mut().zip(tables.b_col(obs[t])) {
             *out *= b;
         }
@@ -388,7 +326,8 @@ pub(crate) fn backward(
         }
         let alpha_t = &alpha[t * n..(t + 1) * n];
         visitor.transition(t, w);
-        tables.a.backward(w, beta);
+        beta.fill(0.0);
+        tables.at.accumulate(w, beta);
         for ((g, &a), &bt) in gamma.iter_mut().zip(alpha_t).zip(&*beta) {
             *g = a * bt;
         }
@@ -396,69 +335,4 @@ pub(crate) fn backward(
         std::mem::swap(beta, beta_next);
     }
     visitor.finish();
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A row-major n x n matrix with a_ij = 1 + i + 2j where `keep(i, j)`, 0 elsewhere.
-    fn matrix(n: usize, keep: impl Fn(usize, usize) -> bool) -> Vec<f64> {
-        (0..n * n)
-            .map(|k| {
-                let (i, j) = (k / n, k % n);
-                if keep(i, j) {
-                    (1 + i + 2 * j) as f64
-                } else {
-                    0.0
-                }
-            })
-            .collect()
-    }
-
-    #[test]
-    fn both_layouts_multiply_as_the_matrix_does() {
-        let n = 13;
-        let band = |i: usize, j: usize| j >= i && j <= i + 2;
-        // Sub- and super-diagonals, and a dense matrix with one zero column.
-        let cases = [
-            (matrix(n, band), Layout::Diagonals, vec![0, 1, 2]),
-            (
-                matrix(n, |i, j| j + 1 >= i && j <= i + 1),
-                Layout::Diagonals,
-                vec![-1, 0, 1],
-            ),
-            (matrix(n, |_, j| j != 3), Layout::Dense, vec![]),
-        ];
-        let x: Vec<f64> = (0..n).map(|k| 0.5 + k as f64 * 0.25).collect();
-        for (a, layout, offsets) in cases {
-            let mut t = Transitions::default();
-            t.refresh(n, &a);
-            assert_eq!((t.layout(), t.offsets()), (layout, offsets.as_slice()));
-            let (mut forward, mut backward) = (vec![7.0; n], vec![7.0; n]);
-            t.forward(&x, &mut forward);
-            t.backward(&x, &mut backward);
-            for k in 0..n {
-                // Small integers times quarters: every sum is exact, whatever its order.
-                let column: f64 = (0..n).map(|i| x[i] * a[i * n + k]).sum();
-                let row: f64 = (0..n).map(|j| a[k * n + j] * x[j]).sum();
-                assert_eq!((forward[k], backward[k]), (column, row), "{layout:?} {k}");
-            }
-        }
-    }
-
-    #[test]
-    fn combinations_cover_every_chunk_width() {
-        // Widths 1..=19 exercise the chunks of 8, 4, 2 and 1 columns and their mixes.
-        for width in 1..20 {
-            let rows: Vec<f64> = (0..3 * width).map(|k| k as f64).collect();
-            let c = [1.0, -2.0, 0.5];
-            let mut out = vec![1.0; width];
-            add_combination(&mut out, &c, &rows, width);
-            for (k, o) in out.iter().enumerate() {
-                let want = 1.0 + k as f64 - 2.0 * (width + k) as f64 + 0.5 * (2 * width + k) as f64;
-                assert_eq!(*o, want, "width {width}, column {k}");
-            }
-        }
-    }
 }

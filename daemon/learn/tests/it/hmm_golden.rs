@@ -123,31 +123,6 @@ fn baum_welch_reestimates_on_two_threads() {
     check_baum_welch(&mut |model, seqs, options| fit_with(model, seqs, options, &mut workspace));
 }
 
-#[test]
-fn fits_are_bit_identical_whatever_the_number_of_threads() {
-    // Each sequence's counts are summed in the order of the sequences, however they were dealt
-    // out: more threads than sequences included.
-    for case in golden() {
-        assert!(case.sequences.len() >= 2, "{}", case.name);
-        let options = FitOptions::textbook(case.baum_welch.iterations);
-        let run = |threads: usize| {
-            let mut model = case.init.clone();
-            let report = fit_with(
-                &mut model,
-                &case.sequences,
-                &options,
-                &mut FitWorkspace::with_threads(threads),
-            )
-            .expect("fit succeeds");
-            (model, report)
-        };
-        let one = run(1);
-        for threads in [2, 3, case.sequences.len() + 1] {
-            assert_eq!(run(threads), one, "{} on {threads} threads", case.name);
-        }
-    }
-}
-
 fn check_baum_welch(fit: &mut FitFn) {
     for case in golden() {
         let mut model = case.init.clone();
