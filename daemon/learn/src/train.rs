@@ -233,7 +233,7 @@ pub fn train(
         done += 1;
         progress(&Progress { done, total, step });
     };
-    let trimmed = trim_rests(demos, &signals, config, &mut report)?;
+    let mut trimmed = trim_rests(demos, &signals, config, &mut report)?;
     let duration = trimmed.mean_duration();
     let cx = Context {
         demos,
@@ -252,7 +252,10 @@ pub fn train(
             range: ranges.as_ref().map(|r| &r[index]),
         })
         .collect();
-    let trained = train_joints(&jobs, threads, &mut report)?;
+    let (trained, hashes) = train_joints(&jobs, demos, threads, &mut report)?;
+    for (record, sha256) in trimmed.records.iter_mut().zip(hashes) {
+        record.sha256 = sha256;
+    }
     let models = match config.generation {
         Generation::States => trained.into_iter().map(|joint| joint.model).collect(),
         Generation::Registered => register(&cx, &jobs, trained),
@@ -395,7 +398,8 @@ fn trim_rests(
         });
         trimmed.records.push(DemoRecord {
             source: demo.source().to_string(),
-            sha256: demo.sha256(),
+            // Hashed beside the joints' training (train_joints).
+            sha256: String::new(),
             samples: demo.len(),
             trimmed: [range.start, range.end - 1],
             duration,
@@ -442,34 +446,47 @@ struct TrainedJoint {
     landmarks: Vec<Vec<Landmark>>,
 }
 
-/// One joint's training and the progress it reported, to be passed on in joint order.
-struct JointOutcome {
-    result: Result<TrainedJoint, TrainError>,
-    steps: Vec<Step>,
+/// One job of [`train_joints`]: a joint's training and the progress it reported (to be passed
+/// on in joint order), or a demonstration's SHA-256.
+enum Outcome {
+    Joint {
+        result: Result<TrainedJoint, TrainError>,
+        steps: Vec<Step>,
+    },
+    Hash(String),
 }
 
 /// Trains the joints independently on up to `threads` threads (a joint's model is the same
-/// whichever thread trains it); their progress is reported in joint order.
+/// whichever thread trains it), their progress reported in joint order; the same threads then
+/// hash each demonstration (`Demo::sha256`, returned in their order).
 fn train_joints(
     jobs: &[JointJob],
+    demos: &[Demo],
     threads: usize,
     progress: &mut dyn FnMut(Step),
-) -> Result<Vec<TrainedJoint>, TrainError> {
+) -> Result<(Vec<TrainedJoint>, Vec<String>), TrainError> {
     let mut trained = Vec::with_capacity(jobs.len());
+    let mut hashes = Vec::with_capacity(demos.len());
     in_order(
-        jobs.len(),
+        jobs.len() + demos.len(),
         threads,
-        |i| {
-            let mut steps = Vec::new();
-            let result = train_joint(&jobs[i], &mut |step| steps.push(step));
-            JointOutcome { result, steps }
+        |i| match jobs.get(i) {
+            Some(job) => {
+                let mut steps = Vec::new();
+                let result = train_joint(job, &mut |step| steps.push(step));
+                Outcome::Joint { result, steps }
+            }
+            None => Outcome::Hash(demos[i - jobs.len()].sha256()),
         },
-        |outcome| {
-            outcome.steps.into_iter().for_each(&mut *progress);
-            trained.push(outcome.result);
+        |outcome| match outcome {
+            Outcome::Joint { result, steps } => {
+                steps.into_iter().for_each(&mut *progress);
+                trained.push(result);
+            }
+            Outcome::Hash(sha256) => hashes.push(sha256),
         },
     );
-    trained.into_iter().collect()
+    Ok((trained.into_iter().collect::<Result<_, _>>()?, hashes))
 }
 
 /// Runs `work(i)` for every i below `count` on up to `threads` threads, and hands the results to
