@@ -450,7 +450,7 @@ struct TrainedJoint {
 /// on in joint order), or a demonstration's SHA-256.
 enum Outcome {
     Joint {
-        result: Result<TrainedJoint, TrainError>,
+        result: Box<Result<TrainedJoint, TrainError>>,
         steps: Vec<Step>,
     },
     Hash(String),
@@ -474,14 +474,17 @@ fn train_joints(
             Some(job) => {
                 let mut steps = Vec::new();
                 let result = train_joint(job, &mut |step| steps.push(step));
-                Outcome::Joint { result, steps }
+                Outcome::Joint {
+                    result: Box::new(result),
+                    steps,
+                }
             }
             None => Outcome::Hash(demos[i - jobs.len()].sha256()),
         },
         |outcome| match outcome {
             Outcome::Joint { result, steps } => {
                 steps.into_iter().for_each(&mut *progress);
-                trained.push(result);
+                trained.push(*result);
             }
             Outcome::Hash(sha256) => hashes.push(sha256),
         },
