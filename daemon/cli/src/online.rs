@@ -6,11 +6,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use exoteach_client::{Client, Demonstration, SkillInfo};
-use serde_json::json;
 use shared_types::ipc::IpcSettings;
-use shared_types::{
-    Clock, ControlResponse, DaemonStatus, FaultRule, Mode, Request, SchedMode, TrainingState,
-};
+use shared_types::{Clock, ControlResponse, DaemonStatus, Mode, Request, SchedMode, TrainingState};
 
 use super::{CliError, CliResult, out, outln};
 use exoteach_learn::demo::Demo;
@@ -144,47 +141,7 @@ fn connect(connection: &Connection) -> Result<Client, CliError> {
         .create()?)
 }
 
-fn name<T: TryFrom<u32> + std::fmt::Display>(value: u32, unknown: &str) -> String {
-    T::try_from(value).map_or_else(|_| unknown.to_owned(), |code| code.to_string())
-}
-
-fn status_json(status: &DaemonStatus, skills: &[SkillInfo]) -> serde_json::Value {
-    let mode = name::<Mode>(status.mode, "unknown");
-    let faulted = status.mode == Mode::Fault.as_u32();
-    let fault = faulted.then(|| status.fault_reason_text().unwrap_or("").to_owned());
-    json!({
-        "mode": mode,
-        "fault": fault,
-        "fault_rule": faulted.then(|| name::<FaultRule>(status.fault_rule, "unknown")),
-        "fault_joint": (faulted && status.fault_joint >= 0).then_some(status.fault_joint),
-        "skills": skills.iter().map(|s| json!({
-            "name": s.name,
-            "demos": s.demos,
-            "trained": s.trained,
-            "duration_s": s.duration_s,
-        })).collect::<Vec<_>>(),
-        "cycles": status.cycles,
-        "overruns": status.overruns,
-        "command_failures": status.command_failures,
-        "rt": status.sched == SchedMode::Fifo.as_u32(),
-        "sched": name::<SchedMode>(status.sched, "unknown"),
-        "clock": name::<Clock>(status.clock, "unknown"),
-        "ready": status.ready == 1,
-        "lateness_ns": {
-            "median": status.lateness_median_ns,
-            "p99": status.lateness_p99_ns,
-            "max": status.lateness_max_ns,
-        },
-        "state_age_ns": status.state_age_ns,
-        "sim_time_s": status.sim_time_ns as f64 * 1e-9,
-        "active_skill": status.active_skill_name().unwrap_or(""),
-        "training": {
-            "state": name::<TrainingState>(status.training, "unknown"),
-            "skill": status.training_skill_name().unwrap_or(""),
-            "progress": status.training_progress,
-        },
-    })
-}
+use exoteach_client::{code_name as name, status_json};
 
 fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
     let mut out = format!(
@@ -269,14 +226,8 @@ pub fn upload(args: UploadArgs) -> CliResult {
 
 /// A demonstration read from CSV, as the client uploads it.
 fn demonstration(demo: &Demo) -> Demonstration {
-    let n = demo.joints().len();
-    Demonstration {
-        joints: demo.joints().to_vec(),
-        t: demo.t().to_vec(),
-        q: (0..demo.len())
-            .map(|l| (0..n).map(|i| demo.q(i)[l]).collect())
-            .collect(),
-    }
+    let columns: Vec<&[f64]> = (0..demo.joints().len()).map(|i| demo.q(i)).collect();
+    Demonstration::from_columns(demo.joints(), demo.t(), &columns)
 }
 
 fn print_mode(response: &ControlResponse) -> CliResult {

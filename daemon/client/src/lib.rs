@@ -3,12 +3,14 @@
 //! `cargo run -p exoteach-client --example status -- --instance NAME` shows the calls.
 
 mod client;
+mod document;
 mod error;
 mod exchange;
 mod streams;
 mod upload;
 
 pub use client::{Client, ClientBuilder, DEFAULT_TIMEOUT, PendingAnswer, Requester, refused};
+pub use document::{code_name, skill_json, status_json};
 pub use error::ClientError;
 pub use exchange::RESEND_AFTER;
 pub use shared_types::ipc::IpcSettings;

@@ -20,6 +20,19 @@ pub struct Demonstration {
     pub q: Vec<Vec<f64>>,
 }
 
+impl Demonstration {
+    /// The demonstration of `joints` sampled at `t`, from one column of angles per joint.
+    pub fn from_columns(joints: &[String], t: &[f64], columns: &[&[f64]]) -> Demonstration {
+        Demonstration {
+            joints: joints.to_vec(),
+            t: t.to_vec(),
+            q: (0..t.len())
+                .map(|l| columns.iter().map(|column| column[l]).collect())
+                .collect(),
+        }
+    }
+}
+
 impl Client {
     /// Uploads `demo` as a demonstration of `skill`; returns the daemon's last word (where it
     /// stored it). Any refused chunk aborts the upload and nothing of it is stored.
