@@ -1,0 +1,458 @@
+//! The page in headless Chromium over WebDriver (chromedriver): it shows the mode, refuses a
+//! wrong token, holds, uploads through the picker, trains with progress, plays while the plot
+//! moves, and STOP (the button, Escape and the space bar) stops the daemon. Skipped with a
+//! message only when Chromium is missing outside CI (with `CI` set it fails instead).
+
+use std::net::{SocketAddr, TcpListener};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use base64::Engine;
+use exoteach_client::{Client, Mode};
+use exoteach_test_support::TempDir;
+use serde_json::{Value, json};
+
+use super::http;
+use super::{Console, TOKEN};
+
+/// The WebDriver key of Escape.
+const ESCAPE: &str = "\u{E00C}";
+/// How the browser starts: headless, no sandbox (root in CI), nothing from the network.
+const FLAGS: [&str; 9] = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1280,1500",
+];
+
+/// `name` on the `PATH`.
+fn on_path(name: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|dir| dir.join(name))
+        .find(|p| p.is_file())
+}
+
+/// Chromium and chromedriver, or the reason the test cannot run.
+fn browser() -> Result<(PathBuf, PathBuf), String> {
+    let chromium = on_path("chromium")
+        .or_else(|| on_path("chromium-browser"))
+        .ok_or("chromium is not installed (apt-get install chromium chromium-driver)")?;
+    let driver = on_path("chromedriver")
+        .ok_or("chromedriver is not installed (apt-get install chromium-driver)")?;
+    Ok((chromium, driver))
+}
+
+/// A chromedriver process and one browser session, both ended when dropped.
+struct Driver {
+    address: SocketAddr,
+    session: String,
+    process: Child,
+    _profile: TempDir,
+}
+
+impl Driver {
+    fn start(chromium: &Path, driver: &Path) -> Driver {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let process = Command::new(driver)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("chromedriver starts");
+        let address = SocketAddr::from(([127, 0, 0, 1], port));
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while std::net::TcpStream::connect(address).is_err() {
+            assert!(Instant::now() < deadline, "chromedriver does not listen");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let profile = TempDir::new("exoteach-console-chromium");
+        let mut args: Vec<String> = FLAGS.iter().map(|f| f.to_string()).collect();
+        args.push(format!("--user-data-dir={}", profile.path().display()));
+        let capabilities = json!({ "capabilities": { "alwaysMatch": {
+            "browserName": "chrome",
+            "goog:chromeOptions": { "binary": chromium, "args": args },
+        }}});
+        let mut driver = Driver {
+            address,
+            session: String::new(),
+            process,
+            _profile: profile,
+        };
+        let created = driver.call("POST", "/session", &capabilities);
+        driver.session = created["sessionId"]
+            .as_str()
+            .unwrap_or_else(|| panic!("no session: {created}"))
+            .to_owned();
+        driver
+    }
+
+    /// A WebDriver call; its `value`.
+    fn call(&self, method: &str, path: &str, body: &Value) -> Value {
+        let body = body.to_string();
+        let headers = [("Content-Type", "application/json")];
+        let answer = http::request(self.address, method, path, &headers, body.as_bytes());
+        let value = answer.json();
+        assert_eq!(answer.status, 200, "{method} {path}: {value}");
+        value.get("value").cloned().unwrap_or(value)
+    }
+
+    fn session(&self, method: &str, path: &str, body: &Value) -> Value {
+        self.call(method, &format!("/session/{}{path}", self.session), body)
+    }
+
+    fn open(&self, url: &str) {
+        self.session("POST", "/url", &json!({ "url": url }));
+    }
+
+    /// The element `css` selects.
+    fn element(&self, css: &str) -> String {
+        let found = self.session(
+            "POST",
+            "/element",
+            &json!({ "using": "css selector", "value": css }),
+        );
+        found
+            .as_object()
+            .and_then(|o| o.values().next())
+            .and_then(Value::as_str)
+            .unwrap_or_else(|| panic!("no element {css}: {found}"))
+            .to_owned()
+    }
+
+    fn click(&self, css: &str) {
+        let id = self.element(css);
+        self.session("POST", &format!("/element/{id}/click"), &json!({}));
+    }
+
+    fn type_into(&self, css: &str, text: &str) {
+        let id = self.element(css);
+        self.session("POST", &format!("/element/{id}/clear"), &json!({}));
+        self.session(
+            "POST",
+            &format!("/element/{id}/value"),
+            &json!({ "text": text }),
+        );
+    }
+
+    /// Clicks the element `css` with the pointer: moves to its middle, presses and releases.
+    fn tap(&self, css: &str) {
+        let script = format!(
+            "const r = document.querySelector({css:?}).getBoundingClientRect(); \
+             return [Math.round(r.x + r.width / 2), Math.round(r.y + r.height / 2)]"
+        );
+        let at = self.script(&script);
+        let actions = json!({ "actions": [{ "type": "pointer", "id": "mouse",
+            "parameters": { "pointerType": "mouse" }, "actions": [
+            { "type": "pointerMove", "origin": "viewport", "x": at[0], "y": at[1] },
+            { "type": "pointerDown", "button": 0 }, { "type": "pointerUp", "button": 0 },
+        ]}]});
+        self.session("POST", "/actions", &actions);
+    }
+
+    /// Presses and releases `key` on the page.
+    fn press(&self, key: &str) {
+        let actions = json!({ "actions": [{ "type": "key", "id": "keyboard", "actions": [
+            { "type": "keyDown", "value": key }, { "type": "keyUp", "value": key },
+        ]}]});
+        self.session("POST", "/actions", &actions);
+    }
+
+    /// Runs `script` in the page; its result.
+    fn script(&self, script: &str) -> Value {
+        self.session(
+            "POST",
+            "/execute/sync",
+            &json!({ "script": script, "args": [] }),
+        )
+    }
+
+    fn text(&self, id: &str) -> String {
+        let script = format!("return document.getElementById({id:?}).textContent");
+        self.script(&script).as_str().unwrap_or("").to_owned()
+    }
+
+    /// Waits up to 30 s until `check` holds, re-reading with `read`.
+    fn wait<T: std::fmt::Debug>(
+        &self,
+        what: &str,
+        read: impl Fn() -> T,
+        check: impl Fn(&T) -> bool,
+    ) -> T {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let value = read();
+            if check(&value) {
+                return value;
+            }
+            assert!(Instant::now() < deadline, "{what}: still {value:?}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn screenshot(&self) -> Vec<u8> {
+        let data = self.session("GET", "/screenshot", &json!({}));
+        base64::engine::general_purpose::STANDARD
+            .decode(data.as_str().expect("base64"))
+            .expect("a PNG in base64")
+    }
+}
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        if !self.session.is_empty() {
+            let path = format!("/session/{}", self.session);
+            let _ = http::request(self.address, "DELETE", &path, &[], b"");
+        }
+        let _ = self.process.kill();
+        let _ = self.process.wait();
+    }
+}
+
+/// Reads the daemon's mode as a client sees it every millisecond until it is `mode` (at most
+/// 10 s; then fails with what the page says); when it saw it.
+fn until_mode(driver: &Driver, client: &Client, mode: Mode) -> SystemTime {
+    let started = Instant::now();
+    let mut stream = client.status_stream().expect("status");
+    loop {
+        let status = stream.newest().expect("status");
+        if status.is_some_and(|s| s.mode == mode.as_u32()) {
+            return SystemTime::now();
+        }
+        if started.elapsed() > Duration::from_secs(10) {
+            let shown = (driver.text("mode"), driver.text("message"));
+            panic!("mode {mode} not reached: the page shows {shown:?}, the daemon {status:?}");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Starts playing `reach` from the page and waits for the daemon's play mode.
+fn play(driver: &Driver, client: &Client) {
+    driver.click("#play");
+    until_mode(driver, client, Mode::Play);
+}
+
+/// Watches the daemon's status on a thread of its own from now on (it returns once watching) and
+/// tells when it first showed `mode`: so that a WebDriver call's own time is not counted.
+fn watch_for(
+    settings: &exoteach_client::IpcSettings,
+    mode: Mode,
+) -> std::thread::JoinHandle<SystemTime> {
+    let settings = settings.clone();
+    let (watching, ready) = std::sync::mpsc::channel();
+    let watcher = std::thread::spawn(move || {
+        let client = Client::builder(settings)
+            .node_name("console-browser-watch")
+            .create()
+            .expect("client");
+        let mut stream = client.status_stream().expect("status");
+        let _ = stream.newest();
+        watching.send(()).expect("the test waits");
+        let started = Instant::now();
+        loop {
+            if stream
+                .newest()
+                .expect("status")
+                .is_some_and(|s| s.mode == mode.as_u32())
+            {
+                return SystemTime::now();
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(10),
+                "mode {mode} not reached"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    });
+    ready.recv().expect("the watcher started");
+    watcher
+}
+
+/// From the page's press of STOP (its clock, ms since the epoch) to `seen`.
+fn since_stop_pressed(driver: &Driver, seen: SystemTime) -> Duration {
+    let pressed = driver.script("return window.exoteachConsole.stopPressed()");
+    let pressed = UNIX_EPOCH + Duration::from_millis(pressed.as_u64().expect("a press"));
+    seen.duration_since(pressed).unwrap_or_default()
+}
+
+#[test]
+fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
+    let (chromium, chromedriver) = match browser() {
+        Ok(found) => found,
+        Err(reason) if std::env::var_os("CI").is_none() => {
+            eprintln!("SKIPPED the browser test: {reason}");
+            return;
+        }
+        Err(reason) => panic!("CI must run the browser test: {reason}"),
+    };
+    let console = Console::start("cbrowser");
+    console.wait_status("ready", |s| s["ready"] == true);
+    let client = Client::builder(console.system.settings.clone())
+        .node_name("console-browser-test")
+        .create()
+        .expect("client");
+    let driver = Driver::start(&chromium, &chromedriver);
+    driver.open(&format!("http://{}/", console.address()));
+
+    // A wrong token is refused, and the buttons change nothing without the right one.
+    driver.wait(
+        "the login",
+        || driver.script("return !document.getElementById('login').hidden"),
+        |v| v == &json!(true),
+    );
+    driver.type_into("#login-token", "console-test-token-wrong-000000");
+    driver.click("#login-submit");
+    driver.wait(
+        "the refusal",
+        || driver.text("login-error"),
+        |t| t.contains("wrong token"),
+    );
+    let before = console.mode();
+    driver.script("document.getElementById('hold').click()");
+    driver.wait(
+        "the refusal of hold",
+        || driver.text("message"),
+        |t| t.contains("unauthorized"),
+    );
+    assert_eq!(
+        console.mode(),
+        before,
+        "a call without the token changed the mode"
+    );
+    driver.type_into("#login-token", TOKEN);
+    driver.click("#login-submit");
+
+    // The page shows the daemon's mode.
+    let mode = console.mode();
+    driver.wait("the mode", || driver.text("mode"), |t| t == &mode);
+
+    // Hold sets hold.
+    driver.click("#hold");
+    until_mode(&driver, &client, Mode::Hold);
+    driver.wait("hold on the page", || driver.text("mode"), |t| t == "hold");
+
+    // Three demonstrations through the picker, and one malformed file whose refusal is shown.
+    let demos = console.system.write_demos();
+    let broken = console.system.dir.join("broken.csv");
+    std::fs::write(&broken, "t,shoulder_flexion\n0,0\n0.01,zero\n").expect("write");
+    driver.type_into("#upload-skill", "reach");
+    let files: Vec<String> = demos
+        .iter()
+        .chain([&broken])
+        .map(|p| p.display().to_string())
+        .collect();
+    let picker = driver.element("#upload-file");
+    driver.session(
+        "POST",
+        &format!("/element/{picker}/value"),
+        &json!({ "text": files.join("\n") }),
+    );
+    driver.wait(
+        "three stored, one refused",
+        || driver.script("return [...document.querySelectorAll('#upload-results li')].map(l => l.className + ' ' + l.textContent)"),
+        |v| v.as_array().is_some_and(|items| items.len() == 4 && items.iter().all(|i| !i.as_str().unwrap_or("").contains("uploading"))),
+    );
+    let results = driver.script("return [...document.querySelectorAll('#upload-results li')].map(l => [l.className, l.textContent])");
+    let results = results.as_array().expect("results");
+    let refused: Vec<&Value> = results.iter().filter(|r| r[0] == "refused").collect();
+    assert_eq!(refused.len(), 1, "{results:?}");
+    let reason = refused[0][1].as_str().unwrap_or("");
+    assert!(
+        reason.contains("broken.csv") && reason.contains("line 3"),
+        "{reason}"
+    );
+    assert_eq!(
+        results.iter().filter(|r| r[0] == "stored").count(),
+        3,
+        "{results:?}"
+    );
+    driver.wait(
+        "three demonstrations on the page",
+        || driver.script("const r = document.querySelector('#skills tr[data-skill=reach] .demos'); return r && r.textContent"),
+        |v| v == &json!("3"),
+    );
+    assert_eq!(console.system.status()["skills"][0]["demos"], 3);
+
+    // Train: the progress shows, and it ends trained.
+    driver.wait(
+        "reach to choose",
+        || driver.script("return document.getElementById('skill-select').value"),
+        |v| v == &json!("reach"),
+    );
+    driver.click("#train");
+    let mut seen = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let shown = driver.script(
+            "return [document.getElementById('training-state').textContent, document.getElementById('train-progress').value]",
+        );
+        let state = shown[0].as_str().unwrap_or("").to_owned();
+        let progress = shown[1].as_f64().unwrap_or(-1.0);
+        if seen.last() != Some(&(state.clone(), progress)) {
+            seen.push((state.clone(), progress));
+        }
+        if state == "done" {
+            break;
+        }
+        assert!(Instant::now() < deadline, "training did not end: {seen:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        seen.iter().any(|(state, _)| state == "running"),
+        "no progress shown: {seen:?}"
+    );
+    assert_eq!(seen.last().map(|s| s.1), Some(1.0), "{seen:?}");
+    eprintln!("training as the page showed it: {seen:?}");
+    driver.wait(
+        "trained on the page",
+        || driver.script("const r = document.querySelector('#skills tr[data-skill=reach] .trained'); return r && r.textContent"),
+        |v| v == &json!("yes"),
+    );
+
+    // Play moves the plotted joints; a screenshot during playback.
+    play(&driver, &client);
+    let elbow_span = "const q = window.exoteachConsole.plotted().map(s => s.q[3]); \
+         return Math.max(...q) - Math.min(...q)";
+    driver.wait(
+        "the plotted elbow to move",
+        || driver.script(elbow_span).as_f64().unwrap_or(0.0),
+        |span| *span > 0.5,
+    );
+    let png = driver.screenshot();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let shot = std::env::var_os("EXOTEACH_CONSOLE_SCREENSHOT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| console.system.dir.join("console.png"));
+    std::fs::write(&shot, &png).expect("write the screenshot");
+
+    // STOP: the button (pressed with the pointer), Escape and the space bar each stop the
+    // daemon. The latency runs from the page's press to the daemon's status saying idle (which
+    // it publishes every 20 ms); it is reported, not asserted.
+    let mut latencies = Vec::new();
+    let settings = console.system.settings.clone();
+    let watch = watch_for(&settings, Mode::Idle);
+    driver.tap("#stop");
+    let seen = watch.join().expect("idle");
+    latencies.push(("button", since_stop_pressed(&driver, seen)));
+    for (name, key) in [("Escape", ESCAPE), ("space", " ")] {
+        play(&driver, &client);
+        let watch = watch_for(&settings, Mode::Idle);
+        driver.press(key);
+        let seen = watch.join().expect("idle");
+        latencies.push((name, since_stop_pressed(&driver, seen)));
+    }
+    eprintln!("STOP, from the press to idle in the daemon's status: {latencies:?}");
+    // Idle it stays: the space bar did not also press the focused Play button.
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(console.mode(), "idle");
+}
