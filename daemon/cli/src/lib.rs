@@ -2,6 +2,7 @@
 
 use std::fmt::Display;
 
+pub mod console;
 pub mod generate;
 pub mod hmm;
 pub mod inspect;

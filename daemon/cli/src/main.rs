@@ -48,6 +48,8 @@ enum Command {
     Skills(cli::online::PlainArgs),
     /// The whole system on the simulated exoskeleton: teach, learn, play, report.
     Sim(cli::sim::Args),
+    /// The operator's console in the browser (a gateway to the running daemon).
+    Console(cli::console::Args),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +72,7 @@ fn main() -> ExitCode {
         Command::Reset(args) => cli::online::reset(args),
         Command::Skills(args) => cli::online::skills(args),
         Command::Sim(args) => cli::sim::run(args),
+        Command::Console(args) => cli::console::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
