@@ -37,6 +37,8 @@ pub struct State {
     pub lanes: Lanes,
     /// The live stream.
     pub frames: Frames,
+    /// True once the gateway stops (every stream then ends).
+    pub closed: tokio::sync::watch::Receiver<bool>,
     /// The token, when one is required.
     pub token: Option<Token>,
     /// The daemon's data folder, when known.
@@ -332,11 +334,15 @@ async fn download(Extract(state): Extract<Shared>, Path(name): Path<String>) -> 
 async fn stream(
     Extract(state): Extract<Shared>,
 ) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
-    let frames = state.frames.subscribe();
-    let events = futures_util::stream::unfold(frames, |mut frames| async move {
+    let watch = (state.frames.subscribe(), state.closed.clone());
+    let events = futures_util::stream::unfold(watch, |(mut frames, mut closed)| async move {
         loop {
-            match frames.recv().await {
-                Ok(frame) => return Some((Ok(Event::default().data(&*frame)), frames)),
+            let frame = tokio::select! {
+                frame = frames.recv() => frame,
+                _ = closed.wait_for(|closed| *closed) => return None,
+            };
+            match frame {
+                Ok(frame) => return Some((Ok(Event::default().data(&*frame)), (frames, closed))),
                 Err(RecvError::Lagged(_)) => continue,
                 Err(RecvError::Closed) => return None,
             }

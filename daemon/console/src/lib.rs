@@ -58,7 +58,9 @@ impl Gateway {
                     .build()
                     .map_err(|source| ConsoleError::Runtime { source })?;
                 runtime.block_on(async move {
-                    let listening = listen(settings).await;
+                    // Told when the gateway stops: the streams end, so that serving can.
+                    let (closing, closed) = tokio::sync::watch::channel(false);
+                    let listening = listen(settings, closed).await;
                     let (listener, app) = match listening {
                         Ok(ready) => ready,
                         Err(error) => {
@@ -74,6 +76,7 @@ impl Gateway {
                     axum::serve(listener, app)
                         .with_graceful_shutdown(async move {
                             let _ = stopped.await;
+                            let _ = closing.send(true);
                         })
                         .await
                         .map_err(|source| ConsoleError::Bind {
@@ -141,8 +144,12 @@ impl Drop for Gateway {
     }
 }
 
-/// Checks the rule of `settings`, binds, and builds the app (with its stream thread).
-async fn listen(settings: Settings) -> Result<(TcpListener, axum::Router), ConsoleError> {
+/// Checks the rule of `settings`, binds, and builds the app (with its stream thread); `closed`
+/// turns true when the gateway stops.
+async fn listen(
+    settings: Settings,
+    closed: tokio::sync::watch::Receiver<bool>,
+) -> Result<(TcpListener, axum::Router), ConsoleError> {
     if !settings.listen.ip().is_loopback() && settings.token.is_none() {
         return Err(ConsoleError::TokenRequired {
             address: settings.listen,
@@ -160,6 +167,7 @@ async fn listen(settings: Settings) -> Result<(TcpListener, axum::Router), Conso
     let state = Arc::new(api::State {
         lanes,
         frames,
+        closed,
         token: settings.token,
         data_dir: settings.data_dir,
     });

@@ -413,3 +413,20 @@ fn anything_but_loopback_needs_a_token_file() {
     let missing = Token::read(&system.dir.join("none")).expect_err("missing");
     assert!(missing.to_string().contains("cannot read"), "{missing}");
 }
+
+#[test]
+fn the_gateway_stops_while_a_browser_streams_and_the_stream_ends() {
+    let system = System::new("cstopgw");
+    let gateway = gateway(&system, None);
+    let mut events = Events::open(gateway.address(), "/api/stream", &[]).expect("stream");
+    events.next();
+    let (stopped, told) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        drop(gateway);
+        let _ = stopped.send(());
+    });
+    // Not a timing: a bound, so that a gateway waiting forever for its streams fails the test.
+    told.recv_timeout(Duration::from_secs(30))
+        .expect("the gateway stopped although a stream was open");
+    events.until_end();
+}

@@ -455,4 +455,24 @@ fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
     // Idle it stays: the space bar did not also press the focused Play button.
     std::thread::sleep(Duration::from_millis(300));
     assert_eq!(console.mode(), "idle");
+
+    // The page says plainly when the daemon is gone, and then when the gateway is.
+    let Console {
+        gateway,
+        mut system,
+    } = console;
+    system.signal_daemon(libc::SIGTERM);
+    let connection = || driver.text("connection");
+    driver.wait("the daemon gone", connection, |t| {
+        t.contains("daemon is gone")
+    });
+    let banner = "return document.getElementById('banner').hidden ? '' : document.getElementById('banner').textContent";
+    assert!(
+        driver
+            .script(banner)
+            .as_str()
+            .is_some_and(|b| b.contains("Not connected"))
+    );
+    drop(gateway);
+    driver.wait("the gateway gone", connection, |t| t.contains("gateway"));
 }

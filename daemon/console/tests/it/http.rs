@@ -174,4 +174,9 @@ impl Events {
             self.buffer.push_str(&String::from_utf8_lossy(&data));
         }
     }
+
+    /// Reads the rest of the stream until the server ends it.
+    pub fn until_end(mut self) {
+        while chunk(&mut self.reader).is_some() {}
+    }
 }
