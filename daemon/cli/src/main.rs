@@ -50,6 +50,8 @@ enum Command {
     Skills(cli::online::PlainArgs),
     /// The whole system on the simulated exoskeleton: teach, learn, play, report.
     Sim(cli::sim::Args),
+    /// The operator's console in the browser (a gateway to the running daemon).
+    Console(cli::console::Args),
 }
 
 fn main() -> ExitCode {
@@ -73,6 +75,7 @@ fn main() -> ExitCode {
         Command::Skills(args) => cli::online::skills(args),
         Command::Estop(args) => cli::online::estop(args),
         Command::Sim(args) => cli::sim::run(args),
+        Command::Console(args) => cli::console::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
