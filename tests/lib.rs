@@ -575,6 +575,27 @@ pub fn reach_csv(duration: f64, rest: f64) -> String {
     text
 }
 
+/// The daemon's configuration as shipped (`config/exoteach.toml`).
+pub fn shipped_config() -> exoteachd::config::DaemonConfig {
+    exoteachd::config::DaemonConfig::load(
+        &workspace().join("config/exoteach.toml"),
+        &exoteachd::config::Overrides::default(),
+    )
+    .expect("shipped configuration")
+}
+
+/// A skill trained on three reaches ([`reach_csv`] of 2.0, 2.4 and 2.8 s).
+pub fn reach_skill() -> exoteach_learn::skill::Skill {
+    let demos: Vec<exoteach_learn::demo::Demo> = (0..3)
+        .map(|r| {
+            let csv = reach_csv(2.0 + 0.4 * r as f64, 0.3);
+            exoteach_learn::demo::Demo::parse_csv(&csv, &format!("demo {r}")).expect("demo")
+        })
+        .collect();
+    let config = exoteach_learn::config::LearnConfig::default();
+    exoteach_learn::train::train(&demos, &config, None, 1, &mut |_| {}).expect("train")
+}
+
 impl Drop for System {
     fn drop(&mut self) {
         for child in [self.daemon.take(), self.plant.take()]

@@ -12,12 +12,9 @@ use std::sync::atomic::Ordering;
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Sensed, SharedReference};
 use exoteach_control::safety::StateStamp;
-use exoteach_learn::config::LearnConfig;
-use exoteach_learn::demo::Demo;
 use exoteach_learn::trajectory::Trajectory;
-use exoteach_system_tests::{Q0, reach_csv, workspace};
+use exoteach_system_tests::{Q0, reach_skill, shipped_config};
 use exoteach_test_support::alloc::{self, Counting, allocations};
-use exoteachd::config::{DaemonConfig, Overrides};
 use exoteachd::daemon::build_loop;
 use exoteachd::rt_alloc::{self, RtAllocator};
 use exoteachd::skills::Playable;
@@ -29,20 +26,8 @@ static GLOBAL: RtAllocator<Counting> = RtAllocator::new(Counting);
 
 /// The loop as the shipped configuration sets it up, and a skill trained on three reaches.
 fn exo4() -> (ControlLoop, SharedReference) {
-    let config = DaemonConfig::load(
-        &workspace().join("config/exoteach.toml"),
-        &Overrides::default(),
-    )
-    .expect("shipped configuration");
-    let (core, _) = build_loop(&config).expect("loop");
-    let demos: Vec<Demo> = (0..3)
-        .map(|r| {
-            Demo::parse_csv(&reach_csv(2.0 + 0.4 * r as f64, 0.3), &format!("demo {r}"))
-                .expect("demo")
-        })
-        .collect();
-    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, 1, &mut |_| {})
-        .expect("train");
+    let (core, _) = build_loop(&shipped_config()).expect("loop");
+    let skill = reach_skill();
     let trajectory: SharedReference = Arc::new(Playable(
         Trajectory::from_skill(&skill, None).expect("trajectory"),
     ));

@@ -3,33 +3,17 @@
 //! value, whatever limits the file itself writes; a play faster than the velocity limits allow
 //! is refused; the clamp is the robot's.
 
-use exoteach_learn::config::LearnConfig;
-use exoteach_learn::demo::Demo;
 use exoteach_learn::skill::Skill;
-use exoteach_system_tests::{reach_csv, workspace};
+use exoteach_system_tests::{reach_skill, shipped_config};
 use exoteach_test_support::TempDir;
-use exoteachd::config::{DaemonConfig, Overrides};
 use exoteachd::daemon::{Robot, build_loop};
 use exoteachd::skills::{BookError, OpenProblem, SkillBook};
 use exoteachd::storage::StorageLimits;
 
 /// The shipped robot and a skill trained on three reaches.
 fn robot_and_reach() -> (Robot, Skill) {
-    let config = DaemonConfig::load(
-        &workspace().join("config/exoteach.toml"),
-        &Overrides::default(),
-    )
-    .expect("shipped configuration");
-    let (_, robot) = build_loop(&config).expect("robot");
-    let demos: Vec<Demo> = (0..3)
-        .map(|r| {
-            Demo::parse_csv(&reach_csv(2.0 + 0.4 * r as f64, 0.3), &format!("demo {r}"))
-                .expect("demo")
-        })
-        .collect();
-    let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, 1, &mut |_| {})
-        .expect("train");
-    (robot, skill)
+    let (_, robot) = build_loop(&shipped_config()).expect("robot");
+    (robot, reach_skill())
 }
 
 const ELBOW: usize = 3;
