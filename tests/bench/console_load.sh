@@ -4,7 +4,7 @@
 # (default 20) live streams (curl on /api/stream, loopback only). Prints, per run, the loop's
 # wake-up lateness (median, p99, max), overruns and cycles, and with the console the frames each
 # stream received per second (median, min). Each run has its own instance and root and removes them.
-#   tests/bench/console_load.sh [SECONDS] [CLIENTS]
+#   [FIFO_PRIORITY=80] tests/bench/console_load.sh [SECONDS] [CLIENTS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 top=$(pwd)
@@ -25,8 +25,8 @@ run() {
       -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
       -e "s|^clock = .*|clock = \"realtime\"|" \
       -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-      -e "s|^fifo_priority = [0-9]*|fifo_priority = 0|" \
-      -e "s|^mlockall = .*|mlockall = false|" \
+      -e "s|^fifo_priority = [0-9]*|fifo_priority = ${FIFO_PRIORITY:-0}|" \
+      -e "s|^mlockall = .*|mlockall = $([[ ${FIFO_PRIORITY:-0} -gt 0 ]] && echo true || echo false)|" \
       config/exoteach.toml > "$dir/exoteach.toml"
   sed -e "s|^instance = .*|instance = \"$instance\"|" \
       -e "s|^urdf = .*|urdf = \"$top/config/robots/exo4.urdf\"|" \
@@ -79,6 +79,7 @@ PY
   rm -f "/dev/shm/$instance".*
 }
 
-echo "exoteachd realtime (SCHED_OTHER), $secs s per run"
+# FIFO_PRIORITY=80 runs the loop as shipped (SCHED_FIFO 80, mlockall); by default SCHED_OTHER.
+echo "exoteachd realtime (fifo_priority ${FIFO_PRIORITY:-0}), $secs s per run"
 run 0 "without the console"
 run "$clients" "console, $clients streams"
