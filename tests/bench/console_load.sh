@@ -7,6 +7,7 @@
 #   [FIFO_PRIORITY=80] tests/bench/console_load.sh [SECONDS] [CLIENTS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+source tests/bench/configs.sh
 top=$(pwd)
 secs=${1:-30}
 clients=${2:-20}
@@ -20,19 +21,7 @@ run() {
   dir=$(mktemp -d /tmp/exoteach-consolebench.XXXXXX)
   instance="consolebench-$$-$streams"
   port=$((18000 + RANDOM % 2000))
-  sed -e "s|^instance = .*|instance = \"$instance\"|" \
-      -e "s|^data = .*|data = \"$dir/data\"|" \
-      -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
-      -e "s|^clock = .*|clock = \"realtime\"|" \
-      -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-      -e "s|^fifo_priority = [0-9]*|fifo_priority = ${FIFO_PRIORITY:-0}|" \
-      -e "s|^mlockall = .*|mlockall = $([[ ${FIFO_PRIORITY:-0} -gt 0 ]] && echo true || echo false)|" \
-      config/exoteach.toml > "$dir/exoteach.toml"
-  sed -e "s|^instance = .*|instance = \"$instance\"|" \
-      -e "s|^urdf = .*|urdf = \"$top/config/robots/exo4.urdf\"|" \
-      -e "s|^clock = .*|clock = \"realtime\"|" \
-      -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-      config/plant.toml > "$dir/plant.toml"
+  bench_configs "$dir" "$instance" "${FIFO_PRIORITY:-0}"
   "$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
   local daemon=$!
   for _ in $(seq 100); do

@@ -6,6 +6,7 @@
 #   tests/bench/realtime.sh [SECONDS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+source tests/bench/configs.sh
 top=$(pwd)
 secs=${1:-60}
 cargo build --release --quiet --bin exoteachd --bin exoteach --bin exoteach-plant
@@ -16,19 +17,7 @@ run() {
   local dir instance
   dir=$(mktemp -d /tmp/exoteach-rtbench.XXXXXX)
   instance="rtbench-$$-$fifo"
-  sed -e "s|^instance = .*|instance = \"$instance\"|" \
-      -e "s|^data = .*|data = \"$dir/data\"|" \
-      -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
-      -e "s|^clock = .*|clock = \"realtime\"|" \
-      -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-      -e "s|^fifo_priority = [0-9]*|fifo_priority = $fifo|" \
-      -e "s|^mlockall = .*|mlockall = $([ "$fifo" -gt 0 ] && echo true || echo false)|" \
-      config/exoteach.toml > "$dir/exoteach.toml"
-  sed -e "s|^instance = .*|instance = \"$instance\"|" \
-      -e "s|^urdf = .*|urdf = \"$top/config/robots/exo4.urdf\"|" \
-      -e "s|^clock = .*|clock = \"realtime\"|" \
-      -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-      config/plant.toml > "$dir/plant.toml"
+  bench_configs "$dir" "$instance" "$fifo"
   "$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
   local daemon=$!
   for _ in $(seq 100); do

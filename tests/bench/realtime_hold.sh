@@ -8,6 +8,7 @@
 #   tests/bench/realtime_hold.sh [SECONDS]     PROFILE=checked uses that build instead of release
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+source tests/bench/configs.sh
 top=$(pwd)
 secs=${1:-600}
 profile=${PROFILE:-release}
@@ -15,17 +16,7 @@ cargo build --profile "$profile" --quiet --bin exoteachd --bin exoteach --bin ex
 bin=${CARGO_TARGET_DIR:-$top/target}/$profile
 dir=$(mktemp -d /tmp/exoteach-rthold.XXXXXX)
 instance="rthold-$$"
-sed -e "s|^instance = .*|instance = \"$instance\"|" \
-    -e "s|^data = .*|data = \"$dir/data\"|" \
-    -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
-    -e "s|^clock = .*|clock = \"realtime\"|" \
-    -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-    config/exoteach.toml > "$dir/exoteach.toml"
-sed -e "s|^instance = .*|instance = \"$instance\"|" \
-    -e "s|^urdf = .*|urdf = \"$top/config/robots/exo4.urdf\"|" \
-    -e "s|^clock = .*|clock = \"realtime\"|" \
-    -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-    config/plant.toml > "$dir/plant.toml"
+bench_configs "$dir" "$instance"
 cli() { "$bin/exoteach" "$@" --config "$dir/exoteach.toml"; }
 field() { python3 -c "import json,sys; s=json.load(sys.stdin); print(s[sys.argv[1]])" "$1"; }
 

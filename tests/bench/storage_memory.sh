@@ -8,6 +8,7 @@
 #   tests/bench/storage_memory.sh [UPLOADS] [SAMPLES]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+source tests/bench/configs.sh
 top=$(pwd)
 uploads=${1:-10}
 samples=${2:-600000}
@@ -17,12 +18,7 @@ bin=${CARGO_TARGET_DIR:-$top/target}/release
 dir=$(mktemp -d /tmp/exoteach-storagebench.XXXXXX)
 instance="storagebench-$$"
 trap 'rm -rf "$dir"' EXIT
-sed -e "s|^instance = .*|instance = \"$instance\"|" \
-    -e "s|^data = .*|data = \"$dir/data\"|" \
-    -e "s|^robot = .*|robot = \"$top/config/robots/exo4.urdf\"|" \
-    -e "s|^clock = .*|clock = \"realtime\"|" \
-    -e "s|^root_path = .*|root_path = \"$dir/iox2\"|" \
-    config/exoteach.toml > "$dir/exoteach.toml"
+bench_configs "$dir" "$instance"
 python3 - "$dir/demo.csv" "$samples" <<'PY'
 import math, sys
 path, n = sys.argv[1], int(sys.argv[2])
