@@ -632,7 +632,7 @@ impl Tracking {
         let mut samples: Vec<TrackingSample> = Vec::new();
         // Polled like the lockstep processes poll (yield, then sleep): a lockstep daemon writes
         // a sample every ~10 us, and a reader that sleeps on a busy machine can fall a whole
-        // buffer (4096 samples) behind.
+        // buffer (4096 samples on lockstep) behind.
         let mut backoff = shared_types::time::Backoff::new();
         let mut lost = 0;
         loop {

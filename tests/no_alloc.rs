@@ -11,6 +11,7 @@ use std::sync::atomic::Ordering;
 
 use exoteach_control::Motion;
 use exoteach_control::control_loop::{Command, ControlLoop, Sensed, SharedReference};
+use exoteach_control::recording::Recording;
 use exoteach_control::safety::StateStamp;
 use exoteach_learn::trajectory::Trajectory;
 use exoteach_system_tests::{Q0, reach_skill, shipped_config};
@@ -26,7 +27,14 @@ static GLOBAL: RtAllocator<Counting> = RtAllocator::new(Counting);
 
 /// The loop as the shipped configuration sets it up, and a skill trained on three reaches.
 fn exo4() -> (ControlLoop, SharedReference) {
-    let (core, _) = build_loop(&shipped_config()).expect("loop");
+    let config = shipped_config();
+    let (mut core, _) = build_loop(&config).expect("loop");
+    // The recording buffer the request thread lends at a teach.
+    let buffer = Box::new(Recording::with_capacity(config.teach_capacity()));
+    assert!(
+        core.give_buffer(buffer).is_none(),
+        "the loop starts without one"
+    );
     let skill = reach_skill();
     let trajectory: SharedReference = Arc::new(Playable(
         Trajectory::from_skill(&skill, None).expect("trajectory"),

@@ -359,8 +359,8 @@ class Client:
                  poll: float = 0.002) -> Iterator[wire.TrackingSample]:
         """Yields every tracking sample (one per control cycle, validated copies) from now on,
         for ``duration`` seconds or ``count`` samples, or until the caller stops iterating.
-        The subscriber buffers the service's 4096 samples (4 s at 1 kHz): drain faster than
-        that, or samples are lost (``seq`` shows the gaps; ``TrackingGaps`` counts them)."""
+        The subscriber buffers the service's samples (1024 on the realtime clock: 1 s at 1 kHz;
+        4096 on lockstep): drain faster than that, or samples are lost (``seq`` shows the gaps; ``TrackingGaps`` counts them)."""
         service = self._open_pub_sub(self.names.tracking(), wire.TrackingSample)
         buffer = service.static_config.subscriber_max_buffer_size
         subscriber = service.subscriber_builder().buffer_size(buffer).create()

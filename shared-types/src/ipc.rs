@@ -486,10 +486,9 @@ macro_rules! pub_sub {
                 Ok($service { factory, name, qos })
             }
 
-            #[doc = concat!("Opens the `", stringify!($names_fn), "` service if it exists (a live plant or client keeps it after a daemon crash), else creates it; either way with the daemon's QoS (the daemon).")]
-            pub fn $ensure(&self) -> Result<$service, IpcError> {
+            #[doc = concat!("Opens the `", stringify!($names_fn), "` service if it exists (a live plant or client keeps it after a daemon crash), else creates it; either way with the daemon's `qos` (`", stringify!($qos), "`, or the one its clock needs).")]
+            pub fn $ensure(&self, qos: PubSubQos) -> Result<$service, IpcError> {
                 let name = self.settings.names.$names_fn();
-                let qos = $qos;
                 let factory = with_pub_sub_qos(
                     self.service_builder(&name)?.publish_subscribe::<$msg>(),
                     qos,

@@ -38,15 +38,45 @@ impl RtReport {
     }
 }
 
-/// Makes every thread allocate from glibc's one main arena. Under `mlockall(MCL_FUTURE)` each
-/// further arena's 64 MiB address reservation counts as locked memory (VmLck: 164 MiB instead of
-/// 36 MiB at start, docs/decisions.md, Storage). Call it before the process starts threads.
-pub fn single_malloc_arena() {
+/// Stack of a real-time loop's thread. Under `mlockall(MCL_FUTURE)` a thread's whole stack
+/// mapping is faulted in and locked when it is created; the control thread touches about 240 KiB
+/// (most of it opening its iceoryx2 ports), so 512 KiB leaves it twice that.
+pub const LOOP_STACK_BYTES: usize = 512 * 1024;
+/// Stack of a thread that only waits and answers (the emergency stop's socket): it touches
+/// under 16 KiB; the default 2 MiB would all be locked.
+pub const SMALL_STACK_BYTES: usize = 64 * 1024;
+/// Stack of the training worker and of threads that choose none (the learner's): the learner
+/// keeps its tables on the heap and touches about 20 KiB of stack.
+pub const WORKER_STACK_BYTES: usize = 256 * 1024;
+/// The variable in which Rust's standard library takes the default stack size of new threads.
+const MIN_STACK_VARIABLE: &str = "RUST_MIN_STACK";
+/// Blocks from this size on are mapped on their own and returned to the system when freed.
+const MMAP_THRESHOLD_BYTES: libc::c_int = 128 * 1024;
+
+/// Tunes glibc's malloc for a process that locks its memory; call it before the process starts
+/// threads. One arena: under `mlockall(MCL_FUTURE)` each further arena's 64 MiB reservation
+/// counts as locked memory (docs/decisions.md, Storage). A fixed mmap threshold: glibc would
+/// raise it after the first large free, and large buffers (an upload, a training, a recording)
+/// would then stay in the locked heap after they are freed.
+pub fn tune_malloc() {
     #[cfg(target_env = "gnu")]
     // SAFETY: mallopt takes two integers and only changes glibc malloc's tuning; called before any
     // other thread exists, so no allocation runs concurrently.
     unsafe {
         libc::mallopt(libc::M_ARENA_MAX, 1);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES);
+    }
+}
+
+/// Gives threads that choose no stack size (the learner's workers) [`WORKER_STACK_BYTES`]
+/// instead of 2 MiB, unless `RUST_MIN_STACK` is set: under `mlockall(MCL_FUTURE)` each stack is
+/// locked whole, and glibc keeps the stacks of ended threads mapped for reuse (4 MiB locked
+/// after a training on two cores). Call it before the process starts threads.
+pub fn small_default_stacks() {
+    if std::env::var_os(MIN_STACK_VARIABLE).is_none() {
+        // SAFETY: no other thread exists yet (the caller's contract), so nothing reads the
+        // environment concurrently.
+        unsafe { std::env::set_var(MIN_STACK_VARIABLE, WORKER_STACK_BYTES.to_string()) };
     }
 }
 

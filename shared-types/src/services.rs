@@ -175,17 +175,34 @@ pub const STATUS_QOS: PubSubQos = PubSubQos {
     safe_overflow: true,
 };
 
-/// `tracking`: every cycle; 4096 samples are 4 s at 1 kHz, room for a recorder's stalls, and
-/// for the lockstep clock, which runs many times faster than real time (about 1.5 MB a
-/// subscriber; the `seq` tells a recorder what it lost).
+/// `tracking` on the realtime clock: every cycle; 1024 samples are 1 s at 1 kHz, room for a
+/// recorder's stalls (the `seq` tells a recorder what it lost). The publisher's segment holds
+/// every subscriber's buffer (368 bytes a sample) and is locked with the daemon's memory:
+/// 4 x 1024 samples are 1.5 MiB, where 8 x 4096 were 13 MiB (docs/decisions.md, Memory).
 pub const TRACKING_QOS: PubSubQos = PubSubQos {
     history: 0,
-    subscriber_buffer: 4096,
+    subscriber_buffer: 1024,
     max_publishers: 1,
-    max_subscribers: 8,
+    max_subscribers: 4,
     max_nodes: 32,
     safe_overflow: true,
 };
+
+/// `tracking` on the lockstep clock, which runs many times faster than real time: 4096 samples
+/// a subscriber (a reader descheduled for 40 ms on a loaded machine loses none).
+pub const TRACKING_LOCKSTEP_QOS: PubSubQos = PubSubQos {
+    subscriber_buffer: 4096,
+    max_subscribers: 8,
+    ..TRACKING_QOS
+};
+
+/// The `tracking` QoS the daemon creates on `clock`.
+pub fn tracking_qos(clock: crate::Clock) -> PubSubQos {
+    match clock {
+        crate::Clock::Realtime => TRACKING_QOS,
+        crate::Clock::Lockstep => TRACKING_LOCKSTEP_QOS,
+    }
+}
 
 /// `control`: a few clients with a few requests each.
 pub const CONTROL_QOS: ReqRespQos = ReqRespQos {
@@ -245,6 +262,7 @@ mod tests {
             PLANT_INTERACTION_QOS,
             STATUS_QOS,
             TRACKING_QOS,
+            TRACKING_LOCKSTEP_QOS,
         ] {
             assert!(
                 qos.safe_overflow,

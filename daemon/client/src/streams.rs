@@ -40,8 +40,9 @@ impl StatusStream {
     }
 }
 
-/// A subscription to the tracking samples. The service buffers 4096 per subscriber (4 s at 1 kHz)
-/// and drops the oldest when a reader falls behind: every sample's `seq` shows the gaps.
+/// A subscription to the tracking samples. The service buffers 1024 per subscriber on the
+/// realtime clock (1 s at 1 kHz), 4096 on lockstep, and drops the oldest when a reader falls
+/// behind: every sample's `seq` shows the gaps.
 #[derive(Debug)]
 pub struct Tracking {
     subscriber: TrackingSubscriber,

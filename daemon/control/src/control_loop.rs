@@ -244,7 +244,8 @@ pub struct ControlLoop {
 }
 
 impl ControlLoop {
-    /// A loop in idle, with an empty teach recording of `teach_capacity` samples (allocated now).
+    /// A loop in idle, with an empty teach recording of `teach_capacity` samples (allocated now);
+    /// 0: none until [`ControlLoop::give_buffer`] lends one (teach is refused until then).
     pub fn new(setup: LoopSetup, teach_capacity: usize) -> ControlLoop {
         let n = setup.model.nv().min(MAX_JOINTS);
         let data = Data::new(&setup.model);
@@ -265,7 +266,8 @@ impl ControlLoop {
             fresh: false,
             plausibility: Plausibility::default(),
             handoff: Handoff {
-                buffer: Some(Box::new(Recording::with_capacity(teach_capacity))),
+                buffer: (teach_capacity > 0)
+                    .then(|| Box::new(Recording::with_capacity(teach_capacity))),
                 finished: None,
                 retired: [None, None],
                 new_fault: false,

@@ -7,6 +7,7 @@ use std::sync::atomic::Ordering;
 
 use shared_types::Clock;
 use shared_types::ipc::{Ipc, IpcError, IpcSettings};
+use shared_types::services;
 use sim_plant::model::{MissingLimit, Model};
 use sim_plant::urdf::UrdfError;
 
@@ -112,9 +113,9 @@ pub enum BuildError {
     },
 }
 
-/// Configures the control loop from a checked configuration: loads the robot model, validates
-/// the gains and safety limits against it (errors name the file and field) and preallocates
-/// the teach recording.
+/// Configures the control loop from a checked configuration: loads the robot model and validates
+/// the gains and safety limits against it (errors name the file and field). The loop has no
+/// teach recording: the request thread lends one when teaching starts (docs/decisions.md, Memory).
 pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildError> {
     let file = || config.source.clone();
     let model = sim_plant::urdf::from_file(&config.robot).map_err(|source| BuildError::Robot {
@@ -158,7 +159,7 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildEr
             approach: config.file.approach,
             idle: config.file.idle,
         },
-        config.teach_capacity(),
+        0,
     );
     Ok((
         core,
@@ -273,13 +274,13 @@ pub fn run(args: Args) -> Result<(), RunError> {
     // The daemon creates every service, or opens it with the same QoS when a plant or client
     // that outlived a crashed daemon still holds it; the plant and clients only open them.
     let services = (
-        ipc.open_or_create_plant_state()?,
-        ipc.open_or_create_plant_command()?,
-        ipc.open_or_create_plant_interaction()?,
+        ipc.open_or_create_plant_state(services::PLANT_STATE_QOS)?,
+        ipc.open_or_create_plant_command(services::PLANT_COMMAND_QOS)?,
+        ipc.open_or_create_plant_interaction(services::PLANT_INTERACTION_QOS)?,
         ipc.open_or_create_control()?,
         ipc.open_or_create_demos()?,
-        ipc.open_or_create_status()?,
-        ipc.open_or_create_tracking()?,
+        ipc.open_or_create_status(services::STATUS_QOS)?,
+        ipc.open_or_create_tracking(services::tracking_qos(config.clock))?,
     );
     ipc.check_files()?;
 
@@ -301,6 +302,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
     let loop_settings = settings.clone();
     let control = std::thread::Builder::new()
         .name("exoteachd-loop".into())
+        .stack_size(shared_types::rt::LOOP_STACK_BYTES)
         .spawn(move || {
             let open = || open_ipc(&loop_settings);
             loop_thread::run(core, queues, loop_shared, options, open, |report| {
@@ -331,6 +333,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
             learn: config.file.learn.clone(),
             clock: config.clock,
             fifo: report.fifo,
+            teach_capacity: config.teach_capacity(),
         },
         request_queues,
         Arc::clone(&shared),

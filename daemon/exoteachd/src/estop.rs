@@ -70,6 +70,7 @@ pub fn serve(path: &Path, shared: Arc<LoopShared>) -> Result<EstopSocket, EstopE
     let own = shared_types::runtime::effective_uid();
     std::thread::Builder::new()
         .name("exoteachd-estop".into())
+        .stack_size(shared_types::rt::SMALL_STACK_BYTES)
         .spawn(move || {
             for stream in listener.incoming() {
                 match stream {

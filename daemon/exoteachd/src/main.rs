@@ -11,7 +11,9 @@ use exoteachd::rt_alloc::RtAllocator;
 static GLOBAL: RtAllocator<std::alloc::System> = RtAllocator::new(std::alloc::System);
 
 fn main() -> ExitCode {
-    shared_types::rt::single_malloc_arena();
+    // Before any thread: what each thread locks under mlockall (docs/decisions.md, Memory).
+    shared_types::rt::tune_malloc();
+    shared_types::rt::small_default_stacks();
     let args = Args::parse();
     shared_types::log::init();
     match run(args) {

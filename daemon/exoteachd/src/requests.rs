@@ -92,6 +92,8 @@ pub struct RequestSetup {
     pub clock: Clock,
     /// Whether the loop obtained SCHED_FIFO.
     pub fifo: bool,
+    /// Samples of the recording buffer lent to the loop when teaching starts.
+    pub teach_capacity: usize,
 }
 
 /// Why a recorded demonstration was not stored.
@@ -131,6 +133,8 @@ pub struct Requests {
     sent: Vec<SharedReference>,
     fault_reason: String,
     teach_skill: Option<String>,
+    /// The loop holds the one recording buffer (lent at a teach, back with its recording).
+    buffer_lent: bool,
     active_skill: String,
     response_seq: u64,
     status_seq: u64,
@@ -155,6 +159,7 @@ impl Requests {
             sent: Vec::new(),
             fault_reason: String::new(),
             teach_skill: None,
+            buffer_lent: false,
             active_skill: String::new(),
             response_seq: 0,
             status_seq: 0,
@@ -290,6 +295,7 @@ impl Requests {
             Request::Stop => self.through_loop(seq, Command::Stop, None),
             Request::Reset => self.through_loop(seq, Command::Reset, None),
             Request::Teach { skill } => {
+                self.lend_buffer();
                 // The skill name passed the wire's rule (the storage's) when it was decoded.
                 let response = self.through_loop(seq, Command::Teach, Some(skill));
                 if response.code == ResponseCode::Ok.as_u32() {
@@ -450,15 +456,27 @@ impl Requests {
         }
     }
 
-    /// Stores a finished recording as the next demonstration of the skill taught, and gives the
-    /// buffer back to the loop.
-    fn store_recording(&mut self, mut recording: Box<Recording>) -> Result<String, StoreError> {
+    /// Lends the loop the recording buffer before a teach, unless it holds it. Queued before the
+    /// teach command, which the loop applies only after taking the buffers queued before it. The
+    /// buffer is allocated (and, under mlockall, locked) only for teaching: holding and playing
+    /// do not keep it resident.
+    fn lend_buffer(&mut self) {
+        if self.buffer_lent {
+            return;
+        }
+        let buffer = Box::new(Recording::with_capacity(self.setup.teach_capacity));
+        self.buffer_lent = self.queues.buffers.offer(buffer).is_ok();
+    }
+
+    /// Stores a finished recording as the next demonstration of the skill taught, then frees
+    /// its buffer (the next teach lends a new one).
+    fn store_recording(&mut self, recording: Box<Recording>) -> Result<String, StoreError> {
+        self.buffer_lent = false;
         let result = match self.teach_skill.take() {
             None => Err(StoreError::NoSkill),
             Some(skill) => self.store_demo(&skill, &recording),
         };
-        recording.clear(0);
-        let _ = self.queues.buffers.offer(recording);
+        drop(recording);
         match &result {
             Ok(message) => tracing::info!("{message}"),
             Err(error) => tracing::warn!("{error}"),

@@ -110,6 +110,7 @@ impl Trainer {
         // was stored), so the daemon's exit never waits for it.
         std::thread::Builder::new()
             .name("exoteachd-train".into())
+            .stack_size(shared_types::rt::WORKER_STACK_BYTES)
             .spawn(move || {
                 yield_to_the_loop();
                 // At nice 19 the joints may train on every core: the control loop comes first.

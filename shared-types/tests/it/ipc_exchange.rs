@@ -444,7 +444,9 @@ fn a_command_service_with_room_for_a_second_publisher_is_refused() {
         .create()
         .unwrap();
     let daemon = Ipc::new_checked(&settings, "daemon").unwrap();
-    let error = daemon.open_or_create_plant_command().unwrap_err();
+    let error = daemon
+        .open_or_create_plant_command(services::PLANT_COMMAND_QOS)
+        .unwrap_err();
     assert!(matches!(error, IpcError::Foreign { .. }), "{error}");
     let text = error.to_string();
     assert!(
