@@ -45,6 +45,8 @@ pub mod signals;
 pub mod status;
 pub mod text;
 #[cfg(feature = "os")]
+pub mod ticker;
+#[cfg(feature = "os")]
 #[allow(unsafe_code)]
 pub mod time;
 pub mod validate;

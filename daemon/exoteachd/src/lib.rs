@@ -1,7 +1,6 @@
 //! The daemon's runtime: the control thread ([`loop_thread`], its clocks and its [`ports`]),
 //! the request thread ([`requests`]), training, storage, configuration and the real-time set-up.
 
-pub mod clock;
 pub mod config;
 pub mod daemon;
 #[allow(unsafe_code)]

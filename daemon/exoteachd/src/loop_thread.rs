@@ -9,12 +9,12 @@ mod cycle_clock;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU32, AtomicU64, Ordering};
 
+use shared_types::ticker::Lateness;
 use shared_types::time::{monotonic_ns, sleep_until_ns};
 use shared_types::{
     Clock, FaultRule, JointCommand, JointState, MAX_JOINTS, Mode, TrackingSample, ValidationError,
 };
 
-use super::clock::Lateness;
 use super::config::RealtimeConfig;
 use super::handoff::{Inbox, Outbox};
 use super::ports::{PlantPort, TrackingPort};
@@ -360,19 +360,18 @@ impl<P: PlantPort, T: TrackingPort> LoopThread<P, T> {
     }
 }
 
-/// Applies queued requests, hands out finished recordings, retired trajectories and new faults,
-/// takes back empty buffers, and publishes the mode.
+/// Takes the recording buffer lent, applies queued requests, hands out finished recordings,
+/// retired trajectories and new faults, and publishes the mode.
 fn serve(core: &mut ControlLoop, queues: &mut LoopQueues, shared: &LoopShared) {
+    take_buffer(core, queues);
     while let Some(envelope) = queues.commands.take() {
+        // A buffer lent before this command (a teach's) is in its queue by now.
+        take_buffer(core, queues);
         let result = core.apply(envelope.command);
         let _ = queues.replies.offer(Reply {
             id: envelope.id,
             result,
         });
-    }
-    if let Some(buffer) = queues.buffers.take() {
-        // Only one recording buffer exists: the request thread returns the one it was handed.
-        let _ = core.give_buffer(buffer);
     }
     if let Some(recording) = core.take_finished() {
         let _ = queues.finished.offer(recording);
@@ -395,4 +394,12 @@ fn serve(core: &mut ControlLoop, queues: &mut LoopQueues, shared: &LoopShared) {
     shared
         .recorded
         .store(core.recorded() as u64, Ordering::Relaxed);
+}
+
+/// Takes the recording buffer the request thread lent, if any. Only one exists: the request
+/// thread lends it only while the loop has none, so the loop never frees one.
+fn take_buffer(core: &mut ControlLoop, queues: &mut LoopQueues) {
+    if let Some(buffer) = queues.buffers.take() {
+        let _ = core.give_buffer(buffer);
+    }
 }

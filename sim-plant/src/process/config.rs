@@ -147,6 +147,13 @@ pub struct RealtimeFile {
     /// Lock all memory (mlockall) so that no page fault stalls a step.
     #[serde(default = "default_true")]
     pub mlockall: bool,
+    /// Pin the step loop to this CPU (none: wherever the scheduler puts it).
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// With SCHED_FIFO: sleep until this long before a deadline, then spin (microseconds, less
+    /// than the period; 0: sleep to the deadline).
+    #[serde(default)]
+    pub spin_us: u32,
 }
 
 impl Default for RealtimeFile {
@@ -154,6 +161,8 @@ impl Default for RealtimeFile {
         RealtimeFile {
             fifo_priority: default_fifo_priority(),
             mlockall: true,
+            cpu: None,
+            spin_us: 0,
         }
     }
 }
@@ -181,6 +190,8 @@ pub struct PlantConfig {
     pub command_state_lag_steps: u64,
     /// The real-time set-up asked for (realtime clock only).
     pub realtime: shared_types::rt::RtRequest,
+    /// With SCHED_FIFO: spin this long before each deadline, ns.
+    pub spin_ns: u64,
     /// The wait for the daemon's services, s.
     pub connect_timeout: f64,
     /// Initial joint angles, one per joint.
@@ -322,6 +333,15 @@ impl PlantConfig {
                 ),
             ));
         }
+        if f64::from(parsed.realtime.spin_us) * 1e-6 >= parsed.dt {
+            return Err(field(
+                "realtime.spin_us",
+                format!(
+                    "must be less than the period (dt = {} s), got {} us",
+                    parsed.dt, parsed.realtime.spin_us
+                ),
+            ));
+        }
         if !(parsed.connect_timeout.is_finite() && parsed.connect_timeout >= 0.0) {
             return Err(field(
                 "connect_timeout",
@@ -421,8 +441,9 @@ impl PlantConfig {
             realtime: shared_types::rt::RtRequest {
                 fifo_priority: parsed.realtime.fifo_priority,
                 mlockall: parsed.realtime.mlockall,
-                cpu: None,
+                cpu: parsed.realtime.cpu,
             },
+            spin_ns: u64::from(parsed.realtime.spin_us) * 1000,
             connect_timeout: parsed.connect_timeout,
             wait_for_interaction: parsed.wait_for_interaction,
             q0,
@@ -477,6 +498,11 @@ mod tests {
             (Clock::Realtime, 50, 50_000_000)
         );
         assert_eq!(c.options.dt, 1e-3);
+        assert_eq!(
+            (c.realtime.cpu, c.spin_ns),
+            (None, 0),
+            "no pinning, no spin"
+        );
         let c = PlantConfig::load(
             &shipped("plant-planar2.toml"),
             Some("other"),
@@ -491,6 +517,12 @@ mod tests {
             "overrides apply"
         );
         assert_eq!(c.position_std, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn the_step_loop_can_be_pinned_and_spin() {
+        let c = load_text(&format!("{}[realtime]\ncpu = 1\nspin_us = 150\n", exo4())).unwrap();
+        assert_eq!((c.realtime.cpu, c.spin_ns), (Some(1), 150_000));
     }
 
     #[test]
@@ -568,6 +600,11 @@ mod tests {
             ),
             ("instance = \"a/b\"\n", "field `instance`"),
             ("[ipc]\nroot_path = \"relative\"\n", "field `ipc.root_path`"),
+            (
+                "[realtime]\nspin_us = 1000\n",
+                "field `realtime.spin_us`: must be less than the period (dt = 0.001 s), got 1000 us",
+            ),
+            ("[realtime]\ncpu = -1\n", "cpu"),
         ];
         for (extra, expected) in cases {
             let err = load_text(&format!("{}{extra}", exo4()))

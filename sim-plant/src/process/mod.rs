@@ -2,7 +2,6 @@
 //! newest valid command and interaction torque ([`drive`]) on the realtime or the lockstep clock
 //! (sim-plant/README.md); SIGTERM or SIGINT stops it cleanly with a one-line report.
 
-pub mod clock;
 pub mod config;
 pub mod drive;
 pub mod sensor;
@@ -17,12 +16,12 @@ use shared_types::ipc::{
 use shared_types::{services, signals};
 
 use crate::simulator::{SimError, Simulator, State, StepError};
-use clock::Lateness;
 use config::{ConfigError, PlantConfig};
 use drive::Drive;
 use sensor::Sensor;
 use shared_types::Clock;
-use shared_types::time::{Backoff, monotonic_ns, sleep_until_ns};
+use shared_types::ticker::{Lateness, Ticker};
+use shared_types::time::{Backoff, monotonic_ns, set_timer_slack};
 
 /// Arguments of `exoteach-plant run`.
 #[derive(Debug, clap::Args)]
@@ -105,7 +104,9 @@ fn serve(ipc: &Ipc, config: &PlantConfig) -> Result<(), PlantError> {
             if let Some(warning) = report.warning {
                 tracing::warn!("{warning}");
             }
-            plant.run_realtime(&ports)
+            // Spinning is only sensible on a SCHED_FIFO thread (docs/decisions.md, Runtime).
+            let spin_ns = if report.fifo { config.spin_ns } else { 0 };
+            plant.run_realtime(&ports, spin_ns)
         }
         Clock::Lockstep => plant.run_lockstep(&ports),
     };
@@ -176,7 +177,10 @@ pub struct Plant {
     tau_command: Vec<f64>,
     tau_total: Vec<f64>,
     msg: JointState,
+    /// Realtime: the wake-ups' lateness.
     lateness: Lateness,
+    /// Realtime: periods skipped because a wake-up came more than a period late.
+    overruns: u64,
     started: Option<Instant>,
 }
 
@@ -221,6 +225,7 @@ impl Plant {
                 ..JointState::default()
             },
             lateness: Lateness::default(),
+            overruns: 0,
             started: None,
         })
     }
@@ -231,7 +236,7 @@ impl Plant {
         let n = self.tau_command.len();
         self.msg.seq = self.step;
         self.msg.sim_time_ns = self.step.saturating_mul(self.dt_ns);
-        self.msg.overruns = u32::try_from(self.lateness.overruns).unwrap_or(u32::MAX);
+        self.msg.overruns = u32::try_from(self.overruns).unwrap_or(u32::MAX);
         let JointState {
             q, dq, tau_applied, ..
         } = &mut self.msg;
@@ -265,20 +270,17 @@ impl Plant {
         Ok(())
     }
 
-    /// The realtime loop, until SIGTERM/SIGINT.
-    pub fn run_realtime(&mut self, ports: &Ports) -> Result<(), PlantError> {
+    /// The realtime loop, until SIGTERM/SIGINT: steps on absolute deadlines every `dt`, the
+    /// last `spin_ns` before each spun (only sensible with SCHED_FIFO).
+    pub fn run_realtime(&mut self, ports: &Ports, spin_ns: u64) -> Result<(), PlantError> {
         self.started = Some(Instant::now());
         self.publish(ports)?;
-        let period = self.dt_ns.max(1);
-        let mut deadline = monotonic_ns() + period;
+        let mut ticker = Ticker::new(monotonic_ns(), self.dt_ns, spin_ns);
         while !stop_requested() {
-            sleep_until_ns(deadline);
-            let now = monotonic_ns();
-            if now < deadline {
-                continue; // a signal woke us early: check the flag, sleep again
-            }
-            let skipped = self.lateness.record(deadline, now, period);
-            deadline += period * (1 + skipped);
+            let tick = ticker.wait();
+            let now = tick.deadline_ns + tick.lateness_ns;
+            self.lateness.record(tick.lateness_ns);
+            self.overruns += tick.missed;
             while let Some(msg) = ports.command.receive()? {
                 let _ = self.drive.offer_command(msg, now, self.step);
             }
@@ -293,6 +295,8 @@ impl Plant {
     /// answering k (and, with the hand in the loop, the interaction torque answering k), then
     /// integrates step k.
     pub fn run_lockstep(&mut self, ports: &Ports) -> Result<(), PlantError> {
+        // The backoff's sleeps end when asked, not up to 50 us later.
+        set_timer_slack(1);
         self.started = Some(Instant::now());
         self.publish(ports)?;
         let mut backoff = Backoff::default();
@@ -336,14 +340,16 @@ impl Plant {
     pub fn report(&self) -> String {
         let c = &self.drive.counters;
         let wall = self.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        let lateness = self.lateness.summary();
         format!(
-            "stopped steps={} sim_time_s={:.3} wall_s={wall:.3} overruns={} max_lateness_us={} mean_lateness_us={} \
+            "stopped steps={} sim_time_s={:.3} wall_s={wall:.3} overruns={} median_lateness_us={} p99_lateness_us={} max_lateness_us={} \
              commands={} invalid_commands={} stale_commands={} command_timeouts={} interactions={} invalid_interactions={} stale_interactions={}",
             self.step,
             self.step as f64 * self.dt_ns as f64 * 1e-9,
-            self.lateness.overruns,
-            self.lateness.max_ns / 1000,
-            self.lateness.mean_ns() / 1000,
+            self.overruns,
+            lateness.median_ns / 1000,
+            lateness.p99_ns / 1000,
+            lateness.max_ns / 1000,
             c.commands,
             c.invalid_commands,
             c.stale_commands,

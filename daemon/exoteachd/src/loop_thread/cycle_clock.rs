@@ -4,10 +4,10 @@
 use std::sync::atomic::Ordering;
 
 use shared_types::JointState;
+use shared_types::ticker::Ticker;
 use shared_types::time::{Backoff, monotonic_ns, sleep_until_ns};
 
 use super::{LoopShared, Plant};
-use crate::clock::Ticker;
 use crate::ports::PlantPort;
 
 /// How a wait for the next cycle ended.

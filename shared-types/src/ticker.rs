@@ -1,10 +1,10 @@
-//! Time for the control loop: the monotonic clock shared by every process on the machine, sleeping
-//! to absolute deadlines (never a relative sleep: that drifts), and the lateness histogram.
+//! Pacing of a realtime loop (the daemon's control loop, the plant's step loop): absolute
+//! deadlines of the monotonic clock shared by every process on the machine (never a relative
+//! sleep: that drifts), and the histogram of the wake-ups' lateness.
 
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
-use shared_types::time::monotonic_ns;
-use shared_types::time::sleep_until_ns;
+use crate::time::{monotonic_ns, sleep_until_ns};
 
 /// Wakes a loop on absolute deadlines `start + k * period`, optionally sleeping until `spin_ns`
 /// before each deadline and spinning the rest (only sensible on a SCHED_FIFO thread).
@@ -80,7 +80,8 @@ pub struct Lateness {
 }
 
 /// Median, 99th percentile and maximum of the lateness, in nanoseconds (bin resolution 1 us).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct LatenessSummary {
     /// Wake-ups counted.
     pub count: u64,
