@@ -54,8 +54,10 @@ pub fn set_timer_slack(ns: u64) {
 }
 
 /// Waits between polls for a message another process sends soon (the lockstep hand-offs):
-/// yields for `YIELD_FOR_NS`, then sleeps 10 to 200 us, then 1 ms after `IDLE_AFTER_NS`. It never
-/// spins; it changes how fast a wait ends, never its outcome (docs/decisions.md, Runtime).
+/// yields for `YIELD_FOR_NS`, then sleeps 10 to 50 us, then 1 ms after `IDLE_AFTER_NS`. It never
+/// spins; it changes how fast a wait ends, never its outcome (docs/decisions.md, Runtime). The
+/// waiting thread should run with a fine timer slack ([`set_timer_slack`]), else every sleep
+/// lasts up to 50 us longer than asked.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Backoff {
     started_ns: u64,
@@ -68,8 +70,9 @@ impl Backoff {
     pub const YIELD_FOR_NS: u64 = 200_000;
     /// The first sleep; each later one doubles, up to `MAX_SLEEP_US`.
     pub const MIN_SLEEP_US: u64 = 10;
-    /// The longest sleep while the wait is young.
-    pub const MAX_SLEEP_US: u64 = 200;
+    /// The longest sleep while the wait is young: a message that comes meanwhile waits for the
+    /// sleep's end.
+    pub const MAX_SLEEP_US: u64 = 50;
     /// After this long, every poll sleeps 1 ms.
     pub const IDLE_AFTER_NS: u64 = 5_000_000;
 

@@ -97,8 +97,15 @@ faults=0
 steal_start=$(steal)
 start=$SECONDS
 end=$((SECONDS + secs))
+last_overruns=
 while [ "$SECONDS" -lt "$end" ]; do
   status=$(cli status --json)
+  overruns=$(field overruns <<< "$status")
+  # A stall of 20 ms or more shows as a jump of 20 or more missed periods within a second.
+  if [ -n "$last_overruns" ] && [ $((overruns - last_overruns)) -ge 20 ]; then
+    echo "stall at $((SECONDS - start)) s: $((overruns - last_overruns)) periods missed within a second"
+  fi
+  last_overruns=$overruns
   case "$(field mode <<< "$status")" in
     fault)
       faults=$((faults + 1))
