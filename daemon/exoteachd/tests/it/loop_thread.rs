@@ -11,6 +11,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use exoteach_control::control_loop::{Command, Fault};
+use exoteach_control::recording::Recording;
 use exoteachd::config::{DaemonConfig, Overrides, RealtimeConfig};
 use exoteachd::daemon::build_loop;
 use exoteachd::loop_thread::{Envelope, LoopOptions, LoopShared, Reply, run};
@@ -52,7 +53,16 @@ enum Step {
     RepeatSeq,
     /// The elbow is 1 rad from where it was (inside its limits) in this state only.
     Jump,
+    /// The operator asks for teach, with no recording buffer lent.
+    Teach,
+    /// The request thread lends a recording buffer of [`LENT_SAMPLES`], then asks for teach.
+    LendAndTeach,
+    /// The operator asks for teach-stop.
+    TeachStop,
 }
+
+/// Samples of the recording buffer the bench lends.
+const LENT_SAMPLES: usize = 1000;
 
 const SCRIPT: [(u64, Step); 9] = [
     (10, Step::Hold),
@@ -78,6 +88,15 @@ const SAFETY_SCRIPT: [(u64, Step); 10] = [
     (35, Step::Reset),
     (40, Step::Silence),
     (50, Step::Stop),
+];
+
+/// The loop starts without a recording buffer: the request thread lends one with a teach.
+const TEACH_SCRIPT: [(u64, Step); 5] = [
+    (5, Step::Hold),
+    (10, Step::Teach),
+    (15, Step::LendAndTeach),
+    (25, Step::TeachStop),
+    (30, Step::Stop),
 ];
 
 /// The plant and the operator, and what the loop sent them.
@@ -158,6 +177,32 @@ impl Bench {
             Some(Step::EmergencyStop) => self.shared.estop.store(true, Ordering::SeqCst),
             Some(Step::RepeatSeq) => state.seq -= 1,
             Some(Step::Jump) => state.q[3] += 1.0,
+            Some(Step::Teach) => {
+                assert!(
+                    self.requests
+                        .commands
+                        .offer(request(Command::Teach))
+                        .is_ok()
+                )
+            }
+            Some(Step::LendAndTeach) => {
+                let buffer = Box::new(Recording::with_capacity(LENT_SAMPLES));
+                assert!(self.requests.buffers.offer(buffer).is_ok());
+                assert!(
+                    self.requests
+                        .commands
+                        .offer(request(Command::Teach))
+                        .is_ok()
+                )
+            }
+            Some(Step::TeachStop) => {
+                assert!(
+                    self.requests
+                        .commands
+                        .offer(request(Command::TeachStop))
+                        .is_ok()
+                )
+            }
             None => {}
         }
         if self.pushed {
@@ -439,4 +484,40 @@ fn motion_waits_for_a_state_estop_and_implausible_states_fault_and_stale_ones_ge
     assert_eq!(after.mode, Mode::Fault.as_u32());
     assert!((after.tau[3] - gravity[3]).abs() < 1e-9);
     assert!(!shared.estop.load(Ordering::Relaxed), "taken once");
+}
+
+#[test]
+fn a_teach_records_into_the_buffer_lent_with_it_and_hands_it_back() {
+    let (mut bench, _) = run_script(&TEACH_SCRIPT);
+    let reply = |id: u64| {
+        bench
+            .replies
+            .iter()
+            .find(|r| r.id == id)
+            .unwrap_or_else(|| panic!("no reply to request {id}"))
+            .result
+    };
+    assert_eq!(reply(5).map_err(|r| r.mode), Ok(Mode::Hold));
+    // Without a buffer the loop refuses and stays in hold; nothing is allocated on the loop.
+    let refused = reply(10).expect_err("teach without a buffer");
+    assert_eq!(refused.mode, Mode::Hold);
+    assert_eq!(reply(15).map_err(|r| r.mode), Ok(Mode::Teach));
+    assert_eq!(reply(25).map_err(|r| r.mode), Ok(Mode::Hold));
+    // The cycles on states 16..=25 recorded (one each), into the lent buffer, handed back whole.
+    let recording = bench
+        .requests
+        .finished
+        .take()
+        .expect("the finished recording");
+    assert_eq!((recording.len(), recording.joints()), (10, 4));
+    let times = recording.times();
+    assert!(
+        times.windows(2).all(|w| (w[1] - w[0] - 1e-3).abs() < 1e-12),
+        "{times:?}"
+    );
+    assert!(
+        recording.joint_angles().all(|q| q == Q0),
+        "the plant held still"
+    );
+    assert!(bench.requests.finished.take().is_none(), "one recording");
 }
