@@ -337,7 +337,6 @@ impl Demo {
 
     /// Hands the CSV text to `sink` a line at a time.
     fn write_csv(&self, mut sink: impl FnMut(&str)) {
-        use std::fmt::Write;
         let mut line = String::with_capacity(24 * (self.joints.len() + 1));
         line.push('t');
         for name in &self.joints {
@@ -348,10 +347,10 @@ impl Demo {
         sink(&line);
         for l in 0..self.t.len() {
             line.clear();
-            // Writing to a String cannot fail.
-            let _ = write!(line, "{}", self.t[l]);
+            crate::decimal::push_f64(&mut line, self.t[l]);
             for column in &self.q {
-                let _ = write!(line, ",{}", column[l]);
+                line.push(',');
+                crate::decimal::push_f64(&mut line, column[l]);
             }
             line.push('\n');
             sink(&line);

@@ -29,6 +29,7 @@ pub mod auxiliary;
 pub mod caps;
 pub mod codebook;
 pub mod config;
+mod decimal;
 pub mod demo;
 pub mod hmm;
 pub mod interp;
