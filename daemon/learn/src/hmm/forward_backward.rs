@@ -81,17 +81,22 @@ pub(crate) struct Banded {
 }
 
 impl Banded {
-    /// Refills from `value(r, k)` for row r, column k.
-    fn refresh(&mut self, n: usize, value: impl Fn(usize, usize) -> f64) {
+    /// Refills from the row-major N x N matrix `m`, or from its transpose.
+    fn refresh(&mut self, n: usize, m: &[f64], transpose: bool) {
         self.n = n;
         self.values.resize(n * n, 0.0);
+        if transpose {
+            for (i, row) in m.chunks_exact(n).enumerate() {
+                for (column, &x) in self.values.chunks_exact_mut(n).zip(row) {
+                    column[i] = x;
+                }
+            }
+        } else {
+            self.values.copy_from_slice(&m[..n * n]);
+        }
         self.lo.resize(n, 0);
         self.hi.resize(n, 0);
-        for r in 0..n {
-            let row = &mut self.values[r * n..(r + 1) * n];
-            for (k, x) in row.iter_mut().enumerate() {
-                *x = value(r, k);
-            }
+        for (r, row) in self.values.chunks_exact(n).enumerate() {
             (self.lo[r], self.hi[r]) = match row.iter().position(|x| *x != 0.0) {
                 None => (0, 0),
                 Some(lo) => (
@@ -183,14 +188,12 @@ impl Tables {
         self.end_state = hmm.end_state();
         self.pi.clear();
         self.pi.extend_from_slice(hmm.pi());
-        let a = hmm.a_flat();
-        self.a.refresh(n, |i, j| a[i * n + j]);
-        self.at.refresh(n, |j, i| a[i * n + j]);
-        let b = hmm.b_flat();
+        self.a.refresh(n, hmm.a_flat(), false);
+        self.at.refresh(n, hmm.a_flat(), true);
         self.bt.resize(m * n, 0.0);
-        for i in 0..n {
-            for v in 0..m {
-                self.bt[v * n + i] = b[i * m + v];
+        for (i, row) in hmm.b_flat().chunks_exact(m).enumerate() {
+            for (column, &b) in self.bt.chunks_exact_mut(n).zip(row) {
+                column[i] = b;
             }
         }
     }
