@@ -2,13 +2,13 @@
 """The whole `exoteach hmm fit` process against hmmlearn 0.3.3's CategoricalHMM.fit, side by side.
 
     tests/bench/hmm_fit.sh [RUNS]      # builds exoteach, then runs this script
-    python3 tests/python/hmm_fit_bench.py EXOTEACH [--runs 5] [--iterations 50]
+    python3 tests/python/hmm_fit_bench.py EXOTEACH [--runs 5] [--iterations 50] [--threads 1]
 
 20 states, 32 symbols, 5 sequences of 3,000-3,800 symbols (17,000) sampled from a random model;
 an ergodic and a left-right (band 2) initial model. Each run times, one after the other so that
-they share the machine's load: `exoteach hmm fit` as a process (reading the JSON, fitting on one
-thread, scoring, writing the model), and hmmlearn's `fit` alone (inside Python,
-after the import: in hmmlearn's favour), both running exactly ITERATIONS re-estimations (no early
+they share the machine's load: `exoteach hmm fit` as a process (reading the JSON, fitting on
+THREADS threads (default 1; hmmlearn's fit runs on one), scoring, writing the model), and
+hmmlearn's `fit` alone (inside Python, after the import: in hmmlearn's favour), both running exactly ITERATIONS re-estimations (no early
 stop). Prints the medians and their ratios, and fails unless every log-likelihood of the
 iterations and every fitted probability agree to 1e-8.
 """
@@ -81,7 +81,7 @@ def hmmlearn_fit(init, sequences, iterations):
     return seconds, model, list(model.monitor_.history)
 
 
-def exoteach_fit(exe, folder, iterations):
+def exoteach_fit(exe, folder, iterations, threads):
     """Runs the process; returns (seconds of the whole process, fitted model, log-likelihoods)."""
     out = folder / "fitted.json"
     command = [
@@ -89,6 +89,7 @@ def exoteach_fit(exe, folder, iterations):
         "--model", str(folder / "init.json"),
         "--sequences", str(folder / "sequences.json"),
         "--iterations", str(iterations),
+        "--threads", str(threads),
         "--out", str(out),
     ]
     start = time.perf_counter()
@@ -120,13 +121,14 @@ def main():
     parser.add_argument("exoteach", help="the exoteach executable")
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--iterations", type=int, default=50)
+    parser.add_argument("--threads", type=int, default=1, help="threads of exoteach's E-step (hmmlearn uses one)")
     args = parser.parse_args()
 
     import hmmlearn
     print(f"hmmlearn {hmmlearn.__version__} (implementation '{hmm.CategoricalHMM().implementation}'), numpy {np.__version__}")
     sequences, models = cases()
     print(f"{N_STATES} states, {N_SYMBOLS} symbols, {len(sequences)} sequences, {sum(map(len, sequences))} symbols, "
-          f"{args.iterations} iterations, {args.runs} runs, one thread each")
+          f"{args.iterations} iterations, {args.runs} runs; hmmlearn on one thread, exoteach on {args.threads}")
     failed = False
     with tempfile.TemporaryDirectory(prefix="exoteach-hmmfit-") as tmp:
         folder = Path(tmp)
@@ -136,7 +138,7 @@ def main():
             ours = []
             theirs = []
             for _ in range(args.runs):
-                seconds, fitted, history = exoteach_fit(args.exoteach, folder, args.iterations)
+                seconds, fitted, history = exoteach_fit(args.exoteach, folder, args.iterations, args.threads)
                 ours.append(seconds)
                 seconds, reference, reference_history = hmmlearn_fit(init, sequences, args.iterations)
                 theirs.append(seconds)

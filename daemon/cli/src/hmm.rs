@@ -4,7 +4,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use super::{CliError, CliResult, outln};
-use exoteach_learn::hmm::{self, FitError, FitOptions, Hmm};
+use exoteach_learn::hmm::{self, FitError, FitOptions, FitWorkspace, Hmm};
 use exoteachd::storage;
 
 /// Arguments of `exoteach hmm`.
@@ -21,6 +21,10 @@ pub enum Args {
         /// Number of re-estimations.
         #[arg(long, default_value_t = 10)]
         iterations: usize,
+        /// Threads of the E-step, the sequences dealt between them (the counts are summed in a
+        /// fixed order, so a run gives the same model every time for the same number).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+        threads: u16,
         /// Where to write the fitted model (JSON).
         #[arg(long)]
         out: PathBuf,
@@ -43,8 +47,9 @@ pub fn run(args: Args) -> CliResult {
             model,
             sequences,
             iterations,
+            threads,
             out,
-        } => run_fit(&model, &sequences, iterations, &out),
+        } => run_fit(&model, &sequences, iterations, threads.into(), &out),
         Args::Score { model, sequences } => run_score(&model, &sequences),
     }
 }
@@ -123,19 +128,26 @@ fn run_score(model_path: &Path, sequences_path: &Path) -> CliResult {
     Ok(())
 }
 
-fn run_fit(model_path: &Path, sequences_path: &Path, iterations: usize, out: &Path) -> CliResult {
+fn run_fit(
+    model_path: &Path,
+    sequences_path: &Path,
+    iterations: usize,
+    threads: usize,
+    out: &Path,
+) -> CliResult {
     let mut model = read_model(model_path)?;
     let sequences = read_sequences(sequences_path, &model)?;
-    let report = hmm::fit(&mut model, &sequences, &FitOptions::textbook(iterations)).map_err(
-        |e| match e {
+    let mut workspace = FitWorkspace::with_threads(threads);
+    let options = FitOptions::textbook(iterations);
+    let report =
+        hmm::fit_with(&mut model, &sequences, &options, &mut workspace).map_err(|e| match e {
             FitError::Sequence { index, source } => format!(
                 "{}: sequence {index}: under the model {}: {source}",
                 sequences_path.display(),
                 model_path.display()
             ),
             other => format!("{}: {other}", sequences_path.display()),
-        },
-    )?;
+        })?;
     for (k, log_likelihood) in report.log_likelihoods.iter().enumerate() {
         outln!("iteration {k} log_likelihood {log_likelihood}");
     }
