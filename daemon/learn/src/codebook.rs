@@ -123,8 +123,7 @@ pub struct Samples {
 impl Samples {
     /// Sorts the (finite) samples and precomputes what Lloyd needs.
     pub fn new(mut x: Vec<f64>) -> Samples {
-        // Equal under total_cmp means the same bits: an unstable sort gives the same order.
-        x.sort_unstable_by(f64::total_cmp);
+        x.sort_by(f64::total_cmp);
         let mean = if x.is_empty() {
             0.0
         } else {
@@ -231,82 +230,6 @@ fn count_at_most(x: &[f64], v: f64, guess: usize) -> usize {
     }
 }
 
-/// Lloyd's iterations touching only what moved: a bound depends only on its two codewords, a
-/// centroid and a cell's error only on its bounds, so the rest keeps its value (bit for bit what
-/// recomputing it would give); the distortion still sums every cell's error, in order.
-struct Incremental {
-    /// Everything is recomputed: the first iteration, and the one after a re-seed.
-    fresh: bool,
-    /// Codeword j changed since the last assignment.
-    word_moved: Vec<bool>,
-    /// A bound of cell j changed in the last assignment.
-    cell_moved: Vec<bool>,
-    /// The squared error of each cell around its codeword.
-    errors: Vec<f64>,
-}
-
-impl Incremental {
-    fn new(n: usize) -> Incremental {
-        Incremental {
-            fresh: true,
-            word_moved: vec![true; n],
-            cell_moved: vec![true; n],
-            errors: vec![0.0; n],
-        }
-    }
-
-    /// The next iteration recomputes everything (the codewords were re-seeded).
-    fn restart(&mut self) {
-        self.fresh = true;
-    }
-
-    /// [`Samples::assign`] for the bounds whose codewords moved; whether any bound changed (always
-    /// true when fresh: there is no previous assignment to compare with).
-    fn assign(&mut self, samples: &Samples, c: &[f64], bounds: &mut [usize]) -> bool {
-        if self.fresh {
-            samples.assign(c, bounds);
-            self.cell_moved.fill(true);
-            return true;
-        }
-        self.cell_moved.fill(false);
-        let mut moved = false;
-        for j in 1..c.len() {
-            if self.word_moved[j - 1] || self.word_moved[j] {
-                let bound = count_at_most(&samples.x, 0.5 * (c[j - 1] + c[j]), bounds[j]);
-                if bound != bounds[j] {
-                    bounds[j] = bound;
-                    self.cell_moved[j - 1] = true;
-                    self.cell_moved[j] = true;
-                    moved = true;
-                }
-            }
-        }
-        moved
-    }
-
-    /// The first empty cell: only a cell whose bounds moved can have become empty.
-    fn first_empty(&self, bounds: &[usize]) -> Option<usize> {
-        (0..self.cell_moved.len()).find(|&j| self.cell_moved[j] && bounds[j] == bounds[j + 1])
-    }
-
-    /// Moves the codewords of the cells that changed to their centroids; returns the distortion.
-    fn update(&mut self, samples: &Samples, c: &mut [f64], bounds: &[usize]) -> f64 {
-        for j in 0..c.len() {
-            if self.fresh || self.cell_moved[j] {
-                let (a, b) = (bounds[j], bounds[j + 1]);
-                let centroid = samples.mean + (samples.s1[b] - samples.s1[a]) / (b - a) as f64;
-                self.word_moved[j] = self.fresh || centroid.to_bits() != c[j].to_bits();
-                c[j] = centroid;
-                self.errors[j] = samples.cell_error(a, b, centroid - samples.mean);
-            } else {
-                self.word_moved[j] = false;
-            }
-        }
-        self.fresh = false;
-        self.errors.iter().sum::<f64>() / samples.x.len() as f64
-    }
-}
-
 /// Lloyd's algorithm with `n` codewords from the (j - 1/2)/n quantiles, an empty cell re-seeded at
 /// the sample with the largest error; stops when no assignment changes, when the mean squared
 /// distortion falls by less than `tolerance` relatively, or after `max_iterations`.
@@ -331,8 +254,7 @@ pub fn lloyd(
         .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
         .collect();
     let mut bounds = vec![0; n + 1];
-    bounds[n] = m;
-    let mut lloyd_state = Incremental::new(n);
+    let mut previous_bounds = vec![usize::MAX; n + 1];
     let mut previous_distortion = f64::INFINITY;
     let mut report = LloydReport {
         iterations: 0,
@@ -342,8 +264,8 @@ pub fn lloyd(
     };
     while report.iterations < max_iterations {
         report.iterations += 1;
-        let moved = lloyd_state.assign(samples, &c, &mut bounds);
-        if let Some(empty) = lloyd_state.first_empty(&bounds) {
+        samples.assign(&c, &mut bounds);
+        if let Some(empty) = (0..n).find(|&j| bounds[j] == bounds[j + 1]) {
             // The sample with the largest error lies at an end of a non-empty cell.
             let mut worst = (0.0, x[0]);
             for j in (0..n).filter(|&j| bounds[j] < bounds[j + 1]) {
@@ -357,15 +279,19 @@ pub fn lloyd(
             c[empty] = worst.1;
             c.sort_by(f64::total_cmp);
             report.reseeds += 1;
-            lloyd_state.restart();
+            previous_bounds.fill(usize::MAX);
             previous_distortion = f64::INFINITY;
             continue;
         }
-        if !moved {
+        if bounds == previous_bounds {
             report.converged = true;
             break;
         }
-        let d = lloyd_state.update(samples, &mut c, &bounds);
+        for j in 0..n {
+            let (a, b) = (bounds[j], bounds[j + 1]);
+            c[j] = samples.mean + (samples.s1[b] - samples.s1[a]) / (b - a) as f64;
+        }
+        let d = samples.distortion(&c, &bounds);
         if previous_distortion.is_finite()
             && previous_distortion - d <= tolerance * previous_distortion
         {
@@ -373,6 +299,7 @@ pub fn lloyd(
             break;
         }
         previous_distortion = d;
+        previous_bounds.copy_from_slice(&bounds);
     }
     // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
     c.dedup();
@@ -517,97 +444,6 @@ mod tests {
         assert!(lloyd(&s, 14, 1e-12, 500).unwrap().1.rms() > 0.02);
         // Unreachable target: the largest size.
         assert_eq!(choose_size(&s, 1e-6, 40, 1e-12, 500).unwrap().0.len(), 40);
-    }
-
-    /// Lloyd as first written: every bound, centroid and cell error recomputed each iteration.
-    fn lloyd_recomputing_everything(
-        samples: &Samples,
-        n: usize,
-        tolerance: f64,
-        max_iterations: usize,
-    ) -> (Vec<f64>, LloydReport) {
-        let x = &samples.x;
-        let m = x.len();
-        let mut c: Vec<f64> = (0..n)
-            .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
-            .collect();
-        let (mut bounds, mut previous_bounds) = (vec![0; n + 1], vec![usize::MAX; n + 1]);
-        let mut previous_distortion = f64::INFINITY;
-        let (mut iterations, mut converged, mut reseeds) = (0, false, 0);
-        while iterations < max_iterations {
-            iterations += 1;
-            samples.assign(&c, &mut bounds);
-            if let Some(empty) = (0..n).find(|&j| bounds[j] == bounds[j + 1]) {
-                let mut worst = (0.0, x[0]);
-                for j in (0..n).filter(|&j| bounds[j] < bounds[j + 1]) {
-                    for v in [x[bounds[j]], x[bounds[j + 1] - 1]] {
-                        if (v - c[j]).abs() > worst.0 {
-                            worst = ((v - c[j]).abs(), v);
-                        }
-                    }
-                }
-                c[empty] = worst.1;
-                c.sort_by(f64::total_cmp);
-                reseeds += 1;
-                previous_bounds.fill(usize::MAX);
-                previous_distortion = f64::INFINITY;
-                continue;
-            }
-            if bounds == previous_bounds {
-                converged = true;
-                break;
-            }
-            for j in 0..n {
-                let (a, b) = (bounds[j], bounds[j + 1]);
-                c[j] = samples.mean + (samples.s1[b] - samples.s1[a]) / (b - a) as f64;
-            }
-            let d = samples.distortion(&c, &bounds);
-            if previous_distortion.is_finite()
-                && previous_distortion - d <= tolerance * previous_distortion
-            {
-                converged = true;
-                break;
-            }
-            previous_distortion = d;
-            previous_bounds.copy_from_slice(&bounds);
-        }
-        c.dedup();
-        samples.assign(&c, &mut bounds[..c.len() + 1]);
-        let distortion = samples.distortion(&c, &bounds[..c.len() + 1]);
-        let report = LloydReport {
-            iterations,
-            distortion,
-            converged,
-            reseeds,
-        };
-        (c, report)
-    }
-
-    proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
-        #[test]
-        fn incremental_lloyd_is_bit_identical_to_recomputing_everything(
-            values in proptest::collection::vec(-3.0f64..3.0, 2..400),
-            repeats in proptest::collection::vec(0usize..6, 0..40),
-            n in 1usize..40,
-            tolerance in proptest::prop_oneof![proptest::strategy::Just(0.0), 1e-12f64..1e-3],
-            max_iterations in 1usize..300,
-        ) {
-            // Repeated values give duplicate quantiles, hence empty cells and re-seeds.
-            let mut x = values.clone();
-            for (k, &r) in repeats.iter().enumerate() {
-                x.extend(std::iter::repeat_n(values[k % values.len()], r * 10));
-            }
-            let samples = Samples::new(x);
-            proptest::prop_assume!(n <= samples.distinct());
-            let (codebook, report) = lloyd(&samples, n, tolerance, max_iterations).unwrap();
-            let (expected, expected_report) =
-                lloyd_recomputing_everything(&samples, n, tolerance, max_iterations);
-            let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            proptest::prop_assert_eq!(bits(codebook.codewords()), bits(&expected));
-            proptest::prop_assert_eq!(report.distortion.to_bits(), expected_report.distortion.to_bits());
-            proptest::prop_assert_eq!(report, expected_report);
-        }
     }
 
     #[test]
