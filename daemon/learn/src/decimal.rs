@@ -6,9 +6,10 @@
 // exactly halfway between two shortest candidates (Rust rounds the tie up, zmij to even). Such an
 // x is d5 x 10^k with d the shortest digits (at most 17), so its exact decimal expansion has at
 // most 18 digits; an x = m 2^-p with odd m and p > 25 has more (5^p alone has more than 18), so
-// only multiples of 2^-25 can tie, and those are left to `write!`. Then only the layout differs
-// (zmij writes "1.0" and "1e-7" where Rust writes "1" and "0.0000001"): the digits and the decimal
-// exponent are read back out of zmij's text and laid out as Rust lays them out.
+// only multiples of 2^-25 can tie, and those are left to `write!` (integers among them). Then
+// only the layout can differ: zmij's fixed notation (1e-5 <= |x| < 1e16) is Display's but for the
+// ".0" of integers; elsewhere zmij writes "1.2e-7" where Rust writes "0.00000012", so the digits and
+// the decimal exponent are read back out of zmij's text and laid out as Rust lays them out.
 
 /// 2^25: x times it is an integer exactly when x is a multiple of 2^-25.
 const TIE_SCALE: f64 = 33_554_432.0;
@@ -23,7 +24,12 @@ pub(crate) fn push_f64(out: &mut String, x: f64) {
         return;
     }
     let mut buffer = zmij::Buffer::new();
-    let text = buffer.format_finite(x).as_bytes();
+    let text = buffer.format_finite(x);
+    if !text.contains('e') {
+        out.push_str(text);
+        return;
+    }
+    let text = text.as_bytes();
     let (negative, text) = match text.split_first() {
         Some((b'-', rest)) => (true, rest),
         _ => (false, text),
