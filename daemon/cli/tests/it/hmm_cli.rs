@@ -50,6 +50,11 @@ fn run(args: &[&str]) -> Output {
 
 /// Runs `exoteach hmm fit --model INIT --sequences SEQS --iterations K --out OUT`.
 fn fit(init: &Path, seqs: &Path, iterations: &str, out: &Path) -> Output {
+    fit_on(init, seqs, iterations, "1", out)
+}
+
+/// [`fit`] with `--threads THREADS`.
+fn fit_on(init: &Path, seqs: &Path, iterations: &str, threads: &str, out: &Path) -> Output {
     run(&[
         "hmm",
         "fit",
@@ -59,6 +64,8 @@ fn fit(init: &Path, seqs: &Path, iterations: &str, out: &Path) -> Output {
         s(seqs),
         "--iterations",
         iterations,
+        "--threads",
+        threads,
         "--out",
         s(out),
     ])
@@ -136,6 +143,49 @@ fn fit_agrees_with_the_golden_fitted_model_and_score_with_its_likelihood() {
         (got - total_after).abs() <= 1e-9 * total_after.abs(),
         "{got} vs {total_after}"
     );
+}
+
+#[test]
+fn fit_on_several_threads_agrees_with_the_golden_model_and_repeats_itself() {
+    let dir = TempDir::new("threads");
+    let (init, seqs, iterations, want, total_after) = golden_case();
+    let init = dir.write("init.json", &init);
+    let seqs = dir.write("seqs.json", &seqs);
+    let k = iterations.to_string();
+    // Five sequences on three threads: two workers get two, one gets one.
+    let outputs: Vec<(String, f64)> = ["a.json", "b.json"]
+        .iter()
+        .map(|name| {
+            let out = dir.0.join(name);
+            let output = fit_on(&init, &seqs, &k, "3", &out);
+            assert!(
+                output.status.success(),
+                "fit failed: {}",
+                String::from_utf8_lossy(&output.stderr)
+            );
+            let got = last_log_likelihood(&output);
+            assert!(
+                (got - total_after).abs() <= 1e-9 * total_after.abs(),
+                "{got} vs {total_after}"
+            );
+            (std::fs::read_to_string(&out).expect("written"), got)
+        })
+        .collect();
+    assert_eq!(outputs[0], outputs[1], "the same threads, the same model");
+    let fitted: Hmm = serde_json::from_str(&outputs[0].0).expect("a valid model");
+    for i in 0..want.n_states() {
+        for j in 0..want.n_states() {
+            assert!((fitted.a(i, j) - want.a(i, j)).abs() <= 1e-8, "a[{i}][{j}]");
+        }
+        for v in 0..want.n_symbols() {
+            assert!((fitted.b(i, v) - want.b(i, v)).abs() <= 1e-8, "b[{i}][{v}]");
+        }
+    }
+    let refused = fit_on(&init, &seqs, &k, "0", &dir.0.join("c.json"));
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("--threads"), "{stderr}");
+    assert!(!dir.0.join("c.json").exists());
 }
 
 /// Each bad input: (what, model text, sequences text, which file the message must name, a phrase
