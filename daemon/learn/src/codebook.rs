@@ -123,8 +123,7 @@ pub struct Samples {
 impl Samples {
     /// Sorts the (finite) samples and precomputes what Lloyd needs.
     pub fn new(mut x: Vec<f64>) -> Samples {
-        // Equal under total_cmp means the same bits: an unstable sort gives the same order.
-        x.sort_unstable_by(f64::total_cmp);
+        x.sort_by(f64::total_cmp);
         let mean = if x.is_empty() {
             0.0
         } else {
