@@ -287,11 +287,18 @@ pub fn lloyd(
             report.converged = true;
             break;
         }
-        for j in 0..n {
-            let (a, b) = (bounds[j], bounds[j + 1]);
-            c[j] = samples.mean + (samples.s1[b] - samples.s1[a]) / (b - a) as f64;
-        }
-        let d = samples.distortion(&c, &bounds);
+        // The centroids, and the distortion around them summed in the same order as
+        // `Samples::distortion` sums it (one pass instead of two).
+        let d = c
+            .iter_mut()
+            .zip(bounds.windows(2))
+            .map(|(cj, cell)| {
+                let (a, b) = (cell[0], cell[1]);
+                *cj = samples.mean + (samples.s1[b] - samples.s1[a]) / (b - a) as f64;
+                samples.cell_error(a, b, *cj - samples.mean)
+            })
+            .sum::<f64>()
+            / m as f64;
         if previous_distortion.is_finite()
             && previous_distortion - d <= tolerance * previous_distortion
         {
