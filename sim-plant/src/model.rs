@@ -24,9 +24,13 @@ pub struct Limits {
 }
 
 impl Limits {
-    /// The middle of the position range.
+    /// The middle of the position range; 0 (clamped into the range) when it is unbounded.
     pub fn middle(&self) -> f64 {
-        0.5 * (self.lower + self.upper)
+        if self.lower.is_finite() && self.upper.is_finite() {
+            0.5 * (self.lower + self.upper)
+        } else {
+            0.0_f64.clamp(self.lower, self.upper)
+        }
     }
 }
 
@@ -37,6 +41,14 @@ pub struct PositionRange {
     pub lower: f64,
     /// Upper limit.
     pub upper: f64,
+}
+
+impl PositionRange {
+    /// The whole real line: a continuous joint's range.
+    pub const UNBOUNDED: PositionRange = PositionRange {
+        lower: f64::NEG_INFINITY,
+        upper: f64::INFINITY,
+    };
 }
 
 /// The limits a URDF gives for one joint; `None` where the description leaves them out or at 0
@@ -62,13 +74,26 @@ impl JointLimits {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
     "joint \"{joint}\" has no {what} limit in the robot description (a value of 0 or a missing \
-     attribute means \"not given\"); the safety layer needs one: set it in the URDF's <limit>"
+     attribute means \"not given\"); the safety layer needs one: set it in the URDF's <limit> or \
+     in the daemon's configuration as `{}` under [limits.{joint}]",
+    self.keys()
 )]
 pub struct MissingLimit {
     /// The joint's name.
     pub joint: String,
     /// Which limit: `position`, `velocity` or `effort`.
     pub what: &'static str,
+}
+
+impl MissingLimit {
+    /// The configuration keys that give the limit.
+    pub fn keys(&self) -> &'static str {
+        match self.what {
+            "position" => "lower` and `upper",
+            "velocity" => "velocity",
+            _ => "effort",
+        }
+    }
 }
 
 /// How a joint moves its body.
@@ -132,6 +157,16 @@ impl Joint {
             friction,
             rodrigues,
             shift: r0 * axis,
+        }
+    }
+
+    /// The joint's position range as its consumers take it: unbounded for a continuous joint
+    /// (whatever its `<limit>` says), the URDF's otherwise, `None` where it gives none.
+    pub fn position_range(&self) -> Option<PositionRange> {
+        if self.kind == JointKind::Continuous {
+            Some(PositionRange::UNBOUNDED)
+        } else {
+            self.limits.position
         }
     }
 
@@ -271,6 +306,19 @@ impl Model {
         &self.joints[i]
     }
 
+    /// Overlays `given` on joint `name`'s limits (each limit given replaces the description's;
+    /// the others are kept). Returns `false`, changing nothing, when no joint has that name.
+    pub fn override_limits(&mut self, name: &str, given: &JointLimits) -> bool {
+        let Some(joint) = self.joints.iter_mut().find(|j| j.name == name) else {
+            return false;
+        };
+        let l = &mut joint.limits;
+        l.position = given.position.or(l.position);
+        l.velocity = given.velocity.or(l.velocity);
+        l.effort = given.effort.or(l.effort);
+        true
+    }
+
     /// All joints in model order.
     pub fn joints(&self) -> &[Joint] {
         &self.joints
@@ -307,7 +355,9 @@ impl Model {
         self.joints.iter().map(|j| j.limits.middle()).collect()
     }
 
-    /// Every joint's complete limits, or the first joint and limit the description leaves out.
+    /// Every joint's complete limits, or the first joint and limit the description leaves out. A
+    /// continuous joint's position range is unbounded (`-inf..inf`); its velocity and effort are
+    /// needed like any other joint's.
     pub fn complete_limits(&self) -> Result<Vec<Limits>, MissingLimit> {
         self.joints
             .iter()
@@ -316,7 +366,7 @@ impl Model {
                     joint: j.name.clone(),
                     what,
                 };
-                let p = j.limits.position.ok_or_else(|| missing("position"))?;
+                let p = j.position_range().ok_or_else(|| missing("position"))?;
                 Ok(Limits {
                     lower: p.lower,
                     upper: p.upper,

@@ -5,6 +5,7 @@
 //! configuration works from any current directory. Every error names the file, the field (or the
 //! line and column for syntax) and the rule broken.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -66,6 +67,58 @@ pub struct FileConfig {
     /// What the data folder may hold.
     #[serde(default)]
     pub storage: StorageLimits,
+    /// Limits the robot description leaves out (or that replace its own), per joint name.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub limits: BTreeMap<String, JointLimitsConfig>,
+}
+
+/// One joint's limits given by the configuration (`[limits.<joint>]`); each key left out keeps
+/// the URDF's value.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointLimitsConfig {
+    /// Lower position limit, rad or m (with `upper`).
+    pub lower: Option<f64>,
+    /// Upper position limit, rad or m (with `lower`).
+    pub upper: Option<f64>,
+    /// Velocity limit, rad/s or m/s (> 0).
+    pub velocity: Option<f64>,
+    /// Effort limit, N m or N (> 0).
+    pub effort: Option<f64>,
+}
+
+impl JointLimitsConfig {
+    /// The limits as the robot model takes them, or the key and the rule it breaks.
+    pub fn joint_limits(&self) -> Result<sim_plant::model::JointLimits, (&'static str, String)> {
+        let position = match (self.lower, self.upper) {
+            (None, None) => None,
+            (Some(lower), Some(upper))
+                if lower.is_finite() && upper.is_finite() && lower < upper =>
+            {
+                Some(sim_plant::model::PositionRange { lower, upper })
+            }
+            (Some(lower), Some(upper)) => {
+                return Err((
+                    "lower",
+                    format!("must be finite and below upper ({upper}), is {lower}"),
+                ));
+            }
+            (Some(_), None) => return Err(("upper", "must be given with lower".into())),
+            (None, Some(_)) => return Err(("lower", "must be given with upper".into())),
+        };
+        for (key, value) in [("velocity", self.velocity), ("effort", self.effort)] {
+            if let Some(v) = value
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err((key, format!("must be finite and > 0, is {v}")));
+            }
+        }
+        Ok(sim_plant::model::JointLimits {
+            position,
+            velocity: self.velocity,
+            effort: self.effort,
+        })
+    }
 }
 
 /// Shared-memory options.
@@ -351,6 +404,11 @@ impl DaemonConfig {
         file.learn
             .validate()
             .map_err(|error| invalid("learn", error.to_string()))?;
+        for (joint, limits) in &file.limits {
+            limits
+                .joint_limits()
+                .map_err(|(key, rule)| invalid(&format!("limits.{joint}.{key}"), rule))?;
+        }
         if file.teach.max_seconds * file.rate_hz > 10_000_000.0 {
             return Err(invalid(
                 "teach.max_seconds",

@@ -7,7 +7,7 @@ use std::sync::atomic::Ordering;
 
 use shared_types::Clock;
 use shared_types::ipc::{Ipc, IpcError, IpcSettings};
-use sim_plant::model::{MissingLimit, Model};
+use sim_plant::model::{JointKind, Limits, MissingLimit, Model};
 use sim_plant::urdf::UrdfError;
 
 use super::config::{ConfigError, DaemonConfig, Overrides};
@@ -55,13 +55,13 @@ pub struct Robot {
 }
 
 /// Each joint's position range as the learner takes it (training clamps to it), from the robot
-/// model's limits; a joint without one is an error naming it.
+/// model's limits (a continuous joint's is unbounded); a joint without one is an error naming it.
 pub fn joint_ranges(model: &Model) -> Result<Vec<JointRange>, MissingLimit> {
     model
         .joints()
         .iter()
         .map(|joint| {
-            let range = joint.limits.position.ok_or_else(|| MissingLimit {
+            let range = joint.position_range().ok_or_else(|| MissingLimit {
                 joint: joint.name.clone(),
                 what: "position",
             })?;
@@ -85,6 +85,16 @@ pub enum BuildError {
         file: PathBuf,
         /// Why.
         source: UrdfError,
+    },
+    /// A `[limits.<joint>]` table does not fit the robot.
+    #[error("{}: field `limits.{joint}`: {rule}", file.display())]
+    LimitOverride {
+        /// The configuration file.
+        file: PathBuf,
+        /// The joint named.
+        joint: String,
+        /// The rule broken.
+        rule: String,
     },
     /// The safety limits are unusable.
     #[error("{}: {source}", file.display())]
@@ -112,15 +122,47 @@ pub enum BuildError {
     },
 }
 
+/// Overlays the configuration's `[limits.<joint>]` tables on the robot model's limits.
+fn override_limits(model: &mut Model, config: &DaemonConfig) -> Result<(), BuildError> {
+    for (joint, given) in &config.file.limits {
+        let refuse = |rule: String| BuildError::LimitOverride {
+            file: config.source.clone(),
+            joint: joint.clone(),
+            rule,
+        };
+        // Checked when the configuration was read.
+        let limits = given.joint_limits().map_err(|(_, rule)| refuse(rule))?;
+        let kind = model
+            .joints()
+            .iter()
+            .find(|j| &j.name == joint)
+            .map(|j| j.kind);
+        if kind == Some(JointKind::Continuous) && limits.position.is_some() {
+            return Err(refuse(
+                "a continuous joint has no position limits (leave out lower and upper)".into(),
+            ));
+        }
+        if !model.override_limits(joint, &limits) {
+            return Err(refuse(format!(
+                "not a moving joint of the robot (its joints: {})",
+                model.joint_names().join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Configures the control loop from a checked configuration: loads the robot model, validates
 /// the gains and safety limits against it (errors name the file and field) and preallocates
 /// the teach recording.
 pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildError> {
     let file = || config.source.clone();
-    let model = sim_plant::urdf::from_file(&config.robot).map_err(|source| BuildError::Robot {
-        file: file(),
-        source,
-    })?;
+    let mut model =
+        sim_plant::urdf::from_file(&config.robot).map_err(|source| BuildError::Robot {
+            file: file(),
+            source,
+        })?;
+    override_limits(&mut model, config)?;
     let joints: Vec<String> = model.joint_names().to_vec();
     let limits = joint_limits(&model).map_err(|source| BuildError::Limits {
         file: file(),
@@ -138,7 +180,7 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildEr
     })?;
     // A dry run of the approach checks its configuration now rather than at the first play.
     let velocity: Vec<f64> = limits.iter().map(|l| l.velocity).collect();
-    let rest: Vec<f64> = limits.iter().map(|l| 0.5 * (l.lower + l.upper)).collect();
+    let rest: Vec<f64> = limits.iter().map(Limits::middle).collect();
     MinJerk::approach(&rest, &rest, &velocity, &config.file.approach).map_err(|source| {
         BuildError::Approach {
             file: file(),

@@ -2,7 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The position range of one joint, in radians.
+/// The position range of one joint, in radians; a continuous joint's is `-inf..inf` (its angle
+/// is unwrapped and learned as it is).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointRange {
@@ -18,6 +19,11 @@ impl JointRange {
     /// Whether `q` lies inside `[lower, upper]`.
     pub fn contains(&self, q: f64) -> bool {
         q >= self.lower && q <= self.upper
+    }
+
+    /// Whether both ends are finite (not a continuous joint's range).
+    pub fn is_bounded(&self) -> bool {
+        self.lower.is_finite() && self.upper.is_finite()
     }
 
     /// `q` clamped to `[lower, upper]`.

@@ -602,10 +602,12 @@ fn train_joint(job: &JointJob, progress: &mut dyn FnMut(Step)) -> Result<Trained
             .collect();
         (knots, landmarks)
     };
+    // A continuous joint's range is unbounded: its skill has no limits to clamp to.
+    let bounded = job.range.filter(|r| r.is_bounded());
     let model = JointModel {
         name: job.name.to_string(),
-        lower: job.range.map(|r| r.lower),
-        upper: job.range.map(|r| r.upper),
+        lower: bounded.map(|r| r.lower),
+        upper: bounded.map(|r| r.upper),
         distortion: lloyd.distortion,
         codebook,
         regions,
