@@ -394,3 +394,81 @@ fn robot_limits_checked_and_kept() {
     );
     assert!(!dir.path("fresh.toml").exists());
 }
+
+/// A minimum-jerk move from 0 to 1 over [0, 1], clamped outside.
+fn min_jerk(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+}
+
+#[test]
+fn a_continuous_joint_turned_past_a_full_turn_is_learned_and_generated_on_its_unwrapped_angle() {
+    let dir = TempDir::new("continuous");
+    // planar2 with a continuous elbow: its <limit> keeps velocity and effort, no position range.
+    let urdf = std::fs::read_to_string(robot("planar2.urdf"))
+        .unwrap()
+        .replace(
+            r#"<joint name="elbow" type="revolute">"#,
+            r#"<joint name="elbow" type="continuous">"#,
+        );
+    assert!(urdf.contains("continuous"));
+    let robot_path = s(&dir.path("spin.urdf"));
+    std::fs::write(&robot_path, urdf).unwrap();
+    // Three demonstrations at 500 Hz: the elbow turns 8 rad (1.27 turns, past 2 pi), the shoulder
+    // lifts and returns; each with its own pace and rests, and a small deterministic ripple.
+    let turn = 8.0;
+    let demos: Vec<String> = (0..3)
+        .map(|r| {
+            let (rest, motion) = (0.3 + 0.1 * r as f64, 2.0 + 0.3 * r as f64);
+            let samples = ((2.0 * rest + motion) * 500.0) as usize;
+            let mut csv = String::from("t,shoulder,elbow\n");
+            for k in 0..=samples {
+                let t = k as f64 / 500.0;
+                let x = (t - rest) / motion;
+                let ripple = 1e-4 * (977.0 * t + r as f64).sin();
+                let shoulder = 0.2 + 0.3 * (std::f64::consts::PI * x.clamp(0.0, 1.0)).sin();
+                let elbow = turn * min_jerk(x) + ripple;
+                csv.push_str(&format!("{t},{shoulder},{elbow}\n"));
+            }
+            let p = dir.path(&format!("spin{r}.csv"));
+            std::fs::write(&p, csv).unwrap();
+            s(&p)
+        })
+        .collect();
+    let model = s(&dir.path("spin.toml"));
+    let o = train(&demos, &model, &["--robot", &robot_path]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The shoulder keeps its range in the skill; the continuous elbow has none to clamp to.
+    let text = std::fs::read_to_string(&model).unwrap();
+    assert!(
+        text.contains("lower = -3.0\nupper = 3.0"),
+        "{}",
+        &text[..1500]
+    );
+    assert_eq!(text.matches("lower = ").count(), 1);
+
+    let traj = s(&dir.path("spin_traj.csv"));
+    let o = exoteach(&["generate", &model, "--out", &traj, "--rate", "1000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(&traj)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    let elbow: Vec<f64> = rows.iter().map(|r| r[2]).collect();
+    let (first, last) = (elbow[0], elbow[elbow.len() - 1]);
+    // From the start to the end of the turn, unwrapped: 8 rad, not 8 - 2 pi.
+    assert!(first.abs() < 0.05, "starts at {first}");
+    assert!((last - turn).abs() < 0.05, "ends at {last}");
+    // No jump: the largest step between samples is what the fastest demonstration's peak speed
+    // (1.875 x 8 rad / 2 s) allows over 1 ms, with room for the learned timing, far below 2 pi.
+    let peak_step = 1.875 * turn / 2.0 * 1e-3;
+    let largest = elbow
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(largest < 2.0 * peak_step, "a step of {largest} rad");
+    // And it turns one way: never back by more than the ripple.
+    assert!(elbow.windows(2).all(|w| w[1] - w[0] > -1e-3));
+}
