@@ -1,12 +1,14 @@
-//! `exoteach sim [--robot exo4|planar2] [--task reach|line|circle] [--demos N]
-//! [--clock lockstep|realtime] [--out DIR] [--seed S]`: the whole system on the simulated
-//! exoskeleton, in one command (see [`exoteach_sim`]).
+//! `exoteach sim [--robot exo4|planar2 | --urdf FILE [--config FILE] [--q0 A,B,..]]
+//! [--task reach|line|circle] [--demos N] [--clock lockstep|realtime] [--out DIR] [--seed S]`:
+//! the whole system on the simulated exoskeleton, or on a robot of the user's, in one command
+//! (see [`exoteach_sim`]).
 
 use std::path::PathBuf;
 
 use clap::ValueEnum;
 
 use super::{CliError, CliResult, outln};
+use exoteach_sim::config::UserRobot;
 use exoteach_sim::session::{self, Options};
 use exoteach_sim::task::TaskKind;
 use shared_types::Clock;
@@ -26,6 +28,23 @@ pub struct Args {
     /// The robot.
     #[arg(long, value_enum, default_value_t = Robot::Exo4)]
     pub robot: Robot,
+    /// A robot of your own instead: its URDF; the task is a reach from the home posture to a
+    /// fraction of each joint's range and back, with gains derived from its inertia.
+    #[arg(long, conflicts_with = "robot")]
+    pub urdf: Option<PathBuf>,
+    /// With --urdf: a daemon configuration (as config/exoteach.toml) whose gains, safety settings
+    /// and [limits.<joint>] tables to use.
+    #[arg(long, requires = "urdf")]
+    pub config: Option<PathBuf>,
+    /// With --urdf: the home posture, one value per moving joint in the model's order
+    /// (default: the middle of each joint's range, 0 on a continuous joint).
+    #[arg(
+        long,
+        requires = "urdf",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub q0: Option<Vec<f64>>,
     /// The task (default: reach on exo4, line on planar2).
     #[arg(long, value_enum)]
     pub task: Option<TaskKind>,
@@ -46,7 +65,20 @@ pub struct Args {
 
 /// Runs `exoteach sim`.
 pub fn run(args: Args) -> CliResult {
+    let user_robot = args.urdf.map(|urdf| UserRobot {
+        urdf,
+        config: args.config,
+        q0: args.q0,
+    });
     let task = match (args.robot, args.task) {
+        (_, None | Some(TaskKind::Reach)) if user_robot.is_some() => TaskKind::Reach,
+        (_, Some(task)) if user_robot.is_some() => {
+            return Err(CliError {
+                message: format!(
+                    "--task {task} is not a task of --urdf: a robot of your own has the generic reach"
+                ),
+            });
+        }
         (Robot::Exo4, None) => TaskKind::Reach,
         (Robot::Planar2, None) => TaskKind::Line,
         (Robot::Exo4, Some(TaskKind::Reach)) => TaskKind::Reach,
@@ -67,6 +99,7 @@ pub fn run(args: Args) -> CliResult {
         .unwrap_or_else(|| PathBuf::from(format!("sim-out-{}", utc_stamp(unix_seconds()))));
     let options = Options {
         task,
+        user_robot,
         demos: usize::from(args.demos),
         clock: args.clock,
         out,

@@ -123,7 +123,7 @@ pub enum BuildError {
 }
 
 /// Overlays the configuration's `[limits.<joint>]` tables on the robot model's limits.
-fn override_limits(model: &mut Model, config: &DaemonConfig) -> Result<(), BuildError> {
+pub fn override_limits(model: &mut Model, config: &DaemonConfig) -> Result<(), BuildError> {
     for (joint, given) in &config.file.limits {
         let refuse = |rule: String| BuildError::LimitOverride {
             file: config.source.clone(),

@@ -142,7 +142,7 @@ impl Script {
                 Performance::draw(&mut rng, &variation, task.nominal, task.n_joints())
             })
             .collect();
-        let impedance = Impedance::for_robot(task.robot());
+        let impedance = task.hand.clone();
         let mut hold = [0.0; MAX_JOINTS];
         let start = task.start();
         hold[..start.len()].copy_from_slice(&start);

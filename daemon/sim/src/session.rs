@@ -22,10 +22,9 @@ use sim_plant::kinematics::tip_position;
 use sim_plant::model::Model;
 use sim_plant::rnea::rnea;
 use sim_plant::simulator::{SimOptions, Simulator, State};
-use sim_plant::urdf::UrdfError;
 
 use super::children::{ChildError, Supervisor, catch_stop_signals, sibling};
-use super::config::{self, ConfigError, Run, Shipped};
+use super::config::{self, ConfigError, RobotError, Run, Setup, UserRobot};
 use super::link::{
     ANSWER_TIMEOUT, Daemon, Hand, Outcome, SessionError, private_instance, run_lockstep,
     run_realtime,
@@ -44,6 +43,8 @@ const DT: f64 = 1e-3;
 pub struct Options {
     /// The task (which also picks the robot).
     pub task: TaskKind,
+    /// A robot of the user's instead of the task's (`--urdf`): the generic reach and return.
+    pub user_robot: Option<UserRobot>,
     /// Number of demonstrations.
     pub demos: usize,
     /// The clock.
@@ -69,6 +70,9 @@ pub enum SimError {
     /// The configuration of the children could not be made.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// The robot cannot be run.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
     /// The output folder already holds something.
     #[error(
         "{} exists and is not empty: give a new folder with --out (nothing was changed)",
@@ -105,9 +109,6 @@ pub enum SimError {
     /// The skill's trajectory cannot be built.
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
-    /// The robot description does not load.
-    #[error(transparent)]
-    Urdf(#[from] UrdfError),
     /// The cost measurement's simulator could not be made.
     #[error(transparent)]
     Simulator(#[from] sim_plant::simulator::SimError),
@@ -194,14 +195,13 @@ fn announce(children: &Supervisor, name: &str) {
 /// Runs `sim` and returns its summary (the caller prints it last).
 pub fn run(options: &Options) -> Result<Summary, SimError> {
     let wall = Instant::now();
-    let task = Task::new(options.task);
+    let Setup { task, model, files } = Setup::new(options.task, options.user_robot.as_ref())?;
     let robot = task.robot();
     let skill = options.task.to_string();
     let out = &options.out;
     prepare_out(out)?;
     let config_dir = out.join("config");
-    let shipped = Shipped::of(robot);
-    write(&config_dir.join(shipped.urdf_path()), shipped.urdf)?;
+    write(&config_dir.join(files.urdf_path()), &files.urdf)?;
     let ipc = private_instance()?;
     let _files = InstanceFiles(ipc.clone());
     let run = Run {
@@ -212,12 +212,14 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     };
     let daemon_toml = config_dir.join("exoteachd.toml");
     let plant_toml = config_dir.join("exoteach-plant.toml");
-    write(&daemon_toml, &config::daemon(&shipped, &run)?)?;
-    write(&plant_toml, &config::plant(&shipped, &run)?)?;
+    write(&daemon_toml, &config::daemon(&files, &run)?)?;
+    write(&plant_toml, &config::plant(&files, &run)?)?;
+    // The daemon's own checks (limits, gains) before any child starts.
+    config::check_daemon(&daemon_toml)?;
     catch_stop_signals()?;
     shared_types::time::set_timer_slack(1_000);
 
-    let mut notes = Vec::new();
+    let mut notes = files.notes.clone();
     let mut children = Supervisor::new();
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(io("create", &logs))?;
@@ -280,7 +282,7 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     }
 
     tracing::info!("exoteach sim: writing {}", out.display());
-    finish(options, &task, &script, &outcome, notes, wall)
+    finish(options, &task, &model, &script, &outcome, notes, wall)
 }
 
 /// The tracking log: one row per playback cycle, every value at full precision.
@@ -402,6 +404,7 @@ fn computation_costs(
 fn finish(
     options: &Options,
     task: &Task,
+    model: &Model,
     script: &Script,
     outcome: &Outcome,
     mut notes: Vec<String>,
@@ -481,10 +484,9 @@ fn finish(
         tracked: &tracked,
     };
     write(&out.join("joints.svg"), &joints_figure(&plot).to_svg())?;
-    let model = sim_plant::urdf::parse(Shipped::of(robot).urdf, robot)?;
-    let mut kinematics = Data::new(&model);
+    let mut kinematics = Data::new(model);
     let mut tip = |q: &[f64]| {
-        let p = tip_position(&model, &mut kinematics, q);
+        let p = tip_position(model, &mut kinematics, q);
         [p.x, p.y, p.z]
     };
     let views: &[(&str, usize, usize)] = if robot == "planar2" {
@@ -498,7 +500,7 @@ fn finish(
     )?;
 
     // Where a cycle's time goes.
-    let computation = computation_costs(&model, &trajectory, &task.start())?;
+    let computation = computation_costs(model, &trajectory, &task.start())?;
     let cycles = outcome.cycles.max(1) as f64;
     let cost = CycleCost {
         total_us: outcome.wall_seconds * 1e6 / cycles,

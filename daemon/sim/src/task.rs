@@ -1,10 +1,33 @@
 //! The motions the simulated human has in mind, a path q(s) in joint space over a phase s in
 //! [0, 1]: exo4 `reach` (minimum-jerk submovements per joint), planar2 `line` and `circle` (task
-//! space paths through the arm's inverse kinematics).
+//! space paths through the arm's inverse kinematics), and on any robot the generic reach and
+//! return of [`Task::reach_and_return`].
 
 use std::fmt;
 
 use exoteach_control::minjerk::min_jerk;
+use sim_plant::data::Data;
+use sim_plant::model::{Limits, MissingLimit, Model};
+
+use super::teacher::Impedance;
+
+/// The generic reach goes this fraction of each joint's position range from the home posture.
+pub const REACH_FRACTION: f64 = 0.2;
+/// ... but at most this far (rad, or m on a prismatic joint: [`REACH_MAX_M`]).
+pub const REACH_MAX_RAD: f64 = 0.8;
+/// The largest reach of a prismatic joint, m.
+pub const REACH_MAX_M: f64 = 0.1;
+/// A continuous joint (no range) turns this far, rad.
+pub const CONTINUOUS_REACH_RAD: f64 = 1.0;
+/// The far posture keeps this much room from a limit (the tremor, the tracking error and the
+/// daemon's soft margin), rad or m; at most a tenth of the range.
+pub const REACH_ROOM: f64 = 0.15;
+/// The generic reach's peak speed at the nominal pace, as a fraction of each velocity limit.
+pub const REACH_SPEED_FRACTION: f64 = 0.25;
+/// The generic reach's shortest nominal duration, s.
+pub const REACH_MIN_SECONDS: f64 = 4.0;
+/// Peak speed of a minimum-jerk move over its mean speed.
+const MIN_JERK_PEAK: f64 = 1.875;
 
 /// Length of both links of planar2, metres.
 pub const PLANAR2_LINK: f64 = 0.26;
@@ -61,11 +84,51 @@ enum Shape {
 pub struct Task {
     /// Which task.
     pub kind: TaskKind,
+    /// The robot's name.
+    pub robot: String,
     /// The joints it moves, in the robot's order.
     pub joints: Vec<String>,
     /// Duration of the motion at the nominal pace, seconds (rests excluded).
     pub nominal: f64,
+    /// The teacher's hand on this robot.
+    pub hand: Impedance,
     shape: Shape,
+}
+
+/// A robot the generic task cannot be made for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TaskError {
+    /// A limit the task needs is not given.
+    #[error("{0} (for `exoteach sim --urdf`: in the file given with --config)")]
+    Missing(#[from] MissingLimit),
+    /// The home posture has the wrong number of angles.
+    #[error("--q0 gives {given} values, the robot has {joints} moving joints ({names})")]
+    HomeLength {
+        /// Values given.
+        given: usize,
+        /// Moving joints.
+        joints: usize,
+        /// Their names, in order.
+        names: String,
+    },
+    /// The home posture leaves no room to move a joint inside its limits.
+    #[error(
+        "joint \"{joint}\": the home posture {home} leaves no room inside its limits [{lower}, {upper}] \
+         (keep {room} from each): give another --q0"
+    )]
+    NoRoom {
+        /// The joint.
+        joint: String,
+        /// Its home angle.
+        home: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+        /// The room kept from a limit.
+        room: f64,
+    },
 }
 
 impl Task {
@@ -73,9 +136,16 @@ impl Task {
     pub fn new(kind: TaskKind) -> Self {
         let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect();
         let sub = |from, to, delta| Submovement { from, to, delta };
+        let robot = match kind {
+            TaskKind::Reach => "exo4",
+            TaskKind::Line | TaskKind::Circle => "planar2",
+        };
+        let (robot, hand) = (robot.to_string(), Impedance::for_robot(robot));
         match kind {
             TaskKind::Reach => Task {
                 kind,
+                robot,
+                hand,
                 joints: names(&[
                     "shoulder_flexion",
                     "shoulder_abduction",
@@ -100,6 +170,8 @@ impl Task {
             },
             TaskKind::Line => Task {
                 kind,
+                robot,
+                hand,
                 joints: names(&["shoulder", "elbow"]),
                 nominal: 3.6,
                 shape: Shape::Polyline(vec![
@@ -111,6 +183,8 @@ impl Task {
             },
             TaskKind::Circle => Task {
                 kind,
+                robot,
+                hand,
                 joints: names(&["shoulder", "elbow"]),
                 nominal: 3.0,
                 shape: Shape::Circle {
@@ -122,12 +196,79 @@ impl Task {
         }
     }
 
-    /// The robot the task is for (`exo4` or `planar2`).
-    pub fn robot(&self) -> &'static str {
-        match self.kind {
-            TaskKind::Reach => "exo4",
-            TaskKind::Line | TaskKind::Circle => "planar2",
+    /// The generic reach and return on any robot: every moving joint goes from `home` (default:
+    /// the middle of its range, 0 on a continuous joint) [`REACH_FRACTION`] of its range towards
+    /// the side with more room and back, a continuous joint [`CONTINUOUS_REACH_RAD`], slowly
+    /// enough for [`REACH_SPEED_FRACTION`] of its velocity limit; the hand is scaled to `model`.
+    pub fn reach_and_return(model: &Model, home: Option<&[f64]>) -> Result<Task, TaskError> {
+        let limits = model.complete_limits()?;
+        let home = match home {
+            Some(q) if q.len() != limits.len() => {
+                return Err(TaskError::HomeLength {
+                    given: q.len(),
+                    joints: limits.len(),
+                    names: model.joint_names().join(", "),
+                });
+            }
+            Some(q) => q.to_vec(),
+            None => limits.iter().map(Limits::middle).collect(),
+        };
+        let mut joints = Vec::with_capacity(limits.len());
+        let mut nominal = REACH_MIN_SECONDS;
+        for (i, (l, &q)) in limits.iter().zip(&home).enumerate() {
+            let joint = model.joint(i);
+            let delta = if l.lower.is_finite() && l.upper.is_finite() {
+                let span = l.upper - l.lower;
+                let cap = if joint.is_prismatic() {
+                    REACH_MAX_M
+                } else {
+                    REACH_MAX_RAD
+                };
+                let room = REACH_ROOM.min(0.1 * span);
+                let (up, down) = (l.upper - room - q, q - l.lower - room);
+                let reach = (REACH_FRACTION * span).min(cap).min(up.max(down));
+                if reach <= 0.0 {
+                    return Err(TaskError::NoRoom {
+                        joint: joint.name.clone(),
+                        home: q,
+                        lower: l.lower,
+                        upper: l.upper,
+                        room,
+                    });
+                }
+                if up >= down { reach } else { -reach }
+            } else {
+                CONTINUOUS_REACH_RAD
+            };
+            // Out over 0.45 of the phase, back over 0.45: the peak speed is 1.875 |delta| / (0.45 T).
+            let seconds = MIN_JERK_PEAK * delta.abs() / (0.45 * REACH_SPEED_FRACTION * l.velocity);
+            nominal = nominal.max(seconds);
+            let out = Submovement {
+                from: 0.0,
+                to: 0.45,
+                delta,
+            };
+            let back = Submovement {
+                from: 0.55,
+                to: 1.0,
+                delta: -delta,
+            };
+            joints.push((q, vec![out, back]));
         }
+        let effort: Vec<f64> = limits.iter().map(|l| l.effort).collect();
+        Ok(Task {
+            kind: TaskKind::Reach,
+            robot: model.name.clone(),
+            joints: model.joint_names().to_vec(),
+            nominal,
+            hand: Impedance::scaled(&inertia_diagonal(model, &home), &effort),
+            shape: Shape::Joint(joints),
+        })
+    }
+
+    /// The robot the task is for.
+    pub fn robot(&self) -> &str {
+        &self.robot
     }
 
     /// Number of joints.
@@ -206,6 +347,15 @@ impl Task {
         self.eval(s, &mut q, &mut dq);
         q
     }
+}
+
+/// Each joint's inertia about its axis with the others held, the mass matrix's diagonal at `q`.
+pub fn inertia_diagonal(model: &Model, q: &[f64]) -> Vec<f64> {
+    let mut data = Data::new(model);
+    sim_plant::crba::crba(model, &mut data, q);
+    (0..model.nv())
+        .map(|i| data.mass_matrix()[(i, i)])
+        .collect()
 }
 
 fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {

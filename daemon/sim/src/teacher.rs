@@ -8,6 +8,11 @@ use super::human::Performance;
 use super::task::Task;
 use exoteach_control::minjerk::min_jerk;
 
+/// The natural frequency of the hand on a joint of [`Impedance::scaled`], Hz.
+pub const HAND_HZ: f64 = 2.0;
+/// The hand's largest torque on a joint of [`Impedance::scaled`], as a fraction of its effort limit.
+pub const HAND_EFFORT_FRACTION: f64 = 0.6;
+
 /// The impedance of the human's hand at each joint, saturated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Impedance {
@@ -34,6 +39,18 @@ impl Impedance {
                 damping: vec![8.0, 8.0, 1.5, 3.0],
                 limit: vec![25.0, 25.0, 8.0, 12.0],
             },
+        }
+    }
+
+    /// The hand on any robot: each joint a critically damped spring of [`HAND_HZ`] on its inertia
+    /// `mass` (the mass matrix's diagonal), saturated at [`HAND_EFFORT_FRACTION`] of `effort`. On
+    /// exo4's shoulder (0.55 kg m^2) this gives 87 N m/rad and 14 N m s/rad (`for_robot`: 80, 8).
+    pub fn scaled(mass: &[f64], effort: &[f64]) -> Self {
+        let w = std::f64::consts::TAU * HAND_HZ;
+        Impedance {
+            stiffness: mass.iter().map(|m| m * w * w).collect(),
+            damping: mass.iter().map(|m| 2.0 * m * w).collect(),
+            limit: effort.iter().map(|e| HAND_EFFORT_FRACTION * e).collect(),
         }
     }
 
