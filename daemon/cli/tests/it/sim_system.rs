@@ -239,3 +239,191 @@ fn bad_arguments_are_refused_with_the_rule_and_change_nothing() {
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1);
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// The UR5 of sim-plant's test data, changed by `edit`, written into `dir`.
+fn ur5(dir: &Path, edit: impl Fn(&str) -> String) -> PathBuf {
+    let published = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../sim-plant/tests/data/robots/ur5/ur5_robot.urdf");
+    let text = std::fs::read_to_string(published).expect("the UR5");
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("ur5_robot.urdf");
+    std::fs::write(&path, edit(&text)).unwrap();
+    path
+}
+
+/// The columns `name` of a CSV file.
+fn column(path: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).expect("a CSV file");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let i = header.iter().position(|h| *h == name).expect(name);
+    lines
+        .map(|l| {
+            l.split(',')
+                .nth(i)
+                .expect("a value")
+                .parse()
+                .expect("a number")
+        })
+        .collect()
+}
+
+const UR5_JOINTS: [&str; 6] = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+];
+
+#[test]
+fn sim_urdf_runs_the_published_ur5_to_the_end_with_finite_tracking() {
+    let robots = out_dir("ur5-robot");
+    let urdf = ur5(&robots, str::to_string);
+    let out = out_dir("ur5");
+    let (summary, _) = sim(&out, &["--urdf", urdf.to_str().unwrap()]);
+    assert_eq!(summary["robot"], "ur5");
+    assert_eq!(summary["task"], "reach");
+    assert_eq!(summary["overruns"], 0);
+    let figure = |key: &str| summary[key].as_f64().expect(key);
+    // The reach is 0.8 rad per joint; a PD of 5 Hz over the exact model's feed-forward tracks it
+    // to a small fraction of that, and the skill stays near its two demonstrations.
+    for (key, bound) in [
+        ("tracking_rms_rad", 0.01),
+        ("tracking_max_rad", 0.05),
+        ("generated_vs_demos_rms_rad", 0.2),
+    ] {
+        let value = figure(key);
+        assert!(value.is_finite() && value < bound, "{key} = {value}");
+    }
+    // Every joint reached from the middle of its range (0) by a fifth of it, capped at 0.8 rad,
+    // towards the upper limit (the ranges are symmetric), and came back.
+    for joint in UR5_JOINTS {
+        let q = column(&out.join("data/demos/reach/1.csv"), joint);
+        let highest = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert!((highest - 0.8).abs() < 0.05, "{joint} reached {highest}");
+        assert!(q[0].abs() < 0.02 && q[q.len() - 1].abs() < 0.02, "{joint}");
+        let tracked = column(&out.join("tracking.csv"), &format!("{joint}.q"));
+        assert!(tracked.iter().all(|x| x.is_finite()));
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("# exoteach sim: reach on ur5"), "{report}");
+    assert!(
+        report.contains("gains derived from the mass matrix"),
+        "{report}"
+    );
+    assert!(out.join("joints.svg").is_file() && out.join("hand.svg").is_file());
+    assert_clean(&out);
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::remove_dir_all(&robots).unwrap();
+}
+
+#[test]
+fn sim_urdf_keeps_a_continuous_joint_unwrapped_in_every_csv() {
+    // The UR5 with a continuous last wrist joint held at 6.5 rad (past a full turn): the
+    // demonstrations the daemon recorded, the skill and the tracking log stay on the unwrapped
+    // angle, from 6.5 to 7.5 rad (the continuous reach is 1 rad) and back.
+    let robots = out_dir("ur5-continuous-robot");
+    let urdf = ur5(&robots, |text| {
+        text.replace(
+            r#"<joint name="wrist_3_joint" type="revolute">"#,
+            r#"<joint name="wrist_3_joint" type="continuous">"#,
+        )
+    });
+    let out = out_dir("ur5-continuous");
+    let (summary, _) = sim(
+        &out,
+        &["--urdf", urdf.to_str().unwrap(), "--q0", "0,0,0,0,0,6.5"],
+    );
+    let rms = summary["tracking_rms_rad"].as_f64().unwrap();
+    assert!(rms.is_finite() && rms < 0.01, "{rms}");
+    for (file, name) in [
+        ("data/demos/reach/1.csv", "wrist_3_joint"),
+        ("data/demos/reach/2.csv", "wrist_3_joint"),
+        ("tracking.csv", "wrist_3_joint.q"),
+        ("tracking.csv", "wrist_3_joint.q_des"),
+    ] {
+        let q = column(&out.join(file), name);
+        let (lowest, highest) = q
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        assert!(
+            lowest > 6.4 && (highest - 7.5).abs() < 0.05,
+            "{file} {name}: [{lowest}, {highest}]"
+        );
+        // No jump between samples (a wrap would be 2 pi).
+        let step = q
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(step < 0.01, "{file} {name}: a step of {step}");
+    }
+    assert_clean(&out);
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::remove_dir_all(&robots).unwrap();
+}
+
+#[test]
+fn sim_urdf_refuses_a_floating_joint_and_a_missing_limit_by_name_and_writes_nothing() {
+    let robots = out_dir("ur5-bad-robots");
+    let refuse = |urdf: &Path, extra: &[&str]| {
+        let out = out_dir("ur5-bad");
+        let output = Command::new(EXE)
+            .args(["sim", "--urdf", urdf.to_str().unwrap(), "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(!output.status.success());
+        assert!(!out.exists(), "{} was written", out.display());
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let floating = ur5(&robots.join("floating"), |text| {
+        text.replace(
+            r#"<joint name="shoulder_pan_joint" type="revolute">"#,
+            r#"<joint name="shoulder_pan_joint" type="floating">"#,
+        )
+    });
+    let error = refuse(&floating, &[]);
+    assert!(
+        error.contains("--urdf: ")
+            && error.contains("shoulder_pan_joint")
+            && error.contains("floating"),
+        "{error}"
+    );
+    let no_velocity = ur5(&robots.join("velocity"), |text| {
+        let axis = "<axis xyz=\"0 1 0\"/>\n    <limit effort=\"28.0\" lower=\"-6.28318530718\" \
+                    upper=\"6.28318530718\" velocity=\"3.2\"/>\n    <dynamics damping=\"0.0\"";
+        // The last joint about y with these limits is wrist_3_joint (wrist_1_joint is the other).
+        let wrist_3 = text.rfind(axis).expect("wrist_3_joint's limit");
+        let mut changed = text.to_string();
+        changed.replace_range(
+            wrist_3..wrist_3 + axis.len(),
+            &axis.replace("velocity=\"3.2\"", "velocity=\"0\""),
+        );
+        changed
+    });
+    let error = refuse(&no_velocity, &[]);
+    assert!(
+        error.contains("joint \"wrist_3_joint\" has no velocity limit")
+            && error.contains("`velocity` under [limits.wrist_3_joint]")
+            && error.contains("--config"),
+        "{error}"
+    );
+    // --q0 of the wrong length, and a task that is not the generic one.
+    let published = ur5(&robots.join("published"), str::to_string);
+    let error = refuse(&published, &["--q0", "0,0"]);
+    assert!(
+        error.contains("--q0 gives 2 values, the robot has 6 moving joints"),
+        "{error}"
+    );
+    let error = refuse(&published, &["--task", "circle"]);
+    assert!(
+        error.contains("--task circle is not a task of --urdf"),
+        "{error}"
+    );
+    std::fs::remove_dir_all(&robots).unwrap();
+}
