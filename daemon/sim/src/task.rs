@@ -227,7 +227,7 @@ impl Task {
                 let room = REACH_ROOM.min(0.1 * span);
                 let (up, down) = (l.upper - room - q, q - l.lower - room);
                 let reach = (REACH_FRACTION * span).min(cap).min(up.max(down));
-                if reach <= 0.0 {
+                if reach <= 0.0 || q < l.lower || q > l.upper {
                     return Err(TaskError::NoRoom {
                         joint: joint.name.clone(),
                         home: q,
@@ -452,6 +452,114 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    fn robot(path: &str, edit: impl Fn(&str) -> String) -> Model {
+        let path = format!("{}/../../{path}", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(&path).expect("a URDF");
+        sim_plant::urdf::parse(&edit(&text), &path).expect("a robot")
+    }
+
+    fn ur5() -> Model {
+        robot(
+            "sim-plant/tests/data/robots/ur5/ur5_robot.urdf",
+            str::to_string,
+        )
+    }
+
+    fn exo4(edit: impl Fn(&str) -> String) -> Model {
+        robot("config/robots/exo4.urdf", edit)
+    }
+
+    #[test]
+    fn the_generic_reach_goes_a_fifth_of_each_range_towards_the_room_and_back() {
+        // UR5: every range is 4 pi or 2 pi wide around 0, so each joint goes 0.8 rad (the cap)
+        // up and back; the slowest joint (3.15 rad/s) sets the duration.
+        let task = Task::reach_and_return(&ur5(), None).unwrap();
+        assert_eq!(task.joints.len(), 6);
+        assert_eq!(task.robot(), "ur5");
+        let (start, far, end) = (task.start(), task.posture(0.5), task.posture(1.0));
+        for j in 0..6 {
+            assert_eq!((start[j], end[j]), (0.0, 0.0));
+            assert!((far[j] - REACH_MAX_RAD).abs() < 1e-12, "{j}: {}", far[j]);
+        }
+        let nominal = MIN_JERK_PEAK * 0.8 / (0.45 * REACH_SPEED_FRACTION * 3.15);
+        assert!((task.nominal - nominal).abs() < 1e-12 && nominal > REACH_MIN_SECONDS);
+        // exo4 from the middle of its ranges: a fifth of each span, below the cap.
+        let model = exo4(str::to_string);
+        let task = Task::reach_and_return(&model, None).unwrap();
+        let limits = model.complete_limits().unwrap();
+        let far = task.posture(0.5);
+        for (j, l) in limits.iter().enumerate() {
+            let delta = REACH_FRACTION * (l.upper - l.lower);
+            assert!((far[j] - (l.middle() + delta)).abs() < 1e-12, "{j}");
+        }
+        assert_eq!(task.nominal, REACH_MIN_SECONDS);
+        // Home near the elbow's upper limit (2.4): it reaches down instead.
+        let home = [1.0, 0.5, 0.0, 2.3];
+        let task = Task::reach_and_return(&model, Some(&home)).unwrap();
+        assert!((task.posture(0.5)[3] - (2.3 - 0.48)).abs() < 1e-12);
+        assert_eq!(task.start(), home.to_vec());
+    }
+
+    #[test]
+    fn the_generic_reach_turns_a_continuous_joint_and_refuses_a_home_without_room() {
+        let model = exo4(|t| {
+            t.replace(
+                r#"<joint name="shoulder_rotation" type="revolute">"#,
+                r#"<joint name="shoulder_rotation" type="continuous">"#,
+            )
+        });
+        let task = Task::reach_and_return(&model, Some(&[1.0, 0.5, 7.0, 1.0])).unwrap();
+        assert!((task.posture(0.5)[2] - (7.0 + CONTINUOUS_REACH_RAD)).abs() < 1e-12);
+        let model = exo4(str::to_string);
+        let refused = |home: &[f64]| Task::reach_and_return(&model, Some(home)).unwrap_err();
+        for elbow in [2.5, -0.1] {
+            let err = refused(&[1.0, 0.5, 0.0, elbow]);
+            assert!(
+                matches!(&err, TaskError::NoRoom { joint, .. } if joint == "elbow_flexion"),
+                "{err}"
+            );
+        }
+        let err = refused(&[1.0, 0.5]);
+        assert!(
+            err.to_string()
+                .contains("--q0 gives 2 values, the robot has 4 moving joints (shoulder_flexion, "),
+            "{err}"
+        );
+        // A limit the task needs and the URDF leaves out names the joint and the key.
+        let model = exo4(|t| {
+            t.replace(
+                r#"effort="20" velocity="3"/>"#,
+                r#"effort="20" velocity="0"/>"#,
+            )
+        });
+        let err = Task::reach_and_return(&model, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("joint \"shoulder_rotation\" has no velocity limit")
+                && err.contains("--config"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_generic_hand_is_a_critically_damped_two_hertz_spring_on_each_inertia() {
+        let model = ur5();
+        let task = Task::reach_and_return(&model, None).unwrap();
+        let mass = inertia_diagonal(&model, &task.start());
+        // The UR5's shoulder pan carries the whole arm, the last wrist joint only its flange.
+        assert!(mass[0] > 100.0 * mass[5]);
+        let w = std::f64::consts::TAU * 2.0;
+        for j in 0..6 {
+            let (k, d) = (task.hand.stiffness[j], task.hand.damping[j]);
+            assert!((k / mass[j] - w * w).abs() < 1e-9 * w * w);
+            // Damping ratio d / (2 sqrt(k m)) = 1.
+            assert!((d / (2.0 * (k * mass[j]).sqrt()) - 1.0).abs() < 1e-12);
+        }
+        assert_eq!(task.hand.limit[0], 0.6 * 150.0);
+        assert_eq!(task.hand.limit[5], 0.6 * 28.0);
     }
 
     #[test]

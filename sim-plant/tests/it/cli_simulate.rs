@@ -278,3 +278,39 @@ fn bad_urdf_is_reported_by_the_cli() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_continuous_joint_turns_past_a_full_turn_unwrapped_in_the_states_csv() {
+    // A wheel about the vertical (gravity does no work on it), I = 0.01 kg m^2, driven by
+    // 0.02 N m: q = t^2 exactly (RK4 integrates the quadratic without error), 9 rad at 3 s.
+    let urdf = r#"<robot name="wheel">
+  <link name="base"/>
+  <link name="wheel">
+    <inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="spin" type="continuous">
+    <parent link="base"/><child link="wheel"/><axis xyz="0 0 1"/>
+  </joint>
+</robot>"#;
+    let dir = temp_dir("continuous");
+    let urdf_path = dir.join("wheel.urdf");
+    std::fs::write(&urdf_path, urdf).unwrap();
+    let mut tau = String::from("t,spin\n");
+    for step in 0..=3000 {
+        tau.push_str(&format!("{:?},0.02\n", step as f64 * 1e-3));
+    }
+    let tau_path = dir.join("tau.csv");
+    std::fs::write(&tau_path, tau).unwrap();
+    let out = dir.join("states.csv");
+    let o = simulate(&urdf_path, &tau_path, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (header, rows) = parse_states(&out);
+    assert_eq!(header, ["t", "spin", "spin.vel"]);
+    for row in &rows {
+        let t = row[0];
+        assert!((row[1] - t * t).abs() < 1e-9, "t = {t}: q = {}", row[1]);
+        assert!((row[2] - 2.0 * t).abs() < 1e-9, "t = {t}: dq = {}", row[2]);
+    }
+    let last = rows.last().unwrap();
+    assert!((last[1] - 9.0).abs() < 1e-9 && last[1] > std::f64::consts::TAU);
+}
