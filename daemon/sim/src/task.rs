@@ -552,11 +552,12 @@ pub(crate) mod tests {
         // The UR5's shoulder pan carries the whole arm, the last wrist joint only its flange.
         assert!(mass[0] > 100.0 * mass[5]);
         let w = std::f64::consts::TAU * 2.0;
-        for j in 0..6 {
+        assert_eq!(mass.len(), 6);
+        for (j, m) in mass.iter().enumerate() {
             let (k, d) = (task.hand.stiffness[j], task.hand.damping[j]);
-            assert!((k / mass[j] - w * w).abs() < 1e-9 * w * w);
+            assert!((k / m - w * w).abs() < 1e-9 * w * w);
             // Damping ratio d / (2 sqrt(k m)) = 1.
-            assert!((d / (2.0 * (k * mass[j]).sqrt()) - 1.0).abs() < 1e-12);
+            assert!((d / (2.0 * (k * m).sqrt()) - 1.0).abs() < 1e-12);
         }
         assert_eq!(task.hand.limit[0], 0.6 * 150.0);
         assert_eq!(task.hand.limit[5], 0.6 * 28.0);
