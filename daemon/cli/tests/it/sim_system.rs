@@ -268,6 +268,17 @@ fn column(path: &Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// The UR5 with wrist_3_joint's velocity limit at 0 ("not given").
+fn without_wrist_3_velocity(text: &str) -> String {
+    // wrist_1, wrist_2 and wrist_3 share this limit; wrist_3_joint's is the last.
+    let limit =
+        r#"<limit effort="28.0" lower="-6.28318530718" upper="6.28318530718" velocity="3.2"/>"#;
+    let at = text.rfind(limit).expect("wrist_3_joint's limit");
+    let mut changed = text.to_string();
+    changed.replace_range(at..at + limit.len(), &limit.replace("3.2", "0"));
+    changed
+}
+
 const UR5_JOINTS: [&str; 6] = [
     "shoulder_pan_joint",
     "shoulder_lift_joint",
@@ -394,18 +405,7 @@ fn sim_urdf_refuses_a_floating_joint_and_a_missing_limit_by_name_and_writes_noth
             && error.contains("floating"),
         "{error}"
     );
-    let no_velocity = ur5(&robots.join("velocity"), |text| {
-        let axis = "<axis xyz=\"0 1 0\"/>\n    <limit effort=\"28.0\" lower=\"-6.28318530718\" \
-                    upper=\"6.28318530718\" velocity=\"3.2\"/>\n    <dynamics damping=\"0.0\"";
-        // The last joint about y with these limits is wrist_3_joint (wrist_1_joint is the other).
-        let wrist_3 = text.rfind(axis).expect("wrist_3_joint's limit");
-        let mut changed = text.to_string();
-        changed.replace_range(
-            wrist_3..wrist_3 + axis.len(),
-            &axis.replace("velocity=\"3.2\"", "velocity=\"0\""),
-        );
-        changed
-    });
+    let no_velocity = ur5(&robots.join("velocity"), without_wrist_3_velocity);
     let error = refuse(&no_velocity, &[]);
     assert!(
         error.contains("joint \"wrist_3_joint\" has no velocity limit")
@@ -425,5 +425,48 @@ fn sim_urdf_refuses_a_floating_joint_and_a_missing_limit_by_name_and_writes_noth
         error.contains("--task circle is not a task of --urdf"),
         "{error}"
     );
+    std::fs::remove_dir_all(&robots).unwrap();
+}
+
+#[test]
+fn sim_urdf_takes_gains_and_a_missing_limit_from_config() {
+    // The UR5 without wrist_3_joint's velocity limit, completed by a daemon configuration that
+    // also gives the gains (the shipped file with six joints' kp and kd).
+    let robots = out_dir("ur5-config-robot");
+    let urdf = ur5(&robots, without_wrist_3_velocity);
+    let shipped = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/exoteach.toml"),
+    )
+    .unwrap();
+    let gains = "kp = [4000.0, 4000.0, 800.0, 250.0, 250.0, 20.0]\nkd = [250.0, 250.0, 50.0, 15.0, 15.0, 1.0]";
+    let config = shipped.replace(
+        "kp = [400.0, 400.0, 60.0, 150.0]   # N m / rad\nkd = [12.0, 12.0, 1.5, 5.0]        # N m s / rad",
+        gains,
+    ) + "\n[limits.wrist_3_joint]\nvelocity = 3.2\n";
+    assert!(config.contains(gains));
+    let config_path = robots.join("exoteach.toml");
+    std::fs::write(&config_path, config).unwrap();
+    let out = out_dir("ur5-config");
+    let (summary, _) = sim(
+        &out,
+        &[
+            "--urdf",
+            urdf.to_str().unwrap(),
+            "--config",
+            config_path.to_str().unwrap(),
+        ],
+    );
+    let rms = summary["tracking_rms_rad"].as_f64().unwrap();
+    assert!(rms.is_finite() && rms < 0.01, "{rms}");
+    let written = std::fs::read_to_string(out.join("config/exoteachd.toml")).unwrap();
+    assert!(
+        written.contains("kp = [4000.0, 4000.0, 800.0, 250.0, 250.0, 20.0]"),
+        "{written}"
+    );
+    assert!(written.contains("[limits.wrist_3_joint]"), "{written}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(!report.contains("gains derived"), "{report}");
+    assert_clean(&out);
+    std::fs::remove_dir_all(&out).unwrap();
     std::fs::remove_dir_all(&robots).unwrap();
 }
