@@ -87,9 +87,20 @@ pub struct JointLimitsConfig {
     pub effort: Option<f64>,
 }
 
+/// A key of a `[limits.<joint>]` table that breaks a rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: {rule}")]
+pub struct LimitKeyError {
+    /// The key.
+    pub key: &'static str,
+    /// The rule broken, with the value.
+    pub rule: String,
+}
+
 impl JointLimitsConfig {
     /// The limits as the robot model takes them, or the key and the rule it breaks.
-    pub fn joint_limits(&self) -> Result<sim_plant::model::JointLimits, (&'static str, String)> {
+    pub fn joint_limits(&self) -> Result<sim_plant::model::JointLimits, LimitKeyError> {
+        let refuse = |key, rule| Err(LimitKeyError { key, rule });
         let position = match (self.lower, self.upper) {
             (None, None) => None,
             (Some(lower), Some(upper))
@@ -98,19 +109,19 @@ impl JointLimitsConfig {
                 Some(sim_plant::model::PositionRange { lower, upper })
             }
             (Some(lower), Some(upper)) => {
-                return Err((
+                return refuse(
                     "lower",
                     format!("must be finite and below upper ({upper}), is {lower}"),
-                ));
+                );
             }
-            (Some(_), None) => return Err(("upper", "must be given with lower".into())),
-            (None, Some(_)) => return Err(("lower", "must be given with upper".into())),
+            (Some(_), None) => return refuse("upper", "must be given with lower".into()),
+            (None, Some(_)) => return refuse("lower", "must be given with upper".into()),
         };
         for (key, value) in [("velocity", self.velocity), ("effort", self.effort)] {
             if let Some(v) = value
                 && !(v.is_finite() && v > 0.0)
             {
-                return Err((key, format!("must be finite and > 0, is {v}")));
+                return refuse(key, format!("must be finite and > 0, is {v}"));
             }
         }
         Ok(sim_plant::model::JointLimits {
@@ -407,7 +418,7 @@ impl DaemonConfig {
         for (joint, limits) in &file.limits {
             limits
                 .joint_limits()
-                .map_err(|(key, rule)| invalid(&format!("limits.{joint}.{key}"), rule))?;
+                .map_err(|e| invalid(&format!("limits.{joint}.{}", e.key), e.rule))?;
         }
         if file.teach.max_seconds * file.rate_hz > 10_000_000.0 {
             return Err(invalid(

@@ -131,7 +131,7 @@ pub fn override_limits(model: &mut Model, config: &DaemonConfig) -> Result<(), B
             rule,
         };
         // Checked when the configuration was read.
-        let limits = given.joint_limits().map_err(|(_, rule)| refuse(rule))?;
+        let limits = given.joint_limits().map_err(|e| refuse(e.to_string()))?;
         let kind = model
             .joints()
             .iter()
