@@ -1,10 +1,33 @@
 //! The motions the simulated human has in mind, a path q(s) in joint space over a phase s in
 //! [0, 1]: exo4 `reach` (minimum-jerk submovements per joint), planar2 `line` and `circle` (task
-//! space paths through the arm's inverse kinematics).
+//! space paths through the arm's inverse kinematics), and on any robot the generic reach and
+//! return of [`Task::reach_and_return`].
 
 use std::fmt;
 
 use exoteach_control::minjerk::min_jerk;
+use sim_plant::data::Data;
+use sim_plant::model::{Limits, MissingLimit, Model};
+
+use super::teacher::Impedance;
+
+/// The generic reach goes this fraction of each joint's position range from the home posture.
+pub const REACH_FRACTION: f64 = 0.2;
+/// ... but at most this far (rad, or m on a prismatic joint: [`REACH_MAX_M`]).
+pub const REACH_MAX_RAD: f64 = 0.8;
+/// The largest reach of a prismatic joint, m.
+pub const REACH_MAX_M: f64 = 0.1;
+/// A continuous joint (no range) turns this far, rad.
+pub const CONTINUOUS_REACH_RAD: f64 = 1.0;
+/// The far posture keeps this much room from a limit (the tremor, the tracking error and the
+/// daemon's soft margin), rad or m; at most a tenth of the range.
+pub const REACH_ROOM: f64 = 0.15;
+/// The generic reach's peak speed at the nominal pace, as a fraction of each velocity limit.
+pub const REACH_SPEED_FRACTION: f64 = 0.25;
+/// The generic reach's shortest nominal duration, s.
+pub const REACH_MIN_SECONDS: f64 = 4.0;
+/// Peak speed of a minimum-jerk move over its mean speed.
+const MIN_JERK_PEAK: f64 = 1.875;
 
 /// Length of both links of planar2, metres.
 pub const PLANAR2_LINK: f64 = 0.26;
@@ -61,11 +84,51 @@ enum Shape {
 pub struct Task {
     /// Which task.
     pub kind: TaskKind,
+    /// The robot's name.
+    pub robot: String,
     /// The joints it moves, in the robot's order.
     pub joints: Vec<String>,
     /// Duration of the motion at the nominal pace, seconds (rests excluded).
     pub nominal: f64,
+    /// The teacher's hand on this robot.
+    pub hand: Impedance,
     shape: Shape,
+}
+
+/// A robot the generic task cannot be made for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TaskError {
+    /// A limit the task needs is not given.
+    #[error("{0} (for `exoteach sim --urdf`: in the file given with --config)")]
+    Missing(#[from] MissingLimit),
+    /// The home posture has the wrong number of angles.
+    #[error("--q0 gives {given} values, the robot has {joints} moving joints ({names})")]
+    HomeLength {
+        /// Values given.
+        given: usize,
+        /// Moving joints.
+        joints: usize,
+        /// Their names, in order.
+        names: String,
+    },
+    /// The home posture leaves no room to move a joint inside its limits.
+    #[error(
+        "joint \"{joint}\": the home posture {home} leaves no room inside its limits [{lower}, {upper}] \
+         (keep {room} from each): give another --q0"
+    )]
+    NoRoom {
+        /// The joint.
+        joint: String,
+        /// Its home angle.
+        home: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+        /// The room kept from a limit.
+        room: f64,
+    },
 }
 
 impl Task {
@@ -73,9 +136,16 @@ impl Task {
     pub fn new(kind: TaskKind) -> Self {
         let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect();
         let sub = |from, to, delta| Submovement { from, to, delta };
+        let robot = match kind {
+            TaskKind::Reach => "exo4",
+            TaskKind::Line | TaskKind::Circle => "planar2",
+        };
+        let (robot, hand) = (robot.to_string(), Impedance::for_robot(robot));
         match kind {
             TaskKind::Reach => Task {
                 kind,
+                robot,
+                hand,
                 joints: names(&[
                     "shoulder_flexion",
                     "shoulder_abduction",
@@ -100,6 +170,8 @@ impl Task {
             },
             TaskKind::Line => Task {
                 kind,
+                robot,
+                hand,
                 joints: names(&["shoulder", "elbow"]),
                 nominal: 3.6,
                 shape: Shape::Polyline(vec![
@@ -111,6 +183,8 @@ impl Task {
             },
             TaskKind::Circle => Task {
                 kind,
+                robot,
+                hand,
                 joints: names(&["shoulder", "elbow"]),
                 nominal: 3.0,
                 shape: Shape::Circle {
@@ -122,12 +196,79 @@ impl Task {
         }
     }
 
-    /// The robot the task is for (`exo4` or `planar2`).
-    pub fn robot(&self) -> &'static str {
-        match self.kind {
-            TaskKind::Reach => "exo4",
-            TaskKind::Line | TaskKind::Circle => "planar2",
+    /// The generic reach and return on any robot: every moving joint goes from `home` (default:
+    /// the middle of its range, 0 on a continuous joint) [`REACH_FRACTION`] of its range towards
+    /// the side with more room and back, a continuous joint [`CONTINUOUS_REACH_RAD`], slowly
+    /// enough for [`REACH_SPEED_FRACTION`] of its velocity limit; the hand is scaled to `model`.
+    pub fn reach_and_return(model: &Model, home: Option<&[f64]>) -> Result<Task, TaskError> {
+        let limits = model.complete_limits()?;
+        let home = match home {
+            Some(q) if q.len() != limits.len() => {
+                return Err(TaskError::HomeLength {
+                    given: q.len(),
+                    joints: limits.len(),
+                    names: model.joint_names().join(", "),
+                });
+            }
+            Some(q) => q.to_vec(),
+            None => limits.iter().map(Limits::middle).collect(),
+        };
+        let mut joints = Vec::with_capacity(limits.len());
+        let mut nominal = REACH_MIN_SECONDS;
+        for (i, (l, &q)) in limits.iter().zip(&home).enumerate() {
+            let joint = model.joint(i);
+            let delta = if l.lower.is_finite() && l.upper.is_finite() {
+                let span = l.upper - l.lower;
+                let cap = if joint.is_prismatic() {
+                    REACH_MAX_M
+                } else {
+                    REACH_MAX_RAD
+                };
+                let room = REACH_ROOM.min(0.1 * span);
+                let (up, down) = (l.upper - room - q, q - l.lower - room);
+                let reach = (REACH_FRACTION * span).min(cap).min(up.max(down));
+                if reach <= 0.0 || q < l.lower || q > l.upper {
+                    return Err(TaskError::NoRoom {
+                        joint: joint.name.clone(),
+                        home: q,
+                        lower: l.lower,
+                        upper: l.upper,
+                        room,
+                    });
+                }
+                if up >= down { reach } else { -reach }
+            } else {
+                CONTINUOUS_REACH_RAD
+            };
+            // Out over 0.45 of the phase, back over 0.45: the peak speed is 1.875 |delta| / (0.45 T).
+            let seconds = MIN_JERK_PEAK * delta.abs() / (0.45 * REACH_SPEED_FRACTION * l.velocity);
+            nominal = nominal.max(seconds);
+            let out = Submovement {
+                from: 0.0,
+                to: 0.45,
+                delta,
+            };
+            let back = Submovement {
+                from: 0.55,
+                to: 1.0,
+                delta: -delta,
+            };
+            joints.push((q, vec![out, back]));
         }
+        let effort: Vec<f64> = limits.iter().map(|l| l.effort).collect();
+        Ok(Task {
+            kind: TaskKind::Reach,
+            robot: model.name.clone(),
+            joints: model.joint_names().to_vec(),
+            nominal,
+            hand: Impedance::scaled(&inertia_diagonal(model, &home), &effort),
+            shape: Shape::Joint(joints),
+        })
+    }
+
+    /// The robot the task is for.
+    pub fn robot(&self) -> &str {
+        &self.robot
     }
 
     /// Number of joints.
@@ -206,6 +347,15 @@ impl Task {
         self.eval(s, &mut q, &mut dq);
         q
     }
+}
+
+/// Each joint's inertia about its axis with the others held, the mass matrix's diagonal at `q`.
+pub fn inertia_diagonal(model: &Model, q: &[f64]) -> Vec<f64> {
+    let mut data = Data::new(model);
+    sim_plant::crba::crba(model, &mut data, q);
+    (0..model.nv())
+        .map(|i| data.mass_matrix()[(i, i)])
+        .collect()
 }
 
 fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -302,6 +452,115 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    fn robot(path: &str, edit: impl Fn(&str) -> String) -> Model {
+        let path = format!("{}/../../{path}", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(&path).expect("a URDF");
+        sim_plant::urdf::parse(&edit(&text), &path).expect("a robot")
+    }
+
+    fn ur5() -> Model {
+        robot(
+            "sim-plant/tests/data/robots/ur5/ur5_robot.urdf",
+            str::to_string,
+        )
+    }
+
+    fn exo4(edit: impl Fn(&str) -> String) -> Model {
+        robot("config/robots/exo4.urdf", edit)
+    }
+
+    #[test]
+    fn the_generic_reach_goes_a_fifth_of_each_range_towards_the_room_and_back() {
+        // UR5: every range is 4 pi or 2 pi wide around 0, so each joint goes 0.8 rad (the cap)
+        // up and back; the slowest joint (3.15 rad/s) sets the duration.
+        let task = Task::reach_and_return(&ur5(), None).unwrap();
+        assert_eq!(task.joints.len(), 6);
+        assert_eq!(task.robot(), "ur5");
+        let (start, far, end) = (task.start(), task.posture(0.5), task.posture(1.0));
+        for j in 0..6 {
+            assert_eq!((start[j], end[j]), (0.0, 0.0));
+            assert!((far[j] - REACH_MAX_RAD).abs() < 1e-12, "{j}: {}", far[j]);
+        }
+        let nominal = MIN_JERK_PEAK * 0.8 / (0.45 * REACH_SPEED_FRACTION * 3.15);
+        assert!((task.nominal - nominal).abs() < 1e-12 && nominal > REACH_MIN_SECONDS);
+        // exo4 from the middle of its ranges: a fifth of each span, below the cap.
+        let model = exo4(str::to_string);
+        let task = Task::reach_and_return(&model, None).unwrap();
+        let limits = model.complete_limits().unwrap();
+        let far = task.posture(0.5);
+        for (j, l) in limits.iter().enumerate() {
+            let delta = REACH_FRACTION * (l.upper - l.lower);
+            assert!((far[j] - (l.middle() + delta)).abs() < 1e-12, "{j}");
+        }
+        assert_eq!(task.nominal, REACH_MIN_SECONDS);
+        // Home near the elbow's upper limit (2.4): it reaches down instead.
+        let home = [1.0, 0.5, 0.0, 2.3];
+        let task = Task::reach_and_return(&model, Some(&home)).unwrap();
+        assert!((task.posture(0.5)[3] - (2.3 - 0.48)).abs() < 1e-12);
+        assert_eq!(task.start(), home.to_vec());
+    }
+
+    #[test]
+    fn the_generic_reach_turns_a_continuous_joint_and_refuses_a_home_without_room() {
+        let model = exo4(|t| {
+            t.replace(
+                r#"<joint name="shoulder_rotation" type="revolute">"#,
+                r#"<joint name="shoulder_rotation" type="continuous">"#,
+            )
+        });
+        let task = Task::reach_and_return(&model, Some(&[1.0, 0.5, 7.0, 1.0])).unwrap();
+        assert!((task.posture(0.5)[2] - (7.0 + CONTINUOUS_REACH_RAD)).abs() < 1e-12);
+        let model = exo4(str::to_string);
+        let refused = |home: &[f64]| Task::reach_and_return(&model, Some(home)).unwrap_err();
+        for elbow in [2.5, -0.1] {
+            let err = refused(&[1.0, 0.5, 0.0, elbow]);
+            assert!(
+                matches!(&err, TaskError::NoRoom { joint, .. } if joint == "elbow_flexion"),
+                "{err}"
+            );
+        }
+        let err = refused(&[1.0, 0.5]);
+        assert!(
+            err.to_string()
+                .contains("--q0 gives 2 values, the robot has 4 moving joints (shoulder_flexion, "),
+            "{err}"
+        );
+        // A limit the task needs and the URDF leaves out names the joint and the key.
+        let model = exo4(|t| {
+            t.replace(
+                r#"effort="20" velocity="3"/>"#,
+                r#"effort="20" velocity="0"/>"#,
+            )
+        });
+        let err = Task::reach_and_return(&model, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("joint \"shoulder_rotation\" has no velocity limit")
+                && err.contains("--config"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_generic_hand_is_a_critically_damped_two_hertz_spring_on_each_inertia() {
+        let model = ur5();
+        let task = Task::reach_and_return(&model, None).unwrap();
+        let mass = inertia_diagonal(&model, &task.start());
+        // The UR5's shoulder pan carries the whole arm, the last wrist joint only its flange.
+        assert!(mass[0] > 100.0 * mass[5]);
+        let w = std::f64::consts::TAU * 2.0;
+        assert_eq!(mass.len(), 6);
+        for (j, m) in mass.iter().enumerate() {
+            let (k, d) = (task.hand.stiffness[j], task.hand.damping[j]);
+            assert!((k / m - w * w).abs() < 1e-9 * w * w);
+            // Damping ratio d / (2 sqrt(k m)) = 1.
+            assert!((d / (2.0 * (k * m).sqrt()) - 1.0).abs() < 1e-12);
+        }
+        assert_eq!(task.hand.limit[0], 0.6 * 150.0);
+        assert_eq!(task.hand.limit[5], 0.6 * 28.0);
     }
 
     #[test]
