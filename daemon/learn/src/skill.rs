@@ -1,5 +1,8 @@
 //! The skill file: everything training learned, as TOML (format version, joints, codebooks, HMMs,
-//! auxiliary outputs per state, knots, duration, the demonstrations' hashes).
+//! auxiliary outputs per state, knots, duration, the demonstrations' hashes), and optionally when
+//! and how long the training ran.
+
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +34,90 @@ pub struct Skill {
     /// One model per joint, in [`Skill::joints`] order (at most [`MAX_HMM_ENTRIES`] in all).
     #[serde(deserialize_with = "bounded_joints")]
     pub joint: Vec<JointModel>,
+    /// When and how long the training ran, if recorded (files written before it have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<TrainingRecord>,
+}
+
+/// When a skill was trained and how long that took: a note for the operator, not something
+/// learned (no trajectory, figure or digest depends on it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingRecord {
+    /// When the training ended, UTC to the second (a TOML date-time ending in `Z`).
+    pub finished: toml::value::Datetime,
+    /// How long it took (wall clock), s, to the millisecond.
+    pub seconds: f64,
+}
+
+impl TrainingRecord {
+    /// A training that ended at `finished` and took `took`.
+    pub fn new(finished: SystemTime, took: Duration) -> TrainingRecord {
+        // A clock before 1970 is a broken clock: the epoch is written instead.
+        let unix_s = finished
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |since| since.as_secs());
+        TrainingRecord {
+            finished: utc(unix_s),
+            // At least 1 ms: a recorded training time is never 0 (the wire's "unknown").
+            seconds: took.as_millis().max(1) as f64 / 1e3,
+        }
+    }
+
+    /// A training that ends now and took `took`.
+    pub fn ended_now(took: Duration) -> TrainingRecord {
+        TrainingRecord::new(SystemTime::now(), took)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if !(self.seconds.is_finite() && self.seconds > 0.0) {
+            return Err(format!(
+                "training.seconds = {}: must be finite and > 0",
+                self.seconds
+            ));
+        }
+        let f = &self.finished;
+        if f.date.is_none() || f.time.is_none() || f.offset != Some(toml::value::Offset::Z) {
+            return Err(format!(
+                "training.finished = {f}: must be a UTC date and time (ending in Z)"
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `unix_s` (seconds since 1970-01-01 UTC) as a TOML date-time in UTC: the civil date from the
+/// day number by H. Hinnant's `civil_from_days`.
+fn utc(unix_s: u64) -> toml::value::Datetime {
+    let (days, second_of_day) = (unix_s / 86_400, unix_s % 86_400);
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let day_of_era = z.rem_euclid(146_097);
+    let year_of_era =
+        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let shifted_month = (5 * day_of_year + 2) / 153;
+    let day = day_of_year - (153 * shifted_month + 2) / 5 + 1;
+    let month = if shifted_month < 10 {
+        shifted_month + 3
+    } else {
+        shifted_month - 9
+    };
+    let year = year_of_era + era * 400 + i64::from(month <= 2);
+    toml::value::Datetime {
+        date: Some(toml::value::Date {
+            year: year.clamp(0, 9999) as u16,
+            month: month as u8,
+            day: day as u8,
+        }),
+        time: Some(toml::value::Time {
+            hour: (second_of_day / 3600) as u8,
+            minute: (second_of_day / 60 % 60) as u8,
+            second: (second_of_day % 60) as u8,
+            nanosecond: 0,
+        }),
+        offset: Some(toml::value::Offset::Z),
+    }
 }
 
 /// Reads the `[[joint]]` tables, refusing the one that takes the skill past [`MAX_HMM_ENTRIES`]
@@ -229,6 +316,9 @@ impl Skill {
                 ));
             }
             model.check().map_err(|e| format!("joint `{name}`: {e}"))?;
+        }
+        if let Some(training) = &self.training {
+            training.check()?;
         }
         Ok(())
     }

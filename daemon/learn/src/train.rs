@@ -274,6 +274,8 @@ pub fn train(
         interpolation: config.interpolation,
         demos: trimmed.records,
         joint: models,
+        // The caller that times the training records it (the result stays reproducible).
+        training: None,
     })
 }
 

@@ -2,7 +2,7 @@
 //! field or inconsistent contents are refused with the file and the field named.
 
 use exoteach_learn::config::LearnConfig;
-use exoteach_learn::skill::Skill;
+use exoteach_learn::skill::{Skill, TrainingRecord};
 use exoteach_learn::train::train;
 use exoteach_test_support::learn::*;
 
@@ -326,4 +326,114 @@ fn demonstration_records_checked_and_their_median_rate() {
     assert_eq!(s.sample_rate(), Some(750.0));
     s.demos.clear();
     assert_eq!(s.sample_rate(), None);
+}
+
+/// A record of a training that ended `unix_s` after the epoch and took `took_ms`.
+fn record(unix_s: u64, took_ms: u64) -> TrainingRecord {
+    TrainingRecord::new(
+        std::time::UNIX_EPOCH + std::time::Duration::from_secs(unix_s),
+        std::time::Duration::from_millis(took_ms),
+    )
+}
+
+/// The learner records no training time (its skill is reproducible); a record written into the
+/// file reads back exactly, as a TOML date-time in UTC, and leaves what was learned alone.
+#[test]
+fn training_record_is_optional_and_round_trips_in_utc() {
+    let old = skill();
+    assert_eq!(old.training, None);
+    let old_text = old.to_toml_string().unwrap();
+    assert!(!old_text.contains("training"), "{old_text}");
+    assert_eq!(
+        Skill::from_toml_str(&old_text, "old.toml")
+            .unwrap()
+            .training,
+        None
+    );
+
+    let mut timed = old.clone();
+    timed.training = Some(record(1_798_115_255, 3_412));
+    let text = timed.to_toml_string().unwrap();
+    assert!(
+        text.contains("[training]\nfinished = 2026-12-24T12:27:35Z\nseconds = 3.412\n"),
+        "{text}"
+    );
+    let back = Skill::from_toml_str(&text, "s.toml").unwrap();
+    assert_eq!(back, timed);
+    // Everything but the record is the file as the learner wrote it.
+    assert_eq!(
+        Skill {
+            training: None,
+            ..back
+        }
+        .to_toml_string()
+        .unwrap(),
+        old_text
+    );
+}
+
+/// The civil date of the record against GNU `date -u -d DATE +%s`: the epoch, a leap day of a
+/// year divisible by 400, the end of a century year that is no leap year, the end of 1999.
+#[test]
+fn training_record_dates_are_utc_calendar_dates() {
+    for (unix_s, expected) in [
+        (0, "1970-01-01T00:00:00Z"),
+        (951_782_400, "2000-02-29T00:00:00Z"),
+        (4_107_542_399, "2100-02-28T23:59:59Z"),
+        (946_684_799, "1999-12-31T23:59:59Z"),
+    ] {
+        assert_eq!(record(unix_s, 1).finished.to_string(), expected, "{unix_s}");
+    }
+    // A training time is never 0, the wire's "unknown": at least 1 ms.
+    assert_eq!(record(0, 0).seconds, 0.001);
+}
+
+/// A damaged record is refused with the field and the rule, like every other field.
+#[test]
+fn bad_training_records_are_refused_naming_the_field() {
+    let mut timed = skill();
+    timed.training = Some(record(1_798_115_255, 3_412));
+    let text = timed.to_toml_string().unwrap();
+    for (from, to, expected) in [
+        (
+            "seconds = 3.412",
+            "seconds = 0.0",
+            "training.seconds = 0: must be finite and > 0",
+        ),
+        (
+            "seconds = 3.412",
+            "seconds = -1.5",
+            "training.seconds = -1.5: must be finite and > 0",
+        ),
+        (
+            "seconds = 3.412",
+            "seconds = nan",
+            "training.seconds = NaN: must be finite and > 0",
+        ),
+        (
+            "2026-12-24T12:27:35Z",
+            "2026-12-24T12:27:35+01:00",
+            "training.finished = 2026-12-24T12:27:35+01:00: must be a UTC date and time",
+        ),
+        (
+            "2026-12-24T12:27:35Z",
+            "2026-12-24",
+            "training.finished = 2026-12-24: must be a UTC date and time",
+        ),
+        (
+            "seconds = 3.412",
+            "seconds = 3.412\nhost = \"x\"",
+            "unknown field `host`",
+        ),
+    ] {
+        let bad = text.replacen(from, to, 1);
+        assert_ne!(bad, text);
+        let e = Skill::from_toml_str(&bad, "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("s.toml: ") && e.contains(expected),
+            "{to}: {e}"
+        );
+    }
 }
