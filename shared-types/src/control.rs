@@ -3,8 +3,8 @@
 //! # Learning the skill list with fixed-size messages
 //! `DaemonStatus::skill_count` says how many skills the daemon has. A client asks
 //! `SkillInfo` with `arg = 0, 1, ..` (skills in byte order of their names); each answer carries
-//! that skill's name, its number of demonstrations, whether it is trained and its duration, and the
-//! current `skill_count`. An index at or beyond the count is answered `NotFound`.
+//! that skill's name, its number of demonstrations, whether it is trained, its duration, how long
+//! its training took, and the current `skill_count`. An index at or beyond the count is answered `NotFound`.
 
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
@@ -221,6 +221,9 @@ pub struct ControlResponse {
     pub request_seq: u64,
     /// `SkillInfo`: the skill's trajectory duration in s (0 if not trained); else 0.
     pub value: f64,
+    /// `SkillInfo`: how long the skill's training took, s (0 when unknown: not trained, or a
+    /// skill file that does not record it); else 0.
+    pub skill_training_s: f64,
     /// A [`ResponseCode`].
     pub code: u32,
     /// The daemon's [`Mode`] after handling the request.
@@ -254,6 +257,7 @@ impl ControlResponse {
             stamp_ns,
             request_seq,
             value: 0.0,
+            skill_training_s: 0.0,
             code: code.as_u32(),
             mode: mode.as_u32(),
             skill_index: 0,
@@ -300,6 +304,13 @@ impl Validate for ControlResponse {
             return Err(ValidationError::NonFinite {
                 field: "value",
                 index: 0,
+            });
+        }
+        if !(self.skill_training_s.is_finite() && self.skill_training_s >= 0.0) {
+            return Err(ValidationError::BadValue {
+                field: "skill_training_s",
+                index: 0,
+                rule: "must be finite and >= 0 (0: unknown)",
             });
         }
         flag(self.skill_trained, "skill_trained")?;
@@ -489,5 +500,22 @@ mod tests {
         let mut bad = r;
         bad.value = f64::NAN;
         assert!(bad.validate().is_err());
+        for seconds in [f64::NAN, f64::INFINITY, -0.5] {
+            let mut bad = r;
+            bad.skill_training_s = seconds;
+            assert!(
+                matches!(
+                    bad.validate(),
+                    Err(ValidationError::BadValue {
+                        field: "skill_training_s",
+                        ..
+                    })
+                ),
+                "{seconds}"
+            );
+        }
+        let mut known = r;
+        known.skill_training_s = 3.25;
+        assert_eq!(known.validate(), Ok(()));
     }
 }

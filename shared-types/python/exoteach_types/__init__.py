@@ -237,9 +237,10 @@ ControlRequest = _message("ControlRequest", [
 ], "A request to the daemon (control).")
 
 ControlResponse = _message("ControlResponse", [
-    ("seq", _u64), ("stamp_ns", _u64), ("request_seq", _u64), ("value", _f64), ("code", _u32),
-    ("mode", _u32), ("skill_index", _u32), ("skill_count", _u32), ("skill_demos", _u32),
-    ("skill_trained", _u32), ("skill", _SkillName), ("reason", _Reason),
+    ("seq", _u64), ("stamp_ns", _u64), ("request_seq", _u64), ("value", _f64),
+    ("skill_training_s", _f64), ("code", _u32), ("mode", _u32), ("skill_index", _u32),
+    ("skill_count", _u32), ("skill_demos", _u32), ("skill_trained", _u32), ("skill", _SkillName),
+    ("reason", _Reason),
 ], "The daemon's answer to a ControlRequest (control).")
 
 DemoChunk = _message("DemoChunk", [

@@ -64,10 +64,11 @@ fn control_request_layout() {
 
 #[test]
 fn control_response_layout() {
-    layout!(ControlResponse, name "exoteach::ControlResponse", size 216, align 8, [
-        (seq, 0, 8), (stamp_ns, 8, 8), (request_seq, 16, 8), (value, 24, 8), (code, 32, 4), (mode, 36, 4),
-        (skill_index, 40, 4), (skill_count, 44, 4), (skill_demos, 48, 4), (skill_trained, 52, 4),
-        (skill, 56, 32), (reason, 88, 128),
+    layout!(ControlResponse, name "exoteach::ControlResponse", size 224, align 8, [
+        (seq, 0, 8), (stamp_ns, 8, 8), (request_seq, 16, 8), (value, 24, 8),
+        (skill_training_s, 32, 8), (code, 40, 4), (mode, 44, 4), (skill_index, 48, 4),
+        (skill_count, 52, 4), (skill_demos, 56, 4), (skill_trained, 60, 4), (skill, 64, 32),
+        (reason, 96, 128),
     ]);
 }
 

@@ -36,7 +36,7 @@ with Client(instance, root, timeout=10.0) as daemon:
         print("play accepted")
     except Refused as e:
         print("refused", e.reason)
-    print("skills", [(k.name, k.demos, k.trained, k.duration_s) for k in daemon.skills()])
+    print("skills", [(k.name, k.demos, k.trained, k.duration_s, k.training_s) for k in daemon.skills()])
     gaps = TrackingGaps()
     values = []
     for m in daemon.tracking(count=300):
@@ -156,8 +156,20 @@ fn serve_one_session(settings: &IpcSettings, csv: &std::path::Path) {
                     r.skill = skill_name("reach", "skill").unwrap();
                     r.skill_demos = 1;
                     r.skill_trained = 1;
-                    r.skill_count = 1;
+                    r.skill_count = 2;
                     r.value = 1.25;
+                    r.skill_training_s = 0.375;
+                    r
+                }
+                // Trained from a skill file that does not record its training time.
+                Request::SkillInfo { index: 1 } => {
+                    let mut r = answer(ResponseCode::Ok, "");
+                    r.skill = skill_name("wave", "skill").unwrap();
+                    r.skill_index = 1;
+                    r.skill_demos = 2;
+                    r.skill_trained = 1;
+                    r.skill_count = 2;
+                    r.value = 0.5;
                     r
                 }
                 Request::SkillInfo { .. } => answer(ResponseCode::NotFound, "no such index"),
@@ -217,7 +229,10 @@ fn serve_one_session(settings: &IpcSettings, csv: &std::path::Path) {
     assert_eq!(lines[1], "upload stored demos/reach/0.csv");
     assert_eq!(lines[2], "hold hold");
     assert_eq!(lines[3], "refused no skill \"nope\"");
-    assert_eq!(lines[4], "skills [('reach', 1, True, 1.25)]");
+    assert_eq!(
+        lines[4],
+        "skills [('reach', 1, True, 1.25, 0.375), ('wave', 2, True, 0.5, None)]"
+    );
     let tracking: Vec<&str> = lines[5].split(' ').collect();
     assert_eq!(&tracking[..2], &["tracking", "300"], "{stdout}");
     assert_eq!(tracking[3], "0.0", "every sample's value arrived with it");

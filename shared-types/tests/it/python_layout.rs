@@ -103,6 +103,7 @@ fn rust_message_facts() -> Vec<String> {
             stamp_ns,
             request_seq,
             value,
+            skill_training_s,
             code,
             mode,
             skill_index,
