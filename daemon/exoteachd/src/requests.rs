@@ -387,6 +387,7 @@ impl Requests {
                 if let Some((_, duration)) = self.book.trajectory(&name) {
                     response.skill_trained = 1;
                     response.value = duration;
+                    response.skill_training_s = self.book.training_seconds(&name).unwrap_or(0.0);
                 }
                 response.skill = write_text_truncated(&name);
                 response

@@ -332,6 +332,11 @@ impl SkillBook {
             .map(|e| (Arc::clone(&e.playable) as SharedReference, e.duration))
     }
 
+    /// How long the stored training of `skill` took, s, when its file records it.
+    pub fn training_seconds(&self, skill: &str) -> Option<f64> {
+        Some(self.store.skill(skill)?.training.as_ref()?.seconds)
+    }
+
     /// Stores a new demonstration; returns its number.
     pub fn add_demo(&mut self, skill: &str, demo: &Demo) -> Result<u32, BookError> {
         if demo.joints() != self.joints.as_slice() {

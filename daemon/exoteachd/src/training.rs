@@ -9,7 +9,7 @@ use shared_types::TrainingState;
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::Demo;
 use exoteach_learn::limits::JointRange;
-use exoteach_learn::skill::Skill;
+use exoteach_learn::skill::{Skill, TrainingRecord};
 use exoteach_learn::train::{Progress, TrainError, train};
 
 use super::skills::{BookError, read_demo};
@@ -115,6 +115,7 @@ impl Trainer {
                 // At nice 19 the joints may train on every core: the control loop comes first.
                 let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
                 while let Ok(job) = job_inbox.recv() {
+                    let started = std::time::Instant::now();
                     // 1 only once the skill is stored (`conclude`).
                     let mut report = |p: &Progress| {
                         let _ = event_outbox.send(Event::Progress(p.fraction().min(0.99)));
@@ -132,9 +133,15 @@ impl Trainer {
                         })
                         .collect::<Result<Vec<Demo>, TrainingFailure>>()
                         .and_then(|demos| {
-                            let trained =
-                                train(&demos, &job.config, Some(&job.ranges), threads, &mut report);
-                            Ok(trained?)
+                            let mut skill = train(
+                                &demos,
+                                &job.config,
+                                Some(&job.ranges),
+                                threads,
+                                &mut report,
+                            )?;
+                            skill.training = Some(TrainingRecord::ended_now(started.elapsed()));
+                            Ok(skill)
                         });
                     if event_outbox.send(Event::Done(job.skill, result)).is_err() {
                         break;
