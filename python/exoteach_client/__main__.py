@@ -60,7 +60,8 @@ def main(argv=None) -> int:
             elif args.command == "skills":
                 for k in daemon.skills():
                     print(f"{k.name} demos {k.demos} trained {int(k.trained)} "
-                          f"duration_s {k.duration_s}")
+                          f"duration_s {k.duration_s} training_s "
+                          f"{'unknown' if k.training_s is None else k.training_s}")
             elif args.command == "upload":
                 for path in args.demos:
                     print(f"{path}: {daemon.upload_csv(args.skill, path)}")

@@ -124,6 +124,8 @@ class SkillInfo:
     demos: int
     trained: bool
     duration_s: float
+    #: How long its training took, s; None when unknown (not trained, or an older skill file).
+    training_s: Optional[float] = None
 
 
 def _validate_tracking(msg: wire.TrackingSample) -> None:
@@ -329,8 +331,13 @@ class Client:
                 return out
             if answer.code != ResponseCode.OK:
                 raise Refused("skill_info", answer.code, wire.read_text(answer.reason))
+            training_s = answer.skill_training_s
+            if not (math.isfinite(training_s) and training_s >= 0.0):
+                raise wire.WireError(f"field `skill_training_s`: {training_s} must be finite "
+                                     "and >= 0 (0: unknown)")
             out.append(SkillInfo(wire.read_text(answer.skill, "skill"), answer.skill_demos,
-                                 answer.skill_trained == 1, answer.value))
+                                 answer.skill_trained == 1, answer.value,
+                                 training_s if training_s > 0.0 else None))
             index += 1
 
     # -- status and tracking ----------------------------------------------------------------

@@ -17,6 +17,7 @@ pub fn skill_json(skill: &SkillInfo) -> serde_json::Value {
         "demos": skill.demos,
         "trained": skill.trained,
         "duration_s": skill.duration_s,
+        "training_s": skill.training_s,
     })
 }
 

@@ -31,6 +31,8 @@ pub struct SkillInfo {
     pub trained: bool,
     /// The trained trajectory's duration, s (0 when not trained).
     pub duration_s: f64,
+    /// How long its training took, s; `None` when unknown (not trained, or an older skill file).
+    pub training_s: Option<f64>,
 }
 
 impl SkillInfo {
@@ -46,6 +48,8 @@ impl SkillInfo {
                 demos: response.skill_demos,
                 trained: response.skill_trained == 1,
                 duration_s: response.value,
+                // Validated finite and >= 0; 0 is the wire's "unknown".
+                training_s: (response.skill_training_s > 0.0).then_some(response.skill_training_s),
             })),
             ResponseCode::NotFound => Ok(None),
             _ => refused(request, response).map(|()| None),

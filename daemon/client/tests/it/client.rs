@@ -229,6 +229,8 @@ fn skills_are_asked_one_index_after_the_other_until_not_found() {
             response.skill_demos = 3 + index as u32;
             response.skill_trained = index as u32;
             response.value = 2.5 * index as f64;
+            // The wire's 0 is "unknown"; the trained one took 1.75 s to train.
+            response.skill_training_s = 1.75 * index as f64;
             active.respond(&response).expect("respond");
         }
         let last = next_request(&server);
@@ -243,13 +245,15 @@ fn skills_are_asked_one_index_after_the_other_until_not_found() {
                 name: "lift".into(),
                 demos: 3,
                 trained: false,
-                duration_s: 0.0
+                duration_s: 0.0,
+                training_s: None,
             },
             SkillInfo {
                 name: "reach".into(),
                 demos: 4,
                 trained: true,
-                duration_s: 2.5
+                duration_s: 2.5,
+                training_s: Some(1.75),
             },
         ]
     );
