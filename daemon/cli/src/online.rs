@@ -220,15 +220,16 @@ fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
 }
 
 fn skill_line(s: &SkillInfo) -> String {
+    if !s.trained {
+        return format!("{}  demos {}  not trained", s.name, s.demos);
+    }
+    let training = s.training_s.map_or_else(
+        || "training time unknown".to_owned(),
+        |t| format!("training took {t:.2} s"),
+    );
     format!(
-        "{}  demos {}  {}",
-        s.name,
-        s.demos,
-        if s.trained {
-            format!("trained ({:.2} s)", s.duration_s)
-        } else {
-            "not trained".into()
-        }
+        "{}  demos {}  trained ({:.2} s)  {training}",
+        s.name, s.demos, s.duration_s
     )
 }
 
@@ -434,7 +435,31 @@ pub fn train_skill(args: TrainSkillArgs) -> CliResult {
 
 #[cfg(test)]
 mod tests {
-    use super::play_speed;
+    use super::{SkillInfo, play_speed, skill_line};
+
+    #[test]
+    fn a_skill_line_tells_the_training_time_or_that_it_is_unknown() {
+        let skill = |trained, duration_s, training_s| SkillInfo {
+            name: "reach".into(),
+            demos: 3,
+            trained,
+            duration_s,
+            training_s,
+        };
+        assert_eq!(
+            skill_line(&skill(true, 2.5, Some(0.1234))),
+            "reach  demos 3  trained (2.50 s)  training took 0.12 s"
+        );
+        // A skill file written before training times were recorded.
+        assert_eq!(
+            skill_line(&skill(true, 2.5, None)),
+            "reach  demos 3  trained (2.50 s)  training time unknown"
+        );
+        assert_eq!(
+            skill_line(&skill(false, 0.0, None)),
+            "reach  demos 3  not trained"
+        );
+    }
 
     #[test]
     fn play_speed_takes_the_wire_range_and_names_it() {
