@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use exoteach_console::{DEFAULT_LISTEN, Gateway, Settings, Token};
+use exoteach_console::{DEFAULT_LISTEN, Gateway, Settings, Token, daemon_joints};
 
 use super::CliResult;
 use super::online::{Connection, instance};
@@ -28,9 +28,11 @@ pub fn run(args: Args) -> CliResult {
     let connection = &args.connection;
     let (ipc, config) = instance(connection.config.as_deref(), connection.instance.as_deref())?;
     let token = args.token_file.as_deref().map(Token::read).transpose()?;
+    let joints = config.as_ref().map(daemon_joints).transpose()?;
     let gateway = Gateway::start(Settings {
         ipc,
         data_dir: config.map(|config| config.data_dir),
+        joints: joints.unwrap_or_default(),
         listen: args.listen,
         token,
         timeout: Duration::from_millis(connection.timeout_ms),

@@ -9,6 +9,7 @@
   let frames = 0;
   let lastFrame = performance.now();
   let shownSkills = "";
+  let jointNames = [];
   let drawPending = false;
   let source = null;
 
@@ -125,6 +126,7 @@
     const connection = $("connection");
     connection.dataset.state = "live";
     connection.textContent = frame.lost ? `live (${frame.lost} samples skipped)` : "live";
+    jointNames = frame.joints || [];
     showStatus(frame.status);
     for (const sample of frame.tracking) {
       const last = trace[trace.length - 1];
@@ -185,6 +187,8 @@
       cell(String(skill.demos)).className = "demos";
       cell(skill.trained ? "yes" : "no").className = "trained";
       cell(skill.trained ? `${skill.duration_s.toFixed(2)} s` : "–");
+      const took = skill.training_s == null ? "unknown" : `${skill.training_s.toFixed(2)} s`;
+      cell(skill.trained ? took : "–").className = "training";
       const actions = cell("");
       if (skill.trained) {
         const link = document.createElement("a");
@@ -202,14 +206,31 @@
   }
 
   // ---- the plot ----
+  // Joint j's name: the daemon's, or its number when the gateway does not know the names.
+  const jointName = (j) => jointNames[j] || `joint ${j + 1}`;
+
   function canvases(joints) {
     const plots = $("plots");
-    if (plots.children.length === joints + 1) return plots.querySelectorAll("canvas");
+    const names = Array.from({ length: joints }, (_, j) => jointName(j));
+    const key = JSON.stringify(names);
+    if (plots.dataset.names === key) return plots.querySelectorAll("canvas");
+    plots.dataset.names = key;
     plots.replaceChildren();
     for (let j = 0; j <= joints; j += 1) {
       const figure = document.createElement("figure");
       const caption = document.createElement("figcaption");
-      caption.textContent = j < joints ? `joint ${j + 1}: q and q* (rad)` : "tracking error q* − q (deg)";
+      if (j < joints) {
+        caption.textContent = `${names[j]}: q and q* (rad)`;
+      } else {
+        caption.textContent = "tracking error q* − q (deg): ";
+        names.forEach((name, k) => {
+          const legend = document.createElement("span");
+          legend.className = "key";
+          legend.style.color = COLORS[k % COLORS.length];
+          legend.textContent = name;
+          caption.append(legend);
+        });
+      }
       const canvas = document.createElement("canvas");
       canvas.id = j < joints ? `plot-${j}` : "plot-error";
       figure.append(caption, canvas);

@@ -44,6 +44,14 @@ pub enum ConsoleError {
     /// The daemon's client cannot be created.
     #[error(transparent)]
     Client(#[from] ClientError),
+    /// The robot of the daemon's configuration cannot be read.
+    #[error("{}: field `robot`: {source}", file.display())]
+    Robot {
+        /// The configuration file.
+        file: PathBuf,
+        /// Why.
+        source: sim_plant::urdf::UrdfError,
+    },
 }
 
 /// A failed call: an HTTP status and a JSON body `{"error": code, "reason": text}`.

@@ -13,6 +13,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use exoteach_client::IpcSettings;
+use exoteachd::config::DaemonConfig;
 use tokio::net::TcpListener;
 
 pub use auth::Token;
@@ -29,12 +30,24 @@ pub struct Settings {
     pub ipc: IpcSettings,
     /// The daemon's data folder (skill files are downloaded from `<data>/skills`), when known.
     pub data_dir: Option<PathBuf>,
+    /// The daemon's joint names in its order (the page's labels), empty when unknown.
+    pub joints: Vec<String>,
     /// Where to listen.
     pub listen: SocketAddr,
     /// The token every call must carry; required unless `listen` is a loopback address.
     pub token: Option<Token>,
     /// How long each call waits for the daemon.
     pub timeout: std::time::Duration,
+}
+
+/// The joint names of the robot the daemon of `config` drives (its URDF's, in model order).
+pub fn daemon_joints(config: &DaemonConfig) -> Result<Vec<String>, ConsoleError> {
+    let model =
+        sim_plant::urdf::from_file(&config.robot).map_err(|source| ConsoleError::Robot {
+            file: config.source.clone(),
+            source,
+        })?;
+    Ok(model.joint_names().to_vec())
 }
 
 /// A running gateway: its address, and its stream thread and server until dropped.

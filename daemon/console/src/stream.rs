@@ -103,10 +103,11 @@ impl Frames {
         let (sender, _) = broadcast::channel(FRAMES_KEPT);
         let stop = Arc::new(AtomicBool::new(false));
         let (frames, stopped) = (sender.clone(), Arc::clone(&stop));
+        let joints = settings.joints.clone();
         // The reader's ports stay on its thread.
         let thread = std::thread::Builder::new()
             .name("console-stream".into())
-            .spawn(move || Reader::new(client, frames).run(&stopped))
+            .spawn(move || Reader::new(client, frames, joints).run(&stopped))
             .map_err(|source| ConsoleError::Runtime { source })?;
         Ok(Frames {
             sender,
@@ -147,14 +148,16 @@ struct Reader {
     skills: Vec<SkillInfo>,
     slow_due: Instant,
     error: Option<String>,
+    joints: Vec<String>,
 }
 
 impl Reader {
-    fn new(client: Client, sender: broadcast::Sender<Arc<str>>) -> Reader {
+    fn new(client: Client, sender: broadcast::Sender<Arc<str>>, joints: Vec<String>) -> Reader {
         let now = Instant::now();
         Reader {
             client,
             sender,
+            joints,
             subscriptions: None,
             decimator: Decimator::default(),
             status: None,
@@ -239,6 +242,7 @@ impl Reader {
             "status": self.status.filter(|_| alive).map(|s| status_json(&s, &self.skills)),
             "tracking": self.decimator.take(),
             "lost": self.decimator.lost(),
+            "joints": self.joints,
         })
     }
 }

@@ -4,7 +4,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use exoteach_console::{ConsoleError, Gateway, Settings, Token};
-use exoteach_system_tests::{System, reach_csv};
+use exoteach_system_tests::{System, reach_csv, reach_skill};
 use serde_json::Value;
 
 use super::http::{self, Events};
@@ -294,11 +294,13 @@ fn upload_train_download_and_play_through_the_api_the_stream_shows_the_motion() 
         &[("Authorization", &bearer())],
     )
     .expect("stream");
+    let (asked, asked_utc) = (Instant::now(), utc_now());
     let train = console.post("/api/train", r#"{"skill":"reach"}"#);
     assert_eq!(train.status, 200, "{}", train.text());
     let trained = frame_where(&mut events, "training done", |f| {
         f["status"]["training"]["state"] == "done"
     });
+    let (waited, done_utc) = (asked.elapsed(), utc_now());
     assert_eq!(trained["status"]["training"]["progress"], 1.0);
     let skills = console.get("/api/skills").json();
     assert_eq!(skills[0]["trained"], true, "{skills}");
@@ -310,6 +312,25 @@ fn upload_train_download_and_play_through_the_api_the_stream_shows_the_motion() 
     assert_eq!(download.header("content-type"), Some("application/toml"));
     let stored = std::fs::read(console.system.dir.join("data/skills/reach.toml")).expect("file");
     assert_eq!(download.body, stored);
+
+    // The training time: what the skill file records, within the time from the request to the
+    // frame that said done; it ended, in UTC, between the two as `date -u` tells them.
+    let file: toml::Table = toml::from_str(&download.text()).expect("a skill file");
+    let record = &file["training"];
+    let training_s = skills[0]["training_s"].as_f64().expect("a training time");
+    assert_eq!(record["seconds"].as_float(), Some(training_s), "{record}");
+    assert!(
+        training_s > 0.0 && training_s <= waited.as_secs_f64(),
+        "{training_s} s of {waited:?}"
+    );
+    let finished = record["finished"]
+        .as_datetime()
+        .expect("a date")
+        .to_string();
+    assert!(
+        asked_utc <= finished && finished <= done_utc,
+        "{asked_utc} <= {finished} <= {done_utc}"
+    );
 
     // Play: the plotted joints move from the rest posture towards the goal and back.
     // In lockstep the simulation runs many times faster than the stream, which drops what a
@@ -342,6 +363,36 @@ fn upload_train_download_and_play_through_the_api_the_stream_shows_the_motion() 
     assert_eq!(stop.status, 200, "{}", stop.text());
     assert_eq!(stop.json()["mode"], "idle");
     console.wait_status("idle", |s| s["mode"] == "idle");
+}
+
+/// Now in UTC to the second, as GNU `date -u` writes it (the skill file's form).
+fn utc_now() -> String {
+    let out = std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%dT%H:%M:%SZ"])
+        .output()
+        .expect("date runs");
+    String::from_utf8_lossy(&out.stdout).trim().to_owned()
+}
+
+#[test]
+fn a_skill_file_from_before_training_times_loads_and_its_training_time_is_unknown() {
+    let console = Console::start_with("cold", |system| {
+        let skills = system.data_dir().join("skills");
+        std::fs::create_dir_all(&skills).expect("skills folder");
+        let old = reach_skill();
+        assert_eq!(old.training, None);
+        let text = old.to_toml_string().expect("toml");
+        std::fs::write(skills.join("reach.toml"), text).expect("write");
+    });
+    let skills = console.get("/api/skills").json();
+    assert_eq!(skills[0]["name"], "reach", "{skills}");
+    assert_eq!(skills[0]["trained"], true, "{skills}");
+    assert_eq!(skills[0]["training_s"], Value::Null, "{skills}");
+    let listed = console.system.cli_ok(&["skills"]);
+    assert!(
+        listed.contains("reach  demos 0  trained (") && listed.contains("training time unknown"),
+        "{listed}"
+    );
 }
 
 #[test]
@@ -395,6 +446,7 @@ fn anything_but_loopback_needs_a_token_file() {
     let settings = Settings {
         ipc: system.settings.clone(),
         data_dir: None,
+        joints: Vec::new(),
         listen: SocketAddr::from(([0, 0, 0, 0], 0)),
         token: None,
         timeout: Duration::from_secs(1),

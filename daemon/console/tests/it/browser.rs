@@ -1,6 +1,7 @@
 //! The page in headless Chromium over WebDriver (chromedriver): it shows the mode, refuses a
-//! wrong token, holds, uploads through the picker, trains with progress, plays while the plot
-//! moves, and STOP (the button, Escape and the space bar) stops the daemon. Skipped with a
+//! wrong token, holds, uploads through the picker and by drag and drop, labels the joints by
+//! name, trains with progress and shows the training time, plays while the plot moves, and STOP
+//! (the button, Escape and the space bar) stops the daemon. Skipped with a
 //! message only when Chromium is missing outside CI (with `CI` set it fails instead).
 
 use std::net::{SocketAddr, TcpListener};
@@ -10,6 +11,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use base64::Engine;
 use exoteach_client::{Client, Mode};
+use exoteach_system_tests::{reach_csv, reach_skill};
 use exoteach_test_support::TempDir;
 use serde_json::{Value, json};
 
@@ -169,10 +171,15 @@ impl Driver {
 
     /// Runs `script` in the page; its result.
     fn script(&self, script: &str) -> Value {
+        self.script_with(script, &[])
+    }
+
+    /// Runs `script` in the page with `args` as its `arguments`; its result.
+    fn script_with(&self, script: &str, args: &[Value]) -> Value {
         self.session(
             "POST",
             "/execute/sync",
-            &json!({ "script": script, "args": [] }),
+            &json!({ "script": script, "args": args }),
         )
     }
 
@@ -236,6 +243,16 @@ fn until_mode(driver: &Driver, client: &Client, mode: Mode) -> SystemTime {
     }
 }
 
+/// Makes a named pipe at `path` (what the daemon then opens blocks until a writer opens it),
+/// with coreutils' `mkfifo`.
+fn make_pipe(path: &Path) {
+    let made = Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .expect("mkfifo runs");
+    assert!(made.success(), "mkfifo {}: {made}", path.display());
+}
+
 /// Starts playing `reach` from the page and waits for the daemon's play mode.
 fn play(driver: &Driver, client: &Client) {
     driver.click("#play");
@@ -295,7 +312,13 @@ fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
         }
         Err(reason) => panic!("CI must run the browser test: {reason}"),
     };
-    let console = Console::start("cbrowser");
+    // A skill file from before training times were recorded: its training time is unknown.
+    let console = Console::start_with("cbrowser", |system| {
+        let skills = system.data_dir().join("skills");
+        std::fs::create_dir_all(&skills).expect("skills folder");
+        let old = reach_skill().to_toml_string().expect("toml");
+        std::fs::write(skills.join("wave.toml"), old).expect("write");
+    });
     console.wait_status("ready", |s| s["ready"] == true);
     let client = Client::builder(console.system.settings.clone())
         .node_name("console-browser-test")
@@ -383,41 +406,109 @@ fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
     );
     assert_eq!(console.system.status()["skills"][0]["demos"], 3);
 
+    // Drag and drop: files built in the page, dropped on the drop zone; the malformed one's
+    // refusal is shown next to its name, the good one becomes demonstration 4.
+    let dropped = driver.script_with(
+        "const [good, bad] = arguments; const files = new DataTransfer();          files.items.add(new File([good], 'dropped.csv', { type: 'text/csv' }));          files.items.add(new File([bad], 'dropped-broken.csv', { type: 'text/csv' }));          const zone = document.getElementById('drop');          for (const type of ['dragenter', 'dragover', 'drop'])            zone.dispatchEvent(new DragEvent(type, { dataTransfer: files, bubbles: true, cancelable: true }));          return files.files.length",
+        &[json!(reach_csv(2.2, 0.3)), json!("t,shoulder_flexion\n0,0\n0.01\n")],
+    );
+    assert_eq!(dropped, json!(2));
+    let page = &driver;
+    let outcome = |name: &'static str| {
+        move || {
+            let script = format!(
+                "const item = [...document.querySelectorAll('#upload-results li')]                  .find(l => l.textContent.startsWith({name:?} + ':'));                  return item ? [item.className, item.textContent] : null"
+            );
+            page.script(&script)
+        }
+    };
+    let settled = |v: &Value| v[0] == "stored" || v[0] == "refused";
+    let good = driver.wait("the dropped demonstration", outcome("dropped.csv"), settled);
+    assert_eq!(good[0], "stored", "{good}");
+    let bad = driver.wait(
+        "the dropped broken file",
+        outcome("dropped-broken.csv"),
+        settled,
+    );
+    assert_eq!(bad[0], "refused", "{bad}");
+    assert!(
+        bad[1].as_str().is_some_and(|t| t.contains("line 3")),
+        "{bad}"
+    );
+    driver.wait(
+        "four demonstrations on the page",
+        || driver.script("const r = document.querySelector('#skills tr[data-skill=reach] .demos'); return r && r.textContent"),
+        |v| v == &json!("4"),
+    );
+    assert_eq!(console.system.status()["skills"][0]["demos"], 4);
+    assert!(console.system.dir.join("data/demos/reach/4.csv").is_file());
+
+    // The joints are labelled by the daemon's names: the header of the demonstrations it took.
+    let header = reach_csv(2.0, 0.3);
+    let joints: Vec<&str> = header
+        .lines()
+        .next()
+        .expect("header")
+        .split(',')
+        .skip(1)
+        .collect();
+    let labels = driver.wait(
+        "the joints' labels",
+        || driver.script("return [...document.querySelectorAll('#plots figcaption')].map(c => c.textContent)"),
+        |v| v.as_array().is_some_and(|l| l.len() == joints.len() + 1),
+    );
+    for (label, joint) in labels.as_array().expect("labels").iter().zip(&joints) {
+        assert_eq!(label, &json!(format!("{joint}: q and q* (rad)")));
+    }
+    let legend = labels[joints.len()].as_str().unwrap_or("");
+    assert!(joints.iter().all(|j| legend.contains(j)), "{legend}");
+
     // Train: the progress shows, and it ends trained.
+    // The list held `wave` first (the select keeps it): reach is chosen.
     driver.wait(
         "reach to choose",
-        || driver.script("return document.getElementById('skill-select').value"),
+        || driver.script("const s = document.getElementById('skill-select'); s.value = 'reach'; return s.value"),
         |v| v == &json!("reach"),
     );
+    // The training is held at its start, whatever the machine's speed: its last demonstration
+    // becomes a pipe that the test fills only once the page shows the training running (a
+    // training of a few frames could otherwise pass between two looks at the page).
+    let held = console.system.dir.join("data/demos/reach/4.csv");
+    let text = std::fs::read(&held).expect("demonstration 4");
+    std::fs::remove_file(&held).expect("remove");
+    make_pipe(&held);
     driver.click("#train");
-    let mut seen = Vec::new();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        let shown = driver.script(
+    let training = || {
+        driver.script(
             "return [document.getElementById('training-state').textContent, document.getElementById('train-progress').value]",
+        )
+    };
+    let running = driver.wait("the training running on the page", training, |v| {
+        v[0] == "running"
+    });
+    assert_eq!(running[1].as_f64(), Some(0.0), "{running}");
+    // The write ends once the daemon has read the pipe.
+    let release = std::thread::spawn(move || std::fs::write(&held, text));
+    let done = driver.wait("the training done on the page", training, |v| {
+        v[0] == "done"
+    });
+    assert_eq!(done[1].as_f64(), Some(1.0), "{done}");
+    release
+        .join()
+        .expect("writer")
+        .expect("the daemon read the pipe");
+    let row = |skill: &str| {
+        let script = format!(
+            "const r = document.querySelector('#skills tr[data-skill={skill}]');              return r && [r.querySelector('.trained').textContent, r.querySelector('.training').textContent]"
         );
-        let state = shown[0].as_str().unwrap_or("").to_owned();
-        let progress = shown[1].as_f64().unwrap_or(-1.0);
-        if seen.last() != Some(&(state.clone(), progress)) {
-            seen.push((state.clone(), progress));
-        }
-        if state == "done" {
-            break;
-        }
-        assert!(Instant::now() < deadline, "training did not end: {seen:?}");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    assert!(
-        seen.iter().any(|(state, _)| state == "running"),
-        "no progress shown: {seen:?}"
-    );
-    assert_eq!(seen.last().map(|s| s.1), Some(1.0), "{seen:?}");
-    eprintln!("training as the page showed it: {seen:?}");
-    driver.wait(
-        "trained on the page",
-        || driver.script("const r = document.querySelector('#skills tr[data-skill=reach] .trained'); return r && r.textContent"),
-        |v| v == &json!("yes"),
-    );
+        move || page.script(&script)
+    };
+    let shown = driver.wait("trained on the page", row("reach"), |v| v[0] == "yes");
+    let training_s = console.system.status()["skills"][0]["training_s"]
+        .as_f64()
+        .expect("a training time");
+    assert_eq!(shown[1], json!(format!("{training_s:.2} s")), "{shown}");
+    assert_eq!(row("wave")(), json!(["yes", "unknown"]));
 
     // Play moves the plotted joints; a screenshot during playback.
     play(&driver, &client);

@@ -9,8 +9,9 @@ mod http;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use exoteach_console::{Gateway, Settings, Token};
+use exoteach_console::{Gateway, Settings, Token, daemon_joints};
 use exoteach_system_tests::System;
+use exoteachd::config::{DaemonConfig, Overrides};
 
 /// The token of the tests' gateways.
 pub const TOKEN: &str = "console-test-token-0123456789";
@@ -24,11 +25,14 @@ pub struct Console {
     pub system: System,
 }
 
-/// A gateway to `system`'s daemon on a free loopback port, with `token` if given.
+/// A gateway to `system`'s daemon on a free loopback port, with `token` if given, knowing the
+/// daemon's configuration as `exoteach console --config` does.
 pub fn gateway(system: &System, token: Option<&str>) -> Gateway {
+    let config = DaemonConfig::load(&system.config, &Overrides::default()).expect("the config");
     Gateway::start(Settings {
         ipc: system.settings.clone(),
         data_dir: Some(system.dir.join("data")),
+        joints: daemon_joints(&config).expect("the robot's joints"),
         listen: SocketAddr::from(([127, 0, 0, 1], 0)),
         token: token.map(|t| Token::new(t).expect("a valid token")),
         timeout: Duration::from_secs(5),
@@ -40,7 +44,14 @@ impl Console {
     /// Starts the daemon, the plant and the gateway for the test `name`. Lockstep: on a loaded
     /// machine a realtime loop is late, and a late loop may fault a fast motion.
     pub fn start(name: &str) -> Console {
+        Console::start_with(name, |_| {})
+    }
+
+    /// Like [`Console::start`], with `prepare` run on the system's folder before the daemon
+    /// starts (to leave files in its data folder).
+    pub fn start_with(name: &str, prepare: impl FnOnce(&System)) -> Console {
         let mut system = System::new(name);
+        prepare(&system);
         system.start_daemon();
         system.start_plant();
         let gateway = gateway(&system, Some(TOKEN));
