@@ -10,6 +10,9 @@
   let lastFrame = performance.now();
   let shownSkills = "";
   let jointNames = [];
+  // Each joint's lowest and highest q received since the last mark (read by the browser test:
+  // in lockstep the 10 s window of the plot may pass in a fraction of a second).
+  let extremes = [];
   let drawPending = false;
   let source = null;
 
@@ -132,6 +135,10 @@
       const last = trace[trace.length - 1];
       if (last && sample.t < last.t) trace.length = 0; // a new plant: time starts over
       trace.push(sample);
+      sample.q.forEach((q, j) => {
+        const seen = extremes[j] || [q, q];
+        extremes[j] = [Math.min(seen[0], q), Math.max(seen[1], q)];
+      });
     }
     const newest = trace.length ? trace[trace.length - 1].t : 0;
     while (trace.length && trace[0].t < newest - WINDOW_S) trace.shift();
@@ -377,10 +384,13 @@
     connect();
   }
 
-  // What the browser test reads: the plotted samples, the frames received and when STOP was last
-  // pressed (ms since the epoch).
+  // What the browser test reads: each joint's [lowest, highest] q received since `mark()`, the
+  // frames received and when STOP was last pressed (ms since the epoch).
   window.exoteachConsole = {
-    plotted: () => trace.slice(),
+    extremes: () => extremes.map((e) => e.slice()),
+    mark: () => {
+      extremes = [];
+    },
     frames: () => frames,
     stopPressed: () => stopPressed,
   };

@@ -226,14 +226,14 @@ impl Drop for Driver {
 }
 
 /// Reads the daemon's mode as a client sees it every millisecond until it is `mode` (at most
-/// 10 s; then fails with what the page says); when it saw it.
-fn until_mode(driver: &Driver, client: &Client, mode: Mode) -> SystemTime {
+/// 10 s; then fails with what the page says): for a mode that lasts, as hold does.
+fn until_mode(driver: &Driver, client: &Client, mode: Mode) {
     let started = Instant::now();
     let mut stream = client.status_stream().expect("status");
     loop {
         let status = stream.newest().expect("status");
         if status.is_some_and(|s| s.mode == mode.as_u32()) {
-            return SystemTime::now();
+            return;
         }
         if started.elapsed() > Duration::from_secs(10) {
             let shown = (driver.text("mode"), driver.text("message"));
@@ -253,10 +253,16 @@ fn make_pipe(path: &Path) {
     assert!(made.success(), "mkfifo {}: {made}", path.display());
 }
 
-/// Starts playing `reach` from the page and waits for the daemon's play mode.
-fn play(driver: &Driver, client: &Client) {
+/// Starts playing `reach` from the page and waits for the daemon's answer there: mode play.
+/// Not for a status saying play: in lockstep a play may pass between two statuses.
+fn play(driver: &Driver) {
+    driver.script("document.getElementById('message').textContent = ''");
     driver.click("#play");
-    until_mode(driver, client, Mode::Play);
+    driver.wait(
+        "the daemon's answer to play",
+        || driver.text("message"),
+        |t| t.starts_with("Play: mode play"),
+    );
 }
 
 /// Watches the daemon's status on a thread of its own from now on (it returns once watching) and
@@ -510,10 +516,17 @@ fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
     assert_eq!(shown[1], json!(format!("{training_s:.2} s")), "{shown}");
     assert_eq!(row("wave")(), json!(["yes", "unknown"]));
 
-    // Play moves the plotted joints; a screenshot during playback.
-    play(&driver, &client);
-    let elbow_span = "const q = window.exoteachConsole.plotted().map(s => s.q[3]); \
-         return Math.max(...q) - Math.min(...q)";
+    // Play moves the plotted joints; a screenshot during playback. In lockstep the simulation
+    // runs many times faster than the wall clock: the page's 10 s of plot pass in a fraction of
+    // a second, between two looks of the test, so the test reads the range of every sample the
+    // page received, and plays at a quarter of the taught speed (more frames show the motion).
+    driver.script(
+        "window.exoteachConsole.mark(); const speed = document.getElementById('speed'); \
+         speed.value = '0.25'; speed.dispatchEvent(new Event('input'))",
+    );
+    assert_eq!(driver.text("speed-value"), "0.25");
+    play(&driver);
+    let elbow_span = "const e = window.exoteachConsole.extremes()[3]; return e ? e[1] - e[0] : 0";
     driver.wait(
         "the plotted elbow to move",
         || driver.script(elbow_span).as_f64().unwrap_or(0.0),
@@ -536,7 +549,7 @@ fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
     let seen = watch.join().expect("idle");
     latencies.push(("button", since_stop_pressed(&driver, seen)));
     for (name, key) in [("Escape", ESCAPE), ("space", " ")] {
-        play(&driver, &client);
+        play(&driver);
         let watch = watch_for(&settings, Mode::Idle);
         driver.press(key);
         let seen = watch.join().expect("idle");
