@@ -50,3 +50,28 @@ fn a_token_file_that_cannot_serve_is_named_with_its_rule() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_configuration_whose_robot_cannot_be_read_is_named_with_the_field() {
+    let dir = std::env::temp_dir().join(format!("exoteach-console-robot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("folder");
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/exoteach.toml");
+    let text = std::fs::read_to_string(shipped).expect("the shipped configuration");
+    let missing = dir.join("none.urdf");
+    let text = text.replacen(
+        "robot = \"robots/exo4.urdf\"",
+        &format!("robot = {:?}", missing.display().to_string()),
+        1,
+    );
+    let config = dir.join("exoteach.toml");
+    std::fs::write(&config, text).expect("write");
+    let (ok, stderr) = console(&["--config", &config.display().to_string()]);
+    assert!(!ok);
+    assert!(
+        stderr.contains(&config.display().to_string())
+            && stderr.contains("field `robot`")
+            && stderr.contains("none.urdf"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
