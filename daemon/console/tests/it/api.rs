@@ -431,10 +431,17 @@ fn the_stream_tells_when_the_daemon_goes_away() {
         &[("Authorization", &bearer())],
     )
     .expect("stream");
-    assert_eq!(
-        frame_where(&mut events, "a daemon", |f| f["daemon"] == true)["daemon"],
-        true
-    );
+    let live = frame_where(&mut events, "a daemon", |f| f["daemon"] == true);
+    // Every frame names the daemon's joints: the columns of the demonstrations it takes.
+    let csv = reach_csv(2.0, 0.3);
+    let joints: Vec<&str> = csv
+        .lines()
+        .next()
+        .expect("header")
+        .split(',')
+        .skip(1)
+        .collect();
+    assert_eq!(live["joints"], serde_json::json!(joints), "{live}");
     console.system.signal_daemon(libc::SIGTERM);
     let gone = frame_where(&mut events, "no daemon", |f| f["daemon"] == false);
     assert!(gone["reason"].as_str().is_some(), "{gone}");
