@@ -9,6 +9,10 @@
   let frames = 0;
   let lastFrame = performance.now();
   let shownSkills = "";
+  let jointNames = [];
+  // Each joint's lowest and highest q received since the last mark (read by the browser test:
+  // in lockstep the 10 s window of the plot may pass in a fraction of a second).
+  let extremes = [];
   let drawPending = false;
   let source = null;
 
@@ -125,11 +129,16 @@
     const connection = $("connection");
     connection.dataset.state = "live";
     connection.textContent = frame.lost ? `live (${frame.lost} samples skipped)` : "live";
+    jointNames = frame.joints || [];
     showStatus(frame.status);
     for (const sample of frame.tracking) {
       const last = trace[trace.length - 1];
       if (last && sample.t < last.t) trace.length = 0; // a new plant: time starts over
       trace.push(sample);
+      sample.q.forEach((q, j) => {
+        const seen = extremes[j] || [q, q];
+        extremes[j] = [Math.min(seen[0], q), Math.max(seen[1], q)];
+      });
     }
     const newest = trace.length ? trace[trace.length - 1].t : 0;
     while (trace.length && trace[0].t < newest - WINDOW_S) trace.shift();
@@ -185,6 +194,8 @@
       cell(String(skill.demos)).className = "demos";
       cell(skill.trained ? "yes" : "no").className = "trained";
       cell(skill.trained ? `${skill.duration_s.toFixed(2)} s` : "–");
+      const took = skill.training_s == null ? "unknown" : `${skill.training_s.toFixed(2)} s`;
+      cell(skill.trained ? took : "–").className = "training";
       const actions = cell("");
       if (skill.trained) {
         const link = document.createElement("a");
@@ -202,14 +213,31 @@
   }
 
   // ---- the plot ----
+  // Joint j's name: the daemon's, or its number when the gateway does not know the names.
+  const jointName = (j) => jointNames[j] || `joint ${j + 1}`;
+
   function canvases(joints) {
     const plots = $("plots");
-    if (plots.children.length === joints + 1) return plots.querySelectorAll("canvas");
+    const names = Array.from({ length: joints }, (_, j) => jointName(j));
+    const key = JSON.stringify(names);
+    if (plots.dataset.names === key) return plots.querySelectorAll("canvas");
+    plots.dataset.names = key;
     plots.replaceChildren();
     for (let j = 0; j <= joints; j += 1) {
       const figure = document.createElement("figure");
       const caption = document.createElement("figcaption");
-      caption.textContent = j < joints ? `joint ${j + 1}: q and q* (rad)` : "tracking error q* − q (deg)";
+      if (j < joints) {
+        caption.textContent = `${names[j]}: q and q* (rad)`;
+      } else {
+        caption.textContent = "tracking error q* − q (deg): ";
+        names.forEach((name, k) => {
+          const legend = document.createElement("span");
+          legend.className = "key";
+          legend.style.color = COLORS[k % COLORS.length];
+          legend.textContent = name;
+          caption.append(legend);
+        });
+      }
       const canvas = document.createElement("canvas");
       canvas.id = j < joints ? `plot-${j}` : "plot-error";
       figure.append(caption, canvas);
@@ -356,10 +384,13 @@
     connect();
   }
 
-  // What the browser test reads: the plotted samples, the frames received and when STOP was last
-  // pressed (ms since the epoch).
+  // What the browser test reads: each joint's [lowest, highest] q received since `mark()`, the
+  // frames received and when STOP was last pressed (ms since the epoch).
   window.exoteachConsole = {
-    plotted: () => trace.slice(),
+    extremes: () => extremes.map((e) => e.slice()),
+    mark: () => {
+      extremes = [];
+    },
     frames: () => frames,
     stopPressed: () => stopPressed,
   };
