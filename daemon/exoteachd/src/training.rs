@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use shared_types::TrainingState;
 
@@ -141,7 +142,10 @@ impl Trainer {
                                 threads,
                                 &mut report,
                             )?;
-                            skill.training = Some(TrainingRecord::ended_now(started.elapsed()));
+                            skill.training = Some(TrainingRecord::new(
+                                utc_datetime(SystemTime::now()),
+                                started.elapsed(),
+                            ));
                             Ok(skill)
                         });
                     if event_outbox.send(Event::Done(job.skill, result)).is_err() {
@@ -232,9 +236,44 @@ impl Trainer {
     }
 }
 
+/// `time` as a TOML date-time in UTC to the second (a clock before 1970 gives the epoch).
+fn utc_datetime(time: SystemTime) -> toml::value::Datetime {
+    let unix_s = time.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let t = shared_types::time::UtcTime::from_unix_seconds(unix_s);
+    toml::value::Datetime {
+        date: Some(toml::value::Date {
+            year: t.year.clamp(0, 9999) as u16,
+            month: t.month as u8,
+            day: t.day as u8,
+        }),
+        time: Some(toml::value::Time {
+            hour: t.hour as u8,
+            minute: t.minute as u8,
+            second: t.second as u8,
+            nanosecond: 0,
+        }),
+        offset: Some(toml::value::Offset::Z),
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::yield_to_the_loop;
+    use std::time::Duration;
+
+    use super::{UNIX_EPOCH, utc_datetime, yield_to_the_loop};
+
+    /// Dates from GNU `date -u -d @SECONDS`: a leap day of a year divisible by 400, this one.
+    #[test]
+    fn training_end_times_are_utc_calendar_dates() {
+        for (unix_s, expected) in [
+            (0, "1970-01-01T00:00:00Z"),
+            (951_782_400, "2000-02-29T00:00:00Z"),
+            (1_798_115_255, "2026-12-24T12:27:35Z"),
+        ] {
+            let time = UNIX_EPOCH + Duration::from_secs(unix_s);
+            assert_eq!(utc_datetime(time).to_string(), expected);
+        }
+    }
 
     /// The calling thread's nice value (getpriority of the thread: nice is per thread on Linux).
     fn nice() -> i32 {

@@ -2,7 +2,7 @@
 //! auxiliary outputs per state, knots, duration, the demonstrations' hashes), and optionally when
 //! and how long the training ran.
 
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
@@ -51,22 +51,13 @@ pub struct TrainingRecord {
 }
 
 impl TrainingRecord {
-    /// A training that ended at `finished` and took `took`.
-    pub fn new(finished: SystemTime, took: Duration) -> TrainingRecord {
-        // A clock before 1970 is a broken clock: the epoch is written instead.
-        let unix_s = finished
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |since| since.as_secs());
+    /// A training that ended at `finished` (UTC) and took `took`.
+    pub fn new(finished: toml::value::Datetime, took: Duration) -> TrainingRecord {
         TrainingRecord {
-            finished: utc(unix_s),
+            finished,
             // At least 1 ms: a recorded training time is never 0 (the wire's "unknown").
             seconds: took.as_millis().max(1) as f64 / 1e3,
         }
-    }
-
-    /// A training that ends now and took `took`.
-    pub fn ended_now(took: Duration) -> TrainingRecord {
-        TrainingRecord::new(SystemTime::now(), took)
     }
 
     fn check(&self) -> Result<(), String> {
@@ -83,40 +74,6 @@ impl TrainingRecord {
             ));
         }
         Ok(())
-    }
-}
-
-/// `unix_s` (seconds since 1970-01-01 UTC) as a TOML date-time in UTC: the civil date from the
-/// day number by H. Hinnant's `civil_from_days`.
-fn utc(unix_s: u64) -> toml::value::Datetime {
-    let (days, second_of_day) = (unix_s / 86_400, unix_s % 86_400);
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let day_of_era = z.rem_euclid(146_097);
-    let year_of_era =
-        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
-    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
-    let shifted_month = (5 * day_of_year + 2) / 153;
-    let day = day_of_year - (153 * shifted_month + 2) / 5 + 1;
-    let month = if shifted_month < 10 {
-        shifted_month + 3
-    } else {
-        shifted_month - 9
-    };
-    let year = year_of_era + era * 400 + i64::from(month <= 2);
-    toml::value::Datetime {
-        date: Some(toml::value::Date {
-            year: year.clamp(0, 9999) as u16,
-            month: month as u8,
-            day: day as u8,
-        }),
-        time: Some(toml::value::Time {
-            hour: (second_of_day / 3600) as u8,
-            minute: (second_of_day / 60 % 60) as u8,
-            second: (second_of_day % 60) as u8,
-            nanosecond: 0,
-        }),
-        offset: Some(toml::value::Offset::Z),
     }
 }
 

@@ -328,10 +328,10 @@ fn demonstration_records_checked_and_their_median_rate() {
     assert_eq!(s.sample_rate(), None);
 }
 
-/// A record of a training that ended `unix_s` after the epoch and took `took_ms`.
-fn record(unix_s: u64, took_ms: u64) -> TrainingRecord {
+/// A record of a training that ended at `finished` (a TOML date-time) and took `took_ms`.
+fn record(finished: &str, took_ms: u64) -> TrainingRecord {
     TrainingRecord::new(
-        std::time::UNIX_EPOCH + std::time::Duration::from_secs(unix_s),
+        finished.parse().unwrap(),
         std::time::Duration::from_millis(took_ms),
     )
 }
@@ -352,7 +352,7 @@ fn training_record_is_optional_and_round_trips_in_utc() {
     );
 
     let mut timed = old.clone();
-    timed.training = Some(record(1_798_115_255, 3_412));
+    timed.training = Some(record("2026-12-24T12:27:35Z", 3_412));
     let text = timed.to_toml_string().unwrap();
     assert!(
         text.contains("[training]\nfinished = 2026-12-24T12:27:35Z\nseconds = 3.412\n"),
@@ -372,27 +372,18 @@ fn training_record_is_optional_and_round_trips_in_utc() {
     );
 }
 
-/// The civil date of the record against GNU `date -u -d DATE +%s`: the epoch, a leap day of a
-/// year divisible by 400, the end of a century year that is no leap year, the end of 1999.
+/// A training time is never 0, the wire's "unknown": at least 1 ms.
 #[test]
-fn training_record_dates_are_utc_calendar_dates() {
-    for (unix_s, expected) in [
-        (0, "1970-01-01T00:00:00Z"),
-        (951_782_400, "2000-02-29T00:00:00Z"),
-        (4_107_542_399, "2100-02-28T23:59:59Z"),
-        (946_684_799, "1999-12-31T23:59:59Z"),
-    ] {
-        assert_eq!(record(unix_s, 1).finished.to_string(), expected, "{unix_s}");
-    }
-    // A training time is never 0, the wire's "unknown": at least 1 ms.
-    assert_eq!(record(0, 0).seconds, 0.001);
+fn a_training_time_is_at_least_a_millisecond() {
+    assert_eq!(record("1970-01-01T00:00:00Z", 0).seconds, 0.001);
+    assert_eq!(record("1970-01-01T00:00:00Z", 1_500).seconds, 1.5);
 }
 
 /// A damaged record is refused with the field and the rule, like every other field.
 #[test]
 fn bad_training_records_are_refused_naming_the_field() {
     let mut timed = skill();
-    timed.training = Some(record(1_798_115_255, 3_412));
+    timed.training = Some(record("2026-12-24T12:27:35Z", 3_412));
     let text = timed.to_toml_string().unwrap();
     for (from, to, expected) in [
         (
