@@ -37,11 +37,19 @@ fn read(path: &Path) -> String {
 }
 
 /// A skill file without its provenance lines (`source = "upload <id> of skill <name>"`).
-fn without_sources(text: &str) -> String {
-    text.lines()
-        .filter(|l| !l.starts_with("source = "))
-        .collect::<Vec<_>>()
-        .join("\n")
+/// What was learned: the skill file without the demonstrations' sources and the training's
+/// wall-clock record (when and how long), which differ between two trainings of the same demos.
+fn learned(text: &str, file: &str) -> exoteach_learn::skill::Skill {
+    let mut skill = exoteach_learn::skill::Skill::from_toml_str(text, file).unwrap();
+    assert!(
+        skill.training.is_some(),
+        "the daemon records the training in {file}"
+    );
+    skill.training = None;
+    for demo in &mut skill.demos {
+        demo.source.clear();
+    }
+    skill
 }
 
 #[test]
@@ -123,8 +131,8 @@ fn the_python_client_stores_what_the_rust_cli_stores_and_trains_and_plays() {
         3
     );
     assert_eq!(
-        without_sources(&py_skill),
-        without_sources(&rust_skill),
+        learned(&py_skill, "py.toml"),
+        learned(&rust_skill, "rs.toml"),
         "the skills trained from the Python and the Rust uploads differ"
     );
 
