@@ -4,7 +4,7 @@ command line is the full one).
     python -m exoteach_client [--instance NAME] [--root PATH] status
     python -m exoteach_client upload SKILL DEMO.csv...
     python -m exoteach_client train SKILL            (waits for the training to finish)
-    python -m exoteach_client play SKILL [--speed X]
+    python -m exoteach_client play SKILL [--speed X] [--follow [--assist A]]
     python -m exoteach_client hold | stop | reset | skills
     python -m exoteach_client track [--seconds S]    (tracking samples as CSV on stdout)
 """
@@ -39,6 +39,9 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("play")
     pl.add_argument("skill")
     pl.add_argument("--speed", type=float, default=1.0)
+    pl.add_argument("--follow", action="store_true", help="follow the wearer's pace")
+    pl.add_argument("--assist", type=float, default=None,
+                    help="with --follow: 0 (transparent) ..= 1 (full tracking, the default)")
     for plain in ("hold", "stop", "reset"):
         sub.add_parser(plain)
     tk = sub.add_parser("track")
@@ -68,7 +71,7 @@ def main(argv=None) -> int:
                 daemon.train(args.skill, wait=True, timeout=args.wait_seconds)
                 print(f"trained {args.skill}")
             elif args.command == "play":
-                print(f"mode {daemon.play(args.skill, args.speed)}")
+                print(f"mode {daemon.play(args.skill, args.speed, args.follow, args.assist)}")
             elif args.command in ("hold", "stop", "reset"):
                 print(f"mode {getattr(daemon, args.command)()}")
             elif args.command == "track":

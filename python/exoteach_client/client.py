@@ -249,11 +249,12 @@ class Client:
     # -- control requests -------------------------------------------------------------------
 
     def ask(self, kind: RequestKind, skill: str = "", speed: float = 0.0,
-            arg: int = 0) -> wire.ControlResponse:
+            arg: int = 0, follow: bool = False,
+            assist: Optional[float] = None) -> wire.ControlResponse:
         """Sends one control request and returns the daemon's answer, whatever its code."""
         client = self._control_client()
         self._seq += 1
-        msg = wire.request(kind, self._seq, monotonic_ns(), skill, speed, arg)
+        msg = wire.request(kind, self._seq, monotonic_ns(), skill, speed, arg, follow, assist)
         pending = client.send_copy(msg)
         answer = self._wait_response(pending, wire.ControlResponse,
                                      wire.code_name(RequestKind, kind))
@@ -267,9 +268,10 @@ class Client:
         return answer
 
     def request(self, kind: RequestKind, skill: str = "", speed: float = 0.0,
-                arg: int = 0) -> wire.ControlResponse:
+                arg: int = 0, follow: bool = False,
+                assist: Optional[float] = None) -> wire.ControlResponse:
         """Like ``ask``, but raises ``Refused`` (with the daemon's reason) unless it is ``ok``."""
-        answer = self.ask(kind, skill, speed, arg)
+        answer = self.ask(kind, skill, speed, arg, follow, assist)
         if answer.code != ResponseCode.OK:
             raise Refused(wire.code_name(RequestKind, kind), answer.code,
                           wire.read_text(answer.reason, "reason"))
@@ -298,9 +300,13 @@ class Client:
         """Stop recording and store the demonstration."""
         return self._mode(RequestKind.TEACH_STOP)
 
-    def play(self, skill: str, speed: float = 1.0) -> str:
-        """Play a trained skill at ``speed`` times the taught speed; returns the new mode."""
-        return self._mode(RequestKind.PLAY, skill, speed)
+    def play(self, skill: str, speed: float = 1.0, follow: bool = False,
+             assist: Optional[float] = None) -> str:
+        """Play a trained skill at ``speed`` times the taught speed; with ``follow``, starting at
+        that pace and following the wearer, with ``assist`` in 0..=1 (default 1 = full tracking,
+        0 = gravity compensation only). Returns the new mode."""
+        answer = self.request(RequestKind.PLAY, skill, speed, follow=follow, assist=assist)
+        return wire.code_name(Mode, answer.mode)
 
     def train(self, skill: str, wait: bool = False, timeout: float = 120.0) -> Optional[Status]:
         """Starts training ``skill`` on the daemon's worker; with ``wait``, returns the status

@@ -12,7 +12,9 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::codes::{Mode, RequestKind, ResponseCode};
 use crate::text::{read_skill_name, read_text, skill_name, write_text_truncated};
 use crate::validate::{Validate, ValidationError, flag};
-use crate::{PLAY_SPEED_MAX, PLAY_SPEED_MIN, REASON_CAP, SKILL_NAME_CAP};
+use crate::{
+    PLAY_FLAG_FOLLOW, PLAY_FLAGS, PLAY_SPEED_MAX, PLAY_SPEED_MIN, REASON_CAP, SKILL_NAME_CAP,
+};
 
 /// A request to the daemon (client -> daemon).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,10 +33,13 @@ pub struct ControlRequest {
     pub arg: u64,
     /// Real argument: the speed of `Play` (in `PLAY_SPEED_MIN..=PLAY_SPEED_MAX`); else 0.
     pub value: f64,
+    /// `Play`: the assistance in 0..=1 (1 = full tracking; exactly 1 without
+    /// [`PLAY_FLAG_FOLLOW`]); else 0.
+    pub assist: f64,
     /// A [`RequestKind`].
     pub kind: u32,
-    /// Padding (write 0).
-    pub pad0: u32,
+    /// `Play`: the bits of [`PLAY_FLAGS`] ([`PLAY_FLAG_FOLLOW`]); else 0.
+    pub flags: u32,
     /// The skill of `Teach`, `Train`, `Play` (a skill name, see [`crate::text::check_skill_name`]);
     /// else empty (all zero).
     pub skill: [u8; SKILL_NAME_CAP],
@@ -67,8 +72,8 @@ pub enum Request<'a> {
     Play {
         /// The skill.
         skill: &'a str,
-        /// Fraction of the taught speed.
-        speed: f64,
+        /// How: pace, following, assistance.
+        options: PlayOptions,
     },
     /// Describe skill number `index`.
     SkillInfo {
@@ -80,6 +85,98 @@ pub enum Request<'a> {
         /// The `DemoChunk::upload_id`.
         upload_id: u64,
     },
+}
+
+/// How a skill is played: at a fixed pace, or following the wearer with some assistance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlayOptions {
+    /// Fraction of the taught speed: the pace of a fixed playback, the starting pace of a
+    /// following one (in `PLAY_SPEED_MIN..=PLAY_SPEED_MAX`).
+    pub speed: f64,
+    /// Estimate the wearer's phase and adapt the pace, stiffness and yield to it.
+    pub follow: bool,
+    /// 0 = transparent (gravity compensation only) ..= 1 = full tracking; exactly 1 unless
+    /// `follow`.
+    pub assist: f64,
+}
+
+impl PlayOptions {
+    /// Fixed pace `speed`, full tracking: the playback as it always was.
+    pub const fn fixed(speed: f64) -> Self {
+        PlayOptions {
+            speed,
+            follow: false,
+            assist: 1.0,
+        }
+    }
+
+    /// Following the wearer, starting at pace `speed`, with assistance `assist`.
+    pub const fn following(speed: f64, assist: f64) -> Self {
+        PlayOptions {
+            speed,
+            follow: true,
+            assist,
+        }
+    }
+
+    /// Decodes the wire's `value`, `flags` and `assist` of a `Play` request, checking each.
+    pub fn from_wire(value: f64, flags: u32, assist: f64) -> Result<Self, ValidationError> {
+        if flags & !PLAY_FLAGS != 0 {
+            return Err(ValidationError::Inconsistent {
+                field: "flags",
+                rule: "unknown flag bits (only PLAY_FLAG_FOLLOW = 1 is defined)",
+            });
+        }
+        let options = PlayOptions {
+            speed: value,
+            follow: flags & PLAY_FLAG_FOLLOW != 0,
+            assist,
+        };
+        options.check()?;
+        Ok(options)
+    }
+
+    /// The wire's `flags` word of these options.
+    pub fn flags(&self) -> u32 {
+        if self.follow { PLAY_FLAG_FOLLOW } else { 0 }
+    }
+
+    /// Checks the speed range, the assist range and that only following uses assist below 1.
+    pub fn check(&self) -> Result<(), ValidationError> {
+        if !self.speed.is_finite() {
+            return Err(ValidationError::NonFinite {
+                field: "value",
+                index: 0,
+            });
+        }
+        if !(PLAY_SPEED_MIN..=PLAY_SPEED_MAX).contains(&self.speed) {
+            return Err(ValidationError::BadValue {
+                field: "value",
+                index: 0,
+                rule: "play speed must lie in PLAY_SPEED_MIN..=PLAY_SPEED_MAX (0.05..=4)",
+            });
+        }
+        if !self.assist.is_finite() {
+            return Err(ValidationError::NonFinite {
+                field: "assist",
+                index: 0,
+            });
+        }
+        if !(0.0..=1.0).contains(&self.assist) {
+            return Err(ValidationError::BadValue {
+                field: "assist",
+                index: 0,
+                rule: "assist must lie in 0..=1 (0 = transparent, 1 = full tracking)",
+            });
+        }
+        if !self.follow && self.assist != 1.0 {
+            return Err(ValidationError::Inconsistent {
+                field: "assist",
+                rule: "must be 1 for a fixed-pace playback (assist blends the following mode)",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Request<'_> {
@@ -108,17 +205,20 @@ impl ControlRequest {
             stamp_ns,
             arg: 0,
             value: 0.0,
+            assist: 0.0,
             kind: request.kind().as_u32(),
-            pad0: 0,
+            flags: 0,
             skill: [0; SKILL_NAME_CAP],
         };
         match *request {
             Request::Teach { skill } | Request::Train { skill } => {
                 out.skill = skill_name(skill, "skill")?;
             }
-            Request::Play { skill, speed } => {
+            Request::Play { skill, options } => {
                 out.skill = skill_name(skill, "skill")?;
-                out.value = speed;
+                out.value = options.speed;
+                out.flags = options.flags();
+                out.assist = options.assist;
             }
             Request::SkillInfo { index } => out.arg = index,
             Request::CancelUpload { upload_id } => out.arg = upload_id,
@@ -133,7 +233,8 @@ impl ControlRequest {
     }
 
     /// Checks every field and returns the request it encodes. A skill name is required exactly by
-    /// `Teach`, `Train` and `Play` (others must leave it empty), a speed only by `Play`.
+    /// `Teach`, `Train` and `Play` (others must leave it empty); a speed, flags and an assist
+    /// only by `Play` (others must leave them 0).
     pub fn decode(&self) -> Result<Request<'_>, ValidationError> {
         let kind = RequestKind::decode(self.kind, "kind")?;
         let needs_skill = matches!(
@@ -151,12 +252,20 @@ impl ControlRequest {
             }
             ""
         };
-        let uses_value = kind == RequestKind::Play;
-        if !uses_value && self.value.to_bits() != 0 {
-            return Err(ValidationError::Inconsistent {
-                field: "value",
-                rule: "must be 0 for this request kind",
-            });
+        let is_play = kind == RequestKind::Play;
+        if !is_play {
+            for (field, zero) in [
+                ("value", self.value.to_bits() == 0),
+                ("assist", self.assist.to_bits() == 0),
+                ("flags", self.flags == 0),
+            ] {
+                if !zero {
+                    return Err(ValidationError::Inconsistent {
+                        field,
+                        rule: "must be 0 for this request kind",
+                    });
+                }
+            }
         }
         let uses_arg = matches!(kind, RequestKind::SkillInfo | RequestKind::CancelUpload);
         if !uses_arg && self.arg != 0 {
@@ -173,23 +282,10 @@ impl ControlRequest {
             RequestKind::Teach => Request::Teach { skill },
             RequestKind::TeachStop => Request::TeachStop,
             RequestKind::Train => Request::Train { skill },
-            RequestKind::Play => {
-                let speed = self.value;
-                if !speed.is_finite() {
-                    return Err(ValidationError::NonFinite {
-                        field: "value",
-                        index: 0,
-                    });
-                }
-                if !(PLAY_SPEED_MIN..=PLAY_SPEED_MAX).contains(&speed) {
-                    return Err(ValidationError::BadValue {
-                        field: "value",
-                        index: 0,
-                        rule: "play speed must lie in PLAY_SPEED_MIN..=PLAY_SPEED_MAX (0.05..=4)",
-                    });
-                }
-                Request::Play { skill, speed }
-            }
+            RequestKind::Play => Request::Play {
+                skill,
+                options: PlayOptions::from_wire(self.value, self.flags, self.assist)?,
+            },
             RequestKind::SkillInfo => Request::SkillInfo { index: self.arg },
             RequestKind::CancelUpload => Request::CancelUpload {
                 upload_id: self.arg,
@@ -311,7 +407,7 @@ impl Validate for ControlResponse {
 mod tests {
     use super::*;
 
-    const ALL: [Request<'static>; 10] = [
+    const ALL: [Request<'static>; 11] = [
         Request::Status,
         Request::Hold,
         Request::Stop,
@@ -321,7 +417,11 @@ mod tests {
         Request::Train { skill: "reach" },
         Request::Play {
             skill: "wave-2",
-            speed: 0.5,
+            options: PlayOptions::fixed(0.5),
+        },
+        Request::Play {
+            skill: "wave-2",
+            options: PlayOptions::following(1.25, 0.3),
         },
         Request::SkillInfo { index: 3 },
         Request::CancelUpload { upload_id: 0xfeed },
@@ -343,7 +443,7 @@ mod tests {
             0,
             &Request::Play {
                 skill: "reach",
-                speed: 1.0,
+                options: PlayOptions::fixed(1.0),
             },
         )
         .unwrap();
@@ -430,6 +530,114 @@ mod tests {
         ));
 
         assert!(ControlRequest::encode(1, 0, &Request::Teach { skill: "no spaces" }).is_err());
+    }
+
+    #[test]
+    fn play_options_are_encoded_and_checked() {
+        let follow = ControlRequest::encode(
+            1,
+            0,
+            &Request::Play {
+                skill: "reach",
+                options: PlayOptions::following(1.0, 0.5),
+            },
+        )
+        .unwrap();
+        assert_eq!(follow.flags, PLAY_FLAG_FOLLOW);
+        assert_eq!(follow.assist, 0.5);
+        let fixed = ControlRequest::encode(
+            1,
+            0,
+            &Request::Play {
+                skill: "reach",
+                options: PlayOptions::fixed(1.0),
+            },
+        )
+        .unwrap();
+        assert_eq!((fixed.flags, fixed.assist), (0, 1.0));
+
+        // Assist outside 0..=1, or not finite, is refused naming `assist`.
+        for assist in [-0.01, 1.01, -1.0] {
+            let mut bad = follow;
+            bad.assist = assist;
+            assert!(
+                matches!(
+                    bad.decode(),
+                    Err(ValidationError::BadValue {
+                        field: "assist",
+                        ..
+                    })
+                ),
+                "{assist}"
+            );
+        }
+        for assist in [f64::NAN, f64::NEG_INFINITY] {
+            let mut bad = follow;
+            bad.assist = assist;
+            assert_eq!(
+                bad.decode(),
+                Err(ValidationError::NonFinite {
+                    field: "assist",
+                    index: 0
+                })
+            );
+        }
+        // The bounds themselves are allowed.
+        for assist in [0.0, 1.0] {
+            let mut ok = follow;
+            ok.assist = assist;
+            assert!(ok.decode().is_ok(), "{assist}");
+        }
+        // A fixed playback has no assist below 1.
+        let mut bad = fixed;
+        bad.assist = 0.5;
+        assert!(matches!(
+            bad.decode(),
+            Err(ValidationError::Inconsistent {
+                field: "assist",
+                ..
+            })
+        ));
+        // Unknown flag bits are refused, alone or with the follow bit.
+        for flags in [2, 1 << 31, PLAY_FLAG_FOLLOW | 4] {
+            let mut bad = follow;
+            bad.flags = flags;
+            assert!(
+                matches!(
+                    bad.decode(),
+                    Err(ValidationError::Inconsistent { field: "flags", .. })
+                ),
+                "{flags:#x}"
+            );
+        }
+        // Other kinds leave flags and assist 0.
+        let mut bad = ControlRequest::encode(1, 0, &Request::Status).unwrap();
+        bad.flags = PLAY_FLAG_FOLLOW;
+        assert!(matches!(
+            bad.decode(),
+            Err(ValidationError::Inconsistent { field: "flags", .. })
+        ));
+        let mut bad = ControlRequest::encode(1, 0, &Request::Train { skill: "reach" }).unwrap();
+        bad.assist = 1.0;
+        assert!(matches!(
+            bad.decode(),
+            Err(ValidationError::Inconsistent {
+                field: "assist",
+                ..
+            })
+        ));
+        // Encode refuses what decode would.
+        assert!(
+            ControlRequest::encode(
+                1,
+                0,
+                &Request::Play {
+                    skill: "reach",
+                    options: PlayOptions::following(1.0, 2.0),
+                },
+            )
+            .is_err()
+        );
     }
 
     #[test]

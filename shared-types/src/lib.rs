@@ -50,7 +50,7 @@ pub mod time;
 pub mod validate;
 
 pub use codes::{Clock, FaultRule, Mode, RequestKind, ResponseCode, SchedMode, TrainingState};
-pub use control::{ControlRequest, ControlResponse, Request};
+pub use control::{ControlRequest, ControlResponse, PlayOptions, Request};
 pub use demo::{DemoAck, DemoChunk, Fnv1a64};
 pub use plant::{InteractionTorque, JointCommand, JointState};
 pub use status::{DaemonStatus, TrackingSample};
@@ -72,3 +72,7 @@ pub const MAX_DEMO_SAMPLES: u32 = 600_000;
 pub const PLAY_SPEED_MIN: f64 = 0.05;
 /// Largest play speed a `Play` request may ask for.
 pub const PLAY_SPEED_MAX: f64 = 4.0;
+/// `ControlRequest::flags` bit of `Play`: follow the wearer (estimate the phase, adapt the pace).
+pub const PLAY_FLAG_FOLLOW: u32 = 1;
+/// Every defined bit of `ControlRequest::flags`; a request with any other bit is refused.
+pub const PLAY_FLAGS: u32 = PLAY_FLAG_FOLLOW;

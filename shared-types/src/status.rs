@@ -189,6 +189,11 @@ pub struct TrackingSample {
     pub dq: [f64; MAX_JOINTS],
     /// Commanded torques, N m.
     pub tau: [f64; MAX_JOINTS],
+    /// The reference's phase in 0..=1 of the skill while playing it, after the approach; 0 in
+    /// other modes and during the approach.
+    pub phase: f64,
+    /// The estimated phase of the wearer in 0..=1 while following; -1 when not following.
+    pub phase_estimate: f64,
 }
 
 impl Validate for TrackingSample {
@@ -199,7 +204,30 @@ impl Validate for TrackingSample {
         finite(&self.dq_des[..n], "dq_des")?;
         finite(&self.q[..n], "q")?;
         finite(&self.dq[..n], "dq")?;
-        finite(&self.tau[..n], "tau")
+        finite(&self.tau[..n], "tau")?;
+        finite(&[self.phase], "phase")?;
+        finite(&[self.phase_estimate], "phase_estimate")?;
+        if !(0.0..=1.0).contains(&self.phase) {
+            return Err(ValidationError::BadValue {
+                field: "phase",
+                index: 0,
+                rule: "must lie in 0..=1",
+            });
+        }
+        if self.phase_estimate != -1.0 && !(0.0..=1.0).contains(&self.phase_estimate) {
+            return Err(ValidationError::BadValue {
+                field: "phase_estimate",
+                index: 0,
+                rule: "must be -1 (not following) or lie in 0..=1",
+            });
+        }
+        if self.mode != Mode::Play.as_u32() && (self.phase != 0.0 || self.phase_estimate != -1.0) {
+            return Err(ValidationError::Inconsistent {
+                field: "phase",
+                rule: "outside play the phase is 0 and the phase estimate -1",
+            });
+        }
+        Ok(())
     }
 }
 
@@ -217,6 +245,8 @@ impl Default for TrackingSample {
             q: [0.0; MAX_JOINTS],
             dq: [0.0; MAX_JOINTS],
             tau: [0.0; MAX_JOINTS],
+            phase: 0.0,
+            phase_estimate: -1.0,
         }
     }
 }
@@ -279,5 +309,62 @@ mod tests {
         let mut s = good;
         s.mode = 0;
         assert!(s.validate().is_err());
+    }
+
+    #[test]
+    fn tracking_checks_the_two_phases() {
+        let playing = TrackingSample {
+            count: 2,
+            mode: Mode::Play.as_u32(),
+            phase: 0.4,
+            phase_estimate: 0.38,
+            ..TrackingSample::default()
+        };
+        assert!(playing.validate().is_ok());
+        for (phase, estimate) in [(0.0, -1.0), (1.0, 1.0), (1.0, 0.0)] {
+            let s = TrackingSample {
+                phase,
+                phase_estimate: estimate,
+                ..playing
+            };
+            assert!(s.validate().is_ok(), "{phase} {estimate}");
+        }
+        let cases: [(f64, f64, &str); 7] = [
+            (f64::NAN, 0.5, "phase"),
+            (0.5, f64::INFINITY, "phase_estimate"),
+            (-0.01, 0.5, "phase"),
+            (1.01, 0.5, "phase"),
+            (0.5, -0.5, "phase_estimate"),
+            (0.5, 1.5, "phase_estimate"),
+            (0.5, -1.01, "phase_estimate"),
+        ];
+        for (phase, estimate, field) in cases {
+            let s = TrackingSample {
+                phase,
+                phase_estimate: estimate,
+                ..playing
+            };
+            let err = s.validate().unwrap_err();
+            assert!(
+                err.to_string().contains(&format!("`{field}[")),
+                "{phase} {estimate}: {err}"
+            );
+        }
+        // Outside play: phase 0 and no estimate.
+        let hold = TrackingSample {
+            mode: Mode::Hold.as_u32(),
+            ..playing
+        };
+        assert!(matches!(
+            hold.validate(),
+            Err(ValidationError::Inconsistent { field: "phase", .. })
+        ));
+        let hold = TrackingSample {
+            mode: Mode::Hold.as_u32(),
+            phase: 0.0,
+            phase_estimate: -1.0,
+            ..playing
+        };
+        assert!(hold.validate().is_ok());
     }
 }

@@ -9,7 +9,9 @@ use std::time::Duration;
 
 use exoteach_client::{Client, Demonstration, SkillInfo};
 use shared_types::ipc::IpcSettings;
-use shared_types::{Clock, ControlResponse, DaemonStatus, Mode, Request, SchedMode, TrainingState};
+use shared_types::{
+    Clock, ControlResponse, DaemonStatus, Mode, PlayOptions, Request, SchedMode, TrainingState,
+};
 
 use super::{CliError, CliResult, out, outln};
 use exoteach_learn::demo::Demo;
@@ -324,7 +326,7 @@ pub fn play(args: PlayArgs) -> CliResult {
     let connection = args.connection.clone();
     request_mode(&connection, args, |args| Request::Play {
         skill: &args.skill,
-        speed: args.speed,
+        options: PlayOptions::fixed(args.speed),
     })
 }
 

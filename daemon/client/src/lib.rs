@@ -15,7 +15,8 @@ pub use error::ClientError;
 pub use exchange::RESEND_AFTER;
 pub use shared_types::ipc::IpcSettings;
 pub use shared_types::{
-    ControlResponse, DaemonStatus, Mode, Request, ResponseCode, TrackingSample, TrainingState,
+    ControlResponse, DaemonStatus, Mode, PlayOptions, Request, ResponseCode, TrackingSample,
+    TrainingState,
 };
 pub use streams::{StatusStream, Tracking};
 pub use upload::Demonstration;

@@ -237,7 +237,7 @@ async fn play(Extract(state): Extract<Shared>, body: Bytes) -> Answer {
         .call(Lane::General, move |client| {
             Ok(client.request(&Request::Play {
                 skill: &skill,
-                speed,
+                options: shared_types::PlayOptions::fixed(speed),
             })?)
         })
         .await?;

@@ -323,6 +323,19 @@ impl ControlLoop {
         &self.desired.motion
     }
 
+    /// The reference's phase in 0..=1 of the skill during play after the approach; else 0.
+    pub fn phase(&self) -> f64 {
+        match &self.state {
+            State::Play(playback) => playback.progress,
+            _ => 0.0,
+        }
+    }
+
+    /// The estimated phase of the wearer in 0..=1 while following; -1 when not following.
+    pub fn phase_estimate(&self) -> f64 {
+        -1.0
+    }
+
     /// Samples recorded by the teaching in progress.
     pub fn recorded(&self) -> usize {
         match &self.state {
@@ -594,6 +607,7 @@ impl ControlLoop {
                             segment,
                             start: time,
                         },
+                        progress: 0.0,
                     }),
                     // Only a posture that is not finite fails here (safety has faulted
                     // already): hold.
@@ -824,17 +838,35 @@ mod tests {
         core.update(DT, DT, &at(start));
         // The first play cycle's reference is the measured posture, at rest.
         assert_eq!(&core.desired().q[..4], &start[..]);
+        assert_eq!(core.phase(), 0.0, "the approach has phase 0");
+        assert_eq!(
+            core.phase_estimate(),
+            -1.0,
+            "a fixed playback does not estimate"
+        );
         let mut t = DT;
         let mut reached_start = false;
+        let mut phases = Vec::new();
         while core.mode() == Mode::Play && t < 10.0 {
             t += DT;
             core.update(t, DT, &at(start));
             if (0..4).all(|i| (core.desired().q[i] - Q0[i]).abs() < 1e-12) {
                 reached_start = true;
             }
+            if core.mode() == Mode::Play {
+                phases.push(core.phase());
+            }
         }
         assert!(reached_start, "the approach ends at q*(0)");
         assert_eq!(core.mode(), Mode::Hold, "play-finished holds");
+        assert_eq!(core.phase(), 0.0, "hold has phase 0");
+        // After the approach the phase advances by speed * dt / duration = 0.002 a cycle, to 1.
+        let tracked: Vec<f64> = phases.into_iter().skip_while(|&p| p == 0.0).collect();
+        assert!(tracked.len() > 100, "{}", tracked.len());
+        for pair in tracked.windows(2) {
+            assert!((pair[1] - pair[0] - 2.0 * DT).abs() < 1e-9, "{pair:?}");
+        }
+        assert!(tracked[tracked.len() - 1] >= 1.0 - 2.0 * DT);
         for (q, goal) in core.desired().q.iter().zip(Q1) {
             assert!((q - goal).abs() < 1e-12);
         }

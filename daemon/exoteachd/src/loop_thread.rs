@@ -330,6 +330,8 @@ impl<P: PlantPort, T: TrackingPort> LoopThread<P, T> {
             sample.q = motion.q;
             sample.dq = motion.dq;
             sample.tau = tau;
+            sample.phase = self.core.phase();
+            sample.phase_estimate = self.core.phase_estimate();
             let _ = self.tracking.send_tracking(&sample);
             cycle += 1;
             serve(&mut self.core, &mut self.queues, &shared);

@@ -327,7 +327,15 @@ impl Requests {
                     Err(error) => self.response(seq, ResponseCode::Refused, &error.to_string()),
                 }
             }
-            Request::Play { skill, speed } => {
+            Request::Play { skill, options } => {
+                if options.follow {
+                    return self.response(
+                        seq,
+                        ResponseCode::Refused,
+                        "play --follow is not available in this build yet (fixed pace only)",
+                    );
+                }
+                let speed = options.speed;
                 let Some((reference, _)) = self.book.trajectory(skill) else {
                     let reason = if self.book.demo_count(skill) > 0 {
                         format!("skill {skill:?} is not trained; run train-skill {skill}")

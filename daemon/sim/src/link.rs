@@ -151,7 +151,10 @@ impl Daemon {
             Ask::Teach => Request::Teach { skill },
             Ask::TeachStop => Request::TeachStop,
             Ask::Train => Request::Train { skill },
-            Ask::Play => Request::Play { skill, speed: 1.0 },
+            Ask::Play => Request::Play {
+                skill,
+                options: shared_types::PlayOptions::fixed(1.0),
+            },
         };
         let answer = exchange(&mut self.requests, &request, children)?;
         Ok(match answer.response_code() {

@@ -24,7 +24,7 @@ from typing import Sequence
 
 __all__ = [
     "MAX_JOINTS", "SKILL_NAME_CAP", "JOINT_NAME_CAP", "REASON_CAP", "DEMO_CHUNK_SAMPLES",
-    "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN", "PLAY_SPEED_MAX", "DEFAULT_INSTANCE",
+    "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN", "PLAY_SPEED_MAX", "PLAY_FLAG_FOLLOW", "PLAY_FLAGS", "DEFAULT_INSTANCE",
     "INSTANCE_NAME_MAX", "SYSTEM_RUNTIME_DIR", "runtime_dir", "default_root_path",
     "RequestKind", "ResponseCode", "Mode", "FaultRule", "Clock", "SchedMode",
     "TrainingState",
@@ -43,6 +43,8 @@ DEMO_CHUNK_SAMPLES = 128
 MAX_DEMO_SAMPLES = 600_000
 PLAY_SPEED_MIN = 0.05
 PLAY_SPEED_MAX = 4.0
+PLAY_FLAG_FOLLOW = 1
+PLAY_FLAGS = PLAY_FLAG_FOLLOW
 # shared_types::services and shared_types::runtime.
 DEFAULT_INSTANCE = "exoteach"
 INSTANCE_NAME_MAX = 48
@@ -232,8 +234,8 @@ InteractionTorque = _message("InteractionTorque", [
 ], "The human's hand on the exoskeleton, as joint torques (plant/interaction).")
 
 ControlRequest = _message("ControlRequest", [
-    ("seq", _u64), ("stamp_ns", _u64), ("arg", _u64), ("value", _f64), ("kind", _u32),
-    ("pad0", _u32), ("skill", _SkillName),
+    ("seq", _u64), ("stamp_ns", _u64), ("arg", _u64), ("value", _f64), ("assist", _f64),
+    ("kind", _u32), ("flags", _u32), ("skill", _SkillName),
 ], "A request to the daemon (control).")
 
 ControlResponse = _message("ControlResponse", [
@@ -269,7 +271,7 @@ DaemonStatus = _message("DaemonStatus", [
 TrackingSample = _message("TrackingSample", [
     ("seq", _u64), ("stamp_ns", _u64), ("sim_time_ns", _u64), ("state_seq", _u64),
     ("mode", _u32), ("count", _u32), ("q_des", _Joints), ("dq_des", _Joints), ("q", _Joints),
-    ("dq", _Joints), ("tau", _Joints),
+    ("dq", _Joints), ("tau", _Joints), ("phase", _f64), ("phase_estimate", _f64),
 ], "What the control loop did in one cycle (tracking, every cycle).")
 
 MESSAGES = (JointState, JointCommand, InteractionTorque, ControlRequest, ControlResponse,
@@ -397,10 +399,12 @@ _USES_ARG = {RequestKind.SKILL_INFO, RequestKind.CANCEL_UPLOAD}
 
 
 def request(kind: RequestKind, seq: int = 0, stamp_ns: int = 0, skill: str = "",
-            speed: float = 0.0, arg: int = 0) -> ControlRequest:
+            speed: float = 0.0, arg: int = 0, follow: bool = False,
+            assist: float | None = None) -> ControlRequest:
     """A ControlRequest that obeys the same rules as ``ControlRequest::encode``: a skill exactly
-    for teach, train and play; a speed in PLAY_SPEED_MIN..=PLAY_SPEED_MAX only for play; an
-    integer argument only for skill_info and cancel_upload."""
+    for teach, train and play; a speed in PLAY_SPEED_MIN..=PLAY_SPEED_MAX, ``follow`` and an
+    ``assist`` in 0..=1 (default 1, exactly 1 unless following) only for play; an integer
+    argument only for skill_info and cancel_upload."""
     kind = RequestKind(kind)
     msg = ControlRequest()
     msg.seq, msg.stamp_ns, msg.kind = seq, stamp_ns, int(kind)
@@ -416,8 +420,21 @@ def request(kind: RequestKind, seq: int = 0, stamp_ns: int = 0, skill: str = "",
             raise WireError("field `value[0]`: play speed must lie in "
                             "PLAY_SPEED_MIN..=PLAY_SPEED_MAX (0.05..=4)")
         msg.value = speed
+        assist = 1.0 if assist is None else assist
+        if not math.isfinite(assist):
+            raise WireError("field `assist[0]`: value is not finite (NaN or infinite)")
+        if not 0.0 <= assist <= 1.0:
+            raise WireError("field `assist[0]`: assist must lie in 0..=1 "
+                            "(0 = transparent, 1 = full tracking)")
+        if not follow and assist != 1.0:
+            raise WireError("field `assist`: must be 1 for a fixed-pace playback "
+                            "(assist blends the following mode)")
+        msg.assist = assist
+        msg.flags = PLAY_FLAG_FOLLOW if follow else 0
     elif speed:
         raise WireError("field `value`: must be 0 for this request kind")
+    elif follow or assist is not None:
+        raise WireError("field `flags`: must be 0 for this request kind")
     if kind in _USES_ARG:
         msg.arg = arg
     elif arg:

@@ -37,7 +37,7 @@ def layouts() -> dict:
         name: getattr(wire, name)
         for name in ("MAX_JOINTS", "SKILL_NAME_CAP", "JOINT_NAME_CAP", "REASON_CAP",
                      "DEMO_CHUNK_SAMPLES", "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN",
-                     "PLAY_SPEED_MAX", "DEFAULT_INSTANCE", "INSTANCE_NAME_MAX",
+                     "PLAY_SPEED_MAX", "PLAY_FLAG_FOLLOW", "PLAY_FLAGS", "DEFAULT_INSTANCE", "INSTANCE_NAME_MAX",
                      "SYSTEM_RUNTIME_DIR")
     }
     # Computed in this process's environment, as Rust computes it in the same environment.

@@ -153,7 +153,7 @@ fn daemon(settings: IpcSettings, ready: mpsc::Sender<usize>, done: mpsc::Receive
         req.decode(),
         Ok(Request::Play {
             skill: "reach",
-            speed: 0.5
+            options: PlayOptions::fixed(0.5)
         })
     );
     let mut resp =
@@ -243,7 +243,7 @@ fn client(settings: IpcSettings) {
         monotonic_ns(),
         &Request::Play {
             skill: "reach",
-            speed: 0.5,
+            options: PlayOptions::fixed(0.5),
         },
     )
     .unwrap();

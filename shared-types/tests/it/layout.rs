@@ -56,9 +56,9 @@ fn interaction_torque_layout() {
 
 #[test]
 fn control_request_layout() {
-    layout!(ControlRequest, name "exoteach::ControlRequest", size 72, align 8, [
-        (seq, 0, 8), (stamp_ns, 8, 8), (arg, 16, 8), (value, 24, 8), (kind, 32, 4), (pad0, 36, 4),
-        (skill, 40, 32),
+    layout!(ControlRequest, name "exoteach::ControlRequest", size 80, align 8, [
+        (seq, 0, 8), (stamp_ns, 8, 8), (arg, 16, 8), (value, 24, 8), (assist, 32, 8), (kind, 40, 4),
+        (flags, 44, 4), (skill, 48, 32),
     ]);
 }
 
@@ -102,8 +102,9 @@ fn daemon_status_layout() {
 
 #[test]
 fn tracking_sample_layout() {
-    layout!(TrackingSample, name "exoteach::TrackingSample", size 360, align 8, [
+    layout!(TrackingSample, name "exoteach::TrackingSample", size 376, align 8, [
         (seq, 0, 8), (stamp_ns, 8, 8), (sim_time_ns, 16, 8), (state_seq, 24, 8), (mode, 32, 4),
         (count, 36, 4), (q_des, 40, 64), (dq_des, 104, 64), (q, 168, 64), (dq, 232, 64), (tau, 296, 64),
+        (phase, 360, 8), (phase_estimate, 368, 8),
     ]);
 }

@@ -32,7 +32,7 @@ with Client(instance, root, timeout=10.0) as daemon:
     print("upload", daemon.upload_csv("reach", csv))
     print("hold", daemon.hold())
     try:
-        daemon.play("nope", speed=2.0)
+        daemon.play("nope", speed=2.0, follow=True, assist=0.25)
         print("play accepted")
     except Refused as e:
         print("refused", e.reason)
@@ -147,8 +147,11 @@ fn serve_one_session(settings: &IpcSettings, csv: &std::path::Path) {
             };
             let response = match decoded {
                 Request::Hold => answer(ResponseCode::Ok, ""),
-                Request::Play { skill, speed } => {
-                    assert_eq!((skill, speed), ("nope", 2.0));
+                Request::Play { skill, options } => {
+                    assert_eq!(
+                        (skill, options),
+                        ("nope", PlayOptions::following(2.0, 0.25))
+                    );
                     answer(ResponseCode::NotFound, "no skill \"nope\"")
                 }
                 Request::SkillInfo { index: 0 } => {

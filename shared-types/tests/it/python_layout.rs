@@ -93,7 +93,7 @@ fn rust_message_facts() -> Vec<String> {
     rust_layout!(
         out,
         ControlRequest,
-        [seq, stamp_ns, arg, value, kind, pad0, skill]
+        [seq, stamp_ns, arg, value, assist, kind, flags, skill]
     );
     rust_layout!(
         out,
@@ -191,7 +191,9 @@ fn rust_message_facts() -> Vec<String> {
             dq_des,
             q,
             dq,
-            tau
+            tau,
+            phase,
+            phase_estimate
         ]
     );
     out
@@ -296,6 +298,8 @@ fn python_constants_equal_the_rust_ones() {
     assert_eq!(int("INSTANCE_NAME_MAX"), services::INSTANCE_NAME_MAX as u64);
     assert_eq!(float("PLAY_SPEED_MIN"), PLAY_SPEED_MIN);
     assert_eq!(float("PLAY_SPEED_MAX"), PLAY_SPEED_MAX);
+    assert_eq!(int("PLAY_FLAG_FOLLOW"), u64::from(PLAY_FLAG_FOLLOW));
+    assert_eq!(int("PLAY_FLAGS"), u64::from(PLAY_FLAGS));
     assert_eq!(python["DEFAULT_INSTANCE"], services::DEFAULT_INSTANCE);
     // The same rule in the same environment (this test's, which the Python process inherits).
     assert_eq!(
@@ -389,6 +393,11 @@ cases = [
     ('empty', lambda: w.split_demo(1, 's', ['a'], [], [])),
     ('speed', lambda: w.request(w.RequestKind.PLAY, skill='s', speed=4.5)),
     ('hold skill', lambda: w.request(w.RequestKind.HOLD, skill='s')),
+    ('assist', lambda: w.request(w.RequestKind.PLAY, skill='s', speed=1.0, follow=True, assist=1.5)),
+    ('assist nan', lambda: w.request(w.RequestKind.PLAY, skill='s', speed=1.0, follow=True,
+                                     assist=float('nan'))),
+    ('fixed assist', lambda: w.request(w.RequestKind.PLAY, skill='s', speed=1.0, assist=0.5)),
+    ('hold follow', lambda: w.request(w.RequestKind.HOLD, follow=True)),
 ]
 for name, f in cases:
     try:
@@ -412,6 +421,10 @@ for name, f in cases:
         ("empty", "`total_samples`"),
         ("speed", "`value[0]`"),
         ("hold skill", "`skill`"),
+        ("assist", "`assist[0]`"),
+        ("assist nan", "`assist[0]`"),
+        ("fixed assist", "`assist`"),
+        ("hold follow", "`flags`"),
     ];
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), expected_fields.len(), "{text}");
@@ -427,6 +440,24 @@ for name, f in cases:
     assert!(DemoChunk::split(1, "s", &["a,b"], &[0.0], &[&[0.0]]).is_err());
     let err = DemoChunk::split(1, "s", &["j"], &[0.0, 0.0], &[&[0.0], &[1.0]]).unwrap_err();
     assert!(err.to_string().contains("`t[1]`"), "{err}");
+    let play = |options| Request::Play {
+        skill: "s",
+        options,
+    };
+    for (options, field) in [
+        (PlayOptions::following(1.0, 1.5), "`assist[0]`"),
+        (PlayOptions::following(1.0, f64::NAN), "`assist[0]`"),
+        (
+            PlayOptions {
+                assist: 0.5,
+                ..PlayOptions::fixed(1.0)
+            },
+            "`assist`",
+        ),
+    ] {
+        let err = ControlRequest::encode(1, 0, &play(options)).unwrap_err();
+        assert!(err.to_string().contains(field), "{options:?}: {err}");
+    }
 }
 
 /// One skill-name rule on both sides: Python's `check_skill_name` accepts exactly the names that

@@ -11,7 +11,7 @@ use shared_types::demo::UploadTracker;
 use shared_types::ipc::ControlActiveRequest;
 use shared_types::text::write_text;
 use shared_types::time::monotonic_ns;
-use shared_types::{ControlResponse, DemoAck, RequestKind};
+use shared_types::{ControlResponse, DemoAck, PlayOptions, RequestKind};
 
 use super::{Instance, Services, poll, stand_in};
 
@@ -59,7 +59,7 @@ fn a_request_gets_its_answer_and_a_refusal_names_the_daemons_reason() {
     let error = client
         .request(&Request::Play {
             skill: "wave",
-            speed: 1.0,
+            options: PlayOptions::fixed(1.0),
         })
         .expect_err("refused");
     assert_eq!(

@@ -70,6 +70,8 @@ pub(super) struct Playback {
     pub(super) speed: f64,
     /// Where playback is.
     pub(super) phase: Phase,
+    /// The reference's phase in 0..=1 of the skill at the last update (0 in the approach).
+    pub(super) progress: f64,
 }
 
 /// The two parts of playback.
@@ -123,6 +125,11 @@ impl Playback {
         };
         let s = elapsed * self.speed;
         let duration = self.reference.duration();
+        self.progress = if duration > 0.0 {
+            (s / duration).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         desired.motion = Motion::ZERO;
         desired.ddq = [0.0; MAX_JOINTS];
         self.reference.evaluate(
