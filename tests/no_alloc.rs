@@ -28,9 +28,14 @@ static GLOBAL: RtAllocator<Counting> = RtAllocator::new(Counting);
 fn exo4() -> (ControlLoop, SharedReference) {
     let (core, _) = build_loop(&shipped_config()).expect("loop");
     let skill = reach_skill();
-    let trajectory: SharedReference = Arc::new(Playable(
-        Trajectory::from_skill(&skill, None).expect("trajectory"),
-    ));
+    let trajectory: SharedReference = Arc::new(
+        Playable::new(
+            Trajectory::from_skill(&skill, None).expect("trajectory"),
+            skill.phase.as_ref(),
+            exoteach_control::FollowConfig::default().spread_floor_rad,
+        )
+        .expect("phase model"),
+    );
     (core, trajectory)
 }
 
@@ -47,7 +52,7 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
     // Everything the loop is handed is built before counting; dropping it happens after.
     let play = Command::Play {
         reference: Arc::clone(&trajectory),
-        speed: 1.0,
+        options: shared_types::PlayOptions::fixed(1.0),
     };
     let mut retired = Vec::with_capacity(4);
     let before = allocations();
@@ -259,7 +264,7 @@ fn the_whole_control_thread_allocates_nothing_once_running() {
     assert_eq!(request(3, Command::TeachStop, &mut plant), Mode::Hold);
     let play = Command::Play {
         reference: Arc::clone(&trajectory),
-        speed: 1.0,
+        options: shared_types::PlayOptions::fixed(1.0),
     };
     assert_eq!(request(4, play, &mut plant), Mode::Play);
     let mut played = 0;

@@ -253,6 +253,23 @@ wire_code! {
     }
 }
 
+wire_code! {
+    /// What a following playback does (`DaemonStatus::follow`).
+    FollowStatus {
+        /// Not following: not playing, at fixed pace, or in the approach.
+        Off = 1 => "off",
+        /// The reference moves at the wearer's pace.
+        Following = 2 => "following",
+        /// The wearer stopped: the reference waits for them.
+        Waiting = 3 => "waiting",
+        /// Yielded: a joint's tracking torque stayed beyond `play.yield_torque_nm`; the reference
+        /// is paused and the arm held softly (gravity compensation and a soft spring).
+        YieldedTorque = 4 => "yielded_torque",
+        /// Yielded: a joint's tracking error stayed beyond `play.yield_error_rad`.
+        YieldedError = 5 => "yielded_error",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -281,6 +298,7 @@ mod tests {
         check(Clock::ALL, Clock::as_u32);
         check(SchedMode::ALL, SchedMode::as_u32);
         check(TrainingState::ALL, TrainingState::as_u32);
+        check(FollowStatus::ALL, FollowStatus::as_u32);
     }
 
     #[test]

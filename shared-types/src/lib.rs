@@ -49,7 +49,9 @@ pub mod text;
 pub mod time;
 pub mod validate;
 
-pub use codes::{Clock, FaultRule, Mode, RequestKind, ResponseCode, SchedMode, TrainingState};
+pub use codes::{
+    Clock, FaultRule, FollowStatus, Mode, RequestKind, ResponseCode, SchedMode, TrainingState,
+};
 pub use control::{ControlRequest, ControlResponse, PlayOptions, Request};
 pub use demo::{DemoAck, DemoChunk, Fnv1a64};
 pub use plant::{InteractionTorque, JointCommand, JointState};
@@ -76,3 +78,5 @@ pub const PLAY_SPEED_MAX: f64 = 4.0;
 pub const PLAY_FLAG_FOLLOW: u32 = 1;
 /// Every defined bit of `ControlRequest::flags`; a request with any other bit is refused.
 pub const PLAY_FLAGS: u32 = PLAY_FLAG_FOLLOW;
+/// Most phases the grid of a skill's phase model may have (the control loop's fixed capacity).
+pub const MAX_PHASE_CELLS: usize = 512;

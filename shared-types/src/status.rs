@@ -4,7 +4,7 @@
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::codes::{Clock, FaultRule, Mode, SchedMode, TrainingState};
+use crate::codes::{Clock, FaultRule, FollowStatus, Mode, SchedMode, TrainingState};
 use crate::text::{read_skill_name, read_text};
 use crate::validate::{Validate, ValidationError, finite, flag, joint_count};
 use crate::{MAX_JOINTS, REASON_CAP, SKILL_NAME_CAP};
@@ -57,8 +57,8 @@ pub struct DaemonStatus {
     pub skill_count: u32,
     /// The number of joints of the robot.
     pub count: u32,
-    /// Padding (write 0).
-    pub pad0: u32,
+    /// The [`FollowStatus`] of the playback (`Off` unless following): why it waits or yielded.
+    pub follow: u32,
     /// Progress of the running training, 0..=1 (0 when none runs).
     pub training_progress: f64,
     /// The skill being played or taught, or empty.
@@ -102,6 +102,13 @@ impl Validate for DaemonStatus {
         Clock::decode(self.clock, "clock")?;
         SchedMode::decode(self.sched, "sched")?;
         TrainingState::decode(self.training, "training")?;
+        let follow = FollowStatus::decode(self.follow, "follow")?;
+        if follow != FollowStatus::Off && self.mode != Mode::Play.as_u32() {
+            return Err(ValidationError::Inconsistent {
+                field: "follow",
+                rule: "must be off outside play",
+            });
+        }
         flag(self.ready, "ready")?;
         let n = joint_count(self.count, "count")?;
         if self.fault_joint != -1 && !(0..n as i32).contains(&self.fault_joint) {
@@ -148,7 +155,7 @@ impl Default for DaemonStatus {
             training: TrainingState::Idle.as_u32(),
             skill_count: 0,
             count: 1,
-            pad0: 0,
+            follow: FollowStatus::Off.as_u32(),
             training_progress: 0.0,
             active_skill: [0; SKILL_NAME_CAP],
             training_skill: [0; SKILL_NAME_CAP],
@@ -264,7 +271,9 @@ mod tests {
             ..DaemonStatus::default()
         };
         assert!(good.validate().is_ok());
-        let cases: [(Mutation, &str); 10] = [
+        let cases: [(Mutation, &str); 12] = [
+            (&|s| s.follow = 0, "follow"),
+            (&|s| s.follow = FollowStatus::Waiting.as_u32(), "follow"),
             (&|s| s.mode = 0, "mode"),
             (&|s| s.fault_rule = 0, "fault_rule"),
             (&|s| s.clock = 3, "clock"),
@@ -287,6 +296,10 @@ mod tests {
         }
         let mut s = good;
         s.fault_joint = 3;
+        assert!(s.validate().is_ok());
+        let mut s = good;
+        s.mode = Mode::Play.as_u32();
+        s.follow = FollowStatus::YieldedTorque.as_u32();
         assert!(s.validate().is_ok());
     }
 

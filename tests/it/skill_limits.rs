@@ -27,6 +27,7 @@ fn a_skill_that_leaves_the_robots_limits_is_refused_with_joint_time_and_value() 
         &robot.joints,
         robot.limits,
         StorageLimits::default(),
+        exoteach_control::FollowConfig::default().spread_floor_rad,
     )
     .expect("open");
     assert!(problems.is_empty());
@@ -91,6 +92,7 @@ fn a_skill_that_leaves_the_robots_limits_is_refused_with_joint_time_and_value() 
         &robot.joints,
         robot.limits,
         StorageLimits::default(),
+        exoteach_control::FollowConfig::default().spread_floor_rad,
     )
     .expect("open");
     let refused: Vec<String> = problems
@@ -120,6 +122,7 @@ fn a_play_faster_than_the_velocity_limits_allow_is_refused_and_the_clamp_is_the_
         &robot.joints,
         robot.limits,
         StorageLimits::default(),
+        exoteach_control::FollowConfig::default().spread_floor_rad,
     )
     .expect("open");
     book.put_skill("reach", reach.clone()).expect("store");

@@ -97,9 +97,24 @@ pub struct PlayArgs {
     connection: Connection,
     /// The trained skill to play.
     skill: String,
-    /// Speed as a fraction of the taught speed, from 0.05 to 4.
+    /// Speed as a fraction of the taught speed, from 0.05 to 4 (with --follow: the starting pace).
     #[arg(long, default_value_t = 1.0, value_parser = play_speed)]
     speed: f64,
+    /// Follow the wearer: estimate where they are in the motion and adapt the pace to them (the
+    /// daemon's [play] table bounds it), stiff only where the demonstrations agree.
+    #[arg(long)]
+    follow: bool,
+    /// With --follow: 0 (transparent, gravity compensation only) to 1 (full tracking).
+    #[arg(long, requires = "follow", value_parser = play_assist)]
+    assist: Option<f64>,
+}
+
+/// `--assist`: a number in 0..=1.
+fn play_assist(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(assist) if (0.0..=1.0).contains(&assist) => Ok(assist),
+        _ => Err("must be a number from 0 (transparent) to 1 (full tracking)".into()),
+    }
 }
 
 /// `--speed`: a number in `PLAY_SPEED_MIN..=PLAY_SPEED_MAX`.
@@ -196,6 +211,8 @@ fn status_text(status: &DaemonStatus, skills: &[SkillInfo]) -> String {
         name::<Mode>(status.mode, "unknown"),
         if status.mode == Mode::Fault.as_u32() {
             format!(" ({})", status.fault_reason_text().unwrap_or(""))
+        } else if let Some(follow) = exoteach_client::follow_text(status) {
+            format!(" ({follow})")
         } else {
             String::new()
         },
@@ -326,7 +343,11 @@ pub fn play(args: PlayArgs) -> CliResult {
     let connection = args.connection.clone();
     request_mode(&connection, args, |args| Request::Play {
         skill: &args.skill,
-        options: PlayOptions::fixed(args.speed),
+        options: if args.follow {
+            PlayOptions::following(args.speed, args.assist.unwrap_or(1.0))
+        } else {
+            PlayOptions::fixed(args.speed)
+        },
     })
 }
 
@@ -436,7 +457,18 @@ pub fn train_skill(args: TrainSkillArgs) -> CliResult {
 
 #[cfg(test)]
 mod tests {
-    use super::play_speed;
+    use super::{play_assist, play_speed};
+
+    #[test]
+    fn play_assist_takes_0_to_1_and_names_it() {
+        assert_eq!(play_assist("0"), Ok(0.0));
+        assert_eq!(play_assist("1"), Ok(1.0));
+        assert_eq!(play_assist("0.4"), Ok(0.4));
+        for bad in ["-0.1", "1.01", "nan", "inf", "x", ""] {
+            let error = play_assist(bad).expect_err(bad);
+            assert!(error.contains("0 (transparent) to 1"), "{bad}: {error}");
+        }
+    }
 
     #[test]
     fn play_speed_takes_the_wire_range_and_names_it() {

@@ -10,7 +10,7 @@ mod streams;
 mod upload;
 
 pub use client::{Client, ClientBuilder, DEFAULT_TIMEOUT, PendingAnswer, Requester, refused};
-pub use document::{code_name, skill_json, status_json};
+pub use document::{code_name, follow_text, skill_json, status_json};
 pub use error::ClientError;
 pub use exchange::RESEND_AFTER;
 pub use shared_types::ipc::IpcSettings;

@@ -10,10 +10,11 @@ mod state;
 
 use std::sync::Arc;
 
-use shared_types::{FaultRule, MAX_JOINTS, Mode, ValidationError};
+use shared_types::{FaultRule, MAX_JOINTS, Mode, PlayOptions, ValidationError};
 use sim_plant::data::Data;
 use sim_plant::model::Model;
 
+use crate::follow::{FollowConfig, FollowState, Follower, PhaseModel};
 use crate::minjerk::{ApproachConfig, MinJerk};
 use crate::modes::{Event, Refusal, transition};
 use crate::pid::{ModelTorque, Pid};
@@ -22,7 +23,7 @@ use crate::safety::{
     FaultTorque, Plausibility, PositionBounds, Rule, SafetyLimits, StateStamp, Violation,
 };
 use crate::{JointVec, Motion};
-use state::{Desired, Phase, Playback, Start, State, Teaching};
+use state::{Desired, FollowStep, Phase, Playback, Start, State, Teaching};
 
 /// Why motion and reset are refused before the plant has sent a fresh state.
 const NO_FRESH_STATE: &str = "no fresh joint state from the plant; wait until it runs";
@@ -36,6 +37,11 @@ pub trait Reference: Send + Sync {
     fn n_joints(&self) -> usize;
     /// q*(t), dq*(t), ddq*(t) of the first `n_joints()` entries; `t` clamped to the duration.
     fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]);
+    /// The model following the wearer needs; `None` for a reference that can only be played at
+    /// a fixed pace (a skill trained before the phase table existed).
+    fn phase_model(&self) -> Option<&PhaseModel> {
+        None
+    }
 }
 
 /// A shared trajectory handed to the loop; the loop hands it back instead of dropping it.
@@ -53,12 +59,13 @@ pub enum Command {
     Teach,
     /// Finish the recording (the loop then offers it to the request thread).
     TeachStop,
-    /// Approach the start of `reference`, then track it at `speed` times its speed.
+    /// Approach the start of `reference`, then track it at `options.speed` times its speed, or
+    /// follow the wearer.
     Play {
         /// The trajectory.
         reference: SharedReference,
-        /// Time scale (1 = as taught).
-        speed: f64,
+        /// Pace, following and assistance.
+        options: PlayOptions,
     },
 }
 
@@ -163,6 +170,8 @@ pub struct LoopSetup {
     pub approach: ApproachConfig,
     /// What idle commands.
     pub idle: IdleTorque,
+    /// How playback follows the wearer.
+    pub follow: FollowConfig,
 }
 
 /// What no mode changes: the model, the limits, the controller and the options.
@@ -175,6 +184,7 @@ struct Controller {
     model_torque: ModelTorque,
     approach: ApproachConfig,
     idle: IdleTorque,
+    follow: FollowConfig,
 }
 
 impl Controller {
@@ -196,6 +206,30 @@ impl Controller {
                 0.0
             };
         }
+    }
+
+    /// Each joint's inertia about its axis at `q` (the diagonal of the mass matrix, from the
+    /// inverse dynamics at rest with a unit acceleration of that joint), kg m^2.
+    fn inertia(&mut self, q: &JointVec) -> JointVec {
+        let n = self.n;
+        let zero = [0.0; MAX_JOINTS];
+        let mut out = [0.0; MAX_JOINTS];
+        let g = self.gravity_of(q);
+        for (j, out) in out.iter_mut().enumerate().take(n) {
+            let mut unit = [0.0; MAX_JOINTS];
+            unit[j] = 1.0;
+            let tau =
+                sim_plant::rnea::rnea(&self.model, &mut self.data, &q[..n], &zero[..n], &unit[..n]);
+            *out = tau[j] - g[j];
+        }
+        out
+    }
+
+    /// The model's gravity torque at `q`.
+    fn gravity_of(&mut self, q: &JointVec) -> JointVec {
+        let mut g = [0.0; MAX_JOINTS];
+        self.gravity(q, &mut g);
+        g
     }
 
     /// The posture hold keeps from `measured`: at rest, pulled inside the soft limits.
@@ -237,6 +271,8 @@ pub struct ControlLoop {
     /// The checks between consecutive states.
     plausibility: Plausibility,
     handoff: Handoff,
+    /// Following's state, preallocated (it holds the filter's grid).
+    follower: Box<Follower>,
     // The outputs of the last update.
     desired: Desired,
     model_tau: JointVec,
@@ -259,7 +295,9 @@ impl ControlLoop {
                 model_torque: setup.model_torque,
                 approach: setup.approach,
                 idle: setup.idle,
+                follow: setup.follow,
             },
+            follower: Box::default(),
             state: State::Idle,
             sensed: None,
             fresh: false,
@@ -333,7 +371,18 @@ impl ControlLoop {
 
     /// The estimated phase of the wearer in 0..=1 while following; -1 when not following.
     pub fn phase_estimate(&self) -> f64 {
-        -1.0
+        match self.follow_state() {
+            Some(_) => self.follower.filter.estimate(),
+            None => -1.0,
+        }
+    }
+
+    /// What following does, while a following playback is past its approach.
+    pub fn follow_state(&self) -> Option<FollowState> {
+        match &self.state {
+            State::Play(playback) if playback.following() => Some(self.follower.state),
+            _ => None,
+        }
     }
 
     /// Samples recorded by the teaching in progress.
@@ -421,11 +470,19 @@ impl ControlLoop {
                     start: None,
                 })
             }
-            Command::Play { reference, speed } => {
+            Command::Play { reference, options } => {
                 let problem = if reference.n_joints() != self.controller.n {
                     Some("the skill's joints are not the robot's")
-                } else if !(speed.is_finite() && speed > 0.0) {
-                    Some("the speed must be positive")
+                } else if let Err(error) = options.check() {
+                    Some(match error {
+                        ValidationError::BadValue { field: "value", .. }
+                        | ValidationError::NonFinite { field: "value", .. } => {
+                            "the speed must be positive"
+                        }
+                        _ => "the assist must lie in 0..=1, and be 1 without following",
+                    })
+                } else if options.follow && reference.phase_model().is_none() {
+                    Some("the skill has no phase model to follow with; retrain it")
                 } else {
                     None
                 };
@@ -433,7 +490,7 @@ impl ControlLoop {
                     self.retire(reference);
                     return Err(refusal(reason));
                 }
-                State::Starting(Start::Play { reference, speed })
+                State::Starting(Start::Play { reference, options })
             }
         };
         match std::mem::replace(&mut self.state, next) {
@@ -544,12 +601,30 @@ impl ControlLoop {
                 self.desired.motion = *posture;
                 false
             }
-            State::Play(playback) => playback.reference_at(time, n, &mut self.desired),
+            State::Play(playback) => playback.reference_at(
+                time,
+                n,
+                &mut self.desired,
+                FollowStep {
+                    follower: &mut self.follower,
+                    config: &self.controller.follow,
+                    measured: &measured,
+                    period,
+                    gains: (
+                        self.controller.pid.gains().kp(),
+                        self.controller.pid.gains().kd(),
+                    ),
+                },
+            ),
             // `start` above left it for hold or play.
             State::Starting(_) => false,
         };
         if finished {
             self.finish_play();
+        }
+        if matches!(&self.state, State::Play(playback) if playback.following()) {
+            self.follow_torque(&measured, period);
+            return &self.tau;
         }
         let controller = &mut self.controller;
         match controller.model_torque {
@@ -577,6 +652,61 @@ impl ControlLoop {
         &self.tau
     }
 
+    /// The torque while following: the configured model torque blended with gravity compensation
+    /// by the assist (gravity only while yielded), plus PD with the scheduled gains; then the
+    /// tracking torque and error are watched for the yield.
+    fn follow_torque(&mut self, measured: &Motion, period: f64) {
+        let State::Play(playback) = &self.state else {
+            return;
+        };
+        let Some(model) = playback.reference.phase_model() else {
+            return;
+        };
+        let controller = &mut self.controller;
+        let follower = &mut self.follower;
+        let n = controller.n;
+        let base_kp = *controller.pid.gains().kp();
+        follower.schedule(model, &controller.follow, &base_kp, period);
+        let gravity = controller.gravity_of(&measured.q);
+        let yielded = matches!(follower.state, FollowState::Yielded(_));
+        let assist = if yielded { 0.0 } else { follower.assist };
+        match controller.model_torque {
+            ModelTorque::Gravity => self.model_tau = gravity,
+            ModelTorque::InverseDynamics => {
+                let desired = &self.desired;
+                let tau = sim_plant::rnea::rnea(
+                    &controller.model,
+                    &mut controller.data,
+                    &desired.motion.q[..n],
+                    &desired.motion.dq[..n],
+                    &desired.ddq[..n],
+                );
+                for i in 0..n {
+                    self.model_tau[i] = gravity[i] + assist * (tau[i] - gravity[i]);
+                }
+            }
+            ModelTorque::None => {
+                for i in 0..n {
+                    self.model_tau[i] = (1.0 - assist) * gravity[i];
+                }
+            }
+        }
+        controller.pid.update_scheduled(
+            &self.desired.motion,
+            measured,
+            &self.model_tau,
+            period,
+            (&follower.kp, &follower.kd),
+            &mut self.tau,
+        );
+        let (mut torque, mut error) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        for i in 0..n {
+            torque[i] = self.tau[i] - self.model_tau[i];
+            error[i] = self.desired.motion.q[i] - measured.q[i];
+        }
+        follower.watch(&controller.follow, &torque, &error, n, period);
+    }
+
     /// Starts hold or play from the first state measured after the request: hold keeps this
     /// posture; play approaches the trajectory's first posture from it on a minimum-jerk segment.
     fn start(&mut self, time: f64, measured: &Motion) {
@@ -590,10 +720,13 @@ impl ControlLoop {
         let posture = controller.hold_posture(measured);
         self.state = match start {
             Start::Hold => State::Hold { posture },
-            Start::Play { reference, speed } => {
+            Start::Play { reference, options } => {
                 let mut first = [0.0; MAX_JOINTS];
                 let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
                 reference.evaluate(0.0, &mut first[..n], &mut dq[..n], &mut ddq[..n]);
+                if options.follow {
+                    self.follower.inertia = controller.inertia(&first);
+                }
                 match MinJerk::approach(
                     &measured.q[..n],
                     &first[..n],
@@ -602,7 +735,8 @@ impl ControlLoop {
                 ) {
                     Ok(segment) => State::Play(Playback {
                         reference,
-                        speed,
+                        speed: options.speed,
+                        follow: options.follow.then_some(options.assist),
                         phase: Phase::Approach {
                             segment,
                             start: time,
@@ -690,6 +824,7 @@ mod tests {
                 model_torque,
                 approach: ApproachConfig::default(),
                 idle: IdleTorque::Gravity,
+                follow: FollowConfig::default(),
             },
             1000,
         )
@@ -761,7 +896,7 @@ mod tests {
     fn play(goal: [f64; 4]) -> Command {
         Command::Play {
             reference: Arc::new(Move(MinJerk::new(&Q0, &goal, 1.0).expect("segment"))),
-            speed: 1.0,
+            options: PlayOptions::fixed(1.0),
         }
     }
 
@@ -831,7 +966,7 @@ mod tests {
         assert_eq!(
             core.apply(Command::Play {
                 reference,
-                speed: 2.0
+                options: PlayOptions::fixed(2.0)
             }),
             Ok(Mode::Play)
         );

@@ -12,9 +12,11 @@
 //! - [`modes`]: the table of allowed mode transitions.
 //! - [`control_loop`]: the step itself, [`ControlLoop::update`], and the mode with its data.
 //! - [`recording`]: the preallocated teach recording.
+//! - [`follow`]: following the wearer (phase filter, pace, stiffness schedule, yield).
 #![forbid(unsafe_code)]
 
 pub mod control_loop;
+pub mod follow;
 pub mod lowpass;
 pub mod minjerk;
 pub mod modes;
@@ -25,6 +27,7 @@ pub mod safety;
 pub use control_loop::{
     Command, ControlLoop, Fault, IdleTorque, LoopSetup, Reference, Sensed, SharedReference,
 };
+pub use follow::{FollowConfig, FollowState, PhaseModel, YieldCause};
 pub use minjerk::{ApproachConfig, MinJerk, MinJerkError};
 pub use modes::{Event, Refusal};
 pub use pid::{Gains, GainsError, ModelTorque, Pid, PidConfig};

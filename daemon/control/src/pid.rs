@@ -284,6 +284,16 @@ impl Gains {
     pub fn effort(&self) -> &JointVec {
         &self.effort
     }
+
+    /// The stiffness of each joint, N m/rad.
+    pub fn kp(&self) -> &JointVec {
+        &self.kp
+    }
+
+    /// The damping of each joint, N m s/rad.
+    pub fn kd(&self) -> &JointVec {
+        &self.kd
+    }
 }
 
 /// The PD/PID controller: gains plus its state (integral, filtered velocity, last position).
@@ -353,6 +363,49 @@ impl Pid {
         period: f64,
         out: &mut JointVec,
     ) {
+        let (kp, ki, kd) = (self.gains.kp, self.gains.ki, self.gains.kd);
+        self.step(
+            reference,
+            measurement,
+            model_torque,
+            period,
+            [&kp, &ki, &kd],
+            out,
+        );
+    }
+
+    /// [`Pid::update`] with the stiffness `kp` and damping `kd` given instead of the configured
+    /// ones and no integral action (following the wearer schedules its own gains).
+    pub fn update_scheduled(
+        &mut self,
+        reference: &Motion,
+        measurement: &Motion,
+        model_torque: &JointVec,
+        period: f64,
+        gains: (&JointVec, &JointVec),
+        out: &mut JointVec,
+    ) {
+        let ki = [0.0; MAX_JOINTS];
+        self.step(
+            reference,
+            measurement,
+            model_torque,
+            period,
+            [gains.0, &ki, gains.1],
+            out,
+        );
+    }
+
+    /// The step of both, with the gains `[kp, ki, kd]`.
+    fn step(
+        &mut self,
+        reference: &Motion,
+        measurement: &Motion,
+        model_torque: &JointVec,
+        period: f64,
+        [kp, ki, kd]: [&JointVec; 3],
+        out: &mut JointVec,
+    ) {
         if !self.primed {
             self.activate(measurement);
         }
@@ -374,9 +427,9 @@ impl Pid {
                 VelocitySource::Differentiated => self.velocity[i],
             };
             let v = LowPass::step(a, self.velocity[i], raw);
-            let u = g.kp[i] * e
-                + g.ki[i] * self.integral[i]
-                + g.kd[i] * (reference.dq[i] - v)
+            let u = kp[i] * e
+                + ki[i] * self.integral[i]
+                + kd[i] * (reference.dq[i] - v)
                 + model_torque[i];
             if !u.is_finite() {
                 continue;
@@ -384,7 +437,7 @@ impl Pid {
             let limit = g.effort[i];
             let tau = u.clamp(-limit, limit);
             let mut integral = self.integral[i];
-            if g.ki[i] > 0.0 {
+            if ki[i] > 0.0 {
                 integral += dt
                     * match g.anti_windup {
                         AntiWindup::None => e,
@@ -395,9 +448,7 @@ impl Pid {
                                 e
                             }
                         }
-                        AntiWindup::BackCalculation => {
-                            e + (tau - u) / (g.ki[i] * g.tracking_time_s)
-                        }
+                        AntiWindup::BackCalculation => e + (tau - u) / (ki[i] * g.tracking_time_s),
                     };
                 integral = integral.clamp(-g.integral_max[i], g.integral_max[i]);
             }

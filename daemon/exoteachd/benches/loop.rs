@@ -52,9 +52,14 @@ fn setup() -> (ControlLoop, SharedReference) {
     let demos = [reach(2.0), reach(2.4), reach(2.8)];
     let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, 1, &mut |_| {})
         .expect("train");
-    let trajectory: SharedReference = Arc::new(Playable(
-        Trajectory::from_skill(&skill, None).expect("trajectory"),
-    ));
+    let trajectory: SharedReference = Arc::new(
+        Playable::new(
+            Trajectory::from_skill(&skill, None).expect("trajectory"),
+            skill.phase.as_ref(),
+            exoteach_control::FollowConfig::default().spread_floor_rad,
+        )
+        .expect("phase model"),
+    );
     (core, trajectory)
 }
 
@@ -72,7 +77,7 @@ fn step(c: &mut Criterion) {
     core.update(0.0, dt, &at(&Q0));
     core.apply(Command::Play {
         reference: trajectory,
-        speed: 1.0,
+        options: shared_types::PlayOptions::fixed(1.0),
     })
     .expect("play");
     core.update(dt, dt, &at(&Q0));

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use exoteach_control::control_loop::IdleTorque;
+use exoteach_control::follow::FollowConfig;
 use exoteach_control::minjerk::ApproachConfig;
 use exoteach_control::pid::PidConfig;
 use exoteach_control::safety::SafetyConfig;
@@ -60,6 +61,10 @@ pub struct FileConfig {
     /// Teaching options.
     #[serde(default)]
     pub teach: TeachConfig,
+    /// Playback that follows the wearer (`play --follow`): pace bounds, estimator, stiffness
+    /// schedule and yield.
+    #[serde(default)]
+    pub play: FollowConfig,
     /// The learner's options (also read by `exoteach train --config`).
     #[serde(default)]
     pub learn: LearnConfig,
@@ -351,6 +356,12 @@ impl DaemonConfig {
         file.learn
             .validate()
             .map_err(|error| invalid("learn", error.to_string()))?;
+        file.play.validate().map_err(|error| match error {
+            exoteach_control::follow::FollowConfigError::Bad { key, value, rule } => {
+                invalid(&format!("play.{key}"), format!("{rule}, is {value}"))
+            }
+            other => invalid("play", other.to_string()),
+        })?;
         if file.teach.max_seconds * file.rate_hz > 10_000_000.0 {
             return Err(invalid(
                 "teach.max_seconds",

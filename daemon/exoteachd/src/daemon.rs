@@ -157,6 +157,7 @@ pub fn build_loop(config: &DaemonConfig) -> Result<(ControlLoop, Robot), BuildEr
             model_torque: config.file.control.model,
             approach: config.file.approach,
             idle: config.file.idle,
+            follow: config.file.play,
         },
         config.teach_capacity(),
     );
@@ -284,7 +285,13 @@ pub fn run(args: Args) -> Result<(), RunError> {
     ipc.check_files()?;
 
     // Only the daemon that owns the instance's services touches its data folder.
-    let (book, problems) = SkillBook::open(&config.data_dir, &joints, limits, config.file.storage)?;
+    let (book, problems) = SkillBook::open(
+        &config.data_dir,
+        &joints,
+        limits,
+        config.file.storage,
+        config.file.play.spread_floor_rad,
+    )?;
     for problem in &problems {
         tracing::warn!("{problem}");
     }
@@ -331,6 +338,7 @@ pub fn run(args: Args) -> Result<(), RunError> {
             learn: config.file.learn.clone(),
             clock: config.clock,
             fifo: report.fifo,
+            play: config.file.play,
         },
         request_queues,
         Arc::clone(&shared),

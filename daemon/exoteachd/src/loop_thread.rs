@@ -56,6 +56,8 @@ pub struct LoopShared {
     pub rt_bits: AtomicU32,
     /// Samples recorded by the teaching in progress.
     pub recorded: AtomicU64,
+    /// The [`shared_types::FollowStatus`] of the last cycle.
+    pub follow: AtomicU32,
     /// Wake-up lateness (realtime).
     pub lateness: Lateness,
     /// Set by the daemon to stop the loop.
@@ -79,6 +81,7 @@ impl Default for LoopShared {
             fifo: AtomicU32::new(0),
             rt_bits: AtomicU32::new(0),
             recorded: AtomicU64::new(0),
+            follow: AtomicU32::new(shared_types::FollowStatus::Off.as_u32()),
             lateness: Lateness::default(),
             stop: AtomicBool::new(false),
             estop: AtomicBool::new(false),
@@ -348,6 +351,8 @@ impl<P: PlantPort, T: TrackingPort> LoopThread<P, T> {
             }
             let ready = self.plant.have_state && self.core.fresh();
             shared.ready.store(u32::from(ready), Ordering::Relaxed);
+            let follow = exoteach_control::FollowState::status(self.core.follow_state());
+            shared.follow.store(follow.as_u32(), Ordering::Relaxed);
         }
         // Shutdown: zero torque for the plant's next step.
         clock.before_last_command(&mut self.plant, answered);

@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 use shared_types::ipc::{ControlActiveRequest, DemosActiveRequest, Ipc, IpcError, IpcSettings};
 use shared_types::text::write_text_truncated;
 use shared_types::{
-    Clock, ControlResponse, DaemonStatus, DemoAck, FaultRule, Mode, Request, ResponseCode,
-    SchedMode, TrainingState,
+    Clock, ControlResponse, DaemonStatus, DemoAck, FaultRule, FollowStatus, Mode, Request,
+    ResponseCode, SchedMode, TrainingState,
 };
 
 use super::handoff::{Inbox, Outbox, queue};
@@ -21,6 +21,7 @@ use super::storage::{ReadError, StorageError};
 use super::training::{Job, Trainer, TrainerError, TrainingFailure};
 use super::upload::{ChunkOutcome, Uploads};
 use exoteach_control::control_loop::{Command, SharedReference};
+use exoteach_control::follow::FollowConfig;
 use exoteach_control::recording::Recording;
 use exoteach_learn::config::LearnConfig;
 use exoteach_learn::demo::{Demo, DemoError};
@@ -92,6 +93,8 @@ pub struct RequestSetup {
     pub clock: Clock,
     /// Whether the loop obtained SCHED_FIFO.
     pub fifo: bool,
+    /// How playback follows the wearer (its pace bounds are checked against the skill).
+    pub play: FollowConfig,
 }
 
 /// Why a recorded demonstration was not stored.
@@ -328,14 +331,6 @@ impl Requests {
                 }
             }
             Request::Play { skill, options } => {
-                if options.follow {
-                    return self.response(
-                        seq,
-                        ResponseCode::Refused,
-                        "play --follow is not available in this build yet (fixed pace only)",
-                    );
-                }
-                let speed = options.speed;
                 let Some((reference, _)) = self.book.trajectory(skill) else {
                     let reason = if self.book.demo_count(skill) > 0 {
                         format!("skill {skill:?} is not trained; run train-skill {skill}")
@@ -344,11 +339,18 @@ impl Requests {
                     };
                     return self.response(seq, ResponseCode::NotFound, &reason);
                 };
-                if let Err(too_fast) = self.book.check_speed(skill, speed) {
-                    return self.response(seq, ResponseCode::Refused, &too_fast.to_string());
+                // Following may reach the fastest pace (or the starting one, if faster).
+                let checked = if options.follow {
+                    let fastest = self.setup.play.pace_max.max(options.speed);
+                    self.book.check_follow(skill, fastest)
+                } else {
+                    self.book.check_speed(skill, options.speed)
+                };
+                if let Err(refused) = checked {
+                    return self.response(seq, ResponseCode::Refused, &refused.to_string());
                 }
                 self.sent.push(Arc::clone(&reference));
-                self.through_loop(seq, Command::Play { reference, speed }, Some(skill))
+                self.through_loop(seq, Command::Play { reference, options }, Some(skill))
             }
             Request::Train { skill } => {
                 let demo_files = self.book.demo_files(skill);
@@ -561,7 +563,12 @@ impl Requests {
             training: self.trainer.state().as_u32(),
             skill_count: self.book.names().len() as u32,
             count: self.setup.joints.len() as u32,
-            pad0: 0,
+            follow: match mode {
+                Mode::Play => FollowStatus::try_from(shared.follow.load(Ordering::Relaxed))
+                    .unwrap_or(FollowStatus::Off),
+                _ => FollowStatus::Off,
+            }
+            .as_u32(),
             training_progress: self.trainer.progress().clamp(0.0, 1.0),
             active_skill: write_text_truncated(&self.active_skill),
             training_skill: write_text_truncated(self.trainer.skill()),

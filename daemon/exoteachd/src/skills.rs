@@ -8,24 +8,52 @@ use std::sync::Arc;
 
 use super::storage::{Codec, LoadProblem, ReadError, Storage, StorageError, StorageLimits};
 use exoteach_control::control_loop::{Reference, SharedReference};
+use exoteach_control::follow::{PhaseModel, PhaseModelError};
 use exoteach_control::safety::SafetyLimits;
 use exoteach_learn::demo::{Demo, DemoError};
+use exoteach_learn::phase::PhaseTable;
 use exoteach_learn::skill::{Skill, SkillError};
 use exoteach_learn::trajectory::{Extreme, Trajectory, TrajectoryError};
 
-/// A learned trajectory as the control loop plays it.
+/// A learned trajectory as the control loop plays it, with the phase model following needs
+/// when the skill has one.
 #[derive(Debug)]
-pub struct Playable(pub Trajectory);
+pub struct Playable {
+    trajectory: Trajectory,
+    phase: Option<PhaseModel>,
+}
+
+impl Playable {
+    /// `trajectory`, followable when the skill's `phase` table is given (`floor`: the
+    /// emission's smallest deviation, rad).
+    pub fn new(
+        trajectory: Trajectory,
+        phase: Option<&PhaseTable>,
+        floor: f64,
+    ) -> Result<Playable, PhaseModelError> {
+        let mut playable = Playable {
+            trajectory,
+            phase: None,
+        };
+        if let Some(table) = phase {
+            playable.phase = Some(PhaseModel::new(&playable, &table.spread, floor)?);
+        }
+        Ok(playable)
+    }
+}
 
 impl Reference for Playable {
     fn duration(&self) -> f64 {
-        self.0.duration()
+        self.trajectory.duration()
     }
     fn n_joints(&self) -> usize {
-        self.0.n_joints()
+        self.trajectory.n_joints()
     }
     fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-        self.0.evaluate(t, q, dq, ddq)
+        self.trajectory.evaluate(t, q, dq, ddq)
+    }
+    fn phase_model(&self) -> Option<&PhaseModel> {
+        self.phase.as_ref()
     }
 }
 
@@ -127,6 +155,24 @@ pub enum BookError {
         /// The joint's velocity limit, rad/s.
         limit: f64,
     },
+    /// A skill whose phase table does not fit its trajectory.
+    #[error("{}: {source}", path.display())]
+    PhaseModel {
+        /// The skill file.
+        path: PathBuf,
+        /// What does not fit.
+        source: PhaseModelError,
+    },
+    /// `play --follow` of a skill that has no phase model.
+    #[error(
+        "skill {name:?} was trained by an older version and has no phase table ([phase] in its \
+         file), which following the wearer needs; retrain it (train-skill {name}) to play it with \
+         --follow, or play it at a fixed pace"
+    )]
+    NotFollowable {
+        /// The skill.
+        name: String,
+    },
     /// A demonstration of other joints.
     #[error("joints {demo:?} are not the robot's {robot:?}")]
     DemoJoints {
@@ -176,17 +222,20 @@ pub struct SkillBook {
     trajectories: BTreeMap<String, Entry>,
     joints: Vec<String>,
     limits: SafetyLimits,
+    spread_floor: f64,
 }
 
 impl SkillBook {
     /// Opens (and locks) the data folder for a robot with these joints and safety limits (a
-    /// skill is checked against them), holding what `storage` allows. Returns the problems found
-    /// (corrupt or oversized files moved aside, skills that do not fit the robot).
+    /// skill is checked against them), holding what `storage` allows; `spread_floor` (rad) is
+    /// the phase models' smallest emission deviation. Returns the problems found (corrupt or
+    /// oversized files moved aside, skills that do not fit the robot).
     pub fn open(
         data: &Path,
         joints: &[String],
         limits: SafetyLimits,
         storage: StorageLimits,
+        spread_floor: f64,
     ) -> Result<(SkillBook, Vec<OpenProblem>), StorageError> {
         let (store, problems) = Storage::open(data, DemoCsv, SkillToml, storage)?;
         let mut messages: Vec<OpenProblem> = problems.into_iter().map(OpenProblem::File).collect();
@@ -195,6 +244,7 @@ impl SkillBook {
             trajectories: BTreeMap::new(),
             joints: joints.to_vec(),
             limits,
+            spread_floor,
         };
         let names: Vec<String> = book.store.skill_names().map(str::to_owned).collect();
         for name in names {
@@ -257,13 +307,19 @@ impl SkillBook {
         let robot: Vec<Option<(f64, f64)>> = (0..self.joints.len())
             .map(|i| Some((limits.lower()[i], limits.upper()[i])))
             .collect();
-        let trajectory = Trajectory::from_skill_within(skill, None, &robot)
-            .map_err(|source| BookError::Unplayable { path, source })?;
+        let trajectory = Trajectory::from_skill_within(skill, None, &robot).map_err(|source| {
+            BookError::Unplayable {
+                path: path.clone(),
+                source,
+            }
+        })?;
         let duration = trajectory.duration();
+        let playable = Playable::new(trajectory, skill.phase.as_ref(), self.spread_floor)
+            .map_err(|source| BookError::PhaseModel { path, source })?;
         self.trajectories.insert(
             name.to_owned(),
             Entry {
-                playable: Arc::new(Playable(trajectory)),
+                playable: Arc::new(playable),
                 duration,
                 fastest,
             },
@@ -291,6 +347,20 @@ impl SkillBook {
             }
         }
         Ok(())
+    }
+
+    /// Checks that `skill` can be followed: it has a phase model and its fastest pace stays inside
+    /// the velocity limits.
+    pub fn check_follow(&self, skill: &str, pace_max: f64) -> Result<(), BookError> {
+        let Some(entry) = self.trajectories.get(skill) else {
+            return Ok(());
+        };
+        if entry.playable.phase_model().is_none() {
+            return Err(BookError::NotFollowable {
+                name: skill.to_owned(),
+            });
+        }
+        self.check_speed(skill, pace_max)
     }
 
     /// Every skill with demonstrations or a trained model, sorted by name (bytes).

@@ -8,6 +8,7 @@ use super::caps::{MAX_HMM_ENTRIES, MAX_STATES, MAX_SYMBOLS};
 use super::codebook::Codebook;
 use super::hmm::Hmm;
 use super::interp::Interpolation;
+use super::phase::PhaseTable;
 use super::quote::{excerpt, excerpt_lines};
 use super::stats::median;
 
@@ -31,6 +32,10 @@ pub struct Skill {
     /// One model per joint, in [`Skill::joints`] order (at most [`MAX_HMM_ENTRIES`] in all).
     #[serde(deserialize_with = "bounded_joints")]
     pub joint: Vec<JointModel>,
+    /// The demonstrations' spread along the phase, for following the wearer; absent in skills
+    /// trained before it existed (they play at fixed pace only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<PhaseTable>,
 }
 
 /// Reads the `[[joint]]` tables, refusing the one that takes the skill past [`MAX_HMM_ENTRIES`]
@@ -229,6 +234,9 @@ impl Skill {
                 ));
             }
             model.check().map_err(|e| format!("joint `{name}`: {e}"))?;
+        }
+        if let Some(phase) = &self.phase {
+            phase.check(self.joints.len())?;
         }
         Ok(())
     }

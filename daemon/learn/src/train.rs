@@ -14,6 +14,7 @@ use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::knots::{self, KnotGaps};
 use super::limits::JointRange;
 use super::noise::JointSignal;
+use super::phase::PhaseTable;
 use super::register::{self, Aligned, LANDMARK_RANGE_FRACTION, Landmark};
 use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill};
 use super::stats::{mean, median, median_count};
@@ -256,6 +257,7 @@ pub fn train(
     for (record, sha256) in trimmed.records.iter_mut().zip(hashes) {
         record.sha256 = sha256;
     }
+    let phase = PhaseTable::measure(demos, &cx.kept);
     let models = match config.generation {
         Generation::States => trained.into_iter().map(|joint| joint.model).collect(),
         Generation::Registered => register(&cx, &jobs, trained),
@@ -274,6 +276,7 @@ pub fn train(
         interpolation: config.interpolation,
         demos: trimmed.records,
         joint: models,
+        phase: Some(phase),
     })
 }
 

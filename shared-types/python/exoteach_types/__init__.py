@@ -27,7 +27,7 @@ __all__ = [
     "MAX_DEMO_SAMPLES", "PLAY_SPEED_MIN", "PLAY_SPEED_MAX", "PLAY_FLAG_FOLLOW", "PLAY_FLAGS", "DEFAULT_INSTANCE",
     "INSTANCE_NAME_MAX", "SYSTEM_RUNTIME_DIR", "runtime_dir", "default_root_path",
     "RequestKind", "ResponseCode", "Mode", "FaultRule", "Clock", "SchedMode",
-    "TrainingState",
+    "TrainingState", "FollowStatus",
     "JointState", "JointCommand", "InteractionTorque", "ControlRequest", "ControlResponse",
     "DemoChunk", "DemoAck", "DaemonStatus", "TrackingSample", "MESSAGES", "CODES",
     "WireError", "read_text", "write_text", "check_skill_name", "check_joint_name",
@@ -162,7 +162,19 @@ class TrainingState(enum.IntEnum):
     DONE = 4
 
 
-CODES = (RequestKind, ResponseCode, Mode, FaultRule, Clock, SchedMode, TrainingState)
+class FollowStatus(enum.IntEnum):
+    """What a following playback does (``DaemonStatus.follow``): off, following, waiting for the
+    wearer, or yielded (the reference paused, the arm held softly) and why."""
+
+    OFF = 1
+    FOLLOWING = 2
+    WAITING = 3
+    YIELDED_TORQUE = 4
+    YIELDED_ERROR = 5
+
+
+CODES = (RequestKind, ResponseCode, Mode, FaultRule, Clock, SchedMode, TrainingState,
+         FollowStatus)
 
 
 def code_name(enum_type: type[enum.IntEnum], value: int) -> str:
@@ -263,7 +275,7 @@ DaemonStatus = _message("DaemonStatus", [
     ("lateness_p99_ns", _u64), ("lateness_max_ns", _u64), ("state_age_ns", _u64),
     ("mode", _u32), ("fault_joint", _i32), ("fault_rule", _u32), ("clock", _u32),
     ("sched", _u32), ("ready", _u32),
-    ("training", _u32), ("skill_count", _u32), ("count", _u32), ("pad0", _u32),
+    ("training", _u32), ("skill_count", _u32), ("count", _u32), ("follow", _u32),
     ("training_progress", _f64), ("active_skill", _SkillName), ("training_skill", _SkillName),
     ("fault_reason", _Reason),
 ], "The daemon's status (status, about 50 Hz, history 1).")

@@ -95,7 +95,7 @@ fn daemon_status_layout() {
         (command_failures, 40, 8), (lateness_median_ns, 48, 8), (lateness_p99_ns, 56, 8),
         (lateness_max_ns, 64, 8), (state_age_ns, 72, 8), (mode, 80, 4), (fault_joint, 84, 4),
         (fault_rule, 88, 4), (clock, 92, 4), (sched, 96, 4), (ready, 100, 4), (training, 104, 4),
-        (skill_count, 108, 4), (count, 112, 4), (pad0, 116, 4), (training_progress, 120, 8),
+        (skill_count, 108, 4), (count, 112, 4), (follow, 116, 4), (training_progress, 120, 8),
         (active_skill, 128, 32), (training_skill, 160, 32), (fault_reason, 192, 128),
     ]);
 }

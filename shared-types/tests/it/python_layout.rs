@@ -170,7 +170,7 @@ fn rust_message_facts() -> Vec<String> {
             training,
             skill_count,
             count,
-            pad0,
+            follow,
             training_progress,
             active_skill,
             training_skill,
@@ -217,7 +217,8 @@ fn rust_code_facts() -> Vec<String> {
         FaultRule,
         Clock,
         SchedMode,
-        TrainingState
+        TrainingState,
+        FollowStatus
     )
 }
 

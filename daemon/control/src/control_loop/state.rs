@@ -2,9 +2,10 @@
 //! recording, play its reference, speed and phase, fault its reason. A playback without a
 //! reference or a recording outside teach cannot be written.
 
-use shared_types::{MAX_JOINTS, Mode};
+use shared_types::{MAX_JOINTS, Mode, PlayOptions};
 
 use super::{Fault, SharedReference};
+use crate::follow::{FollowConfig, Follower};
 use crate::minjerk::MinJerk;
 use crate::recording::Recording;
 use crate::{JointVec, Motion};
@@ -49,8 +50,8 @@ pub(super) enum Start {
     Play {
         /// The trajectory.
         reference: SharedReference,
-        /// Its time scale.
-        speed: f64,
+        /// Its pace, following and assistance.
+        options: PlayOptions,
     },
 }
 
@@ -66,8 +67,10 @@ pub(super) struct Teaching {
 pub(super) struct Playback {
     /// The trajectory.
     pub(super) reference: SharedReference,
-    /// Its time scale (1 = as taught).
+    /// Its time scale (1 = as taught); with following, the starting pace.
     pub(super) speed: f64,
+    /// Follow the wearer with this assistance (0..=1) once on the trajectory; `None` at fixed pace.
+    pub(super) follow: Option<f64>,
     /// Where playback is.
     pub(super) phase: Phase,
     /// The reference's phase in 0..=1 of the skill at the last update (0 in the approach).
@@ -100,10 +103,38 @@ pub(super) struct Desired {
     pub(super) ddq: JointVec,
 }
 
+/// What following needs from the loop in one update.
+pub(super) struct FollowStep<'a> {
+    /// The loop's preallocated following state.
+    pub(super) follower: &'a mut Follower,
+    /// The `[play]` configuration.
+    pub(super) config: &'a FollowConfig,
+    /// The measured state.
+    pub(super) measured: &'a Motion,
+    /// The update's period, s.
+    pub(super) period: f64,
+    /// The gains the approach used, N m/rad and N m s/rad: following starts from them.
+    pub(super) gains: (&'a JointVec, &'a JointVec),
+}
+
 impl Playback {
+    /// Whether this update follows the wearer (a following playback past its approach).
+    pub(super) fn following(&self) -> bool {
+        self.follow.is_some()
+            && matches!(self.phase, Phase::Track { .. })
+            && self.reference.phase_model().is_some()
+    }
+
     /// Writes the reference at loop time `time` of the first `n` joints into `desired`; true
-    /// once the trajectory's end is reached (then `desired` is that end).
-    pub(super) fn reference_at(&mut self, time: f64, n: usize, desired: &mut Desired) -> bool {
+    /// once the trajectory's end is reached (then `desired` is that end). A following playback
+    /// past its approach takes its phase from `follow` instead of the time.
+    pub(super) fn reference_at(
+        &mut self,
+        time: f64,
+        n: usize,
+        desired: &mut Desired,
+        follow: FollowStep<'_>,
+    ) -> bool {
         let elapsed = match self.phase {
             Phase::Approach { segment, start } => {
                 let elapsed = time - start;
@@ -119,10 +150,44 @@ impl Playback {
                 self.phase = Phase::Track {
                     start: start + segment.duration(),
                 };
+                if let (Some(assist), Some(model)) = (self.follow, self.reference.phase_model()) {
+                    follow
+                        .follower
+                        .start(model, self.speed, assist, follow.gains);
+                }
                 elapsed - segment.duration()
             }
             Phase::Track { start } => time - start,
         };
+        if let (true, Some(model)) = (self.follow.is_some(), self.reference.phase_model()) {
+            let follower = follow.follower;
+            let m = follow.measured;
+            follower.advance(model, follow.config, &m.q, &m.dq, follow.period);
+            let pacer = follower.pacer;
+            let duration = self.reference.duration();
+            self.progress = pacer.phase;
+            desired.motion = Motion::ZERO;
+            desired.ddq = [0.0; MAX_JOINTS];
+            self.reference.evaluate(
+                pacer.phase * duration,
+                &mut desired.motion.q[..n],
+                &mut desired.motion.dq[..n],
+                &mut desired.ddq[..n],
+            );
+            // t*(t) = phase * duration: dq* = q' pace, ddq* = q'' pace^2 + q' d(pace)/dt.
+            let pace = pacer.pace.max(0.0);
+            let pace_rate = if pacer.pace > 0.0 {
+                pacer.pace_rate
+            } else {
+                0.0
+            };
+            for i in 0..n {
+                let slope = desired.motion.dq[i];
+                desired.motion.dq[i] = slope * pace;
+                desired.ddq[i] = desired.ddq[i] * pace * pace + slope * pace_rate;
+            }
+            return pacer.phase >= 1.0;
+        }
         let s = elapsed * self.speed;
         let duration = self.reference.duration();
         self.progress = if duration > 0.0 {

@@ -42,6 +42,7 @@ fn control(fault_torque: FaultTorque) -> ControlLoop {
             model_torque: ModelTorque::Gravity,
             approach: ApproachConfig::default(),
             idle: IdleTorque::Gravity,
+            follow: exoteach_control::FollowConfig::default(),
         },
         10,
     )

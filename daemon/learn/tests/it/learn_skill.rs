@@ -327,3 +327,30 @@ fn demonstration_records_checked_and_their_median_rate() {
     s.demos.clear();
     assert_eq!(s.sample_rate(), None);
 }
+
+#[test]
+fn a_skill_without_the_phase_table_still_loads() {
+    let skill = skill();
+    let phase = skill
+        .phase
+        .clone()
+        .expect("training writes the phase table");
+    assert_eq!(phase.spread.len(), skill.joints.len());
+    let mut old = skill.clone();
+    old.phase = None;
+    let text = old.to_toml_string().unwrap();
+    assert!(!text.contains("[phase]"));
+    let back = Skill::from_toml_str(&text, "old.toml").unwrap();
+    assert_eq!(back.phase, None);
+    // A table that does not fit the skill is refused, naming the file and the field.
+    let mut bad = skill;
+    bad.phase.as_mut().unwrap().spread.pop();
+    let text = bad.to_toml_string().unwrap();
+    let err = Skill::from_toml_str(&text, "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad.toml") && err.contains("phase.spread"),
+        "{err}"
+    );
+}

@@ -1,0 +1,951 @@
+//! Following the wearer: a forward filter over a grid of phases that estimates where the person is
+//! in the skill from the measured joint angles and velocities, a pace that follows that estimate
+//! (bounded, smooth, waiting when they stop), a stiffness schedule from the demonstrations' spread,
+//! and the yield when the machine would fight the person (docs/method.md, "Following the wearer").
+//!
+//! [`PhaseModel`] is built outside the loop (it allocates); [`Follower`] is the loop's
+//! preallocated state and its [`Follower::step`] allocates nothing and does a bounded window of
+//! work.
+
+use shared_types::{MAX_JOINTS, MAX_PHASE_CELLS};
+
+use crate::JointVec;
+use crate::control_loop::Reference;
+
+/// How the loop follows the wearer: the `[play]` table of the daemon's configuration.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FollowConfig {
+    /// Slowest pace while the wearer moves, times the skill's speed.
+    pub pace_min: f64,
+    /// Fastest pace, times the skill's speed.
+    pub pace_max: f64,
+    /// Time constant of the pace's critically damped smoothing, s.
+    pub pace_time_s: f64,
+    /// How fast the reference closes a phase gap to the wearer, 1/s.
+    pub catch_up_per_s: f64,
+    /// The wearer counts as stopped below this pace (times the skill's speed).
+    pub stop_pace: f64,
+    /// Phase lead over the wearer's estimate at which the reference waits (fraction of the skill).
+    pub wait_tolerance: f64,
+    /// Half-width of the filter's window, grid cells.
+    pub window_cells: usize,
+    /// Time over which the measured angles count as one independent observation, s.
+    pub observation_time_s: f64,
+    /// Floor of the emission's standard deviation, rad (sensor noise and the wearer's tremor).
+    pub spread_floor_rad: f64,
+    /// Time constant of the low-pass on the wearer's measured phase rate, s.
+    pub rate_time_s: f64,
+    /// Stiffness where the demonstrations vary most, a fraction of the controller's kp.
+    pub stiffness_min: f64,
+    /// Stiffness where they agree most, a fraction of the controller's kp.
+    pub stiffness_max: f64,
+    /// Damping ratio of each joint from the stiffness and the joint's inertia.
+    pub damping_ratio: f64,
+    /// Time constant of the gains' low-pass, s.
+    pub gain_time_s: f64,
+    /// Yield when a joint's tracking torque stays beyond this, N m...
+    pub yield_torque_nm: f64,
+    /// ... or a joint's tracking error beyond this, rad ...
+    pub yield_error_rad: f64,
+    /// ... for longer than this, s.
+    pub yield_time_s: f64,
+    /// The spring that holds while yielded, a fraction of the controller's kp.
+    pub yield_stiffness: f64,
+}
+
+impl Default for FollowConfig {
+    fn default() -> Self {
+        FollowConfig {
+            pace_min: 0.5,
+            pace_max: 1.5,
+            pace_time_s: 0.05,
+            catch_up_per_s: 4.0,
+            stop_pace: 0.1,
+            wait_tolerance: 0.01,
+            window_cells: 24,
+            observation_time_s: 0.02,
+            spread_floor_rad: 0.02,
+            rate_time_s: 0.02,
+            stiffness_min: 0.15,
+            stiffness_max: 0.6,
+            damping_ratio: 0.9,
+            gain_time_s: 0.1,
+            yield_torque_nm: 15.0,
+            yield_error_rad: 0.35,
+            yield_time_s: 0.5,
+            yield_stiffness: 0.05,
+        }
+    }
+}
+
+/// A `[play]` value that breaks its rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FollowConfigError {
+    /// A value outside its range.
+    #[error("play.{key} = {value}: {rule}")]
+    Bad {
+        /// The key.
+        key: &'static str,
+        /// The value found.
+        value: f64,
+        /// The rule.
+        rule: &'static str,
+    },
+}
+
+impl FollowConfig {
+    /// Checks every key: finite, positive where it must be, and the bounds ordered.
+    pub fn validate(&self) -> Result<(), FollowConfigError> {
+        let bad = |key, value, rule| Err(FollowConfigError::Bad { key, value, rule });
+        let positive: [(&'static str, f64); 12] = [
+            ("pace_min", self.pace_min),
+            ("pace_time_s", self.pace_time_s),
+            ("catch_up_per_s", self.catch_up_per_s),
+            ("stop_pace", self.stop_pace),
+            ("wait_tolerance", self.wait_tolerance),
+            ("observation_time_s", self.observation_time_s),
+            ("spread_floor_rad", self.spread_floor_rad),
+            ("rate_time_s", self.rate_time_s),
+            ("damping_ratio", self.damping_ratio),
+            ("gain_time_s", self.gain_time_s),
+            ("yield_torque_nm", self.yield_torque_nm),
+            ("yield_error_rad", self.yield_error_rad),
+        ];
+        for (key, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return bad(key, value, "must be finite and > 0");
+            }
+        }
+        if !(self.pace_max.is_finite()
+            && self.pace_max >= self.pace_min
+            && self.pace_max <= shared_types::PLAY_SPEED_MAX)
+        {
+            return bad(
+                "pace_max",
+                self.pace_max,
+                "must lie in pace_min..=4 (PLAY_SPEED_MAX)",
+            );
+        }
+        if self.stop_pace >= self.pace_min {
+            return bad("stop_pace", self.stop_pace, "must be below pace_min");
+        }
+        if self.wait_tolerance >= 0.5 {
+            return bad("wait_tolerance", self.wait_tolerance, "must be below 0.5");
+        }
+        for (key, value) in [
+            ("stiffness_min", self.stiffness_min),
+            ("stiffness_max", self.stiffness_max),
+            ("yield_stiffness", self.yield_stiffness),
+        ] {
+            if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
+                return bad(key, value, "must lie in 0..=1 (a fraction of kp)");
+            }
+        }
+        if self.stiffness_max < self.stiffness_min {
+            return bad(
+                "stiffness_max",
+                self.stiffness_max,
+                "must be at least stiffness_min",
+            );
+        }
+        if !(self.yield_time_s.is_finite() && self.yield_time_s >= 0.0) {
+            return bad("yield_time_s", self.yield_time_s, "must be finite and >= 0");
+        }
+        if !(1..=MAX_PHASE_CELLS / 2).contains(&self.window_cells) {
+            return bad(
+                "window_cells",
+                self.window_cells as f64,
+                "must lie in 1..=MAX_PHASE_CELLS / 2",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// A phase model that cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PhaseModelError {
+    /// The grid or the rows do not fit.
+    #[error("phase model: {0}")]
+    Shape(String),
+}
+
+/// What the estimator compares the wearer with, on a grid of `cells` phases: the reference's
+/// angle and its slope along the phase, and the demonstrations' spread, per joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhaseModel {
+    cells: usize,
+    joints: usize,
+    duration: f64,
+    /// q*(s_k).
+    mean: Vec<JointVec>,
+    /// dq*/ds at s_k, rad per unit of phase.
+    slope: Vec<JointVec>,
+    /// 1 / (2 sigma^2) of the emission at s_k (spread and floor), 1/rad^2.
+    precision: Vec<JointVec>,
+    /// Agreement of the demonstrations at s_k in 0..=1 (1 = least spread of that joint).
+    agreement: Vec<JointVec>,
+    /// Regularisation of the phase-rate projection, (rad per unit of phase)^2.
+    slope_floor: f64,
+}
+
+impl PhaseModel {
+    /// The model of `reference` with `spread[j][k]` the demonstrations' standard deviation of
+    /// joint j at phase k / (cells - 1) and `floor` the emission's smallest deviation (rad).
+    pub fn new(
+        reference: &dyn Reference,
+        spread: &[Vec<f64>],
+        floor: f64,
+    ) -> Result<PhaseModel, PhaseModelError> {
+        let joints = reference.n_joints();
+        let cells = spread.first().map_or(0, Vec::len);
+        if !(2..=MAX_PHASE_CELLS).contains(&cells) {
+            return Err(PhaseModelError::Shape(format!(
+                "{cells} phases: must lie in 2..={MAX_PHASE_CELLS}"
+            )));
+        }
+        if spread.len() != joints || joints > MAX_JOINTS || spread.iter().any(|r| r.len() != cells)
+        {
+            return Err(PhaseModelError::Shape(format!(
+                "{} rows of spread for {joints} joints, each needs {cells} phases",
+                spread.len()
+            )));
+        }
+        if !(floor.is_finite() && floor > 0.0) {
+            return Err(PhaseModelError::Shape(format!(
+                "spread floor {floor}: must be finite and > 0"
+            )));
+        }
+        let duration = reference.duration();
+        let mut model = PhaseModel {
+            cells,
+            joints,
+            duration,
+            mean: vec![[0.0; MAX_JOINTS]; cells],
+            slope: vec![[0.0; MAX_JOINTS]; cells],
+            precision: vec![[0.0; MAX_JOINTS]; cells],
+            agreement: vec![[1.0; MAX_JOINTS]; cells],
+            slope_floor: 0.0,
+        };
+        let mut ddq = [0.0; MAX_JOINTS];
+        let mut peak: f64 = 0.0;
+        for k in 0..cells {
+            let s = k as f64 / (cells - 1) as f64;
+            let mut dq = [0.0; MAX_JOINTS];
+            reference.evaluate(
+                s * duration,
+                &mut model.mean[k][..joints],
+                &mut dq[..joints],
+                &mut ddq[..joints],
+            );
+            let mut norm = 0.0;
+            for j in 0..joints {
+                model.slope[k][j] = dq[j] * duration;
+                norm += model.slope[k][j] * model.slope[k][j];
+                let sigma2 = spread[j][k] * spread[j][k] + floor * floor;
+                model.precision[k][j] = 0.5 / sigma2;
+            }
+            peak = peak.max(norm);
+        }
+        for (j, _) in spread.iter().enumerate() {
+            let (lo, hi) = spread[j]
+                .iter()
+                .fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| {
+                    (lo.min(v), hi.max(v))
+                });
+            if !(lo.is_finite() && hi.is_finite()) {
+                return Err(PhaseModelError::Shape(format!(
+                    "spread of joint {j}: must be finite"
+                )));
+            }
+            for k in 0..cells {
+                model.agreement[k][j] = if hi > lo {
+                    (hi - spread[j][k]) / (hi - lo)
+                } else {
+                    1.0
+                };
+            }
+        }
+        // 0.1 % of the steepest squared slope: where the skill rests, the rate is not observable.
+        model.slope_floor = (1e-3 * peak).max(1e-12);
+        Ok(model)
+    }
+
+    /// Grid phases.
+    pub fn cells(&self) -> usize {
+        self.cells
+    }
+
+    /// The reference's duration at speed 1, s.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// The agreement of joint `j` at phase `s`, linearly interpolated.
+    fn agreement_at(&self, s: f64, j: usize) -> f64 {
+        let x = s.clamp(0.0, 1.0) * (self.cells - 1) as f64;
+        let k = (x as usize).min(self.cells - 2);
+        let w = x - k as f64;
+        self.agreement[k][j] * (1.0 - w) + self.agreement[k + 1][j] * w
+    }
+}
+
+/// What following is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FollowState {
+    /// The reference moves at the wearer's pace.
+    Following,
+    /// The wearer stopped: the reference waits for them.
+    Waiting,
+    /// The machine would fight the wearer: the reference is paused and the arm held softly.
+    Yielded(YieldCause),
+}
+
+impl FollowState {
+    /// The status code of `state` (`None`: not following).
+    pub fn status(state: Option<FollowState>) -> shared_types::FollowStatus {
+        use shared_types::FollowStatus;
+        match state {
+            None => FollowStatus::Off,
+            Some(FollowState::Following) => FollowStatus::Following,
+            Some(FollowState::Waiting) => FollowStatus::Waiting,
+            Some(FollowState::Yielded(YieldCause::Torque)) => FollowStatus::YieldedTorque,
+            Some(FollowState::Yielded(YieldCause::TrackingError)) => FollowStatus::YieldedError,
+        }
+    }
+}
+
+/// Why following yielded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum YieldCause {
+    /// A joint's tracking torque stayed beyond `yield_torque_nm`.
+    Torque,
+    /// A joint's tracking error stayed beyond `yield_error_rad`.
+    TrackingError,
+}
+
+/// The forward filter over the grid: the belief over phases within a window around the
+/// estimate, its posterior-mean phase and the wearer's phase rate.
+#[derive(Debug, Clone)]
+pub struct PhaseFilter {
+    alpha: [f64; MAX_PHASE_CELLS],
+    scratch: [f64; MAX_PHASE_CELLS],
+    lo: usize,
+    hi: usize,
+    estimate: f64,
+    rate: f64,
+}
+
+impl Default for PhaseFilter {
+    fn default() -> Self {
+        PhaseFilter {
+            alpha: [0.0; MAX_PHASE_CELLS],
+            scratch: [0.0; MAX_PHASE_CELLS],
+            lo: 0,
+            hi: 0,
+            estimate: 0.0,
+            rate: 0.0,
+        }
+    }
+}
+
+impl PhaseFilter {
+    /// Starts with all belief on the cell of phase `s` and phase rate `rate` (1/s).
+    pub fn start(&mut self, model: &PhaseModel, s: f64, rate: f64) {
+        self.alpha = [0.0; MAX_PHASE_CELLS];
+        let k = cell_of(model, s);
+        self.alpha[k] = 1.0;
+        self.lo = k;
+        self.hi = k;
+        self.estimate = s.clamp(0.0, 1.0);
+        self.rate = rate;
+    }
+
+    /// The estimated phase in 0..=1.
+    pub fn estimate(&self) -> f64 {
+        self.estimate
+    }
+
+    /// The wearer's estimated phase rate, 1/s (the skill's pace over its duration).
+    pub fn rate(&self) -> f64 {
+        self.rate
+    }
+
+    /// One step over `dt` s with the measured angles `q` and velocities `dq`: the left-right
+    /// prediction (advance by the measured rate), the tempered Gaussian emission, the scaling to
+    /// sum 1 as the HMM's scaled forward step does; returns the estimate. Allocation-free.
+    pub fn step(
+        &mut self,
+        model: &PhaseModel,
+        config: &FollowConfig,
+        q: &JointVec,
+        dq: &JointVec,
+        dt: f64,
+    ) -> f64 {
+        let n = model.joints;
+        let last = model.cells - 1;
+        // The wearer's phase rate: their velocity projected on the skill's tangent here, a ridge
+        // regression towards the rate so far (where the skill rests, its rate is unobservable).
+        let k = cell_of(model, self.estimate);
+        let slope = &model.slope[k];
+        let (mut dot, mut norm) = (0.0, 0.0);
+        for j in 0..n {
+            dot += dq[j] * slope[j];
+            norm += slope[j] * slope[j];
+        }
+        let measured = (dot + model.slope_floor * self.rate) / (norm + model.slope_floor);
+        let a = (dt / config.rate_time_s).min(1.0);
+        if measured.is_finite() {
+            self.rate += a * (measured - self.rate);
+        }
+        // Left-right prediction: a cell advances with the expected cells per step.
+        let advance = (self.rate.max(0.0) * dt * last as f64).min(1.0);
+        let w = config.window_cells;
+        let center = k;
+        let lo = center.saturating_sub(w);
+        let hi = (center + w).min(last);
+        // Cells that leave the window lose their belief (bounded work).
+        for cell in self.lo..=self.hi {
+            if cell < lo || cell > hi {
+                self.alpha[cell] = 0.0;
+            }
+        }
+        let weight = dt / config.observation_time_s;
+        let mut best = f64::NEG_INFINITY;
+        for cell in lo..=hi {
+            let previous = if cell > lo { self.alpha[cell - 1] } else { 0.0 };
+            let stay = if cell == last { 1.0 } else { 1.0 - advance };
+            let prior = self.alpha[cell] * stay + previous * advance;
+            let (mean, precision) = (&model.mean[cell], &model.precision[cell]);
+            let mut energy = 0.0;
+            for j in 0..n {
+                let e = q[j] - mean[j];
+                energy += precision[j] * e * e;
+            }
+            let log = if prior > 0.0 {
+                prior.ln() - weight * energy
+            } else {
+                f64::NEG_INFINITY
+            };
+            self.scratch[cell] = log;
+            best = best.max(log);
+        }
+        // Scaled: exp(log - max), normalised to sum 1 (no underflow over any run length).
+        let mut sum = 0.0;
+        for cell in lo..=hi {
+            let v = if best.is_finite() {
+                (self.scratch[cell] - best).exp()
+            } else {
+                0.0
+            };
+            self.alpha[cell] = v;
+            sum += v;
+        }
+        if !(sum.is_finite() && sum > 0.0) {
+            // Nothing left in the window (only a non-finite input gets here): start again here.
+            let rate = if self.rate.is_finite() {
+                self.rate
+            } else {
+                0.0
+            };
+            self.start(model, self.estimate, rate);
+            return self.estimate;
+        }
+        let mut mean = 0.0;
+        for cell in lo..=hi {
+            self.alpha[cell] /= sum;
+            mean += self.alpha[cell] * cell as f64;
+        }
+        self.lo = lo;
+        self.hi = hi;
+        self.estimate = (mean / last as f64).clamp(0.0, 1.0);
+        self.estimate
+    }
+}
+
+/// The grid cell nearest phase `s`.
+fn cell_of(model: &PhaseModel, s: f64) -> usize {
+    let last = model.cells - 1;
+    ((s.clamp(0.0, 1.0) * last as f64).round() as usize).min(last)
+}
+
+/// The reference's phase, pace and its rate: a critically damped pace towards the target, so that
+/// the phase's first and second derivatives are continuous.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Pacer {
+    /// The reference's phase in 0..=1.
+    pub phase: f64,
+    /// Its pace, times the skill's speed.
+    pub pace: f64,
+    /// d pace / dt, 1/s.
+    pub pace_rate: f64,
+}
+
+impl Pacer {
+    /// Advances the pace towards `target` and the phase by it over `dt` s (duration `duration`).
+    pub fn step(&mut self, target: f64, time_s: f64, duration: f64, dt: f64) {
+        let w = 1.0 / time_s;
+        let accel = w * w * (target - self.pace) - 2.0 * w * self.pace_rate;
+        self.pace_rate += accel * dt;
+        self.pace += self.pace_rate * dt;
+        self.phase = (self.phase + self.pace.max(0.0) * dt / duration).min(1.0);
+    }
+}
+
+/// The loop's following state: the filter, the pace, the smoothed gains and the yield.
+#[derive(Debug, Clone)]
+pub struct Follower {
+    /// The estimator.
+    pub filter: PhaseFilter,
+    /// The reference's pace.
+    pub pacer: Pacer,
+    /// What it does now.
+    pub state: FollowState,
+    /// 0..=1: transparent to full tracking.
+    pub assist: f64,
+    /// Smoothed stiffness, N m/rad.
+    pub kp: JointVec,
+    /// Smoothed damping, N m s/rad.
+    pub kd: JointVec,
+    /// Each joint's inertia about its axis at the start, kg m^2.
+    pub inertia: JointVec,
+    torque_over: f64,
+    error_over: f64,
+}
+
+impl Default for Follower {
+    fn default() -> Self {
+        Follower {
+            filter: PhaseFilter::default(),
+            pacer: Pacer::default(),
+            state: FollowState::Following,
+            assist: 1.0,
+            kp: [0.0; MAX_JOINTS],
+            kd: [0.0; MAX_JOINTS],
+            inertia: [0.0; MAX_JOINTS],
+            torque_over: 0.0,
+            error_over: 0.0,
+        }
+    }
+}
+
+impl Follower {
+    /// Starts following at phase 0 with pace `pace`, assist `assist` and the gains `kp`, `kd`
+    /// in use (the joints' [`Follower::inertia`] is set apart, when the playback starts).
+    pub fn start(
+        &mut self,
+        model: &PhaseModel,
+        pace: f64,
+        assist: f64,
+        gains: (&JointVec, &JointVec),
+    ) {
+        self.filter.start(model, 0.0, pace / model.duration);
+        self.pacer = Pacer {
+            phase: 0.0,
+            pace,
+            pace_rate: 0.0,
+        };
+        self.state = FollowState::Following;
+        self.assist = assist;
+        self.kp = *gains.0;
+        self.kd = *gains.1;
+        self.torque_over = 0.0;
+        self.error_over = 0.0;
+    }
+
+    /// One cycle: estimates the wearer's phase from `q`, `dq`, decides the target pace (follow,
+    /// wait, or stay paused while yielded) and advances the reference's phase.
+    pub fn advance(
+        &mut self,
+        model: &PhaseModel,
+        config: &FollowConfig,
+        q: &JointVec,
+        dq: &JointVec,
+        dt: f64,
+    ) {
+        let estimate = self.filter.step(model, config, q, dq, dt);
+        let duration = model.duration;
+        let wearer_pace = self.filter.rate() * duration;
+        let lead = self.pacer.phase - estimate;
+        let moving = wearer_pace > config.stop_pace;
+        if let FollowState::Yielded(_) = self.state {
+            // Resume once the wearer moves on along the skill from where it paused.
+            if moving && lead < config.wait_tolerance {
+                self.state = FollowState::Following;
+                self.torque_over = 0.0;
+                self.error_over = 0.0;
+            }
+        }
+        let target = match self.state {
+            FollowState::Yielded(_) => 0.0,
+            _ if lead > config.wait_tolerance || (!moving && lead > -config.wait_tolerance) => {
+                self.state = FollowState::Waiting;
+                0.0
+            }
+            _ => {
+                self.state = FollowState::Following;
+                (wearer_pace - config.catch_up_per_s * lead * duration)
+                    .clamp(config.pace_min, config.pace_max)
+            }
+        };
+        self.pacer.step(target, config.pace_time_s, duration, dt);
+    }
+
+    /// The gains for phase `s` (smoothed towards the schedule): `base_kp` scaled by the assist
+    /// and by the demonstrations' agreement between the stiffness bounds (or the yield spring),
+    /// damping `2 zeta sqrt(kp I)` per joint.
+    pub fn schedule(
+        &mut self,
+        model: &PhaseModel,
+        config: &FollowConfig,
+        base_kp: &JointVec,
+        dt: f64,
+    ) {
+        let a = (dt / config.gain_time_s).min(1.0);
+        let yielded = matches!(self.state, FollowState::Yielded(_));
+        let s = self.pacer.phase;
+        for j in 0..model.joints {
+            let fraction = if yielded {
+                config.yield_stiffness
+            } else {
+                let span = config.stiffness_max - config.stiffness_min;
+                self.assist * (config.stiffness_min + span * model.agreement_at(s, j))
+            };
+            let kp = base_kp[j] * fraction;
+            let kd = 2.0 * config.damping_ratio * (kp * self.inertia[j].max(0.0)).sqrt();
+            self.kp[j] += a * (kp - self.kp[j]);
+            self.kd[j] += a * (kd - self.kd[j]);
+        }
+    }
+
+    /// Watches the tracking torque and error of each joint; yields when one stays beyond its
+    /// bound for longer than `yield_time_s`.
+    pub fn watch(
+        &mut self,
+        config: &FollowConfig,
+        torque: &JointVec,
+        error: &JointVec,
+        n: usize,
+        dt: f64,
+    ) {
+        if matches!(self.state, FollowState::Yielded(_)) {
+            return;
+        }
+        let over = |v: &JointVec, bound: f64| v[..n].iter().any(|x| !(x.abs() <= bound));
+        self.torque_over = if over(torque, config.yield_torque_nm) {
+            self.torque_over + dt
+        } else {
+            0.0
+        };
+        self.error_over = if over(error, config.yield_error_rad) {
+            self.error_over + dt
+        } else {
+            0.0
+        };
+        if self.torque_over > config.yield_time_s {
+            self.state = FollowState::Yielded(YieldCause::Torque);
+        } else if self.error_over > config.yield_time_s {
+            self.state = FollowState::Yielded(YieldCause::TrackingError);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::minjerk::MinJerk;
+
+    const DT: f64 = 0.001;
+    const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
+    const Q1: [f64; 4] = [0.8, 0.4, 0.2, 1.2];
+
+    /// A 2 s minimum-jerk move as a reference.
+    struct Move(MinJerk);
+
+    impl Reference for Move {
+        fn duration(&self) -> f64 {
+            self.0.duration()
+        }
+        fn n_joints(&self) -> usize {
+            self.0.count()
+        }
+        fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+            let (mut a, mut b, mut c) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+            self.0.evaluate(t, &mut a, &mut b, &mut c);
+            let n = q.len();
+            q.copy_from_slice(&a[..n]);
+            dq.copy_from_slice(&b[..n]);
+            ddq.copy_from_slice(&c[..n]);
+        }
+    }
+
+    fn reference() -> Move {
+        Move(MinJerk::new(&Q0, &Q1, 2.0).expect("segment"))
+    }
+
+    fn model(reference: &Move) -> PhaseModel {
+        let spread = vec![vec![0.02; 201]; 4];
+        PhaseModel::new(reference, &spread, 0.02).expect("model")
+    }
+
+    /// The wearer exactly on the skill at phase `s` moving at phase rate `rate`.
+    fn wearer(reference: &Move, s: f64, rate: f64) -> (JointVec, JointVec) {
+        let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; 4]);
+        let t = s.clamp(0.0, 1.0) * reference.duration();
+        reference.evaluate(t, &mut q[..4], &mut dq[..4], &mut ddq);
+        for v in &mut dq[..4] {
+            *v *= rate * reference.duration();
+        }
+        (q, dq)
+    }
+
+    #[test]
+    fn a_wearer_at_constant_pace_is_estimated_at_that_phase_and_pace() {
+        let r = reference();
+        let m = model(&r);
+        let config = FollowConfig::default();
+        for pace in [0.6, 0.8, 1.0, 1.25, 1.5] {
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, 0.0, 1.0 / r.duration());
+            let rate = pace / r.duration();
+            let mut t = 0.0;
+            let mut worst: f64 = 0.0;
+            while rate * t < 0.9 {
+                t += DT;
+                let (q, dq) = wearer(&r, rate * t, rate);
+                let s = filter.step(&m, &config, &q, &dq, DT);
+                if rate * t > 0.1 {
+                    worst = worst.max((s - rate * t).abs());
+                    // Mid-motion, where the skill moves, the pace is observed exactly.
+                    if (0.3..0.7).contains(&(rate * t)) {
+                        let p = filter.rate() * r.duration();
+                        assert!((p - pace).abs() < 0.02 * pace, "pace {pace}: {p}");
+                    }
+                }
+            }
+            assert!(worst < 0.01, "pace {pace}: phase error {worst}");
+        }
+    }
+
+    #[test]
+    fn a_wearer_standing_still_keeps_the_phase() {
+        let r = reference();
+        let m = model(&r);
+        let config = FollowConfig::default();
+        for s0 in [0.2, 0.5, 0.8] {
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, s0, 1.0 / r.duration());
+            let (q, _) = wearer(&r, s0, 0.0);
+            let mut s = s0;
+            for _ in 0..3000 {
+                s = filter.step(&m, &config, &q, &[0.0; MAX_JOINTS], DT);
+            }
+            assert!(s - s0 < 0.01, "from {s0}: {s}");
+            assert!(filter.rate().abs() < 1e-9, "{}", filter.rate());
+        }
+    }
+
+    #[test]
+    fn the_reference_waits_for_a_stopped_wearer_and_follows_again() {
+        let r = reference();
+        let m = model(&r);
+        let config = FollowConfig::default();
+        let mut follower = Follower::default();
+        let (kp, kd) = ([100.0; MAX_JOINTS], [2.0; MAX_JOINTS]);
+        follower.start(&m, 1.0, 1.0, (&kp, &kd));
+        let rate = 0.8 / r.duration();
+        let (mut s, mut t) = (0.0, 0.0);
+        let mut stopped_at: Option<f64> = None;
+        while follower.pacer.phase < 1.0 && t < 20.0 {
+            t += DT;
+            // The wearer moves at 0.8, stands still at phase 0.5 for 1 s, then moves on.
+            let standing = match stopped_at {
+                None if s >= 0.5 => {
+                    stopped_at = Some(t);
+                    true
+                }
+                None => false,
+                Some(t0) => t - t0 < 1.0,
+            };
+            let moving = !standing;
+            if moving {
+                s = (s + rate * DT).min(1.0);
+            }
+            let (q, dq) = wearer(&r, s, if moving { rate } else { 0.0 });
+            follower.advance(&m, &config, &q, &dq, DT);
+            let p = follower.pacer.phase;
+            assert!((0.0..=config.pace_max + 1e-9).contains(&follower.pacer.pace.max(0.0)));
+            if let Some(t0) = stopped_at
+                && t - t0 > 0.3
+                && t - t0 < 1.0
+            {
+                assert!(p - 0.5 < 0.05, "the reference waits: {p} at {t}");
+                assert_eq!(follower.state, FollowState::Waiting);
+            }
+            if s > 0.6 && s < 0.9 {
+                assert!((p - s).abs() < 0.05, "it follows again: {p} vs {s}");
+            }
+        }
+        assert!(follower.pacer.phase >= 1.0, "the playback ends ({t} s)");
+    }
+
+    #[test]
+    fn stiffness_follows_the_agreement_between_the_bounds() {
+        let r = reference();
+        // Joint 0 agrees at the start (spread 0) and varies at the end (spread 0.2).
+        let mut spread = vec![vec![0.05; 201]; 4];
+        spread[0] = (0..201).map(|k| 0.2 * k as f64 / 200.0).collect();
+        let m = PhaseModel::new(&r, &spread, 0.02).expect("model");
+        let config = FollowConfig::default();
+        let mut follower = Follower::default();
+        let base = [100.0; MAX_JOINTS];
+        let inertia = [0.04; MAX_JOINTS];
+        for (s, fraction) in [(0.0, config.stiffness_max), (1.0, config.stiffness_min)] {
+            follower.inertia = inertia;
+            follower.start(&m, 1.0, 0.5, (&[0.0; MAX_JOINTS], &[0.0; MAX_JOINTS]));
+            follower.pacer.phase = s;
+            for _ in 0..5000 {
+                follower.schedule(&m, &config, &base, DT);
+            }
+            let kp = 100.0 * 0.5 * fraction;
+            assert!(
+                (follower.kp[0] - kp).abs() < 1e-6,
+                "{s}: {}",
+                follower.kp[0]
+            );
+            let kd = 2.0 * config.damping_ratio * (kp * 0.04_f64).sqrt();
+            assert!(
+                (follower.kd[0] - kd).abs() < 1e-6,
+                "{s}: {}",
+                follower.kd[0]
+            );
+            // A joint whose spread never changes is as stiff as the bounds allow.
+            let kp3 = 100.0 * 0.5 * config.stiffness_max;
+            assert!((follower.kp[3] - kp3).abs() < 1e-6);
+        }
+        // The gains move smoothly: one step changes them by at most dt / gain_time of the gap.
+        follower.pacer.phase = 0.0;
+        let before = follower.kp[0];
+        follower.schedule(&m, &config, &base, DT);
+        let gap = 100.0 * 0.5 * config.stiffness_max - before;
+        assert!((follower.kp[0] - before - gap * DT / config.gain_time_s).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_persistent_fight_yields_and_a_moving_wearer_resumes() {
+        let r = reference();
+        let m = model(&r);
+        let config = FollowConfig::default();
+        let mut follower = Follower::default();
+        follower.start(&m, 1.0, 1.0, (&[0.0; 8], &[0.0; 8]));
+        // Mid-skill, the wearer standing still where the reference is.
+        follower.pacer.phase = 0.4;
+        follower.filter.start(&m, 0.4, 0.0);
+        let mut torque = [0.0; MAX_JOINTS];
+        torque[2] = config.yield_torque_nm * 1.1;
+        let steps = (config.yield_time_s / DT) as usize;
+        for _ in 0..steps - 1 {
+            follower.watch(&config, &torque, &[0.0; 8], 4, DT);
+        }
+        assert_eq!(
+            follower.state,
+            FollowState::Following,
+            "not before the time"
+        );
+        for _ in 0..3 {
+            follower.watch(&config, &torque, &[0.0; 8], 4, DT);
+        }
+        assert_eq!(follower.state, FollowState::Yielded(YieldCause::Torque));
+        // While yielded the reference does not advance further than its pace's smooth stop.
+        let (q, _) = wearer(&r, 0.4, 0.0);
+        for _ in 0..500 {
+            follower.advance(&m, &config, &q, &[0.0; 8], DT);
+        }
+        let paused = follower.pacer.phase;
+        assert!(paused - 0.4 < 0.05, "{paused}");
+        for _ in 0..500 {
+            follower.advance(&m, &config, &q, &[0.0; 8], DT);
+        }
+        assert!(
+            follower.pacer.phase - paused < 1e-3,
+            "{}",
+            follower.pacer.phase
+        );
+        assert_eq!(follower.state, FollowState::Yielded(YieldCause::Torque));
+        // An error beyond its bound yields too, naming it.
+        let mut other = Follower::default();
+        other.start(&m, 1.0, 1.0, (&[0.0; 8], &[0.0; 8]));
+        let mut error = [0.0; MAX_JOINTS];
+        error[0] = -config.yield_error_rad * 2.0;
+        for _ in 0..=steps + 1 {
+            other.watch(&config, &[0.0; 8], &error, 4, DT);
+        }
+        assert_eq!(other.state, FollowState::Yielded(YieldCause::TrackingError));
+        // The wearer moves on along the skill: following resumes.
+        let rate = 1.0 / r.duration();
+        let mut s = 0.4;
+        for _ in 0..300 {
+            s += rate * DT;
+            let (q, dq) = wearer(&r, s, rate);
+            follower.advance(&m, &config, &q, &dq, DT);
+        }
+        assert_eq!(follower.state, FollowState::Following);
+        assert!(follower.pacer.phase > paused, "it moves on");
+    }
+
+    #[test]
+    fn bad_configuration_names_the_key() {
+        assert!(FollowConfig::default().validate().is_ok());
+        let cases: [(FollowConfig, &str); 6] = [
+            (
+                FollowConfig {
+                    pace_min: 0.0,
+                    ..Default::default()
+                },
+                "play.pace_min",
+            ),
+            (
+                FollowConfig {
+                    pace_max: 0.4,
+                    ..Default::default()
+                },
+                "play.pace_max",
+            ),
+            (
+                FollowConfig {
+                    pace_max: 5.0,
+                    ..Default::default()
+                },
+                "play.pace_max",
+            ),
+            (
+                FollowConfig {
+                    stiffness_max: 1.5,
+                    ..Default::default()
+                },
+                "play.stiffness_max",
+            ),
+            (
+                FollowConfig {
+                    stiffness_min: 0.9,
+                    ..Default::default()
+                },
+                "play.stiffness_max",
+            ),
+            (
+                FollowConfig {
+                    window_cells: 0,
+                    ..Default::default()
+                },
+                "play.window_cells",
+            ),
+        ];
+        for (config, key) in cases {
+            let err = config.validate().unwrap_err().to_string();
+            assert!(err.starts_with(key), "{key}: {err}");
+        }
+    }
+}
