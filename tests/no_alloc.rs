@@ -1,6 +1,7 @@
 //! The control loop allocates nothing: a counting allocator watches
 //! - the loop's step on this thread while it runs idle, hold, teach (recording into its
-//!   preallocated buffer), play (approach, track, hold the end) and fault for many cycles;
+//!   preallocated buffer), play (approach, track, hold the end) and fault for many cycles, and
+//!   a following playback that follows, waits for the wearer, yields and ends;
 //! - the whole control thread (`loop_thread::run`: iceoryx2 ports, hand-offs, the step) in
 //!   lockstep against a plant played by the test, through idle, hold, teach and play, with the
 //!   daemon's allocator: iceoryx2's own small allocations (one per published message) come from
@@ -115,6 +116,120 @@ fn the_loop_step_allocates_nothing_in_any_mode() {
     assert_eq!(recording.map(|r| r.len()), Some(20_000));
     assert_eq!(retired.len(), 1);
     assert_eq!(counted, 0, "the loop allocated or freed {counted} times");
+}
+
+#[test]
+fn the_follow_step_allocates_nothing_following_waiting_and_yielding() {
+    let probe = allocations();
+    drop(std::hint::black_box(Box::new(1u64)));
+    assert_eq!(allocations(), probe + 2, "one allocation and one free");
+    let (mut core, trajectory) = exo4();
+    assert!(
+        trajectory.phase_model().is_some(),
+        "a skill trained now can be followed"
+    );
+    let dt = 0.001;
+    let duration = trajectory.duration();
+    let (mut t, mut seq) = (0.0, 0);
+    let play = Command::Play {
+        reference: Arc::clone(&trajectory),
+        options: shared_types::PlayOptions::following(1.0, 0.8),
+    };
+    let mut seen = Vec::with_capacity(16);
+    let before = allocations();
+    let mut step = |core: &mut ControlLoop, motion: &Motion| {
+        t += dt;
+        seq += 1;
+        let sensed = Sensed {
+            motion: *motion,
+            age_ns: 0,
+            stamp: Some(StateStamp {
+                seq,
+                sim_time_ns: seq * 1_000_000,
+            }),
+        };
+        core.update(t, dt, &sensed);
+        let state = core.follow_state();
+        if seen.last() != Some(&state) && seen.len() < seen.capacity() {
+            seen.push(state);
+        }
+    };
+    // The wearer on the skill at phase `s`, moving at `rate` (1/s), plus `offset` on joint 2.
+    let on_skill = |s: f64, rate: f64, offset: f64, offset_rate: f64| {
+        let mut m = Motion::ZERO;
+        let mut ddq = [0.0; 4];
+        trajectory.evaluate(s * duration, &mut m.q[..4], &mut m.dq[..4], &mut ddq);
+        for v in &mut m.dq[..4] {
+            *v *= rate * duration;
+        }
+        m.q[2] += offset;
+        m.dq[2] += offset_rate;
+        m
+    };
+    for _ in 0..200 {
+        step(&mut core, &Motion::at_rest(&Q0));
+    }
+    assert_eq!(core.apply(Command::Hold), Ok(Mode::Hold));
+    for _ in 0..200 {
+        step(&mut core, &Motion::at_rest(&Q0));
+    }
+    assert_eq!(core.apply(play), Ok(Mode::Play));
+    // The approach: the arm goes where it is led.
+    while core.phase() == 0.0 && core.mode() == Mode::Play {
+        let desired = *core.desired();
+        step(&mut core, &desired);
+    }
+    let rate = 0.8 / duration;
+    let mut s = 0.0;
+    while s < 0.3 {
+        s += rate * dt;
+        step(&mut core, &on_skill(s, rate, 0.0, 0.0));
+    }
+    // The wearer stands still for 1 s.
+    for _ in 0..1000 {
+        step(&mut core, &on_skill(s, 0.0, 0.0, 0.0));
+    }
+    // Then turns the shoulder 0.5 rad off the skill and holds it there: the loop yields.
+    let mut offset = 0.0;
+    for _ in 0..500 {
+        offset += dt;
+        step(&mut core, &on_skill(s, 0.0, offset, 1.0));
+    }
+    for _ in 0..800 {
+        step(&mut core, &on_skill(s, 0.0, offset, 0.0));
+    }
+    for _ in 0..500 {
+        offset -= dt;
+        step(&mut core, &on_skill(s, 0.0, offset, -1.0));
+    }
+    // And moves on to the end.
+    let mut cycles = 0;
+    while core.mode() == Mode::Play && cycles < 20_000 {
+        s = (s + rate * dt).min(1.0);
+        let moving = if s < 1.0 { rate } else { 0.0 };
+        step(&mut core, &on_skill(s, moving, 0.0, 0.0));
+        cycles += 1;
+    }
+    let retired = core.take_retired();
+    let counted = allocations() - before;
+    drop(retired);
+    use exoteach_control::FollowState;
+    assert_eq!(
+        core.mode(),
+        Mode::Hold,
+        "the skill played to its end: {seen:?}"
+    );
+    assert!(seen.contains(&Some(FollowState::Following)), "{seen:?}");
+    assert!(seen.contains(&Some(FollowState::Waiting)), "{seen:?}");
+    assert!(
+        seen.iter()
+            .any(|s| matches!(s, Some(FollowState::Yielded(_)))),
+        "{seen:?}"
+    );
+    assert_eq!(
+        counted, 0,
+        "the follow step allocated or freed {counted} times"
+    );
 }
 
 /// The test's side of the lockstep: it plays the plant (a perfect one that moves to wherever the

@@ -1,6 +1,7 @@
 //! The system tests: daemon, plant and clients as real processes, one binary.
 
 mod faults;
+mod follow;
 mod python_client;
 mod restart;
 mod security;

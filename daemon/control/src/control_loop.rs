@@ -1013,6 +1013,143 @@ mod tests {
         );
     }
 
+    /// A move with a phase model (constant spread), as a trained skill's playable.
+    struct Followable {
+        path: Move,
+        model: PhaseModel,
+    }
+
+    impl Reference for Followable {
+        fn duration(&self) -> f64 {
+            self.path.duration()
+        }
+        fn n_joints(&self) -> usize {
+            self.path.n_joints()
+        }
+        fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+            self.path.evaluate(t, q, dq, ddq)
+        }
+        fn phase_model(&self) -> Option<&PhaseModel> {
+            Some(&self.model)
+        }
+    }
+
+    fn followable(seconds: f64) -> Arc<Followable> {
+        let path = Move(MinJerk::new(&Q0, &Q1, seconds).expect("segment"));
+        let spread = vec![vec![0.02; 201]; 4];
+        let model = PhaseModel::new(&path, &spread, 0.02).expect("model");
+        Arc::new(Followable { path, model })
+    }
+
+    #[test]
+    fn following_needs_a_phase_model_and_valid_options() {
+        let mut core = in_mode(Mode::Hold);
+        let no_model: SharedReference = Arc::new(Move(MinJerk::new(&Q0, &Q1, 1.0).expect("move")));
+        let refused = core
+            .apply(Command::Play {
+                reference: no_model,
+                options: PlayOptions::following(1.0, 1.0),
+            })
+            .expect_err("no phase model");
+        assert!(refused.reason.contains("retrain"), "{}", refused.reason);
+        assert_eq!(core.mode(), Mode::Hold, "nothing changed");
+        assert!(
+            core.take_retired().is_some(),
+            "the trajectory is handed back"
+        );
+        for options in [
+            PlayOptions::following(1.0, 1.5),
+            PlayOptions {
+                assist: 0.5,
+                ..PlayOptions::fixed(1.0)
+            },
+        ] {
+            let reference: SharedReference = followable(1.0);
+            let refused = core
+                .apply(Command::Play { reference, options })
+                .expect_err("bad assist");
+            assert!(refused.reason.contains("assist"), "{}", refused.reason);
+            assert_eq!(core.mode(), Mode::Hold);
+            assert!(core.take_retired().is_some());
+        }
+    }
+
+    #[test]
+    fn following_a_slower_wearer_plays_at_their_pace_with_a_continuous_reference() {
+        let mut core = exo4(ModelTorque::InverseDynamics);
+        core.update(0.0, DT, &at(Q0));
+        let reference = followable(2.0);
+        let play = Command::Play {
+            reference: Arc::clone(&reference) as SharedReference,
+            options: PlayOptions::following(1.0, 0.6),
+        };
+        assert_eq!(core.apply(play), Ok(Mode::Play));
+        // The approach (from where the arm is, q*(0)): no following yet.
+        let mut t = 0.0;
+        while core.phase() == 0.0 && t < 5.0 {
+            t += DT;
+            core.update(t, DT, &at(Q0));
+            if core.phase() == 0.0 {
+                assert_eq!(core.follow_state(), None);
+                assert_eq!(core.phase_estimate(), -1.0);
+            }
+        }
+        // The wearer moves along the skill at 0.6 times its pace from there.
+        let (t0, rate) = (t, 0.6 / 2.0);
+        let mut previous = *core.desired();
+        let mut worst: f64 = 0.0;
+        while core.mode() == Mode::Play && t < t0 + 10.0 {
+            t += DT;
+            let s = (rate * (t - t0)).min(1.0);
+            let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; 4]);
+            reference.evaluate(s * 2.0, &mut q[..4], &mut dq[..4], &mut ddq);
+            for v in &mut dq[..4] {
+                *v *= 0.6;
+            }
+            let tau = *core.update(
+                t,
+                DT,
+                &Sensed {
+                    motion: Motion { q, dq },
+                    age_ns: 0,
+                    stamp: None,
+                },
+            );
+            assert!(tau.iter().all(|v| v.is_finite()));
+            if core.mode() != Mode::Play {
+                break;
+            }
+            assert!(core.follow_state().is_some());
+            let desired = *core.desired();
+            // Continuous: no step in q* or dq* from one cycle to the next.
+            for i in 0..4 {
+                assert!(
+                    (desired.q[i] - previous.q[i]).abs() < 2e-3,
+                    "q*[{i}] jumps at {t}"
+                );
+                assert!(
+                    (desired.dq[i] - previous.dq[i]).abs() < 0.05,
+                    "dq*[{i}] jumps at {t}"
+                );
+            }
+            previous = desired;
+            if (0.2..0.9).contains(&s) {
+                worst = worst.max((core.phase() - s).abs());
+                assert!((core.phase_estimate() - s).abs() < 0.01, "estimate at {s}");
+            }
+        }
+        assert!(
+            worst < 0.03,
+            "the reference follows the wearer: phase gap {worst}"
+        );
+        assert_eq!(core.mode(), Mode::Hold, "it ends when the wearer does");
+        assert!(
+            t - t0 > 0.9 / rate,
+            "at the wearer's pace, not the skill's: {}",
+            t - t0
+        );
+    }
+
     #[test]
     fn a_violation_latches_fault_with_damping_until_reset() {
         let mut core = exo4(ModelTorque::Gravity);

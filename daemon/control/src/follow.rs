@@ -896,6 +896,40 @@ mod tests {
         assert!(follower.pacer.phase > paused, "it moves on");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+        /// A wearer whose phase never goes back (segments of random paces, stops among them) is
+        /// estimated with a phase that does not go back either (beyond a grid cell's rounding)
+        /// and stays near theirs.
+        #[test]
+        fn monotone_motion_gives_a_monotone_phase(
+            paces in proptest::collection::vec(0.0f64..1.6, 4..10),
+        ) {
+            let r = reference();
+            let m = model(&r);
+            let config = FollowConfig::default();
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, 0.0, 1.0 / r.duration());
+            let (mut s, mut last) = (0.0, 0.0);
+            let segment = 0.4; // s of each pace
+            for (k, &pace) in paces.iter().cycle().take(40).enumerate() {
+                let rate = pace / r.duration();
+                for _ in 0..(segment / DT) as usize {
+                    s = (s + rate * DT).min(1.0);
+                    let moving = if s < 1.0 { rate } else { 0.0 };
+                    let (q, dq) = wearer(&r, s, moving);
+                    let estimate = filter.step(&m, &config, &q, &dq, DT);
+                    proptest::prop_assert!(estimate >= last - 2.5e-3, "{estimate} after {last} (segment {k})");
+                    last = last.max(estimate);
+                    if (0.15..0.85).contains(&s) {
+                        proptest::prop_assert!((estimate - s).abs() < 0.03, "{estimate} vs {s}");
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn bad_configuration_names_the_key() {
         assert!(FollowConfig::default().validate().is_ok());

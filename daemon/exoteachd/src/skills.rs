@@ -165,9 +165,8 @@ pub enum BookError {
     },
     /// `play --follow` of a skill that has no phase model.
     #[error(
-        "skill {name:?} was trained by an older version and has no phase table ([phase] in its \
-         file), which following the wearer needs; retrain it (train-skill {name}) to play it with \
-         --follow, or play it at a fixed pace"
+        "skill {name:?} lacks the [phase] table --follow needs (trained by an older version): \
+         retrain it"
     )]
     NotFollowable {
         /// The skill.
