@@ -1,5 +1,6 @@
 //! One control step (`ControlLoop::update`) of the shipped exo4 configuration: play (trajectory
-//! evaluation, inverse-dynamics feed-forward, PD, safety) and hold (gravity, PD, safety).
+//! evaluation, inverse-dynamics feed-forward, PD, safety), play following the wearer (the phase
+//! filter, pace, gain schedule, yield watch on top) and hold (gravity, PD, safety).
 //!
 //! `cargo bench -p exoteachd --bench loop`
 
@@ -90,6 +91,40 @@ fn step(c: &mut Criterion) {
         b.iter(|| *core.update(black_box(t), dt, black_box(&sensed)))
     });
     assert_eq!(core.mode(), Mode::Play, "the benchmark measured play");
+
+    // Following: past the approach, the wearer led along the skill, then standing there (the
+    // reference waits for them: a steady state with the whole following step running).
+    let (mut core, trajectory) = setup();
+    core.update(0.0, dt, &at(&Q0));
+    core.apply(Command::Play {
+        reference: trajectory,
+        options: shared_types::PlayOptions::following(1.0, 0.8),
+    })
+    .expect("play");
+    let mut t = dt;
+    while core.phase() < 0.3 && t < 10.0 {
+        t += dt;
+        let desired = *core.desired();
+        core.update(
+            t,
+            dt,
+            &Sensed {
+                motion: desired,
+                age_ns: 0,
+                stamp: None,
+            },
+        );
+    }
+    let sensed = at(&core.desired().q[..4]);
+    assert!(core.follow_state().is_some(), "following");
+    c.bench_function("step/play_follow", |b| {
+        b.iter(|| *core.update(black_box(t), dt, black_box(&sensed)))
+    });
+    assert_eq!(core.mode(), Mode::Play, "the benchmark measured play");
+    assert!(
+        core.follow_state().is_some(),
+        "the benchmark measured following"
+    );
 
     let (mut core, _) = setup();
     core.update(0.0, dt, &at(&Q0));
