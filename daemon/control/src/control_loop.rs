@@ -686,8 +686,8 @@ impl ControlLoop {
                 }
             }
             ModelTorque::None => {
-                for i in 0..n {
-                    self.model_tau[i] = (1.0 - assist) * gravity[i];
+                for (out, g) in self.model_tau.iter_mut().zip(&gravity).take(n) {
+                    *out = (1.0 - assist) * g;
                 }
             }
         }

@@ -254,28 +254,25 @@ impl PhaseModel {
                 &mut ddq[..joints],
             );
             let mut norm = 0.0;
-            for j in 0..joints {
-                model.slope[k][j] = dq[j] * duration;
-                norm += model.slope[k][j] * model.slope[k][j];
-                let sigma2 = spread[j][k] * spread[j][k] + floor * floor;
-                model.precision[k][j] = 0.5 / sigma2;
+            for (slope, v) in model.slope[k].iter_mut().zip(&dq).take(joints) {
+                *slope = v * duration;
+                norm += *slope * *slope;
             }
             peak = peak.max(norm);
         }
-        for (j, _) in spread.iter().enumerate() {
-            let (lo, hi) = spread[j]
-                .iter()
-                .fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| {
-                    (lo.min(v), hi.max(v))
-                });
+        for (j, row) in spread.iter().enumerate() {
+            let (lo, hi) = row.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
             if !(lo.is_finite() && hi.is_finite()) {
                 return Err(PhaseModelError::Shape(format!(
                     "spread of joint {j}: must be finite"
                 )));
             }
-            for k in 0..cells {
+            for (k, &sigma) in row.iter().enumerate() {
+                model.precision[k][j] = 0.5 / (sigma * sigma + floor * floor);
                 model.agreement[k][j] = if hi > lo {
-                    (hi - spread[j][k]) / (hi - lo)
+                    (hi - sigma) / (hi - lo)
                 } else {
                     1.0
                 };
@@ -618,14 +615,14 @@ impl Follower {
         let a = (dt / config.gain_time_s).min(1.0);
         let yielded = matches!(self.state, FollowState::Yielded(_));
         let s = self.pacer.phase;
-        for j in 0..model.joints {
+        for (j, &base) in base_kp.iter().enumerate().take(model.joints) {
             let fraction = if yielded {
                 config.yield_stiffness
             } else {
                 let span = config.stiffness_max - config.stiffness_min;
                 self.assist * (config.stiffness_min + span * model.agreement_at(s, j))
             };
-            let kp = base_kp[j] * fraction;
+            let kp = base * fraction;
             let kd = 2.0 * config.damping_ratio * (kp * self.inertia[j].max(0.0)).sqrt();
             self.kp[j] += a * (kp - self.kp[j]);
             self.kd[j] += a * (kd - self.kd[j]);
@@ -645,7 +642,7 @@ impl Follower {
         if matches!(self.state, FollowState::Yielded(_)) {
             return;
         }
-        let over = |v: &JointVec, bound: f64| v[..n].iter().any(|x| !(x.abs() <= bound));
+        let over = |v: &JointVec, bound: f64| v[..n].iter().any(|x| x.is_nan() || x.abs() > bound);
         self.torque_over = if over(torque, config.yield_torque_nm) {
             self.torque_over + dt
         } else {
