@@ -422,33 +422,27 @@ impl PhaseFilter {
             }
         }
         let weight = dt / config.observation_time_s;
-        let mut best = f64::NEG_INFINITY;
-        for cell in lo..=hi {
+        let mut least = f64::INFINITY;
+        // The prediction in place, from the top cell down (each cell reads its left neighbour's
+        // belief before that one is updated); the emission's energies beside it.
+        for cell in (lo..=hi).rev() {
             let previous = if cell > lo { self.alpha[cell - 1] } else { 0.0 };
             let stay = if cell == last { 1.0 } else { 1.0 - advance };
-            let prior = self.alpha[cell] * stay + previous * advance;
+            self.alpha[cell] = self.alpha[cell] * stay + previous * advance;
             let (mean, precision) = (&model.mean[cell], &model.precision[cell]);
             let mut energy = 0.0;
             for j in 0..n {
                 let e = q[j] - mean[j];
                 energy += precision[j] * e * e;
             }
-            let log = if prior > 0.0 {
-                prior.ln() - weight * energy
-            } else {
-                f64::NEG_INFINITY
-            };
-            self.scratch[cell] = log;
-            best = best.max(log);
+            self.scratch[cell] = energy;
+            least = least.min(energy);
         }
-        // Scaled: exp(log - max), normalised to sum 1 (no underflow over any run length).
+        // Scaled: the emission relative to the best cell's (at most 1, no underflow of the best)
+        // times the prediction, normalised to sum 1.
         let mut sum = 0.0;
         for cell in lo..=hi {
-            let v = if best.is_finite() {
-                (self.scratch[cell] - best).exp()
-            } else {
-                0.0
-            };
+            let v = self.alpha[cell] * (-weight * (self.scratch[cell] - least)).exp();
             self.alpha[cell] = v;
             sum += v;
         }

@@ -479,6 +479,44 @@ mod tests {
     }
 
     #[test]
+    fn the_play_table_defaults_in_code_and_as_shipped_and_refuses_by_name() {
+        let base = "[control]\nkp = [1.0]\nkd = [1.0]\n";
+        let config = load(base).expect("defaults");
+        assert_eq!(config.file.play, FollowConfig::default());
+        // The shipped files write every key, with the defaults' values.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+        for name in ["exoteach.toml", "exoteach-planar2.toml"] {
+            let shipped = DaemonConfig::load(&root.join(name), &Overrides::default())
+                .expect("shipped configuration");
+            assert_eq!(shipped.file.play, FollowConfig::default(), "{name}");
+            let text = std::fs::read_to_string(root.join(name)).expect("read");
+            let table: toml::Table = toml::from_str(&text).expect("toml");
+            let keys = table["play"].as_table().expect("[play]").len();
+            let all = toml::Table::try_from(FollowConfig::default())
+                .expect("table")
+                .len();
+            assert_eq!(keys, all, "{name} writes every [play] key");
+        }
+        let config = load(&format!("{base}[play]\npace_max = 2.0\n")).expect("pace_max");
+        assert_eq!(config.file.play.pace_max, 2.0);
+        for (text, field) in [
+            ("pace_min = 0.0", "field `play.pace_min`"),
+            ("pace_max = 0.3", "field `play.pace_max`"),
+            ("stiffness_max = 2.0", "field `play.stiffness_max`"),
+            ("yield_time_s = -1.0", "field `play.yield_time_s`"),
+        ] {
+            let error = load(&format!("{base}[play]\n{text}\n"))
+                .expect_err(text)
+                .to_string();
+            assert!(error.contains(field), "{text}: {error}");
+        }
+        let error = load(&format!("{base}[play]\npace = 1.0\n"))
+            .expect_err("unknown key")
+            .to_string();
+        assert!(error.contains("pace") && error.contains(":5:"), "{error}");
+    }
+
+    #[test]
     fn unknown_field_is_refused_with_file_line_and_name() {
         let error =
             load("rate_hz = 500.0\n[safety]\nwatchdog = 3\n[control]\nkp = [1.0]\nkd = [1.0]\n")

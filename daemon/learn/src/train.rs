@@ -947,13 +947,15 @@ mod tests {
         let per_joint = skill.joint[0].hmm.matrix_entries();
         let copies = MAX_HMM_ENTRIES / per_joint + 1;
         let at = text.find("[[joint]]").unwrap();
+        // The joints' tables only (the [phase] table after them is the skill's, once).
+        let end = text.find("\n[phase]").map_or(text.len(), |i| i + 1);
         let names: Vec<String> = (0..copies).map(|k| format!("\"j{k}\"")).collect();
         let mut many = text[..at].replace(
             "joints = [\"j\"]",
             &format!("joints = [{}]", names.join(", ")),
         );
         for k in 0..copies {
-            many.push_str(&text[at..].replace("name = \"j\"", &format!("name = \"j{k}\"")));
+            many.push_str(&text[at..end].replace("name = \"j\"", &format!("name = \"j{k}\"")));
         }
         let e = Skill::from_toml_str(&many, "many").unwrap_err().to_string();
         let last = copies - 1;
