@@ -4,7 +4,7 @@
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::codes::{Clock, FaultRule, Mode, SchedMode, TrainingState};
+use crate::codes::{Clock, FaultRule, FollowStatus, Mode, SchedMode, TrainingState};
 use crate::text::{read_skill_name, read_text};
 use crate::validate::{Validate, ValidationError, finite, flag, joint_count};
 use crate::{MAX_JOINTS, REASON_CAP, SKILL_NAME_CAP};
@@ -57,8 +57,8 @@ pub struct DaemonStatus {
     pub skill_count: u32,
     /// The number of joints of the robot.
     pub count: u32,
-    /// Padding (write 0).
-    pub pad0: u32,
+    /// The [`FollowStatus`] of the playback (`Off` unless following): why it waits or yielded.
+    pub follow: u32,
     /// Progress of the running training, 0..=1 (0 when none runs).
     pub training_progress: f64,
     /// The skill being played or taught, or empty.
@@ -102,6 +102,13 @@ impl Validate for DaemonStatus {
         Clock::decode(self.clock, "clock")?;
         SchedMode::decode(self.sched, "sched")?;
         TrainingState::decode(self.training, "training")?;
+        let follow = FollowStatus::decode(self.follow, "follow")?;
+        if follow != FollowStatus::Off && self.mode != Mode::Play.as_u32() {
+            return Err(ValidationError::Inconsistent {
+                field: "follow",
+                rule: "must be off outside play",
+            });
+        }
         flag(self.ready, "ready")?;
         let n = joint_count(self.count, "count")?;
         if self.fault_joint != -1 && !(0..n as i32).contains(&self.fault_joint) {
@@ -148,7 +155,7 @@ impl Default for DaemonStatus {
             training: TrainingState::Idle.as_u32(),
             skill_count: 0,
             count: 1,
-            pad0: 0,
+            follow: FollowStatus::Off.as_u32(),
             training_progress: 0.0,
             active_skill: [0; SKILL_NAME_CAP],
             training_skill: [0; SKILL_NAME_CAP],
@@ -189,6 +196,11 @@ pub struct TrackingSample {
     pub dq: [f64; MAX_JOINTS],
     /// Commanded torques, N m.
     pub tau: [f64; MAX_JOINTS],
+    /// The reference's phase in 0..=1 of the skill while playing it, after the approach; 0 in
+    /// other modes and during the approach.
+    pub phase: f64,
+    /// The estimated phase of the wearer in 0..=1 while following; -1 when not following.
+    pub phase_estimate: f64,
 }
 
 impl Validate for TrackingSample {
@@ -199,7 +211,30 @@ impl Validate for TrackingSample {
         finite(&self.dq_des[..n], "dq_des")?;
         finite(&self.q[..n], "q")?;
         finite(&self.dq[..n], "dq")?;
-        finite(&self.tau[..n], "tau")
+        finite(&self.tau[..n], "tau")?;
+        finite(&[self.phase], "phase")?;
+        finite(&[self.phase_estimate], "phase_estimate")?;
+        if !(0.0..=1.0).contains(&self.phase) {
+            return Err(ValidationError::BadValue {
+                field: "phase",
+                index: 0,
+                rule: "must lie in 0..=1",
+            });
+        }
+        if self.phase_estimate != -1.0 && !(0.0..=1.0).contains(&self.phase_estimate) {
+            return Err(ValidationError::BadValue {
+                field: "phase_estimate",
+                index: 0,
+                rule: "must be -1 (not following) or lie in 0..=1",
+            });
+        }
+        if self.mode != Mode::Play.as_u32() && (self.phase != 0.0 || self.phase_estimate != -1.0) {
+            return Err(ValidationError::Inconsistent {
+                field: "phase",
+                rule: "outside play the phase is 0 and the phase estimate -1",
+            });
+        }
+        Ok(())
     }
 }
 
@@ -217,6 +252,8 @@ impl Default for TrackingSample {
             q: [0.0; MAX_JOINTS],
             dq: [0.0; MAX_JOINTS],
             tau: [0.0; MAX_JOINTS],
+            phase: 0.0,
+            phase_estimate: -1.0,
         }
     }
 }
@@ -234,7 +271,9 @@ mod tests {
             ..DaemonStatus::default()
         };
         assert!(good.validate().is_ok());
-        let cases: [(Mutation, &str); 10] = [
+        let cases: [(Mutation, &str); 12] = [
+            (&|s| s.follow = 0, "follow"),
+            (&|s| s.follow = FollowStatus::Waiting.as_u32(), "follow"),
             (&|s| s.mode = 0, "mode"),
             (&|s| s.fault_rule = 0, "fault_rule"),
             (&|s| s.clock = 3, "clock"),
@@ -258,6 +297,10 @@ mod tests {
         let mut s = good;
         s.fault_joint = 3;
         assert!(s.validate().is_ok());
+        let mut s = good;
+        s.mode = Mode::Play.as_u32();
+        s.follow = FollowStatus::YieldedTorque.as_u32();
+        assert!(s.validate().is_ok());
     }
 
     #[test]
@@ -279,5 +322,62 @@ mod tests {
         let mut s = good;
         s.mode = 0;
         assert!(s.validate().is_err());
+    }
+
+    #[test]
+    fn tracking_checks_the_two_phases() {
+        let playing = TrackingSample {
+            count: 2,
+            mode: Mode::Play.as_u32(),
+            phase: 0.4,
+            phase_estimate: 0.38,
+            ..TrackingSample::default()
+        };
+        assert!(playing.validate().is_ok());
+        for (phase, estimate) in [(0.0, -1.0), (1.0, 1.0), (1.0, 0.0)] {
+            let s = TrackingSample {
+                phase,
+                phase_estimate: estimate,
+                ..playing
+            };
+            assert!(s.validate().is_ok(), "{phase} {estimate}");
+        }
+        let cases: [(f64, f64, &str); 7] = [
+            (f64::NAN, 0.5, "phase"),
+            (0.5, f64::INFINITY, "phase_estimate"),
+            (-0.01, 0.5, "phase"),
+            (1.01, 0.5, "phase"),
+            (0.5, -0.5, "phase_estimate"),
+            (0.5, 1.5, "phase_estimate"),
+            (0.5, -1.01, "phase_estimate"),
+        ];
+        for (phase, estimate, field) in cases {
+            let s = TrackingSample {
+                phase,
+                phase_estimate: estimate,
+                ..playing
+            };
+            let err = s.validate().unwrap_err();
+            assert!(
+                err.to_string().contains(&format!("`{field}[")),
+                "{phase} {estimate}: {err}"
+            );
+        }
+        // Outside play: phase 0 and no estimate.
+        let hold = TrackingSample {
+            mode: Mode::Hold.as_u32(),
+            ..playing
+        };
+        assert!(matches!(
+            hold.validate(),
+            Err(ValidationError::Inconsistent { field: "phase", .. })
+        ));
+        let hold = TrackingSample {
+            mode: Mode::Hold.as_u32(),
+            phase: 0.0,
+            phase_estimate: -1.0,
+            ..playing
+        };
+        assert!(hold.validate().is_ok());
     }
 }

@@ -10,10 +10,11 @@ mod state;
 
 use std::sync::Arc;
 
-use shared_types::{FaultRule, MAX_JOINTS, Mode, ValidationError};
+use shared_types::{FaultRule, MAX_JOINTS, Mode, PlayOptions, ValidationError};
 use sim_plant::data::Data;
 use sim_plant::model::Model;
 
+use crate::follow::{FollowConfig, FollowState, Follower, PhaseModel};
 use crate::minjerk::{ApproachConfig, MinJerk};
 use crate::modes::{Event, Refusal, transition};
 use crate::pid::{ModelTorque, Pid};
@@ -22,7 +23,7 @@ use crate::safety::{
     FaultTorque, Plausibility, PositionBounds, Rule, SafetyLimits, StateStamp, Violation,
 };
 use crate::{JointVec, Motion};
-use state::{Desired, Phase, Playback, Start, State, Teaching};
+use state::{Desired, FollowStep, Phase, Playback, Start, State, Teaching};
 
 /// Why motion and reset are refused before the plant has sent a fresh state.
 const NO_FRESH_STATE: &str = "no fresh joint state from the plant; wait until it runs";
@@ -36,6 +37,11 @@ pub trait Reference: Send + Sync {
     fn n_joints(&self) -> usize;
     /// q*(t), dq*(t), ddq*(t) of the first `n_joints()` entries; `t` clamped to the duration.
     fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]);
+    /// The model following the wearer needs; `None` for a reference that can only be played at
+    /// a fixed pace (a skill trained before the phase table existed).
+    fn phase_model(&self) -> Option<&PhaseModel> {
+        None
+    }
 }
 
 /// A shared trajectory handed to the loop; the loop hands it back instead of dropping it.
@@ -53,12 +59,13 @@ pub enum Command {
     Teach,
     /// Finish the recording (the loop then offers it to the request thread).
     TeachStop,
-    /// Approach the start of `reference`, then track it at `speed` times its speed.
+    /// Approach the start of `reference`, then track it at `options.speed` times its speed, or
+    /// follow the wearer.
     Play {
         /// The trajectory.
         reference: SharedReference,
-        /// Time scale (1 = as taught).
-        speed: f64,
+        /// Pace, following and assistance.
+        options: PlayOptions,
     },
 }
 
@@ -163,6 +170,8 @@ pub struct LoopSetup {
     pub approach: ApproachConfig,
     /// What idle commands.
     pub idle: IdleTorque,
+    /// How playback follows the wearer.
+    pub follow: FollowConfig,
 }
 
 /// What no mode changes: the model, the limits, the controller and the options.
@@ -175,6 +184,7 @@ struct Controller {
     model_torque: ModelTorque,
     approach: ApproachConfig,
     idle: IdleTorque,
+    follow: FollowConfig,
 }
 
 impl Controller {
@@ -196,6 +206,30 @@ impl Controller {
                 0.0
             };
         }
+    }
+
+    /// Each joint's inertia about its axis at `q` (the diagonal of the mass matrix, from the
+    /// inverse dynamics at rest with a unit acceleration of that joint), kg m^2.
+    fn inertia(&mut self, q: &JointVec) -> JointVec {
+        let n = self.n;
+        let zero = [0.0; MAX_JOINTS];
+        let mut out = [0.0; MAX_JOINTS];
+        let g = self.gravity_of(q);
+        for (j, out) in out.iter_mut().enumerate().take(n) {
+            let mut unit = [0.0; MAX_JOINTS];
+            unit[j] = 1.0;
+            let tau =
+                sim_plant::rnea::rnea(&self.model, &mut self.data, &q[..n], &zero[..n], &unit[..n]);
+            *out = tau[j] - g[j];
+        }
+        out
+    }
+
+    /// The model's gravity torque at `q`.
+    fn gravity_of(&mut self, q: &JointVec) -> JointVec {
+        let mut g = [0.0; MAX_JOINTS];
+        self.gravity(q, &mut g);
+        g
     }
 
     /// The posture hold keeps from `measured`: at rest, pulled inside the soft limits.
@@ -237,6 +271,8 @@ pub struct ControlLoop {
     /// The checks between consecutive states.
     plausibility: Plausibility,
     handoff: Handoff,
+    /// Following's state, preallocated (it holds the filter's grid).
+    follower: Box<Follower>,
     // The outputs of the last update.
     desired: Desired,
     model_tau: JointVec,
@@ -260,7 +296,9 @@ impl ControlLoop {
                 model_torque: setup.model_torque,
                 approach: setup.approach,
                 idle: setup.idle,
+                follow: setup.follow,
             },
+            follower: Box::default(),
             state: State::Idle,
             sensed: None,
             fresh: false,
@@ -323,6 +361,30 @@ impl ControlLoop {
     /// The reference of the last update (in idle, teach and fault: the measured state).
     pub fn desired(&self) -> &Motion {
         &self.desired.motion
+    }
+
+    /// The reference's phase in 0..=1 of the skill during play after the approach; else 0.
+    pub fn phase(&self) -> f64 {
+        match &self.state {
+            State::Play(playback) => playback.progress,
+            _ => 0.0,
+        }
+    }
+
+    /// The estimated phase of the wearer in 0..=1 while following; -1 when not following.
+    pub fn phase_estimate(&self) -> f64 {
+        match self.follow_state() {
+            Some(_) => self.follower.filter.estimate(),
+            None => -1.0,
+        }
+    }
+
+    /// What following does, while a following playback is past its approach.
+    pub fn follow_state(&self) -> Option<FollowState> {
+        match &self.state {
+            State::Play(playback) if playback.following() => Some(self.follower.state),
+            _ => None,
+        }
     }
 
     /// Samples recorded by the teaching in progress.
@@ -410,11 +472,19 @@ impl ControlLoop {
                     start: None,
                 })
             }
-            Command::Play { reference, speed } => {
+            Command::Play { reference, options } => {
                 let problem = if reference.n_joints() != self.controller.n {
                     Some("the skill's joints are not the robot's")
-                } else if !(speed.is_finite() && speed > 0.0) {
-                    Some("the speed must be positive")
+                } else if let Err(error) = options.check() {
+                    Some(match error {
+                        ValidationError::BadValue { field: "value", .. }
+                        | ValidationError::NonFinite { field: "value", .. } => {
+                            "the speed must be positive"
+                        }
+                        _ => "the assist must lie in 0..=1, and be 1 without following",
+                    })
+                } else if options.follow && reference.phase_model().is_none() {
+                    Some("the skill has no phase model to follow with; retrain it")
                 } else {
                     None
                 };
@@ -422,7 +492,7 @@ impl ControlLoop {
                     self.retire(reference);
                     return Err(refusal(reason));
                 }
-                State::Starting(Start::Play { reference, speed })
+                State::Starting(Start::Play { reference, options })
             }
         };
         match std::mem::replace(&mut self.state, next) {
@@ -533,12 +603,30 @@ impl ControlLoop {
                 self.desired.motion = *posture;
                 false
             }
-            State::Play(playback) => playback.reference_at(time, n, &mut self.desired),
+            State::Play(playback) => playback.reference_at(
+                time,
+                n,
+                &mut self.desired,
+                FollowStep {
+                    follower: &mut self.follower,
+                    config: &self.controller.follow,
+                    measured: &measured,
+                    period,
+                    gains: (
+                        self.controller.pid.gains().kp(),
+                        self.controller.pid.gains().kd(),
+                    ),
+                },
+            ),
             // `start` above left it for hold or play.
             State::Starting(_) => false,
         };
         if finished {
             self.finish_play();
+        }
+        if matches!(&self.state, State::Play(playback) if playback.following()) {
+            self.follow_torque(&measured, period);
+            return &self.tau;
         }
         let controller = &mut self.controller;
         match controller.model_torque {
@@ -566,6 +654,61 @@ impl ControlLoop {
         &self.tau
     }
 
+    /// The torque while following: the configured model torque blended with gravity compensation
+    /// by the assist (gravity only while yielded), plus PD with the scheduled gains; then the
+    /// tracking torque and error are watched for the yield.
+    fn follow_torque(&mut self, measured: &Motion, period: f64) {
+        let State::Play(playback) = &self.state else {
+            return;
+        };
+        let Some(model) = playback.reference.phase_model() else {
+            return;
+        };
+        let controller = &mut self.controller;
+        let follower = &mut self.follower;
+        let n = controller.n;
+        let base_kp = *controller.pid.gains().kp();
+        follower.schedule(model, &controller.follow, &base_kp, period);
+        let gravity = controller.gravity_of(&measured.q);
+        let yielded = matches!(follower.state, FollowState::Yielded(_));
+        let assist = if yielded { 0.0 } else { follower.assist };
+        match controller.model_torque {
+            ModelTorque::Gravity => self.model_tau = gravity,
+            ModelTorque::InverseDynamics => {
+                let desired = &self.desired;
+                let tau = sim_plant::rnea::rnea(
+                    &controller.model,
+                    &mut controller.data,
+                    &desired.motion.q[..n],
+                    &desired.motion.dq[..n],
+                    &desired.ddq[..n],
+                );
+                for i in 0..n {
+                    self.model_tau[i] = gravity[i] + assist * (tau[i] - gravity[i]);
+                }
+            }
+            ModelTorque::None => {
+                for (out, g) in self.model_tau.iter_mut().zip(&gravity).take(n) {
+                    *out = (1.0 - assist) * g;
+                }
+            }
+        }
+        controller.pid.update_scheduled(
+            &self.desired.motion,
+            measured,
+            &self.model_tau,
+            period,
+            (&follower.kp, &follower.kd),
+            &mut self.tau,
+        );
+        let (mut torque, mut error) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        for i in 0..n {
+            torque[i] = self.tau[i] - self.model_tau[i];
+            error[i] = self.desired.motion.q[i] - measured.q[i];
+        }
+        follower.watch(&controller.follow, &torque, &error, n, period);
+    }
+
     /// Starts hold or play from the first state measured after the request: hold keeps this
     /// posture; play approaches the trajectory's first posture from it on a minimum-jerk segment.
     fn start(&mut self, time: f64, measured: &Motion) {
@@ -579,10 +722,13 @@ impl ControlLoop {
         let posture = controller.hold_posture(measured);
         self.state = match start {
             Start::Hold => State::Hold { posture },
-            Start::Play { reference, speed } => {
+            Start::Play { reference, options } => {
                 let mut first = [0.0; MAX_JOINTS];
                 let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
                 reference.evaluate(0.0, &mut first[..n], &mut dq[..n], &mut ddq[..n]);
+                if options.follow {
+                    self.follower.inertia = controller.inertia(&first);
+                }
                 match MinJerk::approach(
                     &measured.q[..n],
                     &first[..n],
@@ -591,11 +737,13 @@ impl ControlLoop {
                 ) {
                     Ok(segment) => State::Play(Playback {
                         reference,
-                        speed,
+                        speed: options.speed,
+                        follow: options.follow.then_some(options.assist),
                         phase: Phase::Approach {
                             segment,
                             start: time,
                         },
+                        progress: 0.0,
                     }),
                     // Only a posture that is not finite fails here (safety has faulted
                     // already): hold.
@@ -678,6 +826,7 @@ mod tests {
                 model_torque,
                 approach: ApproachConfig::default(),
                 idle: IdleTorque::Gravity,
+                follow: FollowConfig::default(),
             },
             1000,
         )
@@ -749,7 +898,7 @@ mod tests {
     fn play(goal: [f64; 4]) -> Command {
         Command::Play {
             reference: Arc::new(Move(MinJerk::new(&Q0, &goal, 1.0).expect("segment"))),
-            speed: 1.0,
+            options: PlayOptions::fixed(1.0),
         }
     }
 
@@ -819,24 +968,42 @@ mod tests {
         assert_eq!(
             core.apply(Command::Play {
                 reference,
-                speed: 2.0
+                options: PlayOptions::fixed(2.0)
             }),
             Ok(Mode::Play)
         );
         core.update(DT, DT, &at(start));
         // The first play cycle's reference is the measured posture, at rest.
         assert_eq!(&core.desired().q[..4], &start[..]);
+        assert_eq!(core.phase(), 0.0, "the approach has phase 0");
+        assert_eq!(
+            core.phase_estimate(),
+            -1.0,
+            "a fixed playback does not estimate"
+        );
         let mut t = DT;
         let mut reached_start = false;
+        let mut phases = Vec::new();
         while core.mode() == Mode::Play && t < 10.0 {
             t += DT;
             core.update(t, DT, &at(start));
             if (0..4).all(|i| (core.desired().q[i] - Q0[i]).abs() < 1e-12) {
                 reached_start = true;
             }
+            if core.mode() == Mode::Play {
+                phases.push(core.phase());
+            }
         }
         assert!(reached_start, "the approach ends at q*(0)");
         assert_eq!(core.mode(), Mode::Hold, "play-finished holds");
+        assert_eq!(core.phase(), 0.0, "hold has phase 0");
+        // After the approach the phase advances by speed * dt / duration = 0.002 a cycle, to 1.
+        let tracked: Vec<f64> = phases.into_iter().skip_while(|&p| p == 0.0).collect();
+        assert!(tracked.len() > 100, "{}", tracked.len());
+        for pair in tracked.windows(2) {
+            assert!((pair[1] - pair[0] - 2.0 * DT).abs() < 1e-9, "{pair:?}");
+        }
+        assert!(tracked[tracked.len() - 1] >= 1.0 - 2.0 * DT);
         for (q, goal) in core.desired().q.iter().zip(Q1) {
             assert!((q - goal).abs() < 1e-12);
         }
@@ -845,6 +1012,143 @@ mod tests {
         assert!(
             core.take_retired().is_some(),
             "the trajectory is handed back"
+        );
+    }
+
+    /// A move with a phase model (constant spread), as a trained skill's playable.
+    struct Followable {
+        path: Move,
+        model: PhaseModel,
+    }
+
+    impl Reference for Followable {
+        fn duration(&self) -> f64 {
+            self.path.duration()
+        }
+        fn n_joints(&self) -> usize {
+            self.path.n_joints()
+        }
+        fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+            self.path.evaluate(t, q, dq, ddq)
+        }
+        fn phase_model(&self) -> Option<&PhaseModel> {
+            Some(&self.model)
+        }
+    }
+
+    fn followable(seconds: f64) -> Arc<Followable> {
+        let path = Move(MinJerk::new(&Q0, &Q1, seconds).expect("segment"));
+        let spread = vec![vec![0.02; 201]; 4];
+        let model = PhaseModel::new(&path, &spread, 0.02).expect("model");
+        Arc::new(Followable { path, model })
+    }
+
+    #[test]
+    fn following_needs_a_phase_model_and_valid_options() {
+        let mut core = in_mode(Mode::Hold);
+        let no_model: SharedReference = Arc::new(Move(MinJerk::new(&Q0, &Q1, 1.0).expect("move")));
+        let refused = core
+            .apply(Command::Play {
+                reference: no_model,
+                options: PlayOptions::following(1.0, 1.0),
+            })
+            .expect_err("no phase model");
+        assert!(refused.reason.contains("retrain"), "{}", refused.reason);
+        assert_eq!(core.mode(), Mode::Hold, "nothing changed");
+        assert!(
+            core.take_retired().is_some(),
+            "the trajectory is handed back"
+        );
+        for options in [
+            PlayOptions::following(1.0, 1.5),
+            PlayOptions {
+                assist: 0.5,
+                ..PlayOptions::fixed(1.0)
+            },
+        ] {
+            let reference: SharedReference = followable(1.0);
+            let refused = core
+                .apply(Command::Play { reference, options })
+                .expect_err("bad assist");
+            assert!(refused.reason.contains("assist"), "{}", refused.reason);
+            assert_eq!(core.mode(), Mode::Hold);
+            assert!(core.take_retired().is_some());
+        }
+    }
+
+    #[test]
+    fn following_a_slower_wearer_plays_at_their_pace_with_a_continuous_reference() {
+        let mut core = exo4(ModelTorque::InverseDynamics);
+        core.update(0.0, DT, &at(Q0));
+        let reference = followable(2.0);
+        let play = Command::Play {
+            reference: Arc::clone(&reference) as SharedReference,
+            options: PlayOptions::following(1.0, 0.6),
+        };
+        assert_eq!(core.apply(play), Ok(Mode::Play));
+        // The approach (from where the arm is, q*(0)): no following yet.
+        let mut t = 0.0;
+        while core.phase() == 0.0 && t < 5.0 {
+            t += DT;
+            core.update(t, DT, &at(Q0));
+            if core.phase() == 0.0 {
+                assert_eq!(core.follow_state(), None);
+                assert_eq!(core.phase_estimate(), -1.0);
+            }
+        }
+        // The wearer moves along the skill at 0.6 times its pace from there.
+        let (t0, rate) = (t, 0.6 / 2.0);
+        let mut previous = *core.desired();
+        let mut worst: f64 = 0.0;
+        while core.mode() == Mode::Play && t < t0 + 10.0 {
+            t += DT;
+            let s = (rate * (t - t0)).min(1.0);
+            let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; 4]);
+            reference.evaluate(s * 2.0, &mut q[..4], &mut dq[..4], &mut ddq);
+            for v in &mut dq[..4] {
+                *v *= 0.6;
+            }
+            let tau = *core.update(
+                t,
+                DT,
+                &Sensed {
+                    motion: Motion { q, dq },
+                    age_ns: 0,
+                    stamp: None,
+                },
+            );
+            assert!(tau.iter().all(|v| v.is_finite()));
+            if core.mode() != Mode::Play {
+                break;
+            }
+            assert!(core.follow_state().is_some());
+            let desired = *core.desired();
+            // Continuous: no step in q* or dq* from one cycle to the next.
+            for i in 0..4 {
+                assert!(
+                    (desired.q[i] - previous.q[i]).abs() < 2e-3,
+                    "q*[{i}] jumps at {t}"
+                );
+                assert!(
+                    (desired.dq[i] - previous.dq[i]).abs() < 0.05,
+                    "dq*[{i}] jumps at {t}"
+                );
+            }
+            previous = desired;
+            if (0.2..0.9).contains(&s) {
+                worst = worst.max((core.phase() - s).abs());
+                assert!((core.phase_estimate() - s).abs() < 0.01, "estimate at {s}");
+            }
+        }
+        assert!(
+            worst < 0.03,
+            "the reference follows the wearer: phase gap {worst}"
+        );
+        assert_eq!(core.mode(), Mode::Hold, "it ends when the wearer does");
+        assert!(
+            t - t0 > 0.9 / rate,
+            "at the wearer's pace, not the skill's: {}",
+            t - t0
         );
     }
 

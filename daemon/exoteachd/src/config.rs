@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use exoteach_control::control_loop::IdleTorque;
+use exoteach_control::follow::FollowConfig;
 use exoteach_control::minjerk::ApproachConfig;
 use exoteach_control::pid::PidConfig;
 use exoteach_control::safety::SafetyConfig;
@@ -61,6 +62,10 @@ pub struct FileConfig {
     /// Teaching options.
     #[serde(default)]
     pub teach: TeachConfig,
+    /// Playback that follows the wearer (`play --follow`): pace bounds, estimator, stiffness
+    /// schedule and yield.
+    #[serde(default)]
+    pub play: FollowConfig,
     /// The learner's options (also read by `exoteach train --config`).
     #[serde(default)]
     pub learn: LearnConfig,
@@ -420,6 +425,12 @@ impl DaemonConfig {
                 .joint_limits()
                 .map_err(|e| invalid(&format!("limits.{joint}.{}", e.key), e.rule))?;
         }
+        file.play.validate().map_err(|error| match error {
+            exoteach_control::follow::FollowConfigError::Bad { key, value, rule } => {
+                invalid(&format!("play.{key}"), format!("{rule}, is {value}"))
+            }
+            other => invalid("play", other.to_string()),
+        })?;
         if file.teach.max_seconds * file.rate_hz > 10_000_000.0 {
             return Err(invalid(
                 "teach.max_seconds",
@@ -534,6 +545,44 @@ mod tests {
             .expect_err("unknown key")
             .to_string();
         assert!(error.contains("max_demos"), "{error}");
+    }
+
+    #[test]
+    fn the_play_table_defaults_in_code_and_as_shipped_and_refuses_by_name() {
+        let base = "[control]\nkp = [1.0]\nkd = [1.0]\n";
+        let config = load(base).expect("defaults");
+        assert_eq!(config.file.play, FollowConfig::default());
+        // The shipped files write every key, with the defaults' values.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+        for name in ["exoteach.toml", "exoteach-planar2.toml"] {
+            let shipped = DaemonConfig::load(&root.join(name), &Overrides::default())
+                .expect("shipped configuration");
+            assert_eq!(shipped.file.play, FollowConfig::default(), "{name}");
+            let text = std::fs::read_to_string(root.join(name)).expect("read");
+            let table: toml::Table = toml::from_str(&text).expect("toml");
+            let keys = table["play"].as_table().expect("[play]").len();
+            let all = toml::Table::try_from(FollowConfig::default())
+                .expect("table")
+                .len();
+            assert_eq!(keys, all, "{name} writes every [play] key");
+        }
+        let config = load(&format!("{base}[play]\npace_max = 2.0\n")).expect("pace_max");
+        assert_eq!(config.file.play.pace_max, 2.0);
+        for (text, field) in [
+            ("pace_min = 0.0", "field `play.pace_min`"),
+            ("pace_max = 0.3", "field `play.pace_max`"),
+            ("stiffness_max = 2.0", "field `play.stiffness_max`"),
+            ("yield_time_s = -1.0", "field `play.yield_time_s`"),
+        ] {
+            let error = load(&format!("{base}[play]\n{text}\n"))
+                .expect_err(text)
+                .to_string();
+            assert!(error.contains(field), "{text}: {error}");
+        }
+        let error = load(&format!("{base}[play]\npace = 1.0\n"))
+            .expect_err("unknown key")
+            .to_string();
+        assert!(error.contains("pace") && error.contains(":5:"), "{error}");
     }
 
     #[test]

@@ -14,6 +14,7 @@ use super::keypoints::{self, Hysteresis, KeyPoint};
 use super::knots::{self, KnotGaps};
 use super::limits::JointRange;
 use super::noise::JointSignal;
+use super::phase::PhaseTable;
 use super::register::{self, Aligned, LANDMARK_RANGE_FRACTION, Landmark};
 use super::skill::{DemoRecord, FORMAT_VERSION, JointModel, Skill};
 use super::stats::{mean, median, median_count};
@@ -256,6 +257,7 @@ pub fn train(
     for (record, sha256) in trimmed.records.iter_mut().zip(hashes) {
         record.sha256 = sha256;
     }
+    let phase = PhaseTable::measure(demos, &cx.kept);
     let models = match config.generation {
         Generation::States => trained.into_iter().map(|joint| joint.model).collect(),
         Generation::Registered => register(&cx, &jobs, trained),
@@ -274,6 +276,7 @@ pub fn train(
         interpolation: config.interpolation,
         demos: trimmed.records,
         joint: models,
+        phase: Some(phase),
         // The caller that times the training records it (the result stays reproducible).
         training: None,
     })
@@ -948,13 +951,15 @@ mod tests {
         let per_joint = skill.joint[0].hmm.matrix_entries();
         let copies = MAX_HMM_ENTRIES / per_joint + 1;
         let at = text.find("[[joint]]").unwrap();
+        // The joints' tables only (the [phase] table after them is the skill's, once).
+        let end = text.find("\n[phase]").map_or(text.len(), |i| i + 1);
         let names: Vec<String> = (0..copies).map(|k| format!("\"j{k}\"")).collect();
         let mut many = text[..at].replace(
             "joints = [\"j\"]",
             &format!("joints = [{}]", names.join(", ")),
         );
         for k in 0..copies {
-            many.push_str(&text[at..].replace("name = \"j\"", &format!("name = \"j{k}\"")));
+            many.push_str(&text[at..end].replace("name = \"j\"", &format!("name = \"j{k}\"")));
         }
         let e = Skill::from_toml_str(&many, "many").unwrap_err().to_string();
         let last = copies - 1;
