@@ -139,6 +139,33 @@ impl Warp {
     }
 }
 
+/// One hesitation of a motion: where, how long and how deep its dip in speed is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hesitation {
+    /// Centre, as a fraction of the motion time.
+    pub at: f64,
+    /// Length, seconds (the standard deviation of the Gaussian dip).
+    pub seconds: f64,
+    /// Fraction of the speed lost at the centre.
+    pub depth: f64,
+}
+
+impl Hesitation {
+    /// Draws a hesitation (depth, length, then centre).
+    pub fn draw(rng: &mut Rng, variation: &Variation) -> Self {
+        let draw = |rng: &mut Rng, (low, high): (f64, f64)| rng.range(low, high);
+        let depth = draw(rng, variation.hesitation_depth);
+        let seconds = draw(rng, variation.hesitation_seconds);
+        let at = draw(rng, variation.hesitation_at);
+        Hesitation { at, seconds, depth }
+    }
+
+    /// The `(centre, width, depth)` of [`Warp::new`] for a motion paced at `paced` seconds.
+    pub fn in_motion_of(&self, paced: f64) -> (f64, f64, f64) {
+        (self.at, self.seconds / paced, self.depth)
+    }
+}
+
 /// A small tremor of the intended posture: one sinusoid per joint at a common frequency.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tremor {
@@ -151,6 +178,17 @@ pub struct Tremor {
 }
 
 impl Tremor {
+    /// Draws a tremor for `joints` joints (frequency, then one phase per joint).
+    pub fn draw(rng: &mut Rng, variation: &Variation, joints: usize) -> Self {
+        Tremor {
+            hz: rng.range(variation.tremor_hz.0, variation.tremor_hz.1),
+            amplitude: variation.tremor_rad,
+            phases: (0..joints)
+                .map(|_| rng.range(0.0, std::f64::consts::TAU))
+                .collect(),
+        }
+    }
+
     /// Adds the tremor at time `t` to the intended angles and velocities.
     pub fn add(&self, t: f64, q: &mut [f64], dq: &mut [f64]) {
         let w = std::f64::consts::TAU * self.hz;
@@ -188,21 +226,13 @@ impl Performance {
                 rng.range(0.0, std::f64::consts::TAU),
             )
         });
-        let depth = draw(rng, variation.hesitation_depth);
-        let seconds = draw(rng, variation.hesitation_seconds);
-        let centre = draw(rng, variation.hesitation_at);
-        let warp = Warp::new(harmonics, (centre, seconds / paced, depth));
+        let hesitation = Hesitation::draw(rng, variation);
+        let warp = Warp::new(harmonics, hesitation.in_motion_of(paced));
         // The hesitation costs time: the rest of the motion keeps the drawn pace.
         let motion = paced / warp.mean_speed();
         let rest_start = draw(rng, variation.rest_start);
         let rest_end = draw(rng, variation.rest_end);
-        let tremor = Tremor {
-            hz: draw(rng, variation.tremor_hz),
-            amplitude: variation.tremor_rad,
-            phases: (0..joints)
-                .map(|_| rng.range(0.0, std::f64::consts::TAU))
-                .collect(),
-        };
+        let tremor = Tremor::draw(rng, variation, joints);
         Performance {
             rest_start,
             motion,
