@@ -1,12 +1,14 @@
 //! `exoteach sim [--robot exo4|planar2] [--task reach|line|circle] [--demos N]
-//! [--clock lockstep|realtime] [--out DIR] [--seed S]`: the whole system on the simulated
-//! exoskeleton, in one command (see [`exoteach_sim`]).
+//! [--clock lockstep|realtime] [--out DIR] [--seed S] [--patient-pace P [--patient-stop S]
+//! [--patient-assist A]]`:
+//! the whole system on the simulated exoskeleton, in one command (see [`exoteach_sim`]).
 
 use std::path::PathBuf;
 
 use clap::ValueEnum;
 
 use super::{CliError, CliResult, outln};
+use exoteach_sim::patient::PatientPlan;
 use exoteach_sim::session::{self, Options};
 use exoteach_sim::task::TaskKind;
 use shared_types::Clock;
@@ -42,6 +44,26 @@ pub struct Args {
     /// Seed of the teacher's variations.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// After the teacher's playback, a simulated patient wants the motion at P times the taught
+    /// pace (0.25 to 4); the skill is played to it at the taught pace, then following it.
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub patient_pace: Option<f64>,
+    /// The patient stands still for SECONDS in the middle of its motion (0 to 60).
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        requires = "patient_pace",
+        allow_negative_numbers = true
+    )]
+    pub patient_stop: Option<f64>,
+    /// The follow playback's assistance to the patient, 0 (transparent) to 1 (full tracking).
+    #[arg(
+        long,
+        value_name = "A",
+        requires = "patient_pace",
+        allow_negative_numbers = true
+    )]
+    pub patient_assist: Option<f64>,
 }
 
 /// Runs `exoteach sim`.
@@ -62,6 +84,19 @@ pub fn run(args: Args) -> CliResult {
             });
         }
     };
+    let patient = match args.patient_pace {
+        Some(pace) => Some(
+            PatientPlan::new(
+                pace,
+                args.patient_stop.unwrap_or(0.0),
+                args.patient_assist.unwrap_or(1.0),
+            )
+            .map_err(|e| CliError {
+                message: format!("{e} (nothing was run)"),
+            })?,
+        ),
+        None => None,
+    };
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("sim-out-{}", utc_stamp(unix_seconds()))));
@@ -72,6 +107,7 @@ pub fn run(args: Args) -> CliResult {
         out,
         seed: args.seed,
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        patient,
     };
     let summary = session::run(&options)?;
     outln!("{}", summary.line());

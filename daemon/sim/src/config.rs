@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use exoteach_control::minjerk::ApproachConfig;
 use exoteachd::config::FileConfig;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -120,6 +121,12 @@ pub fn daemon(shipped: &Shipped, run: &Run<'_>) -> Result<String, ConfigError> {
     )
 }
 
+/// The daemon's approach rule in the shipped configuration (a run does not change it).
+pub fn approach(shipped: &Shipped) -> Result<ApproachConfig, ConfigError> {
+    let file: FileConfig = parse(shipped, "daemon", shipped.daemon)?;
+    Ok(file.approach)
+}
+
 /// The plant's configuration of the run, as TOML.
 pub fn plant(shipped: &Shipped, run: &Run<'_>) -> Result<String, ConfigError> {
     let mut file: PlantFile = parse(shipped, "plant", shipped.plant)?;
@@ -197,6 +204,7 @@ mod tests {
             assert_eq!(written.file.realtime.fifo_priority, 0);
             assert!(!written.file.realtime.mlockall);
             assert_eq!(written.file.lockstep_timeout_ms, 600_000.0);
+            assert_eq!(approach(&shipped).unwrap(), written.file.approach);
         }
         let text = daemon(&EXO4, &run(Clock::Realtime)).unwrap();
         let written: FileConfig = toml::from_str(&text).unwrap();

@@ -6,6 +6,8 @@
 //! - [`human`]: how one demonstration is performed (pace, time warp, hesitation, rests, tremor).
 //! - [`teacher`]: the human's hand as a saturated impedance towards the intended posture.
 //! - [`script`]: what the teacher does at every cycle of a session.
+//! - [`patient`]: the simulated patient of `--patient-pace`, its true phase and its figures.
+//! - [`patient_report`]: the patient's log, figure and report section.
 //! - [`metrics`]: tracking errors, the distance to the demonstrations, the log's digest.
 //! - [`svg`]: the plotting module; [`plots`]: the figures drawn with it.
 //! - [`report`]: the SUMMARY line and report.md.
@@ -20,6 +22,8 @@ pub mod config;
 pub mod human;
 pub mod link;
 pub mod metrics;
+pub mod patient;
+pub mod patient_report;
 pub mod plots;
 pub mod prng;
 pub mod report;

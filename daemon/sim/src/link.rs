@@ -151,10 +151,7 @@ impl Daemon {
             Ask::Teach => Request::Teach { skill },
             Ask::TeachStop => Request::TeachStop,
             Ask::Train => Request::Train { skill },
-            Ask::Play => Request::Play {
-                skill,
-                options: shared_types::PlayOptions::fixed(1.0),
-            },
+            Ask::Play(options) => Request::Play { skill, options },
         };
         let answer = exchange(&mut self.requests, &request, children)?;
         Ok(match answer.response_code() {
@@ -537,7 +534,7 @@ pub fn run_realtime(
         while let Some(received) = daemon.tracking.receive()? {
             if let Ok(sample) = received {
                 mode = Mode::try_from(sample.mode).ok();
-                if matches!(script.phase(), super::script::Phase::Playing { .. }) {
+                if script.recording() {
                     outcome.tracking.push(sample);
                 }
             }

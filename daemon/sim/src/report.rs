@@ -4,6 +4,8 @@ use std::fmt::Write;
 
 use serde::Serialize;
 
+use super::patient::PatientSummary;
+
 /// The figures of one run. The first nine fields are the contract of the `SUMMARY` line; the
 /// rest says what was run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -36,6 +38,9 @@ pub struct Summary {
     pub clock: String,
     /// The seed of the teacher's variations.
     pub seed: u64,
+    /// The patient's playbacks (with `--patient-pace` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub patient: Option<PatientSummary>,
 }
 
 impl Summary {
@@ -117,6 +122,8 @@ pub struct Report {
     pub figures: Vec<String>,
     /// Anything the reader should know (warnings, fallbacks).
     pub notes: Vec<String>,
+    /// The section on the patient's playbacks (Markdown), if there was a patient.
+    pub patient: Option<String>,
 }
 
 impl Report {
@@ -163,6 +170,9 @@ impl Report {
             s.overruns,
             s.digest
         );
+        if let Some(section) = &self.patient {
+            out.push_str(section);
+        }
         let c = &self.cost;
         if c.state_us > 0.0 {
             let _ = writeln!(out, "## Where a lockstep cycle's time goes\n");
@@ -263,6 +273,7 @@ mod tests {
             task: "reach".into(),
             clock: "lockstep".into(),
             seed: 1,
+            patient: None,
         }
     }
 
@@ -286,6 +297,8 @@ mod tests {
             assert!(value.get(key).is_some(), "{key} missing");
         }
         assert_eq!(value["demos"], 5);
+        // Without a patient the line has no patient object.
+        assert!(value.get("patient").is_none());
         assert_eq!(value["tracking_rms_rad"], 0.001);
         // A non-finite figure is null, never invalid JSON.
         let mut odd = summary();
@@ -322,6 +335,7 @@ mod tests {
             files: vec![("joints.svg".into(), "the joints".into())],
             figures: vec!["joints.svg".into()],
             notes: vec![],
+            patient: None,
         };
         let text = report.to_markdown();
         assert!(text.contains("| tracking error, RMS | 0.00100 | 0.057 |"));

@@ -2,9 +2,12 @@
 //! arm to the start, teach, perform, stop teaching, go idle; then hold, train, play and watch the
 //! playback to its end. The driver feeds it the arm's state and asks what to do.
 
-use shared_types::{MAX_JOINTS, Mode};
+use exoteach_control::minjerk::{ApproachConfig, MinJerk};
+use exoteach_learn::trajectory::Trajectory;
+use shared_types::{MAX_JOINTS, Mode, PlayOptions};
 
 use super::human::{Performance, Variation};
+use super::patient::{Patient, PatientCycle, PatientPlan, PatientPlayback};
 use super::prng::Rng;
 use super::task::Task;
 use super::teacher::{Guide, Impedance, Reposition};
@@ -13,9 +16,11 @@ use super::teacher::{Guide, Impedance, Reposition};
 const REPOSITION_SPEED: f64 = 1.0;
 /// Time the hand keeps still before asking to teach, s.
 const SETTLE_SECONDS: f64 = 0.3;
+/// How long after the patient's end a playback may go on before the patient stops it, s.
+const PATIENT_GRACE_SECONDS: f64 = 3.0;
 
 /// A request the teacher makes to the daemon (the driver adds the skill's name).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Ask {
     /// Go idle.
     Stop,
@@ -27,8 +32,8 @@ pub enum Ask {
     TeachStop,
     /// Train the skill.
     Train,
-    /// Play the skill.
-    Play,
+    /// Play the skill, at the taught pace or following the wearer.
+    Play(PlayOptions),
 }
 
 /// What the teacher does in one cycle.
@@ -81,6 +86,28 @@ pub enum Phase {
         /// Whether the daemon has been seen in play mode yet.
         seen_play: bool,
     },
+    /// The patient guides the arm to the start of patient playback `playback` (0: fixed pace,
+    /// 1: follow).
+    PatientMove {
+        /// Which playback comes next.
+        playback: usize,
+        /// The cycle the move began.
+        from: u64,
+        /// The move.
+        segment: Reposition,
+    },
+    /// The patient wears the arm during a playback that began at cycle `from`; the patient
+    /// starts at cycle `start`, when the daemon's approach to the skill's first posture ends.
+    PatientPlay {
+        /// Which playback.
+        playback: usize,
+        /// Its first cycle.
+        from: u64,
+        /// The patient's first cycle.
+        start: u64,
+        /// Whether the daemon has been seen in play mode yet.
+        seen_play: bool,
+    },
     /// Finished.
     Done,
 }
@@ -97,6 +124,41 @@ pub struct Script {
     pending: Option<Ask>,
     /// Where the hand holds the arm when not guiding a demonstration.
     hold: [f64; MAX_JOINTS],
+    /// The patient, if the session has one.
+    patient: Option<PatientState>,
+}
+
+/// Loads the trained skill's trajectory once the training is done (the script does no I/O).
+pub struct SkillSource(pub Box<dyn FnMut() -> Result<Trajectory, String>>);
+
+impl std::fmt::Debug for SkillSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SkillSource")
+    }
+}
+
+/// What the script needs to play the skill to a patient after the teacher's playback.
+#[derive(Debug)]
+pub struct PatientSetup {
+    /// The patient's pace and stop.
+    pub plan: PatientPlan,
+    /// The seed of its hesitation and tremor.
+    pub seed: u64,
+    /// The daemon's approach rule (its `[approach]` table).
+    pub approach: ApproachConfig,
+    /// The joints' velocity limits, rad/s (the approach's timing).
+    pub velocity: Vec<f64>,
+    /// The trained skill.
+    pub skill: SkillSource,
+}
+
+/// The patient's part of a session.
+#[derive(Debug)]
+struct PatientState {
+    setup: PatientSetup,
+    /// The patient and the skill's first posture, once the skill is loaded.
+    ready: Option<(Patient, Trajectory)>,
+    playbacks: Vec<PatientPlayback>,
 }
 
 /// The daemon's reason when it refused a request or its training failed.
@@ -128,6 +190,9 @@ pub enum ScriptError {
         /// What the session was doing.
         phase: String,
     },
+    /// The trained skill cannot be played to the patient.
+    #[error("the patient cannot use the trained skill: {0}")]
+    Patient(String),
 }
 
 impl Script {
@@ -154,7 +219,34 @@ impl Script {
             phase: Phase::Start,
             pending: None,
             hold,
+            patient: None,
         }
+    }
+
+    /// After the teacher's playback, the skill is played to the patient of `setup` twice: at
+    /// the taught pace, then following it.
+    pub fn with_patient(mut self, setup: PatientSetup) -> Self {
+        self.patient = Some(PatientState {
+            setup,
+            ready: None,
+            playbacks: Vec::new(),
+        });
+        self
+    }
+
+    /// The patient playbacks so far, and the patient (once the skill was loaded).
+    pub fn patient(&self) -> Option<(&[PatientPlayback], Option<&Patient>)> {
+        self.patient
+            .as_ref()
+            .map(|p| (p.playbacks.as_slice(), p.ready.as_ref().map(|r| &r.0)))
+    }
+
+    /// Whether the daemon's tracking samples of this phase are the session's record.
+    pub fn recording(&self) -> bool {
+        matches!(
+            self.phase,
+            Phase::Playing { .. } | Phase::PatientPlay { .. }
+        )
     }
 
     /// The task.
@@ -237,11 +329,71 @@ impl Script {
                 match mode {
                     Some(Mode::Play) => *seen_play = true,
                     Some(_) if *seen_play => {
-                        self.phase = Phase::Done;
                         tick.recording = false;
-                        tick.done = true;
+                        if self.patient.is_some() {
+                            tick.ask = Some(Ask::Stop);
+                        } else {
+                            self.phase = Phase::Done;
+                            tick.done = true;
+                        }
                     }
                     _ => {}
+                }
+            }
+            Phase::PatientMove {
+                playback,
+                from,
+                segment,
+            } => {
+                let t = cycle.saturating_sub(*from) as f64 * self.dt;
+                segment.reference(t, &mut q_h[..n], &mut dq_h[..n]);
+                if t >= segment.duration + SETTLE_SECONDS {
+                    tick.ask = Some(Ask::Play(match &self.patient {
+                        Some(p) if *playback == 1 => {
+                            PlayOptions::following(1.0, p.setup.plan.assist)
+                        }
+                        _ => PlayOptions::fixed(1.0),
+                    }));
+                }
+            }
+            Phase::PatientPlay {
+                start, seen_play, ..
+            } => {
+                tick.recording = true;
+                let Some(state) = self.patient.as_mut() else {
+                    return Err(ScriptError::Patient("no patient".into()));
+                };
+                let (Some((patient, _)), Some(playback)) =
+                    (state.ready.as_ref(), state.playbacks.last_mut())
+                else {
+                    return Err(ScriptError::Patient("the skill is not loaded".into()));
+                };
+                let t = (cycle as f64 - *start as f64) * self.dt;
+                let phase = patient.reference(t, &mut q_h[..n], &mut dq_h[..n]);
+                let playing = mode == Some(Mode::Play);
+                *seen_play |= playing;
+                let over = t >= patient.timing().duration();
+                let cut =
+                    over && playing && t >= patient.timing().duration() + PATIENT_GRACE_SECONDS;
+                if (over && *seen_play && !playing) || cut {
+                    playback.cut = cut;
+                    tick.recording = false;
+                    tick.ask = Some(Ask::Stop);
+                } else if cycle >= *start {
+                    self.impedance.torque(
+                        &q_h[..n],
+                        &dq_h[..n],
+                        &q[..n],
+                        &dq[..n],
+                        &mut tick.tau[..n],
+                    );
+                    playback.cycles.push(PatientCycle {
+                        cycle,
+                        phase,
+                        standing_still: patient.timing().stop().contains(&t),
+                        tau: tick.tau,
+                    });
+                    hands_on = false;
                 }
             }
             Phase::Done => {
@@ -269,6 +421,13 @@ impl Script {
             return Err(ScriptError::Refused { ask, reason });
         }
         let n = self.task.n_joints();
+        if ask == Ask::Stop && matches!(self.phase, Phase::Playing { .. }) {
+            self.load_patient()?;
+        }
+        let approach = match (ask, &self.phase) {
+            (Ask::Play(_), Phase::PatientMove { .. }) => self.approach_cycles(q)?,
+            _ => 0,
+        };
         self.phase = match (ask, &self.phase) {
             (Ask::Stop, Phase::Start) => self.reposition(0, cycle, q),
             (Ask::Stop, Phase::AfterDemo { demo }) => self.reposition(demo + 1, cycle, q),
@@ -278,7 +437,30 @@ impl Script {
             },
             (Ask::TeachStop, Phase::Demo { demo, .. }) => Phase::AfterDemo { demo: *demo },
             (Ask::Train, _) => Phase::Training,
-            (Ask::Play, _) => Phase::Playing {
+            (Ask::Stop, Phase::Playing { .. }) => self.patient_move(0, cycle, q),
+            (Ask::Stop, Phase::PatientPlay { playback, .. }) if *playback == 0 => {
+                self.patient_move(1, cycle, q)
+            }
+            (Ask::Stop, Phase::PatientPlay { .. }) => Phase::Done,
+            (Ask::Play(options), Phase::PatientMove { playback, .. }) => {
+                let playback = *playback;
+                let start = cycle + approach;
+                if let Some(state) = self.patient.as_mut() {
+                    state.playbacks.push(PatientPlayback {
+                        follow: options.follow,
+                        from: cycle,
+                        start,
+                        ..PatientPlayback::default()
+                    });
+                }
+                Phase::PatientPlay {
+                    playback,
+                    from: cycle,
+                    start,
+                    seen_play: false,
+                }
+            }
+            (Ask::Play(_), _) => Phase::Playing {
                 from: cycle,
                 seen_play: false,
             },
@@ -294,8 +476,59 @@ impl Script {
     /// The daemon finished training (`Err`: it failed, with the reason).
     pub fn trained(&mut self, result: Answer) -> Result<Ask, ScriptError> {
         result.map_err(|Refusal(reason)| ScriptError::Training(reason))?;
-        self.pending = Some(Ask::Play);
-        Ok(Ask::Play)
+        let ask = Ask::Play(PlayOptions::fixed(1.0));
+        self.pending = Some(ask);
+        Ok(ask)
+    }
+
+    /// Loads the trained skill and makes the patient of it.
+    fn load_patient(&mut self) -> Result<(), ScriptError> {
+        let Some(state) = self.patient.as_mut() else {
+            return Ok(());
+        };
+        let trajectory = (state.setup.skill.0)().map_err(ScriptError::Patient)?;
+        let n = self.task.n_joints();
+        let duration = trajectory.duration();
+        let (mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        let patient = Patient::new(
+            &state.setup.plan,
+            state.setup.seed,
+            &self.task,
+            duration,
+            &mut |s, q| trajectory.evaluate(s * duration, q, &mut dq[..n], &mut ddq[..n]),
+        );
+        state.ready = Some((patient, trajectory));
+        Ok(())
+    }
+
+    /// The cycles the daemon's approach from `q` to the skill's first posture lasts (its own
+    /// rule: [`MinJerk::approach`] with its `[approach]` table and the velocity limits).
+    fn approach_cycles(&self, q: &[f64]) -> Result<u64, ScriptError> {
+        let n = self.task.n_joints();
+        let Some(PatientState {
+            setup,
+            ready: Some((_, trajectory)),
+            ..
+        }) = &self.patient
+        else {
+            return Err(ScriptError::Patient("the skill is not loaded".into()));
+        };
+        let (mut first, mut dq, mut ddq) =
+            ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        trajectory.evaluate(0.0, &mut first[..n], &mut dq[..n], &mut ddq[..n]);
+        let segment =
+            MinJerk::approach(&q[..n], &first[..n], &setup.velocity[..n], &setup.approach)
+                .map_err(|e| ScriptError::Patient(e.to_string()))?;
+        Ok((segment.duration() / self.dt).ceil() as u64)
+    }
+
+    fn patient_move(&self, playback: usize, cycle: u64, q: &[f64]) -> Phase {
+        let n = self.task.n_joints();
+        Phase::PatientMove {
+            playback,
+            from: cycle,
+            segment: Reposition::new(&q[..n], &self.task.start(), REPOSITION_SPEED),
+        }
     }
 
     fn reposition(&self, demo: usize, cycle: u64, q: &[f64]) -> Phase {
@@ -321,6 +554,14 @@ impl Script {
             }
             Phase::Training => "training".into(),
             Phase::Playing { .. } => "playing".into(),
+            Phase::PatientMove { playback, .. } | Phase::PatientPlay { playback, .. } => {
+                let how = if *playback == 0 {
+                    "fixed pace"
+                } else {
+                    "follow"
+                };
+                format!("playing to the patient ({how})")
+            }
             Phase::Done => "done".into(),
         }
     }
@@ -378,7 +619,7 @@ mod tests {
                     Ask::Teach => Mode::Teach,
                     Ask::TeachStop | Ask::Hold => Mode::Hold,
                     Ask::Train => mode,
-                    Ask::Play => Mode::Play,
+                    Ask::Play(_) => Mode::Play,
                 };
                 script.answered(cycle + 1, &q, Ok(())).unwrap();
             }
@@ -387,7 +628,17 @@ mod tests {
         assert_eq!(
             asks,
             vec![
-                Stop, Teach, TeachStop, Stop, Teach, TeachStop, Stop, Teach, TeachStop, Train, Play
+                Stop,
+                Teach,
+                TeachStop,
+                Stop,
+                Teach,
+                TeachStop,
+                Stop,
+                Teach,
+                TeachStop,
+                Train,
+                Play(PlayOptions::fixed(1.0))
             ]
         );
         assert_eq!(*script.phase(), Phase::Done);
@@ -397,6 +648,138 @@ mod tests {
         let extra = demo_cycles.len() as f64 * 1e-3 - expected;
         assert!((3.0e-3 - 1e-9..6.0e-3).contains(&extra), "{extra}");
         assert_eq!(recorded, 50); // every play cycle; the one that sees hold ends the session
+    }
+
+    /// The reach's path as a trained skill of `seconds` (41 knots per joint).
+    fn path_skill(task: &Task, seconds: f64) -> Trajectory {
+        let knots: Vec<Vec<[f64; 2]>> = (0..task.n_joints())
+            .map(|j| {
+                (0..=40)
+                    .map(|i| {
+                        let s = i as f64 / 40.0;
+                        [s, task.posture(s)[j]]
+                    })
+                    .collect()
+            })
+            .collect();
+        let limits = vec![None; task.n_joints()];
+        Trajectory::from_knots(
+            &knots,
+            exoteach_learn::interp::Interpolation::Pchip,
+            seconds,
+            &limits,
+        )
+        .unwrap()
+    }
+
+    /// After the teacher's playback (as in the test above), the ideal daemon plays each patient
+    /// playback for `play` cycles (approach included), or forever when `None`.
+    fn patient_session(pace: f64, play: Option<u64>) -> (Script, Vec<Ask>) {
+        let task = Task::new(TaskKind::Reach);
+        let skill = path_skill(&task, 4.0);
+        let plan = PatientPlan::new(pace, 0.0, 0.5).unwrap();
+        let mut script = Script::new(task, 1, 7, 1e-3).with_patient(PatientSetup {
+            plan,
+            seed: 7,
+            approach: ApproachConfig::default(),
+            velocity: vec![2.0; 4],
+            skill: SkillSource(Box::new(move || Ok(skill.clone()))),
+        });
+        let q = script.task().start();
+        let dq = vec![0.0; 4];
+        let (mut asks, mut mode, mut play_left) = (Vec::new(), Mode::Idle, 0u64);
+        for cycle in 0..200_000u64 {
+            if mode == Mode::Play && play_left > 0 {
+                play_left -= 1;
+                if play_left == 0 {
+                    mode = Mode::Hold;
+                }
+            }
+            let tick = script.tick(cycle, &q, &dq, Some(mode)).unwrap();
+            if tick.done {
+                break;
+            }
+            if tick.awaiting_training {
+                asks.push(script.trained(Ok(())).unwrap());
+                (mode, play_left) = (Mode::Play, 50);
+                script.answered(cycle + 1, &q, Ok(())).unwrap();
+            }
+            if let Some(ask) = tick.ask {
+                asks.push(ask);
+                mode = match ask {
+                    Ask::Stop => Mode::Idle,
+                    Ask::Teach => Mode::Teach,
+                    Ask::TeachStop | Ask::Hold => Mode::Hold,
+                    Ask::Train => mode,
+                    Ask::Play(_) => {
+                        play_left = play.unwrap_or(0);
+                        Mode::Play
+                    }
+                };
+                script.answered(cycle + 1, &q, Ok(())).unwrap();
+            }
+        }
+        (script, asks)
+    }
+
+    #[test]
+    fn the_patient_gets_a_fixed_then_a_follow_playback_from_the_end_of_the_approach() {
+        // Pace 2: the patient's 2 s end before the daemon's 0.5 s approach and 4 s playback.
+        let (script, asks) = patient_session(2.0, Some(4500));
+        use Ask::*;
+        let fixed = Play(PlayOptions::fixed(1.0));
+        let tail = [
+            fixed,
+            Stop,
+            fixed,
+            Stop,
+            Play(PlayOptions::following(1.0, 0.5)),
+            Stop,
+        ];
+        assert_eq!(asks[asks.len() - tail.len()..], tail);
+        assert_eq!(*script.phase(), Phase::Done);
+        let (playbacks, patient) = script.patient().unwrap();
+        let patient = patient.unwrap();
+        assert_eq!(playbacks.len(), 2);
+        for (playback, follow) in playbacks.iter().zip([false, true]) {
+            assert_eq!(playback.follow, follow);
+            // The arm is at q*(0): the approach takes its shortest 0.5 s.
+            assert_eq!(playback.start, playback.from + 500);
+            // Measured from the patient's start to the end of the playback (the ideal daemon
+            // plays cycles from..from + 4499), every cycle.
+            let cycles: Vec<u64> = playback.cycles.iter().map(|c| c.cycle).collect();
+            let expected: Vec<u64> = (playback.start..playback.from + 4499).collect();
+            assert!(
+                cycles == expected,
+                "{:?} {:?}",
+                cycles.first(),
+                cycles.last()
+            );
+            assert!(!playback.cut);
+            // The true phase runs from 0 to 1 in the patient's duration, then stays at 1.
+            let c = &playback.cycles;
+            assert_eq!(c[0].phase, 0.0);
+            let end = (patient.timing().duration() / 1e-3).ceil() as usize;
+            assert!(c[end - 2].phase < 1.0 && c[end + 1].phase == 1.0);
+            assert!(c.windows(2).all(|w| w[1].phase >= w[0].phase));
+            // The arm stays at the start: the patient pulls it along its path.
+            assert!(c[end / 2].tau[..4].iter().any(|t| t.abs() > 1.0));
+        }
+    }
+
+    #[test]
+    fn a_playback_that_outlasts_the_patient_by_the_grace_is_stopped() {
+        let (script, _) = patient_session(1.0, None);
+        let (playbacks, patient) = script.patient().unwrap();
+        let duration = patient.unwrap().timing().duration();
+        for playback in playbacks {
+            assert!(playback.cut);
+            let measured = playback.cycles.len() as f64 * 1e-3;
+            assert!(
+                (measured - duration - PATIENT_GRACE_SECONDS).abs() < 2e-3,
+                "{measured}"
+            );
+        }
     }
 
     #[test]

@@ -31,9 +31,11 @@ use super::link::{
     run_realtime,
 };
 use super::metrics::{Errors, Motion, digest, normalised_mean, normalised_rms};
+use super::patient::{PatientPlan, PatientSummary};
+use super::patient_report::{patient_csv, patient_figure, patient_section};
 use super::plots::{PlotData, Track, hand_figure, joints_figure};
 use super::report::{CycleCost, DemoNote, Report, Summary};
-use super::script::Script;
+use super::script::{PatientSetup, Script, SkillSource};
 use super::task::{Task, TaskKind};
 
 /// Control period, s.
@@ -54,6 +56,8 @@ pub struct Options {
     pub seed: u64,
     /// The command line, for the report.
     pub command_line: String,
+    /// After the teacher's playback, play the skill to this patient (fixed pace, then follow).
+    pub patient: Option<PatientPlan>,
 }
 
 /// Why a run failed; the message says what to do.
@@ -248,6 +252,25 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     announce(&children, "exoteach-plant");
 
     let mut script = Script::new(task.clone(), options.demos, options.seed, DT);
+    if let Some(plan) = options.patient {
+        let model = sim_plant::urdf::parse(shipped.urdf, robot)?;
+        let (data, name) = (out.join("data"), skill.clone());
+        script = script.with_patient(PatientSetup {
+            plan,
+            seed: options.seed,
+            approach: config::approach(&shipped)?,
+            velocity: model
+                .complete_limits()?
+                .iter()
+                .map(|l| l.velocity)
+                .collect(),
+            skill: SkillSource(Box::new(move || {
+                trained(&data, &name)
+                    .map(|(_, trajectory)| trajectory)
+                    .map_err(|e| e.to_string())
+            })),
+        });
+    }
     let mut progress = |p: &str| tracing::info!("exoteach sim: {p}");
     let outcome = match options.clock {
         Clock::Lockstep => {
@@ -305,6 +328,15 @@ pub fn tracking_csv(joints: &[String], samples: &[TrackingSample]) -> String {
         out.push('\n');
     }
     out
+}
+
+/// The skill the daemon trained and its trajectory.
+fn trained(data: &Path, skill_name: &str) -> Result<(Skill, Trajectory), SimError> {
+    let skill_path = data.join("skills").join(format!("{skill_name}.toml"));
+    let text = std::fs::read_to_string(&skill_path).map_err(io("read", &skill_path))?;
+    let skill = Skill::from_toml_str(&text, &skill_path.display().to_string())?;
+    let trajectory = Trajectory::from_skill(&skill, None)?;
+    Ok((skill, trajectory))
 }
 
 /// The demonstrations the daemon stored, in the order of their numbers.
@@ -414,22 +446,29 @@ fn finish(
     let n = joints.len();
     let robot = task.robot();
 
+    // The teacher's playback, then the patient's (recorded from their first cycles on).
+    let patient = script.patient();
+    let patient_from = patient
+        .and_then(|(playbacks, _)| playbacks.first())
+        .map_or(u64::MAX, |p| p.from);
+    let split = outcome
+        .tracking
+        .partition_point(|s| s.state_seq < patient_from);
+    let (teacher, patient_samples) = outcome.tracking.split_at(split);
+
     // The tracking log and its digest.
-    let csv = tracking_csv(joints, &outcome.tracking);
+    let csv = tracking_csv(joints, teacher);
     write(&out.join("tracking.csv"), &csv)?;
     let log_digest = digest(csv.as_bytes());
     let mut tracking = Errors::default();
-    for s in &outcome.tracking {
+    for s in teacher {
         for j in 0..n {
             tracking.add(s.q_des[j] - s.q[j]);
         }
     }
 
     // The skill, its trajectory and the demonstrations it was trained on, trimmed as it did.
-    let skill_path = data.join("skills").join(format!("{skill_name}.toml"));
-    let text = std::fs::read_to_string(&skill_path).map_err(io("read", &skill_path))?;
-    let skill = Skill::from_toml_str(&text, &skill_path.display().to_string())?;
-    let trajectory = Trajectory::from_skill(&skill, None)?;
+    let (skill, trajectory) = trained(&data, &skill_name)?;
     let demos = stored_demos(&data, &skill_name)?;
     let mut trimmed = Vec::new();
     for record in &skill.demos {
@@ -467,7 +506,7 @@ fn finish(
             })
             .collect(),
     };
-    let played = &outcome.tracking[outcome.tracking.len().saturating_sub(steps + 1)..];
+    let played = &teacher[teacher.len().saturating_sub(steps + 1)..];
     let tracked = Track {
         t: (0..played.len()).map(|i| i as f64 * DT).collect(),
         q: played.iter().map(|s| s.q[..n].to_vec()).collect(),
@@ -531,6 +570,7 @@ fn finish(
         task: skill_name.clone(),
         clock: options.clock.name().into(),
         seed: options.seed,
+        patient: None,
     };
     let demo_notes = script
         .performances()
@@ -549,7 +589,7 @@ fn finish(
             }
         })
         .collect();
-    let files = vec![
+    let mut files = vec![
         (
             format!("data/demos/{skill_name}/*.csv"),
             "the demonstrations the daemon recorded (t, joint angles)".to_string(),
@@ -579,6 +619,37 @@ fn finish(
             "the daemon's and the plant's output".to_string(),
         ),
     ];
+    let mut figures = vec!["joints.svg".to_string(), "hand.svg".to_string()];
+    let mut summary = summary;
+    let mut section = None;
+    if let (Some(plan), Some((playbacks, _))) = (options.patient, patient) {
+        if let [fixed, follow] = playbacks {
+            let csv = patient_csv(joints, DT, playbacks, patient_samples);
+            write(&out.join("patient.csv"), &csv)?;
+            let figure = patient_figure(&title, joints, DT, playbacks, patient_samples);
+            write(&out.join("patient.svg"), &figure.to_svg())?;
+            let p = PatientSummary {
+                pace: plan.pace,
+                stop_s: plan.stop_s,
+                assist: plan.assist,
+                fixed: fixed.figures(n, patient_samples),
+                follow: follow.following(n, patient_samples),
+                digest: digest(csv.as_bytes()),
+            };
+            section = Some(patient_section(&p, playbacks));
+            summary.patient = Some(p);
+            figures.push("patient.svg".into());
+            files.push((
+                "patient.csv".into(),
+                "every cycle of the two playbacks to the patient: true, reference and estimated phase, the hand's torque".into(),
+            ));
+        } else {
+            notes.push(format!(
+                "the patient saw {} of its two playbacks",
+                playbacks.len()
+            ));
+        }
+    }
     notes.push(format!(
         "the whole command took {:.2} s",
         wall.elapsed().as_secs_f64()
@@ -591,8 +662,9 @@ fn finish(
         playback_seconds: duration,
         cost,
         files,
-        figures: vec!["joints.svg".into(), "hand.svg".into()],
+        figures,
         notes,
+        patient: section,
     };
     write(&out.join("report.md"), &report.to_markdown())?;
     Ok(summary)

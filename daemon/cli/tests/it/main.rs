@@ -5,5 +5,6 @@ mod hmm_cli;
 mod learn_cli;
 #[allow(unsafe_code)]
 mod record;
+mod sim_patient;
 #[allow(unsafe_code)]
 mod sim_system;

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 const EXE: &str = env!("CARGO_BIN_EXE_exoteach");
 
-fn out_dir(name: &str) -> PathBuf {
+pub(crate) fn out_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("exoteach-test-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
@@ -30,7 +30,7 @@ fn instance_of(out: &Path) -> (String, PathBuf) {
 }
 
 /// No file of the run's instances is left in /dev/shm or under its root path.
-fn assert_clean(out: &Path) {
+pub(crate) fn assert_clean(out: &Path) {
     let (instance, root) = instance_of(out);
     let left: Vec<String> = std::fs::read_dir("/dev/shm")
         .map(|entries| {
@@ -54,7 +54,7 @@ fn alive(pid: i32) -> bool {
     unsafe { libc::kill(pid, 0) == 0 }
 }
 
-fn summary(stdout: &str) -> serde_json::Value {
+pub(crate) fn summary(stdout: &str) -> serde_json::Value {
     let last = stdout.lines().last().expect("output");
     let json = last
         .strip_prefix("SUMMARY ")
@@ -62,7 +62,7 @@ fn summary(stdout: &str) -> serde_json::Value {
     serde_json::from_str(json).expect("JSON")
 }
 
-fn sim(out: &Path, extra: &[&str]) -> (serde_json::Value, String) {
+pub(crate) fn sim(out: &Path, extra: &[&str]) -> (serde_json::Value, String) {
     let output = Command::new(EXE)
         .args(["sim", "--demos", "2", "--seed", "3", "--out"])
         .arg(out)
