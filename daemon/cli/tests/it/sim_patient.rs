@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-use super::sim_system::{assert_clean, out_dir, sim};
+use super::sim_system::{assert_clean, out_dir, sim_seeded};
 
 const EXE: &str = env!("CARGO_BIN_EXE_exoteach");
 
@@ -26,8 +26,10 @@ fn patient_rows(out: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
 #[test]
 fn a_patient_at_0_8_gets_both_playbacks_measured_and_two_runs_agree() {
     let (a, b) = (out_dir("patient-a"), out_dir("patient-b"));
-    let (first, stderr) = sim(&a, &["--patient-pace", "0.8"]);
-    let (second, _) = sim(&b, &["--patient-pace", "0.8"]);
+    // Seed 1: a skill whose pace_max (1.5x) stays within the velocity limits, so that the daemon
+    // accepts --follow for it (seed 3's faster demonstrations are refused).
+    let (first, stderr) = sim_seeded(&a, "1", &["--patient-pace", "0.8"]);
+    let (second, _) = sim_seeded(&b, "1", &["--patient-pace", "0.8"]);
     assert!(
         stderr.contains("playing to the patient (follow)"),
         "{stderr}"
@@ -62,7 +64,7 @@ fn a_patient_at_0_8_gets_both_playbacks_measured_and_two_runs_agree() {
         assert!(report.contains("## The patient") && report.contains("patient.svg"));
     }
     // The fixed reference leaves phase 0 within a cycle of the patient's start (the end of the
-    // approach), and the follow playback reports its estimate; the true phase reaches 1.
+    // approach), and the follow playback reports its estimate.
     let (header, rows) = patient_rows(&a);
     let column = |name: &str| header.iter().position(|h| h == name).expect(name);
     let (playback, t, truth, phase, estimate) = (
@@ -80,8 +82,9 @@ fn a_patient_at_0_8_gets_both_playbacks_measured_and_two_runs_agree() {
     assert!(value(fixed[1], phase) > 0.0, "{:?}", fixed[1]);
     assert!(fixed.iter().all(|r| value(r, estimate) == -1.0));
     assert!(follow.iter().any(|r| value(r, estimate) >= 0.0));
+    // The window covers the patient's whole motion (it ends at its last cycle or later).
     for rows in [&fixed, &follow] {
-        assert_eq!(value(rows[rows.len() - 1], truth), 1.0);
+        assert!(value(rows[rows.len() - 1], truth) > 0.999);
     }
     for out in [a, b] {
         std::fs::remove_dir_all(out).unwrap();

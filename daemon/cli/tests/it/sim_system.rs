@@ -54,7 +54,7 @@ fn alive(pid: i32) -> bool {
     unsafe { libc::kill(pid, 0) == 0 }
 }
 
-pub(crate) fn summary(stdout: &str) -> serde_json::Value {
+fn summary(stdout: &str) -> serde_json::Value {
     let last = stdout.lines().last().expect("output");
     let json = last
         .strip_prefix("SUMMARY ")
@@ -62,9 +62,14 @@ pub(crate) fn summary(stdout: &str) -> serde_json::Value {
     serde_json::from_str(json).expect("JSON")
 }
 
-pub(crate) fn sim(out: &Path, extra: &[&str]) -> (serde_json::Value, String) {
+fn sim(out: &Path, extra: &[&str]) -> (serde_json::Value, String) {
+    sim_seeded(out, "3", extra)
+}
+
+/// `sim --demos 2 --seed SEED`, its summary and stderr (it must succeed).
+pub(crate) fn sim_seeded(out: &Path, seed: &str, extra: &[&str]) -> (serde_json::Value, String) {
     let output = Command::new(EXE)
-        .args(["sim", "--demos", "2", "--seed", "3", "--out"])
+        .args(["sim", "--demos", "2", "--seed", seed, "--out"])
         .arg(out)
         .args(extra)
         .output()
