@@ -1,6 +1,6 @@
 //! `exoteach sim [--robot exo4|planar2] [--task reach|line|circle] [--demos N]
 //! [--clock lockstep|realtime] [--out DIR] [--seed S] [--patient-pace P [--patient-stop S]
-//! [--patient-assist A]]`:
+//! [--patient-stop-at U] [--patient-assist A]]`:
 //! the whole system on the simulated exoskeleton, in one command (see [`exoteach_sim`]).
 
 use std::path::PathBuf;
@@ -48,7 +48,7 @@ pub struct Args {
     /// pace (0.25 to 4); the skill is played to it at the taught pace, then following it.
     #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub patient_pace: Option<f64>,
-    /// The patient stands still for SECONDS in the middle of its motion (0 to 60).
+    /// The patient stands still for SECONDS (0 to 60) from --patient-stop-at of its motion.
     #[arg(
         long,
         value_name = "SECONDS",
@@ -56,6 +56,14 @@ pub struct Args {
         allow_negative_numbers = true
     )]
     pub patient_stop: Option<f64>,
+    /// When the stop begins, a fraction of the patient's motion time (default 0.5, the middle).
+    #[arg(
+        long,
+        value_name = "U",
+        requires = "patient_stop",
+        allow_negative_numbers = true
+    )]
+    pub patient_stop_at: Option<f64>,
     /// The follow playback's assistance to the patient, 0 (transparent) to 1 (full tracking).
     #[arg(
         long,
@@ -89,6 +97,7 @@ pub fn run(args: Args) -> CliResult {
             PatientPlan::new(
                 pace,
                 args.patient_stop.unwrap_or(0.0),
+                args.patient_stop_at.unwrap_or(0.5),
                 args.patient_assist.unwrap_or(1.0),
             )
             .map_err(|e| CliError {

@@ -29,8 +29,10 @@ const ALIGNMENT_STEP_COST: f64 = 1e-9;
 pub struct PatientPlan {
     /// Times the taught pace (the skill's duration).
     pub pace: f64,
-    /// Seconds of standing still in the middle of the motion (0: no stop).
+    /// Seconds of standing still (0: no stop).
     pub stop_s: f64,
+    /// When the stop begins, as a fraction of the motion time (0.5: in the middle).
+    pub stop_at: f64,
     /// The follow playback's `assist` (0 transparent ..= 1 full tracking).
     pub assist: f64,
 }
@@ -49,6 +51,9 @@ pub enum PatientError {
     /// The stop is negative, not finite or longer than [`MAX_STOP_S`].
     #[error("--patient-stop {0}: must be a number of seconds from 0 to {MAX_STOP_S}")]
     Stop(f64),
+    /// The stop does not begin inside the motion.
+    #[error("--patient-stop-at {0}: must be a fraction of the motion time between 0 and 1")]
+    StopAt(f64),
     /// The assistance is outside [0, 1].
     #[error("--patient-assist {0}: must be between 0 (transparent) and 1 (full tracking)")]
     Assist(f64),
@@ -56,12 +61,20 @@ pub enum PatientError {
 
 impl PatientPlan {
     /// A plan, checked.
-    pub fn new(pace: f64, stop_s: f64, assist: f64) -> Result<PatientPlan, PatientError> {
+    pub fn new(
+        pace: f64,
+        stop_s: f64,
+        stop_at: f64,
+        assist: f64,
+    ) -> Result<PatientPlan, PatientError> {
         if !(PACE_RANGE.0..=PACE_RANGE.1).contains(&pace) {
             return Err(PatientError::Pace(pace));
         }
         if !(0.0..=MAX_STOP_S).contains(&stop_s) {
             return Err(PatientError::Stop(stop_s));
+        }
+        if !(stop_at > 0.0 && stop_at < 1.0) {
+            return Err(PatientError::StopAt(stop_at));
         }
         if !(0.0..=1.0).contains(&assist) {
             return Err(PatientError::Assist(assist));
@@ -69,19 +82,22 @@ impl PatientPlan {
         Ok(PatientPlan {
             pace,
             stop_s,
+            stop_at,
             assist,
         })
     }
 }
 
 /// The patient's phase along the skill over time: pace P/D outside its hesitation, standing
-/// still for the stop from the middle of its motion time.
+/// still for the stop from its point of the motion time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Timing {
     /// The motion's duration without the stop, seconds.
     motion: f64,
     /// The stop, seconds.
     stop_s: f64,
+    /// When it begins, fraction of the motion time.
+    stop_at: f64,
     warp: Warp,
 }
 
@@ -94,6 +110,7 @@ impl Timing {
             // The hesitation costs time; elsewhere the phase rate is pace / skill_seconds.
             motion: paced / warp.mean_speed(),
             stop_s: plan.stop_s,
+            stop_at: plan.stop_at,
             warp,
         }
     }
@@ -105,7 +122,7 @@ impl Timing {
 
     /// When the patient stands still, seconds since its start (empty without a stop).
     pub fn stop(&self) -> std::ops::Range<f64> {
-        let from = 0.5 * self.motion;
+        let from = self.stop_at * self.motion;
         from..from + self.stop_s
     }
 
@@ -355,6 +372,8 @@ pub struct PatientSummary {
     pub pace: f64,
     /// The stop, seconds.
     pub stop_s: f64,
+    /// When it begins, fraction of the motion time.
+    pub stop_at: f64,
     /// The follow playback's assistance.
     pub assist: f64,
     /// The fixed-pace playback.
@@ -441,7 +460,7 @@ mod tests {
     #[test]
     fn pace_p_gives_a_phase_rate_of_p_over_the_skills_duration() {
         for pace in [0.25, 0.6, 1.0, 1.5, 4.0] {
-            let plan = PatientPlan::new(pace, 0.0, 1.0).unwrap();
+            let plan = PatientPlan::new(pace, 0.0, 0.5, 1.0).unwrap();
             let timing = Timing::new(&plan, 3.2, &NO_HESITATION);
             assert!((timing.duration() - 3.2 / pace).abs() < 1e-12);
             for t in [0.01, 0.3, 0.5, 0.77] {
@@ -454,7 +473,7 @@ mod tests {
             assert_eq!(timing.phase(timing.duration() + 0.1), (1.0, 0.0));
         }
         // A hesitation slows the phase where it is and costs time; away from it the rate is P/D.
-        let plan = PatientPlan::new(0.8, 0.0, 1.0).unwrap();
+        let plan = PatientPlan::new(0.8, 0.0, 0.5, 1.0).unwrap();
         let hesitation = Hesitation {
             at: 0.3,
             seconds: 0.1,
@@ -470,7 +489,7 @@ mod tests {
 
     #[test]
     fn the_stop_holds_the_phase_still_for_its_seconds() {
-        let plan = PatientPlan::new(1.25, 1.5, 1.0).unwrap();
+        let plan = PatientPlan::new(1.25, 1.5, 0.5, 1.0).unwrap();
         let timing = Timing::new(&plan, 4.0, &NO_HESITATION);
         let motion = 4.0 / 1.25;
         assert!((timing.duration() - (motion + 1.5)).abs() < 1e-12);
@@ -490,33 +509,55 @@ mod tests {
         let (after, rate) = timing.phase(stop.end + 0.2);
         assert!((after - (0.5 + 1.25 * 0.2 / 4.0)).abs() < 1e-9);
         assert!((rate - 1.25 / 4.0).abs() < 1e-12);
+        // Elsewhere in the motion: from 0.3 of its motion time, at phase 0.3 without a hesitation.
+        let early = Timing::new(
+            &PatientPlan::new(1.25, 1.5, 0.3, 1.0).unwrap(),
+            4.0,
+            &NO_HESITATION,
+        );
+        assert!((early.stop().start - 0.3 * motion).abs() < 1e-12);
+        let (held, rate) = early.phase(early.stop().start + 0.7);
+        assert!((held - 0.3).abs() < 1e-9 && rate == 0.0);
     }
 
     #[test]
     fn a_plan_outside_the_ranges_is_refused_naming_the_option() {
         for pace in [0.2, 4.5, f64::NAN, -1.0] {
-            let e = PatientPlan::new(pace, 0.0, 1.0).unwrap_err().to_string();
+            let e = PatientPlan::new(pace, 0.0, 0.5, 1.0)
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.starts_with("--patient-pace") && e.contains("0.25 and 4"),
                 "{e}"
             );
         }
         for stop in [-0.1, f64::INFINITY, f64::NAN, 61.0] {
-            let e = PatientPlan::new(1.0, stop, 1.0).unwrap_err().to_string();
+            let e = PatientPlan::new(1.0, stop, 0.5, 1.0)
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.starts_with("--patient-stop") && e.contains("seconds"),
                 "{e}"
             );
         }
         for assist in [-0.1, 1.1, f64::NAN] {
-            let e = PatientPlan::new(1.0, 0.0, assist).unwrap_err().to_string();
+            let e = PatientPlan::new(1.0, 0.0, 0.5, assist)
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.starts_with("--patient-assist") && e.contains("between 0"),
                 "{e}"
             );
         }
-        assert!(PatientPlan::new(1.0, 0.0, 0.0).is_ok());
-        assert!(PatientPlan::new(1.0, 0.0, 1.0).is_ok());
+        for at in [0.0, 1.0, -0.2, f64::NAN] {
+            let e = PatientPlan::new(1.0, 1.0, at, 1.0).unwrap_err().to_string();
+            assert!(
+                e.starts_with("--patient-stop-at") && e.contains("between 0 and 1"),
+                "{e}"
+            );
+        }
+        assert!(PatientPlan::new(1.0, 0.0, 0.5, 0.0).is_ok());
+        assert!(PatientPlan::new(1.0, 0.0, 0.5, 1.0).is_ok());
     }
 
     #[test]
@@ -544,7 +585,7 @@ mod tests {
     #[test]
     fn the_patient_on_an_exact_skill_is_on_the_path_at_its_true_phase() {
         let task = Task::new(TaskKind::Reach);
-        let plan = PatientPlan::new(0.8, 0.0, 1.0).unwrap();
+        let plan = PatientPlan::new(0.8, 0.0, 0.5, 1.0).unwrap();
         let patient = Patient::new(&plan, 3, &task, 4.0, &mut |s, q| {
             q.copy_from_slice(&task.posture(s))
         });

@@ -136,7 +136,11 @@ pub fn patient_section(p: &PatientSummary, playbacks: &[PatientPlayback]) -> Str
     let mut out = String::new();
     let _ = writeln!(out, "## The patient\n");
     let stop = if p.stop_s > 0.0 {
-        format!(", standing still for {:.2} s in the middle", p.stop_s)
+        format!(
+            ", standing still for {:.2} s from {:.0} % of its motion time",
+            p.stop_s,
+            100.0 * p.stop_at
+        )
     } else {
         String::new()
     };
@@ -242,6 +246,7 @@ mod tests {
         let summary = PatientSummary {
             pace: 0.8,
             stop_s: 1.0,
+            stop_at: 0.5,
             assist: 0.5,
             fixed: figures(8.0),
             follow: Following {
@@ -254,7 +259,9 @@ mod tests {
         let mut cut = playback(true);
         cut.cut = true;
         let text = patient_section(&summary, &[playback(false), cut]);
-        assert!(text.contains("at 0.8 times the taught pace, standing still for 1.00 s"));
+        assert!(text.contains(
+            "at 0.8 times the taught pace, standing still for 1.00 s from 50 % of its motion time"
+        ));
         assert!(text.contains("following it (assist 0.5)"));
         assert!(
             text.contains("| fixed pace | 8.000 | 16.000 | 0.01000 | | |"),

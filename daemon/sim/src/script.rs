@@ -677,7 +677,7 @@ mod tests {
     fn patient_session(pace: f64, play: Option<u64>) -> (Script, Vec<Ask>) {
         let task = Task::new(TaskKind::Reach);
         let skill = path_skill(&task, 4.0);
-        let plan = PatientPlan::new(pace, 0.0, 0.5).unwrap();
+        let plan = PatientPlan::new(pace, 0.0, 0.5, 0.5).unwrap();
         let mut script = Script::new(task, 1, 7, 1e-3).with_patient(PatientSetup {
             plan,
             seed: 7,

@@ -631,6 +631,7 @@ fn finish(
             let p = PatientSummary {
                 pace: plan.pace,
                 stop_s: plan.stop_s,
+                stop_at: plan.stop_at,
                 assist: plan.assist,
                 fixed: fixed.figures(n, patient_samples),
                 follow: follow.following(n, patient_samples),

@@ -123,6 +123,17 @@ fn a_patient_out_of_range_is_refused_naming_the_option_and_nothing_is_run() {
             &["--patient-pace", "1", "--patient-assist", "1.5"][..],
             "--patient-assist 1.5: must be",
         ),
+        (
+            &[
+                "--patient-pace",
+                "1",
+                "--patient-stop",
+                "1",
+                "--patient-stop-at",
+                "1",
+            ][..],
+            "--patient-stop-at 1: must be",
+        ),
         (&["--patient-stop", "1"][..], "--patient-pace"),
     ] {
         let error = run(args);
