@@ -385,6 +385,7 @@ mod tests {
             assert_eq!(written.file.realtime.fifo_priority, 0);
             assert!(!written.file.realtime.mlockall);
             assert_eq!(written.file.lockstep_timeout_ms, 600_000.0);
+            assert_eq!(original.approach, written.file.approach);
         }
         let text = daemon(&RobotFiles::shipped(&EXO4).unwrap(), &run(Clock::Realtime)).unwrap();
         let written: FileConfig = toml::from_str(&text).unwrap();
