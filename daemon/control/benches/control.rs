@@ -98,32 +98,12 @@ fn control(c: &mut Criterion) {
     });
 }
 
-/// A 2 s minimum-jerk move as a followable reference's path.
-struct Move(MinJerk);
-
-impl exoteach_control::Reference for Move {
-    fn duration(&self) -> f64 {
-        self.0.duration()
-    }
-    fn n_joints(&self) -> usize {
-        self.0.count()
-    }
-    fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-        let (mut a, mut b, mut c) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-        self.0.evaluate(t, &mut a, &mut b, &mut c);
-        let n = q.len();
-        q.copy_from_slice(&a[..n]);
-        dq.copy_from_slice(&b[..n]);
-        ddq.copy_from_slice(&c[..n]);
-    }
-}
-
 /// One step of the phase estimator (the forward filter over its window) for a 4-joint skill on
 /// the grid training writes (201 phases), a wearer moving along it at the skill's pace.
 fn estimator(c: &mut Criterion) {
     use exoteach_control::Reference;
     use exoteach_control::follow::{FollowConfig, PhaseFilter, PhaseModel};
-    let path = Move(MinJerk::new(&[0.0, 0.2, 0.0, 0.5], &[0.8, 0.4, 0.2, 1.2], 2.0).unwrap());
+    let path = MinJerk::new(&[0.0, 0.2, 0.0, 0.5], &[0.8, 0.4, 0.2, 1.2], 2.0).unwrap();
     let model = PhaseModel::new(&path, &vec![vec![0.02; 201]; 4], 0.02).unwrap();
     let config = FollowConfig::default();
     let mut filter = PhaseFilter::default();
@@ -138,7 +118,7 @@ fn estimator(c: &mut Criterion) {
                 s = 0.2;
                 filter.start(&model, s, rate);
             }
-            path.evaluate(s * 2.0, &mut q[..4], &mut dq[..4], &mut ddq);
+            Reference::evaluate(&path, s * 2.0, &mut q[..4], &mut dq[..4], &mut ddq);
             black_box(filter.step(&model, &config, black_box(&q), black_box(&dq), 1e-3))
         })
     });

@@ -847,26 +847,6 @@ mod tests {
         [g[0], g[1], g[2], g[3]]
     }
 
-    /// A minimum-jerk move as a playable reference.
-    struct Move(MinJerk);
-
-    impl Reference for Move {
-        fn duration(&self) -> f64 {
-            self.0.duration()
-        }
-        fn n_joints(&self) -> usize {
-            self.0.count()
-        }
-        fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-            let (mut a, mut b, mut c) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-            self.0.evaluate(t, &mut a, &mut b, &mut c);
-            let n = q.len();
-            q.copy_from_slice(&a[..n]);
-            dq.copy_from_slice(&b[..n]);
-            ddq.copy_from_slice(&c[..n]);
-        }
-    }
-
     const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
     const Q1: [f64; 4] = [0.8, 0.4, 0.2, 1.2];
 
@@ -897,7 +877,7 @@ mod tests {
     /// A request to play a 1 s move from Q0 to `goal`.
     fn play(goal: [f64; 4]) -> Command {
         Command::Play {
-            reference: Arc::new(Move(MinJerk::new(&Q0, &goal, 1.0).expect("segment"))),
+            reference: Arc::new(MinJerk::new(&Q0, &goal, 1.0).expect("segment")),
             options: PlayOptions::fixed(1.0),
         }
     }
@@ -964,7 +944,7 @@ mod tests {
         let segment = MinJerk::new(&Q0, &Q1, 1.0).expect("segment");
         let start = [0.1, 0.1, 0.1, 0.4];
         core.update(0.0, DT, &at(start));
-        let reference: SharedReference = Arc::new(Move(segment));
+        let reference: SharedReference = Arc::new(segment);
         assert_eq!(
             core.apply(Command::Play {
                 reference,
@@ -1017,7 +997,7 @@ mod tests {
 
     /// A move with a phase model (constant spread), as a trained skill's playable.
     struct Followable {
-        path: Move,
+        path: MinJerk,
         model: PhaseModel,
     }
 
@@ -1029,7 +1009,7 @@ mod tests {
             self.path.n_joints()
         }
         fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-            self.path.evaluate(t, q, dq, ddq)
+            Reference::evaluate(&self.path, t, q, dq, ddq)
         }
         fn phase_model(&self) -> Option<&PhaseModel> {
             Some(&self.model)
@@ -1037,7 +1017,7 @@ mod tests {
     }
 
     fn followable(seconds: f64) -> Arc<Followable> {
-        let path = Move(MinJerk::new(&Q0, &Q1, seconds).expect("segment"));
+        let path = MinJerk::new(&Q0, &Q1, seconds).expect("segment");
         let spread = vec![vec![0.02; 201]; 4];
         let model = PhaseModel::new(&path, &spread, 0.02).expect("model");
         Arc::new(Followable { path, model })
@@ -1046,7 +1026,7 @@ mod tests {
     #[test]
     fn following_needs_a_phase_model_and_valid_options() {
         let mut core = in_mode(Mode::Hold);
-        let no_model: SharedReference = Arc::new(Move(MinJerk::new(&Q0, &Q1, 1.0).expect("move")));
+        let no_model: SharedReference = Arc::new(MinJerk::new(&Q0, &Q1, 1.0).expect("move"));
         let refused = core
             .apply(Command::Play {
                 reference: no_model,

@@ -664,40 +664,20 @@ mod tests {
     const Q0: [f64; 4] = [0.0, 0.2, 0.0, 0.5];
     const Q1: [f64; 4] = [0.8, 0.4, 0.2, 1.2];
 
-    /// A 2 s minimum-jerk move as a reference.
-    struct Move(MinJerk);
-
-    impl Reference for Move {
-        fn duration(&self) -> f64 {
-            self.0.duration()
-        }
-        fn n_joints(&self) -> usize {
-            self.0.count()
-        }
-        fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-            let (mut a, mut b, mut c) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-            self.0.evaluate(t, &mut a, &mut b, &mut c);
-            let n = q.len();
-            q.copy_from_slice(&a[..n]);
-            dq.copy_from_slice(&b[..n]);
-            ddq.copy_from_slice(&c[..n]);
-        }
+    fn reference() -> MinJerk {
+        MinJerk::new(&Q0, &Q1, 2.0).expect("segment")
     }
 
-    fn reference() -> Move {
-        Move(MinJerk::new(&Q0, &Q1, 2.0).expect("segment"))
-    }
-
-    fn model(reference: &Move) -> PhaseModel {
+    fn model(reference: &MinJerk) -> PhaseModel {
         let spread = vec![vec![0.02; 201]; 4];
         PhaseModel::new(reference, &spread, 0.02).expect("model")
     }
 
     /// The wearer exactly on the skill at phase `s` moving at phase rate `rate`.
-    fn wearer(reference: &Move, s: f64, rate: f64) -> (JointVec, JointVec) {
+    fn wearer(reference: &MinJerk, s: f64, rate: f64) -> (JointVec, JointVec) {
         let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; 4]);
         let t = s.clamp(0.0, 1.0) * reference.duration();
-        reference.evaluate(t, &mut q[..4], &mut dq[..4], &mut ddq);
+        Reference::evaluate(reference, t, &mut q[..4], &mut dq[..4], &mut ddq);
         for v in &mut dq[..4] {
             *v *= rate * reference.duration();
         }

@@ -226,3 +226,23 @@ impl MinJerk {
         }
     }
 }
+
+/// A segment plays like a learned trajectory (the loop's tests and benchmarks play one).
+impl crate::control_loop::Reference for MinJerk {
+    fn duration(&self) -> f64 {
+        MinJerk::duration(self)
+    }
+
+    fn n_joints(&self) -> usize {
+        self.count()
+    }
+
+    fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+        let (mut a, mut b, mut c) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        MinJerk::evaluate(self, t, &mut a, &mut b, &mut c);
+        let n = q.len();
+        q.copy_from_slice(&a[..n]);
+        dq.copy_from_slice(&b[..n]);
+        ddq.copy_from_slice(&c[..n]);
+    }
+}
