@@ -17,29 +17,7 @@ bin=${CARGO_TARGET_DIR:-$top/target}/release
 dir=$(mktemp -d /tmp/exoteach-memory.XXXXXX)
 instance="memory-$$"
 bench_configs "$dir" "$instance" "$fifo"
-cli() { "$bin/exoteach" "$@" --config "$dir/exoteach.toml"; }
-field() { python3 -c "import json,sys; s=json.load(sys.stdin); print(s[sys.argv[1]])" "$1"; }
-
-"$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
-daemon=$!
-plant=$daemon
-cleanup() {
-  kill -TERM "$plant" "$daemon" 2> /dev/null || true
-  wait "$plant" "$daemon" 2> /dev/null || true
-  rm -rf "$dir"
-  rm -f "/dev/shm/$instance".*
-}
-trap cleanup EXIT
-for _ in $(seq 200); do
-  cli status --timeout-ms 100 > /dev/null 2>&1 && break
-  sleep 0.05
-done
-"$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
-plant=$!
-for _ in $(seq 200); do
-  [ "$(cli status --json --timeout-ms 100 2> /dev/null | field ready 2> /dev/null)" = "True" ] && break
-  sleep 0.05
-done
+start_system
 
 # VmRSS/VmLck of the daemon, and its resident memory by mapping (kB from /proc/PID/smaps; a
 # thread's stack is the mapping its stack pointer, from /proc/PID/task/TID/syscall, lies in).

@@ -66,33 +66,8 @@ PY
     echo "cyclictest: not installed (apt-get install -y rt-tests); the machine's share is not measured"
   fi
 fi
-cli() { "$bin/exoteach" "$@" --config "$dir/exoteach.toml"; }
-field() { python3 -c "import json,sys; s=json.load(sys.stdin); print(s[sys.argv[1]])" "$1"; }
-
 steal() { awk '/^cpu / {print $9}' /proc/stat; }   # jiffies the hypervisor took from this VM
-
-"$bin/exoteachd" --config "$dir/exoteach.toml" 2> "$dir/daemon.log" &
-daemon=$!
-plant=$daemon
-cleanup() {
-  kill -TERM "$plant" "$daemon" 2> /dev/null || true
-  wait "$plant" "$daemon" 2> /dev/null || true
-  rm -rf "$dir"
-  # iceoryx2 keeps one management segment per instance after its last node is gone.
-  rm -f "/dev/shm/$instance".*
-}
-trap cleanup EXIT
-# The plant only once the daemon answers: a plant stepping without commands lets the arm fall.
-for _ in $(seq 200); do
-  cli status --timeout-ms 100 > /dev/null 2>&1 && break
-  sleep 0.05
-done
-"$bin/exoteach-plant" run --config "$dir/plant.toml" 2> "$dir/plant.log" &
-plant=$!
-for _ in $(seq 200); do
-  [ "$(cli status --json --timeout-ms 100 2> /dev/null | field ready 2> /dev/null)" = "True" ] && break
-  sleep 0.05
-done
+start_system
 faults=0
 steal_start=$(steal)
 start=$SECONDS
