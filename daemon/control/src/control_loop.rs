@@ -225,6 +225,19 @@ impl Controller {
         out
     }
 
+    /// The model's inverse dynamics along the desired motion, into the first n entries of `tau`.
+    fn inverse_dynamics(&mut self, desired: &Desired, tau: &mut JointVec) {
+        let n = self.n;
+        let id = sim_plant::rnea::rnea(
+            &self.model,
+            &mut self.data,
+            &desired.motion.q[..n],
+            &desired.motion.dq[..n],
+            &desired.ddq[..n],
+        );
+        tau[..n].copy_from_slice(id);
+    }
+
     /// The model's gravity torque at `q`.
     fn gravity_of(&mut self, q: &JointVec) -> JointVec {
         let mut g = [0.0; MAX_JOINTS];
@@ -632,15 +645,7 @@ impl ControlLoop {
         match controller.model_torque {
             ModelTorque::Gravity => controller.gravity(&measured.q, &mut self.model_tau),
             ModelTorque::InverseDynamics => {
-                let desired = &self.desired;
-                let tau = sim_plant::rnea::rnea(
-                    &controller.model,
-                    &mut controller.data,
-                    &desired.motion.q[..n],
-                    &desired.motion.dq[..n],
-                    &desired.ddq[..n],
-                );
-                self.model_tau[..n].copy_from_slice(tau);
+                controller.inverse_dynamics(&self.desired, &mut self.model_tau)
             }
             ModelTorque::None => self.model_tau = [0.0; MAX_JOINTS],
         }
@@ -675,14 +680,8 @@ impl ControlLoop {
         match controller.model_torque {
             ModelTorque::Gravity => self.model_tau = gravity,
             ModelTorque::InverseDynamics => {
-                let desired = &self.desired;
-                let tau = sim_plant::rnea::rnea(
-                    &controller.model,
-                    &mut controller.data,
-                    &desired.motion.q[..n],
-                    &desired.motion.dq[..n],
-                    &desired.ddq[..n],
-                );
+                let mut tau = [0.0; MAX_JOINTS];
+                controller.inverse_dynamics(&self.desired, &mut tau);
                 for i in 0..n {
                     self.model_tau[i] = gravity[i] + assist * (tau[i] - gravity[i]);
                 }
