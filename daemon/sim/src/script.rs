@@ -572,6 +572,17 @@ mod tests {
     use super::*;
     use crate::task::TaskKind;
 
+    /// The mode a daemon that accepts `ask` in `mode` enters (the fake daemon of these tests).
+    fn daemon_mode(ask: Ask, mode: Mode) -> Mode {
+        match ask {
+            Ask::Stop => Mode::Idle,
+            Ask::Teach => Mode::Teach,
+            Ask::TeachStop | Ask::Hold => Mode::Hold,
+            Ask::Train => mode,
+            Ask::Play(_) => Mode::Play,
+        }
+    }
+
     /// Runs the script against an ideal daemon and arm (the arm is where the hand wants it,
     /// every request is granted at once, training takes 10 cycles, playback 50).
     #[test]
@@ -614,13 +625,7 @@ mod tests {
             }
             if let Some(ask) = tick.ask {
                 asks.push(ask);
-                mode = match ask {
-                    Ask::Stop => Mode::Idle,
-                    Ask::Teach => Mode::Teach,
-                    Ask::TeachStop | Ask::Hold => Mode::Hold,
-                    Ask::Train => mode,
-                    Ask::Play(_) => Mode::Play,
-                };
+                mode = daemon_mode(ask, mode);
                 script.answered(cycle + 1, &q, Ok(())).unwrap();
             }
         }
@@ -706,16 +711,10 @@ mod tests {
             }
             if let Some(ask) = tick.ask {
                 asks.push(ask);
-                mode = match ask {
-                    Ask::Stop => Mode::Idle,
-                    Ask::Teach => Mode::Teach,
-                    Ask::TeachStop | Ask::Hold => Mode::Hold,
-                    Ask::Train => mode,
-                    Ask::Play(_) => {
-                        play_left = play.unwrap_or(0);
-                        Mode::Play
-                    }
-                };
+                if let Ask::Play(_) = ask {
+                    play_left = play.unwrap_or(0);
+                }
+                mode = daemon_mode(ask, mode);
                 script.answered(cycle + 1, &q, Ok(())).unwrap();
             }
         }
