@@ -73,25 +73,46 @@ impl JointLimits {
 /// A limit that a consumer needs and the robot description does not give.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "joint \"{joint}\" has no {what} limit in the robot description (a value of 0 or a missing \
+    "joint \"{joint}\" has no {} limit in the robot description (a value of 0 or a missing \
      attribute means \"not given\"); the safety layer needs one: set it in the URDF's <limit> or \
      in the daemon's configuration as `{}` under [limits.{joint}]",
-    self.keys()
+    what.name(),
+    what.keys()
 )]
 pub struct MissingLimit {
     /// The joint's name.
     pub joint: String,
-    /// Which limit: `position`, `velocity` or `effort`.
-    pub what: &'static str,
+    /// Which limit.
+    pub what: LimitKind,
 }
 
-impl MissingLimit {
-    /// The configuration keys that give the limit.
-    pub fn keys(&self) -> &'static str {
-        match self.what {
-            "position" => "lower` and `upper",
-            "velocity" => "velocity",
-            _ => "effort",
+/// One of a joint's limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LimitKind {
+    /// The position range (`lower`, `upper`).
+    Position,
+    /// The velocity bound.
+    Velocity,
+    /// The effort bound.
+    Effort,
+}
+
+impl LimitKind {
+    /// The limit's name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            LimitKind::Position => "position",
+            LimitKind::Velocity => "velocity",
+            LimitKind::Effort => "effort",
+        }
+    }
+
+    /// The configuration keys under `[limits.<joint>]` that give it.
+    pub fn keys(self) -> &'static str {
+        match self {
+            LimitKind::Position => "lower` and `upper",
+            LimitKind::Velocity => "velocity",
+            LimitKind::Effort => "effort",
         }
     }
 }
@@ -366,12 +387,17 @@ impl Model {
                     joint: j.name.clone(),
                     what,
                 };
-                let p = j.position_range().ok_or_else(|| missing("position"))?;
+                let p = j
+                    .position_range()
+                    .ok_or_else(|| missing(LimitKind::Position))?;
                 Ok(Limits {
                     lower: p.lower,
                     upper: p.upper,
-                    velocity: j.limits.velocity.ok_or_else(|| missing("velocity"))?,
-                    effort: j.limits.effort.ok_or_else(|| missing("effort"))?,
+                    velocity: j
+                        .limits
+                        .velocity
+                        .ok_or_else(|| missing(LimitKind::Velocity))?,
+                    effort: j.limits.effort.ok_or_else(|| missing(LimitKind::Effort))?,
                 })
             })
             .collect()

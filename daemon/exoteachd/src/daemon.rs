@@ -64,7 +64,7 @@ pub fn joint_ranges(model: &Model) -> Result<Vec<JointRange>, MissingLimit> {
         .map(|joint| {
             let range = joint.position_range().ok_or_else(|| MissingLimit {
                 joint: joint.name.clone(),
-                what: "position",
+                what: sim_plant::model::LimitKind::Position,
             })?;
             Ok(JointRange {
                 name: joint.name.clone(),

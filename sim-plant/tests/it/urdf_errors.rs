@@ -431,7 +431,10 @@ fn limits_left_out_or_at_zero_are_not_given_with_a_warning() {
     assert!(text[2].contains("no effort limit"), "{text:?}");
     // What needs complete limits asks for them, naming the joint and the limit.
     let err = zeros.model.complete_limits().unwrap_err();
-    assert_eq!((err.joint.as_str(), err.what), ("j2", "position"));
+    assert_eq!(
+        (err.joint.as_str(), err.what),
+        ("j2", sim_plant::model::LimitKind::Position)
+    );
     assert!(
         err.to_string()
             .contains("joint \"j2\" has no position limit"),

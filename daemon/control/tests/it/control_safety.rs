@@ -405,7 +405,7 @@ fn a_robot_without_a_limit_the_safety_layer_needs_is_refused_naming_the_joint() 
         err,
         LimitsError::Missing(sim_plant::model::MissingLimit {
             joint: "elbow_flexion".into(),
-            what: "velocity",
+            what: sim_plant::model::LimitKind::Velocity,
         })
     );
     assert!(
