@@ -165,6 +165,7 @@ impl Samples {
     }
 
     /// Squared error of cell `[a, b)` around centred codeword `y`.
+    #[inline]
     fn cell_error(&self, a: usize, b: usize, y: f64) -> f64 {
         let n = (b - a) as f64;
         let s1 = self.s1[b] - self.s1[a];
@@ -174,15 +175,18 @@ impl Samples {
 
     /// Cell bounds of codebook `c` (sorted): cell j is `x[bounds[j]..bounds[j + 1]]`. The bounds
     /// it is given are where each search starts (any values give the same result; the previous
-    /// iteration's, which the codewords barely move from, make each search a few steps).
-    fn assign(&self, c: &[f64], bounds: &mut [usize]) {
-        let m = self.x.len();
+    /// iteration's, which the codewords barely move from, make each search a few steps). Returns
+    /// whether any inner bound moved (the outer ones are always 0 and the number of samples).
+    fn assign(&self, c: &[f64], bounds: &mut [usize]) -> bool {
+        let mut moved = false;
         bounds[0] = 0;
-        for j in 1..c.len() {
-            let mid = 0.5 * (c[j - 1] + c[j]);
-            bounds[j] = count_at_most(&self.x, mid, bounds[j]);
+        for (pair, bound) in c.windows(2).zip(&mut bounds[1..]) {
+            let found = count_at_most(&self.x, 0.5 * (pair[0] + pair[1]), *bound);
+            moved |= found != *bound;
+            *bound = found;
         }
-        bounds[c.len()] = m;
+        bounds[c.len()] = self.x.len();
+        moved
     }
 
     fn distortion(&self, c: &[f64], bounds: &[usize]) -> f64 {
@@ -193,12 +197,25 @@ impl Samples {
     }
 }
 
-/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`), by an
-/// exponential search outwards from `guess`: O(log d) for an answer d away from the guess.
+/// Steps [`count_at_most`] walks from its guess before it searches.
+const WALK: usize = 4;
+
+/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`): a walk
+/// of up to [`WALK`] entries from `guess` (most cell bounds move by a sample or two an
+/// iteration), then an exponential search outwards: O(log d) for an answer d away.
 fn count_at_most(x: &[f64], v: f64, guess: usize) -> usize {
     let at_most = |y: &f64| *y <= v;
     let m = x.len();
-    let g = guess.min(m);
+    let mut g = guess.min(m);
+    for _ in 0..WALK {
+        if g < m && at_most(&x[g]) {
+            g += 1;
+        } else if g > 0 && !at_most(&x[g - 1]) {
+            g -= 1;
+        } else {
+            return g;
+        }
+    }
     let mut step = 1;
     if g < m && at_most(&x[g]) {
         // The answer is in (g, m]: every entry before `lo` is <= v.
@@ -254,7 +271,8 @@ pub fn lloyd(
         .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
         .collect();
     let mut bounds = vec![0; n + 1];
-    let mut previous_bounds = vec![usize::MAX; n + 1];
+    // No previous assignment to compare with: at the start and after a re-seed.
+    let mut fresh = true;
     let mut previous_distortion = f64::INFINITY;
     let mut report = LloydReport {
         iterations: 0,
@@ -264,8 +282,8 @@ pub fn lloyd(
     };
     while report.iterations < max_iterations {
         report.iterations += 1;
-        samples.assign(&c, &mut bounds);
-        if let Some(empty) = (0..n).find(|&j| bounds[j] == bounds[j + 1]) {
+        let moved = samples.assign(&c, &mut bounds);
+        if let Some(empty) = bounds.windows(2).position(|cell| cell[0] == cell[1]) {
             // The sample with the largest error lies at an end of a non-empty cell.
             let mut worst = (0.0, x[0]);
             for j in (0..n).filter(|&j| bounds[j] < bounds[j + 1]) {
@@ -279,14 +297,15 @@ pub fn lloyd(
             c[empty] = worst.1;
             c.sort_by(f64::total_cmp);
             report.reseeds += 1;
-            previous_bounds.fill(usize::MAX);
+            fresh = true;
             previous_distortion = f64::INFINITY;
             continue;
         }
-        if bounds == previous_bounds {
+        if !moved && !fresh {
             report.converged = true;
             break;
         }
+        fresh = false;
         // The centroids, and the distortion around them summed in the same order as
         // `Samples::distortion` sums it (one pass instead of two).
         let d = c
@@ -306,7 +325,6 @@ pub fn lloyd(
             break;
         }
         previous_distortion = d;
-        previous_bounds.copy_from_slice(&bounds);
     }
     // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
     c.dedup();
