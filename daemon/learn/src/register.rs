@@ -218,22 +218,28 @@ impl Sums {
     }
 }
 
+/// A demonstration's kept samples `kept`, in order, at their registered times under the warp
+/// through its `landmarks` (every joint's knots read the same times).
+pub fn registered_times(demo: &Demo, kept: &Range<usize>, landmarks: &[Landmark]) -> Vec<f64> {
+    let warp = Warp::fit(landmarks);
+    let t = &demo.t()[kept.clone()];
+    let (t0, span) = (t[0], t[t.len() - 1] - t[0]);
+    t.iter().map(|&tl| warp.apply((tl - t0) / span)).collect()
+}
+
 /// The demonstrations on the common time axis: each one's kept samples under its warp.
 #[derive(Debug, Clone)]
 pub struct Aligned<'a> {
     demos: &'a [Demo],
     kept: &'a [Range<usize>],
-    warps: Vec<Warp>,
+    /// Per demonstration, [`registered_times`] of its kept samples.
+    times: Vec<Vec<f64>>,
 }
 
 impl<'a> Aligned<'a> {
-    /// Demonstration r's kept samples `kept[r]` under the warp through its `landmarks[r]`.
-    pub fn new(demos: &'a [Demo], kept: &'a [Range<usize>], landmarks: &[Vec<Landmark>]) -> Self {
-        Aligned {
-            demos,
-            kept,
-            warps: landmarks.iter().map(|l| Warp::fit(l)).collect(),
-        }
+    /// Demonstration r's kept samples `kept[r]` at its registered `times[r]`.
+    pub fn new(demos: &'a [Demo], kept: &'a [Range<usize>], times: Vec<Vec<f64>>) -> Self {
+        Aligned { demos, kept, times }
     }
 
     /// Knots of joint `i`: the `rests` at 0 and 1, and per bin of registered time the mean over
@@ -243,11 +249,8 @@ impl<'a> Aligned<'a> {
         // Per bin: the sum over the demonstrations of each one's mean (time, angle) there.
         let mut sum = vec![Sums::default(); bins];
         let mut bin = vec![Sums::default(); bins];
-        for ((d, r), w) in self.demos.iter().zip(self.kept).zip(&self.warps) {
-            let t = &d.t()[r.clone()];
+        for ((d, r), u) in self.demos.iter().zip(self.kept).zip(&self.times) {
             let q = &d.q(i)[r.clone()];
-            let (t0, span) = (t[0], t[t.len() - 1] - t[0]);
-            let u: Vec<f64> = t.iter().map(|&tl| w.apply((tl - t0) / span)).collect();
             bin.fill(Sums::default());
             for (&ul, &ql) in u.iter().zip(q) {
                 let b = ((ul * bins as f64) as usize).min(bins - 1);
@@ -366,7 +369,10 @@ mod tests {
         };
         let demos = [make(101), make(57)];
         let kept = [0..101, 0..57];
-        let aligned = Aligned::new(&demos, &kept, &[Vec::new(), Vec::new()]);
+        let times = (demos.iter().zip(&kept))
+            .map(|(d, r)| registered_times(d, r, &[]))
+            .collect();
+        let aligned = Aligned::new(&demos, &kept, times);
         let rests = Rests {
             start: 0.0,
             end: 1.0,

@@ -225,9 +225,13 @@ pub fn train(
     if let Some(ranges) = &ranges {
         check_limits(demos, ranges)?;
     }
-    let signals: Vec<JointSignal> = (0..joints.len())
-        .map(|i| JointSignal::measure(demos, i, config.static_range, config.static_noise))
-        .collect();
+    let mut signals: Vec<JointSignal> = Vec::with_capacity(joints.len());
+    in_order(
+        joints.len(),
+        threads,
+        |i| JointSignal::measure(demos, i, config.static_range, config.static_noise),
+        |signal| signals.push(signal),
+    );
     let total = demos.len() + STEPS_PER_JOINT * joints.len();
     let mut done = 0;
     let mut report = |step: Step| {
@@ -260,7 +264,7 @@ pub fn train(
     let phase = PhaseTable::measure(demos, &cx.kept);
     let models = match config.generation {
         Generation::States => trained.into_iter().map(|joint| joint.model).collect(),
-        Generation::Registered => register(&cx, &jobs, trained),
+        Generation::Registered => register(&cx, &jobs, trained, threads),
     };
     let entries: usize = models.iter().map(|m| m.hmm.matrix_entries()).sum();
     if entries > MAX_HMM_ENTRIES {
@@ -775,8 +779,13 @@ fn posteriors(
 
 /// Stage 8, registration: one time warp per demonstration through the landmarks of the joints
 /// moving at least [`LANDMARK_RANGE_FRACTION`] of the largest range, and every moving joint's
-/// knots from the warped demonstrations.
-fn register(cx: &Context, jobs: &[JointJob], trained: Vec<TrainedJoint>) -> Vec<JointModel> {
+/// knots from the warped demonstrations; demonstrations and joints on up to `threads` threads.
+fn register(
+    cx: &Context,
+    jobs: &[JointJob],
+    trained: Vec<TrainedJoint>,
+    threads: usize,
+) -> Vec<JointModel> {
     let max_range = jobs.iter().map(|j| j.signal.range).fold(0.0, f64::max);
     let mut landmarks: Vec<Vec<Landmark>> = vec![Vec::new(); cx.demos.len()];
     let mut models = Vec::with_capacity(trained.len());
@@ -788,24 +797,44 @@ fn register(cx: &Context, jobs: &[JointJob], trained: Vec<TrainedJoint>) -> Vec<
         }
         models.push(joint.model);
     }
-    let aligned = Aligned::new(cx.demos, &cx.kept, &landmarks);
+    let mut times = Vec::with_capacity(cx.demos.len());
+    in_order(
+        cx.demos.len(),
+        threads,
+        |r| register::registered_times(&cx.demos[r], &cx.kept[r], &landmarks[r]),
+        |t| times.push(t),
+    );
+    let aligned = Aligned::new(cx.demos, &cx.kept, times);
     // As many bins as the most detailed joint has knots.
     let most = (models.iter().map(|m| m.knots.len()).max())
         .unwrap_or(2)
         .max(register::MIN_BINS);
-    for (job, model) in jobs.iter().zip(&mut models) {
-        if job.signal.is_static {
-            continue;
+    let mut knots = Vec::with_capacity(models.len());
+    in_order(
+        models.len(),
+        threads,
+        |i| {
+            let (job, model) = (&jobs[i], &models[i]);
+            // A static joint keeps its constant knots.
+            (!job.signal.is_static).then(|| {
+                let rests = Rests {
+                    start: model.knots[0][1],
+                    end: model.knots[model.knots.len() - 1][1],
+                };
+                let signal = job.signal;
+                let bins =
+                    register::noise_bins(most, signal.range, signal.noise, cx.config.noise_bins);
+                (aligned.knots(job.index, bins, rests, cx.gaps).into_iter())
+                    .map(|[u, q]| [u, job.range.map_or(q, |r| r.clamp(q))])
+                    .collect()
+            })
+        },
+        |k| knots.push(k),
+    );
+    for (model, registered) in models.iter_mut().zip(knots) {
+        if let Some(registered) = registered {
+            model.knots = registered;
         }
-        let rests = Rests {
-            start: model.knots[0][1],
-            end: model.knots[model.knots.len() - 1][1],
-        };
-        let signal = job.signal;
-        let bins = register::noise_bins(most, signal.range, signal.noise, cx.config.noise_bins);
-        model.knots = (aligned.knots(job.index, bins, rests, cx.gaps).into_iter())
-            .map(|[u, q]| [u, job.range.map_or(q, |r| r.clamp(q))])
-            .collect();
     }
     models
 }
