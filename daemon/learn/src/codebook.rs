@@ -256,37 +256,85 @@ pub fn lloyd(
     tolerance: f64,
     max_iterations: usize,
 ) -> Result<(Codebook, LloydReport), CodebookError> {
-    if n == 0 {
-        return Err(CodebookError::Empty);
+    let mut run = Run::new(samples, n, tolerance, max_iterations)?;
+    while run.iterate().is_some() {}
+    run.finish()
+}
+
+/// One run of [`lloyd`], an iteration at a time.
+struct Run<'a> {
+    samples: &'a Samples,
+    tolerance: f64,
+    max_iterations: usize,
+    /// The codewords, increasing.
+    c: Vec<f64>,
+    /// The cells of the last assignment.
+    bounds: Vec<usize>,
+    /// No previous assignment to compare with: at the start and after a re-seed.
+    fresh: bool,
+    previous_distortion: f64,
+    report: LloydReport,
+}
+
+impl<'a> Run<'a> {
+    fn new(
+        samples: &'a Samples,
+        n: usize,
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<Run<'a>, CodebookError> {
+        if n == 0 {
+            return Err(CodebookError::Empty);
+        }
+        if n > samples.distinct {
+            return Err(CodebookError::TooLarge {
+                size: n,
+                distinct: samples.distinct,
+            });
+        }
+        let x = &samples.x;
+        let m = x.len();
+        Ok(Run {
+            samples,
+            tolerance,
+            max_iterations,
+            c: (0..n)
+                .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
+                .collect(),
+            bounds: vec![0; n + 1],
+            fresh: true,
+            previous_distortion: f64::INFINITY,
+            report: LloydReport {
+                iterations: 0,
+                distortion: f64::INFINITY,
+                converged: false,
+                reseeds: 0,
+            },
+        })
     }
-    if n > samples.distinct {
-        return Err(CodebookError::TooLarge {
-            size: n,
-            distinct: samples.distinct,
-        });
-    }
-    let x = &samples.x;
-    let m = x.len();
-    let mut c: Vec<f64> = (0..n)
-        .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
-        .collect();
-    let mut bounds = vec![0; n + 1];
-    // No previous assignment to compare with: at the start and after a re-seed.
-    let mut fresh = true;
-    let mut previous_distortion = f64::INFINITY;
-    let mut report = LloydReport {
-        iterations: 0,
-        distortion: f64::INFINITY,
-        converged: false,
-        reseeds: 0,
-    };
-    while report.iterations < max_iterations {
+
+    /// One iteration: the mean squared distortion of the new centroids over the cells (infinite
+    /// after a re-seed), or `None` once the run has stopped. The distortion never rises from one
+    /// iteration to the next, and the run ends at most at it (assignment and centroids each
+    /// lower it; a re-seeded codeword had no samples).
+    fn iterate(&mut self) -> Option<f64> {
+        let Run {
+            samples,
+            c,
+            bounds,
+            report,
+            ..
+        } = self;
+        if report.converged || report.iterations >= self.max_iterations {
+            return None;
+        }
+        let x = &samples.x;
         report.iterations += 1;
-        let moved = samples.assign(&c, &mut bounds);
+        let moved = samples.assign(c, bounds);
         if let Some(empty) = bounds.windows(2).position(|cell| cell[0] == cell[1]) {
             // The sample with the largest error lies at an end of a non-empty cell.
             let mut worst = (0.0, x[0]);
-            for j in (0..n).filter(|&j| bounds[j] < bounds[j + 1]) {
+            for j in (0..c.len()).filter(|&j| bounds[j] < bounds[j + 1]) {
                 for v in [x[bounds[j]], x[bounds[j + 1] - 1]] {
                     let e = (v - c[j]).abs();
                     if e > worst.0 {
@@ -297,15 +345,15 @@ pub fn lloyd(
             c[empty] = worst.1;
             c.sort_by(f64::total_cmp);
             report.reseeds += 1;
-            fresh = true;
-            previous_distortion = f64::INFINITY;
-            continue;
+            self.fresh = true;
+            self.previous_distortion = f64::INFINITY;
+            return Some(f64::INFINITY);
         }
-        if !moved && !fresh {
+        if !moved && !self.fresh {
             report.converged = true;
-            break;
+            return None;
         }
-        fresh = false;
+        self.fresh = false;
         // The centroids, and the distortion around them summed in the same order as
         // `Samples::distortion` sums it (one pass instead of two).
         let d = c
@@ -317,25 +365,43 @@ pub fn lloyd(
                 samples.cell_error(a, b, *cj - samples.mean)
             })
             .sum::<f64>()
-            / m as f64;
-        if previous_distortion.is_finite()
-            && previous_distortion - d <= tolerance * previous_distortion
-        {
+            / x.len() as f64;
+        let previous = self.previous_distortion;
+        if previous.is_finite() && previous - d <= self.tolerance * previous {
             report.converged = true;
-            break;
+            return None;
         }
-        previous_distortion = d;
+        self.previous_distortion = d;
+        Some(d)
     }
-    // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
-    c.dedup();
-    samples.assign(&c, &mut bounds[..c.len() + 1]);
-    report.distortion = samples.distortion(&c, &bounds[..c.len() + 1]);
-    Ok((Codebook::new(c)?, report))
+
+    /// The codebook where the run stopped, and its report.
+    fn finish(self) -> Result<(Codebook, LloydReport), CodebookError> {
+        let Run {
+            samples,
+            mut c,
+            mut bounds,
+            mut report,
+            ..
+        } = self;
+        // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
+        c.dedup();
+        samples.assign(&c, &mut bounds[..c.len() + 1]);
+        report.distortion = samples.distortion(&c, &bounds[..c.len() + 1]);
+        Ok((Codebook::new(c)?, report))
+    }
 }
+
+/// How far below the target's squared error a run's distortion must fall for [`choose_size`] to
+/// know, before the run ends, that the run meets it (a margin for rounding: the prefix sums'
+/// errors are orders of magnitude smaller).
+const KNOWN_MARGIN: f64 = 1e-3;
 
 /// The RMS-fraction rule: the smallest size (up to `max_size` and the distinct values) whose RMS
 /// error is at most `fraction` of the samples' range (the largest when none is), by binary search:
-/// where a local optimum breaks the decrease with size, the result still meets the target.
+/// where a local optimum breaks the decrease with size, the result still meets the target. The
+/// largest size's run stops as soon as it is known to meet the target (it is finished only when
+/// it is the answer).
 pub fn choose_size(
     samples: &Samples,
     fraction: f64,
@@ -344,24 +410,41 @@ pub fn choose_size(
     max_iterations: usize,
 ) -> Result<(Codebook, LloydReport), CodebookError> {
     let target = fraction * samples.range();
+    let enough = (1.0 - KNOWN_MARGIN) * target * target;
     let last = max_size.min(samples.distinct).max(1);
-    let mut best = lloyd(samples, last, tolerance, max_iterations)?;
-    if best.1.rms() > target {
-        return Ok(best);
+    let mut largest = Run::new(samples, last, tolerance, max_iterations)?;
+    let mut known = false;
+    while let Some(d) = largest.iterate() {
+        if d <= enough {
+            known = true;
+            break;
+        }
     }
-    // Invariant: size `hi` meets the target (its result in `best`); sizes below `lo` do not.
+    // Invariant: size `hi` meets the target (its result in `best`, or None for `last` when it is
+    // known to without its result); sizes below `lo` do not.
+    let mut best = None;
+    if !known {
+        let result = largest.finish()?;
+        if result.1.rms() > target {
+            return Ok(result);
+        }
+        best = Some(result);
+    }
     let (mut lo, mut hi) = (1, last);
     while lo < hi {
         let mid = (lo + hi) / 2;
         let result = lloyd(samples, mid, tolerance, max_iterations)?;
         if result.1.rms() <= target {
             hi = mid;
-            best = result;
+            best = Some(result);
         } else {
             lo = mid + 1;
         }
     }
-    Ok(best)
+    match best {
+        Some(best) => Ok(best),
+        None => lloyd(samples, last, tolerance, max_iterations),
+    }
 }
 
 #[cfg(test)]
@@ -469,6 +552,60 @@ mod tests {
         assert!(lloyd(&s, 14, 1e-12, 500).unwrap().1.rms() > 0.02);
         // Unreachable target: the largest size.
         assert_eq!(choose_size(&s, 1e-6, 40, 1e-12, 500).unwrap().0.len(), 40);
+    }
+
+    /// The size rule as a binary search over finished runs only (every run to its end).
+    fn choose_size_by_finished_runs(
+        s: &Samples,
+        fraction: f64,
+        max_size: usize,
+    ) -> (Codebook, LloydReport) {
+        let target = fraction * s.range();
+        let last = max_size.min(s.distinct()).max(1);
+        let mut best = lloyd(s, last, 1e-9, 500).unwrap();
+        if best.1.rms() > target {
+            return best;
+        }
+        let (mut lo, mut hi) = (1, last);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            let result = lloyd(s, mid, 1e-9, 500).unwrap();
+            if result.1.rms() <= target {
+                (hi, best) = (mid, result);
+            } else {
+                lo = mid + 1;
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn stopping_the_largest_run_early_changes_no_size_and_no_bit() {
+        // A noisy swing (slow at its ends, as a reach is), clusters, and a uniform spread; targets
+        // met only by the largest size, by sizes below it, and by none.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut noise = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let swing: Vec<f64> = (0..6000)
+            .map(|l| (l as f64 * 1e-3).sin() + 1e-3 * noise())
+            .collect();
+        let clusters: Vec<f64> = (0..3000).map(|l| (l % 7) as f64 + 0.05 * noise()).collect();
+        let uniform: Vec<f64> = (0..4000).map(|l| l as f64 / 4000.0).collect();
+        for x in [swing, clusters, uniform] {
+            let s = Samples::new(x);
+            for fraction in [0.05, 0.01, 0.005, 0.00485, 0.00455, 0.0045, 1e-4] {
+                let expected = choose_size_by_finished_runs(&s, fraction, 64);
+                assert_eq!(
+                    choose_size(&s, fraction, 64, 1e-9, 500).unwrap(),
+                    expected,
+                    "fraction {fraction}"
+                );
+            }
+        }
     }
 
     #[test]
