@@ -197,23 +197,26 @@ impl Samples {
     }
 }
 
-/// Steps [`count_at_most`] walks from its guess before it searches.
-const WALK: usize = 4;
+/// Entries on each side of its guess that [`count_at_most`] counts without a branch.
+const WINDOW: usize = 8;
 
-/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`): a walk
-/// of up to [`WALK`] entries from `guess` (most cell bounds move by a sample or two an
-/// iteration), then an exponential search outwards: O(log d) for an answer d away.
+/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`): most
+/// cell bounds move by a sample or two an iteration, so first the entries <= `v` among the
+/// [`WINDOW`] on each side of `guess` are counted without a branch (where the bound moves is data
+/// a branch predictor cannot learn); only an answer outside them takes an exponential search
+/// outwards from the guess, O(log d) for an answer d away.
 fn count_at_most(x: &[f64], v: f64, guess: usize) -> usize {
     let at_most = |y: &f64| *y <= v;
     let m = x.len();
-    let mut g = guess.min(m);
-    for _ in 0..WALK {
-        if g < m && at_most(&x[g]) {
-            g += 1;
-        } else if g > 0 && !at_most(&x[g - 1]) {
-            g -= 1;
-        } else {
-            return g;
+    let g = guess.min(m);
+    if let Some(window) = g.checked_sub(WINDOW).and_then(|lo| x.get(lo..g + WINDOW)) {
+        let count = window
+            .iter()
+            .map(|y| usize::from(at_most(y)))
+            .sum::<usize>();
+        // Sorted: the entries <= v are a prefix of the window; one on each side pins the answer.
+        if 0 < count && count < 2 * WINDOW {
+            return g - WINDOW + count;
         }
     }
     let mut step = 1;
@@ -474,16 +477,20 @@ mod tests {
 
     #[test]
     fn searches_from_any_guess_count_what_a_full_search_counts() {
-        // Repeated values, both ends and values between, above and below every entry.
-        let x = [0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 2.0, 3.5, 3.5, 7.0];
-        for v in [-1.0, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.5, 5.0, 7.0, 9.0] {
-            let expected = x.iter().filter(|&&y| y <= v).count();
-            for guess in 0..=x.len() + 2 {
-                assert_eq!(
-                    count_at_most(&x, v, guess),
-                    expected,
-                    "v {v}, guess {guess}"
-                );
+        // Repeated values, both ends and values between, above and below every entry; a longer
+        // run, so that answers lie inside, at the edges of and beyond the counted window.
+        let short = vec![0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 2.0, 3.5, 3.5, 7.0];
+        let long: Vec<f64> = (0..40).map(|k| (k / 3) as f64 * 0.25).collect();
+        for x in [short, long] {
+            for v in (-4..=44).map(|k| k as f64 * 0.125) {
+                let expected = x.iter().filter(|&&y| y <= v).count();
+                for guess in 0..=x.len() + 2 {
+                    assert_eq!(
+                        count_at_most(&x, v, guess),
+                        expected,
+                        "v {v}, guess {guess}"
+                    );
+                }
             }
         }
         assert_eq!(count_at_most(&[], 1.0, 3), 0);
