@@ -165,6 +165,7 @@ impl Samples {
     }
 
     /// Squared error of cell `[a, b)` around centred codeword `y`.
+    #[inline]
     fn cell_error(&self, a: usize, b: usize, y: f64) -> f64 {
         let n = (b - a) as f64;
         let s1 = self.s1[b] - self.s1[a];
@@ -174,15 +175,18 @@ impl Samples {
 
     /// Cell bounds of codebook `c` (sorted): cell j is `x[bounds[j]..bounds[j + 1]]`. The bounds
     /// it is given are where each search starts (any values give the same result; the previous
-    /// iteration's, which the codewords barely move from, make each search a few steps).
-    fn assign(&self, c: &[f64], bounds: &mut [usize]) {
-        let m = self.x.len();
+    /// iteration's, which the codewords barely move from, make each search a few steps). Returns
+    /// whether any inner bound moved (the outer ones are always 0 and the number of samples).
+    fn assign(&self, c: &[f64], bounds: &mut [usize]) -> bool {
+        let mut moved = false;
         bounds[0] = 0;
-        for j in 1..c.len() {
-            let mid = 0.5 * (c[j - 1] + c[j]);
-            bounds[j] = count_at_most(&self.x, mid, bounds[j]);
+        for (pair, bound) in c.windows(2).zip(&mut bounds[1..]) {
+            let found = count_at_most(&self.x, 0.5 * (pair[0] + pair[1]), *bound);
+            moved |= found != *bound;
+            *bound = found;
         }
-        bounds[c.len()] = m;
+        bounds[c.len()] = self.x.len();
+        moved
     }
 
     fn distortion(&self, c: &[f64], bounds: &[usize]) -> f64 {
@@ -193,12 +197,28 @@ impl Samples {
     }
 }
 
-/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`), by an
-/// exponential search outwards from `guess`: O(log d) for an answer d away from the guess.
+/// Entries on each side of its guess that [`count_at_most`] counts without a branch.
+const WINDOW: usize = 8;
+
+/// The number of entries of sorted `x` that are <= `v` (`x.partition_point(|&y| y <= v)`): most
+/// cell bounds move by a sample or two an iteration, so first the entries <= `v` among the
+/// [`WINDOW`] on each side of `guess` are counted without a branch (where the bound moves is data
+/// a branch predictor cannot learn); only an answer outside them takes an exponential search
+/// outwards from the guess, O(log d) for an answer d away.
 fn count_at_most(x: &[f64], v: f64, guess: usize) -> usize {
     let at_most = |y: &f64| *y <= v;
     let m = x.len();
     let g = guess.min(m);
+    if let Some(window) = g.checked_sub(WINDOW).and_then(|lo| x.get(lo..g + WINDOW)) {
+        let count = window
+            .iter()
+            .map(|y| usize::from(at_most(y)))
+            .sum::<usize>();
+        // Sorted: the entries <= v are a prefix of the window; one on each side pins the answer.
+        if 0 < count && count < 2 * WINDOW {
+            return g - WINDOW + count;
+        }
+    }
     let mut step = 1;
     if g < m && at_most(&x[g]) {
         // The answer is in (g, m]: every entry before `lo` is <= v.
@@ -239,36 +259,85 @@ pub fn lloyd(
     tolerance: f64,
     max_iterations: usize,
 ) -> Result<(Codebook, LloydReport), CodebookError> {
-    if n == 0 {
-        return Err(CodebookError::Empty);
+    let mut run = Run::new(samples, n, tolerance, max_iterations)?;
+    while run.iterate().is_some() {}
+    run.finish()
+}
+
+/// One run of [`lloyd`], an iteration at a time.
+struct Run<'a> {
+    samples: &'a Samples,
+    tolerance: f64,
+    max_iterations: usize,
+    /// The codewords, increasing.
+    c: Vec<f64>,
+    /// The cells of the last assignment.
+    bounds: Vec<usize>,
+    /// No previous assignment to compare with: at the start and after a re-seed.
+    fresh: bool,
+    previous_distortion: f64,
+    report: LloydReport,
+}
+
+impl<'a> Run<'a> {
+    fn new(
+        samples: &'a Samples,
+        n: usize,
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<Run<'a>, CodebookError> {
+        if n == 0 {
+            return Err(CodebookError::Empty);
+        }
+        if n > samples.distinct {
+            return Err(CodebookError::TooLarge {
+                size: n,
+                distinct: samples.distinct,
+            });
+        }
+        let x = &samples.x;
+        let m = x.len();
+        Ok(Run {
+            samples,
+            tolerance,
+            max_iterations,
+            c: (0..n)
+                .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
+                .collect(),
+            bounds: vec![0; n + 1],
+            fresh: true,
+            previous_distortion: f64::INFINITY,
+            report: LloydReport {
+                iterations: 0,
+                distortion: f64::INFINITY,
+                converged: false,
+                reseeds: 0,
+            },
+        })
     }
-    if n > samples.distinct {
-        return Err(CodebookError::TooLarge {
-            size: n,
-            distinct: samples.distinct,
-        });
-    }
-    let x = &samples.x;
-    let m = x.len();
-    let mut c: Vec<f64> = (0..n)
-        .map(|j| x[((((j as f64) + 0.5) / n as f64 * m as f64) as usize).min(m - 1)])
-        .collect();
-    let mut bounds = vec![0; n + 1];
-    let mut previous_bounds = vec![usize::MAX; n + 1];
-    let mut previous_distortion = f64::INFINITY;
-    let mut report = LloydReport {
-        iterations: 0,
-        distortion: f64::INFINITY,
-        converged: false,
-        reseeds: 0,
-    };
-    while report.iterations < max_iterations {
+
+    /// One iteration: the mean squared distortion of the new centroids over the cells (infinite
+    /// after a re-seed), or `None` once the run has stopped. The distortion never rises from one
+    /// iteration to the next, and the run ends at most at it (assignment and centroids each
+    /// lower it; a re-seeded codeword had no samples).
+    fn iterate(&mut self) -> Option<f64> {
+        let Run {
+            samples,
+            c,
+            bounds,
+            report,
+            ..
+        } = self;
+        if report.converged || report.iterations >= self.max_iterations {
+            return None;
+        }
+        let x = &samples.x;
         report.iterations += 1;
-        samples.assign(&c, &mut bounds);
-        if let Some(empty) = (0..n).find(|&j| bounds[j] == bounds[j + 1]) {
+        let moved = samples.assign(c, bounds);
+        if let Some(empty) = bounds.windows(2).position(|cell| cell[0] == cell[1]) {
             // The sample with the largest error lies at an end of a non-empty cell.
             let mut worst = (0.0, x[0]);
-            for j in (0..n).filter(|&j| bounds[j] < bounds[j + 1]) {
+            for j in (0..c.len()).filter(|&j| bounds[j] < bounds[j + 1]) {
                 for v in [x[bounds[j]], x[bounds[j + 1] - 1]] {
                     let e = (v - c[j]).abs();
                     if e > worst.0 {
@@ -279,14 +348,15 @@ pub fn lloyd(
             c[empty] = worst.1;
             c.sort_by(f64::total_cmp);
             report.reseeds += 1;
-            previous_bounds.fill(usize::MAX);
-            previous_distortion = f64::INFINITY;
-            continue;
+            self.fresh = true;
+            self.previous_distortion = f64::INFINITY;
+            return Some(f64::INFINITY);
         }
-        if bounds == previous_bounds {
+        if !moved && !self.fresh {
             report.converged = true;
-            break;
+            return None;
         }
+        self.fresh = false;
         // The centroids, and the distortion around them summed in the same order as
         // `Samples::distortion` sums it (one pass instead of two).
         let d = c
@@ -298,26 +368,43 @@ pub fn lloyd(
                 samples.cell_error(a, b, *cj - samples.mean)
             })
             .sum::<f64>()
-            / m as f64;
-        if previous_distortion.is_finite()
-            && previous_distortion - d <= tolerance * previous_distortion
-        {
+            / x.len() as f64;
+        let previous = self.previous_distortion;
+        if previous.is_finite() && previous - d <= self.tolerance * previous {
             report.converged = true;
-            break;
+            return None;
         }
-        previous_distortion = d;
-        previous_bounds.copy_from_slice(&bounds);
+        self.previous_distortion = d;
+        Some(d)
     }
-    // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
-    c.dedup();
-    samples.assign(&c, &mut bounds[..c.len() + 1]);
-    report.distortion = samples.distortion(&c, &bounds[..c.len() + 1]);
-    Ok((Codebook::new(c)?, report))
+
+    /// The codebook where the run stopped, and its report.
+    fn finish(self) -> Result<(Codebook, LloydReport), CodebookError> {
+        let Run {
+            samples,
+            mut c,
+            mut bounds,
+            mut report,
+            ..
+        } = self;
+        // Centroids of distinct non-empty cells are strictly increasing; guard against rounding.
+        c.dedup();
+        samples.assign(&c, &mut bounds[..c.len() + 1]);
+        report.distortion = samples.distortion(&c, &bounds[..c.len() + 1]);
+        Ok((Codebook::new(c)?, report))
+    }
 }
+
+/// How far below the target's squared error a run's distortion must fall for [`choose_size`] to
+/// know, before the run ends, that the run meets it (a margin for rounding: the prefix sums'
+/// errors are orders of magnitude smaller).
+const KNOWN_MARGIN: f64 = 1e-3;
 
 /// The RMS-fraction rule: the smallest size (up to `max_size` and the distinct values) whose RMS
 /// error is at most `fraction` of the samples' range (the largest when none is), by binary search:
-/// where a local optimum breaks the decrease with size, the result still meets the target.
+/// where a local optimum breaks the decrease with size, the result still meets the target. The
+/// largest size's run stops as soon as it is known to meet the target (it is finished only when
+/// it is the answer).
 pub fn choose_size(
     samples: &Samples,
     fraction: f64,
@@ -326,24 +413,41 @@ pub fn choose_size(
     max_iterations: usize,
 ) -> Result<(Codebook, LloydReport), CodebookError> {
     let target = fraction * samples.range();
+    let enough = (1.0 - KNOWN_MARGIN) * target * target;
     let last = max_size.min(samples.distinct).max(1);
-    let mut best = lloyd(samples, last, tolerance, max_iterations)?;
-    if best.1.rms() > target {
-        return Ok(best);
+    let mut largest = Run::new(samples, last, tolerance, max_iterations)?;
+    let mut known = false;
+    while let Some(d) = largest.iterate() {
+        if d <= enough {
+            known = true;
+            break;
+        }
     }
-    // Invariant: size `hi` meets the target (its result in `best`); sizes below `lo` do not.
+    // Invariant: size `hi` meets the target (its result in `best`, or None for `last` when it is
+    // known to without its result); sizes below `lo` do not.
+    let mut best = None;
+    if !known {
+        let result = largest.finish()?;
+        if result.1.rms() > target {
+            return Ok(result);
+        }
+        best = Some(result);
+    }
     let (mut lo, mut hi) = (1, last);
     while lo < hi {
         let mid = (lo + hi) / 2;
         let result = lloyd(samples, mid, tolerance, max_iterations)?;
         if result.1.rms() <= target {
             hi = mid;
-            best = result;
+            best = Some(result);
         } else {
             lo = mid + 1;
         }
     }
-    Ok(best)
+    match best {
+        Some(best) => Ok(best),
+        None => lloyd(samples, last, tolerance, max_iterations),
+    }
 }
 
 #[cfg(test)]
@@ -373,16 +477,20 @@ mod tests {
 
     #[test]
     fn searches_from_any_guess_count_what_a_full_search_counts() {
-        // Repeated values, both ends and values between, above and below every entry.
-        let x = [0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 2.0, 3.5, 3.5, 7.0];
-        for v in [-1.0, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.5, 5.0, 7.0, 9.0] {
-            let expected = x.iter().filter(|&&y| y <= v).count();
-            for guess in 0..=x.len() + 2 {
-                assert_eq!(
-                    count_at_most(&x, v, guess),
-                    expected,
-                    "v {v}, guess {guess}"
-                );
+        // Repeated values, both ends and values between, above and below every entry; a longer
+        // run, so that answers lie inside, at the edges of and beyond the counted window.
+        let short = vec![0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 2.0, 3.5, 3.5, 7.0];
+        let long: Vec<f64> = (0..40).map(|k| (k / 3) as f64 * 0.25).collect();
+        for x in [short, long] {
+            for v in (-4..=44).map(|k| k as f64 * 0.125) {
+                let expected = x.iter().filter(|&&y| y <= v).count();
+                for guess in 0..=x.len() + 2 {
+                    assert_eq!(
+                        count_at_most(&x, v, guess),
+                        expected,
+                        "v {v}, guess {guess}"
+                    );
+                }
             }
         }
         assert_eq!(count_at_most(&[], 1.0, 3), 0);
@@ -451,6 +559,60 @@ mod tests {
         assert!(lloyd(&s, 14, 1e-12, 500).unwrap().1.rms() > 0.02);
         // Unreachable target: the largest size.
         assert_eq!(choose_size(&s, 1e-6, 40, 1e-12, 500).unwrap().0.len(), 40);
+    }
+
+    /// The size rule as a binary search over finished runs only (every run to its end).
+    fn choose_size_by_finished_runs(
+        s: &Samples,
+        fraction: f64,
+        max_size: usize,
+    ) -> (Codebook, LloydReport) {
+        let target = fraction * s.range();
+        let last = max_size.min(s.distinct()).max(1);
+        let mut best = lloyd(s, last, 1e-9, 500).unwrap();
+        if best.1.rms() > target {
+            return best;
+        }
+        let (mut lo, mut hi) = (1, last);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            let result = lloyd(s, mid, 1e-9, 500).unwrap();
+            if result.1.rms() <= target {
+                (hi, best) = (mid, result);
+            } else {
+                lo = mid + 1;
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn stopping_the_largest_run_early_changes_no_size_and_no_bit() {
+        // A noisy swing (slow at its ends, as a reach is), clusters, and a uniform spread; targets
+        // met only by the largest size, by sizes below it, and by none.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut noise = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let swing: Vec<f64> = (0..6000)
+            .map(|l| (l as f64 * 1e-3).sin() + 1e-3 * noise())
+            .collect();
+        let clusters: Vec<f64> = (0..3000).map(|l| (l % 7) as f64 + 0.05 * noise()).collect();
+        let uniform: Vec<f64> = (0..4000).map(|l| l as f64 / 4000.0).collect();
+        for x in [swing, clusters, uniform] {
+            let s = Samples::new(x);
+            for fraction in [0.05, 0.01, 0.005, 0.00485, 0.00455, 0.0045, 1e-4] {
+                let expected = choose_size_by_finished_runs(&s, fraction, 64);
+                assert_eq!(
+                    choose_size(&s, fraction, 64, 1e-9, 500).unwrap(),
+                    expected,
+                    "fraction {fraction}"
+                );
+            }
+        }
     }
 
     #[test]
