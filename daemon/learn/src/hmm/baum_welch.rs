@@ -3,8 +3,8 @@
 //! unvisited rows kept, B optionally floored) and the convergence monitor, as in hmmlearn.
 
 use super::forward_backward::{
-    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, Tables, axpy4, backward, check_symbols,
-    forward,
+    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, TILE, Tables, axpy4, backward,
+    check_symbols, forward,
 };
 use super::model::Hmm;
 
@@ -81,7 +81,8 @@ pub enum FitError {
 struct Counts {
     /// sum_r gamma^r_0(i).
     pi: Vec<f64>,
-    /// sum_r sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of i -> j moves.
+    /// N x stride: sum_r sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of
+    /// i -> j moves (where a_ij = 0 it holds whatever its tile added: times 0, it counts nothing).
     trans: Vec<f64>,
     /// M x N: `emit[v * n + i]` = expected number of times state i emits v.
     emit: Vec<f64>,
@@ -90,10 +91,10 @@ struct Counts {
 }
 
 impl Counts {
-    fn reset(&mut self, n: usize, m: usize) {
+    fn reset(&mut self, n: usize, stride: usize, m: usize) {
         for (buffer, len) in [
             (&mut self.pi, n),
-            (&mut self.trans, n * n),
+            (&mut self.trans, n * stride),
             (&mut self.emit, m * n),
         ] {
             buffer.clear();
@@ -122,56 +123,117 @@ struct Worker {
     alpha: Vec<f64>,
     scale: Vec<f64>,
     backward: BackwardScratch,
-    /// The weights w_{t+1} of up to [`BLOCK`] steps not yet added to the transition counts.
-    pending_w: Vec<f64>,
+    transitions: Transitions,
     counts: Counts,
     /// The indices of the sequences this worker handles, in order.
     sequences: Vec<usize>,
 }
 
-/// The backward visitor of the E-step: adds gamma to the emission and start counts, and the
-/// transition weights of [`BLOCK`] steps at a time to the transition counts.
+/// One sequence's transition weights, kept until its backward pass ends and then added to the
+/// transition counts in one product. Steps are numbered in the order the backward pass visits
+/// them (u = T-2-t), padded with zero steps to whole groups of [`BLOCK`].
+#[derive(Debug, Clone, Default)]
+struct Transitions {
+    /// The number of steps, padded.
+    steps: usize,
+    /// `alpha[i * steps + u]` = alpha_hat_t(i): each state's coefficients, steps contiguous.
+    alpha: Vec<f64>,
+    /// `w[(k * steps + u) * TILE + q]` = w_{t+1}(k TILE + q): per tile of columns, steps contiguous.
+    w: Vec<f64>,
+}
+
+impl Transitions {
+    /// Room for a sequence of `len` symbols, with the padding steps zero (the others are
+    /// overwritten by [`Transitions::keep`]).
+    fn prepare(&mut self, n: usize, stride: usize, len: usize) {
+        let used = len - 1;
+        self.steps = used.div_ceil(BLOCK) * BLOCK;
+        let steps = self.steps;
+        self.alpha.resize(n * steps, 0.0);
+        self.w.resize(stride * steps, 0.0);
+        for i in 0..n {
+            self.alpha[i * steps + used..(i + 1) * steps].fill(0.0);
+        }
+        for k in 0..stride / TILE {
+            self.w[(k * steps + used) * TILE..(k + 1) * steps * TILE].fill(0.0);
+        }
+    }
+
+    /// Keeps step t's alpha_hat_t (N entries) and weights w_{t+1} (padded), of a sequence of `len`.
+    #[inline]
+    fn keep(&mut self, len: usize, t: usize, alpha: &[f64], w: &[f64]) {
+        let (steps, u) = (self.steps, len - 2 - t);
+        for (column, &a) in self.alpha[u..].iter_mut().step_by(steps).zip(alpha) {
+            *column = a;
+        }
+        for (k, tile) in w.chunks_exact(TILE).enumerate() {
+            self.w[(k * steps + u) * TILE..(k * steps + u + 1) * TILE].copy_from_slice(tile);
+        }
+    }
+
+    /// trans[i][j] += sum_u alpha_u(i) w_u(j) over the tiles of columns that hold A's band, in
+    /// groups of [`BLOCK`] steps in visiting order (the order every layout of this sum keeps),
+    /// two rows at a time with their sums in registers.
+    fn add_to(&self, tables: &Tables, trans: &mut [f64]) {
+        let (n, stride) = (tables.n, tables.stride);
+        for i in (0..n).step_by(2) {
+            let range = tables.a.range(i);
+            if i + 1 < n {
+                let next = tables.a.range(i + 1);
+                let tiles =
+                    range.start.min(next.start) / TILE..range.end.max(next.end).div_ceil(TILE);
+                self.add_rows::<2>(i, tiles, stride, trans);
+            } else {
+                let tiles = range.start / TILE..range.end.div_ceil(TILE);
+                self.add_rows::<1>(i, tiles, stride, trans);
+            }
+        }
+    }
+
+    /// [`Transitions::add_to`] for the `R` rows from `i`, over the tiles of columns `tiles`.
+    #[inline(always)]
+    fn add_rows<const R: usize>(
+        &self,
+        i: usize,
+        tiles: std::ops::Range<usize>,
+        stride: usize,
+        trans: &mut [f64],
+    ) {
+        let steps = self.steps;
+        let coeffs: [&[[f64; BLOCK]]; R] = std::array::from_fn(|r| {
+            self.alpha[(i + r) * steps..(i + r + 1) * steps]
+                .as_chunks()
+                .0
+        });
+        for k in tiles {
+            let (w, _) = self.w[k * steps * TILE..(k + 1) * steps * TILE].as_chunks::<TILE>();
+            let (groups, _) = w.as_chunks::<BLOCK>();
+            let at = |r: usize| (i + r) * stride + k * TILE;
+            let mut acc: [[f64; TILE]; R] = std::array::from_fn(|r| {
+                let mut tile = [0.0; TILE];
+                tile.copy_from_slice(&trans[at(r)..at(r) + TILE]);
+                tile
+            });
+            for (g, [x0, x1, x2, x3]) in groups.iter().enumerate() {
+                for (acc, c) in acc.iter_mut().zip(coeffs) {
+                    axpy4(acc, &c[g], [x0, x1, x2, x3]);
+                }
+            }
+            for (r, acc) in acc.iter().enumerate() {
+                trans[at(r)..at(r) + TILE].copy_from_slice(acc);
+            }
+        }
+    }
+}
+
+/// The backward visitor of the E-step: adds gamma to the emission and start counts, and keeps the
+/// transition weights for the transition counts, added when the pass ends.
 struct Accumulate<'a> {
     tables: &'a Tables,
     obs: &'a [usize],
     alpha: &'a [f64],
     counts: &'a mut Counts,
-    pending_w: &'a mut [f64],
-    /// The steps whose weights are pending, in the order they came.
-    pending_t: [usize; BLOCK],
-    pending: usize,
-}
-
-impl Accumulate<'_> {
-    /// trans[i][j] += sum over the pending steps t of alpha_t(i) w_{t+1}(j), within A's band.
-    fn flush(&mut self) {
-        let n = self.tables.n;
-        if self.pending == 0 {
-            return;
-        }
-        // Unused slots contribute nothing: zero weights and zero coefficients.
-        self.pending_w[self.pending * n..].fill(0.0);
-        let steps = self.pending_t;
-        let used = self.pending;
-        for i in 0..n {
-            let mut c = [0.0; BLOCK];
-            for (s, cs) in c.iter_mut().enumerate().take(used) {
-                *cs = self.alpha[steps[s] * n + i];
-            }
-            if c == [0.0; BLOCK] {
-                continue;
-            }
-            let range = self.tables.a.range(i);
-            let w = &*self.pending_w;
-            let rows = [0, 1, 2, 3].map(|s| &w[s * n + range.start..s * n + range.end]);
-            axpy4(
-                &mut self.counts.trans[i * n + range.start..i * n + range.end],
-                c,
-                rows,
-            );
-        }
-        self.pending = 0;
-    }
+    transitions: &'a mut Transitions,
 }
 
 impl BackwardVisitor for Accumulate<'_> {
@@ -191,32 +253,26 @@ impl BackwardVisitor for Accumulate<'_> {
 
     #[inline]
     fn transition(&mut self, t: usize, w: &[f64]) {
-        let n = self.tables.n;
-        let slot = self.pending;
-        self.pending_w[slot * n..(slot + 1) * n].copy_from_slice(w);
-        self.pending_t[slot] = t;
-        self.pending += 1;
-        if self.pending == BLOCK {
-            self.flush();
-        }
+        let (n, stride) = (self.tables.n, self.tables.stride);
+        let alpha = &self.alpha[t * stride..t * stride + n];
+        self.transitions.keep(self.obs.len(), t, alpha, w);
     }
 
     fn finish(&mut self) {
-        self.flush();
+        self.transitions.add_to(self.tables, &mut self.counts.trans);
     }
 }
 
 impl Worker {
     /// The E-step over this worker's sequences; stops at the first failing one.
     fn e_step(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
-        let n = tables.n;
-        self.counts.reset(n, tables.m);
-        self.pending_w.resize(BLOCK * n, 0.0);
+        let stride = tables.stride;
+        self.counts.reset(tables.n, stride, tables.m);
         for &index in &self.sequences {
             let obs = &sequences[index];
             let len = obs.len();
-            if self.alpha.len() < len * n {
-                self.alpha.resize(len * n, 0.0);
+            if self.alpha.len() < len * stride {
+                self.alpha.resize(len * stride, 0.0);
             }
             if self.scale.len() < len {
                 self.scale.resize(len, 0.0);
@@ -224,6 +280,7 @@ impl Worker {
             let log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
                 .map_err(|source| FitError::Sequence { index, source })?;
             self.counts.log_likelihood += log_likelihood;
+            self.transitions.prepare(tables.n, stride, len);
             backward(
                 tables,
                 obs,
@@ -235,9 +292,7 @@ impl Worker {
                     obs,
                     alpha: &self.alpha,
                     counts: &mut self.counts,
-                    pending_w: &mut self.pending_w,
-                    pending_t: [0; BLOCK],
-                    pending: 0,
+                    transitions: &mut self.transitions,
                 },
             );
         }
@@ -340,11 +395,12 @@ impl FitWorkspace {
     /// The M-step from the counts of the last E-step.
     fn m_step(&self, hmm: &mut Hmm, b_floor: Option<f64>) {
         let (n, m) = (hmm.n_states(), hmm.n_symbols());
+        let stride = self.tables.stride;
         let counts = &self.workers[0].counts;
         let (pi, a, b) = hmm.parts_mut();
         normalise_or_keep(pi, |k, _| counts.pi[k]);
         for i in 0..n {
-            let trans = &counts.trans[i * n..(i + 1) * n];
+            let trans = &counts.trans[i * stride..i * stride + n];
             // The expected number of i -> j moves is a_ij * trans_ij, from the old a_ij.
             normalise_or_keep(&mut a[i * n..(i + 1) * n], |j, old| old * trans[j]);
         }

@@ -53,66 +53,104 @@ pub(crate) fn check_symbols(obs: &[usize], n_symbols: usize) -> Result<(), Score
     }
 }
 
-/// Rows handled together by [`axpy4`]: one pass over the output per four rows.
+/// Rows added together by the kernels: one pass over the output per four rows.
 pub(crate) const BLOCK: usize = 4;
 
-/// `out[k] += sum_r c[r] * rows[r][k]` over four rows at once (all slices as long as `out`):
-/// a quarter of the loads and stores of `out` that four single-row updates would make.
-#[inline]
-pub(crate) fn axpy4(out: &mut [f64], c: [f64; BLOCK], rows: [&[f64]; BLOCK]) {
-    let len = out.len();
-    let [r0, r1, r2, r3] = rows.map(|r| &r[..len]);
-    let [c0, c1, c2, c3] = c;
-    for ((((o, &x0), &x1), &x2), &x3) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
-        *o += c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3;
+/// Output columns the kernels keep in registers while they add up rows; the tables' rows are
+/// padded with zeros to a multiple of it.
+pub(crate) const TILE: usize = 8;
+
+/// `acc[k] += c0 x0[k] + c1 x1[k] + c2 x2[k] + c3 x3[k]`, summed left to right: every kernel's
+/// sums, in the same order whatever the layout, so that the layouts agree to the bit.
+#[inline(always)]
+pub(crate) fn axpy4(acc: &mut [f64; TILE], c: &[f64; BLOCK], x: [&[f64; TILE]; BLOCK]) {
+    let [c0, c1, c2, c3] = *c;
+    let [x0, x1, x2, x3] = x;
+    for k in 0..TILE {
+        acc[k] += c0 * x0[k] + c1 * x1[k] + c2 * x2[k] + c3 * x3[k];
     }
 }
 
-/// A square N x N matrix, row-major, with the range of columns that holds every non-zero entry of
-/// each row and of each block of [`BLOCK`] rows (a left-right model's band).
+/// N rounded up to whole [`TILE`]s: the length of the padded rows.
+pub(crate) fn padded(n: usize) -> usize {
+    n.div_ceil(TILE) * TILE
+}
+
+/// The rows that can reach one tile of output columns of [`Banded::mul_into`].
+#[derive(Debug, Clone, Default)]
+struct Tile {
+    /// The blocks of [`BLOCK`] rows from the first to the last with a non-zero entry here.
+    blocks: std::ops::Range<usize>,
+    /// Where their pieces start in [`Banded::panels`].
+    panel: usize,
+    /// The rows after the last whole block, from the first to the last with a non-zero entry here.
+    tail: std::ops::Range<usize>,
+    /// Where their pieces start in [`Banded::tail`].
+    tail_at: usize,
+}
+
+/// A square N x N matrix cut for `coeffs^T M`: per tile of [`TILE`] columns (padded with zeros),
+/// the pieces of the blocks of [`BLOCK`] rows that reach it, so a left-right model's band costs
+/// only the blocks near the diagonal; and the columns of each row holding its non-zero entries.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Banded {
     n: usize,
-    values: Vec<f64>,
     lo: Vec<usize>,
     hi: Vec<usize>,
-    block_lo: Vec<usize>,
-    block_hi: Vec<usize>,
+    tiles: Vec<Tile>,
+    /// The [`BLOCK`] x [`TILE`] pieces of every tile's blocks, tile after tile.
+    panels: Vec<[[f64; TILE]; BLOCK]>,
+    /// The pieces of every tile's tail rows, tile after tile.
+    tail: Vec<[f64; TILE]>,
+}
+
+/// The first to the last of `items` (as a range) for which `hit` holds; empty if none.
+fn span(items: std::ops::Range<usize>, hit: impl Fn(usize) -> bool) -> std::ops::Range<usize> {
+    match items.clone().find(|&k| hit(k)) {
+        None => items.start..items.start,
+        Some(first) => first..items.rev().find(|&k| hit(k)).map_or(first, |last| last) + 1,
+    }
 }
 
 impl Banded {
     /// Refills from the row-major N x N matrix `m`, or from its transpose.
     fn refresh(&mut self, n: usize, m: &[f64], transpose: bool) {
         self.n = n;
-        self.values.resize(n * n, 0.0);
-        if transpose {
-            for (i, row) in m.chunks_exact(n).enumerate() {
-                for (column, &x) in self.values.chunks_exact_mut(n).zip(row) {
-                    column[i] = x;
-                }
+        let at = |r: usize, k: usize| {
+            if transpose {
+                m[k * n + r]
+            } else {
+                m[r * n + k]
             }
-        } else {
-            self.values.copy_from_slice(&m[..n * n]);
-        }
+        };
         self.lo.resize(n, 0);
         self.hi.resize(n, 0);
-        for (r, row) in self.values.chunks_exact(n).enumerate() {
-            (self.lo[r], self.hi[r]) = match row.iter().position(|x| *x != 0.0) {
-                None => (0, 0),
-                Some(lo) => (
-                    lo,
-                    row.iter().rposition(|x| *x != 0.0).map_or(lo, |h| h) + 1,
-                ),
-            };
+        for r in 0..n {
+            let nonzero = span(0..n, |k| at(r, k) != 0.0);
+            (self.lo[r], self.hi[r]) = (nonzero.start, nonzero.end);
         }
-        let blocks = n / BLOCK;
-        self.block_lo.resize(blocks, 0);
-        self.block_hi.resize(blocks, 0);
-        for g in 0..blocks {
-            let rows = g * BLOCK..(g + 1) * BLOCK;
-            let nonempty = || rows.clone().filter(|&r| self.hi[r] > self.lo[r]);
-            self.block_lo[g] = nonempty().map(|r| self.lo[r]).min().unwrap_or(0);
-            self.block_hi[g] = nonempty().map(|r| self.hi[r]).max().unwrap_or(0);
+        let whole = n / BLOCK * BLOCK;
+        self.tiles.clear();
+        self.panels.clear();
+        self.tail.clear();
+        for start in (0..padded(n)).step_by(TILE) {
+            let reaches = |r: usize| self.lo[r] < start + TILE && self.hi[r] > start;
+            let blocks = span(0..n / BLOCK, |g| (g * BLOCK..(g + 1) * BLOCK).any(reaches));
+            let tail = span(whole..n, reaches);
+            let piece = |r: usize| {
+                std::array::from_fn(|k| if start + k < n { at(r, start + k) } else { 0.0 })
+            };
+            self.tiles.push(Tile {
+                blocks: blocks.clone(),
+                panel: self.panels.len(),
+                tail: tail.clone(),
+                tail_at: self.tail.len(),
+            });
+            for g in blocks {
+                self.panels
+                    .push(std::array::from_fn(|q| piece(g * BLOCK + q)));
+            }
+            self.tail.extend(tail.map(piece));
         }
     }
 
@@ -122,45 +160,46 @@ impl Banded {
         self.lo[r]..self.hi[r]
     }
 
-    /// `out += coeffs^T M`, i.e. `out[k] += sum_r coeffs[r] * m_rk`, skipping zero coefficients and
-    /// the zero band outside each block of rows.
+    /// `out = coeffs^T M` (`coeffs` of N entries or more, `out` padded): each `out[k]` the sums of
+    /// the blocks of rows in order, then the remaining rows' terms one by one. The terms it skips
+    /// (zero coefficients, zero pieces) are exact zeros: they would change no bit.
     #[inline]
-    pub fn accumulate(&self, coeffs: &[f64], out: &mut [f64]) {
+    pub fn mul_into(&self, coeffs: &[f64], out: &mut [f64]) {
         let n = self.n;
-        let rows = |r: usize, lo: usize, hi: usize| &self.values[r * n + lo..r * n + hi];
-        for g in 0..n / BLOCK {
-            let r = g * BLOCK;
-            let c = [coeffs[r], coeffs[r + 1], coeffs[r + 2], coeffs[r + 3]];
-            if c == [0.0; BLOCK] {
-                continue;
+        let (blocks, _) = coeffs[..n].as_chunks::<BLOCK>();
+        let tail = &coeffs[n / BLOCK * BLOCK..n];
+        let (out, _) = out.as_chunks_mut::<TILE>();
+        for (tile, out) in self.tiles.iter().zip(out) {
+            let mut acc = [0.0; TILE];
+            let panels = &self.panels[tile.panel..tile.panel + tile.blocks.len()];
+            for (c, [x0, x1, x2, x3]) in blocks[tile.blocks.clone()].iter().zip(panels) {
+                if *c != [0.0; BLOCK] {
+                    axpy4(&mut acc, c, [x0, x1, x2, x3]);
+                }
             }
-            let (lo, hi) = (self.block_lo[g], self.block_hi[g]);
-            let block = [
-                rows(r, lo, hi),
-                rows(r + 1, lo, hi),
-                rows(r + 2, lo, hi),
-                rows(r + 3, lo, hi),
-            ];
-            axpy4(&mut out[lo..hi], c, block);
-        }
-        for (r, &c) in coeffs.iter().enumerate().skip(n / BLOCK * BLOCK) {
-            if c == 0.0 {
-                continue;
+            let rows = &self.tail[tile.tail_at..tile.tail_at + tile.tail.len()];
+            let first = tile.tail.start - n / BLOCK * BLOCK;
+            for (&c, x) in tail[first..first + rows.len()].iter().zip(rows) {
+                if c != 0.0 {
+                    for (a, &x) in acc.iter_mut().zip(x) {
+                        *a += c * x;
+                    }
+                }
             }
-            let (lo, hi) = (self.lo[r], self.hi[r]);
-            for (o, &x) in out[lo..hi].iter_mut().zip(rows(r, lo, hi)) {
-                *o += c * x;
-            }
+            *out = acc;
         }
     }
 }
 
-/// The model laid out for the recursions: A and its transpose as banded matrices, B transposed.
+/// The model laid out for the recursions: A and its transpose as banded matrices, B transposed,
+/// every row of N padded with zeros to [`padded`]`(N)`.
 ///
 /// Refreshed in place from a model ([`Tables::refresh`]), so a fit allocates it once.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Tables {
     pub n: usize,
+    /// [`padded`]`(n)`: the length of a row of alpha, beta, pi and B transposed.
+    pub stride: usize,
     pub m: usize,
     pub end_state: Option<usize>,
     pub pi: Vec<f64>,
@@ -168,7 +207,7 @@ pub(crate) struct Tables {
     pub a: Banded,
     /// A transposed: row j holds the probabilities of moving into j.
     pub at: Banded,
-    /// B transposed, M x N: `bt[v * n + i] = b_i(v)`, so one symbol's column is contiguous.
+    /// B transposed, M x stride: `bt[v * stride + i] = b_i(v)`, so one symbol's column is contiguous.
     pub bt: Vec<f64>,
 }
 
@@ -183,31 +222,42 @@ impl Tables {
     /// Re-lays the tables out for `hmm`, reusing the buffers when the shape is unchanged.
     pub fn refresh(&mut self, hmm: &Hmm) {
         let (n, m) = (hmm.n_states(), hmm.n_symbols());
+        let stride = padded(n);
         self.n = n;
+        self.stride = stride;
         self.m = m;
         self.end_state = hmm.end_state();
         self.pi.clear();
         self.pi.extend_from_slice(hmm.pi());
+        self.pi.resize(stride, 0.0);
         self.a.refresh(n, hmm.a_flat(), false);
         self.at.refresh(n, hmm.a_flat(), true);
-        self.bt.resize(m * n, 0.0);
+        self.bt.clear();
+        self.bt.resize(m * stride, 0.0);
         for (i, row) in hmm.b_flat().chunks_exact(m).enumerate() {
-            for (column, &b) in self.bt.chunks_exact_mut(n).zip(row) {
+            for (column, &b) in self.bt.chunks_exact_mut(stride).zip(row) {
                 column[i] = b;
             }
         }
     }
 
-    /// The emission probabilities of symbol `v` in every state (N entries).
+    /// The emission probabilities of symbol `v` in every state (padded).
     #[inline]
     pub fn b_col(&self, v: usize) -> &[f64] {
-        &self.bt[v * self.n..(v + 1) * self.n]
+        &self.bt[v * self.stride..(v + 1) * self.stride]
     }
 }
 
-/// Scales `row` to sum 1, storing c = 1 / sum in `scale`; returns log(sum).
+/// Scales `row` (padded) so that its first `n` entries sum to 1, storing c = 1 / sum in `scale`;
+/// returns log(sum).
 #[inline]
-fn normalise(row: &mut [f64], scale: &mut f64, position: usize) -> Result<f64, ScoreError> {
+fn normalise(
+    row: &mut [f64],
+    n: usize,
+    scale: &mut f64,
+    position: usize,
+) -> Result<f64, ScoreError> {
+    let row = &mut row[..n];
     let sum: f64 = row.iter().sum();
     // Below the smallest normal f64 the reciprocal overflows: as good as impossible.
     if !(sum >= f64::MIN_POSITIVE && sum.is_finite()) {
@@ -221,17 +271,18 @@ fn normalise(row: &mut [f64], scale: &mut f64, position: usize) -> Result<f64, S
     Ok(sum.ln())
 }
 
-/// Scaled forward pass over `obs` (symbols already checked). Fills `alpha` (T x N, row-major,
-/// each row summing to 1) and `scale` (c_t); returns log P(O) (ending in the end state, if any).
+/// Scaled forward pass over `obs` (symbols already checked). Fills `alpha` (T rows of
+/// `tables.stride`, each row's first N entries summing to 1, the padding zero) and `scale` (c_t);
+/// returns log P(O) (ending in the end state, if any).
 pub(crate) fn forward(
     tables: &Tables,
     obs: &[usize],
     alpha: &mut [f64],
     scale: &mut [f64],
 ) -> Result<f64, ScoreError> {
-    let n = tables.n;
+    let (n, stride) = (tables.n, tables.stride);
     let len = obs.len();
-    debug_assert!(alpha.len() >= len * n && scale.len() >= len);
+    debug_assert!(alpha.len() >= len * stride && scale.len() >= len);
     let last = len - 1;
     let restrict_end = |row: &mut [f64]| {
         if let Some(e) = tables.end_state {
@@ -240,32 +291,31 @@ pub(crate) fn forward(
             row[e] = keep;
         }
     };
-    let first = &mut alpha[..n];
+    let first = &mut alpha[..stride];
     for ((out, &p), &b) in first.iter_mut().zip(&tables.pi).zip(tables.b_col(obs[0])) {
         *out = p * b;
     }
     if last == 0 {
         restrict_end(first);
     }
-    let mut log_likelihood = normalise(first, &mut scale[0], 0)?;
+    let mut log_likelihood = normalise(first, n, &mut scale[0], 0)?;
     for t in 1..len {
-        let (done, rest) = alpha.split_at_mut(t * n);
-        let prev = &done[(t - 1) * n..];
-        let cur = &mut rest[..n];
-        cur.fill(0.0);
-        tables.a.accumulate(prev, cur);
+        let (done, rest) = alpha.split_at_mut(t * stride);
+        let prev = &done[(t - 1) * stride..];
+        let cur = &mut rest[..stride];
+        tables.a.mul_into(prev, cur);
         for (out, &b) in cur.iter_mut().zip(tables.b_col(obs[t])) {
             *out *= b;
         }
         if t == last {
             restrict_end(cur);
         }
-        log_likelihood += normalise(cur, &mut scale[t], t)?;
+        log_likelihood += normalise(cur, n, &mut scale[t], t)?;
     }
     Ok(log_likelihood)
 }
 
-/// Buffers for one backward pass: two beta rows, the weights w and gamma (N each).
+/// Buffers for one backward pass: two beta rows, the weights w and gamma (padded).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BackwardScratch {
     beta: Vec<f64>,
@@ -275,11 +325,11 @@ pub(crate) struct BackwardScratch {
 }
 
 impl BackwardScratch {
-    fn prepare(&mut self, n: usize) {
-        self.beta.resize(n, 0.0);
-        self.beta_next.resize(n, 0.0);
-        self.w.resize(n, 0.0);
-        self.gamma.resize(n, 0.0);
+    fn prepare(&mut self, stride: usize) {
+        self.beta.resize(stride, 0.0);
+        self.beta_next.resize(stride, 0.0);
+        self.w.resize(stride, 0.0);
+        self.gamma.resize(stride, 0.0);
     }
 }
 
@@ -287,7 +337,7 @@ impl BackwardScratch {
 pub(crate) trait BackwardVisitor {
     /// `gamma_t` = P(state at t | O) (N entries).
     fn gamma(&mut self, t: usize, gamma: &[f64]);
-    /// The transition weights between t and t+1: xi_t(i, j) = alpha_hat_t(i) a_ij w(j).
+    /// The transition weights between t and t+1: xi_t(i, j) = alpha_hat_t(i) a_ij w(j) (padded).
     fn transition(&mut self, t: usize, w: &[f64]);
     /// Called once after t = 0.
     fn finish(&mut self) {}
@@ -303,38 +353,35 @@ pub(crate) fn backward(
     scratch: &mut BackwardScratch,
     visitor: &mut impl BackwardVisitor,
 ) {
-    let n = tables.n;
+    let (n, stride) = (tables.n, tables.stride);
     let len = obs.len();
-    scratch.prepare(n);
+    scratch.prepare(stride);
     let BackwardScratch {
         beta,
         beta_next,
         w,
         gamma,
     } = scratch;
+    beta_next.fill(0.0);
     match tables.end_state {
-        Some(e) => {
-            beta_next.fill(0.0);
-            beta_next[e] = 1.0;
-        }
-        None => beta_next.fill(1.0),
+        Some(e) => beta_next[e] = 1.0,
+        None => beta_next[..n].fill(1.0),
     }
     // gamma_{T-1} = alpha_hat_{T-1} (beta_hat = 1, or the indicator of the end state, which
     // alpha_hat is already restricted to).
-    visitor.gamma(len - 1, &alpha[(len - 1) * n..len * n]);
+    visitor.gamma(len - 1, &alpha[(len - 1) * stride..][..n]);
     for t in (0..len - 1).rev() {
         let c = scale[t + 1];
         for ((wj, &b), &bn) in w.iter_mut().zip(tables.b_col(obs[t + 1])).zip(&*beta_next) {
             *wj = c * b * bn;
         }
-        let alpha_t = &alpha[t * n..(t + 1) * n];
+        let alpha_t = &alpha[t * stride..(t + 1) * stride];
         visitor.transition(t, w);
-        beta.fill(0.0);
-        tables.at.accumulate(w, beta);
+        tables.at.mul_into(w, beta);
         for ((g, &a), &bt) in gamma.iter_mut().zip(alpha_t).zip(&*beta) {
             *g = a * bt;
         }
-        visitor.gamma(t, gamma);
+        visitor.gamma(t, &gamma[..n]);
         std::mem::swap(beta, beta_next);
     }
     visitor.finish();

@@ -20,7 +20,7 @@ pub struct Posteriors {
 pub fn score(hmm: &Hmm, obs: &[usize]) -> Result<f64, ScoreError> {
     check_symbols(obs, hmm.n_symbols())?;
     let tables = Tables::new(hmm);
-    let mut alpha = vec![0.0; obs.len() * hmm.n_states()];
+    let mut alpha = vec![0.0; obs.len() * tables.stride];
     let mut scale = vec![0.0; obs.len()];
     forward(&tables, obs, &mut alpha, &mut scale)
 }
@@ -44,7 +44,7 @@ pub fn posteriors(hmm: &Hmm, obs: &[usize]) -> Result<Posteriors, ScoreError> {
     check_symbols(obs, hmm.n_symbols())?;
     let n = hmm.n_states();
     let tables = Tables::new(hmm);
-    let mut alpha = vec![0.0; obs.len() * n];
+    let mut alpha = vec![0.0; obs.len() * tables.stride];
     let mut scale = vec![0.0; obs.len()];
     let log_likelihood = forward(&tables, obs, &mut alpha, &mut scale)?;
     let mut gamma = vec![vec![0.0; n]; obs.len()];
