@@ -3,7 +3,7 @@
 //! unvisited rows kept, B optionally floored) and the convergence monitor, as in hmmlearn.
 
 use super::forward_backward::{
-    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, TILE, Tables, axpy4, backward,
+    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, TILE, Tables, axpy4, axpy4_rows, backward,
     check_symbols, forward,
 };
 use super::model::Hmm;
@@ -129,52 +129,101 @@ struct Worker {
     sequences: Vec<usize>,
 }
 
-/// One sequence's transition weights, kept until its backward pass ends and then added to the
-/// transition counts in one product. Steps are numbered in the order the backward pass visits
-/// them (u = T-2-t), padded with zero steps to whole groups of [`BLOCK`].
+/// Steps of transition weights kept before they are added to the counts: a multiple of
+/// [`BLOCK`], small enough for the weights to stay in the first-level cache (N = 20: 11 KiB).
+const CHUNK: usize = 32;
+
+/// The transition weights of up to [`CHUNK`] steps, in the order the backward pass visits them,
+/// added to the transition counts in groups of [`BLOCK`] steps when full and when the pass ends.
 #[derive(Debug, Clone, Default)]
 struct Transitions {
-    /// The number of steps, padded.
-    steps: usize,
-    /// `alpha[i * steps + u]` = alpha_hat_t(i): each state's coefficients, steps contiguous.
+    /// The steps kept so far.
+    used: usize,
+    /// Whether A is tiled (dense): the weights are then kept per tile of columns.
+    tiled: bool,
+    /// `alpha[i * CHUNK + u]` = alpha_hat_t(i) of the u-th step kept: steps contiguous.
     alpha: Vec<f64>,
-    /// `w[(k * steps + u) * TILE + q]` = w_{t+1}(k TILE + q): per tile of columns, steps contiguous.
+    /// Tiled: `w[(k * CHUNK + u) * TILE + q]` = w_{t+1}(k TILE + q), steps contiguous per tile;
+    /// otherwise `w[u * stride + j]` = w_{t+1}(j), one padded row a step.
     w: Vec<f64>,
 }
 
 impl Transitions {
-    /// Room for a sequence of `len` symbols, with the padding steps zero (the others are
-    /// overwritten by [`Transitions::keep`]).
-    fn prepare(&mut self, n: usize, stride: usize, len: usize) {
-        let used = len - 1;
-        self.steps = used.div_ceil(BLOCK) * BLOCK;
-        let steps = self.steps;
-        self.alpha.resize(n * steps, 0.0);
-        self.w.resize(stride * steps, 0.0);
-        for i in 0..n {
-            self.alpha[i * steps + used..(i + 1) * steps].fill(0.0);
-        }
-        for k in 0..stride / TILE {
-            self.w[(k * steps + used) * TILE..(k + 1) * steps * TILE].fill(0.0);
-        }
+    /// Room for the steps of a model of these tables, none kept.
+    fn prepare(&mut self, tables: &Tables) {
+        self.used = 0;
+        self.tiled = tables.a.tiled();
+        self.alpha.resize(tables.n * CHUNK, 0.0);
+        self.w.resize(tables.stride * CHUNK, 0.0);
     }
 
-    /// Keeps step t's alpha_hat_t (N entries) and weights w_{t+1} (padded), of a sequence of `len`.
+    /// Keeps a step's alpha_hat_t (N entries) and weights w_{t+1} (padded); adds the chunk to
+    /// `trans` when it is full.
     #[inline]
-    fn keep(&mut self, len: usize, t: usize, alpha: &[f64], w: &[f64]) {
-        let (steps, u) = (self.steps, len - 2 - t);
-        for (column, &a) in self.alpha[u..].iter_mut().step_by(steps).zip(alpha) {
+    fn keep(&mut self, tables: &Tables, alpha: &[f64], w: &[f64], trans: &mut [f64]) {
+        let u = self.used;
+        for (column, &a) in self.alpha[u..].iter_mut().step_by(CHUNK).zip(alpha) {
             *column = a;
         }
-        for (k, tile) in w.chunks_exact(TILE).enumerate() {
-            self.w[(k * steps + u) * TILE..(k * steps + u + 1) * TILE].copy_from_slice(tile);
+        if self.tiled {
+            for (k, tile) in w.chunks_exact(TILE).enumerate() {
+                self.w[(k * CHUNK + u) * TILE..(k * CHUNK + u + 1) * TILE].copy_from_slice(tile);
+            }
+        } else {
+            self.w[u * w.len()..(u + 1) * w.len()].copy_from_slice(w);
+        }
+        self.used += 1;
+        if self.used == CHUNK {
+            self.flush(tables, trans);
         }
     }
 
-    /// trans[i][j] += sum_u alpha_u(i) w_u(j) over the tiles of columns that hold A's band, in
+    /// Adds the steps kept to `trans`, the last group of [`BLOCK`] completed by zero steps.
+    fn flush(&mut self, tables: &Tables, trans: &mut [f64]) {
+        let (used, steps, stride) = (self.used, self.used.div_ceil(BLOCK) * BLOCK, tables.stride);
+        for i in 0..tables.n {
+            self.alpha[i * CHUNK + used..i * CHUNK + steps].fill(0.0);
+        }
+        if self.tiled {
+            for k in 0..stride / TILE {
+                self.w[(k * CHUNK + used) * TILE..(k * CHUNK + steps) * TILE].fill(0.0);
+            }
+            self.add_to(tables, steps / BLOCK, trans);
+        } else {
+            self.w[used * stride..steps * stride].fill(0.0);
+            self.add_band(tables, steps / BLOCK, trans);
+        }
+        self.used = 0;
+    }
+
+    /// trans[i][j] += sum_u alpha_u(i) w_u(j) within A's band, group of [`BLOCK`] steps after
+    /// group, skipping a row whose four coefficients are zero.
+    fn add_band(&self, tables: &Tables, groups: usize, trans: &mut [f64]) {
+        let (n, stride) = (tables.n, tables.stride);
+        for g in 0..groups {
+            let w = &self.w[g * BLOCK * stride..(g + 1) * BLOCK * stride];
+            for i in 0..n {
+                let at = i * CHUNK + g * BLOCK;
+                let c = [0, 1, 2, 3].map(|s| self.alpha[at + s]);
+                if c == [0.0; BLOCK] {
+                    continue;
+                }
+                let range = tables.a.range(i);
+                let rows =
+                    [0, 1, 2, 3].map(|s| &w[s * stride + range.start..s * stride + range.end]);
+                axpy4_rows(
+                    &mut trans[i * stride + range.start..i * stride + range.end],
+                    c,
+                    rows,
+                );
+            }
+        }
+    }
+
+    /// trans[i][j] += sum_u alpha_u(i) w_u(j) of a tiled A over the tiles of columns that hold its band, in
     /// groups of [`BLOCK`] steps in visiting order (the order every layout of this sum keeps),
     /// two rows at a time with their sums in registers.
-    fn add_to(&self, tables: &Tables, trans: &mut [f64]) {
+    fn add_to(&self, tables: &Tables, groups: usize, trans: &mut [f64]) {
         let (n, stride) = (tables.n, tables.stride);
         for i in (0..n).step_by(2) {
             let range = tables.a.range(i);
@@ -182,10 +231,10 @@ impl Transitions {
                 let next = tables.a.range(i + 1);
                 let tiles =
                     range.start.min(next.start) / TILE..range.end.max(next.end).div_ceil(TILE);
-                self.add_rows::<2>(i, tiles, stride, trans);
+                self.add_rows::<2>(i, tiles, groups, stride, trans);
             } else {
                 let tiles = range.start / TILE..range.end.div_ceil(TILE);
-                self.add_rows::<1>(i, tiles, stride, trans);
+                self.add_rows::<1>(i, tiles, groups, stride, trans);
             }
         }
     }
@@ -196,17 +245,18 @@ impl Transitions {
         &self,
         i: usize,
         tiles: std::ops::Range<usize>,
+        groups: usize,
         stride: usize,
         trans: &mut [f64],
     ) {
-        let steps = self.steps;
+        let steps = groups * BLOCK;
         let coeffs: [&[[f64; BLOCK]]; R] = std::array::from_fn(|r| {
-            self.alpha[(i + r) * steps..(i + r + 1) * steps]
+            self.alpha[(i + r) * CHUNK..(i + r) * CHUNK + steps]
                 .as_chunks()
                 .0
         });
         for k in tiles {
-            let (w, _) = self.w[k * steps * TILE..(k + 1) * steps * TILE].as_chunks::<TILE>();
+            let (w, _) = self.w[k * CHUNK * TILE..(k * CHUNK + steps) * TILE].as_chunks::<TILE>();
             let (groups, _) = w.as_chunks::<BLOCK>();
             let at = |r: usize| (i + r) * stride + k * TILE;
             let mut acc: [[f64; TILE]; R] = std::array::from_fn(|r| {
@@ -255,11 +305,12 @@ impl BackwardVisitor for Accumulate<'_> {
     fn transition(&mut self, t: usize, w: &[f64]) {
         let (n, stride) = (self.tables.n, self.tables.stride);
         let alpha = &self.alpha[t * stride..t * stride + n];
-        self.transitions.keep(self.obs.len(), t, alpha, w);
+        self.transitions
+            .keep(self.tables, alpha, w, &mut self.counts.trans);
     }
 
     fn finish(&mut self) {
-        self.transitions.add_to(self.tables, &mut self.counts.trans);
+        self.transitions.flush(self.tables, &mut self.counts.trans);
     }
 }
 
@@ -280,7 +331,7 @@ impl Worker {
             let log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
                 .map_err(|source| FitError::Sequence { index, source })?;
             self.counts.log_likelihood += log_likelihood;
-            self.transitions.prepare(tables.n, stride, len);
+            self.transitions.prepare(tables);
             backward(
                 tables,
                 obs,
@@ -298,6 +349,16 @@ impl Worker {
         }
         Ok(())
     }
+}
+
+/// A move between two workers: sequence `give` (an index into `from`'s list) to `to`, and if
+/// `take` is set, `to`'s sequence `take` to `from`.
+#[derive(Debug, Clone, Copy)]
+struct Rebalance {
+    from: usize,
+    to: usize,
+    give: usize,
+    take: Option<usize>,
 }
 
 /// Preallocated buffers for [`fit_with`], reused across iterations and fits (nothing is allocated
@@ -330,7 +391,9 @@ impl FitWorkspace {
         self.workers.len()
     }
 
-    /// Deals the sequences to the workers: longest first, each to the least-loaded worker.
+    /// Deals the sequences to the workers: longest first, each to the least-loaded worker; then,
+    /// while moving one sequence from the busiest worker to another or swapping two between them
+    /// lowers the busiest's load (and the other stays below it), the best such move.
     fn assign(&mut self, sequences: &[Vec<usize>]) {
         let mut order: Vec<usize> = (0..sequences.len()).collect();
         order.sort_by_key(|&k| std::cmp::Reverse(sequences[k].len()));
@@ -347,9 +410,67 @@ impl FitWorkspace {
             load[w] += sequences[k].len();
             self.workers[w].sequences.push(k);
         }
+        // Each move lowers the busiest load without raising another to it: the sorted loads
+        // decrease, so this ends.
+        while let Some(better) = self.best_move(sequences, &load) {
+            let Rebalance {
+                from,
+                to,
+                give,
+                take,
+            } = better;
+            let moved = self.workers[from].sequences.swap_remove(give);
+            load[from] -= sequences[moved].len();
+            load[to] += sequences[moved].len();
+            if let Some(take) = take {
+                let back = self.workers[to].sequences.swap_remove(take);
+                load[to] -= sequences[back].len();
+                load[from] += sequences[back].len();
+                self.workers[from].sequences.push(back);
+            }
+            self.workers[to].sequences.push(moved);
+        }
         for worker in &mut self.workers {
             worker.sequences.sort_unstable();
         }
+    }
+
+    /// The move of [`FitWorkspace::assign`] that leaves the busiest worker and the other the
+    /// smallest larger load of the two, if it is below the busiest's load now.
+    fn best_move(&self, sequences: &[Vec<usize>], load: &[usize]) -> Option<Rebalance> {
+        let (from, &busiest) = load
+            .iter()
+            .enumerate()
+            .max_by_key(|&(w, l)| (*l, std::cmp::Reverse(w)))?;
+        let len = |k: usize| sequences[k].len();
+        let mut best: Option<(usize, Rebalance)> = None;
+        for (to, other) in self
+            .workers
+            .iter()
+            .enumerate()
+            .filter(|&(to, _)| to != from)
+        {
+            for (give, &g) in self.workers[from].sequences.iter().enumerate() {
+                let takes = std::iter::once(None).chain((0..other.sequences.len()).map(Some));
+                for take in takes {
+                    let back = take.map_or(0, |t| len(other.sequences[t]));
+                    let (mine, theirs) = (busiest - len(g) + back, load[to] + len(g) - back);
+                    let worst = mine.max(theirs);
+                    if worst < busiest && best.as_ref().is_none_or(|(b, _)| worst < *b) {
+                        best = Some((
+                            worst,
+                            Rebalance {
+                                from,
+                                to,
+                                give,
+                                take,
+                            },
+                        ));
+                    }
+                }
+            }
+        }
+        best.map(|(_, rebalance)| rebalance)
     }
 
     /// The E-step over all sequences: the summed counts end up in `workers[0].counts`.
@@ -359,19 +480,19 @@ impl FitWorkspace {
         let results: Vec<Result<(), FitError>> = if self.workers.len() == 1 {
             vec![self.workers[0].e_step(tables, sequences)]
         } else {
+            // Worker 0 on the calling thread, the others on their own.
+            let (first, rest) = self.workers.split_at_mut(1);
             std::thread::scope(|scope| {
-                let handles: Vec<_> = self
-                    .workers
+                let handles: Vec<_> = rest
                     .iter_mut()
                     .map(|worker| scope.spawn(move || worker.e_step(tables, sequences)))
                     .collect();
-                handles
-                    .into_iter()
-                    .map(|h| match h.join() {
-                        Ok(result) => result,
-                        Err(panic) => std::panic::resume_unwind(panic),
-                    })
-                    .collect()
+                let mut results = vec![first[0].e_step(tables, sequences)];
+                results.extend(handles.into_iter().map(|h| match h.join() {
+                    Ok(result) => result,
+                    Err(panic) => std::panic::resume_unwind(panic),
+                }));
+                results
             })
         };
         // The lowest failing sequence, whichever worker had it.

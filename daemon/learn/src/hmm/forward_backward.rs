@@ -71,6 +71,17 @@ pub(crate) fn axpy4(acc: &mut [f64; TILE], c: &[f64; BLOCK], x: [&[f64; TILE]; B
     }
 }
 
+/// [`axpy4`] over rows of any length (all as long as `out`), in the same order.
+#[inline]
+pub(crate) fn axpy4_rows(out: &mut [f64], c: [f64; BLOCK], rows: [&[f64]; BLOCK]) {
+    let len = out.len();
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..len]);
+    let [c0, c1, c2, c3] = c;
+    for ((((o, &x0), &x1), &x2), &x3) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+        *o += c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3;
+    }
+}
+
 /// N rounded up to whole [`TILE`]s: the length of the padded rows.
 pub(crate) fn padded(n: usize) -> usize {
     n.div_ceil(TILE) * TILE
@@ -89,14 +100,23 @@ struct Tile {
     tail_at: usize,
 }
 
-/// A square N x N matrix cut for `coeffs^T M`: per tile of [`TILE`] columns (padded with zeros),
-/// the pieces of the blocks of [`BLOCK`] rows that reach it, so a left-right model's band costs
-/// only the blocks near the diagonal; and the columns of each row holding its non-zero entries.
+/// A square N x N matrix laid out for `coeffs^T M`, with the columns of each row holding its
+/// non-zero entries. A dense one is cut into tiles of [`TILE`] columns (padded with zeros), each
+/// with the pieces of the blocks of [`BLOCK`] rows that reach it, whose sums stay in registers; a
+/// banded one (a left-right model's) stays row-major, each block of rows added over its band.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Banded {
     n: usize,
     lo: Vec<usize>,
     hi: Vec<usize>,
+    /// The columns holding every non-zero entry of each block of [`BLOCK`] rows.
+    block_lo: Vec<usize>,
+    block_hi: Vec<usize>,
+    /// Whether the tiles cost at most a quarter more products than the blocks' bands (a dense
+    /// matrix): then `tiles`, `panels` and `tail` hold it, otherwise `values` does.
+    tiled: bool,
+    /// Row-major N x N, when not tiled.
+    values: Vec<f64>,
     tiles: Vec<Tile>,
     /// The [`BLOCK`] x [`TILE`] pieces of every tile's blocks, tile after tile.
     panels: Vec<[[f64; TILE]; BLOCK]>,
@@ -129,14 +149,47 @@ impl Banded {
             let nonzero = span(0..n, |k| at(r, k) != 0.0);
             (self.lo[r], self.hi[r]) = (nonzero.start, nonzero.end);
         }
-        let whole = n / BLOCK * BLOCK;
+        let blocks = n / BLOCK;
+        self.block_lo.resize(blocks, 0);
+        self.block_hi.resize(blocks, 0);
+        for g in 0..blocks {
+            let rows = g * BLOCK..(g + 1) * BLOCK;
+            let nonempty = || rows.clone().filter(|&r| self.hi[r] > self.lo[r]);
+            self.block_lo[g] = nonempty().map(|r| self.lo[r]).min().unwrap_or(0);
+            self.block_hi[g] = nonempty().map(|r| self.hi[r]).max().unwrap_or(0);
+        }
+        let whole = blocks * BLOCK;
+        let tile_blocks = |start: usize| {
+            let reaches = |r: usize| self.lo[r] < start + TILE && self.hi[r] > start;
+            let blocks = span(0..blocks, |g| (g * BLOCK..(g + 1) * BLOCK).any(reaches));
+            (blocks, span(whole..n, reaches))
+        };
+        let tiled_width: usize = (0..padded(n))
+            .step_by(TILE)
+            .map(|start| tile_blocks(start).0.len() * TILE)
+            .sum();
+        let band_width: usize = (0..blocks)
+            .map(|g| self.block_hi[g] - self.block_lo[g])
+            .sum();
+        self.tiled = tiled_width * 4 <= band_width * 5;
         self.tiles.clear();
         self.panels.clear();
         self.tail.clear();
+        if !self.tiled {
+            self.values.resize(n * n, 0.0);
+            if transpose {
+                for (i, row) in m.chunks_exact(n).enumerate() {
+                    for (column, &x) in self.values.chunks_exact_mut(n).zip(row) {
+                        column[i] = x;
+                    }
+                }
+            } else {
+                self.values.copy_from_slice(&m[..n * n]);
+            }
+            return;
+        }
         for start in (0..padded(n)).step_by(TILE) {
-            let reaches = |r: usize| self.lo[r] < start + TILE && self.hi[r] > start;
-            let blocks = span(0..n / BLOCK, |g| (g * BLOCK..(g + 1) * BLOCK).any(reaches));
-            let tail = span(whole..n, reaches);
+            let (blocks, tail) = tile_blocks(start);
             let piece = |r: usize| {
                 std::array::from_fn(|k| if start + k < n { at(r, start + k) } else { 0.0 })
             };
@@ -154,6 +207,12 @@ impl Banded {
         }
     }
 
+    /// Whether it is cut into tiles (dense) rather than row-major (banded).
+    #[inline]
+    pub fn tiled(&self) -> bool {
+        self.tiled
+    }
+
     /// The columns of row `r` outside which it is zero.
     #[inline]
     pub fn range(&self, r: usize) -> std::ops::Range<usize> {
@@ -165,6 +224,46 @@ impl Banded {
     /// (zero coefficients, zero pieces) are exact zeros: they would change no bit.
     #[inline]
     pub fn mul_into(&self, coeffs: &[f64], out: &mut [f64]) {
+        if self.tiled {
+            self.mul_tiles(coeffs, out);
+        } else {
+            self.mul_rows(coeffs, out);
+        }
+    }
+
+    /// [`Banded::mul_into`] of a banded matrix: each block of rows added over its band.
+    fn mul_rows(&self, coeffs: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        out.fill(0.0);
+        let rows = |r: usize, lo: usize, hi: usize| &self.values[r * n + lo..r * n + hi];
+        for g in 0..n / BLOCK {
+            let r = g * BLOCK;
+            let c = [coeffs[r], coeffs[r + 1], coeffs[r + 2], coeffs[r + 3]];
+            if c == [0.0; BLOCK] {
+                continue;
+            }
+            let (lo, hi) = (self.block_lo[g], self.block_hi[g]);
+            let block = [
+                rows(r, lo, hi),
+                rows(r + 1, lo, hi),
+                rows(r + 2, lo, hi),
+                rows(r + 3, lo, hi),
+            ];
+            axpy4_rows(&mut out[lo..hi], c, block);
+        }
+        for (r, &c) in coeffs.iter().enumerate().take(n).skip(n / BLOCK * BLOCK) {
+            if c == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.lo[r], self.hi[r]);
+            for (o, &x) in out[lo..hi].iter_mut().zip(rows(r, lo, hi)) {
+                *o += c * x;
+            }
+        }
+    }
+
+    /// [`Banded::mul_into`] of a dense matrix, tile by tile.
+    fn mul_tiles(&self, coeffs: &[f64], out: &mut [f64]) {
         let n = self.n;
         let (blocks, _) = coeffs[..n].as_chunks::<BLOCK>();
         let tail = &coeffs[n / BLOCK * BLOCK..n];
