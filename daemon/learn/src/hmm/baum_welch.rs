@@ -631,3 +631,39 @@ fn monitor(report: &mut FitReport, log_likelihood: f64, tolerance: Option<f64>) 
     report.log_likelihoods.push(log_likelihood);
     report.converged
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The symbols each worker carries after [`FitWorkspace::assign`], checking that every
+    /// sequence went to exactly one worker.
+    fn loads(threads: usize, lengths: &[usize]) -> Vec<usize> {
+        let sequences: Vec<Vec<usize>> = lengths.iter().map(|&n| vec![0; n]).collect();
+        let mut workspace = FitWorkspace::with_threads(threads);
+        workspace.assign(&sequences);
+        let mut dealt: Vec<usize> = workspace
+            .workers
+            .iter()
+            .flat_map(|w| w.sequences.iter().copied())
+            .collect();
+        dealt.sort_unstable();
+        assert_eq!(dealt, (0..lengths.len()).collect::<Vec<_>>());
+        let mut loads: Vec<usize> = (workspace.workers.iter())
+            .map(|w| w.sequences.iter().map(|&k| lengths[k]).sum())
+            .collect();
+        loads.sort_unstable();
+        loads
+    }
+
+    #[test]
+    fn two_workers_get_the_best_split_of_the_bench_sequences() {
+        // Any two of them sum to at most 7,400 < 17,000 / 2 and any three to at least 9,600: the
+        // best split is the three shortest against the two longest (longest-first alone gives
+        // 10,000 and 7,000).
+        assert_eq!(loads(2, &[3000, 3200, 3400, 3600, 3800]), [7400, 9600]);
+        assert_eq!(loads(1, &[3000, 3200, 3400]), [9600]);
+        // Three workers, 20 symbols: no worker can stay at 7 (a 5 would need a 2), 8 is possible.
+        assert_eq!(loads(3, &[5, 5, 4, 3, 3]).last(), Some(&8));
+    }
+}

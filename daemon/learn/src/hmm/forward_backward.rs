@@ -485,3 +485,82 @@ pub(crate) fn backward(
     }
     visitor.finish();
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fixed pseudo-random N x N matrix with entries in (0, 1]; with `band`, zero except on the
+    /// diagonal and the `band` columns right of it (a left-right model's A).
+    fn matrix(n: usize, band: Option<usize>) -> Vec<f64> {
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        (0..n * n)
+            .map(|e| {
+                x = x
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                let value = ((x >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+                let (r, k) = (e / n, e % n);
+                match band {
+                    Some(b) if k < r || k > r + b => 0.0,
+                    _ => value,
+                }
+            })
+            .collect()
+    }
+
+    /// `coeffs^T M` written out in the order [`Banded::mul_into`] documents: per column the sums
+    /// of the blocks of four rows in order, then the rows after the last whole block.
+    fn reference(n: usize, m: &[f64], coeffs: &[f64]) -> Vec<f64> {
+        let x = |r: usize, k: usize| coeffs[r] * m[r * n + k];
+        (0..n)
+            .map(|k| {
+                let mut sum = 0.0;
+                for r in (0..n / BLOCK * BLOCK).step_by(BLOCK) {
+                    sum += x(r, k) + x(r + 1, k) + x(r + 2, k) + x(r + 3, k);
+                }
+                for r in n / BLOCK * BLOCK..n {
+                    sum += x(r, k);
+                }
+                sum
+            })
+            .collect()
+    }
+
+    #[test]
+    fn both_layouts_give_the_documented_sums_to_the_bit() {
+        for (n, band, tiled) in [
+            (20, None, true),
+            (23, None, true),
+            (21, Some(2), false),
+            (119, Some(2), false),
+        ] {
+            let m = matrix(n, band);
+            let transposed: Vec<f64> = (0..n * n).map(|e| m[(e % n) * n + e / n]).collect();
+            // Zero coefficients (a whole block of them too), as early in a left-right sequence.
+            let coeffs: Vec<f64> = (0..n)
+                .map(|r| {
+                    if r % 5 == 0 || (4..8).contains(&r) {
+                        0.0
+                    } else {
+                        1.0 / (1.0 + r as f64)
+                    }
+                })
+                .collect();
+            for (layout, transpose) in [(&m, false), (&transposed, true)] {
+                let mut banded = Banded::default();
+                banded.refresh(n, &m, transpose);
+                assert_eq!(banded.tiled(), tiled, "n = {n}, band {band:?}");
+                let mut out = vec![f64::NAN; padded(n)];
+                banded.mul_into(&coeffs, &mut out);
+                let expected = reference(n, layout, &coeffs);
+                for (k, (got, want)) in out.iter().zip(&expected).enumerate() {
+                    assert_eq!(got.to_bits(), want.to_bits(), "n = {n}, column {k}");
+                }
+                if tiled {
+                    assert!(out[n..].iter().all(|&x| x == 0.0), "padding of n = {n}");
+                }
+            }
+        }
+    }
+}
