@@ -291,13 +291,14 @@ impl Banded {
 }
 
 /// The model laid out for the recursions: A and its transpose as banded matrices, B transposed,
-/// every row of N padded with zeros to [`padded`]`(N)`.
+/// every row of N padded with zeros to [`padded`]`(N)` when a matrix is tiled.
 ///
 /// Refreshed in place from a model ([`Tables::refresh`]), so a fit allocates it once.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Tables {
     pub n: usize,
-    /// [`padded`]`(n)`: the length of a row of alpha, beta, pi and B transposed.
+    /// The length of a row of alpha, beta, pi and B transposed: [`padded`]`(n)` when A or its
+    /// transpose is tiled, else `n`.
     pub stride: usize,
     pub m: usize,
     pub end_state: Option<usize>,
@@ -321,7 +322,14 @@ impl Tables {
     /// Re-lays the tables out for `hmm`, reusing the buffers when the shape is unchanged.
     pub fn refresh(&mut self, hmm: &Hmm) {
         let (n, m) = (hmm.n_states(), hmm.n_symbols());
-        let stride = padded(n);
+        self.a.refresh(n, hmm.a_flat(), false);
+        self.at.refresh(n, hmm.a_flat(), true);
+        // Only tiles need the padding: a banded model's rows stay N long.
+        let stride = if self.a.tiled() || self.at.tiled() {
+            padded(n)
+        } else {
+            n
+        };
         self.n = n;
         self.stride = stride;
         self.m = m;
@@ -329,8 +337,6 @@ impl Tables {
         self.pi.clear();
         self.pi.extend_from_slice(hmm.pi());
         self.pi.resize(stride, 0.0);
-        self.a.refresh(n, hmm.a_flat(), false);
-        self.at.refresh(n, hmm.a_flat(), true);
         self.bt.clear();
         self.bt.resize(m * stride, 0.0);
         for (i, row) in hmm.b_flat().chunks_exact(m).enumerate() {
