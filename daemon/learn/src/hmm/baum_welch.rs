@@ -3,8 +3,8 @@
 //! unvisited rows kept, B optionally floored) and the convergence monitor, as in hmmlearn.
 
 use super::forward_backward::{
-    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, Tables, axpy4, backward, check_symbols,
-    forward,
+    BLOCK, BackwardScratch, BackwardVisitor, ScoreError, TILE, Tables, axpy4, axpy4_rows, backward,
+    check_symbols, forward,
 };
 use super::model::Hmm;
 
@@ -81,7 +81,8 @@ pub enum FitError {
 struct Counts {
     /// sum_r gamma^r_0(i).
     pi: Vec<f64>,
-    /// sum_r sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of i -> j moves.
+    /// N x stride: sum_r sum_t alpha_t(i) w_{t+1}(j); times a_ij it is the expected number of
+    /// i -> j moves (where a_ij = 0 it holds whatever its tile added: times 0, it counts nothing).
     trans: Vec<f64>,
     /// M x N: `emit[v * n + i]` = expected number of times state i emits v.
     emit: Vec<f64>,
@@ -90,10 +91,10 @@ struct Counts {
 }
 
 impl Counts {
-    fn reset(&mut self, n: usize, m: usize) {
+    fn reset(&mut self, n: usize, stride: usize, m: usize) {
         for (buffer, len) in [
             (&mut self.pi, n),
-            (&mut self.trans, n * n),
+            (&mut self.trans, n * stride),
             (&mut self.emit, m * n),
         ] {
             buffer.clear();
@@ -122,56 +123,167 @@ struct Worker {
     alpha: Vec<f64>,
     scale: Vec<f64>,
     backward: BackwardScratch,
-    /// The weights w_{t+1} of up to [`BLOCK`] steps not yet added to the transition counts.
-    pending_w: Vec<f64>,
+    transitions: Transitions,
     counts: Counts,
     /// The indices of the sequences this worker handles, in order.
     sequences: Vec<usize>,
 }
 
-/// The backward visitor of the E-step: adds gamma to the emission and start counts, and the
-/// transition weights of [`BLOCK`] steps at a time to the transition counts.
+/// Steps of transition weights kept before they are added to the counts: a multiple of
+/// [`BLOCK`], small enough for the weights to stay in the first-level cache (N = 20: 11 KiB).
+const CHUNK: usize = 32;
+
+/// The transition weights of up to [`CHUNK`] steps, in the order the backward pass visits them,
+/// added to the transition counts in groups of [`BLOCK`] steps when full and when the pass ends.
+#[derive(Debug, Clone, Default)]
+struct Transitions {
+    /// The steps kept so far.
+    used: usize,
+    /// Whether A is tiled (dense): the weights are then kept per tile of columns.
+    tiled: bool,
+    /// `alpha[i * CHUNK + u]` = alpha_hat_t(i) of the u-th step kept: steps contiguous.
+    alpha: Vec<f64>,
+    /// Tiled: `w[(k * CHUNK + u) * TILE + q]` = w_{t+1}(k TILE + q), steps contiguous per tile;
+    /// otherwise `w[u * stride + j]` = w_{t+1}(j), one padded row a step.
+    w: Vec<f64>,
+}
+
+impl Transitions {
+    /// Room for the steps of a model of these tables, none kept.
+    fn prepare(&mut self, tables: &Tables) {
+        self.used = 0;
+        self.tiled = tables.a.tiled();
+        self.alpha.resize(tables.n * CHUNK, 0.0);
+        self.w.resize(tables.stride * CHUNK, 0.0);
+    }
+
+    /// Keeps a step's alpha_hat_t (N entries) and weights w_{t+1} (padded); adds the chunk to
+    /// `trans` when it is full.
+    #[inline]
+    fn keep(&mut self, tables: &Tables, alpha: &[f64], w: &[f64], trans: &mut [f64]) {
+        let u = self.used;
+        for (column, &a) in self.alpha[u..].iter_mut().step_by(CHUNK).zip(alpha) {
+            *column = a;
+        }
+        if self.tiled {
+            for (k, tile) in w.chunks_exact(TILE).enumerate() {
+                self.w[(k * CHUNK + u) * TILE..(k * CHUNK + u + 1) * TILE].copy_from_slice(tile);
+            }
+        } else {
+            self.w[u * w.len()..(u + 1) * w.len()].copy_from_slice(w);
+        }
+        self.used += 1;
+        if self.used == CHUNK {
+            self.flush(tables, trans);
+        }
+    }
+
+    /// Adds the steps kept to `trans`, the last group of [`BLOCK`] completed by zero steps.
+    fn flush(&mut self, tables: &Tables, trans: &mut [f64]) {
+        let (used, steps, stride) = (self.used, self.used.div_ceil(BLOCK) * BLOCK, tables.stride);
+        for i in 0..tables.n {
+            self.alpha[i * CHUNK + used..i * CHUNK + steps].fill(0.0);
+        }
+        if self.tiled {
+            for k in 0..stride / TILE {
+                self.w[(k * CHUNK + used) * TILE..(k * CHUNK + steps) * TILE].fill(0.0);
+            }
+            self.add_to(tables, steps / BLOCK, trans);
+        } else {
+            self.w[used * stride..steps * stride].fill(0.0);
+            self.add_band(tables, steps / BLOCK, trans);
+        }
+        self.used = 0;
+    }
+
+    /// trans[i][j] += sum_u alpha_u(i) w_u(j) within A's band, group of [`BLOCK`] steps after
+    /// group, skipping a row whose four coefficients are zero.
+    fn add_band(&self, tables: &Tables, groups: usize, trans: &mut [f64]) {
+        let (n, stride) = (tables.n, tables.stride);
+        for g in 0..groups {
+            let w = &self.w[g * BLOCK * stride..(g + 1) * BLOCK * stride];
+            for i in 0..n {
+                let at = i * CHUNK + g * BLOCK;
+                let c = [0, 1, 2, 3].map(|s| self.alpha[at + s]);
+                if c == [0.0; BLOCK] {
+                    continue;
+                }
+                let range = tables.a.range(i);
+                let rows =
+                    [0, 1, 2, 3].map(|s| &w[s * stride + range.start..s * stride + range.end]);
+                axpy4_rows(
+                    &mut trans[i * stride + range.start..i * stride + range.end],
+                    c,
+                    rows,
+                );
+            }
+        }
+    }
+
+    /// trans[i][j] += sum_u alpha_u(i) w_u(j) of a tiled A over the tiles of columns that hold its band, in
+    /// groups of [`BLOCK`] steps in visiting order (the order every layout of this sum keeps),
+    /// two rows at a time with their sums in registers.
+    fn add_to(&self, tables: &Tables, groups: usize, trans: &mut [f64]) {
+        let (n, stride) = (tables.n, tables.stride);
+        for i in (0..n).step_by(2) {
+            let range = tables.a.range(i);
+            if i + 1 < n {
+                let next = tables.a.range(i + 1);
+                let tiles =
+                    range.start.min(next.start) / TILE..range.end.max(next.end).div_ceil(TILE);
+                self.add_rows::<2>(i, tiles, groups, stride, trans);
+            } else {
+                let tiles = range.start / TILE..range.end.div_ceil(TILE);
+                self.add_rows::<1>(i, tiles, groups, stride, trans);
+            }
+        }
+    }
+
+    /// [`Transitions::add_to`] for the `R` rows from `i`, over the tiles of columns `tiles`.
+    #[inline(always)]
+    fn add_rows<const R: usize>(
+        &self,
+        i: usize,
+        tiles: std::ops::Range<usize>,
+        groups: usize,
+        stride: usize,
+        trans: &mut [f64],
+    ) {
+        let steps = groups * BLOCK;
+        let coeffs: [&[[f64; BLOCK]]; R] = std::array::from_fn(|r| {
+            self.alpha[(i + r) * CHUNK..(i + r) * CHUNK + steps]
+                .as_chunks()
+                .0
+        });
+        for k in tiles {
+            let (w, _) = self.w[k * CHUNK * TILE..(k * CHUNK + steps) * TILE].as_chunks::<TILE>();
+            let (groups, _) = w.as_chunks::<BLOCK>();
+            let at = |r: usize| (i + r) * stride + k * TILE;
+            let mut acc: [[f64; TILE]; R] = std::array::from_fn(|r| {
+                let mut tile = [0.0; TILE];
+                tile.copy_from_slice(&trans[at(r)..at(r) + TILE]);
+                tile
+            });
+            for (g, [x0, x1, x2, x3]) in groups.iter().enumerate() {
+                for (acc, c) in acc.iter_mut().zip(coeffs) {
+                    axpy4(acc, &c[g], [x0, x1, x2, x3]);
+                }
+            }
+            for (r, acc) in acc.iter().enumerate() {
+                trans[at(r)..at(r) + TILE].copy_from_slice(acc);
+            }
+        }
+    }
+}
+
+/// The backward visitor of the E-step: adds gamma to the emission and start counts, and keeps the
+/// transition weights for the transition counts, added when the pass ends.
 struct Accumulate<'a> {
     tables: &'a Tables,
     obs: &'a [usize],
     alpha: &'a [f64],
     counts: &'a mut Counts,
-    pending_w: &'a mut [f64],
-    /// The steps whose weights are pending, in the order they came.
-    pending_t: [usize; BLOCK],
-    pending: usize,
-}
-
-impl Accumulate<'_> {
-    /// trans[i][j] += sum over the pending steps t of alpha_t(i) w_{t+1}(j), within A's band.
-    fn flush(&mut self) {
-        let n = self.tables.n;
-        if self.pending == 0 {
-            return;
-        }
-        // Unused slots contribute nothing: zero weights and zero coefficients.
-        self.pending_w[self.pending * n..].fill(0.0);
-        let steps = self.pending_t;
-        let used = self.pending;
-        for i in 0..n {
-            let mut c = [0.0; BLOCK];
-            for (s, cs) in c.iter_mut().enumerate().take(used) {
-                *cs = self.alpha[steps[s] * n + i];
-            }
-            if c == [0.0; BLOCK] {
-                continue;
-            }
-            let range = self.tables.a.range(i);
-            let w = &*self.pending_w;
-            let rows = [0, 1, 2, 3].map(|s| &w[s * n + range.start..s * n + range.end]);
-            axpy4(
-                &mut self.counts.trans[i * n + range.start..i * n + range.end],
-                c,
-                rows,
-            );
-        }
-        self.pending = 0;
-    }
+    transitions: &'a mut Transitions,
 }
 
 impl BackwardVisitor for Accumulate<'_> {
@@ -191,32 +303,27 @@ impl BackwardVisitor for Accumulate<'_> {
 
     #[inline]
     fn transition(&mut self, t: usize, w: &[f64]) {
-        let n = self.tables.n;
-        let slot = self.pending;
-        self.pending_w[slot * n..(slot + 1) * n].copy_from_slice(w);
-        self.pending_t[slot] = t;
-        self.pending += 1;
-        if self.pending == BLOCK {
-            self.flush();
-        }
+        let (n, stride) = (self.tables.n, self.tables.stride);
+        let alpha = &self.alpha[t * stride..t * stride + n];
+        self.transitions
+            .keep(self.tables, alpha, w, &mut self.counts.trans);
     }
 
     fn finish(&mut self) {
-        self.flush();
+        self.transitions.flush(self.tables, &mut self.counts.trans);
     }
 }
 
 impl Worker {
     /// The E-step over this worker's sequences; stops at the first failing one.
     fn e_step(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
-        let n = tables.n;
-        self.counts.reset(n, tables.m);
-        self.pending_w.resize(BLOCK * n, 0.0);
+        let stride = tables.stride;
+        self.counts.reset(tables.n, stride, tables.m);
         for &index in &self.sequences {
             let obs = &sequences[index];
             let len = obs.len();
-            if self.alpha.len() < len * n {
-                self.alpha.resize(len * n, 0.0);
+            if self.alpha.len() < len * stride {
+                self.alpha.resize(len * stride, 0.0);
             }
             if self.scale.len() < len {
                 self.scale.resize(len, 0.0);
@@ -224,6 +331,7 @@ impl Worker {
             let log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
                 .map_err(|source| FitError::Sequence { index, source })?;
             self.counts.log_likelihood += log_likelihood;
+            self.transitions.prepare(tables);
             backward(
                 tables,
                 obs,
@@ -235,14 +343,22 @@ impl Worker {
                     obs,
                     alpha: &self.alpha,
                     counts: &mut self.counts,
-                    pending_w: &mut self.pending_w,
-                    pending_t: [0; BLOCK],
-                    pending: 0,
+                    transitions: &mut self.transitions,
                 },
             );
         }
         Ok(())
     }
+}
+
+/// A move between two workers: sequence `give` (an index into `from`'s list) to `to`, and if
+/// `take` is set, `to`'s sequence `take` to `from`.
+#[derive(Debug, Clone, Copy)]
+struct Rebalance {
+    from: usize,
+    to: usize,
+    give: usize,
+    take: Option<usize>,
 }
 
 /// Preallocated buffers for [`fit_with`], reused across iterations and fits (nothing is allocated
@@ -275,7 +391,9 @@ impl FitWorkspace {
         self.workers.len()
     }
 
-    /// Deals the sequences to the workers: longest first, each to the least-loaded worker.
+    /// Deals the sequences to the workers: longest first, each to the least-loaded worker; then,
+    /// while moving one sequence from the busiest worker to another or swapping two between them
+    /// lowers the busiest's load (and the other stays below it), the best such move.
     fn assign(&mut self, sequences: &[Vec<usize>]) {
         let mut order: Vec<usize> = (0..sequences.len()).collect();
         order.sort_by_key(|&k| std::cmp::Reverse(sequences[k].len()));
@@ -292,9 +410,67 @@ impl FitWorkspace {
             load[w] += sequences[k].len();
             self.workers[w].sequences.push(k);
         }
+        // Each move lowers the busiest load without raising another to it: the sorted loads
+        // decrease, so this ends.
+        while let Some(better) = self.best_move(sequences, &load) {
+            let Rebalance {
+                from,
+                to,
+                give,
+                take,
+            } = better;
+            let moved = self.workers[from].sequences.swap_remove(give);
+            load[from] -= sequences[moved].len();
+            load[to] += sequences[moved].len();
+            if let Some(take) = take {
+                let back = self.workers[to].sequences.swap_remove(take);
+                load[to] -= sequences[back].len();
+                load[from] += sequences[back].len();
+                self.workers[from].sequences.push(back);
+            }
+            self.workers[to].sequences.push(moved);
+        }
         for worker in &mut self.workers {
             worker.sequences.sort_unstable();
         }
+    }
+
+    /// The move of [`FitWorkspace::assign`] that leaves the busiest worker and the other the
+    /// smallest larger load of the two, if it is below the busiest's load now.
+    fn best_move(&self, sequences: &[Vec<usize>], load: &[usize]) -> Option<Rebalance> {
+        let (from, &busiest) = load
+            .iter()
+            .enumerate()
+            .max_by_key(|&(w, l)| (*l, std::cmp::Reverse(w)))?;
+        let len = |k: usize| sequences[k].len();
+        let mut best: Option<(usize, Rebalance)> = None;
+        for (to, other) in self
+            .workers
+            .iter()
+            .enumerate()
+            .filter(|&(to, _)| to != from)
+        {
+            for (give, &g) in self.workers[from].sequences.iter().enumerate() {
+                let takes = std::iter::once(None).chain((0..other.sequences.len()).map(Some));
+                for take in takes {
+                    let back = take.map_or(0, |t| len(other.sequences[t]));
+                    let (mine, theirs) = (busiest - len(g) + back, load[to] + len(g) - back);
+                    let worst = mine.max(theirs);
+                    if worst < busiest && best.as_ref().is_none_or(|(b, _)| worst < *b) {
+                        best = Some((
+                            worst,
+                            Rebalance {
+                                from,
+                                to,
+                                give,
+                                take,
+                            },
+                        ));
+                    }
+                }
+            }
+        }
+        best.map(|(_, rebalance)| rebalance)
     }
 
     /// The E-step over all sequences: the summed counts end up in `workers[0].counts`.
@@ -304,19 +480,19 @@ impl FitWorkspace {
         let results: Vec<Result<(), FitError>> = if self.workers.len() == 1 {
             vec![self.workers[0].e_step(tables, sequences)]
         } else {
+            // Worker 0 on the calling thread, the others on their own.
+            let (first, rest) = self.workers.split_at_mut(1);
             std::thread::scope(|scope| {
-                let handles: Vec<_> = self
-                    .workers
+                let handles: Vec<_> = rest
                     .iter_mut()
                     .map(|worker| scope.spawn(move || worker.e_step(tables, sequences)))
                     .collect();
-                handles
-                    .into_iter()
-                    .map(|h| match h.join() {
-                        Ok(result) => result,
-                        Err(panic) => std::panic::resume_unwind(panic),
-                    })
-                    .collect()
+                let mut results = vec![first[0].e_step(tables, sequences)];
+                results.extend(handles.into_iter().map(|h| match h.join() {
+                    Ok(result) => result,
+                    Err(panic) => std::panic::resume_unwind(panic),
+                }));
+                results
             })
         };
         // The lowest failing sequence, whichever worker had it.
@@ -340,11 +516,12 @@ impl FitWorkspace {
     /// The M-step from the counts of the last E-step.
     fn m_step(&self, hmm: &mut Hmm, b_floor: Option<f64>) {
         let (n, m) = (hmm.n_states(), hmm.n_symbols());
+        let stride = self.tables.stride;
         let counts = &self.workers[0].counts;
         let (pi, a, b) = hmm.parts_mut();
         normalise_or_keep(pi, |k, _| counts.pi[k]);
         for i in 0..n {
-            let trans = &counts.trans[i * n..(i + 1) * n];
+            let trans = &counts.trans[i * stride..i * stride + n];
             // The expected number of i -> j moves is a_ij * trans_ij, from the old a_ij.
             normalise_or_keep(&mut a[i * n..(i + 1) * n], |j, old| old * trans[j]);
         }
@@ -453,4 +630,40 @@ fn monitor(report: &mut FitReport, log_likelihood: f64, tolerance: Option<f64>) 
     }
     report.log_likelihoods.push(log_likelihood);
     report.converged
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The symbols each worker carries after [`FitWorkspace::assign`], checking that every
+    /// sequence went to exactly one worker.
+    fn loads(threads: usize, lengths: &[usize]) -> Vec<usize> {
+        let sequences: Vec<Vec<usize>> = lengths.iter().map(|&n| vec![0; n]).collect();
+        let mut workspace = FitWorkspace::with_threads(threads);
+        workspace.assign(&sequences);
+        let mut dealt: Vec<usize> = workspace
+            .workers
+            .iter()
+            .flat_map(|w| w.sequences.iter().copied())
+            .collect();
+        dealt.sort_unstable();
+        assert_eq!(dealt, (0..lengths.len()).collect::<Vec<_>>());
+        let mut loads: Vec<usize> = (workspace.workers.iter())
+            .map(|w| w.sequences.iter().map(|&k| lengths[k]).sum())
+            .collect();
+        loads.sort_unstable();
+        loads
+    }
+
+    #[test]
+    fn two_workers_get_the_best_split_of_the_bench_sequences() {
+        // Any two of them sum to at most 7,400 < 17,000 / 2 and any three to at least 9,600: the
+        // best split is the three shortest against the two longest (longest-first alone gives
+        // 10,000 and 7,000).
+        assert_eq!(loads(2, &[3000, 3200, 3400, 3600, 3800]), [7400, 9600]);
+        assert_eq!(loads(1, &[3000, 3200, 3400]), [9600]);
+        // Three workers, 20 symbols: no worker can stay at 7 (a 5 would need a 2), 8 is possible.
+        assert_eq!(loads(3, &[5, 5, 4, 3, 3]).last(), Some(&8));
+    }
 }
