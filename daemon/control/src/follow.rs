@@ -24,6 +24,10 @@ pub struct FollowConfig {
     pub pace_time_s: f64,
     /// How fast the reference closes a phase gap to the wearer, 1/s.
     pub catch_up_per_s: f64,
+    /// While the reference lags the wearer by more than `wait_tolerance`, its pace may reach
+    /// `pace_max x (1 + catch_up)` where the velocity limits allow (a wearer at `pace_max` is
+    /// caught up after all).
+    pub catch_up: f64,
     /// The wearer counts as stopped below this pace (times the skill's speed).
     pub stop_pace: f64,
     /// Phase lead over the wearer's estimate at which the reference waits (fraction of the skill).
@@ -65,6 +69,7 @@ impl Default for FollowConfig {
             pace_max: 1.5,
             pace_time_s: 0.05,
             catch_up_per_s: 4.0,
+            catch_up: 0.5,
             stop_pace: 0.1,
             wait_tolerance: 0.01,
             window_cells: 24,
@@ -133,6 +138,16 @@ impl FollowConfig {
                 "must lie in pace_min..=4 (PLAY_SPEED_MAX)",
             );
         }
+        if !(self.catch_up.is_finite() && (0.0..=1.0).contains(&self.catch_up)) {
+            return bad("catch_up", self.catch_up, "must lie in 0..=1");
+        }
+        if self.fastest_pace() > shared_types::PLAY_SPEED_MAX {
+            return bad(
+                "catch_up",
+                self.catch_up,
+                "pace_max x (1 + catch_up) must not pass 4 (PLAY_SPEED_MAX)",
+            );
+        }
         if self.stop_pace >= self.pace_min {
             return bad("stop_pace", self.stop_pace, "must be below pace_min");
         }
@@ -174,6 +189,11 @@ impl FollowConfig {
         }
         Ok(())
     }
+
+    /// The fastest pace following may reach: `pace_max` with the catch-up.
+    pub fn fastest_pace(&self) -> f64 {
+        self.pace_max * (1.0 + self.catch_up)
+    }
 }
 
 /// A phase model that cannot be built.
@@ -202,7 +222,16 @@ pub struct PhaseModel {
     agreement: Vec<JointVec>,
     /// The squared slope below which the phase rate is not observed, (rad per unit of phase)^2.
     slope_floor: f64,
+    /// Per cell, the fastest pace that keeps every joint within [`VELOCITY_MARGIN`] of its
+    /// velocity limit here and [`LIMIT_LOOK_AHEAD`] cells ahead (infinite until limits are given).
+    pace_limit: Vec<f64>,
 }
+
+/// The fraction of a joint's velocity limit the catch-up may use.
+pub const VELOCITY_MARGIN: f64 = 0.9;
+
+/// How far ahead a cell's pace limit looks (0.12 of the skill: the pace settles well within).
+pub const LIMIT_LOOK_AHEAD: usize = 24;
 
 impl PhaseModel {
     /// The model of `reference` with `spread[j][k]` the demonstrations' standard deviation of
@@ -241,6 +270,7 @@ impl PhaseModel {
             precision: vec![[0.0; MAX_JOINTS]; cells],
             agreement: vec![[1.0; MAX_JOINTS]; cells],
             slope_floor: 0.0,
+            pace_limit: vec![f64::INFINITY; cells],
         };
         let mut ddq = [0.0; MAX_JOINTS];
         let mut peak: f64 = 0.0;
@@ -282,6 +312,28 @@ impl PhaseModel {
         // says nothing of their rate: the rate so far carries through (a reach's pause at its top).
         model.slope_floor = (0.01 * peak).max(1e-12);
         Ok(model)
+    }
+
+    /// Bounds the catch-up's pace, cell by cell, by the joints' velocity limits `velocity`
+    /// (rad/s, one per joint): the reference never asks a joint for more than
+    /// [`VELOCITY_MARGIN`] of its limit, here or [`LIMIT_LOOK_AHEAD`] cells ahead.
+    pub fn limit_velocity(&mut self, velocity: &[f64]) {
+        let joints = self.joints.min(velocity.len());
+        for k in 0..self.cells {
+            let ahead = (k + LIMIT_LOOK_AHEAD).min(self.cells - 1);
+            let mut limit = f64::INFINITY;
+            for slope in &self.slope[k..=ahead] {
+                for (m, v) in slope.iter().zip(velocity).take(joints) {
+                    limit = limit.min(VELOCITY_MARGIN * v * self.duration / m.abs());
+                }
+            }
+            self.pace_limit[k] = limit;
+        }
+    }
+
+    /// The catch-up's fastest pace at phase `s` (see [`PhaseModel::limit_velocity`]).
+    pub fn pace_limit(&self, s: f64) -> f64 {
+        self.pace_limit[cell_of(self, s)]
     }
 
     /// Grid phases.
@@ -589,8 +641,16 @@ impl Follower {
             }
             _ => {
                 self.state = FollowState::Following;
+                // Behind the wearer the pace may pass pace_max by the catch-up, as far as the
+                // joints' velocity limits allow here.
+                let fastest = if lead < -config.wait_tolerance {
+                    let limit = model.pace_limit(self.pacer.phase).max(config.pace_max);
+                    config.fastest_pace().min(limit)
+                } else {
+                    config.pace_max
+                };
                 (wearer_pace - config.catch_up_per_s * lead * duration)
-                    .clamp(config.pace_min, config.pace_max)
+                    .clamp(config.pace_min, fastest)
             }
         };
         self.pacer.step(target, config.pace_time_s, duration, dt);
@@ -776,6 +836,47 @@ mod tests {
     }
 
     #[test]
+    fn a_wearer_at_pace_max_is_caught_up_within_the_velocity_limits() {
+        let r = reference();
+        let mut m = model(&r);
+        // Joint 0 peaks at 0.75 rad/s at speed 1: a limit of 1.5 rad/s allows the catch-up
+        // (2.25x) only where it moves slowly, 1.8x at its peak (0.9 of the limit).
+        let limits = [1.5, 3.0, 3.0, 3.0];
+        m.limit_velocity(&limits);
+        let config = FollowConfig::default();
+        let mut follower = Follower::default();
+        let (kp, kd) = ([100.0; MAX_JOINTS], [2.0; MAX_JOINTS]);
+        // The playback starts at 1x: the wearer, at pace_max, runs ahead of it at once.
+        follower.start(&m, 1.0, 1.0, (&kp, &kd));
+        let rate = config.pace_max / r.duration();
+        let (mut s, mut fastest): (f64, f64) = (0.0, 0.0);
+        let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; 4]);
+        while s < 0.95 {
+            s = (s + rate * DT).min(1.0);
+            let (qw, dqw) = wearer(&r, s, rate);
+            follower.advance(&m, &config, &qw, &dqw, DT);
+            let pace = follower.pacer.pace;
+            fastest = fastest.max(pace);
+            assert!(pace <= config.fastest_pace() + 1e-9, "{pace}");
+            // The reference's velocity never passes a joint's limit.
+            let t = follower.pacer.phase * r.duration();
+            Reference::evaluate(&r, t, &mut q[..4], &mut dq[..4], &mut ddq);
+            for (v, limit) in dq.iter().zip(&limits) {
+                assert!((v * pace).abs() <= *limit, "{} at {s}", v * pace);
+            }
+            // Past the start it has caught up and stays with the wearer.
+            if s > 0.5 {
+                let gap = (follower.pacer.phase - s).abs();
+                assert!(gap < 0.015, "{gap} at {s}");
+            }
+        }
+        assert!(
+            fastest > config.pace_max + 0.1,
+            "it caught up faster: {fastest}"
+        );
+    }
+
+    #[test]
     fn stiffness_follows_the_agreement_between_the_bounds() {
         let r = reference();
         // Joint 0 agrees at the start (spread 0) and varies at the end (spread 0.2).
@@ -924,7 +1025,22 @@ mod tests {
     #[test]
     fn bad_configuration_names_the_key() {
         assert!(FollowConfig::default().validate().is_ok());
-        let cases: [(FollowConfig, &str); 6] = [
+        let cases: [(FollowConfig, &str); 8] = [
+            (
+                FollowConfig {
+                    catch_up: -0.1,
+                    ..Default::default()
+                },
+                "play.catch_up",
+            ),
+            (
+                FollowConfig {
+                    pace_max: 3.0,
+                    catch_up: 0.5,
+                    ..Default::default()
+                },
+                "play.catch_up",
+            ),
             (
                 FollowConfig {
                     pace_min: 0.0,

@@ -49,7 +49,7 @@ fn reach(duration: f64) -> Demo {
 fn setup() -> (ControlLoop, SharedReference) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/exoteach.toml");
     let config = DaemonConfig::load(&path, &Overrides::default()).expect("shipped configuration");
-    let (core, _) = build_loop(&config).expect("loop");
+    let (core, robot) = build_loop(&config).expect("loop");
     let demos = [reach(2.0), reach(2.4), reach(2.8)];
     let skill = exoteach_learn::train::train(&demos, &LearnConfig::default(), None, 1, &mut |_| {})
         .expect("train");
@@ -58,6 +58,7 @@ fn setup() -> (ControlLoop, SharedReference) {
             Trajectory::from_skill(&skill, None).expect("trajectory"),
             skill.phase.as_ref(),
             exoteach_control::FollowConfig::default().spread_floor_rad,
+            &robot.limits.velocity()[..JOINTS.len()],
         )
         .expect("phase model"),
     );

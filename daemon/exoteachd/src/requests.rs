@@ -345,7 +345,8 @@ impl Requests {
                     };
                     return self.response(seq, ResponseCode::NotFound, &reason);
                 };
-                // Following may reach the fastest pace (or the starting one, if faster).
+                // Following settles at most at the fastest pace (or the starting one, if faster);
+                // its catch-up beyond is bounded by the velocity limits cell by cell.
                 let checked = if options.follow {
                     let fastest = self.setup.play.pace_max.max(options.speed);
                     self.book.check_follow(skill, fastest)

@@ -28,18 +28,22 @@ pub struct Playable {
 
 impl Playable {
     /// `trajectory`, followable when the skill's `phase` table is given (`floor`: the
-    /// emission's smallest deviation, rad).
+    /// emission's smallest deviation, rad; `velocity`: the joints' limits, rad/s, that bound
+    /// following's catch-up).
     pub fn new(
         trajectory: Trajectory,
         phase: Option<&PhaseTable>,
         floor: f64,
+        velocity: &[f64],
     ) -> Result<Playable, PhaseModelError> {
         let mut playable = Playable {
             trajectory,
             phase: None,
         };
         if let Some(table) = phase {
-            playable.phase = Some(PhaseModel::new(&playable, &table.spread, floor)?);
+            let mut model = PhaseModel::new(&playable, &table.spread, floor)?;
+            model.limit_velocity(velocity);
+            playable.phase = Some(model);
         }
         Ok(playable)
     }
@@ -316,8 +320,14 @@ impl SkillBook {
             }
         })?;
         let duration = trajectory.duration();
-        let playable = Playable::new(trajectory, skill.phase.as_ref(), self.spread_floor)
-            .map_err(|source| BookError::PhaseModel { path, source })?;
+        let velocity = &limits.velocity()[..self.joints.len()];
+        let playable = Playable::new(
+            trajectory,
+            skill.phase.as_ref(),
+            self.spread_floor,
+            velocity,
+        )
+        .map_err(|source| BookError::PhaseModel { path, source })?;
         self.trajectories.insert(
             name.to_owned(),
             Entry {
