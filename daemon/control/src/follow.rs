@@ -44,6 +44,9 @@ pub struct FollowConfig {
     pub spread_floor_rad: f64,
     /// Time constant of the low-pass on the wearer's measured phase rate, s.
     pub rate_time_s: f64,
+    /// Where the rate is observed, the estimate's move beyond its prediction corrects the rate
+    /// by that move over this time, s (the projection's bias when the estimate lags).
+    pub innovation_time_s: f64,
     /// Stiffness where the demonstrations vary most, a fraction of the controller's kp.
     pub stiffness_min: f64,
     /// Stiffness where they agree most, a fraction of the controller's kp.
@@ -77,6 +80,7 @@ impl Default for FollowConfig {
             observation_time_s: 0.02,
             spread_floor_rad: 0.02,
             rate_time_s: 0.02,
+            innovation_time_s: 0.05,
             stiffness_min: 0.15,
             stiffness_max: 0.6,
             damping_ratio: 0.9,
@@ -109,7 +113,7 @@ impl FollowConfig {
     /// Checks every key: finite, positive where it must be, and the bounds ordered.
     pub fn validate(&self) -> Result<(), FollowConfigError> {
         let bad = |key, value, rule| Err(FollowConfigError::Bad { key, value, rule });
-        let positive: [(&'static str, f64); 12] = [
+        let positive: [(&'static str, f64); 13] = [
             ("pace_min", self.pace_min),
             ("pace_time_s", self.pace_time_s),
             ("catch_up_per_s", self.catch_up_per_s),
@@ -118,6 +122,7 @@ impl FollowConfig {
             ("observation_time_s", self.observation_time_s),
             ("spread_floor_rad", self.spread_floor_rad),
             ("rate_time_s", self.rate_time_s),
+            ("innovation_time_s", self.innovation_time_s),
             ("damping_ratio", self.damping_ratio),
             ("gain_time_s", self.gain_time_s),
             ("yield_torque_nm", self.yield_torque_nm),
@@ -460,9 +465,11 @@ impl PhaseFilter {
         }
         let measured = dot / norm;
         let a = (dt / config.rate_time_s).min(1.0);
-        if norm > model.slope_floor && measured.is_finite() {
+        let observed = norm > model.slope_floor && measured.is_finite();
+        if observed {
             self.rate += a * (measured - self.rate);
         }
+        let predicted = self.estimate + self.rate.max(0.0) * dt;
         // Left-right prediction: a cell advances with the expected cells per step.
         let advance = (self.rate.max(0.0) * dt * last as f64).min(1.0);
         let lo = k.saturating_sub(config.window_behind_cells);
@@ -516,6 +523,10 @@ impl PhaseFilter {
         self.lo = lo;
         self.hi = hi;
         self.estimate = (mean / last as f64).clamp(0.0, 1.0);
+        if observed {
+            // The emission moved the estimate beyond the prediction: the rate was off by that.
+            self.rate += (self.estimate - predicted) / config.innovation_time_s;
+        }
         self.estimate
     }
 }
@@ -774,6 +785,37 @@ mod tests {
     }
 
     #[test]
+    fn a_lag_on_a_slowing_motion_is_closed_by_the_innovation() {
+        // Behind the wearer where the skill slows down, their velocity projected on the tangent
+        // at the estimate reads a lower rate than theirs (the tangent is steeper there); the
+        // estimate's move beyond its prediction corrects it.
+        let r = reference();
+        let m = model(&r);
+        let rate = 1.0 / r.duration();
+        let lag_after = |config: &FollowConfig| {
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, 0.60, rate);
+            let mut s = 0.64;
+            for _ in 0..300 {
+                s += rate * DT;
+                let (q, dq) = wearer(&r, s, rate);
+                filter.step(&m, config, &q, &dq, DT);
+            }
+            s - filter.estimate()
+        };
+        let corrected = lag_after(&FollowConfig::default());
+        let uncorrected = lag_after(&FollowConfig {
+            innovation_time_s: 1e12,
+            ..Default::default()
+        });
+        assert!(corrected.abs() < 0.01, "{corrected}");
+        assert!(
+            corrected.abs() < 0.5 * uncorrected.abs(),
+            "{corrected} vs {uncorrected}"
+        );
+    }
+
+    #[test]
     fn a_wearer_standing_still_keeps_the_phase() {
         let r = reference();
         let m = model(&r);
@@ -787,7 +829,9 @@ mod tests {
                 s = filter.step(&m, &config, &q, &[0.0; MAX_JOINTS], DT);
             }
             assert!(s - s0 < 0.01, "from {s0}: {s}");
-            assert!(filter.rate().abs() < 1e-9, "{}", filter.rate());
+            // Counted as stopped, far below stop_pace (the emission's settling corrects it a hair).
+            let pace = filter.rate() * r.duration();
+            assert!(pace.abs() < 0.1 * config.stop_pace, "{pace}");
         }
     }
 
