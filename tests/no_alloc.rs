@@ -29,7 +29,7 @@ static GLOBAL: RtAllocator<Counting> = RtAllocator::new(Counting);
 /// The loop as the shipped configuration sets it up, and a skill trained on three reaches.
 fn exo4() -> (ControlLoop, SharedReference) {
     let config = shipped_config();
-    let (mut core, _) = build_loop(&config).expect("loop");
+    let (mut core, robot) = build_loop(&config).expect("loop");
     // The recording buffer the request thread lends at a teach.
     let buffer = Box::new(Recording::with_capacity(config.teach_capacity()));
     assert!(
@@ -42,6 +42,7 @@ fn exo4() -> (ControlLoop, SharedReference) {
             Trajectory::from_skill(&skill, None).expect("trajectory"),
             skill.phase.as_ref(),
             exoteach_control::FollowConfig::default().spread_floor_rad,
+            &robot.limits.velocity()[..robot.joints.len()],
         )
         .expect("phase model"),
     );

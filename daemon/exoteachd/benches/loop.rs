@@ -58,7 +58,7 @@ fn setup() -> (ControlLoop, SharedReference) {
             Trajectory::from_skill(&skill, None).expect("trajectory"),
             skill.phase.as_ref(),
             exoteach_control::FollowConfig::default().spread_floor_rad,
-            &robot.limits.velocity()[..JOINTS.len()],
+            &robot.limits.velocity()[..robot.joints.len()],
         )
         .expect("phase model"),
     );
