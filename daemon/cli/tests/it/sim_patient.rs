@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-use super::sim_system::{assert_clean, out_dir, sim_seeded};
+use super::sim_system::{assert_clean, out_dir, sim_seeded, ur5};
 
 const EXE: &str = env!("CARGO_BIN_EXE_exoteach");
 
@@ -140,4 +140,35 @@ fn a_patient_out_of_range_is_refused_naming_the_option_and_nothing_is_run() {
         assert!(error.contains(expected), "{args:?}: {error}");
         assert!(!out.exists(), "{args:?} created {}", out.display());
     }
+}
+
+#[test]
+fn a_patient_on_the_published_ur5_gets_both_playbacks_to_the_end() {
+    let robots = out_dir("patient-ur5-robot");
+    let urdf = ur5(&robots, str::to_string);
+    let out = out_dir("patient-ur5");
+    let args = ["--urdf", urdf.to_str().unwrap(), "--patient-pace", "0.8"];
+    let (summary, stderr) = sim_seeded(&out, "1", &args);
+    assert_eq!(summary["robot"], "ur5");
+    assert_eq!(summary["overruns"], 0);
+    assert!(
+        stderr.contains("playing to the patient (follow)"),
+        "{stderr}"
+    );
+    let p = &summary["patient"];
+    let number = |v: &serde_json::Value| v.as_f64().filter(|x| x.is_finite());
+    let rms = |playback: &str| {
+        number(&p[playback]["interaction_rms_nm"]).unwrap_or_else(|| panic!("{playback}: {p}"))
+    };
+    // Following drags a slower patient less than the fixed pace does, on six joints too.
+    assert!(rms("follow") < rms("fixed"), "{p}");
+    let error = number(&p["follow"]["phase_error_rms"]).expect("phase_error_rms");
+    assert!((0.0..=1.0).contains(&error), "{error}");
+    // Neither playback had to be stopped by the patient: both ran to their end.
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## The patient"), "{report}");
+    assert!(!report.contains("the patient stopped it"), "{report}");
+    assert_clean(&out);
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::remove_dir_all(&robots).unwrap();
 }

@@ -246,7 +246,7 @@ fn bad_arguments_are_refused_with_the_rule_and_change_nothing() {
 }
 
 /// The UR5 of sim-plant's test data, changed by `edit`, written into `dir`.
-fn ur5(dir: &Path, edit: impl Fn(&str) -> String) -> PathBuf {
+pub(crate) fn ur5(dir: &Path, edit: impl Fn(&str) -> String) -> PathBuf {
     let published = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../sim-plant/tests/data/robots/ur5/ur5_robot.urdf");
     let text = std::fs::read_to_string(published).expect("the UR5");
