@@ -227,6 +227,9 @@ pub struct PhaseModel {
     agreement: Vec<JointVec>,
     /// The squared slope below which the phase rate is not observed, (rad per unit of phase)^2.
     slope_floor: f64,
+    /// The squared slope above which the observed rate is the wearer's cruising rate, the least
+    /// a rest carries (30 % of the top speed: away from the rest, where a lag biases it little).
+    cruise_floor: f64,
     /// Per cell, the fastest pace that keeps every joint within [`VELOCITY_MARGIN`] of its
     /// velocity limit here and [`LIMIT_LOOK_AHEAD`] cells ahead (infinite until limits are given).
     pace_limit: Vec<f64>,
@@ -275,6 +278,7 @@ impl PhaseModel {
             precision: vec![[0.0; MAX_JOINTS]; cells],
             agreement: vec![[1.0; MAX_JOINTS]; cells],
             slope_floor: 0.0,
+            cruise_floor: 0.0,
             pace_limit: vec![f64::INFINITY; cells],
         };
         let mut ddq = [0.0; MAX_JOINTS];
@@ -316,6 +320,7 @@ impl PhaseModel {
         // Where the skill itself (nearly) rests, below 10 % of its top speed, the wearer's velocity
         // says nothing of their rate: the rate so far carries through (a reach's pause at its top).
         model.slope_floor = (0.01 * peak).max(1e-12);
+        model.cruise_floor = 9.0 * model.slope_floor;
         Ok(model)
     }
 
@@ -404,6 +409,7 @@ pub struct PhaseFilter {
     hi: usize,
     estimate: f64,
     rate: f64,
+    cruise: f64,
 }
 
 impl Default for PhaseFilter {
@@ -415,6 +421,7 @@ impl Default for PhaseFilter {
             hi: 0,
             estimate: 0.0,
             rate: 0.0,
+            cruise: 0.0,
         }
     }
 }
@@ -429,6 +436,7 @@ impl PhaseFilter {
         self.hi = k;
         self.estimate = s.clamp(0.0, 1.0);
         self.rate = rate;
+        self.cruise = rate;
     }
 
     /// The estimated phase in 0..=1.
@@ -455,7 +463,9 @@ impl PhaseFilter {
         let n = model.joints;
         let last = model.cells - 1;
         // The wearer's phase rate: their velocity projected on the skill's tangent here, where the
-        // skill moves enough for it to be observed; elsewhere the rate so far carries through.
+        // skill moves enough for it to be observed; elsewhere the rate so far carries through, at
+        // least the rate last observed where the skill cruises (going into a rest behind the
+        // wearer, the projection reads them slow).
         let k = cell_of(model, self.estimate);
         let slope = &model.slope[k];
         let (mut dot, mut norm) = (0.0, 0.0);
@@ -468,6 +478,11 @@ impl PhaseFilter {
         let observed = norm > model.slope_floor && measured.is_finite();
         if observed {
             self.rate += a * (measured - self.rate);
+            if norm > model.cruise_floor {
+                self.cruise = self.rate;
+            }
+        } else {
+            self.rate = self.rate.max(self.cruise);
         }
         let predicted = self.estimate + self.rate.max(0.0) * dt;
         // Left-right prediction: a cell advances with the expected cells per step.
@@ -813,6 +828,41 @@ mod tests {
             corrected.abs() < 0.5 * uncorrected.abs(),
             "{corrected} vs {uncorrected}"
         );
+    }
+
+    #[test]
+    fn a_rest_carries_at_least_the_rate_the_wearer_cruised_at() {
+        // The min-jerk's last 8 % move below 10 % of its top speed: a rest. A wearer at constant
+        // pace whose velocity reads 0.3 of theirs on the way into it (what a lagging estimate's
+        // tangent makes of them) is carried through it at the pace they cruised at, where the
+        // skill moved at 30 % of its top speed or more (the innovation left out, to see the
+        // rule alone).
+        let r = reference();
+        let m = model(&r);
+        let config = FollowConfig {
+            innovation_time_s: 1e12,
+            ..Default::default()
+        };
+        for pace in [0.8, 1.5] {
+            let rate = pace / r.duration();
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, 0.5, rate);
+            let mut s: f64 = 0.5;
+            // Until the wearer ends (or the estimate is well inside the rest).
+            while filter.estimate() < 0.95 && s < 1.0 {
+                s += rate * DT;
+                let read = if s < 0.88 { rate } else { 0.3 * rate };
+                let (q, dq) = wearer(&r, s, read);
+                filter.step(&m, &config, &q, &dq, DT);
+            }
+            // Inside the rest (below 10 % of the top speed from phase 0.92).
+            assert!(filter.estimate() > 0.93, "{}", filter.estimate());
+            let carried = filter.rate() * r.duration();
+            assert!(
+                (carried - pace).abs() < 0.02 * pace,
+                "pace {pace}: {carried}"
+            );
+        }
     }
 
     #[test]
