@@ -24,6 +24,10 @@ pub struct FollowConfig {
     pub pace_time_s: f64,
     /// How fast the reference closes a phase gap to the wearer, 1/s.
     pub catch_up_per_s: f64,
+    /// While the reference lags the wearer by more than `wait_tolerance`, its pace may reach
+    /// `pace_max x (1 + catch_up)` where the velocity limits allow (a wearer at `pace_max` is
+    /// caught up after all).
+    pub catch_up: f64,
     /// The wearer counts as stopped below this pace (times the skill's speed).
     pub stop_pace: f64,
     /// Phase lead over the wearer's estimate at which the reference waits (fraction of the skill).
@@ -40,6 +44,9 @@ pub struct FollowConfig {
     pub spread_floor_rad: f64,
     /// Time constant of the low-pass on the wearer's measured phase rate, s.
     pub rate_time_s: f64,
+    /// Where the rate is observed, the estimate's move beyond its prediction corrects the rate
+    /// by that move over this time, s (the projection's bias when the estimate lags).
+    pub innovation_time_s: f64,
     /// Stiffness where the demonstrations vary most, a fraction of the controller's kp.
     pub stiffness_min: f64,
     /// Stiffness where they agree most, a fraction of the controller's kp.
@@ -65,6 +72,7 @@ impl Default for FollowConfig {
             pace_max: 1.5,
             pace_time_s: 0.05,
             catch_up_per_s: 4.0,
+            catch_up: 0.5,
             stop_pace: 0.1,
             wait_tolerance: 0.01,
             window_cells: 24,
@@ -72,6 +80,7 @@ impl Default for FollowConfig {
             observation_time_s: 0.02,
             spread_floor_rad: 0.02,
             rate_time_s: 0.02,
+            innovation_time_s: 0.05,
             stiffness_min: 0.15,
             stiffness_max: 0.6,
             damping_ratio: 0.9,
@@ -104,7 +113,7 @@ impl FollowConfig {
     /// Checks every key: finite, positive where it must be, and the bounds ordered.
     pub fn validate(&self) -> Result<(), FollowConfigError> {
         let bad = |key, value, rule| Err(FollowConfigError::Bad { key, value, rule });
-        let positive: [(&'static str, f64); 12] = [
+        let positive: [(&'static str, f64); 13] = [
             ("pace_min", self.pace_min),
             ("pace_time_s", self.pace_time_s),
             ("catch_up_per_s", self.catch_up_per_s),
@@ -113,6 +122,7 @@ impl FollowConfig {
             ("observation_time_s", self.observation_time_s),
             ("spread_floor_rad", self.spread_floor_rad),
             ("rate_time_s", self.rate_time_s),
+            ("innovation_time_s", self.innovation_time_s),
             ("damping_ratio", self.damping_ratio),
             ("gain_time_s", self.gain_time_s),
             ("yield_torque_nm", self.yield_torque_nm),
@@ -131,6 +141,16 @@ impl FollowConfig {
                 "pace_max",
                 self.pace_max,
                 "must lie in pace_min..=4 (PLAY_SPEED_MAX)",
+            );
+        }
+        if !(self.catch_up.is_finite() && (0.0..=1.0).contains(&self.catch_up)) {
+            return bad("catch_up", self.catch_up, "must lie in 0..=1");
+        }
+        if self.fastest_pace() > shared_types::PLAY_SPEED_MAX {
+            return bad(
+                "catch_up",
+                self.catch_up,
+                "pace_max x (1 + catch_up) must not pass 4 (PLAY_SPEED_MAX)",
             );
         }
         if self.stop_pace >= self.pace_min {
@@ -174,6 +194,11 @@ impl FollowConfig {
         }
         Ok(())
     }
+
+    /// The fastest pace following may reach: `pace_max` with the catch-up.
+    pub fn fastest_pace(&self) -> f64 {
+        self.pace_max * (1.0 + self.catch_up)
+    }
 }
 
 /// A phase model that cannot be built.
@@ -202,7 +227,19 @@ pub struct PhaseModel {
     agreement: Vec<JointVec>,
     /// The squared slope below which the phase rate is not observed, (rad per unit of phase)^2.
     slope_floor: f64,
+    /// The squared slope above which the observed rate is the wearer's cruising rate, the least
+    /// a rest carries (30 % of the top speed: away from the rest, where a lag biases it little).
+    cruise_floor: f64,
+    /// Per cell, the fastest pace that keeps every joint within [`VELOCITY_MARGIN`] of its
+    /// velocity limit here and [`LIMIT_LOOK_AHEAD`] cells ahead (infinite until limits are given).
+    pace_limit: Vec<f64>,
 }
+
+/// The fraction of a joint's velocity limit the catch-up may use.
+pub const VELOCITY_MARGIN: f64 = 0.9;
+
+/// How far ahead a cell's pace limit looks (0.12 of the skill: the pace settles well within).
+pub const LIMIT_LOOK_AHEAD: usize = 24;
 
 impl PhaseModel {
     /// The model of `reference` with `spread[j][k]` the demonstrations' standard deviation of
@@ -241,6 +278,8 @@ impl PhaseModel {
             precision: vec![[0.0; MAX_JOINTS]; cells],
             agreement: vec![[1.0; MAX_JOINTS]; cells],
             slope_floor: 0.0,
+            cruise_floor: 0.0,
+            pace_limit: vec![f64::INFINITY; cells],
         };
         let mut ddq = [0.0; MAX_JOINTS];
         let mut peak: f64 = 0.0;
@@ -281,7 +320,30 @@ impl PhaseModel {
         // Where the skill itself (nearly) rests, below 10 % of its top speed, the wearer's velocity
         // says nothing of their rate: the rate so far carries through (a reach's pause at its top).
         model.slope_floor = (0.01 * peak).max(1e-12);
+        model.cruise_floor = 9.0 * model.slope_floor;
         Ok(model)
+    }
+
+    /// Bounds the catch-up's pace, cell by cell, by the joints' velocity limits `velocity`
+    /// (rad/s, one per joint): the reference never asks a joint for more than
+    /// [`VELOCITY_MARGIN`] of its limit, here or [`LIMIT_LOOK_AHEAD`] cells ahead.
+    pub fn limit_velocity(&mut self, velocity: &[f64]) {
+        let joints = self.joints.min(velocity.len());
+        for k in 0..self.cells {
+            let ahead = (k + LIMIT_LOOK_AHEAD).min(self.cells - 1);
+            let mut limit = f64::INFINITY;
+            for slope in &self.slope[k..=ahead] {
+                for (m, v) in slope.iter().zip(velocity).take(joints) {
+                    limit = limit.min(VELOCITY_MARGIN * v * self.duration / m.abs());
+                }
+            }
+            self.pace_limit[k] = limit;
+        }
+    }
+
+    /// The catch-up's fastest pace at phase `s` (see [`PhaseModel::limit_velocity`]).
+    pub fn pace_limit(&self, s: f64) -> f64 {
+        self.pace_limit[cell_of(self, s)]
     }
 
     /// Grid phases.
@@ -347,6 +409,7 @@ pub struct PhaseFilter {
     hi: usize,
     estimate: f64,
     rate: f64,
+    cruise: f64,
 }
 
 impl Default for PhaseFilter {
@@ -358,6 +421,7 @@ impl Default for PhaseFilter {
             hi: 0,
             estimate: 0.0,
             rate: 0.0,
+            cruise: 0.0,
         }
     }
 }
@@ -372,6 +436,7 @@ impl PhaseFilter {
         self.hi = k;
         self.estimate = s.clamp(0.0, 1.0);
         self.rate = rate;
+        self.cruise = rate;
     }
 
     /// The estimated phase in 0..=1.
@@ -398,7 +463,9 @@ impl PhaseFilter {
         let n = model.joints;
         let last = model.cells - 1;
         // The wearer's phase rate: their velocity projected on the skill's tangent here, where the
-        // skill moves enough for it to be observed; elsewhere the rate so far carries through.
+        // skill moves enough for it to be observed; elsewhere the rate so far carries through, at
+        // least the rate last observed where the skill cruises (going into a rest behind the
+        // wearer, the projection reads them slow).
         let k = cell_of(model, self.estimate);
         let slope = &model.slope[k];
         let (mut dot, mut norm) = (0.0, 0.0);
@@ -408,9 +475,16 @@ impl PhaseFilter {
         }
         let measured = dot / norm;
         let a = (dt / config.rate_time_s).min(1.0);
-        if norm > model.slope_floor && measured.is_finite() {
+        let observed = norm > model.slope_floor && measured.is_finite();
+        if observed {
             self.rate += a * (measured - self.rate);
+            if norm > model.cruise_floor {
+                self.cruise = self.rate;
+            }
+        } else {
+            self.rate = self.rate.max(self.cruise);
         }
+        let predicted = self.estimate + self.rate.max(0.0) * dt;
         // Left-right prediction: a cell advances with the expected cells per step.
         let advance = (self.rate.max(0.0) * dt * last as f64).min(1.0);
         let lo = k.saturating_sub(config.window_behind_cells);
@@ -464,6 +538,10 @@ impl PhaseFilter {
         self.lo = lo;
         self.hi = hi;
         self.estimate = (mean / last as f64).clamp(0.0, 1.0);
+        if observed {
+            // The emission moved the estimate beyond the prediction: the rate was off by that.
+            self.rate += (self.estimate - predicted) / config.innovation_time_s;
+        }
         self.estimate
     }
 }
@@ -589,8 +667,16 @@ impl Follower {
             }
             _ => {
                 self.state = FollowState::Following;
+                // Behind the wearer the pace may pass pace_max by the catch-up, as far as the
+                // joints' velocity limits allow here.
+                let fastest = if lead < -config.wait_tolerance {
+                    let limit = model.pace_limit(self.pacer.phase).max(config.pace_max);
+                    config.fastest_pace().min(limit)
+                } else {
+                    config.pace_max
+                };
                 (wearer_pace - config.catch_up_per_s * lead * duration)
-                    .clamp(config.pace_min, config.pace_max)
+                    .clamp(config.pace_min, fastest)
             }
         };
         self.pacer.step(target, config.pace_time_s, duration, dt);
@@ -714,6 +800,72 @@ mod tests {
     }
 
     #[test]
+    fn a_lag_on_a_slowing_motion_is_closed_by_the_innovation() {
+        // Behind the wearer where the skill slows down, their velocity projected on the tangent
+        // at the estimate reads a lower rate than theirs (the tangent is steeper there); the
+        // estimate's move beyond its prediction corrects it.
+        let r = reference();
+        let m = model(&r);
+        let rate = 1.0 / r.duration();
+        let lag_after = |config: &FollowConfig| {
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, 0.60, rate);
+            let mut s = 0.64;
+            for _ in 0..300 {
+                s += rate * DT;
+                let (q, dq) = wearer(&r, s, rate);
+                filter.step(&m, config, &q, &dq, DT);
+            }
+            s - filter.estimate()
+        };
+        let corrected = lag_after(&FollowConfig::default());
+        let uncorrected = lag_after(&FollowConfig {
+            innovation_time_s: 1e12,
+            ..Default::default()
+        });
+        assert!(corrected.abs() < 0.01, "{corrected}");
+        assert!(
+            corrected.abs() < 0.5 * uncorrected.abs(),
+            "{corrected} vs {uncorrected}"
+        );
+    }
+
+    #[test]
+    fn a_rest_carries_at_least_the_rate_the_wearer_cruised_at() {
+        // The min-jerk's last 8 % move below 10 % of its top speed: a rest. A wearer at constant
+        // pace whose velocity reads 0.3 of theirs on the way into it (what a lagging estimate's
+        // tangent makes of them) is carried through it at the pace they cruised at, where the
+        // skill moved at 30 % of its top speed or more (the innovation left out, to see the
+        // rule alone).
+        let r = reference();
+        let m = model(&r);
+        let config = FollowConfig {
+            innovation_time_s: 1e12,
+            ..Default::default()
+        };
+        for pace in [0.8, 1.5] {
+            let rate = pace / r.duration();
+            let mut filter = PhaseFilter::default();
+            filter.start(&m, 0.5, rate);
+            let mut s: f64 = 0.5;
+            // Until the wearer ends (or the estimate is well inside the rest).
+            while filter.estimate() < 0.95 && s < 1.0 {
+                s += rate * DT;
+                let read = if s < 0.88 { rate } else { 0.3 * rate };
+                let (q, dq) = wearer(&r, s, read);
+                filter.step(&m, &config, &q, &dq, DT);
+            }
+            // Inside the rest (below 10 % of the top speed from phase 0.92).
+            assert!(filter.estimate() > 0.93, "{}", filter.estimate());
+            let carried = filter.rate() * r.duration();
+            assert!(
+                (carried - pace).abs() < 0.02 * pace,
+                "pace {pace}: {carried}"
+            );
+        }
+    }
+
+    #[test]
     fn a_wearer_standing_still_keeps_the_phase() {
         let r = reference();
         let m = model(&r);
@@ -727,7 +879,9 @@ mod tests {
                 s = filter.step(&m, &config, &q, &[0.0; MAX_JOINTS], DT);
             }
             assert!(s - s0 < 0.01, "from {s0}: {s}");
-            assert!(filter.rate().abs() < 1e-9, "{}", filter.rate());
+            // Counted as stopped, far below stop_pace (the emission's settling corrects it a hair).
+            let pace = filter.rate() * r.duration();
+            assert!(pace.abs() < 0.1 * config.stop_pace, "{pace}");
         }
     }
 
@@ -773,6 +927,47 @@ mod tests {
             }
         }
         assert!(follower.pacer.phase >= 1.0, "the playback ends ({t} s)");
+    }
+
+    #[test]
+    fn a_wearer_at_pace_max_is_caught_up_within_the_velocity_limits() {
+        let r = reference();
+        let mut m = model(&r);
+        // Joint 0 peaks at 0.75 rad/s at speed 1: a limit of 1.5 rad/s allows the catch-up
+        // (2.25x) only where it moves slowly, 1.8x at its peak (0.9 of the limit).
+        let limits = [1.5, 3.0, 3.0, 3.0];
+        m.limit_velocity(&limits);
+        let config = FollowConfig::default();
+        let mut follower = Follower::default();
+        let (kp, kd) = ([100.0; MAX_JOINTS], [2.0; MAX_JOINTS]);
+        // The playback starts at 1x: the wearer, at pace_max, runs ahead of it at once.
+        follower.start(&m, 1.0, 1.0, (&kp, &kd));
+        let rate = config.pace_max / r.duration();
+        let (mut s, mut fastest): (f64, f64) = (0.0, 0.0);
+        let (mut q, mut dq, mut ddq) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; 4]);
+        while s < 0.95 {
+            s = (s + rate * DT).min(1.0);
+            let (qw, dqw) = wearer(&r, s, rate);
+            follower.advance(&m, &config, &qw, &dqw, DT);
+            let pace = follower.pacer.pace;
+            fastest = fastest.max(pace);
+            assert!(pace <= config.fastest_pace() + 1e-9, "{pace}");
+            // The reference's velocity never passes a joint's limit.
+            let t = follower.pacer.phase * r.duration();
+            Reference::evaluate(&r, t, &mut q[..4], &mut dq[..4], &mut ddq);
+            for (v, limit) in dq.iter().zip(&limits) {
+                assert!((v * pace).abs() <= *limit, "{} at {s}", v * pace);
+            }
+            // Past the start it has caught up and stays with the wearer.
+            if s > 0.5 {
+                let gap = (follower.pacer.phase - s).abs();
+                assert!(gap < 0.015, "{gap} at {s}");
+            }
+        }
+        assert!(
+            fastest > config.pace_max + 0.1,
+            "it caught up faster: {fastest}"
+        );
     }
 
     #[test]
@@ -924,7 +1119,22 @@ mod tests {
     #[test]
     fn bad_configuration_names_the_key() {
         assert!(FollowConfig::default().validate().is_ok());
-        let cases: [(FollowConfig, &str); 6] = [
+        let cases: [(FollowConfig, &str); 8] = [
+            (
+                FollowConfig {
+                    catch_up: -0.1,
+                    ..Default::default()
+                },
+                "play.catch_up",
+            ),
+            (
+                FollowConfig {
+                    pace_max: 3.0,
+                    catch_up: 0.5,
+                    ..Default::default()
+                },
+                "play.catch_up",
+            ),
             (
                 FollowConfig {
                     pace_min: 0.0,
