@@ -25,9 +25,9 @@ pub struct FollowConfig {
     /// How fast the reference closes a phase gap to the wearer, 1/s.
     pub catch_up_per_s: f64,
     /// While the reference lags the wearer by more than `wait_tolerance`, its pace may reach
-    /// `pace_max x (1 + catch_up)` where the velocity limits allow (a wearer at `pace_max` is
+    /// `pace_max x (1 + catch_up_margin)` where the velocity limits allow (a wearer at `pace_max` is
     /// caught up after all).
-    pub catch_up: f64,
+    pub catch_up_margin: f64,
     /// The wearer counts as stopped below this pace (times the skill's speed).
     pub stop_pace: f64,
     /// Phase lead over the wearer's estimate at which the reference waits (fraction of the skill).
@@ -72,7 +72,7 @@ impl Default for FollowConfig {
             pace_max: 1.5,
             pace_time_s: 0.05,
             catch_up_per_s: 4.0,
-            catch_up: 0.5,
+            catch_up_margin: 0.5,
             stop_pace: 0.1,
             wait_tolerance: 0.01,
             window_cells: 24,
@@ -143,14 +143,14 @@ impl FollowConfig {
                 "must lie in pace_min..=4 (PLAY_SPEED_MAX)",
             );
         }
-        if !(self.catch_up.is_finite() && (0.0..=1.0).contains(&self.catch_up)) {
-            return bad("catch_up", self.catch_up, "must lie in 0..=1");
+        if !(self.catch_up_margin.is_finite() && (0.0..=1.0).contains(&self.catch_up_margin)) {
+            return bad("catch_up_margin", self.catch_up_margin, "must lie in 0..=1");
         }
         if self.fastest_pace() > shared_types::PLAY_SPEED_MAX {
             return bad(
-                "catch_up",
-                self.catch_up,
-                "pace_max x (1 + catch_up) must not pass 4 (PLAY_SPEED_MAX)",
+                "catch_up_margin",
+                self.catch_up_margin,
+                "pace_max x (1 + catch_up_margin) must not pass 4 (PLAY_SPEED_MAX)",
             );
         }
         if self.stop_pace >= self.pace_min {
@@ -197,7 +197,7 @@ impl FollowConfig {
 
     /// The fastest pace following may reach: `pace_max` with the catch-up.
     pub fn fastest_pace(&self) -> f64 {
-        self.pace_max * (1.0 + self.catch_up)
+        self.pace_max * (1.0 + self.catch_up_margin)
     }
 }
 
@@ -1122,18 +1122,18 @@ mod tests {
         let cases: [(FollowConfig, &str); 8] = [
             (
                 FollowConfig {
-                    catch_up: -0.1,
+                    catch_up_margin: -0.1,
                     ..Default::default()
                 },
-                "play.catch_up",
+                "play.catch_up_margin",
             ),
             (
                 FollowConfig {
                     pace_max: 3.0,
-                    catch_up: 0.5,
+                    catch_up_margin: 0.5,
                     ..Default::default()
                 },
-                "play.catch_up",
+                "play.catch_up_margin",
             ),
             (
                 FollowConfig {
