@@ -132,6 +132,19 @@ impl Warp {
         self.raw_speed(u) / self.mean_speed
     }
 
+    /// The phase s and ds/dt `moving` seconds into a motion of `motion` seconds (held at 0
+    /// before it and at 1 after it).
+    pub fn at(&self, moving: f64, motion: f64) -> (f64, f64) {
+        let u = moving / motion;
+        if u <= 0.0 {
+            (0.0, 0.0)
+        } else if u >= 1.0 {
+            (1.0, 0.0)
+        } else {
+            (self.phase(u), self.speed(u) / motion)
+        }
+    }
+
     /// The hesitation: centre and width (normalised motion time) and depth (fraction of speed
     /// lost at the centre).
     pub fn hesitation(&self) -> (f64, f64, f64) {
@@ -249,14 +262,7 @@ impl Performance {
 
     /// The phase s and its time derivative ds/dt at time `t` since the demonstration started.
     pub fn phase(&self, t: f64) -> (f64, f64) {
-        let u = (t - self.rest_start) / self.motion;
-        if u <= 0.0 {
-            (0.0, 0.0)
-        } else if u >= 1.0 {
-            (1.0, 0.0)
-        } else {
-            (self.warp.phase(u), self.warp.speed(u) / self.motion)
-        }
+        self.warp.at(t - self.rest_start, self.motion)
     }
 }
 

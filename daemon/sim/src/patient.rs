@@ -129,20 +129,12 @@ impl Timing {
     /// The true phase s in [0, 1] and ds/dt at `t` seconds since the patient's start.
     pub fn phase(&self, t: f64) -> (f64, f64) {
         let stop = self.stop();
-        let moving = if t < stop.start {
-            t
+        if t < stop.start {
+            self.warp.at(t, self.motion)
         } else if t < stop.end {
-            return (self.warp.phase(stop.start / self.motion), 0.0);
+            (self.warp.phase(stop.start / self.motion), 0.0)
         } else {
-            t - self.stop_s
-        };
-        let u = moving / self.motion;
-        if u <= 0.0 {
-            (0.0, 0.0)
-        } else if u >= 1.0 {
-            (1.0, 0.0)
-        } else {
-            (self.warp.phase(u), self.warp.speed(u) / self.motion)
+            self.warp.at(t - self.stop_s, self.motion)
         }
     }
 }
