@@ -4,7 +4,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use exoteach_console::{ConsoleError, Gateway, Settings, Token};
-use exoteach_system_tests::{System, reach_csv, reach_skill};
+use exoteach_system_tests::{EXO4_JOINTS, System, reach_csv, reach_skill};
 use serde_json::Value;
 
 use super::http::{self, Events};
@@ -433,15 +433,7 @@ fn the_stream_tells_when_the_daemon_goes_away() {
     .expect("stream");
     let live = frame_where(&mut events, "a daemon", |f| f["daemon"] == true);
     // Every frame names the daemon's joints: the columns of the demonstrations it takes.
-    let csv = reach_csv(2.0, 0.3);
-    let joints: Vec<&str> = csv
-        .lines()
-        .next()
-        .expect("header")
-        .split(',')
-        .skip(1)
-        .collect();
-    assert_eq!(live["joints"], serde_json::json!(joints), "{live}");
+    assert_eq!(live["joints"], serde_json::json!(EXO4_JOINTS), "{live}");
     console.system.signal_daemon(libc::SIGTERM);
     let gone = frame_where(&mut events, "no daemon", |f| f["daemon"] == false);
     assert!(gone["reason"].as_str().is_some(), "{gone}");

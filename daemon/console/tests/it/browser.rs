@@ -11,7 +11,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use base64::Engine;
 use exoteach_client::{Client, Mode};
-use exoteach_system_tests::{reach_csv, reach_skill};
+use exoteach_system_tests::{EXO4_JOINTS, reach_csv, reach_skill};
 use exoteach_test_support::TempDir;
 use serde_json::{Value, json};
 
@@ -449,15 +449,8 @@ fn the_page_teaches_trains_plays_and_stops_in_headless_chromium() {
     assert_eq!(console.system.status()["skills"][0]["demos"], 4);
     assert!(console.system.dir.join("data/demos/reach/4.csv").is_file());
 
-    // The joints are labelled by the daemon's names: the header of the demonstrations it took.
-    let header = reach_csv(2.0, 0.3);
-    let joints: Vec<&str> = header
-        .lines()
-        .next()
-        .expect("header")
-        .split(',')
-        .skip(1)
-        .collect();
+    // The joints are labelled by the daemon's names: the columns of the demonstrations it took.
+    let joints = EXO4_JOINTS;
     let labels = driver.wait(
         "the joints' labels",
         || driver.script("return [...document.querySelectorAll('#plots figcaption')].map(c => c.textContent)"),
