@@ -423,30 +423,35 @@ pub fn choose_size(
             break;
         }
     }
-    // Invariant: size `hi` meets the target (its result in `best`, or None for `last` when it is
-    // known to without its result); sizes below `lo` do not.
-    let mut best = None;
-    if !known {
+    // Invariant: size `hi` meets the target: `best` holds its result, or, for `last` when it is
+    // known to meet it, the run stopped early; sizes below `lo` do not.
+    let mut best = if known {
+        Err(largest)
+    } else {
         let result = largest.finish()?;
         if result.1.rms() > target {
             return Ok(result);
         }
-        best = Some(result);
-    }
+        Ok(result)
+    };
     let (mut lo, mut hi) = (1, last);
     while lo < hi {
         let mid = (lo + hi) / 2;
         let result = lloyd(samples, mid, tolerance, max_iterations)?;
         if result.1.rms() <= target {
             hi = mid;
-            best = Some(result);
+            best = Ok(result);
         } else {
             lo = mid + 1;
         }
     }
     match best {
-        Some(best) => Ok(best),
-        None => lloyd(samples, last, tolerance, max_iterations),
+        Ok(best) => Ok(best),
+        // The largest is the answer: its run goes on from where it stopped.
+        Err(mut run) => {
+            while run.iterate().is_some() {}
+            run.finish()
+        }
     }
 }
 
