@@ -7,6 +7,7 @@ use std::ops::Range;
 use serde::{Deserialize, Serialize};
 
 use super::demo::Demo;
+use super::stats::mean;
 
 /// Phases of the grid training writes (cells 0.005 of the skill apart).
 pub const PHASE_CELLS: usize = 201;
@@ -35,7 +36,6 @@ impl PhaseTable {
         let joints = demos.first().map_or(0, |d| d.joints().len());
         let cells = PHASE_CELLS;
         let mut spread = vec![vec![0.0; cells]; joints];
-        let count = demos.len().max(1) as f64;
         let mut values = vec![0.0; demos.len()];
         for (j, row) in spread.iter_mut().enumerate() {
             for (k, out) in row.iter_mut().enumerate() {
@@ -43,8 +43,8 @@ impl PhaseTable {
                 for (value, (demo, range)) in values.iter_mut().zip(demos.iter().zip(kept)) {
                     *value = at_phase(demo.t(), demo.q(j), range, s);
                 }
-                let mean = values.iter().sum::<f64>() / count;
-                let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / count;
+                let m = mean(values.iter().copied());
+                let var = mean(values.iter().map(|v| (v - m).powi(2)));
                 *out = var.sqrt();
             }
         }
