@@ -319,6 +319,8 @@ impl Worker {
     fn e_step(&mut self, tables: &Tables, sequences: &[Vec<usize>]) -> Result<(), FitError> {
         let stride = tables.stride;
         self.counts.reset(tables.n, stride, tables.m);
+        // Each sequence's flush leaves it empty again.
+        self.transitions.prepare(tables);
         for &index in &self.sequences {
             let obs = &sequences[index];
             let len = obs.len();
@@ -331,7 +333,6 @@ impl Worker {
             let log_likelihood = forward(tables, obs, &mut self.alpha, &mut self.scale)
                 .map_err(|source| FitError::Sequence { index, source })?;
             self.counts.log_likelihood += log_likelihood;
-            self.transitions.prepare(tables);
             backward(
                 tables,
                 obs,
