@@ -489,12 +489,14 @@ impl ControlLoop {
                 let problem = if reference.n_joints() != self.controller.n {
                     Some("the skill's joints are not the robot's")
                 } else if let Err(error) = options.check() {
+                    // The rule the options broke, as PlayOptions::check states it.
                     Some(match error {
-                        ValidationError::BadValue { field: "value", .. }
-                        | ValidationError::NonFinite { field: "value", .. } => {
-                            "the speed must be positive"
+                        ValidationError::BadValue { rule, .. }
+                        | ValidationError::Inconsistent { rule, .. } => rule,
+                        ValidationError::NonFinite { field: "value", .. } => {
+                            "play speed must be finite"
                         }
-                        _ => "the assist must lie in 0..=1, and be 1 without following",
+                        _ => "assist must be finite",
                     })
                 } else if options.follow && reference.phase_model().is_none() {
                     Some("the skill has no phase model to follow with; retrain it")
