@@ -676,19 +676,25 @@ impl ControlLoop {
         let n = controller.n;
         let base_kp = *controller.pid.gains().kp();
         follower.schedule(model, &controller.follow, &base_kp, period);
-        let gravity = controller.gravity_of(&measured.q);
         let yielded = matches!(follower.state, FollowState::Yielded(_));
         let assist = if yielded { 0.0 } else { follower.assist };
+        // Full assistance blends nothing towards gravity: no gravity pass then.
         match controller.model_torque {
-            ModelTorque::Gravity => self.model_tau = gravity,
+            ModelTorque::Gravity => self.model_tau = controller.gravity_of(&measured.q),
+            ModelTorque::InverseDynamics if assist == 1.0 => {
+                controller.inverse_dynamics(&self.desired, &mut self.model_tau);
+            }
             ModelTorque::InverseDynamics => {
+                let gravity = controller.gravity_of(&measured.q);
                 let mut tau = [0.0; MAX_JOINTS];
                 controller.inverse_dynamics(&self.desired, &mut tau);
                 for i in 0..n {
                     self.model_tau[i] = gravity[i] + assist * (tau[i] - gravity[i]);
                 }
             }
+            ModelTorque::None if assist == 1.0 => self.model_tau[..n].fill(0.0),
             ModelTorque::None => {
+                let gravity = controller.gravity_of(&measured.q);
                 for (out, g) in self.model_tau.iter_mut().zip(&gravity).take(n) {
                     *out = (1.0 - assist) * g;
                 }
