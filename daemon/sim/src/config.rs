@@ -314,11 +314,11 @@ pub fn plant(files: &RobotFiles, run: &Run<'_>) -> Result<String, ConfigError> {
 }
 
 /// Loads the written daemon configuration `path` as the daemon will and builds its control loop,
-/// so that what the daemon would refuse is refused before anything starts.
-pub fn check_daemon(path: &Path) -> Result<(), RobotError> {
+/// so that what the daemon would refuse is refused before anything starts; the robot as the
+/// daemon sees it (its safety limits: the URDF's velocities times `velocity_scale`).
+pub fn check_daemon(path: &Path) -> Result<exoteachd::daemon::Robot, RobotError> {
     let config = DaemonConfig::load(path, &Overrides::default())?;
-    exoteachd::daemon::build_loop(&config)?;
-    Ok(())
+    Ok(exoteachd::daemon::build_loop(&config)?.1)
 }
 
 /// The shipped file `text` (the `what` configuration of `shipped`), parsed.

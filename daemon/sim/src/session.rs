@@ -219,7 +219,7 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
     write(&daemon_toml, &config::daemon(&files, &run)?)?;
     write(&plant_toml, &config::plant(&files, &run)?)?;
     // The daemon's own checks (limits, gains) before any child starts.
-    config::check_daemon(&daemon_toml)?;
+    let daemon_robot = config::check_daemon(&daemon_toml)?;
     catch_stop_signals()?;
     shared_types::time::set_timer_slack(1_000);
 
@@ -260,11 +260,8 @@ pub fn run(options: &Options) -> Result<Summary, SimError> {
             plan,
             seed: options.seed,
             approach: files.daemon.approach,
-            velocity: model
-                .complete_limits()?
-                .iter()
-                .map(|l| l.velocity)
-                .collect(),
+            // The limits the daemon's approach is timed by.
+            velocity: daemon_robot.limits.velocity()[..task.n_joints()].to_vec(),
             skill: SkillSource(Box::new(move || {
                 trained(&data, &name)
                     .map(|(_, trajectory)| trajectory)
