@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use exoteach_client::{Client, ClientError, Requester, SkillInfo, StatusStream, Tracking};
 use shared_types::ipc::{InteractionPublisher, Ipc, IpcError, IpcSettings, StateSubscriber};
-use shared_types::time::{Backoff, monotonic_ns, set_timer_slack};
+use shared_types::time::{Backoff, monotonic_ns};
 use shared_types::{
     ControlResponse, DaemonStatus, InteractionTorque, JointState, MAX_JOINTS, Mode, Request,
     ResponseCode, TrackingSample, TrainingState,
@@ -389,8 +389,6 @@ pub fn run_lockstep(
     children: &mut Supervisor,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Outcome, SessionError> {
-    // The waits' sleeps (Backoff) end when asked, not up to 50 us later.
-    set_timer_slack(1);
     let n = script.task().n_joints();
     let mut outcome = Outcome::default();
     let started = Instant::now();

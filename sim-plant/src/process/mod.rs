@@ -21,7 +21,7 @@ use drive::Drive;
 use sensor::Sensor;
 use shared_types::Clock;
 use shared_types::ticker::{Lateness, Ticker};
-use shared_types::time::{Backoff, monotonic_ns, set_timer_slack};
+use shared_types::time::{Backoff, monotonic_ns};
 
 /// Arguments of `exoteach-plant run`.
 #[derive(Debug, clap::Args)]
@@ -295,8 +295,6 @@ impl Plant {
     /// answering k (and, with the hand in the loop, the interaction torque answering k), then
     /// integrates step k.
     pub fn run_lockstep(&mut self, ports: &Ports) -> Result<(), PlantError> {
-        // The backoff's sleeps end when asked, not up to 50 us later.
-        set_timer_slack(1);
         self.started = Some(Instant::now());
         self.publish(ports)?;
         let mut backoff = Backoff::default();
