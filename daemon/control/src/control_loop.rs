@@ -208,19 +208,14 @@ impl Controller {
         }
     }
 
-    /// Each joint's inertia about its axis at `q` (the diagonal of the mass matrix, from the
-    /// inverse dynamics at rest with a unit acceleration of that joint), kg m^2.
+    /// Each joint's inertia about its axis at `q` (the diagonal of the mass matrix, CRBA), kg m^2.
     fn inertia(&mut self, q: &JointVec) -> JointVec {
         let n = self.n;
-        let zero = [0.0; MAX_JOINTS];
+        sim_plant::crba::crba(&self.model, &mut self.data, &q[..n]);
+        let m = self.data.mass_matrix();
         let mut out = [0.0; MAX_JOINTS];
-        let g = self.gravity_of(q);
-        for (j, out) in out.iter_mut().enumerate().take(n) {
-            let mut unit = [0.0; MAX_JOINTS];
-            unit[j] = 1.0;
-            let tau =
-                sim_plant::rnea::rnea(&self.model, &mut self.data, &q[..n], &zero[..n], &unit[..n]);
-            *out = tau[j] - g[j];
+        for (i, out) in out.iter_mut().enumerate().take(n) {
+            *out = m[(i, i)];
         }
         out
     }
